@@ -1,0 +1,291 @@
+"""The spectral cache: eigenbases on disk, keyed by content, written atomically.
+
+One file per operator, ``<key>.npz``, where the key is a SHA-256 of the mesh
+arrays, every operator parameter, the vector dtype and the file-format
+version (never a file name or a time). A file holds plain arrays (no pickles)
+and a checksum over them; a file that is truncated, damaged, of another format
+version or inconsistent with the operator is reported with a
+:class:`~mhw.CacheWarning` and recomputed, never returned.
+
+A request for ``k`` pairs is served from any cached file with at least ``k``
+pairs (its prefix; the file keeps all of its pairs). A larger ``k`` is computed
+and replaces the file.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import os
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from mhw._files import atomic_path
+from mhw.errors import CacheError, CacheWarning
+
+__all__ = ["SpectralCache", "CacheEntry", "default_cache_dir", "resolve_cache", "FORMAT_VERSION"]
+
+log = logging.getLogger("mhw")
+
+#: Bumped whenever the file layout or the meaning of a field changes.
+FORMAT_VERSION = 1
+_FIELDS = ("format_version", "key", "values", "vectors", "mass", "scalars", "meta", "checksum")
+
+
+def default_cache_dir() -> Path:
+    """``MHW_CACHE_DIR`` if set, else the user cache folder from platformdirs."""
+    env = os.environ.get("MHW_CACHE_DIR")
+    if env:
+        return Path(env).expanduser()
+    import platformdirs
+
+    return Path(platformdirs.user_cache_dir("mhw", appauthor=False)) / "eigenbases"
+
+
+def _checksum(values: np.ndarray, vectors: np.ndarray, mass: np.ndarray, scalars: np.ndarray) -> str:
+    h = hashlib.sha256()
+    for a in (values, vectors, mass, scalars):
+        h.update(f"{a.dtype.str}{a.shape}".encode())
+        h.update(memoryview(np.ascontiguousarray(a.T if a.ndim == 2 else a)).cast("B"))
+    return h.hexdigest()
+
+
+@dataclass(frozen=True)
+class CacheEntry:
+    """One cached eigenbasis, as listed by :meth:`SpectralCache.info`."""
+
+    path: Path
+    key: str
+    n: int
+    k: int
+    dtype: str
+    bytes: int
+
+
+class SpectralCache:
+    """A folder of cached eigenbases.
+
+    Parameters
+    ----------
+    directory : path, optional
+        Defaults to :func:`default_cache_dir` (``MHW_CACHE_DIR`` or the user
+        cache folder).
+    """
+
+    def __init__(self, directory: str | os.PathLike | None = None) -> None:
+        self.directory = Path(directory).expanduser() if directory is not None else default_cache_dir()
+
+    def __repr__(self) -> str:
+        return f"SpectralCache({str(self.directory)!r})"
+
+    # -- keys and paths --------------------------------------------------------
+    @staticmethod
+    def key_for(operator, dtype) -> str:
+        """The file key of ``operator``'s eigenbasis stored as ``dtype``."""
+        h = hashlib.sha256()
+        h.update(f"mhw-eigenbasis-v{FORMAT_VERSION}|{operator.key}|{np.dtype(dtype).str}".encode())
+        return h.hexdigest()
+
+    def path_for(self, operator, dtype) -> Path:
+        return self.directory / f"{self.key_for(operator, dtype)}.npz"
+
+    # -- reading ---------------------------------------------------------------
+    def _read(self, path: Path, key: str, operator, dtype, warn: bool = True) -> dict | None:
+        """The checked arrays of ``path``, or None (with a warning) if unusable."""
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                missing = [f for f in _FIELDS if f not in z.files]
+                if missing:
+                    raise ValueError(f"fields missing: {', '.join(missing)}")
+                data = {f: z[f] for f in _FIELDS}
+        except FileNotFoundError:
+            return None
+        except Exception as exc:  # truncated zip, bad header, flipped bits, ...
+            if warn:
+                self._warn(path, f"cannot be read ({type(exc).__name__}: {exc})")
+            return None
+        try:
+            version = int(data["format_version"])
+            if version != FORMAT_VERSION:
+                raise ValueError(f"format version {version}, expected {FORMAT_VERSION}")
+            if str(data["key"]) != key:
+                raise ValueError("it holds another key")
+            values, vectors, mass, scalars = (
+                data["values"], data["vectors"], data["mass"], data["scalars"]
+            )
+            n = operator.n
+            if values.ndim != 1 or vectors.shape != (n, values.shape[0]) or mass.shape != (n,):
+                raise ValueError(
+                    f"shapes values {values.shape}, vectors {vectors.shape}, mass {mass.shape} "
+                    f"do not fit n={n}"
+                )
+            if vectors.dtype != np.dtype(dtype) or values.dtype != np.float64:
+                raise ValueError(f"dtype {vectors.dtype}, expected {np.dtype(dtype)}")
+            if scalars.shape != (2,):
+                raise ValueError("scalars have the wrong shape")
+            if _checksum(values, vectors, mass, scalars) != str(data["checksum"]):
+                raise ValueError("checksum mismatch (the file is damaged)")
+            if not np.array_equal(mass, operator.mass):
+                raise ValueError("its mass does not match the operator")
+        except Exception as exc:
+            if warn:
+                self._warn(path, str(exc))
+            return None
+        return data
+
+    def _warn(self, path: Path, why: str) -> None:
+        warnings.warn(
+            f"spectral cache file {path} is unusable: {why}; recomputing the eigenbasis",
+            CacheWarning,
+            stacklevel=4,
+        )
+
+    def load(self, operator, k: int, dtype=np.float64):
+        """The cached eigenbasis of ``operator`` with its first ``k`` pairs, or None.
+
+        None when nothing is cached, the cached basis has fewer than ``k``
+        pairs, or the file is unusable (then with a :class:`CacheWarning`).
+        """
+        from mhw.eigen import Eigenbasis
+
+        key = self.key_for(operator, dtype)
+        path = self.directory / f"{key}.npz"
+        if not path.exists():
+            log.info("spectral cache miss: %s", path.name)
+            return None
+        data = self._read(path, key, operator, dtype)
+        if data is None:
+            return None
+        cached_k = data["values"].shape[0]
+        if cached_k < k:
+            log.info("spectral cache has k=%d < %d for %s; recomputing", cached_k, k, path.name)
+            return None
+        log.info("spectral cache hit: %s (k=%d of %d)", path.name, k, cached_k)
+        meta = json.loads(str(data["meta"]))
+        meta["cache"] = str(path)
+        area_unit, dim = data["scalars"]
+        return Eigenbasis(
+            values=data["values"][:k].copy(),
+            vectors=np.asfortranarray(data["vectors"][:, :k]),
+            mass=operator.mass,
+            area_unit=float(area_unit),
+            dim=int(dim),
+            key=operator.key,
+            meta=meta,
+        )
+
+    # -- writing ---------------------------------------------------------------
+    def save(self, operator, basis) -> Path | None:
+        """Store ``basis`` for ``operator`` atomically; returns the path or None.
+
+        A basis with fewer pairs than the cached one does not replace it. An
+        unwritable folder (or a full disk) gives a :class:`CacheWarning` and
+        returns None; the computation goes on uncached.
+        """
+        dtype = basis.vectors.dtype
+        key = self.key_for(operator, dtype)
+        path = self.directory / f"{key}.npz"
+        if path.exists():
+            current = self._read(path, key, operator, dtype, warn=False)
+            if current is not None and current["values"].shape[0] >= basis.k:
+                return path  # a valid file with at least as many pairs stays
+        values = np.ascontiguousarray(basis.values, dtype=np.float64)
+        vectors = np.asfortranarray(basis.vectors)
+        mass = np.ascontiguousarray(basis.mass, dtype=np.float64)
+        scalars = np.array([basis.area_unit, basis.dim], dtype=np.float64)
+        meta = np.array(json.dumps({a: b for a, b in basis.meta.items() if a != "cache"}))
+        try:
+            self.directory.mkdir(parents=True, exist_ok=True)
+            with atomic_path(path) as tmp:
+                with open(tmp, "wb") as fh:
+                    np.savez(
+                        fh,
+                        format_version=np.array(FORMAT_VERSION),
+                        key=np.array(key),
+                        values=values,
+                        vectors=vectors,
+                        mass=mass,
+                        scalars=scalars,
+                        meta=meta,
+                        checksum=np.array(_checksum(values, vectors, mass, scalars)),
+                    )
+        except OSError as exc:
+            warnings.warn(
+                f"could not write to the spectral cache {self.directory} ({exc}); the "
+                "eigenbasis was computed but not cached. Set MHW_CACHE_DIR to a writable "
+                "folder, or pass cache=False",
+                CacheWarning,
+                stacklevel=3,
+            )
+            return None
+        log.info("spectral cache stored: %s (k=%d)", path.name, basis.k)
+        return path
+
+    # -- housekeeping ----------------------------------------------------------
+    def entries(self) -> list[CacheEntry]:
+        """The cached eigenbases (files that cannot be read are skipped)."""
+        out = []
+        if not self.directory.is_dir():
+            return out
+        for p in sorted(self.directory.glob("*.npz")):
+            try:
+                with np.load(p, allow_pickle=False) as z:
+                    vec_shape, vec_dtype = _npz_member_header(z, "vectors")
+                out.append(CacheEntry(p, p.stem, vec_shape[0], vec_shape[1], vec_dtype,
+                                      p.stat().st_size))
+            except Exception:
+                continue
+        return out
+
+    def info(self) -> dict:
+        """Folder, number of files and bytes used, and the entries."""
+        entries = self.entries()
+        return {
+            "directory": str(self.directory),
+            "files": len(entries),
+            "bytes": int(sum(e.bytes for e in entries)),
+            "entries": entries,
+        }
+
+    def clear(self) -> int:
+        """Delete every cached eigenbasis (and leftover temporary files); returns the count."""
+        if not self.directory.is_dir():
+            return 0
+        removed = 0
+        for p in list(self.directory.glob("*.npz")) + list(self.directory.glob(".*.tmp.npz")):
+            try:
+                p.unlink()
+                removed += 1
+            except FileNotFoundError:
+                continue
+            except OSError as exc:
+                raise CacheError(f"could not delete {p} ({exc}); check the folder's permissions") from None
+        return removed
+
+
+def _npz_member_header(z, name: str) -> tuple[tuple[int, ...], str]:
+    """Shape and dtype of one npz member, read from its header only."""
+    from numpy.lib import format as npformat
+
+    with z.zip.open(f"{name}.npy") as fh:
+        major, _ = npformat.read_magic(fh)
+        reader = npformat.read_array_header_1_0 if major == 1 else npformat.read_array_header_2_0
+        shape, _, dtype = reader(fh)
+    return shape, str(dtype)
+
+
+def resolve_cache(cache) -> SpectralCache | None:
+    """Turn the ``cache=`` argument of the public functions into a SpectralCache or None."""
+    if cache is False or cache is None:
+        return None
+    if cache is True:
+        return SpectralCache()
+    if isinstance(cache, SpectralCache):
+        return cache
+    if isinstance(cache, (str, os.PathLike)):
+        return SpectralCache(cache)
+    raise TypeError(f"cache must be True, False, a folder path or a SpectralCache, got {cache!r}")

@@ -1,0 +1,361 @@
+"""The eigen-system {λ_k, φ_k} of the Laplace–Beltrami operator (paper Eq. 3–4).
+
+We solve ``S φ = λ M φ`` for the ``k`` smallest pairs. With ``M = diag(m)`` this
+is the standard symmetric problem ``A y = λ y`` for ``A = M^{-1/2} S M^{-1/2}``
+and ``φ = M^{-1/2} y``, which we solve by shift-invert Lanczos (ARPACK) around a
+small negative shift, with one sparse LU factorization of ``A - σI`` reused for
+every solve. Small problems, and ``k`` close to ``n``, go to dense LAPACK.
+
+The eigenvectors are orthonormal in the **mass inner product**:
+``vectors.T @ diag(mass) @ vectors = I`` — *not* in the Euclidean one.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import warnings
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.linalg as la
+import scipy.sparse as sp
+import scipy.sparse.linalg as sla
+
+from mhw.errors import MhwWarning, OperatorError, SolverError
+from mhw.mesh import Mesh
+from mhw.operator import LaplaceBeltrami, laplace_beltrami
+
+__all__ = ["Eigenbasis", "eigenbasis", "solve_eigenproblem"]
+
+log = logging.getLogger("mhw")
+
+#: Below this many vertices the dense solver is used whatever k is.
+DENSE_MAX_N = 1000
+#: Dense solver for k above this fraction of n (when n allows a dense matrix).
+DENSE_K_FRACTION = 0.3
+#: The largest n for which a dense matrix is formed (about 1.2 GB in float64).
+DENSE_LIMIT_N = 12000
+
+
+@dataclass(frozen=True, eq=False)
+class Eigenbasis:
+    """The first ``k`` Laplace–Beltrami eigenpairs of a mesh (Eq. 3).
+
+    Attributes
+    ----------
+    values : ndarray, shape (k,)
+        Eigenvalues λ_0 <= λ_1 <= ..., in normalized units when the operator
+        was normalized (see ``length_unit``).
+    vectors : ndarray, shape (n, k)
+        Eigenfunctions φ_k as columns, M-orthonormal:
+        ``vectors.T @ (mass[:, None] * vectors) = I``.
+    mass : ndarray, shape (n,)
+        The lumped mass defining the inner product ⟨f, g⟩ = Σ m_i f_i g_i.
+    area_unit : float
+        Mean vertex area divided out by the normalization (1.0 if none).
+    dim : int
+        Intrinsic dimension of the mesh (2 surface, 1 curve).
+    key : str
+        The operator's content hash (what the spectral cache is keyed on).
+    meta : dict
+        Operator parameters and solver facts (method, mass, solver, ...).
+    """
+
+    values: np.ndarray
+    vectors: np.ndarray
+    mass: np.ndarray
+    area_unit: float = 1.0
+    dim: int = 2
+    key: str = ""
+    meta: dict = field(default_factory=dict)
+
+    @property
+    def k(self) -> int:
+        return int(self.values.shape[0])
+
+    @property
+    def n(self) -> int:
+        return int(self.vectors.shape[0])
+
+    @property
+    def length_unit(self) -> float:
+        """``area_unit ** (1/dim)``: λ_phys = λ / length_unit², t_phys = t · length_unit²."""
+        return float(self.area_unit ** (1.0 / self.dim))
+
+    @property
+    def physical_values(self) -> np.ndarray:
+        """Eigenvalues in the mesh's own units (1/length²)."""
+        return self.values / self.length_unit**2
+
+    def _check_signal(self, f: np.ndarray, name: str = "f") -> np.ndarray:
+        f = np.asarray(f)
+        if f.ndim not in (1, 2) or f.shape[0] != self.n:
+            raise ValueError(
+                f"{name} must have shape ({self.n},) or ({self.n}, c) to match the basis' "
+                f"{self.n} vertices, got {f.shape}"
+            )
+        return f
+
+    def forward(self, f: np.ndarray) -> np.ndarray:
+        """The manifold harmonic transform f̂(k) = ⟨f, φ_k⟩ (Eq. 4).
+
+        ``f`` has shape (n,) or (n, c); the result has shape (k,) or (k, c).
+        The inner product is the mass one: f̂ = Φᵀ M f.
+        """
+        f = self._check_signal(f)
+        mf = f * (self.mass if f.ndim == 1 else self.mass[:, None])
+        return self.vectors.T @ mf
+
+    def inverse(self, f_hat: np.ndarray) -> np.ndarray:
+        """Synthesis f = Σ_k f̂(k) φ_k (Eq. 4), exact inverse of :meth:`forward` on the span.
+
+        ``f_hat`` has shape (k,) or (k, c); the result (n,) or (n, c).
+        """
+        f_hat = np.asarray(f_hat)
+        if f_hat.shape[0] != self.k:
+            raise ValueError(f"f_hat must have {self.k} rows (one per eigenpair), got {f_hat.shape}")
+        return self.vectors @ f_hat
+
+    def project(self, f: np.ndarray) -> np.ndarray:
+        """The M-orthogonal projection of ``f`` onto the span of the basis."""
+        return self.inverse(self.forward(f))
+
+    def truncate(self, k: int) -> Eigenbasis:
+        """A basis of the first ``k`` pairs (a new object; this one is unchanged)."""
+        if not 1 <= k <= self.k:
+            raise ValueError(f"k must be in 1..{self.k}, got {k}")
+        return Eigenbasis(
+            self.values[:k], self.vectors[:, :k], self.mass, self.area_unit, self.dim,
+            self.key, dict(self.meta),
+        )
+
+    def residuals(self, operator: LaplaceBeltrami) -> np.ndarray:
+        """Backward errors of the pairs, shape (k,).
+
+        For the symmetric form ``A = M^{-1/2} S M^{-1/2}`` and ``y = M^{1/2} φ``
+        (unit length), the residual of pair i is ``‖A y_i − λ_i y_i‖₂ / ‖A‖₁``,
+        with the 1-norm ``‖A‖₁`` (an upper bound of ``‖A‖₂``) as the scale.
+        """
+        phi = np.asarray(self.vectors, dtype=np.float64)
+        sq = np.sqrt(self.mass)[:, None]
+        r = (operator.stiffness @ phi) / sq - phi * sq * self.values[None, :]
+        d = 1.0 / np.sqrt(operator.mass)
+        a = sp.diags(d) @ operator.stiffness @ sp.diags(d)
+        scale = float(abs(a).sum(axis=0).max())
+        return np.linalg.norm(r, axis=0) / scale
+
+    def __repr__(self) -> str:
+        return f"Eigenbasis(n={self.n}, k={self.k}, λ_max={self.values[-1]:.6g}, meta={self.meta})"
+
+
+# -- solver ------------------------------------------------------------------
+
+
+def _progress(desc: str):
+    from tqdm.auto import tqdm
+
+    disable = os.environ.get("MHW_PROGRESS", "1") == "0"
+    return tqdm(desc=desc, unit=" solves", delay=2.0, disable=disable, leave=False)
+
+
+def _fix_signs(y: np.ndarray) -> np.ndarray:
+    """Make the largest-magnitude entry of every column positive (reproducible output)."""
+    idx = np.argmax(np.abs(y), axis=0)
+    s = np.sign(y[idx, np.arange(y.shape[1])])
+    s[s == 0] = 1.0
+    return y * s
+
+
+def _rayleigh_ritz(a: sp.spmatrix, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Orthonormalize the columns of ``y`` and diagonalize ``a`` on their span."""
+    q, _ = la.qr(y, mode="economic", overwrite_a=False, check_finite=False)
+    h = q.T @ (a @ q)
+    w, z = la.eigh((h + h.T) * 0.5, check_finite=False)
+    return w, q @ z
+
+
+def solve_eigenproblem(
+    stiffness: sp.spmatrix,
+    mass: np.ndarray,
+    k: int,
+    *,
+    solver: str = "auto",
+    tol: float = 0.0,
+    maxiter: int | None = None,
+) -> tuple[np.ndarray, np.ndarray, dict]:
+    """The ``k`` smallest pairs of ``S φ = λ diag(mass) φ``.
+
+    Returns ``(values (k,), vectors (n, k) M-orthonormal, info)``; ``info``
+    names the solver used. ``solver`` is "auto", "dense" or "arpack".
+    """
+    n = mass.shape[0]
+    if not 1 <= k <= n:
+        raise ValueError(f"k must be in 1..{n}, got {k}")
+    d = 1.0 / np.sqrt(mass)
+    a = sp.csr_matrix(sp.diags(d) @ stiffness @ sp.diags(d))
+    a = ((a + a.T) * 0.5).tocsc()
+    if solver == "auto":
+        dense = n <= DENSE_MAX_N or k >= n - 1 or (k > DENSE_K_FRACTION * n and n <= DENSE_LIMIT_N)
+        solver = "dense" if dense else "arpack"
+    if solver == "arpack" and k >= n - 1:
+        raise SolverError(f"ARPACK needs k < n - 1 (k={k}, n={n}); use solver='dense'")
+    info: dict = {"solver": solver}
+    if solver == "dense":
+        if n > DENSE_LIMIT_N * 2:
+            raise SolverError(
+                f"a dense eigen-solve on n={n} vertices would need {8 * n * n / 1e9:.1f} GB; "
+                f"ask for fewer pairs (k < {int(DENSE_K_FRACTION * n)}) to use the sparse solver"
+            )
+        w, y = la.eigh(a.toarray(), subset_by_index=[0, k - 1], check_finite=False)
+    elif solver == "arpack":
+        diag_scale = float(np.mean(a.diagonal()))
+        shift = 1e-8 * diag_scale if diag_scale > 0 else 1e-8
+        try:
+            lu = sla.splu(
+                (a + shift * sp.identity(n, format="csc")).tocsc(),
+                permc_spec="MMD_AT_PLUS_A",
+                options={"SymmetricMode": True},
+            )
+        except RuntimeError as exc:
+            raise SolverError(
+                f"the shifted operator could not be factorized ({exc}); the mesh is probably "
+                "degenerate: try mhw.clean_mesh(mesh) or method='robust'"
+            ) from None
+        w = y = None
+        with _progress("eigenbasis") as bar:
+
+            def solve(x):
+                bar.update(1)
+                return lu.solve(np.asarray(x, dtype=np.float64))
+
+            op = sla.LinearOperator((n, n), matvec=solve, dtype=np.float64)
+            attempts = [
+                dict(ncv=None, maxiter=maxiter or max(1000, 10 * k)),
+                dict(ncv=min(n - 1, max(4 * k + 1, 40)), maxiter=(maxiter or 1000) * 5),
+            ]
+            last_error: Exception | None = None
+            for i, opts in enumerate(attempts):
+                try:
+                    w, y = sla.eigsh(a, k, sigma=-shift, which="LM", OPinv=op, tol=tol, **opts)
+                    break
+                except sla.ArpackNoConvergence as exc:
+                    last_error = exc
+                    log.warning("ARPACK did not converge (attempt %d); retrying with ncv=%s",
+                                i + 1, attempts[-1]["ncv"])
+                except sla.ArpackError as exc:
+                    last_error = exc
+                    break
+            info["solves"] = bar.n
+        if w is None:
+            raise SolverError(
+                f"the eigen-solver did not converge for k={k} on n={n} ({last_error}); "
+                "ask for fewer pairs, or check the mesh with mhw.diagnose(mesh) and follow its "
+                "remedy (mhw.clean_mesh, method='robust')"
+            )
+        orth = np.abs(y.T @ y - np.eye(k)).max()
+        if orth > 1e-12:
+            w, y = _rayleigh_ritz(a, y)
+        info["shift"] = -shift
+    else:
+        raise ValueError(f"unknown solver {solver!r}; use 'auto', 'dense' or 'arpack'")
+    order = np.argsort(w, kind="stable")
+    w = np.maximum(w[order], 0.0)
+    y = _fix_signs(y[:, order])
+    if not (np.isfinite(w).all() and np.isfinite(y).all()):
+        raise SolverError("the eigen-solver returned NaN; check the mesh with mhw.diagnose(mesh)")
+    vectors = np.asfortranarray(y * d[:, None])
+    return w, vectors, info
+
+
+def eigenbasis(
+    mesh_or_operator: Mesh | LaplaceBeltrami,
+    k: int,
+    *,
+    method: str = "cotan",
+    mass: str = "voronoi",
+    normalize: bool = True,
+    cache=True,
+    dtype=np.float64,
+    solver: str = "auto",
+) -> Eigenbasis:
+    """The ``k`` smallest Laplace–Beltrami eigenpairs of a mesh (Eq. 3).
+
+    Parameters
+    ----------
+    mesh_or_operator : Mesh or LaplaceBeltrami
+        A mesh (the operator is built with ``method``, ``mass`` and
+        ``normalize``, see :func:`mhw.laplace_beltrami`) or a ready operator.
+    k : int
+        Number of pairs. Above ``n`` it is lowered to ``n`` with a warning.
+    cache : bool, path or SpectralCache
+        ``True`` uses the default spectral cache (``MHW_CACHE_DIR`` or the
+        user cache folder), a path or a :class:`mhw.SpectralCache` uses that
+        folder, ``False`` computes without the cache.
+    dtype : float64 or float32
+        Storage type of the eigenvectors (computed in float64 either way).
+    solver : {"auto", "arpack", "dense"}
+        "auto" uses dense LAPACK for small ``n`` or ``k`` close to ``n``.
+
+    Returns
+    -------
+    Eigenbasis
+        ``values`` (k,) ascending, ``vectors`` (n, k) M-orthonormal.
+
+    Boundaries get the free (Neumann) condition; each connected component
+    contributes one zero eigenvalue.
+
+    Examples
+    --------
+    >>> import numpy as np, mhw
+    >>> basis = mhw.eigenbasis(mhw.shapes.icosphere(2), 9, cache=False)
+    >>> basis.values.shape, basis.vectors.shape
+    ((9,), (162, 9))
+    >>> bool(np.allclose(basis.vectors.T @ (basis.mass[:, None] * basis.vectors), np.eye(9)))
+    True
+    """
+    from mhw.cache import SpectralCache, resolve_cache
+
+    if isinstance(mesh_or_operator, Mesh):
+        op = laplace_beltrami(mesh_or_operator, method=method, mass=mass, normalize=normalize)
+    elif isinstance(mesh_or_operator, LaplaceBeltrami):
+        op = mesh_or_operator
+    else:
+        raise OperatorError(
+            f"eigenbasis expects an mhw.Mesh or mhw.LaplaceBeltrami, got "
+            f"{type(mesh_or_operator).__name__}"
+        )
+    if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or k < 1:
+        raise ValueError(f"k must be a positive integer, got {k!r}")
+    k = int(k)
+    if k > op.n:
+        warnings.warn(
+            f"k={k} is more than the {op.n} vertices; computing all {op.n} pairs",
+            MhwWarning,
+            stacklevel=2,
+        )
+        k = op.n
+    dtype = np.dtype(dtype)
+    if dtype not in (np.dtype(np.float64), np.dtype(np.float32)):
+        raise ValueError(f"dtype must be float64 or float32, got {dtype}")
+
+    store: SpectralCache | None = resolve_cache(cache)
+    meta = {"method": op.method, "mass": op.mass_type, "normalize": op.normalize}
+    if store is not None:
+        hit = store.load(op, k, dtype)
+        if hit is not None:
+            return hit
+    values, vectors, info = solve_eigenproblem(op.stiffness, op.mass, k, solver=solver)
+    meta.update(info)
+    basis = Eigenbasis(
+        values=values,
+        vectors=np.asfortranarray(vectors.astype(dtype, copy=False)),
+        mass=op.mass,
+        area_unit=op.area_unit,
+        dim=op.dim,
+        key=op.key,
+        meta=meta,
+    )
+    if store is not None:
+        store.save(op, basis)
+    return basis

@@ -1,0 +1,55 @@
+"""The exception and warning hierarchy of mhw.
+
+Every error that mhw raises on purpose derives from :class:`MhwError`, and every
+message names the problem and what to do about it.
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "MhwError",
+    "MeshError",
+    "MeshIOError",
+    "OperatorError",
+    "SolverError",
+    "CacheError",
+    "MhwWarning",
+    "CacheWarning",
+    "MeshWarning",
+]
+
+
+class MhwError(Exception):
+    """Root of all errors raised by mhw."""
+
+
+class MeshError(MhwError, ValueError):
+    """The arrays given cannot be a mesh (shape, dtype, NaN, bad indices, ...)."""
+
+
+class MeshIOError(MhwError, OSError):
+    """A mesh file could not be read or written."""
+
+
+class OperatorError(MhwError, ValueError):
+    """The Laplace–Beltrami operator cannot be built on this mesh as asked."""
+
+
+class SolverError(MhwError, RuntimeError):
+    """The eigen-solver failed; the message says which remedy to try."""
+
+
+class CacheError(MhwError, OSError):
+    """The spectral cache cannot be used as asked."""
+
+
+class MhwWarning(UserWarning):
+    """Root of all warnings issued by mhw."""
+
+
+class MeshWarning(MhwWarning):
+    """The mesh is usable but troublesome (non-manifold, several components, ...)."""
+
+
+class CacheWarning(MhwWarning):
+    """A cache file was damaged or the cache folder is unusable; work goes on."""

@@ -1,0 +1,282 @@
+"""The discrete Laplace–Beltrami operator: stiffness S and lumped mass M (paper Eq. 3).
+
+Sign convention: ``stiffness`` is symmetric positive semi-definite (for
+``method="cotan"`` it is the *negated* libigl ``cotmatrix``), so the
+generalized eigenproblem ``S φ = λ M φ`` has ``λ >= 0``, matching the paper's
+``Δφ_k = -λ_k φ_k``. ``M⁻¹ S`` is the discrete ``-Δ``.
+
+Units (Section 6.1): with ``normalize=True`` the mass is divided by the mean
+vertex area, so that a vertex has unit area on average and ``t = 1`` covers
+about a one-ring. ``area_unit`` is the mean vertex area in the mesh's own
+units (mean vertex length for a polyline); with ``L = area_unit ** (1/dim)``
+the physical values are ``λ_phys = λ / L²`` and ``t_phys = t · L²``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+from mhw.errors import MeshWarning, OperatorError
+from mhw.mesh import Mesh
+from mhw.repair import degenerate_faces, nonmanifold_edges
+
+__all__ = ["LaplaceBeltrami", "laplace_beltrami", "METHODS", "MASS_TYPES"]
+
+METHODS = ("cotan", "intrinsic_delaunay", "robust", "polyline")
+MASS_TYPES = ("voronoi", "barycentric")
+
+
+@dataclass(frozen=True, eq=False)
+class LaplaceBeltrami:
+    """A discrete Laplace–Beltrami operator ``(S, M)``.
+
+    Attributes
+    ----------
+    stiffness : scipy.sparse.csr_matrix, shape (n, n)
+        Symmetric positive semi-definite; constants are in its null space.
+    mass : ndarray, shape (n,)
+        Lumped (diagonal) mass, positive; in normalized units when
+        ``normalize=True`` (then ``mass.mean() == 1``).
+    area_unit : float
+        The mean vertex area that was divided out of the mass, in the mesh's
+        units (mean vertex length for a polyline); 1.0 when ``normalize=False``.
+    dim : int
+        Intrinsic dimension (2 surfaces, 1 polylines).
+    method, mass_type, normalize
+        The parameters it was built with.
+    key : str
+        Content hash of the mesh and every parameter (the spectral cache key).
+    """
+
+    stiffness: sp.csr_matrix
+    mass: np.ndarray
+    area_unit: float
+    dim: int
+    method: str
+    mass_type: str
+    normalize: bool
+    key: str
+
+    @property
+    def n(self) -> int:
+        return int(self.mass.shape[0])
+
+    @property
+    def length_unit(self) -> float:
+        """``area_unit ** (1/dim)``: λ_phys = λ / length_unit², t_phys = t · length_unit²."""
+        return float(self.area_unit ** (1.0 / self.dim))
+
+    def apply(self, f: np.ndarray) -> np.ndarray:
+        """``M⁻¹ S f``, the discrete ``-Δ f``; ``f`` is (n,) or (n, c)."""
+        f = np.asarray(f, dtype=np.float64)
+        out = self.stiffness @ f
+        return out / (self.mass if f.ndim == 1 else self.mass[:, None])
+
+    def __repr__(self) -> str:
+        return (
+            f"LaplaceBeltrami(n={self.n}, method={self.method!r}, mass={self.mass_type!r}, "
+            f"normalize={self.normalize}, area_unit={self.area_unit:.6g})"
+        )
+
+
+def _cotan(mesh: Mesh, mass_type: str) -> tuple[sp.spmatrix, np.ndarray]:
+    import igl
+
+    s = -igl.cotmatrix(mesh.vertices, mesh.faces)
+    mtype = igl.MASSMATRIX_TYPE_VORONOI if mass_type == "voronoi" else igl.MASSMATRIX_TYPE_BARYCENTRIC
+    m = igl.massmatrix(mesh.vertices, mesh.faces, mtype).diagonal()
+    return s, m
+
+
+def _intrinsic_delaunay(mesh: Mesh, mass_type: str) -> tuple[sp.spmatrix, np.ndarray]:
+    import igl
+
+    lap, lengths, faces = igl.intrinsic_delaunay_cotmatrix(mesh.vertices, mesh.faces)
+    mtype = igl.MASSMATRIX_TYPE_VORONOI if mass_type == "voronoi" else igl.MASSMATRIX_TYPE_BARYCENTRIC
+    m = igl.massmatrix_intrinsic(lengths, faces, mtype).diagonal()
+    return -lap, m
+
+
+def _robust(mesh: Mesh, mollify_factor: float, n_neighbors: int) -> tuple[sp.spmatrix, np.ndarray]:
+    import robust_laplacian
+
+    if mesh.dim == 0:
+        s, m = robust_laplacian.point_cloud_laplacian(
+            np.array(mesh.vertices), mollify_factor=mollify_factor, n_neighbors=n_neighbors
+        )
+    else:
+        s, m = robust_laplacian.mesh_laplacian(
+            np.array(mesh.vertices), np.array(mesh.faces), mollify_factor=mollify_factor
+        )
+    return s, m.diagonal()
+
+
+def _polyline(mesh: Mesh) -> tuple[sp.spmatrix, np.ndarray]:
+    """Linear finite elements on the edges: w_e = 1/|e|, lumped mass = half the edge lengths."""
+    v, e = mesh.vertices, mesh.faces
+    length = np.linalg.norm(v[e[:, 0]] - v[e[:, 1]], axis=1)
+    n = mesh.n_vertices
+    w = 1.0 / length
+    i, j = e[:, 0], e[:, 1]
+    rows = np.concatenate([i, j, i, j])
+    cols = np.concatenate([j, i, i, j])
+    vals = np.concatenate([-w, -w, w, w])
+    s = sp.coo_matrix((vals, (rows, cols)), shape=(n, n))
+    m = np.bincount(i, length / 2, minlength=n) + np.bincount(j, length / 2, minlength=n)
+    return s, m
+
+
+def _operator_key(mesh: Mesh, params: dict) -> str:
+    h = hashlib.sha256()
+    h.update(b"mhw-operator-v1")
+    h.update(mesh.content_hash().encode())
+    h.update(repr(sorted(params.items())).encode())
+    return h.hexdigest()
+
+
+def laplace_beltrami(
+    mesh: Mesh,
+    method: str = "cotan",
+    mass: str = "voronoi",
+    normalize: bool = True,
+    *,
+    mollify_factor: float = 1e-5,
+    n_neighbors: int = 30,
+) -> LaplaceBeltrami:
+    """Build the Laplace–Beltrami operator ``(S, M)`` of ``mesh`` (Eq. 3).
+
+    Parameters
+    ----------
+    mesh : Mesh
+        A triangle mesh, a polyline (edges) or, for ``method="robust"``, a
+        point cloud.
+    method : {"cotan", "intrinsic_delaunay", "robust", "polyline"}
+        ``"cotan"``: libigl's cotangent matrix and mass matrix.
+        ``"intrinsic_delaunay"``: libigl's cotangent matrix on the intrinsic
+        Delaunay triangulation (non-negative weights) with its intrinsic mass.
+        ``"robust"``: the tufted intrinsic Laplacian of the ``robust-laplacian``
+        package, for non-manifold meshes, degenerate faces and point clouds.
+        ``"polyline"``: linear elements on a curve; chosen automatically for a
+        polyline mesh.
+    mass : {"voronoi", "barycentric"}
+        The lumped mass for "cotan" and "intrinsic_delaunay".
+    normalize : bool
+        Divide the mass by the mean vertex area (Section 6.1; see module doc).
+    mollify_factor, n_neighbors
+        Passed to ``robust-laplacian`` for ``method="robust"``.
+
+    Returns
+    -------
+    LaplaceBeltrami
+        ``stiffness`` (n, n) symmetric PSD, ``mass`` (n,), ``area_unit``.
+
+    Raises
+    ------
+    OperatorError
+        When the operator would not be well defined: unreferenced vertices
+        (zero mass) or degenerate faces; the message names the remedy
+        (``mhw.clean_mesh`` or ``method="robust"``).
+
+    Examples
+    --------
+    >>> import numpy as np, mhw
+    >>> op = mhw.laplace_beltrami(mhw.shapes.icosphere(2))
+    >>> bool(np.allclose(op.stiffness @ np.ones(op.n), 0)), round(float(op.mass.mean()), 12)
+    (True, 1.0)
+    """
+    if not isinstance(mesh, Mesh):
+        raise OperatorError(
+            f"laplace_beltrami expects an mhw.Mesh, got {type(mesh).__name__}; "
+            "wrap arrays with mhw.Mesh(vertices, faces)"
+        )
+    if method not in METHODS:
+        raise OperatorError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
+    if mass not in MASS_TYPES:
+        raise OperatorError(f"unknown mass {mass!r}; choose one of {', '.join(MASS_TYPES)}")
+    if mesh.is_polyline and method != "robust":
+        method = "polyline"
+    if method == "polyline" and not mesh.is_polyline:
+        raise OperatorError("method='polyline' needs a mesh of edges, shape (m, 2)")
+    if mesh.is_point_cloud and method != "robust":
+        raise OperatorError(
+            "a point cloud has no faces; use method='robust' (robust-laplacian's point-cloud Laplacian)"
+        )
+    if mesh.is_polyline and method == "robust":
+        raise OperatorError("method='robust' works on triangles and point clouds, not polylines")
+    if mesh.n_vertices < 2:
+        raise OperatorError("the Laplace–Beltrami operator needs at least two vertices")
+
+    if method in ("cotan", "intrinsic_delaunay", "polyline"):
+        degen = degenerate_faces(mesh)
+        if degen.size:
+            raise OperatorError(
+                f"{degen.size} degenerate faces (zero area or a repeated vertex, first: face "
+                f"{degen[0]}) make the {method} operator undefined; use "
+                "mhw.clean_mesh(mesh) to remove them, or method='robust'"
+            )
+
+    if method == "cotan":
+        s, m = _cotan(mesh, mass)
+    elif method == "intrinsic_delaunay":
+        s, m = _intrinsic_delaunay(mesh, mass)
+    elif method == "robust":
+        s, m = _robust(mesh, mollify_factor, n_neighbors)
+    else:
+        s, m = _polyline(mesh)
+
+    m = np.asarray(m, dtype=np.float64).ravel()
+    if m.shape[0] < mesh.n_vertices:  # libigl sizes M by the largest face index
+        m = np.concatenate([m, np.zeros(mesh.n_vertices - m.shape[0])])
+    if s.shape != (mesh.n_vertices, mesh.n_vertices):
+        s = sp.csr_matrix(s)
+        s.resize((mesh.n_vertices, mesh.n_vertices))
+    s = sp.csr_matrix(s, dtype=np.float64)
+    s = ((s + s.T) * 0.5).tocsr()
+    s.sum_duplicates()
+    s.eliminate_zeros()
+    zero = np.flatnonzero(~(m > 0))
+    if zero.size:
+        raise OperatorError(
+            f"{zero.size} vertices have zero mass (first: vertex {zero[0]}); they are not used "
+            "by any face, so the operator is undefined there. Use mhw.clean_mesh(mesh), which "
+            "removes them and returns the map back to your vertices"
+        )
+    if not (np.isfinite(s.data).all() and np.isfinite(m).all()):
+        raise OperatorError(
+            "the operator has NaN or infinite entries (near-degenerate faces); use "
+            "mhw.clean_mesh(mesh) or method='robust'"
+        )
+    if method in ("cotan", "intrinsic_delaunay") and mesh.dim == 2:
+        bad = nonmanifold_edges(mesh.faces, mesh.n_vertices)
+        if bad.size:
+            warnings.warn(
+                f"the mesh has {len(bad)} non-manifold edges; the {method} "
+                "operator is defined but method='robust' is made for such meshes",
+                MeshWarning,
+                stacklevel=2,
+            )
+
+    dim = 1 if method == "polyline" else 2
+    area_unit = float(m.mean()) if normalize else 1.0
+    if normalize:
+        m = m / area_unit
+        # rescaling lengths by L = area_unit**(1/dim) scales stiffness by L**(dim-2)
+        s = s * (area_unit ** ((2.0 - dim) / dim))
+    params = dict(method=method, mass=mass, normalize=bool(normalize))
+    if method == "robust":
+        params.update(mollify_factor=float(mollify_factor), n_neighbors=int(n_neighbors))
+    return LaplaceBeltrami(
+        stiffness=s.tocsr(),
+        mass=m,
+        area_unit=area_unit,
+        dim=dim,
+        method=method,
+        mass_type=mass,
+        normalize=bool(normalize),
+        key=_operator_key(mesh, params),
+    )

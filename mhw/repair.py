@@ -1,0 +1,306 @@
+"""What is troublesome about a mesh (:func:`diagnose`) and its repair (:func:`clean_mesh`)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.csgraph import connected_components
+
+from mhw.mesh import Mesh
+
+__all__ = ["Diagnosis", "diagnose", "clean_mesh", "degenerate_faces", "vertex_components"]
+
+
+def _edge_lengths_sq(mesh: Mesh) -> np.ndarray:
+    v, f = mesh.vertices, mesh.faces
+    if mesh.dim == 1:
+        return np.sum((v[f[:, 0]] - v[f[:, 1]]) ** 2, axis=1)
+    return np.stack(
+        [np.sum((v[f[:, a]] - v[f[:, b]]) ** 2, axis=1) for a, b in ((1, 2), (2, 0), (0, 1))],
+        axis=1,
+    )
+
+
+def degenerate_faces(mesh: Mesh, rtol: float = 1e-12) -> np.ndarray:
+    """Indices of faces that have (numerically) zero measure.
+
+    A triangle is degenerate when twice its area is below ``rtol`` times the
+    mean squared edge length of the mesh, or when it repeats a vertex; a
+    polyline edge when its length is below ``sqrt(rtol)`` times the mean length.
+    """
+    if mesh.dim == 0 or mesh.n_faces == 0:
+        return np.zeros(0, dtype=np.int64)
+    f = mesh.faces
+    repeated = (f[:, 0] == f[:, 1]) if mesh.dim == 1 else (
+        (f[:, 0] == f[:, 1]) | (f[:, 1] == f[:, 2]) | (f[:, 2] == f[:, 0])
+    )
+    l2 = _edge_lengths_sq(mesh)
+    scale = float(np.mean(l2)) if l2.size else 0.0
+    if mesh.dim == 1:
+        small = l2 <= rtol * scale
+    else:
+        v = mesh.vertices
+        dbl = np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]), axis=1)
+        small = dbl <= rtol * scale
+    return np.flatnonzero(repeated | small)
+
+
+def _adjacency(mesh: Mesh) -> sp.csr_matrix:
+    e = mesh.edges
+    n = mesh.n_vertices
+    ones = np.ones(len(e))
+    a = sp.coo_matrix((ones, (e[:, 0], e[:, 1])), shape=(n, n))
+    return (a + a.T).tocsr()
+
+
+def vertex_components(mesh: Mesh) -> tuple[int, np.ndarray]:
+    """Connected components of the vertices through the faces.
+
+    Returns ``(count, labels)`` with ``labels`` of shape (n,). An unreferenced
+    vertex is a component of its own.
+    """
+    return connected_components(_adjacency(mesh), directed=False)
+
+
+def _duplicate_rows(f: np.ndarray, n: int) -> np.ndarray:
+    """Indices of faces whose vertex set (order ignored) occurs more than once."""
+    srt = np.sort(f, axis=1)
+    key = srt[:, 0]
+    for c in range(1, srt.shape[1]):
+        key = key * n + srt[:, c]  # n**3 < 2**63 for n < 2 million
+    _, inv, counts = np.unique(key, return_inverse=True, return_counts=True)
+    return np.flatnonzero(counts[inv] > 1)
+
+
+def nonmanifold_edges(faces: np.ndarray, n: int) -> np.ndarray:
+    """Undirected edges (sorted rows, shape (e, 2)) shared by more than two triangles."""
+    e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    e = e[e[:, 0] != e[:, 1]]
+    key = np.minimum(e[:, 0], e[:, 1]) * n + np.maximum(e[:, 0], e[:, 1])
+    ukey, count = np.unique(key, return_counts=True)
+    bad = ukey[count > 2]
+    return np.column_stack([bad // n, bad % n])
+
+
+@dataclass(frozen=True)
+class Diagnosis:
+    """What :func:`diagnose` found. Index arrays refer to the input mesh.
+
+    ``problems`` lists what keeps the cotangent operator from being well
+    defined (unreferenced vertices, degenerate faces); ``notes`` lists what is
+    fine for mhw but worth knowing (boundaries, components, non-manifoldness).
+    """
+
+    n_vertices: int
+    n_faces: int
+    dim: int
+    unreferenced_vertices: np.ndarray
+    degenerate_faces: np.ndarray
+    duplicate_faces: np.ndarray
+    nonmanifold_edges: np.ndarray
+    nonmanifold_vertices: np.ndarray
+    n_components: int
+    n_boundary_edges: int
+    n_boundary_loops: int  # connected pieces of the boundary-edge graph
+    inconsistently_oriented_edges: int
+    problems: list[str] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def ok(self) -> bool:
+        """True when nothing stands in the way of the cotangent operator."""
+        return not self.problems
+
+    @property
+    def is_manifold(self) -> bool:
+        return self.nonmanifold_edges.size == 0 and self.nonmanifold_vertices.size == 0
+
+    @property
+    def is_closed(self) -> bool:
+        return self.n_boundary_edges == 0
+
+    def __str__(self) -> str:
+        kind = {2: "triangles", 1: "polyline edges", 0: "points"}[self.dim]
+        lines = [f"{self.n_vertices} vertices, {self.n_faces} {kind}"]
+        lines += [f"problem: {p}" for p in self.problems]
+        lines += [f"note: {n}" for n in self.notes]
+        if self.ok and not self.notes:
+            lines.append("no problems found")
+        return "\n".join(lines)
+
+
+def diagnose(mesh: Mesh) -> Diagnosis:
+    """Report what is troublesome about ``mesh``.
+
+    Checks unreferenced vertices, degenerate faces (zero area or a repeated
+    vertex), duplicate faces, non-manifold edges (more than two faces) and
+    vertices, connected components, boundary edges and loops, and
+    inconsistent orientation. Nothing is modified.
+
+    Examples
+    --------
+    >>> import mhw
+    >>> d = mhw.diagnose(mhw.Mesh([[0, 0, 0], [1, 0, 0], [0, 1, 0], [5, 5, 5]], [[0, 1, 2]]))
+    >>> d.unreferenced_vertices.tolist(), d.n_boundary_loops
+    ([3], 1)
+    """
+    n, f = mesh.n_vertices, mesh.faces
+    referenced = np.zeros(n, dtype=bool)
+    referenced[f.ravel()] = True
+    unref = np.flatnonzero(~referenced) if mesh.dim else np.zeros(0, dtype=np.int64)
+    degen = degenerate_faces(mesh)
+    empty = np.zeros(0, dtype=np.int64)
+
+    dup = empty
+    nm_edges = np.zeros((0, 2), dtype=np.int64)
+    nm_verts = empty
+    n_bnd_edges = 0
+    n_loops = 0
+    bad_orient = 0
+    if mesh.dim == 2 and mesh.n_faces:
+        dup = _duplicate_rows(f, n)
+        directed = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
+        directed = directed[directed[:, 0] != directed[:, 1]]
+        und_key = np.minimum(directed[:, 0], directed[:, 1]) * n + np.maximum(
+            directed[:, 0], directed[:, 1]
+        )
+        ukey, ecount = np.unique(und_key, return_counts=True)
+        uniq = np.column_stack([ukey // n, ukey % n])
+        nm_edges = uniq[ecount > 2]
+        bnd = uniq[ecount == 1]
+        n_bnd_edges = len(bnd)
+        _, dcount = np.unique(directed[:, 0] * n + directed[:, 1], return_counts=True)
+        bad_orient = int(np.sum(dcount > 1))
+        if n_bnd_edges:
+            a = sp.coo_matrix((np.ones(len(bnd)), (bnd[:, 0], bnd[:, 1])), shape=(n, n))
+            _, lab = connected_components(a + a.T, directed=False)
+            n_loops = len(np.unique(lab[np.unique(bnd)]))
+        if not degen.size:
+            import igl
+
+            vm = np.ones(n, dtype=bool)
+            got = np.asarray(igl.is_vertex_manifold(f), dtype=bool)  # sized by max index + 1
+            vm[: got.size] = got
+            nm_verts = np.flatnonzero(~vm & referenced)
+    elif mesh.dim == 1 and mesh.n_faces:
+        dup = _duplicate_rows(f, n)
+        deg = np.bincount(mesh.edges.ravel(), minlength=n)
+        nm_verts = np.flatnonzero(deg > 2)
+        n_bnd_edges = int(np.sum(deg == 1))  # open ends of the curve
+        n_loops = n_bnd_edges // 2
+
+    n_comp, labels = vertex_components(mesh) if mesh.dim else (n, np.arange(n))
+    n_comp_ref = len(np.unique(labels[referenced])) if mesh.dim else n
+
+    problems, notes = [], []
+    if unref.size:
+        problems.append(
+            f"{unref.size} unreferenced vertices (no face uses them; they have no area): "
+            "use mhw.clean_mesh(mesh), which removes them and returns the index map"
+        )
+    if degen.size:
+        problems.append(
+            f"{degen.size} degenerate faces (zero area or a repeated vertex): "
+            "use mhw.clean_mesh(mesh), or method='robust'"
+        )
+    if dup.size:
+        notes.append(f"{dup.size} faces share their vertex set with another face")
+    if nm_edges.size:
+        notes.append(
+            f"{len(nm_edges)} non-manifold edges (more than two faces); the cotangent "
+            "operator is still defined there, method='robust' is made for this case"
+        )
+    if nm_verts.size:
+        notes.append(f"{nm_verts.size} non-manifold vertices")
+    if n_comp_ref > 1:
+        notes.append(f"{n_comp_ref} connected components (one zero eigenvalue each)")
+    if mesh.dim == 2 and n_bnd_edges:
+        notes.append(
+            f"{n_loops} boundary loops ({n_bnd_edges} boundary edges); "
+            "the eigenbasis uses the free (Neumann) condition there"
+        )
+    if mesh.dim == 1 and n_bnd_edges:
+        notes.append(f"{n_bnd_edges} open curve ends (Neumann condition)")
+    if bad_orient:
+        notes.append(f"{bad_orient} edges are traversed twice in the same direction "
+                     "(inconsistent orientation; normals may flip)")
+    if mesh.dim == 0:
+        notes.append("point cloud: only method='robust' builds an operator")
+    return Diagnosis(
+        n_vertices=n,
+        n_faces=mesh.n_faces,
+        dim=mesh.dim,
+        unreferenced_vertices=unref,
+        degenerate_faces=degen,
+        duplicate_faces=dup,
+        nonmanifold_edges=nm_edges,
+        nonmanifold_vertices=nm_verts,
+        n_components=n_comp_ref,
+        n_boundary_edges=n_bnd_edges,
+        n_boundary_loops=n_loops,
+        inconsistently_oriented_edges=bad_orient,
+        problems=problems,
+        notes=notes,
+    )
+
+
+def clean_mesh(mesh: Mesh, *, split_nonmanifold: bool = False) -> tuple[Mesh, np.ndarray]:
+    """Repair ``mesh`` for the cotangent operator.
+
+    Removes degenerate faces (zero area, repeated vertex), duplicate faces (one
+    copy is kept) and then every vertex no face uses. With
+    ``split_nonmanifold=True`` non-manifold edges and vertices are also split
+    with libigl's ``split_nonmanifold`` (which duplicates vertices).
+
+    Returns
+    -------
+    clean : Mesh
+        The repaired mesh.
+    index_map : ndarray of int, shape (clean.n_vertices,)
+        ``index_map[i]`` is the input vertex that clean vertex ``i`` came from,
+        so ``values_on_input[index_map] = values_on_clean`` carries a result back
+        (see :func:`mhw.to_input_vertices`).
+
+    Examples
+    --------
+    >>> import mhw
+    >>> m = mhw.Mesh([[9, 9, 9], [0, 0, 0], [1, 0, 0], [0, 1, 0]], [[1, 2, 3], [1, 1, 2]])
+    >>> clean, index_map = mhw.clean_mesh(m)
+    >>> clean.n_vertices, clean.n_faces, index_map.tolist()
+    (3, 1, [1, 2, 3])
+    """
+    if mesh.dim == 0:
+        return mesh, np.arange(mesh.n_vertices)
+    f = mesh.faces
+    keep = np.ones(len(f), dtype=bool)
+    keep[degenerate_faces(mesh)] = False
+    f = f[keep]
+    if len(f):
+        _, first = np.unique(np.sort(f, axis=1), axis=0, return_index=True)
+        f = f[np.sort(first)]
+    v = mesh.vertices
+    origin = np.arange(mesh.n_vertices)
+    if split_nonmanifold and mesh.dim == 2 and len(f):
+        import igl
+
+        v, f, src = igl.split_nonmanifold(np.array(v), f)
+        origin = np.asarray(src, dtype=np.int64)
+    used = np.zeros(len(v), dtype=bool)
+    used[f.ravel()] = True
+    new_index = np.cumsum(used) - 1
+    clean = Mesh(v[used], new_index[f] if len(f) else np.zeros((0, f.shape[1]), np.int64))
+    return clean, origin[np.flatnonzero(used)]
+
+
+def to_input_vertices(values, index_map: np.ndarray, n_input: int, fill=np.nan) -> np.ndarray:
+    """Carry per-vertex ``values`` of a cleaned mesh back to the input's vertices.
+
+    ``values`` has shape (n_clean, ...) ; the result has shape (n_input, ...),
+    with ``fill`` at input vertices that the clean mesh dropped.
+    """
+    values = np.asarray(values)
+    out = np.full((n_input,) + values.shape[1:], fill, dtype=np.result_type(values, fill))
+    out[index_map] = values
+    return out

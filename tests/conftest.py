@@ -1,0 +1,48 @@
+"""Shared fixtures: the real meshes of ../shared/meshes and a private spectral cache."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+import mhw
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def data_dir() -> Path:
+    """MHW_DATA_DIR, or ../shared/meshes beside the repository."""
+    return Path(os.environ.get("MHW_DATA_DIR", REPO.parent / "shared" / "meshes"))
+
+
+def mesh_path(name: str) -> Path:
+    path = data_dir() / name
+    if not path.is_file():
+        raise FileNotFoundError(
+            f"test mesh {path} not found; set MHW_DATA_DIR to the folder of the shared meshes"
+        )
+    return path
+
+
+@pytest.fixture(autouse=True)
+def private_cache(tmp_path_factory, monkeypatch):
+    """Every test uses its own spectral cache folder, never the user's."""
+    folder = tmp_path_factory.mktemp("cache")
+    monkeypatch.setenv("MHW_CACHE_DIR", str(folder))
+    monkeypatch.setenv("MHW_PROGRESS", "0")
+    return folder
+
+
+@pytest.fixture(scope="session")
+def load():
+    """Load a shared mesh by file name (cached per session)."""
+    store: dict[str, mhw.Mesh] = {}
+
+    def _load(name: str) -> mhw.Mesh:
+        if name not in store:
+            store[name] = mhw.load_mesh(mesh_path(name))
+        return store[name]
+
+    return _load

@@ -1,0 +1,202 @@
+"""The eigenbasis against analytic spectra, dense LAPACK and the paper's Eq. 4."""
+
+import numpy as np
+import pytest
+import scipy.linalg as la
+import scipy.sparse.linalg as sla
+
+import mhw
+from mhw import eigen
+
+
+def _gram_error(basis):
+    g = basis.vectors.T @ (basis.mass[:, None] * basis.vectors)
+    return np.abs(g - np.eye(basis.k)).max()
+
+
+def _sphere_errors(subdivisions, lmax=4):
+    basis = mhw.eigenbasis(mhw.shapes.icosphere(subdivisions), (lmax + 1) ** 2, cache=False)
+    lam = basis.physical_values
+    errs, spreads = [], []
+    for ell in range(1, lmax + 1):
+        block = lam[ell**2 : (ell + 1) ** 2]  # 2l+1 values
+        errs.append(np.abs(block - ell * (ell + 1)).max() / (ell * (ell + 1)))
+        spreads.append(block.max() - block.min())
+    return lam, np.array(errs), np.array(spreads)
+
+
+def test_unit_sphere_spectrum_l_l_plus_1_with_multiplicity_and_convergence():
+    results = {s: _sphere_errors(s) for s in (3, 4, 5)}
+    for lam, _errs, spreads in results.values():
+        assert abs(lam[0]) < 1e-10
+        # multiplicity 2l+1: the blocks are separated by gaps far wider than they are
+        for ell in range(1, 4):
+            gap = lam[(ell + 1) ** 2] - lam[(ell + 1) ** 2 - 1]
+            assert spreads[ell - 1] < 0.05 * gap
+    assert results[5][1].max() < 5e-3
+    # the error shrinks under refinement (second-order: about 4x per subdivision)
+    assert (results[4][1] < results[3][1] / 2.5).all()
+    assert (results[5][1] < results[4][1] / 2.5).all()
+
+
+def test_closed_400_point_circle():
+    n, radius = 400, 1.0
+    basis = mhw.eigenbasis(mhw.shapes.circle(n, radius), 21, cache=False)
+    lam = basis.physical_values
+    length = 2 * np.pi * radius
+    k = np.repeat(np.arange(1, 11), 2)
+    assert abs(lam[0]) < 1e-10
+    # relative error (πk/n)²/3 at most: 2.1e-3 for k = 10
+    assert np.allclose(lam[1:], (2 * np.pi * k / length) ** 2, rtol=2.5e-3)
+    # exact discrete spectrum of the periodic second difference with chord h
+    h = 2 * radius * np.sin(np.pi / n)
+    assert np.allclose(lam[1:], 4 / h**2 * np.sin(np.pi * k / n) ** 2, rtol=1e-10)
+
+
+def test_open_polyline_has_neumann_cosines():
+    n = 201
+    x = np.linspace(0, 2.0, n)
+    segment = mhw.Mesh(np.column_stack([x, 0 * x]), np.column_stack([np.arange(n - 1),
+                                                                     np.arange(1, n)]))
+    lam = mhw.eigenbasis(segment, 6, cache=False).physical_values
+    assert np.allclose(lam[1:], (np.pi * np.arange(1, 6) / 2.0) ** 2, rtol=2e-3)
+
+
+@pytest.mark.parametrize("a, b", [(2.0, 1.0), (1.0, 1.0)])
+def test_flat_rectangle_neumann_spectrum(a, b):
+    ij = [(i, j) for i in range(8) for j in range(8)]
+    exact = np.sort([np.pi**2 * (i**2 / a**2 + j**2 / b**2) for i, j in ij])[:12]
+    errs = []
+    for scale in (1, 2):
+        nx, ny = int(20 * a * scale) + 1, int(20 * b * scale) + 1
+        lam = mhw.eigenbasis(mhw.shapes.rectangle(a, b, nx, ny), 12, cache=False).physical_values
+        assert abs(lam[0]) < 1e-10
+        errs.append(np.abs(lam[1:] - exact[1:]) / exact[1:])
+    assert errs[1].max() < 5e-3
+    assert errs[1].max() < errs[0].max() / 2.5
+
+
+@pytest.mark.parametrize("solver", ["arpack", "dense"])
+def test_agrees_with_dense_generalized_lapack_on_a_real_mesh(load, solver):
+    m = load("woody.obj")  # 694 vertices, one boundary loop
+    op = mhw.laplace_beltrami(m)
+    basis = mhw.eigenbasis(op, 40, cache=False, solver=solver)
+    w, v = la.eigh(op.stiffness.toarray(), np.diag(op.mass), subset_by_index=[0, 39])
+    assert np.allclose(basis.values, w, rtol=1e-9, atol=1e-12)
+    # eigenvectors agree up to sign (the spectrum here is simple)
+    assert np.allclose(np.abs(basis.vectors.T @ (op.mass[:, None] * v)).diagonal(), 1, atol=1e-8)
+    assert _gram_error(basis) < 1e-10
+    assert basis.residuals(op).max() < 1e-10
+
+
+def test_arpack_path_matches_scipy_eigsh_on_a_large_mesh(load):
+    m = load("cheburashka.obj")  # 6669 vertices
+    op = mhw.laplace_beltrami(m)
+    basis = mhw.eigenbasis(op, 60, cache=False)
+    assert basis.meta["solver"] == "arpack"
+    import scipy.sparse as sp
+
+    w = sla.eigsh(op.stiffness.tocsc(), 60, sp.diags(op.mass).tocsc(), sigma=-1e-6,
+                  return_eigenvectors=False)
+    assert np.allclose(basis.values, np.sort(w), rtol=1e-8, atol=1e-12)
+    assert _gram_error(basis) < 1e-10 and basis.residuals(op).max() < 1e-10
+
+
+def test_k_at_or_above_n_uses_the_dense_fallback():
+    m = mhw.shapes.icosphere(0)  # 12 vertices
+    with pytest.warns(mhw.MhwWarning, match="all 12 pairs"):
+        basis = mhw.eigenbasis(m, 50, cache=False)
+    assert basis.k == 12 and basis.meta["solver"] == "dense"
+    op = mhw.laplace_beltrami(m)
+    w = la.eigh(op.stiffness.toarray(), np.diag(op.mass), eigvals_only=True)
+    assert np.allclose(basis.values, w, atol=1e-12)
+    assert _gram_error(basis) < 1e-12
+    f = np.random.default_rng(2).normal(size=12)
+    assert np.allclose(basis.inverse(basis.forward(f)), f)  # complete basis
+
+
+def test_one_zero_eigenvalue_per_component():
+    a = mhw.shapes.icosphere(3)
+    b = mhw.shapes.torus(n_major=40, n_minor=20)
+    c = mhw.shapes.rectangle(1, 1, 15, 15)
+    v = np.vstack([a.vertices, b.vertices + 10, c.vertices - 10])
+    f = np.vstack([a.faces, b.faces + a.n_vertices, c.faces + a.n_vertices + b.n_vertices])
+    basis = mhw.eigenbasis(mhw.Mesh(v, f), 6, cache=False)
+    assert np.sum(basis.values < 1e-9) == 3 and basis.values[3] > 1e-4
+    assert _gram_error(basis) < 1e-10
+
+
+SHARED = ["alligator.obj", "beetle.obj", "cheburashka.obj", "cow.obj", "fandisk.obj",
+          "homer.obj", "nefertiti.obj", "rocker-arm.obj", "spot.obj", "stanford-bunny.obj",
+          "suzanne.obj", "teapot.obj", "woody.obj"]
+
+
+@pytest.mark.parametrize("name", SHARED)
+def test_every_shared_mesh_gets_a_basis_directly_or_by_the_named_remedy(load, name):
+    mesh = load(name)
+    try:
+        with pytest.warns(mhw.MeshWarning) if mhw.diagnose(mesh).nonmanifold_edges.size \
+                else _no_warning():
+            op = mhw.laplace_beltrami(mesh)
+    except mhw.OperatorError as exc:
+        assert "clean_mesh" in str(exc)
+        mesh, _ = mhw.clean_mesh(mesh)
+        op = mhw.laplace_beltrami(mesh)
+    basis = mhw.eigenbasis(op, 100, cache=False)
+    n_comp = mhw.diagnose(mesh).n_components
+    assert np.sum(basis.values < 1e-8) == n_comp
+    assert _gram_error(basis) < 1e-10
+    assert basis.residuals(op).max() < 1e-9
+
+
+class _no_warning:
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return False
+
+
+def test_forward_inverse_and_parseval():
+    basis = mhw.eigenbasis(mhw.shapes.torus(n_major=30, n_minor=15), 40, cache=False)
+    rng = np.random.default_rng(3)
+    fh, gh = rng.normal(size=(40, 2)), rng.normal(size=40)
+    f, g = basis.inverse(fh), basis.inverse(gh)
+    assert np.allclose(basis.forward(f), fh)
+    # Parseval (Theorem 2, Eq. 8): <f, g>_M = sum f̂ ĝ
+    assert np.allclose(f.T @ (basis.mass * g), fh.T @ gh)
+    # forward of the constant: only the first coefficient (the area) is non-zero
+    one = basis.forward(np.ones(basis.n))
+    assert one[0] ** 2 == pytest.approx(basis.mass.sum()) and np.abs(one[1:]).max() < 1e-10
+    with pytest.raises(ValueError, match="shape"):
+        basis.forward(np.ones(3))
+
+
+def test_truncate_and_float32():
+    m = mhw.shapes.icosphere(2)
+    full = mhw.eigenbasis(m, 20, cache=False)
+    small = full.truncate(5)
+    assert small.k == 5 and full.k == 20 and np.array_equal(small.vectors, full.vectors[:, :5])
+    f32 = mhw.eigenbasis(m, 20, cache=False, dtype=np.float32)
+    assert f32.vectors.dtype == np.float32
+    assert np.allclose(f32.values, full.values)
+
+
+@pytest.mark.parametrize("k", [0, -3, 2.5, "10", True])
+def test_bad_k(k):
+    with pytest.raises(ValueError, match="k must"):
+        mhw.eigenbasis(mhw.shapes.icosphere(1), k, cache=False)
+
+
+def test_solver_failure_is_a_clear_error(monkeypatch):
+    def never_converges(*args, **kwargs):
+        raise sla.ArpackNoConvergence("no convergence", np.zeros(0), np.zeros((0, 0)))
+
+    monkeypatch.setattr(eigen.sla, "eigsh", never_converges)
+    with pytest.raises(mhw.SolverError, match="did not converge"):
+        mhw.eigenbasis(mhw.shapes.icosphere(4), 10, cache=False, solver="arpack")
+
+
+def test_bad_input_type():
+    with pytest.raises(mhw.OperatorError, match="Mesh"):
+        mhw.eigenbasis(np.zeros((3, 3)), 3)

@@ -1,0 +1,95 @@
+"""Reading and writing meshes: round trips, bad files, atomic writes."""
+
+import os
+
+import numpy as np
+import pytest
+
+import mhw
+from mhw import io as mio
+
+
+@pytest.mark.parametrize("suffix", [".obj", ".off", ".ply", ".stl", ".vtp", ".vtk"])
+def test_round_trip(tmp_path, suffix):
+    m = mhw.shapes.icosphere(1)
+    path = mhw.save_mesh(tmp_path / f"s{suffix}", m)
+    back = mhw.load_mesh(path)
+    assert back.n_vertices == m.n_vertices and back.n_faces == m.n_faces
+    # same surface: every loaded vertex is one of the written ones (STL may reorder)
+    d = np.linalg.norm(back.vertices[:, None] - m.vertices[None], axis=2).min(axis=1)
+    assert d.max() < 1e-5
+    assert not list(tmp_path.glob(".*tmp*")), "no temporary file is left behind"
+
+
+def test_polyline_round_trip_through_vtp_and_refusal_for_obj(tmp_path):
+    c = mhw.shapes.circle(30)
+    back = mhw.load_mesh(mhw.save_mesh(tmp_path / "c.vtp", c))
+    assert back.is_polyline and back.n_faces == 30
+    with pytest.raises(mhw.MeshIOError, match="vtp"):
+        mhw.save_mesh(tmp_path / "c.obj", c)
+
+
+def test_obj_polygons_are_triangulated(tmp_path):
+    p = tmp_path / "quad.obj"
+    p.write_text("v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 2 0 0\nv 2 1 0\nf 1 2 3 4\nf 2 5 6 3\n")
+    m = mhw.load_mesh(p)
+    assert m.n_faces == 4 and m.dim == 2
+
+
+@pytest.mark.parametrize(
+    "name, content, words",
+    [
+        ("empty.obj", b"", "empty"),
+        ("garbage.obj", bytes(range(256)) * 8, "no vertices"),
+        ("truncated.off", b"OFF\n10 5 0\n0 0 0\n1 0 0\n", "could not read"),
+        ("text.ply", b"hello world\n", "(could not read|no vertices)"),
+        ("mesh.xyz", b"1 2 3\n", "unsupported"),
+    ],
+)
+def test_bad_files_give_mesh_io_error(tmp_path, name, content, words):
+    p = tmp_path / name
+    p.write_bytes(content)
+    with pytest.raises(mhw.MeshIOError, match=words):
+        mhw.load_mesh(p)
+
+
+def test_missing_file(tmp_path):
+    with pytest.raises(mhw.MeshIOError, match="no such file"):
+        mhw.load_mesh(tmp_path / "nothing.obj")
+
+
+def test_face_index_past_the_vertices_is_a_mesh_error(tmp_path):
+    p = tmp_path / "bad.obj"
+    p.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n")
+    with pytest.raises(mhw.MhwError):
+        mhw.load_mesh(p)
+
+
+def test_save_is_atomic_when_the_writer_fails(tmp_path, monkeypatch):
+    target = tmp_path / "keep.obj"
+    target.write_text("precious")
+
+    def broken_writer(path, v, f):
+        with open(path, "w") as fh:
+            fh.write("v 0 0")  # half a file, then the crash
+        raise RuntimeError("disk went away")
+
+    import igl
+
+    monkeypatch.setattr(igl, "write_triangle_mesh", broken_writer)
+    with pytest.raises(mhw.MeshIOError):
+        mhw.save_mesh(target, mhw.shapes.icosphere(0))
+    assert target.read_text() == "precious"
+    assert sorted(os.listdir(tmp_path)) == ["keep.obj"]
+
+
+def test_overwrite_false_protects_existing_files(tmp_path):
+    target = tmp_path / "a.off"
+    target.write_text("precious")
+    with pytest.raises(mhw.MeshIOError, match="exists"):
+        mhw.save_mesh(target, mhw.shapes.icosphere(0), overwrite=False)
+    assert target.read_text() == "precious"
+
+
+def test_formats_listed():
+    assert {".obj", ".off", ".ply", ".stl"} <= set(mio.MESH_FORMATS)
