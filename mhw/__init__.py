@@ -1,7 +1,8 @@
 """mhw: Mexican hat wavelets on manifolds (Hou & Qin, 2012).
 
-The spectral core: meshes, the Laplace–Beltrami operator, its eigenbasis and
-the on-disk spectral cache. See README.md for a tour.
+The spectral core (meshes, the Laplace–Beltrami operator, its eigenbasis and
+the on-disk spectral cache), the spectral kernels of Table 1 and the wavelet
+transforms of Sections 3–5. See README.md for a tour.
 """
 
 from __future__ import annotations
@@ -10,7 +11,7 @@ import logging
 
 from mhw import shapes
 from mhw.cache import SpectralCache, default_cache_dir
-from mhw.eigen import Eigenbasis, eigenbasis, solve_eigenproblem
+from mhw.eigen import Eigenbasis, eigenbasis, eigenvalue_count, solve_eigenproblem
 from mhw.errors import (
     CacheError,
     CacheWarning,
@@ -23,15 +24,65 @@ from mhw.errors import (
     SolverError,
 )
 from mhw.io import load_mesh, save_mesh
+from mhw.kernels import (
+    Kernel,
+    biharmonic,
+    dwt_band,
+    heat,
+    laplace_beltrami_kernel,
+    mexican_hat,
+    spectral_kernel,
+)
 from mhw.mesh import Mesh, from_pyvista, to_pyvista
 from mhw.operator import LaplaceBeltrami, laplace_beltrami
 from mhw.repair import Diagnosis, clean_mesh, diagnose, to_input_vertices
+from mhw.transforms import (
+    CWTResult,
+    DWTResult,
+    convolve,
+    cwt,
+    cwt_scales,
+    dwt,
+    geometric_scales,
+    icwt,
+    icwt_error,
+    idwt,
+    kernel_diagonal,
+    kernel_matrix,
+    kernel_rows,
+    required_k,
+    truncation_bound,
+    truncation_curve,
+)
 
 __version__ = "0.1.0"
 
 logging.getLogger("mhw").addHandler(logging.NullHandler())
 
 __all__ = [
+    "CWTResult",
+    "DWTResult",
+    "Kernel",
+    "biharmonic",
+    "convolve",
+    "cwt",
+    "cwt_scales",
+    "dwt",
+    "dwt_band",
+    "geometric_scales",
+    "heat",
+    "icwt",
+    "icwt_error",
+    "idwt",
+    "kernel_diagonal",
+    "kernel_matrix",
+    "kernel_rows",
+    "laplace_beltrami_kernel",
+    "mexican_hat",
+    "required_k",
+    "spectral_kernel",
+    "truncation_bound",
+    "truncation_curve",
     "CacheError",
     "CacheWarning",
     "Diagnosis",
@@ -50,6 +101,7 @@ __all__ = [
     "default_cache_dir",
     "diagnose",
     "eigenbasis",
+    "eigenvalue_count",
     "from_pyvista",
     "laplace_beltrami",
     "load_mesh",

@@ -21,12 +21,13 @@ import numpy as np
 import scipy.linalg as la
 import scipy.sparse as sp
 import scipy.sparse.linalg as sla
+from scipy.sparse.csgraph import connected_components
 
 from mhw.errors import MhwWarning, OperatorError, SolverError
 from mhw.mesh import Mesh
 from mhw.operator import LaplaceBeltrami, laplace_beltrami
 
-__all__ = ["Eigenbasis", "eigenbasis", "solve_eigenproblem"]
+__all__ = ["Eigenbasis", "eigenbasis", "eigenvalue_count", "solve_eigenproblem"]
 
 log = logging.getLogger("mhw")
 
@@ -261,11 +262,43 @@ def solve_eigenproblem(
         raise ValueError(f"unknown solver {solver!r}; use 'auto', 'dense' or 'arpack'")
     order = np.argsort(w, kind="stable")
     w = np.maximum(w[order], 0.0)
+    # one exact zero per connected component (the constants on it): snap the
+    # round-off (~1e-16) so that ψ̂(0) = 0 holds exactly, as in Section 4.2.2
+    n_comp = connected_components(a, directed=False)[0]
+    scale = float(abs(a).sum(axis=0).max())
+    z = min(n_comp, k)
+    if z and w[z - 1] <= 1e-10 * scale:
+        w[:z] = 0.0
     y = _fix_signs(y[:, order])
     if not (np.isfinite(w).all() and np.isfinite(y).all()):
         raise SolverError("the eigen-solver returned NaN; check the mesh with mhw.diagnose(mesh)")
     vectors = np.asfortranarray(y * d[:, None])
     return w, vectors, info
+
+
+def eigenvalue_count(operator: LaplaceBeltrami, lam: float) -> int:
+    """How many eigenvalues of ``S φ = λ M φ`` lie below ``lam`` (no eigen-solve).
+
+    Sylvester's law of inertia: the count equals the number of negative
+    pivots of an LDLᵀ factorization of ``S − lam·M``, which we read off a
+    sparse LU with symmetric ordering and diagonal pivots.
+    """
+    if lam <= 0:
+        return 0
+    a = (operator.stiffness - lam * sp.diags(operator.mass)).tocsc()
+    try:
+        lu = sla.splu(a, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                      options={"SymmetricMode": True})
+    except RuntimeError as exc:  # lam is (numerically) an eigenvalue: nudge it
+        a = (operator.stiffness - lam * (1 + 1e-9) * sp.diags(operator.mass)).tocsc()
+        try:
+            lu = sla.splu(a, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                          options={"SymmetricMode": True})
+        except RuntimeError:
+            raise SolverError(f"could not count eigenvalues below {lam} ({exc})") from None
+    if not np.array_equal(lu.perm_r, lu.perm_c):  # pragma: no cover - symmetric pivots expected
+        raise SolverError("the inertia count needs symmetric pivoting; it was not possible here")
+    return int(np.sum(lu.U.diagonal() < 0))
 
 
 def eigenbasis(

@@ -200,3 +200,11 @@ def test_solver_failure_is_a_clear_error(monkeypatch):
 def test_bad_input_type():
     with pytest.raises(mhw.OperatorError, match="Mesh"):
         mhw.eigenbasis(np.zeros((3, 3)), 3)
+
+
+def test_eigenvalue_count_by_inertia_matches_the_spectrum(load):
+    op = mhw.laplace_beltrami(load("spot.obj"))
+    basis = mhw.eigenbasis(op, 80, cache=False)
+    for lam in (1e-6, 0.05, 0.2, float(basis.values[60]) * 1.0001, float(basis.values[-1]) * 0.999):
+        assert mhw.eigenvalue_count(op, lam) == int(np.sum(basis.values < lam))
+    assert mhw.eigenvalue_count(op, 0.0) == 0

@@ -1,0 +1,502 @@
+"""Bivariate kernels, convolution and the MHW transforms (paper Sections 3–5).
+
+Every function here is a pure function of an :class:`~mhw.Eigenbasis` and
+arrays. Shapes: signals ``f`` are (n,) or (n, c); many scales come first, so a
+transform at T scales is (T, n) or (T, n, c).
+
+The inner product is the mass one, ⟨f, g⟩ = Σ_i m_i f_i g_i, so a convolution
+is ``(θ * f)(x) = Σ_y θ(x, y) m_y f(y)`` (Eq. 5).
+
+Truncation (Fig. 5, Theorem 5). With K eigenpairs a kernel g is applied exactly
+to the part of f inside the basis; the dropped pairs would have added
+``Σ_{k≥K} g(λ_k) f̂(k) φ_k``, whose M-norm is at most
+``sup_{λ≥λ_K} |g(λ)| · ‖f − P_K f‖_M`` (Parseval). The transforms report this
+bound (``truncation_bound``) and warn when it exceeds ``warn_tol`` times
+``sup |g| · ‖f‖_M``.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from mhw.eigen import Eigenbasis
+from mhw.errors import MhwWarning
+from mhw.kernels import Kernel, heat, mexican_hat
+
+__all__ = [
+    "kernel_rows",
+    "kernel_diagonal",
+    "kernel_matrix",
+    "convolve",
+    "truncation_bound",
+    "required_k",
+    "CWTResult",
+    "cwt",
+    "icwt",
+    "cwt_scales",
+    "icwt_error",
+    "DWTResult",
+    "dwt",
+    "idwt",
+    "geometric_scales",
+    "truncation_curve",
+]
+
+#: Default relative truncation level above which the transforms warn.
+WARN_TOL = 1e-2
+
+
+# -- helpers -------------------------------------------------------------------
+
+
+def _check_basis(basis) -> Eigenbasis:
+    if not isinstance(basis, Eigenbasis):
+        raise TypeError(f"expected an mhw.Eigenbasis, got {type(basis).__name__}")
+    return basis
+
+
+def _check_kernel(kernel) -> Kernel:
+    if not isinstance(kernel, Kernel):
+        raise TypeError(
+            f"expected an mhw kernel (mhw.heat(t), mhw.mexican_hat(t), ...), got {type(kernel).__name__}"
+        )
+    return kernel
+
+
+def _signal(basis: Eigenbasis, f) -> np.ndarray:
+    f = np.asarray(f, dtype=np.float64)
+    if f.ndim not in (1, 2) or f.shape[0] != basis.n:
+        raise ValueError(f"f must have shape ({basis.n},) or ({basis.n}, c), got {f.shape}")
+    if not np.isfinite(f).all():
+        raise ValueError("f has NaN or infinite values")
+    return f
+
+
+def _mnorm(basis: Eigenbasis, f: np.ndarray) -> np.ndarray:
+    """M-norm of f per channel: () for (n,), (c,) for (n, c)."""
+    m = basis.mass if f.ndim == 1 else basis.mass[:, None]
+    return np.sqrt(np.sum(m * f * f, axis=0))
+
+
+def _zero_modes(basis: Eigenbasis) -> np.ndarray:
+    """Indices of the (numerically) zero eigenvalues: one per connected component."""
+    scale = max(float(basis.values[-1]), np.finfo(float).tiny)
+    return np.flatnonzero(basis.values <= 1e-9 * scale)
+
+
+def _lambda_tail(basis: Eigenbasis) -> float:
+    """The smallest eigenvalue the basis does *not* hold is at least λ_{K-1}."""
+    return float(basis.values[-1])
+
+
+def _complete(basis: Eigenbasis) -> bool:
+    return basis.k >= basis.n
+
+
+def truncation_bound(basis: Eigenbasis, kernel: Kernel, f=None) -> np.ndarray:
+    """What the dropped pairs could add to ``kernel`` applied to ``f`` (Theorem 5).
+
+    Returns ``sup_{λ ≥ λ_K} |g(λ)| · ‖f − P_K f‖_M`` (an M-norm bound, per
+    scale and channel: shape (T,) or (T, c), or () / (c,) for a single scale).
+    Without ``f``, the factor ‖f − P_K f‖_M is left out (a bound per unit of
+    out-of-basis energy). Zero for a complete basis.
+    """
+    basis, kernel = _check_basis(basis), _check_kernel(kernel)
+    bound = _scale_bound(basis, kernel, None if f is None else _signal(basis, f))
+    return bound[0] if kernel.single else bound
+
+
+def _scale_bound(basis: Eigenbasis, kernel: Kernel, f: np.ndarray | None) -> np.ndarray:
+    """The truncation bound with the scale axis always present: (T,) or (T, c)."""
+    tail = np.atleast_1d(np.asarray(kernel.sup(_lambda_tail(basis)), dtype=np.float64))
+    if _complete(basis):
+        tail = np.zeros_like(tail)
+    if f is None:
+        return tail
+    return np.multiply.outer(tail, _mnorm(basis, f - basis.project(f)))
+
+
+def _warn_truncation(basis: Eigenbasis, kernel: Kernel, f: np.ndarray, warn_tol: float | None):
+    """Warn about scales where the truncation bound is large; return the bound (as
+    :func:`truncation_bound` shapes it)."""
+    bound = _scale_bound(basis, kernel, f)
+    if warn_tol is not None and not _complete(basis):
+        peak = np.atleast_1d(np.asarray(kernel.sup(0.0), dtype=np.float64))
+        scale = np.multiply.outer(peak, _mnorm(basis, f))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            rel = np.where(scale > 0, bound / scale, 0.0)
+        rel_t = rel.reshape(rel.shape[0], -1).max(axis=1)  # worst channel per scale
+        bad = np.flatnonzero(rel_t > warn_tol)
+        if bad.size:
+            t = kernel.scales[bad[0]] if kernel.scales is not None else float("nan")
+            warnings.warn(
+                f"{kernel.name}: at t={t:.4g} the {basis.n - basis.k} eigenpairs left out of "
+                f"the K={basis.k} basis may change the result by up to {rel_t[bad].max():.2g} "
+                "of its scale; use larger t or more pairs (mhw.required_k gives K for a t and "
+                "a tolerance)",
+                MhwWarning,
+                stacklevel=3,
+            )
+    return bound[0] if kernel.single else bound
+
+
+# -- bivariate kernels in space (Eq. 6) -----------------------------------------
+
+
+def kernel_rows(basis: Eigenbasis, kernel: Kernel, centers) -> np.ndarray:
+    """θ(x, ·) for the centre vertices x (Eq. 6): θ(x, y) = Σ_k g(λ_k) φ_k(x) φ_k(y).
+
+    ``centers`` is an int or a sequence of C vertex indices. Returns (C, n)
+    for a single-scale kernel ((n,) for an int centre), (T, C, n) for T scales.
+    These are the wavelets of the paper's Figs. 1–3.
+    """
+    basis, kernel = _check_basis(basis), _check_kernel(kernel)
+    c = np.asarray(centers)
+    scalar = c.ndim == 0
+    c = np.atleast_1d(c).astype(np.int64, copy=False)
+    if c.size and (c.min() < -basis.n or c.max() >= basis.n):
+        raise IndexError(f"centre vertices must be in 0..{basis.n - 1}, got {c}")
+    g = kernel(basis.values)  # (k,) or (T, k)
+    phi_c = np.asarray(basis.vectors[c], dtype=np.float64)  # (C, k)
+    if g.ndim == 1:
+        out = (phi_c * g) @ basis.vectors.T
+        return out[0] if scalar else out
+    out = np.einsum("ck,tk,nk->tcn", phi_c, g, basis.vectors, optimize=True)
+    return out[:, 0] if scalar else out
+
+
+def kernel_diagonal(basis: Eigenbasis, kernel: Kernel) -> np.ndarray:
+    """θ(x, x) = Σ_k g(λ_k) φ_k(x)² for every vertex (Fig. 4): (n,) or (T, n)."""
+    basis, kernel = _check_basis(basis), _check_kernel(kernel)
+    g = kernel(basis.values)
+    sq = np.asarray(basis.vectors, dtype=np.float64) ** 2  # (n, k)
+    return sq @ g if g.ndim == 1 else g @ sq.T
+
+
+def kernel_matrix(basis: Eigenbasis, kernel: Kernel) -> np.ndarray:
+    """The full θ(x, y) as an (n, n) matrix (single-scale kernels; O(K n²) memory and time)."""
+    basis, kernel = _check_basis(basis), _check_kernel(kernel)
+    g = kernel(basis.values)
+    if g.ndim != 1:
+        raise ValueError("kernel_matrix takes a single-scale kernel; index it: kernel[i]")
+    phi = np.asarray(basis.vectors, dtype=np.float64)
+    return (phi * g) @ phi.T
+
+
+# -- convolution (Eq. 5, Theorem 1) ---------------------------------------------
+
+
+def convolve(basis: Eigenbasis, kernel: Kernel, f, method: str = "spectral",
+             warn_tol: float | None = WARN_TOL) -> np.ndarray:
+    """The convolution θ(x, y) * f(x) = ⟨θ(x, ·), f⟩ (Eq. 5).
+
+    ``method="spectral"`` (default): Φ (g(λ) ⊙ Φᵀ M f) by the convolution
+    theorem (Theorem 1; Eq. 21), O(K n) per scale and channel.
+    ``method="spatial"``: builds θ(x, y) (Eq. 6) and integrates against f with
+    the mass, O(K n²): the reference route of Eq. 19 (and Fig. 6).
+
+    ``f`` is (n,) or (n, c); the result is (n[, c]) for a single-scale kernel,
+    (T, n[, c]) for T scales. Both methods agree to round-off. Warns when the
+    truncation bound (see :func:`truncation_bound`) exceeds ``warn_tol``.
+    """
+    basis, kernel = _check_basis(basis), _check_kernel(kernel)
+    f = _signal(basis, f)
+    _warn_truncation(basis, kernel, f, warn_tol)
+    g = kernel(basis.values)
+    if method == "spectral":
+        f_hat = basis.forward(f)  # (k[, c])
+        if g.ndim == 1:
+            return basis.inverse(g.reshape(g.shape + (1,) * (f.ndim - 1)) * f_hat)
+        return _synthesize(basis, g, f_hat)
+    if method == "spatial":
+        mf = f * (basis.mass if f.ndim == 1 else basis.mass[:, None])
+        phi = np.asarray(basis.vectors, dtype=np.float64)
+        gs = g[None] if g.ndim == 1 else g
+        out = np.stack([((phi * gi) @ phi.T) @ mf for gi in gs])
+        return out[0] if g.ndim == 1 else out
+    raise ValueError(f"unknown method {method!r}; use 'spectral' or 'spatial'")
+
+
+def _synthesize(basis: Eigenbasis, g: np.ndarray, f_hat: np.ndarray) -> np.ndarray:
+    """Φ (g_t ⊙ f̂) for all T scales in one matrix product: (T, n[, c])."""
+    t, k = g.shape
+    if f_hat.ndim == 1:
+        return (g * f_hat[None, :]) @ basis.vectors.T
+    c = f_hat.shape[1]
+    coeff = g[:, :, None] * f_hat[None, :, :]  # (T, k, c)
+    out = basis.vectors @ coeff.transpose(1, 0, 2).reshape(k, t * c)  # (n, T*c)
+    return out.reshape(basis.n, t, c).transpose(1, 0, 2)
+
+
+# -- truncation control ----------------------------------------------------------
+
+
+def required_k(mesh_or_operator, t: float, tol: float = 1e-3, *, order: int | float = 0) -> int:
+    """How many eigenpairs make what the dropped pairs can add at scale ``t`` below ``tol``.
+
+    The dropped pairs change a kernel applied at scale t by at most
+    ``sup_{λ≥λ_K} |g(λ)|`` relative to the kernel's peak (:func:`truncation_bound`).
+    For the heat kernel (``order=0``) that is e^{−λ_K t} ≤ tol, i.e.
+    λ_K ≥ λ* = ln(1/tol)/t; for the p-th order MHW (``order=p``) λ* is found by
+    bisection. K is one more than the number of eigenvalues below λ*.
+
+    ``mesh_or_operator``: a Mesh (the default operator is built) or a
+    LaplaceBeltrami — then the count is exact, by Sylvester's inertia of
+    S − λ* M (:func:`mhw.eigenvalue_count`, one sparse factorization, no
+    eigen-solve); or a number of vertices n — then Weyl's law for a
+    normalized surface (area n), N(λ) ≈ n λ / 4π, with a 25 % margin.
+    ``t`` is in the operator's units (normalized by default).
+    """
+    from mhw.eigen import eigenvalue_count
+    from mhw.mesh import Mesh
+    from mhw.operator import LaplaceBeltrami, laplace_beltrami
+
+    if not (t > 0 and 0 < tol < 1):
+        raise ValueError("need t > 0 and 0 < tol < 1")
+    if order == 0:
+        lam_needed = math.log(1.0 / tol) / t
+    else:
+        kern = mexican_hat(t, order)
+        peak = float(kern.sup(0.0))
+        lo, hi = order / t, order / t
+        while float(kern.sup(hi)) > tol * peak:
+            hi *= 2.0
+        for _ in range(60):  # bisection on the decreasing tail sup
+            mid = 0.5 * (lo + hi)
+            if float(kern.sup(mid)) > tol * peak:
+                lo = mid
+            else:
+                hi = mid
+        lam_needed = hi
+    if isinstance(mesh_or_operator, (Mesh, LaplaceBeltrami)):
+        op = mesh_or_operator if isinstance(mesh_or_operator, LaplaceBeltrami) else \
+            laplace_beltrami(mesh_or_operator)
+        return int(min(op.n, eigenvalue_count(op, lam_needed) + 1))
+    n = int(mesh_or_operator)
+    return int(min(n, math.ceil(1.25 * n * lam_needed / (4 * math.pi)) + 1))
+
+
+def truncation_curve(basis: Eigenbasis, kernel: Kernel, fractions) -> np.ndarray:
+    """Relative error of θ(x, x) with a fraction of the eigenfunctions (the paper's Fig. 5).
+
+    ``basis`` should be complete (or as large as the reference you trust).
+    For each fraction q, the diagonal from the first ⌈q·K⌉ pairs is compared
+    with the one from all K pairs: ``‖d_q − d‖∞ / ‖d‖∞``. Returns
+    (len(fractions),) for a single-scale kernel, (T, len(fractions)) else.
+    """
+    basis, kernel = _check_basis(basis), _check_kernel(kernel)
+    ref = kernel_diagonal(basis, kernel)
+    errs = []
+    for q in np.atleast_1d(fractions):
+        kq = max(1, min(basis.k, int(math.ceil(float(q) * basis.k - 1e-9))))
+        d = kernel_diagonal(basis.truncate(kq), kernel)
+        errs.append(np.abs(d - ref).max(axis=-1) / np.abs(ref).max(axis=-1))
+    return np.stack(errs, axis=-1)
+
+
+# -- CWT (Theorem 6, Eqs. 19–21) -------------------------------------------------
+
+
+@dataclass(frozen=True)
+class CWTResult:
+    """A continuous wavelet transform W_f(x, t) (Eq. 19).
+
+    Attributes
+    ----------
+    coefficients : ndarray, (T, n) or (T, n, c)
+        ``coefficients[i]`` = W_f(·, scales[i]).
+    scales : ndarray, (T,)
+    residual : ndarray, (n,) or (n, c)
+        R_f = f̂(0) φ₀ (Eq. 20): the projection on the zero eigenvalues (one
+        constant per connected component).
+    order : float
+        The order p of the wavelet λᵖ e^{−λt} (1: the MHW).
+    truncation_bound : ndarray, (T,) or (T, c)
+        M-norm bound of what the eigenpairs outside the basis could add.
+    """
+
+    coefficients: np.ndarray
+    scales: np.ndarray
+    residual: np.ndarray
+    order: float = 1.0
+    truncation_bound: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+    def __len__(self) -> int:
+        return int(self.scales.shape[0])
+
+
+def cwt(basis: Eigenbasis, f, scales, *, order: int | float = 1,
+        warn_tol: float | None = WARN_TOL) -> CWTResult:
+    """The continuous MHW transform W_f(x, t) = ψ_t * f at the given scales (Eqs. 19, 21).
+
+    All scales are computed with two matrix products: f̂ = Φᵀ M f, then
+    Φ (ψ̂_t ⊙ f̂) for every t at once. ``order`` selects the p-th order wavelet
+    (Eq. 12; 2 is the biharmonic one).
+
+    Returns a :class:`CWTResult` with ``coefficients`` (T, n[, c]).
+    """
+    basis = _check_basis(basis)
+    f = _signal(basis, f)
+    ts = np.atleast_1d(np.asarray(scales, dtype=np.float64))
+    if ts.ndim != 1 or not (ts > 0).all() or not np.isfinite(ts).all():
+        raise ValueError("scales must be a 1-D sequence of positive numbers")
+    kernel = mexican_hat(ts, order)
+    bound = _warn_truncation(basis, kernel, f, warn_tol)
+    f_hat = basis.forward(f)
+    coefficients = _synthesize(basis, kernel(basis.values), f_hat)
+    z = _zero_modes(basis)
+    residual = basis.vectors[:, z] @ f_hat[z]
+    return CWTResult(coefficients, ts, residual, float(order), np.asarray(bound))
+
+
+def _log_quadrature_weights(scales: np.ndarray) -> np.ndarray:
+    """Trapezoid weights in ln t for ∫ W dt = ∫ W t d(ln t) on sorted scales."""
+    u = np.log(scales)
+    w = np.zeros_like(u)
+    if u.size > 1:
+        du = np.diff(u)
+        w[:-1] += du / 2
+        w[1:] += du / 2
+    return w * scales
+
+
+def icwt_error(scales, values) -> np.ndarray:
+    """The quadrature factor error |c(λ) − 1| of :func:`icwt` for eigenvalues ``values``.
+
+    The inverse CWT (Eq. 20) by quadrature multiplies the k-th Fourier
+    coefficient by c(λ_k) = Σ_i w_i λ_k e^{−λ_k t_i} instead of 1 (λ_k > 0),
+    so ‖icwt − (f − R)‖_M ≤ max_k |c(λ_k) − 1| · ‖f − R‖_M on the basis.
+    """
+    ts = np.sort(np.asarray(scales, dtype=np.float64))
+    lam = np.asarray(values, dtype=np.float64)
+    w = _log_quadrature_weights(ts)
+    c = (w[:, None] * lam[None, :] * np.exp(-np.outer(ts, lam))).sum(axis=0)
+    return np.abs(c - 1.0)
+
+
+def icwt(result: CWTResult) -> np.ndarray:
+    """Inverse CWT (Eq. 20): f = ∫₀^∞ W_f(x, t) dt + R_f, by quadrature in ln t.
+
+    Exact up to the quadrature: see :func:`icwt_error` for the error of a given
+    set of scales and :func:`cwt_scales` for scales that meet a tolerance.
+    Only the first-order wavelet (the MHW) integrates to the identity.
+    """
+    if result.order != 1:
+        raise ValueError("the inverse CWT of Eq. 20 holds for the first-order MHW (order=1)")
+    order = np.argsort(result.scales)
+    ts = result.scales[order]
+    w = _log_quadrature_weights(ts)
+    coeff = result.coefficients[order]
+    return np.tensordot(w, coeff, axes=(0, 0)) + result.residual
+
+
+def cwt_scales(basis: Eigenbasis, tol: float = 1e-3, *, per_octave: int | None = None) -> np.ndarray:
+    """Log-spaced scales whose inverse CWT reconstructs the basis' span to ``tol``.
+
+    Chooses t_min, t_max and the spacing so that max |c(λ_k) − 1| ≤ tol for
+    every non-zero eigenvalue of the basis (see :func:`icwt_error`), i.e. the
+    relative M-norm error of icwt(cwt(f)) on the span is at most ``tol``.
+    """
+    basis = _check_basis(basis)
+    lam = basis.values[basis.values > basis.values[-1] * 1e-9]
+    if lam.size == 0:
+        raise ValueError("the basis has no non-zero eigenvalue")
+    lo, hi = float(lam[0]), float(lam[-1])
+    t_min = tol / (4 * hi)
+    t_max = math.log(4.0 / tol) / lo
+    octaves = math.log2(t_max / t_min)
+    steps = [per_octave] if per_octave else [2, 3, 4, 6, 8, 12, 16, 24, 32]
+    for s in steps:
+        ts = np.geomspace(t_min, t_max, int(math.ceil(octaves * s)) + 1)
+        if icwt_error(ts, lam).max() <= tol:
+            return ts
+    return ts
+
+
+# -- DWT (Theorem 7, Eqs. 22–26) -------------------------------------------------
+
+
+def geometric_scales(first: float = 10.0, ratio: float = 4.0, levels: int = 4) -> np.ndarray:
+    """t_1 … t_J = first · ratio^j, j = 0 … levels−1 (Section 5; Fig. 9 uses 10, 40, 160, 640)."""
+    if not (first > 0 and ratio > 1 and levels >= 1):
+        raise ValueError("need first > 0, ratio > 1 and levels >= 1")
+    return first * ratio ** np.arange(levels, dtype=np.float64)
+
+
+@dataclass(frozen=True)
+class DWTResult:
+    """A discrete MHW transform (Theorem 7).
+
+    Attributes
+    ----------
+    details : ndarray, (J, n) or (J, n, c)
+        ``details[j]`` = W_f(·, t_{j+1}) = (h_{t_j} − h_{t_{j+1}}) * f, with
+        t_0 = 0; ``details[0]`` = f − h_{t_1} * f holds all the high
+        frequencies, including the part outside the basis.
+    residual : ndarray, (n,) or (n, c)
+        R = h_{t_J} * f (Eq. 24).
+    scales : ndarray, (J,)
+        t_1 … t_J.
+    truncation_bound : ndarray, (J,) or (J, c)
+        M-norm bound of the error of each band caused by the truncated basis
+        (band 0 and the residual share the bound of h_{t_1}).
+    """
+
+    details: np.ndarray
+    residual: np.ndarray
+    scales: np.ndarray
+    truncation_bound: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+    def __len__(self) -> int:
+        return int(self.scales.shape[0])
+
+
+def dwt(basis: Eigenbasis, f, scales=None, *, warn_tol: float | None = WARN_TOL) -> DWTResult:
+    """The discrete MHW transform (Eqs. 22–23, 25) with t_0 = 0 < t_1 < … < t_J.
+
+    ``scales`` are t_1 … t_J (default :func:`geometric_scales`). The bands are
+    W(·, t_j) = (h_{t_{j−1}} − h_{t_j}) * f; the first, f − h_{t_1} * f, is formed
+    in space, so that :func:`idwt` without gains returns f to round-off even
+    for the part of f that the basis cannot represent.
+    """
+    basis = _check_basis(basis)
+    f = _signal(basis, f)
+    ts = geometric_scales() if scales is None else np.atleast_1d(np.asarray(scales, dtype=np.float64))
+    if ts.ndim != 1 or not (ts > 0).all() or not np.isfinite(ts).all():
+        raise ValueError("scales must be a 1-D sequence of positive numbers t_1 … t_J")
+    if (np.diff(ts) <= 0).any():
+        raise ValueError("scales must increase: t_1 < t_2 < … < t_J")
+    kern = heat(ts)
+    heat_bound = _warn_truncation(basis, kern, f, warn_tol)  # per scale t_j
+    smooth = convolve(basis, kern, f, warn_tol=None)  # h_{t_j} * f, (J, n[, c])
+    details = np.empty((ts.size,) + f.shape)
+    details[0] = f - smooth[0]
+    details[1:] = smooth[:-1] - smooth[1:]
+    band_bound = np.array(heat_bound, copy=True)
+    band_bound[1:] = heat_bound[:-1] + heat_bound[1:]
+    return DWTResult(details, smooth[-1], ts, band_bound)
+
+
+def idwt(result: DWTResult, gains=None) -> np.ndarray:
+    """Inverse DWT: Σ_j Γ_j W(·, t_j) + R (Eq. 24; Eq. 26 with gains).
+
+    ``gains``: None (lossless reconstruction), J scalars (a global filter per
+    band), or a (J, n) array (a space–frequency filter Γ(x, t_j), Eq. 26).
+    """
+    d = result.details
+    if gains is None:
+        return d.sum(axis=0) + result.residual
+    g = np.asarray(gains, dtype=np.float64)
+    j, n = d.shape[0], d.shape[1]
+    if g.shape == (j,):
+        g = g.reshape((j,) + (1,) * (d.ndim - 1))
+    elif g.shape == (j, n):
+        g = g.reshape((j, n) + (1,) * (d.ndim - 2))
+    else:
+        raise ValueError(f"gains must have shape ({j},) or ({j}, {n}), got {g.shape}")
+    return (g * d).sum(axis=0) + result.residual
+
