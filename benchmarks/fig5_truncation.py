@@ -12,8 +12,6 @@ from __future__ import annotations
 
 import argparse
 
-import numpy as np
-
 import mhw
 from mhw._files import atomic_write_text
 

@@ -9,8 +9,9 @@ from __future__ import annotations
 
 import logging
 
-from mhw import shapes
+from mhw import pipeline, shapes
 from mhw.cache import SpectralCache, default_cache_dir
+from mhw.curvature import mean_curvature, vertex_normals
 from mhw.eigen import Eigenbasis, eigenbasis, eigenvalue_count, solve_eigenproblem
 from mhw.errors import (
     CacheError,
@@ -23,6 +24,7 @@ from mhw.errors import (
     OperatorError,
     SolverError,
 )
+from mhw.features import Features, detect_features, repeatability
 from mhw.io import load_mesh, save_mesh
 from mhw.kernels import (
     Kernel,
@@ -35,7 +37,19 @@ from mhw.kernels import (
 )
 from mhw.mesh import Mesh, from_pyvista, to_pyvista
 from mhw.operator import LaplaceBeltrami, laplace_beltrami
+from mhw.pipeline import decompose, filter, keypoints
+from mhw.processing import (
+    band_magnitudes,
+    eigenfunction_ramp,
+    enhance_mesh,
+    exaggerate_band,
+    filter_mesh,
+    residual_shapes,
+    smooth_mesh,
+    space_frequency_filter,
+)
 from mhw.repair import Diagnosis, clean_mesh, diagnose, to_input_vertices
+from mhw.signatures import heat_kernel_signature, mhw_signature
 from mhw.transforms import (
     CWTResult,
     DWTResult,
@@ -60,6 +74,25 @@ __version__ = "0.1.0"
 logging.getLogger("mhw").addHandler(logging.NullHandler())
 
 __all__ = [
+    "Features",
+    "band_magnitudes",
+    "decompose",
+    "detect_features",
+    "eigenfunction_ramp",
+    "enhance_mesh",
+    "exaggerate_band",
+    "filter",
+    "filter_mesh",
+    "heat_kernel_signature",
+    "keypoints",
+    "mean_curvature",
+    "mhw_signature",
+    "pipeline",
+    "repeatability",
+    "residual_shapes",
+    "smooth_mesh",
+    "space_frequency_filter",
+    "vertex_normals",
     "CWTResult",
     "DWTResult",
     "Kernel",

@@ -46,3 +46,9 @@ def load():
         return store[name]
 
     return _load
+
+
+@pytest.fixture(scope="session")
+def session_cache(tmp_path_factory):
+    """A spectral cache shared by the tests of one session (for bases several tests use)."""
+    return mhw.SpectralCache(tmp_path_factory.mktemp("session-cache"))

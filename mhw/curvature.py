@@ -1,0 +1,62 @@
+"""Mean curvature from the CWT of the vertex coordinates (paper Section 6.2, Fig. 7).
+
+As t → 0⁺ the MHW tends to the Laplace–Beltrami operator (Eq. 18), and for the
+embedding v of a surface −Δv = 2H n. So half the norm of W_v(x, t), signed by
+the vertex normal, tends to the mean curvature H.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mhw.eigen import Eigenbasis
+from mhw.errors import MeshError
+from mhw.mesh import Mesh
+from mhw.transforms import WARN_TOL, cwt
+
+__all__ = ["mean_curvature", "vertex_normals"]
+
+
+def vertex_normals(mesh: Mesh) -> np.ndarray:
+    """Unit area-weighted vertex normals (n, 3) from libigl (zero rows where undefined)."""
+    import igl
+
+    if mesh.dim != 2:
+        raise MeshError("vertex normals need a triangle mesh")
+    n = igl.per_vertex_normals(mesh.vertices, mesh.faces,
+                               igl.PER_VERTEX_NORMALS_WEIGHTING_TYPE_AREA)
+    n = np.nan_to_num(np.asarray(n, dtype=np.float64))
+    if n.shape[0] < mesh.n_vertices:
+        n = np.vstack([n, np.zeros((mesh.n_vertices - n.shape[0], 3))])
+    return n
+
+
+def mean_curvature(basis: Eigenbasis, mesh: Mesh, t, *, signed: bool = True,
+                   warn_tol: float | None = WARN_TOL) -> np.ndarray:
+    """Mean curvature H from the MHW transform of the coordinates at scale(s) ``t``.
+
+    H(x, t) = ±‖W_v(x, t)‖ / 2 in physical units (1/length of the mesh's
+    coordinates), whatever the normalization of the basis; the sign is that of
+    W_v · n for libigl's area-weighted vertex normals (positive on a sphere
+    with outward normals). As t → 0⁺ this tends to H (a smaller t needs more
+    eigenpairs: see :func:`mhw.required_k`). For a polyline the result is the
+    unsigned curvature κ = ‖W_v‖.
+
+    ``t`` (normalized units when the basis is normalized) is a number — result
+    (n,) — or a sequence of T scales — result (T, n).
+    """
+    if mesh.n_vertices != basis.n:
+        raise MeshError(f"the mesh has {mesh.n_vertices} vertices, the basis {basis.n}")
+    ts = np.atleast_1d(np.asarray(t, dtype=np.float64))
+    w = cwt(basis, mesh.vertices, ts, warn_tol=warn_tol).coefficients  # (T, n, 3)
+    unit2 = basis.length_unit**2  # normalized λ = λ_phys · L²
+    norm = np.linalg.norm(w, axis=2) / unit2
+    if mesh.dim == 2:
+        h = norm / 2.0
+        if signed:
+            sign = np.sign(np.einsum("tnc,nc->tn", w, vertex_normals(mesh)))
+            sign[sign == 0] = 1.0
+            h = h * sign
+    else:
+        h = norm
+    return h[0] if np.ndim(t) == 0 else h

@@ -1,0 +1,224 @@
+"""Multi-scale feature detection with the MHW (paper Section 6.2, Fig. 8).
+
+Features are local extrema of the wavelet response over space (a vertex and its
+one-ring) and scale (the adjacent scales), as in SIFT, kept when the response
+exceeds σ = mean(‖W_t‖), the paper's threshold.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+from mhw._files import atomic_write_text
+from mhw.eigen import Eigenbasis
+from mhw.errors import MeshError
+from mhw.mesh import Mesh
+from mhw.transforms import WARN_TOL, cwt
+
+__all__ = ["Features", "detect_features", "default_feature_scales", "repeatability"]
+
+
+@dataclass(frozen=True)
+class Features:
+    """Detected features, strongest first.
+
+    Attributes (all of length N)
+    ----------------------------
+    vertex : int ndarray (N,)
+        Vertex index of each feature.
+    scale : float ndarray (N,)
+        The scale t at which it was found (the paper draws it as the ball size).
+    scale_index : int ndarray (N,)
+        Index of that scale in ``scales``.
+    response : float ndarray (N,)
+        The wavelet response there: ‖W_v(x, t)‖ for the coordinates, W(x, t)
+        for a scalar signal.
+    strength : float ndarray (N,)
+        The scale-normalized response that was compared across scales and
+        ranks the features (see ``normalize`` in :func:`detect_features`).
+    position : float ndarray (N, 3)
+        Vertex positions.
+    scales : float ndarray (T,)
+        All scales searched.
+    threshold : float ndarray (T,)
+        The threshold used at each scale.
+    """
+
+    vertex: np.ndarray
+    scale: np.ndarray
+    scale_index: np.ndarray
+    response: np.ndarray
+    strength: np.ndarray
+    position: np.ndarray
+    scales: np.ndarray
+    threshold: np.ndarray
+
+    def __len__(self) -> int:
+        return int(self.vertex.shape[0])
+
+    def as_set(self) -> set[tuple[int, int]]:
+        """{(vertex, scale_index)}: what two detections must share to be identical."""
+        return set(zip(self.vertex.tolist(), self.scale_index.tolist(), strict=True))
+
+    def to_csv(self, path: str | os.PathLike, *, overwrite: bool = True) -> None:
+        """Write ``vertex, scale, response, strength, x, y, z`` rows atomically."""
+        lines = ["vertex,scale,response,strength,x,y,z"]
+        for v, t, r, g, p in zip(self.vertex, self.scale, self.response, self.strength,
+                                 self.position, strict=True):
+            lines.append(f"{v},{t:.10g},{r:.10g},{g:.10g},{p[0]:.10g},{p[1]:.10g},{p[2]:.10g}")
+        atomic_write_text(path, "\n".join(lines) + "\n", overwrite=overwrite)
+
+    def __repr__(self) -> str:
+        return f"Features({len(self)} features over {self.scales.size} scales)"
+
+
+def default_feature_scales(basis: Eigenbasis, levels: int = 5, ratio: float = 2.0,
+                           tol: float = WARN_TOL) -> np.ndarray:
+    """Geometric scales starting at the smallest t the basis resolves to ``tol``.
+
+    t_min = ln(1/tol) / λ_K, so that e^{−λ_K t_min} = tol, then ``levels`` scales
+    with the given ``ratio``.
+    """
+    t_min = math.log(1.0 / tol) / float(basis.values[-1]) if basis.k < basis.n else 1.0
+    return t_min * ratio ** np.arange(levels, dtype=np.float64)
+
+
+def _neighbour_max(adj: sp.csr_matrix, values: np.ndarray) -> np.ndarray:
+    """max over each vertex's neighbours of ``values`` (T, n) → (T, n); −inf without neighbours."""
+    out = np.full(values.shape, -np.inf)
+    has = np.diff(adj.indptr) > 0
+    starts = adj.indptr[:-1][has]
+    gathered = values[:, adj.indices]
+    out[:, has] = np.maximum.reduceat(gathered, starts, axis=1)
+    return out
+
+
+def _adjacency(mesh: Mesh) -> sp.csr_matrix:
+    e = mesh.edges
+    n = mesh.n_vertices
+    a = sp.coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(n, n))
+    a = (a + a.T).tocsr()
+    a.sort_indices()
+    return a
+
+
+def _maxima(r: np.ndarray, adj: sp.csr_matrix) -> np.ndarray:
+    """Boolean (T, n): strict maxima of r over the vertex, its ring and the adjacent scales."""
+    ring = _neighbour_max(adj, r)
+    is_max = r > ring
+    nb = np.maximum(r, ring)  # max over closed ring at each scale
+    lower = np.full_like(r, -np.inf)
+    upper = np.full_like(r, -np.inf)
+    lower[1:] = nb[:-1]
+    upper[:-1] = nb[1:]
+    return is_max & (r > lower) & (r > upper)
+
+
+def detect_features(basis: Eigenbasis, mesh: Mesh, scales=None, signal=None,
+                    threshold="mean", *, top: int | None = None, normalize: str | None = "mean",
+                    warn_tol: float | None = WARN_TOL) -> Features:
+    """Local extrema of the MHW transform over space and scale (Section 6.2).
+
+    Parameters
+    ----------
+    basis, mesh
+        The eigenbasis and the mesh it belongs to.
+    scales : sequence of T floats, optional
+        Default :func:`default_feature_scales` (five octaves from the smallest
+        scale the basis resolves).
+    signal : (n,) or (n, c) array, optional
+        Default: the vertex coordinates, with response ‖W_v(x, t)‖. A scalar
+        signal gives signed W: maxima and minima both count (response |W|).
+    threshold : "mean", float or None
+        "mean": keep |response| > σ_t = mean(|response at t|) (the paper's rule);
+        a float: an absolute level on the response; None: keep all extrema.
+    top : int, optional
+        Keep only the ``top`` strongest after thresholding.
+    normalize : "mean", "t" or None
+        How responses are made comparable across scales before the scale-space
+        extremum test and the ranking. "mean" (default): divide each scale by
+        its σ_t = mean(|response|), so that the strength is the contrast
+        against the paper's threshold; "t": multiply by t (t·ψ̂_t has the same
+        peak at every t, as in scale-normalized SIFT); None: raw responses.
+        The threshold itself is applied to the raw response at each scale.
+
+    Returns
+    -------
+    Features
+        Strongest first. Invariant to rigid motion, uniform scale (with a
+        normalized basis), translation and renumbering.
+    """
+    if mesh.n_vertices != basis.n:
+        raise MeshError(f"the mesh has {mesh.n_vertices} vertices, the basis {basis.n}")
+    ts = default_feature_scales(basis) if scales is None else \
+        np.atleast_1d(np.asarray(scales, dtype=np.float64))
+    if (np.diff(ts) <= 0).any():
+        raise ValueError("scales must increase")
+    f = mesh.vertices if signal is None else np.asarray(signal, dtype=np.float64)
+    w = cwt(basis, f, ts, warn_tol=warn_tol).coefficients  # (T, n[, c])
+    vector = w.ndim == 3
+    raw = np.linalg.norm(w, axis=2) if vector else w
+    mag = np.abs(raw)
+    if normalize == "mean":
+        sigma = mag.mean(axis=1)
+        r = raw / np.where(sigma > 0, sigma, 1.0)[:, None]
+    elif normalize == "t":
+        r = raw * ts[:, None]
+    elif normalize is None:
+        r = raw
+    else:
+        raise ValueError(f"unknown normalize {normalize!r}; use 'mean', 't' or None")
+    adj = _adjacency(mesh)
+    candidates = _maxima(r, adj) if vector else (_maxima(r, adj) | _maxima(-r, adj))
+    if isinstance(threshold, str):
+        if threshold != "mean":
+            raise ValueError(f"unknown threshold {threshold!r}; use 'mean', a number or None")
+        level = mag.mean(axis=1)
+    elif threshold is None:
+        level = np.full(ts.size, -np.inf)
+    else:
+        level = np.full(ts.size, float(threshold))
+    keep = candidates & (mag > level[:, None])
+    ti, vi = np.nonzero(keep)
+    strength = r[ti, vi]
+    order = np.lexsort((vi, ti, -np.abs(strength)))  # strongest first, ties by scale, vertex
+    if top is not None:
+        order = order[: int(top)]
+    ti, vi = ti[order], vi[order]
+    return Features(
+        vertex=vi.astype(np.int64),
+        scale=ts[ti],
+        scale_index=ti.astype(np.int64),
+        response=raw[ti, vi],
+        strength=r[ti, vi],
+        position=np.array(mesh.vertices[vi]),
+        scales=ts,
+        threshold=level,
+    )
+
+
+def repeatability(mesh: Mesh, reference, detected, radius: float) -> float:
+    """The SHREC'10/'11 repeatability of a feature detector.
+
+    ``reference`` are the feature vertices found on the reference shape
+    ``mesh``; ``detected`` are the vertices found on the transformed shape,
+    already mapped to ``mesh``'s vertices by the ground-truth correspondence.
+    A reference feature is repeated when a detected feature lies within
+    geodesic distance ``radius`` of it (libigl's exact geodesics on ``mesh``).
+    Returns the fraction of repeated reference features (1.0 for none).
+    """
+    import igl
+
+    ref = np.unique(np.asarray(reference, dtype=np.int64))
+    det = np.unique(np.asarray(detected, dtype=np.int64))
+    if ref.size == 0:
+        return 1.0
+    if det.size == 0:
+        return 0.0
+    d = igl.exact_geodesic(np.array(mesh.vertices), np.array(mesh.faces), VS=det, VT=ref)
+    return float(np.mean(np.asarray(d) <= radius))

@@ -1,0 +1,127 @@
+"""One call from a mesh (or a file) to a result: decomposition, filtering, keypoints.
+
+Each function gets its eigenbasis from the spectral cache, chooses K from the
+scales with the truncation control of :func:`mhw.required_k` (unless ``k`` is
+given), and returns its result together with the basis it used. The CLI and
+the viewer call these.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import warnings
+
+import numpy as np
+
+from mhw.eigen import Eigenbasis, eigenbasis
+from mhw.errors import MhwWarning
+from mhw.features import Features, default_feature_scales, detect_features
+from mhw.io import load_mesh
+from mhw.mesh import Mesh
+from mhw.operator import LaplaceBeltrami, laplace_beltrami
+from mhw.processing import enhance_gains, exaggerate_gains, smooth_gains
+from mhw.transforms import WARN_TOL, DWTResult, dwt, geometric_scales, idwt, required_k
+
+__all__ = ["basis_for", "decompose", "filter", "keypoints", "DEFAULT_K", "MAX_K"]
+
+log = logging.getLogger("mhw")
+
+#: K when no scale fixes it (the paper uses K = 300 in all its experiments).
+DEFAULT_K = 300
+#: The most eigenpairs a pipeline picks by itself; pass ``k`` to go beyond.
+MAX_K = 2000
+
+
+def _as_mesh(mesh_or_path) -> Mesh:
+    if isinstance(mesh_or_path, Mesh):
+        return mesh_or_path
+    if isinstance(mesh_or_path, (str, os.PathLike)):
+        return load_mesh(mesh_or_path)
+    raise TypeError(f"expected an mhw.Mesh or a file path, got {type(mesh_or_path).__name__}")
+
+
+def basis_for(mesh: Mesh, *, t_min: float | None = None, k: int | None = None,
+              tol: float = WARN_TOL, method: str = "cotan", cache=True) -> tuple[Eigenbasis, LaplaceBeltrami]:
+    """The eigenbasis a pipeline uses: ``k`` pairs if given, else enough for ``t_min``.
+
+    With ``t_min``, K = :func:`mhw.required_k` (exact eigenvalue count) for a
+    truncation level ``tol`` at the smallest scale, capped at :data:`MAX_K`
+    (with a warning); without either, :data:`DEFAULT_K`.
+    """
+    op = laplace_beltrami(mesh, method=method)
+    if k is None:
+        if t_min is None:
+            k = DEFAULT_K
+        else:
+            k = max(required_k(op, float(t_min), tol), min(50, op.n))
+            if k > MAX_K:
+                warnings.warn(
+                    f"t={t_min:g} would need K={k} eigenpairs for tolerance {tol:g}; using "
+                    f"K={MAX_K} (pass k=... to use more, or choose a larger smallest scale)",
+                    MhwWarning, stacklevel=3)
+                k = MAX_K
+    k = int(min(k, op.n))
+    log.info("pipeline: K=%d eigenpairs for n=%d", k, op.n)
+    return eigenbasis(op, k, cache=cache), op
+
+
+def decompose(mesh, scales=None, *, k: int | None = None, tol: float = WARN_TOL,
+              method: str = "cotan", cache=True, signal=None) -> tuple[DWTResult, Eigenbasis]:
+    """The DWT of the coordinates (or ``signal``) at ``scales`` (default 10, 40, 160, 640).
+
+    Returns ``(DWTResult, basis)``; the residual is the residual shape R_{t_J}
+    and ``details[j]`` the band W(·, t_{j+1}) (Fig. 9).
+    """
+    m = _as_mesh(mesh)
+    ts = geometric_scales() if scales is None else np.atleast_1d(np.asarray(scales, dtype=float))
+    basis, _ = basis_for(m, t_min=float(ts.min()), k=k, tol=tol, method=method, cache=cache)
+    f = m.vertices if signal is None else signal
+    return dwt(basis, f, ts, warn_tol=tol), basis
+
+
+def filter(mesh, gains=None, scales=None, *, smooth: float | None = None,
+           enhance: float | None = None, exaggerate: tuple[int, float] | None = None,
+           k: int | None = None, tol: float = WARN_TOL, method: str = "cotan",
+           cache=True) -> tuple[Mesh, Eigenbasis]:
+    """Filter a mesh's geometry band by band (Eqs. 24, 26; Figs. 10–11).
+
+    Give the gains directly (J numbers or a (J, n) array), or one preset:
+    ``smooth=amount``, ``enhance=amount``, ``exaggerate=(band, factor)``.
+    Returns ``(filtered Mesh, basis)``.
+    """
+    m = _as_mesh(mesh)
+    ts = geometric_scales() if scales is None else np.atleast_1d(np.asarray(scales, dtype=float))
+    presets = [p for p in (smooth, enhance, exaggerate) if p is not None]
+    if len(presets) + (gains is not None) > 1:
+        raise ValueError("give either gains or one of smooth=, enhance=, exaggerate=")
+    j = ts.size
+    if smooth is not None:
+        gains = smooth_gains(j, smooth)
+    elif enhance is not None:
+        gains = enhance_gains(j, enhance)
+    elif exaggerate is not None:
+        gains = exaggerate_gains(j, int(exaggerate[0]), float(exaggerate[1]))
+    basis, _ = basis_for(m, t_min=float(ts.min()), k=k, tol=tol, method=method, cache=cache)
+    res = dwt(basis, m.vertices, ts, warn_tol=tol)
+    return m.with_vertices(idwt(res, gains)), basis
+
+
+def keypoints(mesh, scales=None, *, k: int | None = None, threshold="mean", top: int | None = None,
+              tol: float = WARN_TOL, method: str = "cotan", cache=True,
+              signal=None) -> tuple[Features, Eigenbasis]:
+    """Multi-scale MHW keypoints (Section 6.2, Fig. 8). Returns ``(Features, basis)``.
+
+    Without ``scales``, K defaults to :data:`DEFAULT_K` and the scales to
+    :func:`mhw.features.default_feature_scales` of that basis; with scales, K
+    comes from the smallest one.
+    """
+    m = _as_mesh(mesh)
+    if scales is None:
+        basis, _ = basis_for(m, k=k, tol=tol, method=method, cache=cache)
+        ts = default_feature_scales(basis, tol=tol)
+    else:
+        ts = np.atleast_1d(np.asarray(scales, dtype=float))
+        basis, _ = basis_for(m, t_min=float(ts.min()), k=k, tol=tol, method=method, cache=cache)
+    feats = detect_features(basis, m, ts, signal=signal, threshold=threshold, top=top, warn_tol=tol)
+    return feats, basis

@@ -1,0 +1,151 @@
+"""Spectral geometry processing with the DWT (paper Section 6.3, Figs. 9–11).
+
+The coordinates v are decomposed into detail bands W_v(x, t_j) and a residual
+shape R = h_{t_J} * v (Eq. 24); a filter scales each band by a gain Γ_j — one
+number per band for a global filter (Fig. 10, as in Vallet & Lévy 2008), or one
+value per vertex and band for a space–frequency filter (Eq. 26, Fig. 11).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mhw.eigen import Eigenbasis
+from mhw.errors import MeshError
+from mhw.kernels import heat
+from mhw.mesh import Mesh
+from mhw.transforms import WARN_TOL, DWTResult, convolve, dwt, geometric_scales, idwt
+
+__all__ = [
+    "residual_shapes",
+    "band_magnitudes",
+    "filter_mesh",
+    "smooth_gains",
+    "enhance_gains",
+    "exaggerate_gains",
+    "smooth_mesh",
+    "enhance_mesh",
+    "exaggerate_band",
+    "eigenfunction_ramp",
+    "space_frequency_filter",
+]
+
+
+def _check(basis: Eigenbasis, mesh: Mesh) -> None:
+    if mesh.n_vertices != basis.n:
+        raise MeshError(f"the mesh has {mesh.n_vertices} vertices, the basis {basis.n}")
+
+
+def residual_shapes(basis: Eigenbasis, mesh: Mesh, scales, *,
+                    warn_tol: float | None = WARN_TOL) -> list[Mesh]:
+    """The residual shapes R_t = h_t * v at each scale (Fig. 9, top); t = 0 gives the input.
+
+    Returns one :class:`Mesh` per scale (same faces).
+    """
+    _check(basis, mesh)
+    ts = np.atleast_1d(np.asarray(scales, dtype=np.float64))
+    out = []
+    positive = ts[ts > 0]
+    smooth = convolve(basis, heat(positive), mesh.vertices, warn_tol=warn_tol) if positive.size else []
+    i = 0
+    for t in ts:
+        if t == 0:
+            out.append(mesh)
+        else:
+            out.append(mesh.with_vertices(smooth[i]))
+            i += 1
+    return out
+
+
+def band_magnitudes(result: DWTResult) -> np.ndarray:
+    """‖W_v(x, t_j)‖ per band and vertex (Fig. 9, bottom): (J, n)."""
+    d = result.details
+    return np.linalg.norm(d, axis=2) if d.ndim == 3 else np.abs(d)
+
+
+def filter_mesh(basis: Eigenbasis, mesh: Mesh, scales=None, gains=None, *,
+                warn_tol: float | None = WARN_TOL) -> Mesh:
+    """Filter the geometry: v' = Σ_j Γ_j W_v(·, t_j) + R (Eqs. 24, 26).
+
+    ``scales``: t_1 … t_J (default :func:`mhw.geometric_scales`); ``gains``:
+    None or J ones (the input back, to round-off), J numbers (a global filter)
+    or a (J, n) array (a space–frequency filter). Returns a new Mesh with the
+    same faces.
+    """
+    _check(basis, mesh)
+    res = dwt(basis, mesh.vertices, scales, warn_tol=warn_tol)
+    return mesh.with_vertices(idwt(res, gains))
+
+
+def smooth_gains(levels: int, amount: float = 1.0) -> np.ndarray:
+    """Low-pass gains max(0, 1 − amount·(1 − j/J)) for the bands j = 0 (finest) … J−1.
+
+    With ``amount=1`` the finest band is removed (gain 0) and band j keeps
+    j/J of itself; ``amount=0`` leaves the shape unchanged.
+    """
+    j = np.arange(levels, dtype=np.float64)
+    return np.clip(1.0 - amount * (1.0 - j / levels), 0.0, None)
+
+
+def enhance_gains(levels: int, amount: float = 1.0) -> np.ndarray:
+    """High-boost gains: 1 + amount·(1 − j/J), largest on the finest band."""
+    j = np.arange(levels, dtype=np.float64)
+    return 1.0 + amount * (1.0 - j / levels)
+
+
+def exaggerate_gains(levels: int, band: int, factor: float = 2.0) -> np.ndarray:
+    """Gains 1 except ``factor`` on one band (band exaggeration)."""
+    if not 0 <= band < levels:
+        raise ValueError(f"band must be in 0..{levels - 1}")
+    g = np.ones(levels)
+    g[band] = factor
+    return g
+
+
+def _levels(scales) -> tuple[np.ndarray, int]:
+    ts = geometric_scales() if scales is None else np.atleast_1d(np.asarray(scales, dtype=float))
+    return ts, ts.size
+
+
+def smooth_mesh(basis: Eigenbasis, mesh: Mesh, scales=None, amount: float = 1.0, **kw) -> Mesh:
+    """Global smoothing (Fig. 10, right): :func:`filter_mesh` with :func:`smooth_gains`."""
+    ts, j = _levels(scales)
+    return filter_mesh(basis, mesh, ts, smooth_gains(j, amount), **kw)
+
+
+def enhance_mesh(basis: Eigenbasis, mesh: Mesh, scales=None, amount: float = 1.0, **kw) -> Mesh:
+    """Global enhancement (Fig. 10, middle): :func:`filter_mesh` with :func:`enhance_gains`."""
+    ts, j = _levels(scales)
+    return filter_mesh(basis, mesh, ts, enhance_gains(j, amount), **kw)
+
+
+def exaggerate_band(basis: Eigenbasis, mesh: Mesh, band: int, factor: float = 2.0,
+                    scales=None, **kw) -> Mesh:
+    """Band exaggeration: one band scaled by ``factor``, the others kept."""
+    ts, j = _levels(scales)
+    return filter_mesh(basis, mesh, ts, exaggerate_gains(j, band, factor), **kw)
+
+
+def eigenfunction_ramp(basis: Eigenbasis, k: int, low: float = 0.5, high: float = 2.0) -> np.ndarray:
+    """The linear filter along an eigenfunction of Eq. 27, shape (n,).
+
+    Γ(x) = (high − low)(φ_k(x) − min φ_k)/(max φ_k − min φ_k) + low; the paper's
+    values are low = 0.5, high = 2.0 (1.5·(…) + 0.5): smoothing where φ_k is
+    small, enhancement where it is large.
+    """
+    if not 0 <= k < basis.k:
+        raise ValueError(f"k must be in 0..{basis.k - 1}")
+    phi = np.asarray(basis.vectors[:, k], dtype=np.float64)
+    span = phi.max() - phi.min()
+    if span <= 1e-9 * np.abs(phi).max():
+        raise ValueError(f"φ_{k} is constant; choose k >= 1 on a connected mesh")
+    return (high - low) * (phi - phi.min()) / span + low
+
+
+def space_frequency_filter(basis: Eigenbasis, mesh: Mesh, gamma, scales=None, **kw) -> Mesh:
+    """Eq. 26 with the same per-vertex filter Γ(x) (n,) on every band, or Γ(x, t_j) (J, n)."""
+    ts, j = _levels(scales)
+    g = np.asarray(gamma, dtype=np.float64)
+    if g.shape == (basis.n,):
+        g = np.broadcast_to(g, (j, basis.n))
+    return filter_mesh(basis, mesh, ts, g, **kw)

@@ -1,0 +1,131 @@
+"""Feature detection (Section 6.2): extrema, thresholds, invariance and repeatability."""
+
+import numpy as np
+import pytest
+
+import mhw
+from mhw import features as mfeat
+
+
+@pytest.fixture(scope="module")
+def rocker(session_cache):
+    import conftest
+
+    mesh = mhw.load_mesh(conftest.mesh_path("rocker-arm.obj"))
+    return mesh, mhw.eigenbasis(mesh, 300, cache=session_cache)
+
+
+def _mean_edge(mesh):
+    e = mesh.edges
+    return np.linalg.norm(mesh.vertices[e[:, 0]] - mesh.vertices[e[:, 1]], axis=1).mean()
+
+
+def test_features_are_space_scale_maxima_above_the_mean(rocker):
+    mesh, basis = rocker
+    f = mhw.detect_features(basis, mesh)
+    assert len(f) > 10 and f.scales.size == 5
+    w = mhw.cwt(basis, mesh.vertices, f.scales, warn_tol=None).coefficients
+    r = np.linalg.norm(w, axis=2)
+    sigma = r.mean(axis=1)
+    adj = mfeat._adjacency(mesh)
+    for v, i in zip(f.vertex, f.scale_index, strict=True):
+        assert r[i, v] > sigma[i]  # the paper's threshold σ = mean(‖W_t‖)
+        ring = adj.indices[adj.indptr[v]: adj.indptr[v + 1]]
+        rel = r / sigma[:, None]
+        for j in (i - 1, i, i + 1):
+            if 0 <= j < r.shape[0]:
+                assert rel[i, v] > rel[j, ring].max()
+                if j != i:
+                    assert rel[i, v] > rel[j, v]
+    assert np.all(np.diff(np.abs(f.strength)) <= 0)  # strongest first
+    assert np.allclose(f.position, mesh.vertices[f.vertex])
+
+
+def test_threshold_options_and_top(rocker):
+    mesh, basis = rocker
+    allx = mhw.detect_features(basis, mesh, threshold=None)
+    mean = mhw.detect_features(basis, mesh)
+    assert mean.as_set() <= allx.as_set() and len(allx) > len(mean)
+    top = mhw.detect_features(basis, mesh, top=5)
+    assert len(top) == 5 and top.as_set() <= mean.as_set()
+    high = mhw.detect_features(basis, mesh, threshold=float(np.median(mean.response)))
+    assert 0 < len(high) < len(allx)
+    with pytest.raises(ValueError):
+        mhw.detect_features(basis, mesh, threshold="median")
+
+
+def test_scalar_signal_gives_maxima_and_minima(rocker):
+    mesh, basis = rocker
+    f = mhw.detect_features(basis, mesh, signal=mesh.vertices[:, 2])
+    assert (f.response > 0).any() and (f.response < 0).any()
+
+
+@pytest.fixture(scope="module")
+def spot(session_cache):
+    import conftest
+
+    mesh = mhw.load_mesh(conftest.mesh_path("spot.obj"))
+    return mesh, mhw.eigenbasis(mesh, 300, cache=session_cache)
+
+
+def test_identical_under_rotation_scale_translation_and_renumbering(spot):
+    mesh, basis = spot
+    ref = mhw.detect_features(basis, mesh)
+    rng = np.random.default_rng(0)
+    q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    perm = rng.permutation(mesh.n_vertices)
+    inverse = np.argsort(perm)
+    moved = mhw.Mesh((mesh.vertices @ q.T * 3.7 + [10.0, -2.0, 5.0])[perm], inverse[mesh.faces])
+    b2 = mhw.eigenbasis(moved, 300, cache=False)
+    got = mhw.detect_features(b2, moved, scales=ref.scales)
+    assert {(int(perm[v]), int(i)) for v, i in zip(got.vertex, got.scale_index, strict=True)} \
+        == ref.as_set()
+
+
+def test_repeatable_under_small_noise(spot):
+    mesh, basis = spot
+    ref = mhw.detect_features(basis, mesh)
+    h = _mean_edge(mesh)
+    noisy = mesh.with_vertices(mesh.vertices + np.random.default_rng(1).normal(
+        scale=0.005 * h, size=mesh.vertices.shape))
+    got = mhw.detect_features(mhw.eigenbasis(noisy, 300, cache=False), noisy, scales=ref.scales)
+    assert mhw.repeatability(mesh, ref.vertex, got.vertex, radius=2 * h) > 0.9
+
+
+def test_repeatable_under_another_triangulation(spot):
+    import igl
+
+    mesh, basis = spot
+    ref = mhw.detect_features(basis, mesh)
+    # midpoint subdivision: the same surface, four times the triangles; old vertices keep
+    # their indices, so the ground-truth correspondence is the identity on them
+    v2, f2 = igl.upsample(np.array(mesh.vertices), np.array(mesh.faces), 1)
+    fine = mhw.Mesh(v2, f2)
+    # the same physical scales: normalized t grows with the vertex count (4x), K does not
+    got = mhw.detect_features(mhw.eigenbasis(fine, 300, cache=False), fine, scales=ref.scales * 4)
+    # map detections to the nearest original vertex
+    on_original = got.vertex[got.vertex < mesh.n_vertices]
+    rest = got.vertex[got.vertex >= mesh.n_vertices]
+    if rest.size:
+        d = np.linalg.norm(fine.vertices[rest][:, None] - mesh.vertices[None], axis=2)
+        on_original = np.concatenate([on_original, d.argmin(axis=1)])
+    assert mhw.repeatability(mesh, ref.vertex, on_original, radius=3 * _mean_edge(mesh)) > 0.7
+
+
+def test_repeatability_measure_on_known_sets():
+    grid = mhw.shapes.rectangle(1, 1, 11, 11)  # spacing 0.1
+    assert mhw.repeatability(grid, [0, 60], [0, 60], 1e-9) == 1.0
+    assert mhw.repeatability(grid, [0, 60], [1], 0.15) == 0.5  # vertex 1 is 0.1 from vertex 0
+    assert mhw.repeatability(grid, [0], [], 1.0) == 0.0
+
+
+def test_to_csv_atomic(tmp_path, rocker):
+    mesh, basis = rocker
+    f = mhw.detect_features(basis, mesh, top=3)
+    path = tmp_path / "f.csv"
+    f.to_csv(path)
+    rows = path.read_text().strip().splitlines()
+    assert rows[0].startswith("vertex,scale,response") and len(rows) == 4
+    assert int(rows[1].split(",")[0]) == f.vertex[0]
+    with pytest.raises(FileExistsError):
+        f.to_csv(path, overwrite=False)

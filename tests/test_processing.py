@@ -1,0 +1,89 @@
+"""Spectral geometry processing (Section 6.3): residual shapes, global and space–frequency filters."""
+
+import numpy as np
+import pytest
+
+import mhw
+
+
+@pytest.fixture(scope="module")
+def rocker(session_cache):
+    import conftest
+
+    mesh = mhw.load_mesh(conftest.mesh_path("rocker-arm.obj"))
+    return mesh, mhw.eigenbasis(mesh, 300, cache=session_cache)
+
+
+SCALES = np.array([10.0, 40.0, 160.0, 640.0])  # Fig. 9's t_j (after t_0 = 0)
+
+
+def test_unit_gains_return_the_input(rocker):
+    mesh, basis = rocker
+    for gains in (None, np.ones(4), np.ones((4, mesh.n_vertices))):
+        out = mhw.filter_mesh(basis, mesh, SCALES, gains, warn_tol=None)
+        assert np.array_equal(out.faces, mesh.faces)
+        assert np.abs(out.vertices - mesh.vertices).max() <= 1e-10 * np.abs(mesh.vertices).max()
+
+
+def test_residual_shapes_fig9(rocker):
+    mesh, basis = rocker
+    shapes = mhw.residual_shapes(basis, mesh, np.concatenate([[0.0], SCALES]), warn_tol=None)
+    assert len(shapes) == 5 and shapes[0] is mesh
+    # details are peeled off: each residual is smoother (less Dirichlet energy) than the last
+    op = mhw.laplace_beltrami(mesh)
+    energy = [np.einsum("nc,nc->", s.vertices, op.stiffness @ s.vertices) for s in shapes]
+    assert all(a > b for a, b in zip(energy, energy[1:], strict=False))
+    # the residual keeps the centroid (the heat kernel integrates to one)
+    c0 = basis.mass @ mesh.vertices / basis.mass.sum()
+    assert np.allclose(basis.mass @ shapes[-1].vertices / basis.mass.sum(), c0)
+    res = mhw.dwt(basis, mesh.vertices, SCALES, warn_tol=None)
+    mags = mhw.band_magnitudes(res)
+    assert mags.shape == (4, mesh.n_vertices) and (mags >= 0).all()
+
+
+def _band_energy(basis, verts):
+    d = mhw.dwt(basis, verts, SCALES, warn_tol=None).details
+    return np.einsum("jnc,n,jnc->j", d, basis.mass, d)
+
+
+def test_smoothing_lowers_every_band_and_enhancing_raises_the_fine_ones(rocker):
+    mesh, basis = rocker
+    e0 = _band_energy(basis, mesh.vertices)
+    smooth = mhw.smooth_mesh(basis, mesh, SCALES, warn_tol=None)
+    assert (_band_energy(basis, smooth.vertices) < e0).all()
+    enhanced = mhw.enhance_mesh(basis, mesh, SCALES, warn_tol=None)
+    assert (_band_energy(basis, enhanced.vertices)[:3] > e0[:3]).all()
+    # on the span, a filter multiplies f̂(k) by c(λ_k) = Σ_j Γ_j b_j(λ_k) + e^{−λ_k t_J},
+    # with the band kernels b_j of Eq. 22
+    inside = mesh.with_vertices(basis.project(mesh.vertices))
+    ex = mhw.exaggerate_band(basis, inside, 1, 3.0, SCALES, warn_tol=None)
+    lam = basis.values
+    t = np.concatenate([[0.0], SCALES])
+    bands = np.exp(-np.outer(t[:-1], lam)) - np.exp(-np.outer(t[1:], lam))
+    c = np.array([1.0, 3.0, 1.0, 1.0]) @ bands + np.exp(-lam * SCALES[-1])
+    assert np.allclose(basis.forward(ex.vertices), c[:, None] * basis.forward(inside.vertices),
+                       atol=1e-10 * np.abs(mesh.vertices).max())
+
+
+def test_eigenfunction_ramp_eq27_and_space_frequency_filter_fig11(rocker):
+    mesh, basis = rocker
+    gamma = mhw.eigenfunction_ramp(basis, 3)
+    phi = basis.vectors[:, 3]
+    assert gamma.min() == pytest.approx(0.5) and gamma.max() == pytest.approx(2.0)
+    assert np.allclose(gamma, 1.5 * (phi - phi.min()) / (phi.max() - phi.min()) + 0.5)
+    out = mhw.space_frequency_filter(basis, mesh, gamma, SCALES, warn_tol=None)
+    res = mhw.dwt(basis, mesh.vertices, SCALES, warn_tol=None)
+    expected = (gamma[None, :, None] * res.details).sum(axis=0) + res.residual
+    assert np.allclose(out.vertices, expected)
+    # where Γ = 1 the vertex does not move; where Γ < 1 it is smoothed
+    lo = np.argmin(gamma)
+    move = np.linalg.norm(out.vertices - mesh.vertices, axis=1)
+    assert move[lo] > 0
+    with pytest.raises(ValueError):
+        mhw.eigenfunction_ramp(basis, 0)
+
+
+def test_gain_presets():
+    assert np.allclose(mhw.processing.smooth_gains(4), [0, 0.25, 0.5, 0.75])
+    assert np.allclose(mhw.processing.enhance_gains(4), [2, 1.75, 1.5, 1.25])
+    assert np.allclose(mhw.processing.exaggerate_gains(3, 2, 5.0), [1, 1, 5])
