@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import logging
 
-from mhw import pipeline, shapes
+from mhw import data, pipeline, plot, shapes, viewer
 from mhw.cache import SpectralCache, default_cache_dir
 from mhw.curvature import mean_curvature, vertex_normals
 from mhw.eigen import Eigenbasis, eigenbasis, eigenvalue_count, solve_eigenproblem
@@ -68,6 +68,7 @@ from mhw.transforms import (
     truncation_bound,
     truncation_curve,
 )
+from mhw.viewer import view
 
 __version__ = "0.1.0"
 
@@ -87,7 +88,11 @@ __all__ = [
     "keypoints",
     "mean_curvature",
     "mhw_signature",
+    "data",
     "pipeline",
+    "plot",
+    "view",
+    "viewer",
     "repeatability",
     "residual_shapes",
     "smooth_mesh",

@@ -50,6 +50,105 @@ def _cmd_eigen(args) -> int:
     return 0
 
 
+def _cache_arg(args):
+    return False if getattr(args, "no_cache", False) else (getattr(args, "cache_dir", None) or True)
+
+
+def _save_npz(path, **arrays) -> None:
+    from mhw._files import atomic_path
+
+    with atomic_path(path, overwrite=True) as tmp, open(tmp, "wb") as fh:
+        np.savez(fh, **arrays)
+
+
+def _scales(text: str | None):
+    if text is None:
+        return None
+    try:
+        return np.array([float(x) for x in text.split(",") if x.strip()])
+    except ValueError:
+        raise ValueError(f"--scales takes comma-separated numbers, got {text!r}") from None
+
+
+def _cmd_cwt(args) -> int:
+    mesh = _load(args.file)
+    ts = _scales(args.scales)
+    if ts is None:
+        raise ValueError("cwt needs --scales, e.g. --scales 10,20,40")
+    basis, _ = mhw.pipeline.basis_for(mesh, t_min=float(ts.min()), k=args.k, cache=_cache_arg(args))
+    res = mhw.cwt(basis, mesh.vertices, ts, order=args.order)
+    _save_npz(args.out, coefficients=res.coefficients, scales=res.scales, residual=res.residual,
+              truncation_bound=res.truncation_bound, eigenpairs=np.array(basis.k))
+    print(f"CWT of the coordinates at {ts.size} scales (K={basis.k}) -> {args.out}")
+    return 0
+
+
+def _cmd_dwt(args) -> int:
+    res, basis = mhw.decompose(args.file, _scales(args.scales), k=args.k, cache=_cache_arg(args))
+    _save_npz(args.out, details=res.details, residual=res.residual, scales=res.scales,
+              truncation_bound=res.truncation_bound, eigenpairs=np.array(basis.k))
+    print(f"DWT of the coordinates into {len(res)} bands (K={basis.k}) -> {args.out}")
+    return 0
+
+
+def _cmd_features(args) -> int:
+    mesh = _load(args.file)
+    threshold = "mean" if args.threshold == "mean" else float(args.threshold)
+    feats, basis = mhw.keypoints(mesh, _scales(args.scales), k=args.k, threshold=threshold,
+                                 top=args.top, cache=_cache_arg(args))
+    print(f"{len(feats)} features on {args.file} (K={basis.k}, scales "
+          f"{np.array2string(feats.scales, precision=3)})")
+    if args.out:
+        feats.to_csv(args.out)
+        print(f"wrote {args.out}")
+    if args.screenshot:
+        from mhw import plot
+
+        p = plot.features(mesh, feats, off_screen=True, title=f"{len(feats)} MHW keypoints")
+        plot.screenshot(p, args.screenshot)
+        p.close()
+        print(f"wrote {args.screenshot}")
+    return 0
+
+
+def _cmd_filter(args) -> int:
+    from pathlib import Path
+
+    src, dst = Path(args.file).resolve(), Path(args.output).resolve()
+    if src == dst and not args.force:
+        raise ValueError(f"{args.output} is the input file; pass --force to overwrite it")
+    if dst.exists() and not (args.force or args.overwrite):
+        raise ValueError(f"{args.output} exists; pass --overwrite to replace it")
+    kw = {}
+    if args.smooth is not None:
+        kw["smooth"] = args.smooth
+    if args.enhance is not None:
+        kw["enhance"] = args.enhance
+    if args.exaggerate is not None:
+        band, factor = args.exaggerate.split(":") if ":" in args.exaggerate else (args.exaggerate, 2)
+        kw["exaggerate"] = (int(band), float(factor))
+    if args.gains is not None:
+        kw["gains"] = _scales(args.gains)
+    if not kw:
+        raise ValueError("choose a filter: --smooth A, --enhance A, --exaggerate BAND:FACTOR or --gains")
+    out, basis = mhw.filter(args.file, scales=_scales(args.scales), k=args.k, cache=_cache_arg(args), **kw)
+    mhw.save_mesh(args.output, out)
+    print(f"filtered {args.file} (K={basis.k}) -> {args.output}")
+    return 0
+
+
+def _cmd_view(args) -> int:
+    mesh = _load(args.file)
+    if args.screenshot:
+        v = mhw.viewer.Viewer(mesh, k=args.k, t=args.t, mode=args.mode, off_screen=True,
+                              cache=_cache_arg(args))
+        v.screenshot(args.screenshot)
+        print(f"wrote {args.screenshot}")
+        return 0
+    mhw.view(mesh, k=args.k, t=args.t, mode=args.mode, cache=_cache_arg(args))
+    return 0
+
+
 def _cmd_cache(args) -> int:
     store = mhw.SpectralCache(args.cache_dir) if args.cache_dir else mhw.SpectralCache()
     if args.action == "info":
@@ -84,6 +183,29 @@ def _cmd_demo(args) -> int:
         start += mult
     gram = basis.vectors.T @ (basis.mass[:, None] * basis.vectors)
     print(f"M-orthonormality error: {np.abs(gram - np.eye(basis.k)).max():.1e}")
+
+    torus = mhw.shapes.torus(2.0, 1.0, 96, 48)
+    tb = mhw.eigenbasis(torus, 300, cache=False if args.no_cache else True)
+    h = mhw.mean_curvature(tb, torus, 1.0, warn_tol=None)
+    v = torus.vertices
+    cos_v = np.hypot(v[:, 0], v[:, 1]) - 2.0
+    exact = (2.0 + 2 * cos_v) / (2 * (2.0 + cos_v))
+    print(f"torus (R=2, r=1): mean curvature from the MHW at t=1 vs analytic H: "
+          f"correlation {np.corrcoef(h, exact)[0, 1]:.4f}, max error {np.abs(h - exact).max():.3f}")
+    res = mhw.dwt(tb, v, [10.0, 40.0, 160.0], warn_tol=None)
+    err = np.abs(mhw.idwt(res) - v).max() / np.abs(v).max()
+    print(f"DWT into 3 bands and back: relative error {err:.1e}")
+    box = mhw.shapes.box(n=15)
+    feats, _ = mhw.keypoints(box, k=100, cache=False if args.no_cache else True)
+    print(f"box: {len(feats)} MHW keypoints, the strongest at "
+          f"{np.array2string(feats.position[0], precision=3)}")
+    if args.screenshot:
+        from mhw import plot
+
+        p = plot.features(box, feats, off_screen=True, title=f"{len(feats)} keypoints on a box")
+        plot.screenshot(p, args.screenshot)
+        p.close()
+        print(f"wrote {args.screenshot}")
     return 0
 
 
@@ -112,9 +234,59 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--cache-dir", help="cache folder (default: MHW_CACHE_DIR or the user cache)")
     s.set_defaults(func=_cmd_cache)
 
-    s = sub.add_parser("demo", help="run the demo on a generated sphere")
+    def common(s, scales_help="comma-separated scales t (normalized units)"):
+        s.add_argument("file")
+        s.add_argument("--scales", help=scales_help)
+        s.add_argument("-k", type=int, default=None,
+                       help="eigenpairs (default: enough for the smallest scale)")
+        s.add_argument("--no-cache", action="store_true")
+        s.add_argument("--cache-dir")
+
+    s = sub.add_parser("cwt", help="continuous MHW transform of the coordinates (.npz)")
+    common(s)
+    s.add_argument("--order", type=float, default=1, help="wavelet order p (2: biharmonic)")
+    s.add_argument("-o", "--out", default="cwt.npz")
+    s.set_defaults(func=_cmd_cwt)
+
+    s = sub.add_parser("dwt", help="discrete MHW transform of the coordinates (.npz)")
+    common(s, "t_1,...,t_J (default 10,40,160,640)")
+    s.add_argument("-o", "--out", default="dwt.npz")
+    s.set_defaults(func=_cmd_dwt)
+
+    s = sub.add_parser("features", help="multi-scale MHW keypoints")
+    common(s)
+    s.add_argument("--threshold", default="mean", help="'mean' (the paper's) or a number")
+    s.add_argument("--top", type=int, help="keep the strongest N")
+    s.add_argument("--out", help="write the features as CSV")
+    s.add_argument("--screenshot", help="write a PNG of the mesh with its keypoints")
+    s.set_defaults(func=_cmd_features)
+
+    s = sub.add_parser("filter", help="filter the geometry band by band")
+    common(s, "t_1,...,t_J (default 10,40,160,640)")
+    g = s.add_argument_group("filters (choose one)")
+    g.add_argument("--smooth", type=float, metavar="A", help="low-pass of strength A (1: strong)")
+    g.add_argument("--enhance", type=float, metavar="A", help="boost fine bands by up to 1+A")
+    g.add_argument("--exaggerate", metavar="BAND:FACTOR", help="scale one band")
+    g.add_argument("--gains", help="comma-separated gain per band")
+    s.add_argument("-o", "--output", required=True, help="the filtered mesh file")
+    s.add_argument("--overwrite", action="store_true", help="replace an existing output file")
+    s.add_argument("--force", action="store_true", help="allow writing over the input file")
+    s.set_defaults(func=_cmd_filter)
+
+    s = sub.add_parser("view", help="the interactive viewer")
+    s.add_argument("file")
+    s.add_argument("-k", type=int, default=300)
+    s.add_argument("-t", type=float, default=20.0)
+    s.add_argument("--mode", default="kernel", choices=("kernel", "cwt", "curvature", "keypoints"))
+    s.add_argument("--screenshot", help="render off-screen to this PNG instead of opening a window")
+    s.add_argument("--no-cache", action="store_true")
+    s.add_argument("--cache-dir")
+    s.set_defaults(func=_cmd_view)
+
+    s = sub.add_parser("demo", help="the demo on generated shapes (no input needed)")
     s.add_argument("--subdivisions", type=int, default=4)
     s.add_argument("--no-cache", action="store_true")
+    s.add_argument("--screenshot", help="also write a PNG of the box's keypoints")
     s.set_defaults(func=_cmd_demo)
     return p
 

@@ -153,11 +153,23 @@ class Eigenbasis:
 # -- solver ------------------------------------------------------------------
 
 
-def _progress(desc: str):
-    from tqdm.auto import tqdm
+def _progress_enabled() -> bool:
+    """MHW_PROGRESS=0/1 decides; by default on in a terminal and in Jupyter, off in logs."""
+    env = os.environ.get("MHW_PROGRESS")
+    if env is not None:
+        return env != "0"
+    import sys
 
-    disable = os.environ.get("MHW_PROGRESS", "1") == "0"
-    return tqdm(desc=desc, unit=" solves", delay=2.0, disable=disable, leave=False)
+    if "ipykernel" in sys.modules:
+        return True
+    return bool(getattr(sys.stderr, "isatty", lambda: False)())
+
+
+def _progress(desc: str):
+    from tqdm import tqdm  # the text bar: works in terminals and notebooks without ipywidgets
+
+    return tqdm(desc=desc, unit=" solves", delay=2.0, mininterval=0.5,
+                disable=not _progress_enabled(), leave=False)
 
 
 def _fix_signs(y: np.ndarray) -> np.ndarray:
@@ -176,26 +188,10 @@ def _rayleigh_ritz(a: sp.spmatrix, y: np.ndarray) -> tuple[np.ndarray, np.ndarra
     return w, q @ z
 
 
-def solve_eigenproblem(
-    stiffness: sp.spmatrix,
-    mass: np.ndarray,
-    k: int,
-    *,
-    solver: str = "auto",
-    tol: float = 0.0,
-    maxiter: int | None = None,
-) -> tuple[np.ndarray, np.ndarray, dict]:
-    """The ``k`` smallest pairs of ``S φ = λ diag(mass) φ``.
-
-    Returns ``(values (k,), vectors (n, k) M-orthonormal, info)``; ``info``
-    names the solver used. ``solver`` is "auto", "dense" or "arpack".
-    """
-    n = mass.shape[0]
-    if not 1 <= k <= n:
-        raise ValueError(f"k must be in 1..{n}, got {k}")
-    d = 1.0 / np.sqrt(mass)
-    a = sp.csr_matrix(sp.diags(d) @ stiffness @ sp.diags(d))
-    a = ((a + a.T) * 0.5).tocsc()
+def _solve_symmetric(a: sp.csc_matrix, k: int, solver: str, tol: float,
+                     maxiter: int | None, progress) -> tuple[np.ndarray, np.ndarray, dict]:
+    """The k smallest pairs of the symmetric PSD ``a`` (one connected component)."""
+    n = a.shape[0]
     if solver == "auto":
         dense = n <= DENSE_MAX_N or k >= n - 1 or (k > DENSE_K_FRACTION * n and n <= DENSE_LIMIT_N)
         solver = "dense" if dense else "arpack"
@@ -224,7 +220,7 @@ def solve_eigenproblem(
                 "degenerate: try mhw.clean_mesh(mesh) or method='robust'"
             ) from None
         w = y = None
-        with _progress("eigenbasis") as bar:
+        with progress() as bar:
 
             def solve(x):
                 bar.update(1)
@@ -262,14 +258,70 @@ def solve_eigenproblem(
         raise ValueError(f"unknown solver {solver!r}; use 'auto', 'dense' or 'arpack'")
     order = np.argsort(w, kind="stable")
     w = np.maximum(w[order], 0.0)
-    # one exact zero per connected component (the constants on it): snap the
+    # a connected component has exactly one zero eigenvalue (the constants): snap its
     # round-off (~1e-16) so that ψ̂(0) = 0 holds exactly, as in Section 4.2.2
-    n_comp = connected_components(a, directed=False)[0]
-    scale = float(abs(a).sum(axis=0).max())
-    z = min(n_comp, k)
-    if z and w[z - 1] <= 1e-10 * scale:
-        w[:z] = 0.0
-    y = _fix_signs(y[:, order])
+    if w[0] <= 1e-10 * float(abs(a).sum(axis=0).max()):
+        w[0] = 0.0
+    return w, y[:, order], info
+
+
+def solve_eigenproblem(
+    stiffness: sp.spmatrix,
+    mass: np.ndarray,
+    k: int,
+    *,
+    solver: str = "auto",
+    tol: float = 0.0,
+    maxiter: int | None = None,
+) -> tuple[np.ndarray, np.ndarray, dict]:
+    """The ``k`` smallest pairs of ``S φ = λ diag(mass) φ``.
+
+    Returns ``(values (k,), vectors (n, k) M-orthonormal, info)``; ``info``
+    names the solver used. ``solver`` is "auto", "dense" or "arpack".
+
+    A mesh of several connected components is block diagonal: each component
+    is solved on its own (its k smallest pairs, or all of a small one) and the
+    k smallest of the union are kept, so that a thousand tiny pieces cost a
+    thousand tiny dense solves and every zero eigenvalue is found.
+    """
+    n = mass.shape[0]
+    if not 1 <= k <= n:
+        raise ValueError(f"k must be in 1..{n}, got {k}")
+    d = 1.0 / np.sqrt(mass)
+    a = sp.csr_matrix(sp.diags(d) @ stiffness @ sp.diags(d))
+    a = ((a + a.T) * 0.5).tocsc()
+    n_comp, labels = connected_components(a, directed=False)
+    if n_comp == 1:
+        w, y, info = _solve_symmetric(a, k, solver, tol, maxiter, lambda: _progress("eigenbasis"))
+    else:
+        values, columns, rows, solvers = [], [], [], set()
+        order = np.argsort(labels, kind="stable")
+        bounds = np.searchsorted(labels[order], np.arange(n_comp + 1))
+        with _progress("eigenbasis (components)") as bar:
+            for c in range(n_comp):
+                idx = order[bounds[c]: bounds[c + 1]]
+                kc = min(k, idx.size)
+                sub = a[idx][:, idx].tocsc()
+                if idx.size == 1:
+                    wc, yc, ic = np.zeros(1), np.ones((1, 1)), {"solver": "dense"}
+                else:
+                    wc, yc, ic = _solve_symmetric(sub, kc, solver, tol, maxiter,
+                                                  lambda: _progress("eigenbasis"))
+                solvers.add(ic["solver"])
+                values.append(wc)
+                columns.append(yc)
+                rows.append(idx)
+                bar.update(1)
+        w_all = np.concatenate(values)
+        pick = np.argsort(w_all, kind="stable")[:k]
+        owner = np.concatenate([np.full(len(v), i) for i, v in enumerate(values)])
+        local = np.concatenate([np.arange(len(v)) for v in values])
+        y = np.zeros((n, k))
+        for j, p in enumerate(pick):
+            y[rows[owner[p]], j] = columns[owner[p]][:, local[p]]
+        w = w_all[pick]
+        info = {"solver": "+".join(sorted(solvers)), "components": int(n_comp)}
+    y = _fix_signs(y)
     if not (np.isfinite(w).all() and np.isfinite(y).all()):
         raise SolverError("the eigen-solver returned NaN; check the mesh with mhw.diagnose(mesh)")
     vectors = np.asfortranarray(y * d[:, None])

@@ -30,13 +30,143 @@ def _suffix(path: Path) -> str:
     return suffix
 
 
+def _header_counts(path: Path, suffix: str) -> None:
+    """Refuse OFF and PLY headers that declare more elements than the file can hold.
+
+    libigl would try to allocate (or read) them all; a damaged header must give an
+    error at once, not a hang or an out-of-memory crash.
+    """
+    size = path.stat().st_size
+    with open(path, "rb") as fh:
+        head = fh.read(4096)
+    declared: list[tuple[str, int, int]] = []  # (what, count, minimal bytes each)
+    if suffix == ".off":
+        tokens = []
+        for line in head.split(b"\n"):
+            line = line.split(b"#")[0].strip()
+            if not line:
+                continue
+            tokens.extend(line.split())
+            if len(tokens) >= 4:
+                break
+        if tokens and tokens[0].upper().endswith(b"OFF"):
+            counts = tokens[1:4]
+            try:
+                nv, nf = int(counts[0]), int(counts[1])
+            except (ValueError, IndexError):
+                return  # let libigl report the malformed header
+            declared = [("vertices", nv, 6), ("faces", nf, 6)]
+    elif suffix == ".ply" and head.startswith(b"ply"):
+        binary = b"binary" in head.split(b"end_header")[0]
+        for line in head.split(b"end_header")[0].splitlines():
+            parts = line.split()
+            if len(parts) == 3 and parts[0] == b"element":
+                try:
+                    count = int(parts[2])
+                except ValueError:
+                    continue
+                declared.append((parts[1].decode("ascii", "replace"), count, 4 if binary else 2))
+    for what, count, each in declared:
+        if count < 0 or count * each > size:
+            raise MeshIOError(
+                f"{path}: the header declares {count} {what}, which a file of {size} bytes cannot "
+                "hold; the file is truncated or its header is damaged"
+            )
+
+
+def _read_ply(path: Path) -> Mesh:
+    """A PLY file through plyfile, which checks the data against the header.
+
+    (libigl's and VTK's PLY readers corrupt the heap on truncated files, so PLY
+    does not go through them.) Polygons are fan-triangulated by libigl.
+    """
+    from plyfile import PlyData
+
+    try:
+        ply = PlyData.read(str(path))
+    except Exception as exc:
+        raise MeshIOError(
+            f"{path}: not a readable PLY mesh ({type(exc).__name__}: {exc}); check that the "
+            "file is complete"
+        ) from None
+    names = [e.name for e in ply.elements]
+    if "vertex" not in names:
+        raise MeshIOError(f"{path}: the PLY file has no 'vertex' element")
+    vert = ply["vertex"].data
+    try:
+        v = np.column_stack([np.asarray(vert[c], dtype=np.float64) for c in ("x", "y", "z")])
+    except (ValueError, KeyError):
+        raise MeshIOError(f"{path}: the PLY vertices need x, y and z properties") from None
+    if v.shape[0] == 0:
+        raise MeshIOError(f"{path}: the PLY file has no vertices")
+    f = np.zeros((0, 3), dtype=np.int64)
+    if "face" in names and ply["face"].count:
+        data = ply["face"].data
+        prop = next((c for c in ("vertex_indices", "vertex_index") if c in data.dtype.names), None)
+        if prop is None:
+            raise MeshIOError(f"{path}: the PLY faces have no vertex_indices property")
+        polys = [np.asarray(p, dtype=np.int64).ravel() for p in data[prop]]
+        sizes = np.array([len(p) for p in polys])
+        if (sizes < 3).any():
+            raise MeshIOError(f"{path}: a PLY face has fewer than three vertices")
+        if (sizes == 3).all():
+            f = np.vstack(polys)
+        else:
+            import igl
+
+            corners = np.concatenate(polys)
+            offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+            f, _ = igl.polygons_to_triangles(corners, offsets)
+    try:
+        return Mesh(v, f)
+    except MeshError as exc:
+        raise MeshError(f"{path}: {exc}") from None
+
+
+def _obj_elements(path: Path, kind: bytes) -> list[list[int]]:
+    """The ``kind`` ("l" or "f") elements of an OBJ file as 0-based index lists."""
+    out = []
+    with open(path, "rb") as fh:
+        for raw in fh:
+            if raw.startswith(kind + b" "):
+                ids = [int(tok.split(b"/")[0]) for tok in raw.split()[1:]]
+                out.append(ids)
+    return out
+
+
+def _obj_polyline(path: Path, v: np.ndarray) -> Mesh | None:
+    """An OBJ of ``l`` lines only, as a polyline (libigl reads faces only)."""
+    try:
+        lines = _obj_elements(path, b"l")
+        faces = _obj_elements(path, b"f")
+    except ValueError:
+        raise MeshIOError(f"{path}: an element line has an index that is not a number") from None
+    if faces:
+        raise MeshIOError(
+            f"{path}: it has {len(faces)} face lines but none could be read as polygons of three "
+            "or more vertices; check the file"
+        )
+    if not lines:
+        return None
+    n = len(v)
+    edges = []
+    for ids in lines:
+        ids = [i - 1 if i > 0 else n + i for i in ids]  # OBJ: 1-based, negatives are relative
+        edges.extend(zip(ids[:-1], ids[1:], strict=False))
+    return Mesh(v, np.array(edges, dtype=np.int64).reshape(-1, 2))
+
+
 def load_mesh(path: str | os.PathLike) -> Mesh:
     """Read a mesh file into a :class:`Mesh`.
 
-    OBJ, OFF, PLY, STL, WRL and MESH files are read with libigl's
+    OBJ, OFF, STL, WRL and MESH files are read with libigl's
     ``read_triangle_mesh`` (polygons are fan-triangulated by the reader; STL
-    corner soups are welded at exactly equal positions). VTK and VTP files are
-    read with pyvista and may hold polylines or point clouds.
+    corner soups are welded at exactly equal positions); an OBJ of ``l`` lines
+    only is read as a polyline. VTK and VTP files are read with pyvista and may
+    hold polylines or point clouds. PLY files are read with plyfile, which
+    checks the data against the header (libigl's PLY reader corrupts memory on
+    truncated files). OFF headers that declare more elements than the file
+    holds are refused before libigl reads them.
 
     Raises
     ------
@@ -61,8 +191,12 @@ def load_mesh(path: str | os.PathLike) -> Mesh:
             raise MeshIOError(f"{p}: pyvista could not read it ({exc})") from None
         return from_pyvista(data)
 
+    if suffix == ".ply":
+        return _read_ply(p)
+
     import igl
 
+    _header_counts(p, suffix)
     try:
         v, f = igl.read_triangle_mesh(str(p))
     except Exception as exc:
@@ -79,29 +213,37 @@ def load_mesh(path: str | os.PathLike) -> Mesh:
         raise MeshIOError(f"{p}: vertices read with shape {v.shape}, expected (n, 3)")
     if f.size == 0:
         f = np.zeros((0, 3), dtype=np.int64)
+        if suffix == ".obj":
+            try:
+                curve = _obj_polyline(p, v)
+            except MeshError as exc:
+                raise MeshError(f"{p}: {exc}") from None
+            if curve is not None:
+                return curve
     if suffix == ".stl" and f.size:
         v, _, _, f = igl.remove_duplicate_vertices(v, f, 0.0)
     try:
         return Mesh(v, f)
     except MeshError as exc:
-        raise MeshError(f"{p}: {exc}") from None
+        hint = " (OBJ indices start at 1)" if suffix == ".obj" and "negative" in str(exc) else ""
+        raise MeshError(f"{p}: {exc}{hint}") from None
 
 
 def save_mesh(path: str | os.PathLike, mesh: Mesh, *, overwrite: bool = True) -> Path:
     """Write ``mesh`` to ``path`` atomically (temporary file, then rename).
 
     Triangle meshes go through libigl (OBJ, OFF, PLY, STL, WRL, MESH) or pyvista
-    (VTK, VTP); polylines and point clouds need VTK or VTP. With
+    (VTK, VTP); polylines go to OBJ (``l`` lines), VTK or VTP, point clouds to VTK or VTP. With
     ``overwrite=False`` an existing file is never replaced.
     """
     p = Path(path)
     suffix = _suffix(p)
     if not isinstance(mesh, Mesh):
         raise MeshError(f"save_mesh expects an mhw.Mesh, got {type(mesh).__name__}")
-    if mesh.dim != 2 and suffix not in _VTK_FORMATS:
+    if mesh.dim != 2 and suffix not in _VTK_FORMATS and not (mesh.dim == 1 and suffix == ".obj"):
         raise MeshIOError(
             f"{p}: a {'polyline' if mesh.dim == 1 else 'point cloud'} cannot be stored "
-            f"as {suffix}; save it as .vtp or .vtk"
+            f"as {suffix}; save it as .vtp or .vtk" + (" (or .obj)" if mesh.dim == 1 else "")
         )
     if not overwrite and p.exists():
         raise MeshIOError(f"{p} exists; pass overwrite=True to replace it")
@@ -109,6 +251,10 @@ def save_mesh(path: str | os.PathLike, mesh: Mesh, *, overwrite: bool = True) ->
         with atomic_path(p) as tmp:
             if suffix in _VTK_FORMATS:
                 to_pyvista(mesh).save(tmp)
+            elif mesh.dim == 1:  # OBJ polyline: v and l lines (libigl writes faces only)
+                with open(tmp, "w") as fh:
+                    fh.writelines(f"v {x!r} {y!r} {z!r}\n" for x, y, z in mesh.vertices.tolist())
+                    fh.writelines(f"l {a + 1} {b + 1}\n" for a, b in mesh.faces.tolist())
             else:
                 import igl
 

@@ -105,14 +105,20 @@ def _intrinsic_delaunay(mesh: Mesh, mass_type: str) -> tuple[sp.spmatrix, np.nda
 def _robust(mesh: Mesh, mollify_factor: float, n_neighbors: int) -> tuple[sp.spmatrix, np.ndarray]:
     import robust_laplacian
 
-    if mesh.dim == 0:
-        s, m = robust_laplacian.point_cloud_laplacian(
-            np.array(mesh.vertices), mollify_factor=mollify_factor, n_neighbors=n_neighbors
-        )
-    else:
-        s, m = robust_laplacian.mesh_laplacian(
-            np.array(mesh.vertices), np.array(mesh.faces), mollify_factor=mollify_factor
-        )
+    try:
+        if mesh.dim == 0:
+            if mesh.n_vertices < 3:
+                raise OperatorError("a point-cloud Laplacian needs at least three points")
+            s, m = robust_laplacian.point_cloud_laplacian(
+                np.array(mesh.vertices), mollify_factor=mollify_factor,
+                n_neighbors=int(min(n_neighbors, mesh.n_vertices - 1)),
+            )
+        else:
+            s, m = robust_laplacian.mesh_laplacian(
+                np.array(mesh.vertices), np.array(mesh.faces), mollify_factor=mollify_factor
+            )
+    except RuntimeError as exc:
+        raise OperatorError(f"robust-laplacian could not build the operator ({exc})") from None
     return s, m.diagonal()
 
 

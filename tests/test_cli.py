@@ -49,3 +49,49 @@ def test_demo_prints_the_sphere_spectrum(capsys):
 def test_python_dash_m_and_help():
     r = subprocess.run([sys.executable, "-m", "mhw", "--help"], capture_output=True, text=True)
     assert r.returncode == 0 and "eigen" in r.stdout
+
+
+def test_features_csv_and_screenshot_on_a_real_mesh(tmp_path, capsys):
+    from conftest import mesh_path
+    from PIL import Image
+
+    csv, png = tmp_path / "f.csv", tmp_path / "s.png"
+    assert main(["features", str(mesh_path("fandisk.obj")), "--out", str(csv),
+                 "--screenshot", str(png), "--cache-dir", str(tmp_path / "c")]) == 0
+    rows = csv.read_text().splitlines()
+    n = int(capsys.readouterr().out.split()[0])
+    assert len(rows) == n + 1 and n > 5
+    img = np.asarray(Image.open(png).convert("RGB"), dtype=float)
+    green = (img[..., 1] > 120) & (img[..., 0] < 100) & (img[..., 2] < 100)
+    assert green.sum() > 100  # the keypoint balls are drawn
+
+
+def test_filter_writes_a_new_mesh_and_protects_the_input(tmp_path, capsys):
+    src = mhw.save_mesh(tmp_path / "in.obj", mhw.shapes.torus(2, 0.8, 60, 24))
+    before = src.read_bytes()
+    out = tmp_path / "out.obj"
+    assert main(["filter", str(src), "--smooth", "1", "--scales", "5,20", "-o", str(out)]) == 0
+    assert mhw.load_mesh(out).n_vertices == 60 * 24
+    assert main(["filter", str(src), "--smooth", "1", "-o", str(src)]) == 2
+    assert "input file" in capsys.readouterr().err
+    assert main(["filter", str(src), "--enhance", "1", "-o", str(out)]) == 2  # exists
+    assert main(["filter", str(src), "--exaggerate", "1:3", "-o", str(out), "--overwrite"]) == 0
+    assert src.read_bytes() == before
+
+
+def test_cwt_dwt_npz(tmp_path):
+    src = mhw.save_mesh(tmp_path / "s.off", mhw.shapes.icosphere(3))
+    assert main(["cwt", str(src), "--scales", "10,20", "-o", str(tmp_path / "c.npz")]) == 0
+    with np.load(tmp_path / "c.npz") as z:
+        assert z["coefficients"].shape == (2, 642, 3)
+    assert main(["dwt", str(src), "--scales", "10,40", "-o", str(tmp_path / "d.npz")]) == 0
+    with np.load(tmp_path / "d.npz") as z:
+        assert np.allclose(z["details"].sum(axis=0) + z["residual"], mhw.load_mesh(src).vertices)
+    assert main(["cwt", str(src), "-o", str(tmp_path / "x.npz")]) == 2  # needs --scales
+
+
+def test_view_screenshot(tmp_path):
+    src = mhw.save_mesh(tmp_path / "s.ply", mhw.shapes.icosphere(3))
+    png = tmp_path / "v.png"
+    assert main(["view", str(src), "--screenshot", str(png), "-k", "50", "--mode", "curvature"]) == 0
+    assert png.stat().st_size > 1000

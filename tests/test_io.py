@@ -21,12 +21,19 @@ def test_round_trip(tmp_path, suffix):
     assert not list(tmp_path.glob(".*tmp*")), "no temporary file is left behind"
 
 
-def test_polyline_round_trip_through_vtp_and_refusal_for_obj(tmp_path):
+@pytest.mark.parametrize("suffix", [".vtp", ".obj"])
+def test_polyline_round_trip(tmp_path, suffix):
     c = mhw.shapes.circle(30)
-    back = mhw.load_mesh(mhw.save_mesh(tmp_path / "c.vtp", c))
+    back = mhw.load_mesh(mhw.save_mesh(tmp_path / f"c{suffix}", c))
     assert back.is_polyline and back.n_faces == 30
+    assert np.allclose(back.vertices, c.vertices) and np.array_equal(back.faces, c.faces)
+
+
+def test_polylines_and_point_clouds_refused_where_the_format_cannot_hold_them(tmp_path):
     with pytest.raises(mhw.MeshIOError, match="vtp"):
-        mhw.save_mesh(tmp_path / "c.obj", c)
+        mhw.save_mesh(tmp_path / "c.off", mhw.shapes.circle(30))
+    with pytest.raises(mhw.MeshIOError, match="vtp"):
+        mhw.save_mesh(tmp_path / "p.obj", mhw.Mesh(np.eye(3)))
 
 
 def test_obj_polygons_are_triangulated(tmp_path):
@@ -41,8 +48,8 @@ def test_obj_polygons_are_triangulated(tmp_path):
     [
         ("empty.obj", b"", "empty"),
         ("garbage.obj", bytes(range(256)) * 8, "no vertices"),
-        ("truncated.off", b"OFF\n10 5 0\n0 0 0\n1 0 0\n", "could not read"),
-        ("text.ply", b"hello world\n", "(could not read|no vertices)"),
+        ("truncated.off", b"OFF\n10 5 0\n0 0 0\n1 0 0\n", "truncated"),
+        ("text.ply", b"hello world\n", "not a readable PLY"),
         ("mesh.xyz", b"1 2 3\n", "unsupported"),
     ],
 )

@@ -1,0 +1,217 @@
+"""Plots: pyvista for surfaces (Figs. 2–4, 7–11), matplotlib for curves (Figs. 1, 5, 6).
+
+Every surface function draws into a ``pyvista.Plotter`` (a new one unless
+``plotter=`` is given) and returns it, so calls compose and the caller
+decides: ``.show()`` in a window or a notebook, ``.screenshot(path)``
+off-screen. Pass ``off_screen=True`` (or set ``pyvista.OFF_SCREEN``) on a
+machine without a display.
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+from mhw._files import atomic_path
+from mhw.mesh import Mesh
+
+__all__ = [
+    "new_plotter",
+    "scalar_field",
+    "kernel_at",
+    "look_at",
+    "features",
+    "mesh_row",
+    "screenshot",
+    "curve_functions",
+    "spectrum",
+    "truncation_curves",
+]
+
+#: Diverging colormap for signed fields (wavelets, detail bands), centred on 0.
+DIVERGING = "RdBu_r"
+SEQUENTIAL = "viridis"
+
+
+def new_plotter(*, off_screen: bool | None = None, window_size=(800, 600), shape=(1, 1), **kw):
+    """A ``pyvista.Plotter`` with mhw's defaults (white background)."""
+    import pyvista as pv
+
+    if off_screen is None:
+        off_screen = bool(pv.OFF_SCREEN)
+    p = pv.Plotter(off_screen=off_screen, window_size=list(window_size), shape=shape, **kw)
+    p.set_background("white")
+    return p
+
+
+def _poly(mesh: Mesh):
+    return mesh.to_pyvista()
+
+
+def scalar_field(mesh: Mesh, values=None, *, plotter=None, diverging: bool | None = None,
+                 cmap: str | None = None, clim=None, title: str | None = None,
+                 show_edges: bool = False, scalar_bar: bool = True, bar_title: str = "",
+                 name: str = "field",
+                 off_screen: bool | None = None, **mesh_kw):
+    """A scalar field (n,) on the mesh; signed fields get a diverging colormap centred on 0.
+
+    ``diverging`` defaults to True when the values take both signs.
+    """
+    p = plotter if plotter is not None else new_plotter(off_screen=off_screen)
+    poly = _poly(mesh)
+    kw = dict(show_edges=show_edges, smooth_shading=mesh.dim == 2,
+              split_sharp_edges=mesh.dim == 2, name=name)
+    if values is None:
+        p.add_mesh(poly, color="lightgray", **kw, **mesh_kw)
+    else:
+        v = np.asarray(values, dtype=np.float64)
+        if v.shape != (mesh.n_vertices,):
+            raise ValueError(f"values must have shape ({mesh.n_vertices},), got {v.shape}")
+        if diverging is None:
+            diverging = bool(v.min() < 0 < v.max())
+        if clim is None:
+            if diverging:
+                m = float(np.abs(v).max()) or 1.0
+                clim = (-m, m)
+            else:
+                clim = (float(v.min()), float(v.max()) if v.max() > v.min() else float(v.min()) + 1)
+        poly.point_data["values"] = v
+        p.add_mesh(poly, scalars="values", cmap=cmap or (DIVERGING if diverging else SEQUENTIAL),
+                   clim=clim, show_scalar_bar=scalar_bar,
+                   scalar_bar_args={"title": bar_title, "color": "black"}, **kw, **mesh_kw)
+    if title:
+        p.add_text(title, font_size=10, color="black", name=f"{name}-title")
+    return p
+
+
+def _ball_radius(mesh: Mesh, factor: float) -> float:
+    diag = float(np.linalg.norm(np.ptp(mesh.vertices, axis=0)))
+    return factor * diag
+
+
+def kernel_at(mesh: Mesh, values, center: int, *, plotter=None, ball: float = 0.015,
+              title: str | None = None, focus: bool = True, off_screen: bool | None = None, **kw):
+    """A kernel θ(x, ·) centred at vertex ``center``, with a black ball there (Figs. 2–3).
+
+    With ``focus`` the camera looks at the centre from outside the shape.
+    """
+    import pyvista as pv
+
+    p = scalar_field(mesh, values, plotter=plotter, title=title, off_screen=off_screen, **kw)
+    c = np.asarray(mesh.vertices[int(center)], dtype=np.float64)
+    sphere = pv.Sphere(radius=_ball_radius(mesh, ball), center=c)
+    p.add_mesh(sphere, color="black", name="center")
+    if focus:
+        look_at(p, mesh, c)
+    return p
+
+
+def look_at(plotter, mesh: Mesh, point) -> None:
+    """Place the camera outside the shape on the ray from its centroid through ``point``."""
+    centroid = mesh.vertices.mean(axis=0)
+    d = np.asarray(point, dtype=np.float64) - centroid
+    if np.linalg.norm(d) < 1e-12:
+        d = np.array([1.0, 1.0, 1.0])
+    d = d / np.linalg.norm(d)
+    diag = float(np.linalg.norm(np.ptp(mesh.vertices, axis=0)))
+    up = np.array([0.0, 0.0, 1.0]) if abs(d[2]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    plotter.camera_position = [tuple(centroid + 2.2 * diag * d), tuple(centroid), tuple(up)]
+
+
+def features(mesh: Mesh, feats, *, plotter=None, values=None, color: str = "limegreen",
+             size: float = 0.01, title: str | None = None, off_screen: bool | None = None, **kw):
+    """Keypoints as balls whose radius grows with the scale (Fig. 8).
+
+    The radius is ``size · diag · (1 + log2(t / t_min))``.
+    """
+    import pyvista as pv
+
+    p = scalar_field(mesh, values, plotter=plotter, title=title, off_screen=off_screen, **kw)
+    if len(feats):
+        t = np.asarray(feats.scale, dtype=np.float64)
+        radii = _ball_radius(mesh, size) * (1 + np.log2(t / t.min()))
+        cloud = pv.PolyData(np.asarray(feats.position, dtype=np.float64))
+        cloud.point_data["radius"] = radii
+        glyphs = cloud.glyph(scale="radius", geom=pv.Sphere(radius=1.0, theta_resolution=16,
+                                                             phi_resolution=16), orient=False)
+        p.add_mesh(glyphs, color=color, name="features")
+    return p
+
+
+def mesh_row(meshes, titles=None, scalars=None, *, off_screen: bool | None = None,
+             window_size=None, link_views: bool = True, **kw):
+    """A row of meshes with titles (residual shapes, filtered shapes: Figs. 9–11)."""
+    meshes = list(meshes)
+    n = len(meshes)
+    p = new_plotter(off_screen=off_screen, shape=(1, n),
+                    window_size=window_size or (320 * n, 360))
+    for i, m in enumerate(meshes):
+        p.subplot(0, i)
+        s = None if scalars is None else scalars[i]
+        scalar_field(m, s, plotter=p, title=None if titles is None else titles[i],
+                     name=f"mesh{i}", scalar_bar=False, **kw)
+    if link_views:
+        p.link_views()
+    return p
+
+
+def screenshot(plotter, path: str | os.PathLike, *, overwrite: bool = True) -> str:
+    """Save the plotter's picture to ``path`` (PNG) atomically; returns the path."""
+    with atomic_path(path, overwrite=overwrite) as tmp:
+        plotter.screenshot(str(tmp))
+    return str(path)
+
+
+# -- curves (matplotlib) ---------------------------------------------------------
+
+
+def curve_functions(x, functions, labels=None, *, ax=None, title: str | None = None,
+                    xlabel: str = "arc length"):
+    """Functions on a 1D manifold (Fig. 1 left): one line per row of ``functions`` (T, n)."""
+    import matplotlib.pyplot as plt
+
+    if ax is None:
+        _, ax = plt.subplots(figsize=(6, 3.5))
+    f = np.atleast_2d(functions)
+    for i, row in enumerate(f):
+        ax.plot(x, row, label=None if labels is None else labels[i])
+    if labels is not None:
+        ax.legend()
+    ax.set_xlabel(xlabel)
+    if title:
+        ax.set_title(title)
+    return ax
+
+
+def spectrum(values, kernels, labels=None, *, ax=None, title: str | None = None):
+    """Kernels in the Fourier domain against the eigenvalue index (Fig. 1 right)."""
+    import matplotlib.pyplot as plt
+
+    if ax is None:
+        _, ax = plt.subplots(figsize=(6, 3.5))
+    g = np.atleast_2d(kernels)
+    for i, row in enumerate(g):
+        ax.plot(np.arange(len(values)), row, label=None if labels is None else labels[i])
+    if labels is not None:
+        ax.legend()
+    ax.set_xlabel("k")
+    if title:
+        ax.set_title(title)
+    return ax
+
+
+def truncation_curves(percent, errors, labels, *, ax=None, title: str | None = None):
+    """Accuracy against the percentage of eigenfunctions used (Fig. 5), log scale."""
+    import matplotlib.pyplot as plt
+
+    if ax is None:
+        _, ax = plt.subplots(figsize=(6, 3.5))
+    for row, lab in zip(np.atleast_2d(errors), labels, strict=True):
+        ax.semilogy(percent, np.maximum(row, 1e-17), marker="o", label=lab)
+    ax.set_xlabel("eigenfunctions used (%)")
+    ax.set_ylabel("relative error of ψ_t(x, x)")
+    ax.legend()
+    if title:
+        ax.set_title(title)
+    return ax
