@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import logging
 
-from mhw import data, pipeline, plot, shapes, viewer
+from mhw import chebyshev, data, pipeline, plot, shapes, viewer
 from mhw.cache import SpectralCache, default_cache_dir
 from mhw.curvature import mean_curvature, vertex_normals
 from mhw.eigen import Eigenbasis, eigenbasis, eigenvalue_count, solve_eigenproblem
@@ -88,6 +88,7 @@ __all__ = [
     "keypoints",
     "mean_curvature",
     "mhw_signature",
+    "chebyshev",
     "data",
     "pipeline",
     "plot",

@@ -232,6 +232,8 @@ class SpectralCache:
         if not self.directory.is_dir():
             return out
         for p in sorted(self.directory.glob("*.npz")):
+            if p.name.startswith("."):  # a temporary file of a write in progress
+                continue
             try:
                 with np.load(p, allow_pickle=False) as z:
                     vec_shape, vec_dtype = _npz_member_header(z, "vectors")
@@ -256,7 +258,7 @@ class SpectralCache:
         if not self.directory.is_dir():
             return 0
         removed = 0
-        for p in list(self.directory.glob("*.npz")) + list(self.directory.glob(".*.tmp.npz")):
+        for p in set(self.directory.glob("*.npz")) | set(self.directory.glob(".*.tmp.npz")):
             try:
                 p.unlink()
                 removed += 1

@@ -17,7 +17,7 @@ def mesh():
 
 
 def _files(folder):
-    return sorted(p for p in os.listdir(folder) if p.endswith(".npz"))
+    return sorted(p for p in os.listdir(folder) if p.endswith(".npz") and not p.startswith("."))
 
 
 def test_hit_returns_identical_arrays(mesh, tmp_path):
@@ -207,3 +207,50 @@ def test_info_and_clear(mesh, tmp_path):
 def test_resolve_cache_rejects_nonsense():
     with pytest.raises(TypeError):
         mcache.resolve_cache(3.5)
+
+
+def test_read_only_folder_warns_and_computes(mesh, tmp_path, monkeypatch):
+    # as root chmod cannot make a folder read-only, so refuse the temporary file instead
+    import mhw._files as files
+
+    def refuse(*args, **kwargs):
+        raise PermissionError(13, "Permission denied")
+
+    monkeypatch.setattr(files.tempfile, "mkstemp", refuse)
+    with pytest.warns(mhw.CacheWarning, match="Permission denied"):
+        basis = mhw.eigenbasis(mesh, 6, cache=tmp_path)
+    assert basis.k == 6 and _files(tmp_path) == []
+
+
+KILLED_WRITER = """
+import os, sys, time
+import numpy as np
+import mhw
+from mhw import cache
+
+real = np.savez
+def slow_savez(fh, **arrays):
+    fh.write(b"PK\\x03\\x04" + b"x" * 1000)  # the start of a zip, then the process dies
+    fh.flush()
+    print("writing", flush=True)
+    time.sleep(60)
+cache.np.savez = slow_savez
+mhw.eigenbasis(mhw.shapes.icosphere(3), 12, cache=sys.argv[1])
+"""
+
+
+def test_process_killed_while_writing_leaves_no_file_that_is_read(mesh, tmp_path):
+    import signal
+    import subprocess
+    import sys
+
+    child = subprocess.Popen([sys.executable, "-c", KILLED_WRITER, str(tmp_path)],
+                             stdout=subprocess.PIPE, env={**os.environ, "MHW_PROGRESS": "0"})
+    assert child.stdout.readline().strip() == b"writing"
+    child.send_signal(signal.SIGKILL)
+    child.wait(timeout=30)
+    child.stdout.close()
+    assert _files(tmp_path) == [] and len(list(tmp_path.glob(".*tmp*"))) == 1  # only the temp file
+    basis = mhw.eigenbasis(mesh, 12, cache=tmp_path)  # no warning: nothing half-written is read
+    assert "cache" not in basis.meta
+    assert "cache" in mhw.eigenbasis(mesh, 12, cache=tmp_path).meta
