@@ -37,6 +37,10 @@ DENSE_MAX_N = 1000
 DENSE_K_FRACTION = 0.3
 #: The largest n for which a dense matrix is formed (about 1.2 GB in float64).
 DENSE_LIMIT_N = 12000
+#: Spectrum slicing (mhw.slicing) from this many vertices and pairs on: there one
+#: ARPACK solve spends most of its time orthogonalizing a 2k-vector Krylov space.
+SLICES_MIN_N = 20000
+SLICES_MIN_K = 150
 
 
 @dataclass(frozen=True, eq=False)
@@ -189,12 +193,30 @@ def _rayleigh_ritz(a: sp.spmatrix, y: np.ndarray) -> tuple[np.ndarray, np.ndarra
 
 
 def _solve_symmetric(a: sp.csc_matrix, k: int, solver: str, tol: float,
-                     maxiter: int | None, progress) -> tuple[np.ndarray, np.ndarray, dict]:
+                     maxiter: int | None, progress, area: float | None = None
+                     ) -> tuple[np.ndarray, np.ndarray, dict]:
     """The k smallest pairs of the symmetric PSD ``a`` (one connected component)."""
     n = a.shape[0]
     if solver == "auto":
         dense = n <= DENSE_MAX_N or k >= n - 1 or (k > DENSE_K_FRACTION * n and n <= DENSE_LIMIT_N)
-        solver = "dense" if dense else "arpack"
+        sliced = area is not None and n >= SLICES_MIN_N and k >= SLICES_MIN_K
+        solver = "dense" if dense else ("slices" if sliced else "arpack")
+    if solver == "slices":
+        from mhw.slicing import solve_by_slices
+
+        diag_scale = float(np.mean(a.diagonal()))
+        with progress() as bar:
+            got = solve_by_slices(a, k, float(area if area is not None else n),
+                                  shift=1e-8 * diag_scale, progress=bar)
+        if got is not None:
+            w, y, info = got
+            if np.abs(y.T @ y - np.eye(k)).max() > 1e-10:
+                w, y = _rayleigh_ritz(a, y)
+            if w[0] <= 1e-10 * float(abs(a).sum(axis=0).max()):
+                w[0] = 0.0
+            return np.maximum(w, 0.0), y, info
+        log.info("spectrum slicing could not prove its result complete; using one ARPACK solve")
+        solver = "arpack"
     if solver == "arpack" and k >= n - 1:
         raise SolverError(f"ARPACK needs k < n - 1 (k={k}, n={n}); use solver='dense'")
     info: dict = {"solver": solver}
@@ -255,7 +277,7 @@ def _solve_symmetric(a: sp.csc_matrix, k: int, solver: str, tol: float,
             w, y = _rayleigh_ritz(a, y)
         info["shift"] = -shift
     else:
-        raise ValueError(f"unknown solver {solver!r}; use 'auto', 'dense' or 'arpack'")
+        raise ValueError(f"unknown solver {solver!r}; use 'auto', 'dense', 'slices' or 'arpack'")
     order = np.argsort(w, kind="stable")
     w = np.maximum(w[order], 0.0)
     # a connected component has exactly one zero eigenvalue (the constants): snap its
@@ -277,7 +299,7 @@ def solve_eigenproblem(
     """The ``k`` smallest pairs of ``S φ = λ diag(mass) φ``.
 
     Returns ``(values (k,), vectors (n, k) M-orthonormal, info)``; ``info``
-    names the solver used. ``solver`` is "auto", "dense" or "arpack".
+    names the solver used. ``solver`` is "auto", "dense", "slices" or "arpack".
 
     A mesh of several connected components is block diagonal: each component
     is solved on its own (its k smallest pairs, or all of a small one) and the
@@ -292,7 +314,8 @@ def solve_eigenproblem(
     a = ((a + a.T) * 0.5).tocsc()
     n_comp, labels = connected_components(a, directed=False)
     if n_comp == 1:
-        w, y, info = _solve_symmetric(a, k, solver, tol, maxiter, lambda: _progress("eigenbasis"))
+        w, y, info = _solve_symmetric(a, k, solver, tol, maxiter, lambda: _progress("eigenbasis"),
+                                      area=float(mass.sum()))
     else:
         values, columns, rows, solvers = [], [], [], set()
         order = np.argsort(labels, kind="stable")
@@ -306,7 +329,8 @@ def solve_eigenproblem(
                     wc, yc, ic = np.zeros(1), np.ones((1, 1)), {"solver": "dense"}
                 else:
                     wc, yc, ic = _solve_symmetric(sub, kc, solver, tol, maxiter,
-                                                  lambda: _progress("eigenbasis"))
+                                                  lambda: _progress("eigenbasis"),
+                                                  area=float(mass[idx].sum()))
                 solvers.add(ic["solver"])
                 values.append(wc)
                 columns.append(yc)
@@ -379,8 +403,10 @@ def eigenbasis(
         folder, ``False`` computes without the cache.
     dtype : float64 or float32
         Storage type of the eigenvectors (computed in float64 either way).
-    solver : {"auto", "arpack", "dense"}
-        "auto" uses dense LAPACK for small ``n`` or ``k`` close to ``n``.
+    solver : {"auto", "arpack", "slices", "dense"}
+        "auto" uses dense LAPACK for small ``n`` or ``k`` close to ``n``,
+        spectrum slicing (:mod:`mhw.slicing`, proven complete by an inertia
+        count) for large ``n`` and ``k``, and one ARPACK solve otherwise.
 
     Returns
     -------

@@ -208,3 +208,21 @@ def test_eigenvalue_count_by_inertia_matches_the_spectrum(load):
     for lam in (1e-6, 0.05, 0.2, float(basis.values[60]) * 1.0001, float(basis.values[-1]) * 0.999):
         assert mhw.eigenvalue_count(op, lam) == int(np.sum(basis.values < lam))
     assert mhw.eigenvalue_count(op, 0.0) == 0
+
+
+@pytest.mark.parametrize("name, k", [("cheburashka.obj", 200), ("sphere", 100)])
+def test_spectrum_slicing_matches_one_solve(load, name, k):
+    # the sphere's eigenvalues come in clusters of 2l+1: slice edges cut through them
+    mesh = mhw.shapes.icosphere(5) if name == "sphere" else load(name)
+    op = mhw.laplace_beltrami(mesh)
+    sliced = mhw.eigenbasis(op, k, cache=False, solver="slices")
+    one = mhw.eigenbasis(op, k, cache=False, solver="arpack")
+    assert sliced.meta["solver"] == "slices" and sliced.meta["slices"] >= 3
+    assert np.allclose(sliced.values, one.values, rtol=1e-8, atol=1e-12)
+    assert _gram_error(sliced) < 1e-10 and sliced.residuals(op).max() < 1e-10
+    # same eigenspaces: the projector onto the first k is basis-independent
+    cut = k - 1 if name != "sphere" else 81  # end of a whole cluster (l = 8) for the sphere
+    x = np.random.default_rng(0).normal(size=(op.n, 5))
+    p1 = sliced.vectors[:, :cut] @ (sliced.vectors[:, :cut].T @ (op.mass[:, None] * x))
+    p2 = one.vectors[:, :cut] @ (one.vectors[:, :cut].T @ (op.mass[:, None] * x))
+    assert np.abs(p1 - p2).max() < 1e-7 * np.abs(p1).max()
