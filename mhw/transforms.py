@@ -110,20 +110,35 @@ def truncation_bound(basis: Eigenbasis, kernel: Kernel, f=None) -> np.ndarray:
     return bound[0] if kernel.single else bound
 
 
-def _scale_bound(basis: Eigenbasis, kernel: Kernel, f: np.ndarray | None) -> np.ndarray:
+def _outside_norm(basis: Eigenbasis, f: np.ndarray, f_hat: np.ndarray | None = None) -> np.ndarray:
+    """‖f − P_K f‖_M per channel, by Parseval: ‖f‖²_M − ‖f̂‖² (no synthesis needed).
+
+    The subtraction loses digits when f is almost in the span; a slack of a few
+    ulps of ‖f‖²_M keeps the result an upper bound.
+    """
+    if f_hat is None:
+        f_hat = basis.forward(f)
+    total = _mnorm(basis, f) ** 2
+    inside = np.sum(np.asarray(f_hat) ** 2, axis=0)
+    return np.sqrt(np.maximum(total - inside, 0.0) + 8 * np.finfo(np.float64).eps * total)
+
+
+def _scale_bound(basis: Eigenbasis, kernel: Kernel, f: np.ndarray | None,
+                 f_hat: np.ndarray | None = None) -> np.ndarray:
     """The truncation bound with the scale axis always present: (T,) or (T, c)."""
     tail = np.atleast_1d(np.asarray(kernel.sup(_lambda_tail(basis)), dtype=np.float64))
     if _complete(basis):
         tail = np.zeros_like(tail)
     if f is None:
         return tail
-    return np.multiply.outer(tail, _mnorm(basis, f - basis.project(f)))
+    return np.multiply.outer(tail, _outside_norm(basis, f, f_hat))
 
 
-def _warn_truncation(basis: Eigenbasis, kernel: Kernel, f: np.ndarray, warn_tol: float | None):
+def _warn_truncation(basis: Eigenbasis, kernel: Kernel, f: np.ndarray, warn_tol: float | None,
+                     f_hat: np.ndarray | None = None):
     """Warn about scales where the truncation bound is large; return the bound (as
     :func:`truncation_bound` shapes it)."""
-    bound = _scale_bound(basis, kernel, f)
+    bound = _scale_bound(basis, kernel, f, f_hat)
     if warn_tol is not None and not _complete(basis):
         peak = np.atleast_1d(np.asarray(kernel.sup(0.0), dtype=np.float64))
         scale = np.multiply.outer(peak, _mnorm(basis, f))
@@ -205,10 +220,10 @@ def convolve(basis: Eigenbasis, kernel: Kernel, f, method: str = "spectral",
     """
     basis, kernel = _check_basis(basis), _check_kernel(kernel)
     f = _signal(basis, f)
-    _warn_truncation(basis, kernel, f, warn_tol)
+    f_hat = basis.forward(f)  # (k[, c])
+    _warn_truncation(basis, kernel, f, warn_tol, f_hat)
     g = kernel(basis.values)
     if method == "spectral":
-        f_hat = basis.forward(f)  # (k[, c])
         if g.ndim == 1:
             return basis.inverse(g.reshape(g.shape + (1,) * (f.ndim - 1)) * f_hat)
         return _synthesize(basis, g, f_hat)
@@ -345,8 +360,8 @@ def cwt(basis: Eigenbasis, f, scales, *, order: int | float = 1,
     if ts.ndim != 1 or not (ts > 0).all() or not np.isfinite(ts).all():
         raise ValueError("scales must be a 1-D sequence of positive numbers")
     kernel = mexican_hat(ts, order)
-    bound = _warn_truncation(basis, kernel, f, warn_tol)
     f_hat = basis.forward(f)
+    bound = _warn_truncation(basis, kernel, f, warn_tol, f_hat)
     coefficients = _synthesize(basis, kernel(basis.values), f_hat)
     z = _zero_modes(basis)
     residual = basis.vectors[:, z] @ f_hat[z]
@@ -471,8 +486,9 @@ def dwt(basis: Eigenbasis, f, scales=None, *, warn_tol: float | None = WARN_TOL)
     if (np.diff(ts) <= 0).any():
         raise ValueError("scales must increase: t_1 < t_2 < … < t_J")
     kern = heat(ts)
-    heat_bound = _warn_truncation(basis, kern, f, warn_tol)  # per scale t_j
-    smooth = convolve(basis, kern, f, warn_tol=None)  # h_{t_j} * f, (J, n[, c])
+    f_hat = basis.forward(f)
+    heat_bound = _warn_truncation(basis, kern, f, warn_tol, f_hat)  # per scale t_j
+    smooth = _synthesize(basis, kern(basis.values), f_hat)  # h_{t_j} * f, (J, n[, c])
     details = np.empty((ts.size,) + f.shape)
     details[0] = f - smooth[0]
     details[1:] = smooth[:-1] - smooth[1:]
