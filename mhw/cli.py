@@ -70,6 +70,15 @@ def _scales(text: str | None):
         raise ValueError(f"--scales takes comma-separated numbers, got {text!r}") from None
 
 
+def _features_screenshot(mesh, feats, path, title: str) -> None:
+    from mhw import plot
+
+    p = plot.features(mesh, feats, off_screen=True, title=title)
+    plot.screenshot(p, path)
+    p.close()
+    print(f"wrote {path}")
+
+
 def _cmd_cwt(args) -> int:
     mesh = _load(args.file)
     ts = _scales(args.scales)
@@ -102,12 +111,7 @@ def _cmd_features(args) -> int:
         feats.to_csv(args.out)
         print(f"wrote {args.out}")
     if args.screenshot:
-        from mhw import plot
-
-        p = plot.features(mesh, feats, off_screen=True, title=f"{len(feats)} MHW keypoints")
-        plot.screenshot(p, args.screenshot)
-        p.close()
-        print(f"wrote {args.screenshot}")
+        _features_screenshot(mesh, feats, args.screenshot, f"{len(feats)} MHW keypoints")
     return 0
 
 
@@ -200,12 +204,7 @@ def _cmd_demo(args) -> int:
     print(f"box: {len(feats)} MHW keypoints, the strongest at "
           f"{np.array2string(feats.position[0], precision=3)}")
     if args.screenshot:
-        from mhw import plot
-
-        p = plot.features(box, feats, off_screen=True, title=f"{len(feats)} keypoints on a box")
-        plot.screenshot(p, args.screenshot)
-        p.close()
-        print(f"wrote {args.screenshot}")
+        _features_screenshot(box, feats, args.screenshot, f"{len(feats)} keypoints on a box")
     return 0
 
 

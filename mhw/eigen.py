@@ -39,8 +39,8 @@ DENSE_K_FRACTION = 0.3
 DENSE_LIMIT_N = 12000
 #: Spectrum slicing (mhw.slicing) from this many vertices and pairs on: there one
 #: ARPACK solve spends most of its time orthogonalizing a 2k-vector Krylov space.
-SLICES_MIN_N = 20000
-SLICES_MIN_K = 150
+SLICES_MIN_N = 5000
+SLICES_MIN_K = 200
 
 
 @dataclass(frozen=True, eq=False)

@@ -1,0 +1,52 @@
+"""Eigen-free heat and Mexican hat at small t (Chebyshev, mhw.chebyshev) on a large mesh.
+
+    python benchmarks/bench_eigenfree.py [--mesh nefertiti.obj]
+
+For small t a truncated basis is inaccurate (Fig. 5) and needs the whole eigen-solve
+first. Printed per t: the polynomial degree, the time of mhw.chebyshev.apply_kernel
+on the coordinates, its M-norm error bound relative to ‖f‖_M, and, side by side, the
+time of the K = 300 eigen-solve it avoids together with that basis' own truncation
+bound at the same t (relative to sup|g|·‖f‖_M).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+
+import mhw
+from mhw import chebyshev
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--mesh", default="nefertiti.obj")
+    args = p.parse_args()
+    data = Path(os.environ.get("MHW_DATA_DIR", Path(__file__).resolve().parents[2] / "shared" / "meshes"))
+    mesh = mhw.load_mesh(data / args.mesh)
+    op = mhw.laplace_beltrami(mesh)
+    f = mesh.vertices
+    fnorm = float(np.sqrt(np.sum(op.mass[:, None] * f * f, axis=0)).max())
+    t = time.perf_counter()
+    basis = mhw.eigenbasis(op, 300, cache=False)
+    t_eig = time.perf_counter() - t
+    print(f"{args.mesh}: n={mesh.n_vertices}; the K=300 eigen-solve takes {t_eig:.2f} s")
+    print(f"{'kernel':<14}{'t':>6}{'degree':>8}{'time s':>9}{'bound/|f|':>11}   basis K=300: bound/|f|")
+    for name, make in (("heat", mhw.heat), ("mexican_hat", mhw.mexican_hat)):
+        for tt in (0.5, 2.0, 8.0):
+            kernel = make(tt)
+            t = time.perf_counter()
+            res = chebyshev.apply_kernel(op, kernel, f, tol=1e-8)
+            dt = time.perf_counter() - t
+            peak = float(kernel.sup(0.0))
+            trunc = np.max(mhw.truncation_bound(basis, kernel, f)) / (peak * fnorm)
+            rel = res.error_bound.max() / (peak * fnorm)
+            print(f"{name:<14}{tt:>6g}{int(res.degree):>8d}{dt:>9.3f}{rel:>11.1e}   {trunc:.1e}")
+
+
+if __name__ == "__main__":
+    main()
