@@ -16,6 +16,7 @@ from mhw.eigen import Eigenbasis, eigenbasis, eigenvalue_count, solve_eigenprobl
 from mhw.errors import (
     CacheError,
     CacheWarning,
+    InputError,
     MeshError,
     MeshIOError,
     MeshWarning,
@@ -76,6 +77,7 @@ logging.getLogger("mhw").addHandler(logging.NullHandler())
 
 __all__ = [
     "Features",
+    "InputError",
     "band_magnitudes",
     "decompose",
     "detect_features",

@@ -27,6 +27,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from mhw.eigen import Eigenbasis
+from mhw.errors import InputError
 from mhw.kernels import Kernel
 from mhw.operator import LaplaceBeltrami
 
@@ -154,7 +155,7 @@ def apply_kernel(op: LaplaceBeltrami, kernel: Kernel, f, *, tol: float = 1e-8,
     """
     f = np.asarray(f, dtype=np.float64)
     if f.shape[0] != op.n:
-        raise ValueError(f"f must have {op.n} rows, got {f.shape}")
+        raise InputError(f"f must have {op.n} rows, got {f.shape}")
     a = _symmetric(op)
     lam_max = float(abs(a).sum(axis=1).max())
     coeffs, err, degs = _fit(kernel, lam_max, tol, degree=degree)

@@ -23,7 +23,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as sla
 from scipy.sparse.csgraph import connected_components
 
-from mhw.errors import MhwWarning, OperatorError, SolverError
+from mhw.errors import InputError, MhwWarning, OperatorError, SolverError
 from mhw.mesh import Mesh
 from mhw.operator import LaplaceBeltrami, laplace_beltrami
 
@@ -96,7 +96,7 @@ class Eigenbasis:
     def _check_signal(self, f: np.ndarray, name: str = "f") -> np.ndarray:
         f = np.asarray(f)
         if f.ndim not in (1, 2) or f.shape[0] != self.n:
-            raise ValueError(
+            raise InputError(
                 f"{name} must have shape ({self.n},) or ({self.n}, c) to match the basis' "
                 f"{self.n} vertices, got {f.shape}"
             )
@@ -119,7 +119,7 @@ class Eigenbasis:
         """
         f_hat = np.asarray(f_hat)
         if f_hat.shape[0] != self.k:
-            raise ValueError(f"f_hat must have {self.k} rows (one per eigenpair), got {f_hat.shape}")
+            raise InputError(f"f_hat must have {self.k} rows (one per eigenpair), got {f_hat.shape}")
         return self.vectors @ f_hat
 
     def project(self, f: np.ndarray) -> np.ndarray:
@@ -129,7 +129,7 @@ class Eigenbasis:
     def truncate(self, k: int) -> Eigenbasis:
         """A basis of the first ``k`` pairs (a new object; this one is unchanged)."""
         if not 1 <= k <= self.k:
-            raise ValueError(f"k must be in 1..{self.k}, got {k}")
+            raise InputError(f"k must be in 1..{self.k}, got {k}")
         return Eigenbasis(
             self.values[:k], self.vectors[:, :k], self.mass, self.area_unit, self.dim,
             self.key, dict(self.meta),
@@ -277,7 +277,7 @@ def _solve_symmetric(a: sp.csc_matrix, k: int, solver: str, tol: float,
             w, y = _rayleigh_ritz(a, y)
         info["shift"] = -shift
     else:
-        raise ValueError(f"unknown solver {solver!r}; use 'auto', 'dense', 'slices' or 'arpack'")
+        raise InputError(f"unknown solver {solver!r}; use 'auto', 'dense', 'slices' or 'arpack'")
     order = np.argsort(w, kind="stable")
     w = np.maximum(w[order], 0.0)
     # a connected component has exactly one zero eigenvalue (the constants): snap its
@@ -308,7 +308,7 @@ def solve_eigenproblem(
     """
     n = mass.shape[0]
     if not 1 <= k <= n:
-        raise ValueError(f"k must be in 1..{n}, got {k}")
+        raise InputError(f"k must be in 1..{n}, got {k}")
     d = 1.0 / np.sqrt(mass)
     a = sp.csr_matrix(sp.diags(d) @ stiffness @ sp.diags(d))
     a = ((a + a.T) * 0.5).tocsc()
@@ -437,7 +437,7 @@ def eigenbasis(
             f"{type(mesh_or_operator).__name__}"
         )
     if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or k < 1:
-        raise ValueError(f"k must be a positive integer, got {k!r}")
+        raise InputError(f"k must be a positive integer, got {k!r}")
     k = int(k)
     if k > op.n:
         warnings.warn(
@@ -448,7 +448,7 @@ def eigenbasis(
         k = op.n
     dtype = np.dtype(dtype)
     if dtype not in (np.dtype(np.float64), np.dtype(np.float32)):
-        raise ValueError(f"dtype must be float64 or float32, got {dtype}")
+        raise InputError(f"dtype must be float64 or float32, got {dtype}")
 
     store: SpectralCache | None = resolve_cache(cache)
     meta = {"method": op.method, "mass": op.mass_type, "normalize": op.normalize}

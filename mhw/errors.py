@@ -8,6 +8,7 @@ from __future__ import annotations
 
 __all__ = [
     "MhwError",
+    "InputError",
     "MeshError",
     "MeshIOError",
     "OperatorError",
@@ -21,6 +22,13 @@ __all__ = [
 
 class MhwError(Exception):
     """Root of all errors raised by mhw."""
+
+
+class InputError(MhwError, ValueError, TypeError):
+    """An argument is not what the function takes (shape, type, range); the message says which.
+
+    It is also a ``ValueError`` and a ``TypeError``, so code that catches those keeps working.
+    """
 
 
 class MeshError(MhwError, ValueError):

@@ -16,7 +16,7 @@ import scipy.sparse as sp
 
 from mhw._files import atomic_write_text
 from mhw.eigen import Eigenbasis
-from mhw.errors import MeshError
+from mhw.errors import InputError, MeshError
 from mhw.mesh import Mesh
 from mhw.transforms import WARN_TOL, cwt
 
@@ -158,7 +158,7 @@ def detect_features(basis: Eigenbasis, mesh: Mesh, scales=None, signal=None,
     ts = default_feature_scales(basis) if scales is None else \
         np.atleast_1d(np.asarray(scales, dtype=np.float64))
     if (np.diff(ts) <= 0).any():
-        raise ValueError("scales must increase")
+        raise InputError("scales must increase")
     f = mesh.vertices if signal is None else np.asarray(signal, dtype=np.float64)
     w = cwt(basis, f, ts, warn_tol=warn_tol).coefficients  # (T, n[, c])
     vector = w.ndim == 3
@@ -172,12 +172,12 @@ def detect_features(basis: Eigenbasis, mesh: Mesh, scales=None, signal=None,
     elif normalize is None:
         r = raw
     else:
-        raise ValueError(f"unknown normalize {normalize!r}; use 'mean', 't' or None")
+        raise InputError(f"unknown normalize {normalize!r}; use 'mean', 't' or None")
     adj = _adjacency(mesh)
     candidates = _maxima(r, adj) if vector else (_maxima(r, adj) | _maxima(-r, adj))
     if isinstance(threshold, str):
         if threshold != "mean":
-            raise ValueError(f"unknown threshold {threshold!r}; use 'mean', a number or None")
+            raise InputError(f"unknown threshold {threshold!r}; use 'mean', a number or None")
         level = mag.mean(axis=1)
     elif threshold is None:
         level = np.full(ts.size, -np.inf)

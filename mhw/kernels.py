@@ -26,6 +26,8 @@ from collections.abc import Callable
 
 import numpy as np
 
+from mhw.errors import InputError
+
 __all__ = [
     "Kernel",
     "heat",
@@ -40,11 +42,11 @@ __all__ = [
 def _scales(t) -> tuple[np.ndarray, bool]:
     arr = np.asarray(t, dtype=np.float64)
     if arr.ndim > 1:
-        raise ValueError(f"scales must be a number or a 1-D sequence, got shape {arr.shape}")
+        raise InputError(f"scales must be a number or a 1-D sequence, got shape {arr.shape}")
     if arr.size == 0:
-        raise ValueError("at least one scale is needed")
+        raise InputError("at least one scale is needed")
     if not np.isfinite(arr).all() or (arr < 0).any():
-        raise ValueError(f"scales must be finite and non-negative, got {arr}")
+        raise InputError(f"scales must be finite and non-negative, got {arr}")
     return np.atleast_1d(arr), arr.ndim == 0
 
 
@@ -84,7 +86,7 @@ class Kernel:
         """Values at eigenvalues ``lam`` (k,): shape (k,) if single-scale, else (T, k)."""
         lam = np.asarray(lam, dtype=np.float64)
         if lam.ndim != 1:
-            raise ValueError(f"eigenvalues must be 1-D, got shape {lam.shape}")
+            raise InputError(f"eigenvalues must be 1-D, got shape {lam.shape}")
         out = np.broadcast_to(self._function(lam[None, :]), (self.n_scales, lam.shape[0]))
         return np.array(out[0] if self.single else out, dtype=np.float64)
 
@@ -122,7 +124,7 @@ class Kernel:
             return NotImplemented
         if self.scales is not None and other.scales is not None:
             if self.n_scales != other.n_scales:
-                raise ValueError(
+                raise InputError(
                     f"cannot combine kernels with {self.n_scales} and {other.n_scales} scales"
                 )
             scales = self.scales  # the left operand names the scales
@@ -159,7 +161,7 @@ class Kernel:
     def __getitem__(self, i) -> Kernel:
         """The kernel at one scale (``kernel[i]``) or at a subset (a slice or index array)."""
         if self.scales is None:
-            raise IndexError("this kernel has no scales")
+            raise InputError("this kernel has no scales")
         idx = np.arange(self.n_scales)[i]
         single = np.ndim(idx) == 0
         idx1 = np.atleast_1d(idx)
@@ -188,7 +190,7 @@ def mexican_hat(t, order: int | float = 1) -> Kernel:
     """
     ts, single = _scales(t)
     if not order > 0:
-        raise ValueError(f"order must be positive, got {order}")
+        raise InputError(f"order must be positive, got {order}")
     p = float(order)
     col = ts[:, None]
     name = "mexican_hat(t)" if p == 1 else f"mexican_hat(t, p={p:g})"
@@ -223,9 +225,9 @@ def dwt_band(t_prev, t) -> Kernel:
     a, single_a = _scales(t_prev)
     b, single_b = _scales(t)
     if a.shape != b.shape:
-        raise ValueError("t_prev and t must have the same length")
+        raise InputError("t_prev and t must have the same length")
     if (b < a).any():
-        raise ValueError("each t must be at least t_prev")
+        raise InputError("each t must be at least t_prev")
     ca, cb = a[:, None], b[:, None]
 
     def peaks(s):  # where d/dλ vanishes: λ = ln(t/t₀)/(t − t₀)

@@ -15,7 +15,7 @@ import warnings
 import numpy as np
 
 from mhw.eigen import Eigenbasis, eigenbasis
-from mhw.errors import MhwWarning
+from mhw.errors import InputError, MhwWarning
 from mhw.features import Features, default_feature_scales, detect_features
 from mhw.io import load_mesh
 from mhw.mesh import Mesh
@@ -38,7 +38,7 @@ def _as_mesh(mesh_or_path) -> Mesh:
         return mesh_or_path
     if isinstance(mesh_or_path, (str, os.PathLike)):
         return load_mesh(mesh_or_path)
-    raise TypeError(f"expected an mhw.Mesh or a file path, got {type(mesh_or_path).__name__}")
+    raise InputError(f"expected an mhw.Mesh or a file path, got {type(mesh_or_path).__name__}")
 
 
 def basis_for(mesh: Mesh, *, t_min: float | None = None, k: int | None = None,
@@ -94,7 +94,7 @@ def filter(mesh, gains=None, scales=None, *, smooth: float | None = None,
     ts = geometric_scales() if scales is None else np.atleast_1d(np.asarray(scales, dtype=float))
     presets = [p for p in (smooth, enhance, exaggerate) if p is not None]
     if len(presets) + (gains is not None) > 1:
-        raise ValueError("give either gains or one of smooth=, enhance=, exaggerate=")
+        raise InputError("give either gains or one of smooth=, enhance=, exaggerate=")
     j = ts.size
     if smooth is not None:
         gains = smooth_gains(j, smooth)

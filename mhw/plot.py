@@ -14,6 +14,7 @@ import os
 import numpy as np
 
 from mhw._files import atomic_path
+from mhw.errors import InputError
 from mhw.mesh import Mesh
 
 __all__ = [
@@ -67,7 +68,7 @@ def scalar_field(mesh: Mesh, values=None, *, plotter=None, diverging: bool | Non
     else:
         v = np.asarray(values, dtype=np.float64)
         if v.shape != (mesh.n_vertices,):
-            raise ValueError(f"values must have shape ({mesh.n_vertices},), got {v.shape}")
+            raise InputError(f"values must have shape ({mesh.n_vertices},), got {v.shape}")
         if diverging is None:
             diverging = bool(v.min() < 0 < v.max())
         if clim is None:

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from mhw.eigen import Eigenbasis
-from mhw.errors import MeshError
+from mhw.errors import InputError, MeshError
 from mhw.kernels import heat
 from mhw.mesh import Mesh
 from mhw.transforms import WARN_TOL, DWTResult, convolve, dwt, geometric_scales, idwt
@@ -96,7 +96,7 @@ def enhance_gains(levels: int, amount: float = 1.0) -> np.ndarray:
 def exaggerate_gains(levels: int, band: int, factor: float = 2.0) -> np.ndarray:
     """Gains 1 except ``factor`` on one band (band exaggeration)."""
     if not 0 <= band < levels:
-        raise ValueError(f"band must be in 0..{levels - 1}")
+        raise InputError(f"band must be in 0..{levels - 1}")
     g = np.ones(levels)
     g[band] = factor
     return g
@@ -134,11 +134,11 @@ def eigenfunction_ramp(basis: Eigenbasis, k: int, low: float = 0.5, high: float 
     small, enhancement where it is large.
     """
     if not 0 <= k < basis.k:
-        raise ValueError(f"k must be in 0..{basis.k - 1}")
+        raise InputError(f"k must be in 0..{basis.k - 1}")
     phi = np.asarray(basis.vectors[:, k], dtype=np.float64)
     span = phi.max() - phi.min()
     if span <= 1e-9 * np.abs(phi).max():
-        raise ValueError(f"φ_{k} is constant; choose k >= 1 on a connected mesh")
+        raise InputError(f"φ_{k} is constant; choose k >= 1 on a connected mesh")
     return (high - low) * (phi - phi.min()) / span + low
 
 

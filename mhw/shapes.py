@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from mhw.errors import InputError
 from mhw.mesh import Mesh
 
 __all__ = ["icosphere", "torus", "rectangle", "box", "circle"]
@@ -22,7 +23,7 @@ def icosphere(subdivisions: int = 3, radius: float = 1.0) -> Mesh:
     import igl
 
     if subdivisions < 0:
-        raise ValueError("subdivisions must be >= 0")
+        raise InputError("subdivisions must be >= 0")
     v, f = igl.icosahedron()
     for _ in range(subdivisions):
         e = np.sort(np.concatenate([f[:, [1, 2]], f[:, [2, 0]], f[:, [0, 1]]]), axis=1)
@@ -47,7 +48,7 @@ def torus(major_radius: float = 2.0, minor_radius: float = 1.0, n_major: int = 6
     its mean curvature is H = (R + 2 r cos v) / (2 r (R + r cos v)).
     """
     if not 0 < minor_radius < major_radius:
-        raise ValueError("need 0 < minor_radius < major_radius")
+        raise InputError("need 0 < minor_radius < major_radius")
     u = np.linspace(0, 2 * np.pi, n_major, endpoint=False)
     w = np.linspace(0, 2 * np.pi, n_minor, endpoint=False)
     uu, ww = np.meshgrid(u, w, indexing="ij")
@@ -120,7 +121,7 @@ def circle(n: int = 400, radius: float = 1.0, closed: bool = True) -> Mesh:
     Closed, its eigenvalues are (2πk/L)² with L = 2π·radius, each k ≥ 1 twice.
     """
     if n < 3:
-        raise ValueError("a circle needs at least 3 points")
+        raise InputError("a circle needs at least 3 points")
     a = 2 * np.pi * np.arange(n) / n
     v = np.column_stack([radius * np.cos(a), radius * np.sin(a), np.zeros(n)])
     i = np.arange(n if closed else n - 1)

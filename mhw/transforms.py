@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from mhw.eigen import Eigenbasis
-from mhw.errors import MhwWarning
+from mhw.errors import InputError, MhwWarning
 from mhw.kernels import Kernel, heat, mexican_hat
 
 __all__ = [
@@ -55,13 +55,13 @@ WARN_TOL = 1e-2
 
 def _check_basis(basis) -> Eigenbasis:
     if not isinstance(basis, Eigenbasis):
-        raise TypeError(f"expected an mhw.Eigenbasis, got {type(basis).__name__}")
+        raise InputError(f"expected an mhw.Eigenbasis, got {type(basis).__name__}")
     return basis
 
 
 def _check_kernel(kernel) -> Kernel:
     if not isinstance(kernel, Kernel):
-        raise TypeError(
+        raise InputError(
             f"expected an mhw kernel (mhw.heat(t), mhw.mexican_hat(t), ...), got {type(kernel).__name__}"
         )
     return kernel
@@ -70,9 +70,9 @@ def _check_kernel(kernel) -> Kernel:
 def _signal(basis: Eigenbasis, f) -> np.ndarray:
     f = np.asarray(f, dtype=np.float64)
     if f.ndim not in (1, 2) or f.shape[0] != basis.n:
-        raise ValueError(f"f must have shape ({basis.n},) or ({basis.n}, c), got {f.shape}")
+        raise InputError(f"f must have shape ({basis.n},) or ({basis.n}, c), got {f.shape}")
     if not np.isfinite(f).all():
-        raise ValueError("f has NaN or infinite values")
+        raise InputError("f has NaN or infinite values")
     return f
 
 
@@ -174,7 +174,7 @@ def kernel_rows(basis: Eigenbasis, kernel: Kernel, centers) -> np.ndarray:
     scalar = c.ndim == 0
     c = np.atleast_1d(c).astype(np.int64, copy=False)
     if c.size and (c.min() < -basis.n or c.max() >= basis.n):
-        raise IndexError(f"centre vertices must be in 0..{basis.n - 1}, got {c}")
+        raise InputError(f"centre vertices must be in 0..{basis.n - 1}, got {c}")
     g = kernel(basis.values)  # (k,) or (T, k)
     phi_c = np.asarray(basis.vectors[c], dtype=np.float64)  # (C, k)
     if g.ndim == 1:
@@ -197,7 +197,7 @@ def kernel_matrix(basis: Eigenbasis, kernel: Kernel) -> np.ndarray:
     basis, kernel = _check_basis(basis), _check_kernel(kernel)
     g = kernel(basis.values)
     if g.ndim != 1:
-        raise ValueError("kernel_matrix takes a single-scale kernel; index it: kernel[i]")
+        raise InputError("kernel_matrix takes a single-scale kernel; index it: kernel[i]")
     phi = np.asarray(basis.vectors, dtype=np.float64)
     return (phi * g) @ phi.T
 
@@ -233,7 +233,7 @@ def convolve(basis: Eigenbasis, kernel: Kernel, f, method: str = "spectral",
         gs = g[None] if g.ndim == 1 else g
         out = np.stack([((phi * gi) @ phi.T) @ mf for gi in gs])
         return out[0] if g.ndim == 1 else out
-    raise ValueError(f"unknown method {method!r}; use 'spectral' or 'spatial'")
+    raise InputError(f"unknown method {method!r}; use 'spectral' or 'spatial'")
 
 
 def _synthesize(basis: Eigenbasis, g: np.ndarray, f_hat: np.ndarray) -> np.ndarray:
@@ -271,7 +271,7 @@ def required_k(mesh_or_operator, t: float, tol: float = 1e-3, *, order: int | fl
     from mhw.operator import LaplaceBeltrami, laplace_beltrami
 
     if not (t > 0 and 0 < tol < 1):
-        raise ValueError("need t > 0 and 0 < tol < 1")
+        raise InputError("need t > 0 and 0 < tol < 1")
     if order == 0:
         lam_needed = math.log(1.0 / tol) / t
     else:
@@ -358,7 +358,7 @@ def cwt(basis: Eigenbasis, f, scales, *, order: int | float = 1,
     f = _signal(basis, f)
     ts = np.atleast_1d(np.asarray(scales, dtype=np.float64))
     if ts.ndim != 1 or not (ts > 0).all() or not np.isfinite(ts).all():
-        raise ValueError("scales must be a 1-D sequence of positive numbers")
+        raise InputError("scales must be a 1-D sequence of positive numbers")
     kernel = mexican_hat(ts, order)
     f_hat = basis.forward(f)
     bound = _warn_truncation(basis, kernel, f, warn_tol, f_hat)
@@ -401,7 +401,7 @@ def icwt(result: CWTResult) -> np.ndarray:
     Only the first-order wavelet (the MHW) integrates to the identity.
     """
     if result.order != 1:
-        raise ValueError("the inverse CWT of Eq. 20 holds for the first-order MHW (order=1)")
+        raise InputError("the inverse CWT of Eq. 20 holds for the first-order MHW (order=1)")
     order = np.argsort(result.scales)
     ts = result.scales[order]
     w = _log_quadrature_weights(ts)
@@ -419,7 +419,7 @@ def cwt_scales(basis: Eigenbasis, tol: float = 1e-3, *, per_octave: int | None =
     basis = _check_basis(basis)
     lam = basis.values[basis.values > basis.values[-1] * 1e-9]
     if lam.size == 0:
-        raise ValueError("the basis has no non-zero eigenvalue")
+        raise InputError("the basis has no non-zero eigenvalue")
     lo, hi = float(lam[0]), float(lam[-1])
     t_min = tol / (4 * hi)
     t_max = math.log(4.0 / tol) / lo
@@ -438,7 +438,7 @@ def cwt_scales(basis: Eigenbasis, tol: float = 1e-3, *, per_octave: int | None =
 def geometric_scales(first: float = 10.0, ratio: float = 4.0, levels: int = 4) -> np.ndarray:
     """t_1 … t_J = first · ratio^j, j = 0 … levels−1 (Section 5; Fig. 9 uses 10, 40, 160, 640)."""
     if not (first > 0 and ratio > 1 and levels >= 1):
-        raise ValueError("need first > 0, ratio > 1 and levels >= 1")
+        raise InputError("need first > 0, ratio > 1 and levels >= 1")
     return first * ratio ** np.arange(levels, dtype=np.float64)
 
 
@@ -482,9 +482,9 @@ def dwt(basis: Eigenbasis, f, scales=None, *, warn_tol: float | None = WARN_TOL)
     f = _signal(basis, f)
     ts = geometric_scales() if scales is None else np.atleast_1d(np.asarray(scales, dtype=np.float64))
     if ts.ndim != 1 or not (ts > 0).all() or not np.isfinite(ts).all():
-        raise ValueError("scales must be a 1-D sequence of positive numbers t_1 … t_J")
+        raise InputError("scales must be a 1-D sequence of positive numbers t_1 … t_J")
     if (np.diff(ts) <= 0).any():
-        raise ValueError("scales must increase: t_1 < t_2 < … < t_J")
+        raise InputError("scales must increase: t_1 < t_2 < … < t_J")
     kern = heat(ts)
     f_hat = basis.forward(f)
     heat_bound = _warn_truncation(basis, kern, f, warn_tol, f_hat)  # per scale t_j
@@ -513,6 +513,6 @@ def idwt(result: DWTResult, gains=None) -> np.ndarray:
     elif g.shape == (j, n):
         g = g.reshape((j, n) + (1,) * (d.ndim - 2))
     else:
-        raise ValueError(f"gains must have shape ({j},) or ({j}, {n}), got {g.shape}")
+        raise InputError(f"gains must have shape ({j},) or ({j}, {n}), got {g.shape}")
     return (g * d).sum(axis=0) + result.residual
 

@@ -15,6 +15,7 @@ import numpy as np
 
 from mhw.curvature import mean_curvature
 from mhw.eigen import Eigenbasis
+from mhw.errors import InputError
 from mhw.features import detect_features
 from mhw.kernels import biharmonic, heat, mexican_hat
 from mhw.mesh import Mesh
@@ -71,11 +72,11 @@ class Viewer:
 
     def _check(self) -> None:
         if self.kernel not in KERNELS:
-            raise ValueError(f"kernel must be one of {', '.join(KERNELS)}")
+            raise InputError(f"kernel must be one of {', '.join(KERNELS)}")
         if self.mode not in MODES:
-            raise ValueError(f"mode must be one of {', '.join(MODES)}")
+            raise InputError(f"mode must be one of {', '.join(MODES)}")
         if not 0 <= self.center < self.mesh.n_vertices:
-            raise ValueError(f"center must be a vertex index in 0..{self.mesh.n_vertices - 1}")
+            raise InputError(f"center must be a vertex index in 0..{self.mesh.n_vertices - 1}")
 
     def field(self) -> tuple[np.ndarray, str]:
         """The scalars of the current state and a title."""

@@ -43,7 +43,7 @@ def test_kernel_rows_shapes_and_symmetry_eq13(full_small):
     diag = mhw.kernel_diagonal(basis, mhw.mexican_hat([1.0, 4.0]))
     assert diag.shape == (2, basis.n)
     assert np.allclose(diag[0], np.diag(mhw.kernel_matrix(basis, mhw.mexican_hat(1.0))))
-    with pytest.raises(IndexError):
+    with pytest.raises(mhw.InputError, match="centre vertices"):
         mhw.kernel_rows(basis, k, basis.n)
 
 
@@ -245,6 +245,8 @@ def test_figure5_truncation_accuracy_on_the_400_point_circle():
 
 def test_bad_inputs(cow):
     mesh, basis = cow
+    with pytest.raises(mhw.MhwError):  # every bad argument is an mhw error with a message
+        mhw.cwt(basis, np.ones(3), [1.0])
     with pytest.raises(ValueError, match="shape"):
         mhw.cwt(basis, np.ones(3), [1.0])
     with pytest.raises(ValueError, match="positive"):
