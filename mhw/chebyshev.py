@@ -26,10 +26,10 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from mhw.eigen import Eigenbasis
+from mhw.eigen import Eigenbasis, mass_norm
 from mhw.errors import InputError
 from mhw.kernels import Kernel
-from mhw.operator import LaplaceBeltrami
+from mhw.operator import LaplaceBeltrami, one_norm
 
 __all__ = ["ChebyshevResult", "lambda_max_bound", "chebyshev_coefficients", "apply_kernel",
            "hybrid_convolve"]
@@ -53,15 +53,9 @@ class ChebyshevResult:
     degree: np.ndarray
 
 
-def _symmetric(op: LaplaceBeltrami) -> sp.csr_matrix:
-    d = 1.0 / np.sqrt(op.mass)
-    return sp.csr_matrix(sp.diags(d) @ op.stiffness @ sp.diags(d))
-
-
 def lambda_max_bound(op: LaplaceBeltrami) -> float:
-    """An upper bound of the largest eigenvalue: the largest absolute row sum of A (Gershgorin)."""
-    a = _symmetric(op)
-    return float(abs(a).sum(axis=1).max())
+    """An upper bound of the largest eigenvalue: ‖A‖₁ of the symmetric form (Gershgorin)."""
+    return one_norm(op.symmetric())
 
 
 def chebyshev_coefficients(g, lam_max: float, degree: int) -> np.ndarray:
@@ -156,13 +150,13 @@ def apply_kernel(op: LaplaceBeltrami, kernel: Kernel, f, *, tol: float = 1e-8,
     f = np.asarray(f, dtype=np.float64)
     if f.shape[0] != op.n:
         raise InputError(f"f must have {op.n} rows, got {f.shape}")
-    a = _symmetric(op)
-    lam_max = float(abs(a).sum(axis=1).max())
+    a = op.symmetric().tocsr()
+    lam_max = one_norm(a)
     coeffs, err, degs = _fit(kernel, lam_max, tol, degree=degree)
     sq = np.sqrt(op.mass) if f.ndim == 1 else np.sqrt(op.mass)[:, None]
     outs = _apply_poly(a, coeffs, f * sq, lam_max)
     vals = np.stack([o / sq for o in outs])
-    fnorm = np.sqrt(np.sum((op.mass if f.ndim == 1 else op.mass[:, None]) * f * f))
+    fnorm = float(np.linalg.norm(mass_norm(op.mass, f)))  # over all channels together
     peak = np.atleast_1d(np.asarray(kernel.sup(0.0), dtype=np.float64))
     bound = err * fnorm + ROUNDING * peak * fnorm
     if kernel.single:
@@ -179,25 +173,23 @@ def hybrid_convolve(basis: Eigenbasis, op: LaplaceBeltrami, kernel: Kernel, f, *
     degree 0; elsewhere p(L) is applied to f − P_K f. ``error_bound`` is the
     M-norm bound: sup_{λ ≥ λ_K}|g − p| · ‖f − P_K f‖_M (or the truncation bound).
     """
-    from mhw.transforms import convolve, truncation_bound
+    from mhw.transforms import _scale_bound, _synthesize
 
     f = np.asarray(f, dtype=np.float64)
-    low = convolve(basis, kernel, f, warn_tol=None)
-    rest = f - basis.project(f)
-    m = op.mass if f.ndim == 1 else op.mass[:, None]
-    rest_norm = np.sqrt(np.sum(m * rest * rest, axis=0))
-    f_norm = np.sqrt(np.sum(m * f * f, axis=0))
-    trunc = np.atleast_1d(truncation_bound(basis, kernel, f))
+    f_hat = basis.forward(f)  # once: the low band, the rest and the bound all use it
+    out = _synthesize(basis, np.atleast_2d(kernel(basis.values)), f_hat)  # (T, n[, c])
+    rest = f - basis.inverse(f_hat)
+    rest_norm = mass_norm(op.mass, rest)
+    f_norm = mass_norm(op.mass, f)
+    trunc = _scale_bound(basis, kernel, f, f_hat)
     trunc = trunc.reshape(trunc.shape[0], -1).max(axis=1)
     peak = np.atleast_1d(np.asarray(kernel.sup(0.0)))
     need = trunc > tol * peak * np.max(f_norm)
-    low3 = low if not kernel.single else low[None]
-    out = np.array(low3, copy=True)
     bound = trunc.astype(float).copy()
     degs = np.zeros(out.shape[0], dtype=int)
     if need.any():
-        a = _symmetric(op)
-        lam_max = float(abs(a).sum(axis=1).max())
+        a = op.symmetric().tocsr()
+        lam_max = one_norm(a)
         idx = np.flatnonzero(need)
         sub = kernel[idx] if kernel.scales is not None else kernel
         coeffs, err, d = _fit(sub, lam_max, tol, lo=float(basis.values[-1]))

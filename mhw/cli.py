@@ -30,9 +30,8 @@ def _cmd_info(args) -> int:
 
 def _cmd_eigen(args) -> int:
     mesh = _load(args.file)
-    cache = False if args.no_cache else (args.cache_dir or True)
     t0 = time.perf_counter()
-    basis = mhw.eigenbasis(mesh, args.k, method=args.method, cache=cache,
+    basis = mhw.eigenbasis(mesh, args.k, method=args.method, cache=_cache_arg(args),
                            dtype=np.float32 if args.float32 else np.float64)
     dt = time.perf_counter() - t0
     where = basis.meta.get("cache", "computed")
@@ -172,7 +171,7 @@ def _cmd_demo(args) -> int:
     mesh = mhw.shapes.icosphere(args.subdivisions)
     print(f"unit sphere: {mesh!r}")
     t0 = time.perf_counter()
-    basis = mhw.eigenbasis(mesh, 49, cache=False if args.no_cache else True)
+    basis = mhw.eigenbasis(mesh, 49, cache=_cache_arg(args))
     dt = time.perf_counter() - t0
     lam = basis.physical_values
     print(f"49 Laplace–Beltrami eigenpairs in {dt:.2f} s ({basis.meta.get('cache', 'computed')})")
@@ -189,7 +188,7 @@ def _cmd_demo(args) -> int:
     print(f"M-orthonormality error: {np.abs(gram - np.eye(basis.k)).max():.1e}")
 
     torus = mhw.shapes.torus(2.0, 1.0, 96, 48)
-    tb = mhw.eigenbasis(torus, 300, cache=False if args.no_cache else True)
+    tb = mhw.eigenbasis(torus, 300, cache=_cache_arg(args))
     h = mhw.mean_curvature(tb, torus, 1.0, warn_tol=None)
     v = torus.vertices
     cos_v = np.hypot(v[:, 0], v[:, 1]) - 2.0
@@ -200,7 +199,7 @@ def _cmd_demo(args) -> int:
     err = np.abs(mhw.idwt(res) - v).max() / np.abs(v).max()
     print(f"DWT into 3 bands and back: relative error {err:.1e}")
     box = mhw.shapes.box(n=15)
-    feats, _ = mhw.keypoints(box, k=100, cache=False if args.no_cache else True)
+    feats, _ = mhw.keypoints(box, k=100, cache=_cache_arg(args))
     print(f"box: {len(feats)} MHW keypoints, the strongest at "
           f"{np.array2string(feats.position[0], precision=3)}")
     if args.screenshot:

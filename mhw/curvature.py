@@ -12,7 +12,7 @@ import numpy as np
 from mhw.eigen import Eigenbasis
 from mhw.errors import MeshError
 from mhw.mesh import Mesh
-from mhw.transforms import WARN_TOL, cwt
+from mhw.transforms import WARN_TOL, check_mesh, cwt
 
 __all__ = ["mean_curvature", "vertex_normals"]
 
@@ -45,8 +45,7 @@ def mean_curvature(basis: Eigenbasis, mesh: Mesh, t, *, signed: bool = True,
     ``t`` (normalized units when the basis is normalized) is a number — result
     (n,) — or a sequence of T scales — result (T, n).
     """
-    if mesh.n_vertices != basis.n:
-        raise MeshError(f"the mesh has {mesh.n_vertices} vertices, the basis {basis.n}")
+    check_mesh(basis, mesh)
     ts = np.atleast_1d(np.asarray(t, dtype=np.float64))
     w = cwt(basis, mesh.vertices, ts, warn_tol=warn_tol).coefficients  # (T, n, 3)
     unit2 = basis.length_unit**2  # normalized λ = λ_phys · L²

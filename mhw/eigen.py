@@ -25,7 +25,7 @@ from scipy.sparse.csgraph import connected_components
 
 from mhw.errors import InputError, MhwWarning, OperatorError, SolverError
 from mhw.mesh import Mesh
-from mhw.operator import LaplaceBeltrami, laplace_beltrami
+from mhw.operator import LaplaceBeltrami, laplace_beltrami, one_norm, symmetric_form
 
 __all__ = ["Eigenbasis", "eigenbasis", "eigenvalue_count", "solve_eigenproblem"]
 
@@ -145,13 +145,17 @@ class Eigenbasis:
         phi = np.asarray(self.vectors, dtype=np.float64)
         sq = np.sqrt(self.mass)[:, None]
         r = (operator.stiffness @ phi) / sq - phi * sq * self.values[None, :]
-        d = 1.0 / np.sqrt(operator.mass)
-        a = sp.diags(d) @ operator.stiffness @ sp.diags(d)
-        scale = float(abs(a).sum(axis=0).max())
-        return np.linalg.norm(r, axis=0) / scale
+        return np.linalg.norm(r, axis=0) / one_norm(operator.symmetric())
 
     def __repr__(self) -> str:
         return f"Eigenbasis(n={self.n}, k={self.k}, λ_max={self.values[-1]:.6g}, meta={self.meta})"
+
+
+def mass_norm(mass: np.ndarray, f: np.ndarray) -> np.ndarray:
+    """‖f‖_M = sqrt(Σ m_i f_i²) per channel: () for f of shape (n,), (c,) for (n, c)."""
+    f = np.asarray(f, dtype=np.float64)
+    m = mass if f.ndim == 1 else mass[:, None]
+    return np.sqrt(np.sum(m * f * f, axis=0))
 
 
 # -- solver ------------------------------------------------------------------
@@ -201,26 +205,26 @@ def _solve_symmetric(a: sp.csc_matrix, k: int, solver: str, tol: float,
         dense = n <= DENSE_MAX_N or k >= n - 1 or (k > DENSE_K_FRACTION * n and n <= DENSE_LIMIT_N)
         sliced = area is not None and n >= SLICES_MIN_N and k >= SLICES_MIN_K
         solver = "dense" if dense else ("slices" if sliced else "arpack")
+    diag_scale = float(np.mean(a.diagonal()))
+    shift = 1e-8 * diag_scale if diag_scale > 0 else 1e-8  # below 0: A + shift·I is definite
+    got = None
     if solver == "slices":
         from mhw.slicing import solve_by_slices
 
-        diag_scale = float(np.mean(a.diagonal()))
         with progress() as bar:
-            got = solve_by_slices(a, k, float(area if area is not None else n),
-                                  shift=1e-8 * diag_scale, progress=bar)
-        if got is not None:
-            w, y, info = got
-            if np.abs(y.T @ y - np.eye(k)).max() > 1e-10:
-                w, y = _rayleigh_ritz(a, y)
-            if w[0] <= 1e-10 * float(abs(a).sum(axis=0).max()):
-                w[0] = 0.0
-            return np.maximum(w, 0.0), y, info
-        log.info("spectrum slicing could not prove its result complete; using one ARPACK solve")
-        solver = "arpack"
+            got = solve_by_slices(a, k, float(area if area is not None else n), shift=shift,
+                                  progress=bar)
+        if got is None:
+            log.info("spectrum slicing could not prove its result complete; using one ARPACK solve")
+            solver = "arpack"
     if solver == "arpack" and k >= n - 1:
         raise SolverError(f"ARPACK needs k < n - 1 (k={k}, n={n}); use solver='dense'")
     info: dict = {"solver": solver}
-    if solver == "dense":
+    if got is not None:
+        w, y, info = got
+        if np.abs(y.T @ y - np.eye(k)).max() > 1e-10:
+            w, y = _rayleigh_ritz(a, y)
+    elif solver == "dense":
         if n > DENSE_LIMIT_N * 2:
             raise SolverError(
                 f"a dense eigen-solve on n={n} vertices would need {8 * n * n / 1e9:.1f} GB; "
@@ -228,8 +232,6 @@ def _solve_symmetric(a: sp.csc_matrix, k: int, solver: str, tol: float,
             )
         w, y = la.eigh(a.toarray(), subset_by_index=[0, k - 1], check_finite=False)
     elif solver == "arpack":
-        diag_scale = float(np.mean(a.diagonal()))
-        shift = 1e-8 * diag_scale if diag_scale > 0 else 1e-8
         try:
             lu = sla.splu(
                 (a + shift * sp.identity(n, format="csc")).tocsc(),
@@ -282,7 +284,7 @@ def _solve_symmetric(a: sp.csc_matrix, k: int, solver: str, tol: float,
     w = np.maximum(w[order], 0.0)
     # a connected component has exactly one zero eigenvalue (the constants): snap its
     # round-off (~1e-16) so that ψ̂(0) = 0 holds exactly, as in Section 4.2.2
-    if w[0] <= 1e-10 * float(abs(a).sum(axis=0).max()):
+    if w[0] <= 1e-10 * one_norm(a):
         w[0] = 0.0
     return w, y[:, order], info
 
@@ -310,8 +312,7 @@ def solve_eigenproblem(
     if not 1 <= k <= n:
         raise InputError(f"k must be in 1..{n}, got {k}")
     d = 1.0 / np.sqrt(mass)
-    a = sp.csr_matrix(sp.diags(d) @ stiffness @ sp.diags(d))
-    a = ((a + a.T) * 0.5).tocsc()
+    a = symmetric_form(stiffness, mass)
     n_comp, labels = connected_components(a, directed=False)
     if n_comp == 1:
         w, y, info = _solve_symmetric(a, k, solver, tol, maxiter, lambda: _progress("eigenbasis"),
@@ -356,25 +357,22 @@ def eigenvalue_count(operator: LaplaceBeltrami, lam: float) -> int:
     """How many eigenvalues of ``S φ = λ M φ`` lie below ``lam`` (no eigen-solve).
 
     Sylvester's law of inertia: the count equals the number of negative
-    pivots of an LDLᵀ factorization of ``S − lam·M``, which we read off a
-    sparse LU with symmetric ordering and diagonal pivots.
+    pivots of an LDLᵀ factorization of A − lam·I (A the symmetric form, which
+    is congruent to S − lam·M), read off a sparse LU with symmetric ordering
+    and diagonal pivots (:func:`mhw.slicing.inertia_below`).
     """
+    from mhw.slicing import inertia_below
+
     if lam <= 0:
         return 0
-    a = (operator.stiffness - lam * sp.diags(operator.mass)).tocsc()
-    try:
-        lu = sla.splu(a, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
-                      options={"SymmetricMode": True})
-    except RuntimeError as exc:  # lam is (numerically) an eigenvalue: nudge it
-        a = (operator.stiffness - lam * (1 + 1e-9) * sp.diags(operator.mass)).tocsc()
-        try:
-            lu = sla.splu(a, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
-                          options={"SymmetricMode": True})
-        except RuntimeError:
-            raise SolverError(f"could not count eigenvalues below {lam} ({exc})") from None
-    if not np.array_equal(lu.perm_r, lu.perm_c):  # pragma: no cover - symmetric pivots expected
-        raise SolverError("the inertia count needs symmetric pivoting; it was not possible here")
-    return int(np.sum(lu.U.diagonal() < 0))
+    a = operator.symmetric()
+    count = inertia_below(a, lam)
+    if count is None:  # lam is (numerically) an eigenvalue: nudge it
+        count = inertia_below(a, lam * (1 + 1e-9))
+    if count is None:
+        raise SolverError(f"could not count the eigenvalues below {lam}: the factorization "
+                          "needed off-diagonal pivots")
+    return count
 
 
 def eigenbasis(

@@ -16,9 +16,10 @@ import scipy.sparse as sp
 
 from mhw._files import atomic_write_text
 from mhw.eigen import Eigenbasis
-from mhw.errors import InputError, MeshError
+from mhw.errors import InputError
 from mhw.mesh import Mesh
-from mhw.transforms import WARN_TOL, cwt
+from mhw.repair import vertex_adjacency
+from mhw.transforms import WARN_TOL, check_mesh, cwt
 
 __all__ = ["Features", "detect_features", "default_feature_scales", "repeatability"]
 
@@ -98,15 +99,6 @@ def _neighbour_max(adj: sp.csr_matrix, values: np.ndarray) -> np.ndarray:
     return out
 
 
-def _adjacency(mesh: Mesh) -> sp.csr_matrix:
-    e = mesh.edges
-    n = mesh.n_vertices
-    a = sp.coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(n, n))
-    a = (a + a.T).tocsr()
-    a.sort_indices()
-    return a
-
-
 def _maxima(r: np.ndarray, adj: sp.csr_matrix) -> np.ndarray:
     """Boolean (T, n): strict maxima of r over the vertex, its ring and the adjacent scales."""
     ring = _neighbour_max(adj, r)
@@ -153,8 +145,7 @@ def detect_features(basis: Eigenbasis, mesh: Mesh, scales=None, signal=None,
         Strongest first. Invariant to rigid motion, uniform scale (with a
         normalized basis), translation and renumbering.
     """
-    if mesh.n_vertices != basis.n:
-        raise MeshError(f"the mesh has {mesh.n_vertices} vertices, the basis {basis.n}")
+    check_mesh(basis, mesh)
     ts = default_feature_scales(basis) if scales is None else \
         np.atleast_1d(np.asarray(scales, dtype=np.float64))
     if (np.diff(ts) <= 0).any():
@@ -173,7 +164,7 @@ def detect_features(basis: Eigenbasis, mesh: Mesh, scales=None, signal=None,
         r = raw
     else:
         raise InputError(f"unknown normalize {normalize!r}; use 'mean', 't' or None")
-    adj = _adjacency(mesh)
+    adj = vertex_adjacency(mesh)
     candidates = _maxima(r, adj) if vector else (_maxima(r, adj) | _maxima(-r, adj))
     if isinstance(threshold, str):
         if threshold != "mean":

@@ -31,7 +31,7 @@ def _suffix(path: Path) -> str:
 
 
 def _header_counts(path: Path, suffix: str) -> None:
-    """Refuse OFF and PLY headers that declare more elements than the file can hold.
+    """Refuse OFF headers that declare more elements than the file can hold.
 
     libigl would try to allocate (or read) them all; a damaged header must give an
     error at once, not a hang or an out-of-memory crash.
@@ -56,16 +56,6 @@ def _header_counts(path: Path, suffix: str) -> None:
             except (ValueError, IndexError):
                 return  # let libigl report the malformed header
             declared = [("vertices", nv, 6), ("faces", nf, 6)]
-    elif suffix == ".ply" and head.startswith(b"ply"):
-        binary = b"binary" in head.split(b"end_header")[0]
-        for line in head.split(b"end_header")[0].splitlines():
-            parts = line.split()
-            if len(parts) == 3 and parts[0] == b"element":
-                try:
-                    count = int(parts[2])
-                except ValueError:
-                    continue
-                declared.append((parts[1].decode("ascii", "replace"), count, 4 if binary else 2))
     for what, count, each in declared:
         if count < 0 or count * each > size:
             raise MeshIOError(

@@ -71,6 +71,10 @@ class LaplaceBeltrami:
         """``area_unit ** (1/dim)``: λ_phys = λ / length_unit², t_phys = t · length_unit²."""
         return float(self.area_unit ** (1.0 / self.dim))
 
+    def symmetric(self) -> sp.csc_matrix:
+        """The symmetric form M^{-1/2} S M^{-1/2} (see :func:`symmetric_form`)."""
+        return symmetric_form(self.stiffness, self.mass)
+
     def apply(self, f: np.ndarray) -> np.ndarray:
         """``M⁻¹ S f``, the discrete ``-Δ f``; ``f`` is (n,) or (n, c)."""
         f = np.asarray(f, dtype=np.float64)
@@ -82,6 +86,18 @@ class LaplaceBeltrami:
             f"LaplaceBeltrami(n={self.n}, method={self.method!r}, mass={self.mass_type!r}, "
             f"normalize={self.normalize}, area_unit={self.area_unit:.6g})"
         )
+
+
+def symmetric_form(stiffness: sp.spmatrix, mass: np.ndarray) -> sp.csc_matrix:
+    """A = M^{-1/2} S M^{-1/2}, exactly symmetric (CSC): the same spectrum as M⁻¹S."""
+    d = 1.0 / np.sqrt(mass)
+    a = sp.csr_matrix(sp.diags(d) @ stiffness @ sp.diags(d))
+    return ((a + a.T) * 0.5).tocsc()
+
+
+def one_norm(a: sp.spmatrix) -> float:
+    """‖A‖₁, the largest absolute column sum: an upper bound of every |eigenvalue| (Gershgorin)."""
+    return float(abs(a).sum(axis=0).max())
 
 
 def _cotan(mesh: Mesh, mass_type: str) -> tuple[sp.spmatrix, np.ndarray]:

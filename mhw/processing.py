@@ -11,10 +11,10 @@ from __future__ import annotations
 import numpy as np
 
 from mhw.eigen import Eigenbasis
-from mhw.errors import InputError, MeshError
+from mhw.errors import InputError
 from mhw.kernels import heat
 from mhw.mesh import Mesh
-from mhw.transforms import WARN_TOL, DWTResult, convolve, dwt, geometric_scales, idwt
+from mhw.transforms import WARN_TOL, DWTResult, check_mesh, convolve, dwt, geometric_scales, idwt
 
 __all__ = [
     "residual_shapes",
@@ -31,18 +31,13 @@ __all__ = [
 ]
 
 
-def _check(basis: Eigenbasis, mesh: Mesh) -> None:
-    if mesh.n_vertices != basis.n:
-        raise MeshError(f"the mesh has {mesh.n_vertices} vertices, the basis {basis.n}")
-
-
 def residual_shapes(basis: Eigenbasis, mesh: Mesh, scales, *,
                     warn_tol: float | None = WARN_TOL) -> list[Mesh]:
     """The residual shapes R_t = h_t * v at each scale (Fig. 9, top); t = 0 gives the input.
 
     Returns one :class:`Mesh` per scale (same faces).
     """
-    _check(basis, mesh)
+    check_mesh(basis, mesh)
     ts = np.atleast_1d(np.asarray(scales, dtype=np.float64))
     out = []
     positive = ts[ts > 0]
@@ -72,7 +67,7 @@ def filter_mesh(basis: Eigenbasis, mesh: Mesh, scales=None, gains=None, *,
     or a (J, n) array (a space–frequency filter). Returns a new Mesh with the
     same faces.
     """
-    _check(basis, mesh)
+    check_mesh(basis, mesh)
     res = dwt(basis, mesh.vertices, scales, warn_tol=warn_tol)
     return mesh.with_vertices(idwt(res, gains))
 

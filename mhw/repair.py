@@ -47,12 +47,14 @@ def degenerate_faces(mesh: Mesh, rtol: float = 1e-12) -> np.ndarray:
     return np.flatnonzero(repeated | small)
 
 
-def _adjacency(mesh: Mesh) -> sp.csr_matrix:
+def vertex_adjacency(mesh: Mesh) -> sp.csr_matrix:
+    """The symmetric vertex adjacency through the edges, (n, n) CSR with sorted indices."""
     e = mesh.edges
     n = mesh.n_vertices
-    ones = np.ones(len(e))
-    a = sp.coo_matrix((ones, (e[:, 0], e[:, 1])), shape=(n, n))
-    return (a + a.T).tocsr()
+    a = sp.coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(n, n))
+    a = (a + a.T).tocsr()
+    a.sort_indices()
+    return a
 
 
 def vertex_components(mesh: Mesh) -> tuple[int, np.ndarray]:
@@ -61,7 +63,7 @@ def vertex_components(mesh: Mesh) -> tuple[int, np.ndarray]:
     Returns ``(count, labels)`` with ``labels`` of shape (n,). An unreferenced
     vertex is a component of its own.
     """
-    return connected_components(_adjacency(mesh), directed=False)
+    return connected_components(vertex_adjacency(mesh), directed=False)
 
 
 def _duplicate_rows(f: np.ndarray, n: int) -> np.ndarray:

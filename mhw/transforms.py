@@ -23,8 +23,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from mhw.eigen import Eigenbasis
-from mhw.errors import InputError, MhwWarning
+from mhw.eigen import Eigenbasis, mass_norm
+from mhw.errors import InputError, MeshError, MhwWarning
 from mhw.kernels import Kernel, heat, mexican_hat
 
 __all__ = [
@@ -67,6 +67,13 @@ def _check_kernel(kernel) -> Kernel:
     return kernel
 
 
+def check_mesh(basis: Eigenbasis, mesh) -> None:
+    """Raise a MeshError unless ``mesh`` has the basis' vertices."""
+    if mesh.n_vertices != basis.n:
+        raise MeshError(f"the mesh has {mesh.n_vertices} vertices, the basis {basis.n}; "
+                        "compute the basis on this mesh")
+
+
 def _signal(basis: Eigenbasis, f) -> np.ndarray:
     f = np.asarray(f, dtype=np.float64)
     if f.ndim not in (1, 2) or f.shape[0] != basis.n:
@@ -78,8 +85,7 @@ def _signal(basis: Eigenbasis, f) -> np.ndarray:
 
 def _mnorm(basis: Eigenbasis, f: np.ndarray) -> np.ndarray:
     """M-norm of f per channel: () for (n,), (c,) for (n, c)."""
-    m = basis.mass if f.ndim == 1 else basis.mass[:, None]
-    return np.sqrt(np.sum(m * f * f, axis=0))
+    return mass_norm(basis.mass, f)
 
 
 def _zero_modes(basis: Eigenbasis) -> np.ndarray:

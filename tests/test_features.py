@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import mhw
-from mhw import features as mfeat
+from mhw.repair import vertex_adjacency
 
 
 @pytest.fixture(scope="module")
@@ -27,7 +27,7 @@ def test_features_are_space_scale_maxima_above_the_mean(rocker):
     w = mhw.cwt(basis, mesh.vertices, f.scales, warn_tol=None).coefficients
     r = np.linalg.norm(w, axis=2)
     sigma = r.mean(axis=1)
-    adj = mfeat._adjacency(mesh)
+    adj = vertex_adjacency(mesh)
     for v, i in zip(f.vertex, f.scale_index, strict=True):
         assert r[i, v] > sigma[i]  # the paper's threshold σ = mean(‖W_t‖)
         ring = adj.indices[adj.indptr[v]: adj.indptr[v + 1]]
