@@ -221,9 +221,7 @@ def _solve_symmetric(a: sp.csc_matrix, k: int, solver: str, tol: float,
         raise SolverError(f"ARPACK needs k < n - 1 (k={k}, n={n}); use solver='dense'")
     info: dict = {"solver": solver}
     if got is not None:
-        w, y, info = got
-        if np.abs(y.T @ y - np.eye(k)).max() > 1e-10:
-            w, y = _rayleigh_ritz(a, y)
+        w, y, info = got  # orthonormal: mhw.slicing has made sure
     elif solver == "dense":
         if n > DENSE_LIMIT_N * 2:
             raise SolverError(

@@ -3,30 +3,50 @@
 ARPACK's cost grows with the square of its Krylov space (about 2k vectors), so one
 solve for k = 300 spends most of its time orthogonalizing. Slicing asks each of
 several shifts σ_j for only ``ks`` eigenpairs (band by band, as Vallet & Lévy 2008
-do) and stitches the slices by intervals:
+do), each from a Krylov space of 1.5·ks vectors, and stitches the slices by intervals:
 
 - slice j returns the ks eigenvalues nearest σ_j, so it holds *every* eigenvalue in
   the open interval (σ_j − r_j, σ_j + r_j), r_j being its farthest value;
 - the slices are merged left to right, each contributing the values of its interval
   above what is already covered; an uncovered gap gets a new slice;
 - completeness is proven at the end by Sylvester's inertia: the number of negative
-  pivots of an LDLᵀ of A − cI, for c between λ_k and λ_{k+1}, must equal k.
+  pivots of an LDLᵀ of A − cI, for c between λ_k and λ_{k+1}, must equal k;
+- a single-vector Krylov space can miss one copy of a repeated eigenvalue (meshes
+  with symmetries have them): the counts at every slice's shift locate the interval
+  that lacks it, and a slice there with the pairs found so far deflated finds it.
 
-If anything does not check out, the caller falls back to one plain solve.
+Slices run in parallel worker processes (:func:`slice_workers`). If anything does
+not check out, the caller falls back to one plain solve.
 """
 
 from __future__ import annotations
 
 import logging
 import math
+import os
 
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as sla
 
+from mhw.errors import InputError
+
 log = logging.getLogger("mhw")
 
-__all__ = ["solve_by_slices", "inertia_below", "solve_slice"]
+__all__ = ["solve_by_slices", "inertia_below", "solve_slice", "slice_workers"]
+
+#: Pairs per slice; ARPACK's Krylov space per slice, as a multiple of it; the fraction of a
+#: slice's width that overlaps the part already covered; the smallest last slice.
+#: Measured on a 50K-vertex mesh at k = 300 (benchmarks/eigen_routes.py --sweep).
+KS = 60
+NCV_FACTOR = 1.5
+OVERLAP = 0.12
+MIN_KS = 12
+#: From this many vertices on the slices of a round run in parallel worker processes.
+PARALLEL_MIN_N = 20000
+#: ARPACK tolerance per slice (0: machine precision). Looser tolerances save little here and
+#: stop the iteration before the copies of a repeated eigenvalue have surfaced.
+TOL = 0.0
 
 
 def _factor(a: sp.csc_matrix, sigma: float):
@@ -46,87 +66,276 @@ def inertia_below(a: sp.csc_matrix, c: float) -> int | None:
     return int(np.sum(lu.U.diagonal() < 0))
 
 
-def solve_slice(a: sp.csc_matrix, sigma: float, ks: int, progress=None):
-    """The ks eigenpairs of ``a`` nearest ``sigma`` (shift-invert Lanczos), sorted."""
+def solve_slice(a: sp.csc_matrix, sigma: float, ks: int, progress=None,
+                deflate: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, int | None]:
+    """The ks eigenpairs of ``a`` nearest ``sigma`` (shift-invert Lanczos), sorted by value.
+
+    Returns ``(values, vectors, below)``, ``below`` being the number of
+    eigenvalues of ``a`` under σ read off the same factorization (Sylvester's
+    inertia; None when the pivoting was not symmetric). ``deflate`` (orthonormal
+    columns, eigenvectors already found) is projected out of the operator, so
+    that the pairs returned are the nearest *others*: this finds the missing
+    copies of a repeated eigenvalue, which a single-vector Krylov space can miss.
+    """
     n = a.shape[0]
     lu = _factor(a, sigma)
+    below = int(np.sum(lu.U.diagonal() < 0)) if np.array_equal(lu.perm_r, lu.perm_c) else None
 
     def solve(x):
         if progress is not None:
             progress.update(1)
-        return lu.solve(np.asarray(x, dtype=np.float64))
+        x = np.asarray(x, dtype=np.float64)
+        if deflate is None:
+            return lu.solve(x)
+        x = x - deflate @ (deflate.T @ x)
+        y = lu.solve(x)
+        return y - deflate @ (deflate.T @ y)
 
     op = sla.LinearOperator((n, n), matvec=solve, dtype=np.float64)
-    w, v = sla.eigsh(a, ks, sigma=sigma, which="LM", OPinv=op, tol=0.0, maxiter=max(1000, 20 * ks))
+    # a Krylov space of 1.5·ks vectors (scipy's default is 2·ks): the few extra restarts cost
+    # less than orthogonalizing the longer space (benchmarks/eigen_routes.py --sweep measures it)
+    room = n - 1 - (0 if deflate is None else deflate.shape[1])
+    ks = int(min(ks, room - 1))
+    ncv = int(min(room, max(ks + 10, NCV_FACTOR * ks + 1)))
+    w, v = sla.eigsh(a, ks, sigma=sigma, which="LM", OPinv=op, tol=TOL, ncv=ncv,
+                     maxiter=max(1000, 20 * ks))
     order = np.argsort(w)
-    return w[order], v[:, order]
+    return w[order], v[:, order], below
 
 
-def solve_by_slices(a: sp.csc_matrix, k: int, area: float, *, ks: int = 50, shift: float = 0.0,
-                    progress=None):
+def _slice_task(args: tuple) -> tuple:
+    """One slice in a worker process, with one BLAS thread (the workers share the cores)."""
+    a, sigma, ks = args
+    from threadpoolctl import threadpool_limits
+
+    try:
+        with threadpool_limits(1):
+            return "ok", solve_slice(a, sigma, ks)
+    except Exception as exc:  # sent back as text: an exception may not survive pickling
+        return "error", f"{type(exc).__name__}: {exc}"
+
+
+def slice_workers(n: int) -> int:
+    """How many slices run at once: ``MHW_WORKERS``, else the cores for n >= PARALLEL_MIN_N.
+
+    Worker processes are forked (POSIX only), so the matrix is not re-imported;
+    where fork is unavailable the slices run one after the other.
+    """
+    import multiprocessing as mp
+
+    env = os.environ.get("MHW_WORKERS")
+    if env is not None:
+        try:
+            wanted = max(1, int(env))
+        except ValueError:
+            raise InputError(f"MHW_WORKERS must be a whole number, got {env!r}") from None
+    else:
+        wanted = 2 if n >= PARALLEL_MIN_N else 1
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    if "fork" not in mp.get_all_start_methods():
+        return 1
+    return int(max(1, min(wanted, cores)))
+
+
+def solve_by_slices(a: sp.csc_matrix, k: int, area: float, *, ks: int | None = None,
+                    shift: float = 0.0, progress=None, workers: int | None = None):
     """The k smallest eigenpairs of the symmetric PSD ``a`` (connected), or None.
 
-    ``area`` (the total mass) places the shifts by Weyl's law N(λ) ≈ area·λ/4π;
-    any misplacement is repaired by the interval checks. Returns
-    ``(values, vectors, info)`` or None when the result cannot be proven
-    complete (the caller then solves in one piece).
+    The slices are placed in rounds of ``workers`` slices that run at once
+    (:func:`slice_workers`). The first slice sits at −shift (A + shift·I is
+    definite) and holds the smallest ks values; every next shift is placed
+    from the eigenvalue density the latest slice measured (before there is
+    one, Weyl's law N(λ) ≈ area·λ/4π, ``area`` being the total mass) so that
+    its interval reaches ``OVERLAP`` of its width below the one before; the
+    last round asks only for the pairs still missing. A misplaced slice
+    leaves a gap, which the next round fills. Returns ``(values, vectors,
+    info)`` or None when the result cannot be proven complete (the caller then
+    solves in one piece).
     """
-    ks = int(min(ks, max(2, a.shape[0] // 4)))
-    step = 0.75 * ks  # neighbouring slices overlap by a quarter
-    n_slices = max(2, math.ceil((k + 0.5 * ks) / step))
-    density = area / (4 * math.pi)  # eigenvalues per unit λ
+    n = a.shape[0]
+    ks = int(min(KS if ks is None else ks, max(2, n // 4)))
+    workers = slice_workers(n) if workers is None else max(1, int(workers))
+    density = area / (4 * math.pi)  # eigenvalues per unit λ, until a slice has measured it
     results: dict[float, tuple] = {}
-    pending = [-shift] + [(0.5 * ks + j * step) / density for j in range(1, n_slices)]
-    for _round in range(n_slices + 8):
-        for sigma in pending:
+    covered, total = 0.0, 0
+    pool = None
+    if workers > 1:
+        import multiprocessing as mp
+        from concurrent.futures import ProcessPoolExecutor
+
+        pool = ProcessPoolExecutor(workers, mp_context=mp.get_context("fork"))
+    try:
+        for _round in range(2 * math.ceil(k / ks) + 8):
+            plan = _plan_round(results, covered, total, k, ks, density, shift, workers)
             try:
-                results[sigma] = solve_slice(a, sigma, ks, progress)
-            except (RuntimeError, sla.ArpackError) as exc:
-                log.warning("slice at %.6g failed (%s)", sigma, exc)
+                solved = _run_round(a, plan, pool, progress)
+            except RuntimeError as exc:
+                log.warning("slicing failed (%s)", exc)
                 return None
-        values, vectors, gap = _stitch(results, k)
-        if gap is None:
-            break
-        pending = [max(gap, 0.0) + 0.5 * ks / density]
-        log.info("slices: not covered above λ=%.6g; adding a slice at %.6g", gap, pending[0])
-    else:
+            results.update(solved)
+            w = solved[max(solved)][0]
+            width = float(w.max() - max(float(w.min()), 0.0))
+            if width > 0 and w.size > 1:
+                density = (w.size - 1) / width
+            picks, covered, total = _stitch(results, k)
+            if picks is not None:
+                break
+            log.info("slices: covered up to λ=%.6g (%d pairs)", covered, total)
+        else:
+            return None
+    finally:
+        if pool is not None:
+            pool.shutdown(wait=True, cancel_futures=True)
+    # the picks are in increasing order of value (slice by slice, each sorted): no sorting needed
+    values = np.concatenate([results[sg][0][take] for sg, take in picks])
+    vectors = np.concatenate([results[sg][1][:, take] for sg, take in picks], axis=1)
+    proven = _prove_complete(a, results, values, vectors, k, progress)
+    if proven is None:
         return None
-    cut = values[k - 1] + 0.5 * (values[k] - values[k - 1])
-    count = inertia_below(a, cut)
-    if count != k:
-        log.warning("slices: inertia count %s below %.6g, expected %d; solving in one piece",
-                    count, cut, k)
+    values, vectors = proven
+    return values, vectors, {"solver": "slices", "slices": len(results), "workers": workers}
+
+
+def _prove_complete(a, results: dict, values: np.ndarray, vectors: np.ndarray, k: int, progress):
+    """The first k of (values, vectors), proven complete by inertia counts; repaired if not.
+
+    The count below a cut between λ_k and λ_{k+1} must be k. If it is larger, a
+    pair was missed (one copy of a repeated eigenvalue); the counts every slice
+    read off its own factorization locate the interval between two shifts that
+    lacks it, and a slice there with everything found so far deflated finds it.
+    Returns None when the counts cannot be reconciled.
+    """
+    for _attempt in range(4):
+        j = _gap_after(values, k)
+        if j is None:
+            return None
+        cut = values[j - 1] + 0.5 * (values[j] - values[j - 1])
+        count = inertia_below(a, cut)
+        if count == j:
+            values, vectors = values[:k], np.asfortranarray(vectors[:, :k])
+            # pairs of one cluster found by two slices are orthogonal only to the accuracy of
+            # their tiny gap: one Rayleigh–Ritz step on the span makes the basis orthonormal
+            if np.abs(vectors.T @ vectors - np.eye(k)).max() > 1e-10:
+                from mhw.eigen import _rayleigh_ritz
+
+                values, vectors = _rayleigh_ritz(a, vectors)
+            return values, vectors
+        if count is None or count < j:
+            log.warning("slices: inertia count %s below %.6g, expected %d", count, cut, j)
+            return None
+        marks = [(sg, results[sg][2]) for sg in sorted(results) if sg < cut]
+        if any(c is None for _, c in marks):
+            return None
+        marks.append((cut, count))
+        repaired = []
+        for (lo, c_lo), (hi, c_hi) in zip(marks[:-1], marks[1:], strict=True):
+            missing = (c_hi - c_lo) - int(np.sum((values >= lo) & (values < hi)))
+            if missing == 0:
+                continue
+            if missing < 0 or missing > max(8, (c_hi - c_lo) // 2):
+                # more found than exist, or more missing than lost copies explain: not repairable
+                log.warning("slices: %d pairs counted in [%.6g, %.6g), %d found", c_hi - c_lo, lo, hi,
+                            c_hi - c_lo - missing)
+                return None
+            mu = 0.5 * (max(lo, 0.0) + hi)
+            log.info("slices: %d pair(s) missing in [%.6g, %.6g); a deflated slice at %.6g",
+                     missing, lo, hi, mu)
+            try:
+                w, v, _ = solve_slice(a, mu, missing + 4, progress, deflate=vectors)
+            except (RuntimeError, sla.ArpackError) as exc:
+                log.warning("slices: the deflated slice failed (%s)", exc)
+                return None
+            take = (w >= lo) & (w < hi)
+            repaired.append((w[take], v[:, take]))
+        if not repaired:
+            return None
+        values = np.concatenate([values] + [w for w, _ in repaired])
+        vectors = np.concatenate([vectors] + [v for _, v in repaired], axis=1)
+        order = np.argsort(values, kind="stable")
+        values, vectors = values[order], vectors[:, order]
+    return None
+
+
+def _plan_round(results: dict, covered: float, total: int, k: int, ks: int, density: float,
+                shift: float, workers: int) -> list[tuple[float, int]]:
+    """The (σ, pairs) of the next round's slices, placed upwards from ``covered``."""
+    missing = k + 1 - total
+    new_per_slice = (1 - OVERLAP) * ks
+    count = int(max(1, min(workers, math.ceil((missing + 3) / new_per_slice))))
+    size = int(min(ks, max(MIN_KS, math.ceil((missing + 3) / ((1 - OVERLAP) * count)))))
+    plan, lower = [], max(covered, 0.0)
+    for _ in range(count):
+        if not results and not plan:
+            sigma = -shift  # the first slice: the smallest values, from 0 up
+            top = size / density
+        else:
+            half = 0.5 * size / density
+            sigma = lower + (1 - 2 * OVERLAP) * half
+            top = sigma + half
+        plan.append((sigma, size))
+        lower = top
+    return plan
+
+
+def _run_round(a: sp.csc_matrix, plan: list, pool, progress) -> dict:
+    """Solve the planned slices, at once in ``pool`` if there is one; {σ: (values, vectors)}."""
+    if pool is None or len(plan) == 1:
+        out = {}
+        for sigma, size in plan:
+            try:
+                out[sigma] = solve_slice(a, sigma, size, progress)
+            except (RuntimeError, sla.ArpackError) as exc:
+                raise RuntimeError(f"slice at {sigma:.6g}: {exc}") from None
+        return out
+    futures = [(sigma, pool.submit(_slice_task, (a, sigma, size))) for sigma, size in plan]
+    out = {}
+    for sigma, future in futures:
+        status, value = future.result()
+        if status != "ok":
+            raise RuntimeError(f"slice at {sigma:.6g}: {value}")
+        out[sigma] = value
+        if progress is not None:
+            progress.update(int(1.5 * len(value[0])))  # about the solves a slice takes
+    return out
+
+
+def _gap_after(values: np.ndarray, k: int) -> int | None:
+    """The smallest j >= k with a true gap between values[j-1] and values[j], or None.
+
+    A count between two copies of a repeated eigenvalue (equal to round-off) is
+    meaningless, so the proving cut goes into the first gap at or above λ_k
+    wider than 1e-8 relative: the whole cluster that λ_k belongs to is proven.
+    """
+    if values.size <= k:
         return None
-    return values[:k], vectors[:, :k], {"solver": "slices", "slices": len(results)}
+    scale = 1e-8 * np.maximum(np.abs(values[k:]), 1e-300)
+    wide = np.flatnonzero(values[k:] - values[k - 1:-1] > scale)
+    return int(k + wide[0]) if wide.size else None
 
 
 def _stitch(results: dict, k: int):
-    """Merge slices left to right; returns (values, vectors, gap) with gap None when complete.
+    """Merge slices left to right: ``(picks, covered, total)``, picks None while incomplete.
 
     Each slice holds every eigenvalue of (σ − r, σ + r). Slice j contributes its
     values in [covered, σ + r − tol); the next must reach down to ``covered``, or
-    there is a gap (returned, to be filled by another slice).
+    there is a gap, and ``covered`` tells where the next slice must start.
+    ``picks`` lists (σ, boolean mask) per slice once more than k values are covered,
+    with a gap above the k-th (:func:`_gap_after`).
     """
     covered = 0.0  # a PSD matrix has no eigenvalue below 0 (its zero is at most round-off)
-    vals, vecs = [], []
+    picks = []
     total = 0
     for sigma in sorted(results):
-        w, v = results[sigma]
+        w = results[sigma][0]
         r = float(np.abs(w - sigma).max())
         tol = 1e-8 * max(abs(sigma + r), float(np.abs(w).max()), 1e-300)
         if sigma - r > covered:
-            return None, None, covered  # nothing proves there is no eigenvalue in between
+            return None, covered, total  # nothing proves there is no eigenvalue in between
         top = sigma + r - tol
         take = (w >= (covered if covered > 0 else -np.inf)) & (w < top)
-        vals.append(w[take])
-        vecs.append(v[:, take])
+        picks.append((sigma, take))
         total += int(take.sum())
-        covered = top
-        if total > k:
-            break
-    if total <= k:
-        return None, None, covered
-    values = np.concatenate(vals)
-    vectors = np.concatenate(vecs, axis=1)
-    order = np.argsort(values, kind="stable")
-    return values[order], vectors[:, order], None
+        covered = max(covered, top)  # a slice inside the covered part adds nothing
+        if total > k and _gap_after(np.concatenate([results[sg][0][t] for sg, t in picks]), k):
+            return picks, covered, total
+    return None, covered, total

@@ -1,0 +1,106 @@
+"""Spectrum slicing (mhw.slicing) against dense LAPACK, sequential and in worker processes."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.linalg as la
+
+import mhw
+from mhw import slicing
+from mhw.operator import one_norm
+
+
+@pytest.fixture(scope="module")
+def sphere():
+    """The symmetric form of an icosphere's operator and its dense spectrum (LAPACK)."""
+    op = mhw.laplace_beltrami(mhw.shapes.icosphere(4))  # 2,562 vertices
+    a = op.symmetric().tocsc()
+    w, y = la.eigh(a.toarray())
+    return a, float(op.mass.sum()), w, y
+
+
+def _check(a, got, w_ref, y_ref, k):
+    values, vectors, info = got
+    assert values.shape == (k,) and vectors.shape == (a.shape[0], k)
+    assert np.allclose(values, w_ref[:k], rtol=1e-9, atol=1e-11)
+    assert np.abs(vectors.T @ vectors - np.eye(k)).max() < 1e-10
+    assert (np.linalg.norm(a @ vectors - vectors * values, axis=0) / one_norm(a)).max() < 1e-10
+    # the sphere's eigenvalues come in clusters (2l+1): compare the eigenspace of whole clusters
+    cut = 100  # l = 0..9 make 100 functions
+    p_got = vectors[:, :cut] @ vectors[:, :cut].T
+    p_ref = y_ref[:, :cut] @ y_ref[:, :cut].T
+    assert np.abs(p_got - p_ref).max() < 1e-8
+    return info
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_slices_match_dense_lapack(sphere, workers):
+    a, area, w_ref, y_ref = sphere
+    got = slicing.solve_by_slices(a, 120, area, ks=30, shift=1e-8, workers=workers)
+    info = _check(a, got, w_ref, y_ref, 120)
+    assert info["workers"] == workers and info["slices"] >= 4
+
+
+@pytest.mark.parametrize("area_error", [1 / 3, 3.0])
+def test_misplaced_shifts_are_repaired(sphere, area_error):
+    # a wrong area misplaces every slice from Weyl's law: gaps are found and filled
+    a, area, w_ref, y_ref = sphere
+    got = slicing.solve_by_slices(a, 120, area * area_error, ks=30, shift=1e-8, workers=2)
+    _check(a, got, w_ref, y_ref, 120)
+
+
+def test_a_missed_eigenvalue_is_found_again(sphere, monkeypatch):
+    # slices that silently lose a pair inside their interval: only Sylvester's counts can tell,
+    # and a deflated slice where they disagree recovers it
+    a, area, w_ref, y_ref = sphere
+    solve = slicing.solve_slice
+
+    def lossy(a_, sigma, ks, progress=None, deflate=None):
+        w, v, below = solve(a_, sigma, ks, progress, deflate)
+        if sigma > 0 and deflate is None:
+            drop = len(w) // 2
+            return np.delete(w, drop), np.delete(v, drop, axis=1), below
+        return w, v, below
+
+    monkeypatch.setattr(slicing, "solve_slice", lossy)
+    for workers in (1, 2):
+        got = slicing.solve_by_slices(a, 120, area, ks=30, shift=1e-8, workers=workers)
+        _check(a, got, w_ref, y_ref, 120)
+
+
+def test_counts_that_cannot_be_reconciled_give_none(sphere, monkeypatch):
+    a, area, *_ = sphere
+    monkeypatch.setattr(slicing, "inertia_below", lambda a_, c: 10**6)
+    assert slicing.solve_by_slices(a, 120, area, ks=30, shift=1e-8, workers=1) is None
+
+
+def test_a_failing_slice_in_a_worker_gives_none(sphere, monkeypatch):
+    a, area, *_ = sphere
+
+    def broken(a_, sigma, ks, progress=None, deflate=None):
+        raise RuntimeError("factorization failed")
+
+    monkeypatch.setattr(slicing, "solve_slice", broken)
+    assert slicing.solve_by_slices(a, 120, area, ks=30, shift=1e-8, workers=2) is None
+
+
+def test_worker_count(monkeypatch):
+    monkeypatch.delenv("MHW_WORKERS", raising=False)
+    assert slicing.slice_workers(1000) == 1  # small problems: not worth a process
+    assert 1 <= slicing.slice_workers(10**6) <= 2
+    monkeypatch.setenv("MHW_WORKERS", "1")
+    assert slicing.slice_workers(10**6) == 1
+    monkeypatch.setenv("MHW_WORKERS", "two")
+    with pytest.raises(mhw.InputError, match="MHW_WORKERS"):
+        slicing.slice_workers(10**6)
+
+
+def test_eigenbasis_with_parallel_slices_matches_arpack(load, monkeypatch):
+    op = mhw.laplace_beltrami(load("cheburashka.obj"))
+    monkeypatch.setenv("MHW_WORKERS", "2")
+    sliced = mhw.eigenbasis(op, 200, cache=False, solver="slices")
+    one = mhw.eigenbasis(op, 200, cache=False, solver="arpack")
+    assert sliced.meta["solver"] == "slices" and sliced.meta["workers"] == 2
+    assert np.allclose(sliced.values, one.values, rtol=1e-9, atol=1e-12)
+    assert sliced.residuals(op).max() < 1e-10
