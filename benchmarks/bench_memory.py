@@ -4,7 +4,9 @@
 
 The mesh is the cleaned Stanford bunny after one midpoint subdivision (about
 139,000 vertices). Each dtype runs in a fresh process; printed: vertices, K,
-time, the solver, and the peak resident memory (ru_maxrss) of that process.
+time, the solver, and the peak resident memory (ru_maxrss) of that process and
+of its largest slicing worker; "total" adds one such worker per worker process
+to the main one, an upper bound (forked workers share the main process's pages).
 """
 
 from __future__ import annotations
@@ -28,8 +30,11 @@ t = time.perf_counter()
 basis = mhw.eigenbasis(mesh, k, cache=False, dtype=dtype)
 dt = time.perf_counter() - t
 peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024 / 1024
+child = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024 / 1024
+workers = basis.meta.get("workers", 1) if child > 0 else 0
 print(f"{dtype:8s} n={mesh.n_vertices} k={basis.k} {dt:7.1f} s solver={basis.meta['solver']} "
-      f"vectors {basis.vectors.nbytes / 1e6:6.0f} MB  peak RSS {peak:5.2f} GB")
+      f"vectors {basis.vectors.nbytes / 1e6:6.0f} MB  peak RSS {peak:5.2f} GB, "
+      f"{workers} worker(s) {child:5.2f} GB each, total at most {peak + workers * child:5.2f} GB")
 """
 
 

@@ -1,13 +1,16 @@
 """Where the time of a k = 300 eigen-solve goes: scipy, mhw, and a BLAS-3 block Lanczos, in one run.
 
     python benchmarks/eigen_routes.py [--mesh nefertiti.obj] [--k 300] [--blocks 16 32] [--pardiso]
+    python benchmarks/eigen_routes.py --sweep        # slicing's pairs per slice and Krylov size
+    python benchmarks/eigen_routes.py --thresholds   # where slicing beats one ARPACK solve
 
 Issue 6 asks for an eigenbasis 5x faster than scipy's eigsh(S, k, M, sigma). This
 script is the evidence behind the route mhw takes (spectrum slicing, mhw.slicing)
 and behind the limit it reports. It times, side by side:
 
 - scipy's eigsh with its default settings (the reference);
-- mhw.eigenbasis (no cache);
+- mhw.eigenbasis (no cache), with its slices in parallel worker processes and,
+  with MHW_WORKERS=1, one after the other;
 - a shift-invert *block* Lanczos with full reorthogonalization, the textbook
   BLAS-3 alternative to ARPACK: blocks of b vectors, classical Gram-Schmidt
   twice against the whole basis, Cholesky-QR twice within the block, the
@@ -21,6 +24,11 @@ and behind the limit it reports. It times, side by side:
 With --pardiso the shifted matrix is factorized by MKL PARDISO (pip install
 pypardiso; not a dependency of mhw) instead of SuperLU, to show how much a
 faster sparse factorization changes.
+
+--sweep times mhw.eigenbasis over mhw.slicing's KS (pairs per slice) and
+NCV_FACTOR (ARPACK's Krylov space per slice, as a multiple of KS), twice each;
+--thresholds times one ARPACK solve against slicing for several meshes and k,
+the measurements behind mhw.eigen's SLICES_MIN_K and SLICES_MIN_K_PARALLEL.
 """
 
 from __future__ import annotations
@@ -36,6 +44,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as sla
 
 import mhw
+from mhw import slicing
 from mhw.operator import one_norm
 
 
@@ -122,16 +131,53 @@ def block_lanczos(a: sp.csc_matrix, k: int, null: np.ndarray, b: int, pardiso: b
     return np.concatenate([[0.0], 1.0 / theta[:k - 1] - shift]), y, phases
 
 
+def _sweep(op) -> None:
+    print(f"{'KS':>4} {'NCV_FACTOR':>10}   seconds (two runs)   slices")
+    defaults = slicing.KS, slicing.NCV_FACTOR
+    for ks in (40, 60, 80):
+        for factor in (1.3, 1.5, 2.0):
+            slicing.KS, slicing.NCV_FACTOR = ks, factor
+            times = []
+            for _ in range(2):
+                t = time.perf_counter()
+                basis = mhw.eigenbasis(op, 300, cache=False, solver="slices")
+                times.append(time.perf_counter() - t)
+            print(f"{ks:>4} {factor:>10.1f}   {times[0]:6.2f} {times[1]:6.2f}        {basis.meta['slices']}")
+    slicing.KS, slicing.NCV_FACTOR = defaults
+
+
+def _thresholds(data: Path) -> None:
+    for name, ks in (("nefertiti.obj", (50, 100, 200)), ("rocker-arm.obj", (100, 200, 300)),
+                     ("cheburashka.obj", (100, 200))):
+        op = mhw.laplace_beltrami(mhw.load_mesh(data / name))
+        for k in ks:
+            row = {}
+            for solver in ("arpack", "slices"):
+                t = time.perf_counter()
+                basis = mhw.eigenbasis(op, k, cache=False, solver=solver)
+                row[solver] = time.perf_counter() - t
+            print(f"{name:<16} n={op.n:<6} k={k:<4} one ARPACK solve {row['arpack']:6.2f} s   "
+                  f"slices {row['slices']:6.2f} s ({basis.meta['workers']} worker(s))")
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--mesh", default="nefertiti.obj")
     p.add_argument("--k", type=int, default=300)
     p.add_argument("--blocks", type=int, nargs="+", default=[16, 32])
     p.add_argument("--pardiso", action="store_true")
+    p.add_argument("--sweep", action="store_true")
+    p.add_argument("--thresholds", action="store_true")
     args = p.parse_args()
     data = Path(os.environ.get("MHW_DATA_DIR", Path(__file__).resolve().parents[2] / "shared" / "meshes"))
+    if args.thresholds:
+        _thresholds(data)
+        return
     mesh = mhw.load_mesh(data / args.mesh)
     op = mhw.laplace_beltrami(mesh)
+    if args.sweep:
+        _sweep(op)
+        return
     a = op.symmetric().tocsc()
     k = args.k
     print(f"{args.mesh}: n={mesh.n_vertices}, k={k}, solver for the block Lanczos: "
@@ -140,11 +186,17 @@ def main() -> None:
     t = time.perf_counter()
     w_ref = np.sort(sla.eigsh(op.stiffness.tocsc(), k, sp.diags(op.mass).tocsc(), sigma=-1e-8)[0])
     t_scipy = time.perf_counter() - t
-    t = time.perf_counter()
-    basis = mhw.eigenbasis(op, k, cache=False)
-    t_mhw = time.perf_counter() - t
-    print(f"scipy eigsh(S, k, M, sigma)   {t_scipy:7.2f} s")
-    print(f"mhw.eigenbasis ({basis.meta.get('solver')})       {t_mhw:7.2f} s   scipy/mhw = {t_scipy / t_mhw:.2f}")
+    print(f"scipy eigsh(S, k, M, sigma)      {t_scipy:7.2f} s")
+    for workers in (None, "1"):
+        if workers:
+            os.environ["MHW_WORKERS"] = workers
+        t = time.perf_counter()
+        basis = mhw.eigenbasis(op, k, cache=False)
+        t_mhw = time.perf_counter() - t
+        os.environ.pop("MHW_WORKERS", None)
+        label = f"mhw.eigenbasis, {basis.meta.get('workers', 1)} worker(s)"
+        print(f"{label:<32}{t_mhw:7.2f} s   scipy/mhw = {t_scipy / t_mhw:.2f}   "
+              f"{basis.meta.get('slices')} slices")
 
     null = np.sqrt(op.mass) / np.linalg.norm(np.sqrt(op.mass))
     scale = np.maximum(np.abs(w_ref), 1e-12 * w_ref.max())
@@ -155,7 +207,7 @@ def main() -> None:
         res = np.linalg.norm(a @ y - y * w, axis=0) / one_norm(a)
         rel = (np.abs(w - w_ref) / scale)[w_ref > 1e-10].max()
         floor = ph["factor"] + ph["solves"] + ph["pass1"] + ph["ritz"]
-        print(f"block Lanczos b={b:<3d}          {total:7.2f} s   scipy/this = {t_scipy / total:.2f}   "
+        print(f"{'block Lanczos b=' + str(b):<32}{total:7.2f} s   scipy/this = {t_scipy / total:.2f}   "
               f"basis {ph['dim']} vectors, residual {res.max():.1e}, eigenvalues {rel:.1e}")
         print(f"    factor {ph['factor']:.2f} s, solves {ph['solves']:.2f} s "
               f"({1e3 * ph['solves'] / ph['rhs']:.2f} ms per right-hand side), "

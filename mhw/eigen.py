@@ -4,7 +4,9 @@ We solve ``S φ = λ M φ`` for the ``k`` smallest pairs. With ``M = diag(m)`` t
 is the standard symmetric problem ``A y = λ y`` for ``A = M^{-1/2} S M^{-1/2}``
 and ``φ = M^{-1/2} y``, which we solve by shift-invert Lanczos (ARPACK) around a
 small negative shift, with one sparse LU factorization of ``A - σI`` reused for
-every solve. Small problems, and ``k`` close to ``n``, go to dense LAPACK.
+every solve. Many pairs on a large mesh go to spectrum slicing (:mod:`mhw.slicing`:
+several shifts, in parallel worker processes, proven complete by inertia counts);
+small problems, and ``k`` close to ``n``, go to dense LAPACK.
 
 The eigenvectors are orthonormal in the **mass inner product**:
 ``vectors.T @ diag(mass) @ vectors = I`` — *not* in the Euclidean one.
@@ -37,10 +39,12 @@ DENSE_MAX_N = 1000
 DENSE_K_FRACTION = 0.3
 #: The largest n for which a dense matrix is formed (about 1.2 GB in float64).
 DENSE_LIMIT_N = 12000
-#: Spectrum slicing (mhw.slicing) from this many vertices and pairs on: there one
-#: ARPACK solve spends most of its time orthogonalizing a 2k-vector Krylov space.
+#: Spectrum slicing (mhw.slicing) from this many vertices and pairs on (fewer pairs when its
+#: slices run in parallel): there one ARPACK solve spends most of its time orthogonalizing a
+#: 2k-vector Krylov space. Measured: benchmarks/eigen_routes.py --thresholds.
 SLICES_MIN_N = 5000
 SLICES_MIN_K = 200
+SLICES_MIN_K_PARALLEL = 100
 
 
 @dataclass(frozen=True, eq=False)
@@ -180,12 +184,12 @@ def _progress(desc: str):
                 disable=not _progress_enabled(), leave=False)
 
 
-def _fix_signs(y: np.ndarray) -> np.ndarray:
-    """Make the largest-magnitude entry of every column positive (reproducible output)."""
+def _sign_fixes(y: np.ndarray) -> np.ndarray:
+    """±1 per column making its largest-magnitude entry positive (reproducible output)."""
     idx = np.argmax(np.abs(y), axis=0)
     s = np.sign(y[idx, np.arange(y.shape[1])])
     s[s == 0] = 1.0
-    return y * s
+    return s
 
 
 def _rayleigh_ritz(a: sp.spmatrix, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -203,7 +207,12 @@ def _solve_symmetric(a: sp.csc_matrix, k: int, solver: str, tol: float,
     n = a.shape[0]
     if solver == "auto":
         dense = n <= DENSE_MAX_N or k >= n - 1 or (k > DENSE_K_FRACTION * n and n <= DENSE_LIMIT_N)
-        sliced = area is not None and n >= SLICES_MIN_N and k >= SLICES_MIN_K
+        if area is not None and n >= SLICES_MIN_N:
+            from mhw.slicing import slice_workers
+
+            sliced = k >= (SLICES_MIN_K_PARALLEL if slice_workers(n) > 1 else SLICES_MIN_K)
+        else:
+            sliced = False
         solver = "dense" if dense else ("slices" if sliced else "arpack")
     diag_scale = float(np.mean(a.diagonal()))
     shift = 1e-8 * diag_scale if diag_scale > 0 else 1e-8  # below 0: A + shift·I is definite
@@ -212,8 +221,7 @@ def _solve_symmetric(a: sp.csc_matrix, k: int, solver: str, tol: float,
         from mhw.slicing import solve_by_slices
 
         with progress() as bar:
-            got = solve_by_slices(a, k, float(area if area is not None else n), shift=shift,
-                                  progress=bar)
+            got = solve_by_slices(a, k, float(area if area is not None else n), progress=bar)
         if got is None:
             log.info("spectrum slicing could not prove its result complete; using one ARPACK solve")
             solver = "arpack"
@@ -284,7 +292,9 @@ def _solve_symmetric(a: sp.csc_matrix, k: int, solver: str, tol: float,
     # round-off (~1e-16) so that ψ̂(0) = 0 holds exactly, as in Section 4.2.2
     if w[0] <= 1e-10 * one_norm(a):
         w[0] = 0.0
-    return w, y[:, order], info
+    if np.any(order != np.arange(order.size)):
+        y = y[:, order]
+    return w, y, info
 
 
 def solve_eigenproblem(
@@ -344,10 +354,13 @@ def solve_eigenproblem(
             y[rows[owner[p]], j] = columns[owner[p]][:, local[p]]
         w = w_all[pick]
         info = {"solver": "+".join(sorted(solvers)), "components": int(n_comp)}
-    y = _fix_signs(y)
     if not (np.isfinite(w).all() and np.isfinite(y).all()):
         raise SolverError("the eigen-solver returned NaN; check the mesh with mhw.diagnose(mesh)")
-    vectors = np.asfortranarray(y * d[:, None])
+    # φ = M^{-1/2} y with the signs fixed, in place: y is a fresh array of the solver's
+    signs = _sign_fixes(y)
+    vectors = np.asfortranarray(y)
+    vectors *= d[:, None]
+    vectors *= signs[None, :]
     return w, vectors, info
 
 
@@ -401,8 +414,10 @@ def eigenbasis(
         Storage type of the eigenvectors (computed in float64 either way).
     solver : {"auto", "arpack", "slices", "dense"}
         "auto" uses dense LAPACK for small ``n`` or ``k`` close to ``n``,
-        spectrum slicing (:mod:`mhw.slicing`, proven complete by an inertia
-        count) for large ``n`` and ``k``, and one ARPACK solve otherwise.
+        spectrum slicing (:mod:`mhw.slicing`, proven complete by inertia
+        counts) for large ``n`` and ``k``, and one ARPACK solve otherwise.
+        Slicing runs its slices in worker processes on meshes of 20,000
+        vertices or more; ``MHW_WORKERS=1`` keeps it in this process.
 
     Returns
     -------

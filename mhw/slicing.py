@@ -49,21 +49,27 @@ PARALLEL_MIN_N = 20000
 TOL = 0.0
 
 
-def _factor(a: sp.csc_matrix, sigma: float):
+def factor_at(a: sp.csc_matrix, sigma: float):
+    """``(solve, below)`` for A − σI: a solve function and the number of eigenvalues below σ.
+
+    One SuperLU factorization with symmetric-mode (diagonal) pivoting; ``below``
+    comes from the same factorization (Sylvester's inertia: the negative pivots)
+    and is None when the pivoting was not symmetric. RuntimeError if A − σI is
+    singular to working precision.
+    """
     n = a.shape[0]
-    return sla.splu((a - sigma * sp.identity(n, format="csc")).tocsc(), permc_spec="MMD_AT_PLUS_A",
-                    diag_pivot_thresh=0.0, options={"SymmetricMode": True})
+    lu = sla.splu((a - sigma * sp.identity(n, format="csc")).tocsc(), permc_spec="MMD_AT_PLUS_A",
+                  diag_pivot_thresh=0.0, options={"SymmetricMode": True})
+    below = int(np.sum(lu.U.diagonal() < 0)) if np.array_equal(lu.perm_r, lu.perm_c) else None
+    return (lambda x: lu.solve(np.asarray(x, dtype=np.float64))), below
 
 
 def inertia_below(a: sp.csc_matrix, c: float) -> int | None:
-    """Number of eigenvalues of ``a`` below ``c`` (None if symmetric pivoting failed)."""
+    """Number of eigenvalues of ``a`` below ``c`` (None if the factorization cannot prove it)."""
     try:
-        lu = _factor(a, c)
+        return factor_at(a, c)[1]
     except RuntimeError:
         return None
-    if not np.array_equal(lu.perm_r, lu.perm_c):
-        return None
-    return int(np.sum(lu.U.diagonal() < 0))
 
 
 def solve_slice(a: sp.csc_matrix, sigma: float, ks: int, progress=None,
@@ -78,17 +84,16 @@ def solve_slice(a: sp.csc_matrix, sigma: float, ks: int, progress=None,
     copies of a repeated eigenvalue, which a single-vector Krylov space can miss.
     """
     n = a.shape[0]
-    lu = _factor(a, sigma)
-    below = int(np.sum(lu.U.diagonal() < 0)) if np.array_equal(lu.perm_r, lu.perm_c) else None
+    solve_shifted, below = factor_at(a, sigma)
 
     def solve(x):
         if progress is not None:
             progress.update(1)
         x = np.asarray(x, dtype=np.float64)
         if deflate is None:
-            return lu.solve(x)
+            return solve_shifted(x)
         x = x - deflate @ (deflate.T @ x)
-        y = lu.solve(x)
+        y = solve_shifted(x)
         return y - deflate @ (deflate.T @ y)
 
     op = sla.LinearOperator((n, n), matvec=solve, dtype=np.float64)
@@ -138,16 +143,16 @@ def slice_workers(n: int) -> int:
 
 
 def solve_by_slices(a: sp.csc_matrix, k: int, area: float, *, ks: int | None = None,
-                    shift: float = 0.0, progress=None, workers: int | None = None):
+                    progress=None, workers: int | None = None):
     """The k smallest eigenpairs of the symmetric PSD ``a`` (connected), or None.
 
     The slices are placed in rounds of ``workers`` slices that run at once
-    (:func:`slice_workers`). The first slice sits at −shift (A + shift·I is
-    definite) and holds the smallest ks values; every next shift is placed
-    from the eigenvalue density the latest slice measured (before there is
-    one, Weyl's law N(λ) ≈ area·λ/4π, ``area`` being the total mass) so that
-    its interval reaches ``OVERLAP`` of its width below the one before; the
-    last round asks only for the pairs still missing. A misplaced slice
+    (:func:`slice_workers`). The first slice is centred on the middle of the
+    ks smallest values as Weyl's law N(λ) ≈ area·λ/4π places them (``area``
+    being the total mass); every next shift is placed from the eigenvalue
+    density the latest slice measured, so that its interval reaches
+    ``OVERLAP`` of its width below the one before; the last round asks only
+    for the pairs still missing. A misplaced slice
     leaves a gap, which the next round fills. Returns ``(values, vectors,
     info)`` or None when the result cannot be proven complete (the caller then
     solves in one piece).
@@ -166,7 +171,7 @@ def solve_by_slices(a: sp.csc_matrix, k: int, area: float, *, ks: int | None = N
         pool = ProcessPoolExecutor(workers, mp_context=mp.get_context("fork"))
     try:
         for _round in range(2 * math.ceil(k / ks) + 8):
-            plan = _plan_round(results, covered, total, k, ks, density, shift, workers)
+            plan = _plan_round(results, covered, total, k, ks, density, workers)
             try:
                 solved = _run_round(a, plan, pool, progress)
             except RuntimeError as exc:
@@ -257,7 +262,7 @@ def _prove_complete(a, results: dict, values: np.ndarray, vectors: np.ndarray, k
 
 
 def _plan_round(results: dict, covered: float, total: int, k: int, ks: int, density: float,
-                shift: float, workers: int) -> list[tuple[float, int]]:
+                workers: int) -> list[tuple[float, int]]:
     """The (σ, pairs) of the next round's slices, placed upwards from ``covered``."""
     missing = k + 1 - total
     new_per_slice = (1 - OVERLAP) * ks
@@ -266,7 +271,10 @@ def _plan_round(results: dict, covered: float, total: int, k: int, ks: int, dens
     plan, lower = [], max(covered, 0.0)
     for _ in range(count):
         if not results and not plan:
-            sigma = -shift  # the first slice: the smallest values, from 0 up
+            # the first slice centred on the middle of the smallest values (from Weyl's law):
+            # two-sided, it converges like the others (a slice at 0 has the clustered values
+            # 1/λ to resolve); if it does not reach down to 0, the gap is filled like any other
+            sigma = 0.5 * size / density
             top = size / density
         else:
             half = 0.5 * size / density

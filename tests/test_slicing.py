@@ -37,7 +37,7 @@ def _check(a, got, w_ref, y_ref, k):
 @pytest.mark.parametrize("workers", [1, 2])
 def test_slices_match_dense_lapack(sphere, workers):
     a, area, w_ref, y_ref = sphere
-    got = slicing.solve_by_slices(a, 120, area, ks=30, shift=1e-8, workers=workers)
+    got = slicing.solve_by_slices(a, 120, area, ks=30, workers=workers)
     info = _check(a, got, w_ref, y_ref, 120)
     assert info["workers"] == workers and info["slices"] >= 4
 
@@ -46,7 +46,7 @@ def test_slices_match_dense_lapack(sphere, workers):
 def test_misplaced_shifts_are_repaired(sphere, area_error):
     # a wrong area misplaces every slice from Weyl's law: gaps are found and filled
     a, area, w_ref, y_ref = sphere
-    got = slicing.solve_by_slices(a, 120, area * area_error, ks=30, shift=1e-8, workers=2)
+    got = slicing.solve_by_slices(a, 120, area * area_error, ks=30, workers=2)
     _check(a, got, w_ref, y_ref, 120)
 
 
@@ -65,14 +65,14 @@ def test_a_missed_eigenvalue_is_found_again(sphere, monkeypatch):
 
     monkeypatch.setattr(slicing, "solve_slice", lossy)
     for workers in (1, 2):
-        got = slicing.solve_by_slices(a, 120, area, ks=30, shift=1e-8, workers=workers)
+        got = slicing.solve_by_slices(a, 120, area, ks=30, workers=workers)
         _check(a, got, w_ref, y_ref, 120)
 
 
 def test_counts_that_cannot_be_reconciled_give_none(sphere, monkeypatch):
     a, area, *_ = sphere
     monkeypatch.setattr(slicing, "inertia_below", lambda a_, c: 10**6)
-    assert slicing.solve_by_slices(a, 120, area, ks=30, shift=1e-8, workers=1) is None
+    assert slicing.solve_by_slices(a, 120, area, ks=30, workers=1) is None
 
 
 def test_a_failing_slice_in_a_worker_gives_none(sphere, monkeypatch):
@@ -82,7 +82,7 @@ def test_a_failing_slice_in_a_worker_gives_none(sphere, monkeypatch):
         raise RuntimeError("factorization failed")
 
     monkeypatch.setattr(slicing, "solve_slice", broken)
-    assert slicing.solve_by_slices(a, 120, area, ks=30, shift=1e-8, workers=2) is None
+    assert slicing.solve_by_slices(a, 120, area, ks=30, workers=2) is None
 
 
 def test_worker_count(monkeypatch):
