@@ -170,8 +170,9 @@ def solve_by_slices(a: sp.csc_matrix, k: int, area: float, *, ks: int | None = N
 
         pool = ProcessPoolExecutor(workers, mp_context=mp.get_context("fork"))
     try:
+        boost = 1  # doubles while rounds add nothing: a slice inside one cluster of equal values
         for _round in range(2 * math.ceil(k / ks) + 8):
-            plan = _plan_round(results, covered, total, k, ks, density, workers)
+            plan = _plan_round(results, covered, total, k, ks, density, workers, boost, n)
             try:
                 solved = _run_round(a, plan, pool, progress)
             except RuntimeError as exc:
@@ -180,11 +181,14 @@ def solve_by_slices(a: sp.csc_matrix, k: int, area: float, *, ks: int | None = N
             results.update(solved)
             w = solved[max(solved)][0]
             width = float(w.max() - max(float(w.min()), 0.0))
-            if width > 0 and w.size > 1:
+            if w.size > 1 and width > 1e-6 * float(np.abs(w).max()):
                 density = (w.size - 1) / width
+            before = total
             picks, covered, total = _stitch(results, k)
             if picks is not None:
                 break
+            # no progress above 0: the slices saw one cluster only (below 0 a definite slice helps)
+            boost = 1 if total > before or covered <= 0 else min(2 * boost, 8)
             log.info("slices: covered up to λ=%.6g (%d pairs)", covered, total)
         else:
             return None
@@ -217,13 +221,17 @@ def _prove_complete(a, results: dict, values: np.ndarray, vectors: np.ndarray, k
         cut = values[j - 1] + 0.5 * (values[j] - values[j - 1])
         count = inertia_below(a, cut)
         if count == j:
-            values, vectors = values[:k], np.asfortranarray(vectors[:, :k])
-            # pairs of one cluster found by two slices are orthogonal only to the accuracy of
-            # their tiny gap: one Rayleigh–Ritz step on the span makes the basis orthonormal
-            if np.abs(vectors.T @ vectors - np.eye(k)).max() > 1e-10:
+            values, vectors = values[:k].copy(), np.asfortranarray(vectors[:, :k])
+            # two pairs with a tiny gap, found by two slices, are orthogonal only to about
+            # residual/gap: a Rayleigh–Ritz step on the span of just those pairs fixes it
+            off = np.abs(vectors.T @ vectors - np.eye(k)) > 1e-10
+            if off.any():
                 from mhw.eigen import _rayleigh_ritz
 
-                values, vectors = _rayleigh_ritz(a, vectors)
+                idx = np.flatnonzero(off.any(axis=0))
+                values[idx], vectors[:, idx] = _rayleigh_ritz(a, vectors[:, idx])
+                order = np.argsort(values, kind="stable")
+                values, vectors = values[order], np.asfortranarray(vectors[:, order])
             return values, vectors
         if count is None or count < j:
             log.warning("slices: inertia count %s below %.6g, expected %d", count, cut, j)
@@ -262,19 +270,30 @@ def _prove_complete(a, results: dict, values: np.ndarray, vectors: np.ndarray, k
 
 
 def _plan_round(results: dict, covered: float, total: int, k: int, ks: int, density: float,
-                workers: int) -> list[tuple[float, int]]:
-    """The (σ, pairs) of the next round's slices, placed upwards from ``covered``."""
-    missing = k + 1 - total
+                workers: int, boost: int = 1, n: int | None = None) -> list[tuple[float, int]]:
+    """The (σ, pairs) of the next round's slices, placed upwards from ``covered``.
+
+    ``boost`` multiplies the pairs per slice after a round that added nothing:
+    its slices saw only one cluster of (numerically) equal values, which a
+    slice can take only whole, with a value beyond it.
+    """
+    missing = max(k + 1 - total, 1)
     new_per_slice = (1 - OVERLAP) * ks
     count = int(max(1, min(workers, math.ceil((missing + 3) / new_per_slice))))
     size = int(min(ks, max(MIN_KS, math.ceil((missing + 3) / ((1 - OVERLAP) * count)))))
+    size = int(min(size * boost, max(2, (n or 4 * size * boost) // 4)))
     plan, lower = [], max(covered, 0.0)
     for _ in range(count):
         if not results and not plan:
-            # the first slice centred on the middle of the smallest values (from Weyl's law):
-            # two-sided, it converges like the others (a slice at 0 has the clustered values
-            # 1/λ to resolve); if it does not reach down to 0, the gap is filled like any other
-            sigma = 0.5 * size / density
+            # the first slice near the middle of the smallest values (from Weyl's law), low
+            # enough that its interval reaches below 0 by OVERLAP: two-sided, it converges
+            # like the others (a slice at 0 has the clustered values 1/λ to resolve)
+            sigma = (0.5 - OVERLAP) * size / density
+            top = (1 - OVERLAP) * size / density
+        elif lower <= 0 and not plan:
+            # the centred slice did not reach down to 0 (a wide gap above λ = 0): a slice just
+            # below 0, where A − σI is definite, holds the smallest values whatever the gaps
+            sigma = -1e-6 * size / density
             top = size / density
         else:
             half = 0.5 * size / density
@@ -322,28 +341,33 @@ def _gap_after(values: np.ndarray, k: int) -> int | None:
 
 
 def _stitch(results: dict, k: int):
-    """Merge slices left to right: ``(picks, covered, total)``, picks None while incomplete.
+    """Cover [0, ...) with the slices' intervals: ``(picks, covered, total)``, picks None while incomplete.
 
-    Each slice holds every eigenvalue of (σ − r, σ + r). Slice j contributes its
-    values in [covered, σ + r − tol); the next must reach down to ``covered``, or
-    there is a gap, and ``covered`` tells where the next slice must start.
-    ``picks`` lists (σ, boolean mask) per slice once more than k values are covered,
-    with a gap above the k-th (:func:`_gap_after`).
+    Each slice holds every eigenvalue of (σ − r, σ + r), r being its farthest
+    value. From the slices that reach down to what is covered, the one reaching
+    highest contributes its values in [covered, σ + r − tol) (greedy interval
+    cover; a slice that reaches neither down nor up adds nothing). When none
+    reaches down there is a gap, and ``covered`` tells where the next slice must
+    start. ``picks`` lists (σ, boolean mask) per slice used, once more than k
+    values are covered with a gap above the k-th (:func:`_gap_after`).
     """
-    covered = 0.0  # a PSD matrix has no eigenvalue below 0 (its zero is at most round-off)
-    picks = []
-    total = 0
-    for sigma in sorted(results):
-        w = results[sigma][0]
+    spans = {}
+    for sigma, (w, *_rest) in results.items():
         r = float(np.abs(w - sigma).max())
         tol = 1e-8 * max(abs(sigma + r), float(np.abs(w).max()), 1e-300)
-        if sigma - r > covered:
-            return None, covered, total  # nothing proves there is no eigenvalue in between
-        top = sigma + r - tol
-        take = (w >= (covered if covered > 0 else -np.inf)) & (w < top)
-        picks.append((sigma, take))
+        spans[sigma] = (sigma - r, sigma + r - tol)
+    covered = 0.0  # a PSD matrix has no eigenvalue below 0 (its zero is at most round-off)
+    picks, values, total = [], [], 0
+    while True:
+        reach = [sg for sg, (low, top) in spans.items() if low <= covered and top > covered]
+        if not reach:
+            return None, covered, total  # nothing proves there is no eigenvalue above `covered`
+        best = max(reach, key=lambda sg: spans[sg][1])
+        w, top = results[best][0], spans.pop(best)[1]
+        take = (w >= (covered if picks else -np.inf)) & (w < top)
+        picks.append((best, take))
+        values.append(w[take])
         total += int(take.sum())
-        covered = max(covered, top)  # a slice inside the covered part adds nothing
-        if total > k and _gap_after(np.concatenate([results[sg][0][t] for sg, t in picks]), k):
+        covered = top
+        if total > k and _gap_after(np.concatenate(values), k):
             return picks, covered, total
-    return None, covered, total

@@ -217,7 +217,7 @@ def test_spectrum_slicing_matches_one_solve(load, name, k):
     op = mhw.laplace_beltrami(mesh)
     sliced = mhw.eigenbasis(op, k, cache=False, solver="slices")
     one = mhw.eigenbasis(op, k, cache=False, solver="arpack")
-    assert sliced.meta["solver"] == "slices" and sliced.meta["slices"] >= 3
+    assert sliced.meta["solver"] == "slices" and sliced.meta["slices"] >= 2
     assert np.allclose(sliced.values, one.values, rtol=1e-8, atol=1e-12)
     assert _gram_error(sliced) < 1e-10 and sliced.residuals(op).max() < 1e-10
     # same eigenspaces: the projector onto the first k is basis-independent

@@ -104,3 +104,16 @@ def test_eigenbasis_with_parallel_slices_matches_arpack(load, monkeypatch):
     assert sliced.meta["solver"] == "slices" and sliced.meta["workers"] == 2
     assert np.allclose(sliced.values, one.values, rtol=1e-9, atol=1e-12)
     assert sliced.residuals(op).max() < 1e-10
+
+
+@pytest.mark.parametrize("k", [49, 64, 100])
+def test_slices_smaller_than_a_cluster(k):
+    # icosphere(3): clusters of up to 2l+1 = 21 numerically equal values, slices of 20 pairs;
+    # k = 49, 64, 100 end whole clusters (l = 6, 7, 9) or not
+    op = mhw.laplace_beltrami(mhw.shapes.icosphere(3))
+    a = op.symmetric().tocsc()
+    w_ref = la.eigh(a.toarray(), eigvals_only=True)
+    for workers in (1, 2):
+        values, vectors, _ = slicing.solve_by_slices(a, k, float(op.mass.sum()), ks=20, workers=workers)
+        assert np.allclose(values, w_ref[:k], rtol=1e-9, atol=1e-11)
+        assert np.abs(vectors.T @ vectors - np.eye(k)).max() < 1e-10
