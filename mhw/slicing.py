@@ -198,22 +198,49 @@ def solve_by_slices(a: sp.csc_matrix, k: int, area: float, *, ks: int | None = N
     # the picks are in increasing order of value (slice by slice, each sorted): no sorting needed
     values = np.concatenate([results[sg][0][take] for sg, take in picks])
     vectors = np.concatenate([results[sg][1][:, take] for sg, take in picks], axis=1)
-    proven = _prove_complete(a, results, values, vectors, k, progress)
+    proven = _prove_complete(a, results, values, vectors, k, progress, covered)
     if proven is None:
         return None
     values, vectors = proven
     return values, vectors, {"solver": "slices", "slices": len(results), "workers": workers}
 
 
-def _prove_complete(a, results: dict, values: np.ndarray, vectors: np.ndarray, k: int, progress):
+def _first_k(a, values: np.ndarray, vectors: np.ndarray, k: int):
+    """The first k pairs, made orthonormal where two slices left them only nearly so."""
+    values, vectors = values[:k].copy(), np.asfortranarray(vectors[:, :k])
+    # two pairs with a tiny gap, found by two slices, are orthogonal only to about
+    # residual/gap: a Rayleigh–Ritz step on the span of just those pairs fixes it
+    off = np.abs(vectors.T @ vectors - np.eye(k)) > 1e-10
+    if off.any():
+        from mhw.eigen import _rayleigh_ritz
+
+        idx = np.flatnonzero(off.any(axis=0))
+        values[idx], vectors[:, idx] = _rayleigh_ritz(a, vectors[:, idx])
+        order = np.argsort(values, kind="stable")
+        values, vectors = values[order], np.asfortranarray(vectors[:, order])
+    return values, vectors
+
+
+def _prove_complete(a, results: dict, values: np.ndarray, vectors: np.ndarray, k: int, progress,
+                    covered: float = -np.inf):
     """The first k of (values, vectors), proven complete by inertia counts; repaired if not.
 
-    The count below a cut between λ_k and λ_{k+1} must be k. If it is larger, a
-    pair was missed (one copy of a repeated eigenvalue); the counts every slice
-    read off its own factorization locate the interval between two shifts that
-    lacks it, and a slice there with everything found so far deflated finds it.
-    Returns None when the counts cannot be reconciled.
+    The proof is a count of the eigenvalues below some c above λ_k that equals
+    the number found below c: first at a slice's own shift (its count is free)
+    if one lies above λ_k inside the covered part, else at a cut in the first
+    gap above λ_k (one more factorization). If the count is larger, a pair was
+    missed (one copy of a repeated eigenvalue); the counts every slice read off
+    its own factorization locate the interval between two shifts that lacks it,
+    and a slice there with everything found so far deflated finds it. Returns
+    None when the counts cannot be reconciled.
     """
+    for sigma in sorted(results):
+        below = results[sigma][2]
+        if below is None or sigma <= values[k - 1] or sigma >= covered:
+            continue
+        if np.min(np.abs(values - sigma)) > 1e-8 * abs(sigma) and below == int(np.sum(values < sigma)):
+            return _first_k(a, values, vectors, k)
+        break
     for _attempt in range(4):
         j = _gap_after(values, k)
         if j is None:
@@ -221,18 +248,7 @@ def _prove_complete(a, results: dict, values: np.ndarray, vectors: np.ndarray, k
         cut = values[j - 1] + 0.5 * (values[j] - values[j - 1])
         count = inertia_below(a, cut)
         if count == j:
-            values, vectors = values[:k].copy(), np.asfortranarray(vectors[:, :k])
-            # two pairs with a tiny gap, found by two slices, are orthogonal only to about
-            # residual/gap: a Rayleigh–Ritz step on the span of just those pairs fixes it
-            off = np.abs(vectors.T @ vectors - np.eye(k)) > 1e-10
-            if off.any():
-                from mhw.eigen import _rayleigh_ritz
-
-                idx = np.flatnonzero(off.any(axis=0))
-                values[idx], vectors[:, idx] = _rayleigh_ritz(a, vectors[:, idx])
-                order = np.argsort(values, kind="stable")
-                values, vectors = values[order], np.asfortranarray(vectors[:, order])
-            return values, vectors
+            return _first_k(a, values, vectors, k)
         if count is None or count < j:
             log.warning("slices: inertia count %s below %.6g, expected %d", count, cut, j)
             return None

@@ -71,7 +71,13 @@ def test_a_missed_eigenvalue_is_found_again(sphere, monkeypatch):
 
 def test_counts_that_cannot_be_reconciled_give_none(sphere, monkeypatch):
     a, area, *_ = sphere
-    monkeypatch.setattr(slicing, "inertia_below", lambda a_, c: 10**6)
+    factor_at = slicing.factor_at
+
+    def miscounting(a_, sigma):
+        solve, below = factor_at(a_, sigma)
+        return solve, below + 10**6
+
+    monkeypatch.setattr(slicing, "factor_at", miscounting)
     assert slicing.solve_by_slices(a, 120, area, ks=30, workers=1) is None
 
 
