@@ -24,6 +24,7 @@ from __future__ import annotations
 import logging
 import math
 import os
+import warnings
 
 import numpy as np
 import scipy.sparse as sp
@@ -330,7 +331,11 @@ def _run_round(a: sp.csc_matrix, plan: list, pool, progress) -> dict:
             except (RuntimeError, sla.ArpackError) as exc:
                 raise RuntimeError(f"slice at {sigma:.6g}: {exc}") from None
         return out
-    futures = [(sigma, pool.submit(_slice_task, (a, sigma, size))) for sigma, size in plan]
+    with warnings.catch_warnings():
+        # Python >= 3.12 warns about fork() in a process with threads (here BLAS's own);
+        # the workers only run numpy/scipy code, whose BLAS re-initializes itself after fork
+        warnings.filterwarnings("ignore", message=".*multi-threaded.*fork", category=DeprecationWarning)
+        futures = [(sigma, pool.submit(_slice_task, (a, sigma, size))) for sigma, size in plan]
     out = {}
     for sigma, future in futures:
         status, value = future.result()
