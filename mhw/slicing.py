@@ -7,10 +7,11 @@ do), each from a Krylov space of 1.5·ks vectors, and stitches the slices by int
 
 - slice j returns the ks eigenvalues nearest σ_j, so it holds *every* eigenvalue in
   the open interval (σ_j − r_j, σ_j + r_j), r_j being its farthest value;
-- the slices are merged left to right, each contributing the values of its interval
-  above what is already covered; an uncovered gap gets a new slice;
+- the slices' intervals cover [0, λ_k] from the bottom up, each contributing the values
+  of its interval above what is already covered; an uncovered gap gets a new slice;
 - completeness is proven at the end by Sylvester's inertia: the number of negative
-  pivots of an LDLᵀ of A − cI, for c between λ_k and λ_{k+1}, must equal k;
+  pivots of an LDLᵀ of A − cI, for a c above λ_k (a slice's own shift, or a cut in
+  the first gap above λ_k), must equal the number of values found below c;
 - a single-vector Krylov space can miss one copy of a repeated eigenvalue (meshes
   with symmetries have them): the counts at every slice's shift locate the interval
   that lacks it, and a slice there with the pairs found so far deflated finds it.
@@ -148,15 +149,16 @@ def solve_by_slices(a: sp.csc_matrix, k: int, area: float, *, ks: int | None = N
     """The k smallest eigenpairs of the symmetric PSD ``a`` (connected), or None.
 
     The slices are placed in rounds of ``workers`` slices that run at once
-    (:func:`slice_workers`). The first slice is centred on the middle of the
-    ks smallest values as Weyl's law N(λ) ≈ area·λ/4π places them (``area``
-    being the total mass); every next shift is placed from the eigenvalue
-    density the latest slice measured, so that its interval reaches
-    ``OVERLAP`` of its width below the one before; the last round asks only
-    for the pairs still missing. A misplaced slice
-    leaves a gap, which the next round fills. Returns ``(values, vectors,
-    info)`` or None when the result cannot be proven complete (the caller then
-    solves in one piece).
+    (:func:`slice_workers`). The first slice sits near the middle of the ks
+    smallest values as Weyl's law N(λ) ≈ area·λ/4π places them (``area``
+    being the total mass), low enough to reach below 0; should it not reach
+    0, a slice just below 0 follows. Every next shift is placed from the
+    eigenvalue density the latest slice measured, so that its interval
+    reaches ``OVERLAP`` of its width below the one before, and the last round
+    asks only for the pairs still missing. A misplaced slice leaves a gap,
+    which the next round fills. Returns ``(values, vectors, info)`` or None
+    when the result cannot be proven complete (the caller then solves in one
+    piece).
     """
     n = a.shape[0]
     ks = int(min(KS if ks is None else ks, max(2, n // 4)))
@@ -287,7 +289,7 @@ def _prove_complete(a, results: dict, values: np.ndarray, vectors: np.ndarray, k
 
 
 def _plan_round(results: dict, covered: float, total: int, k: int, ks: int, density: float,
-                workers: int, boost: int = 1, n: int | None = None) -> list[tuple[float, int]]:
+                workers: int, boost: int, n: int) -> list[tuple[float, int]]:
     """The (σ, pairs) of the next round's slices, placed upwards from ``covered``.
 
     ``boost`` multiplies the pairs per slice after a round that added nothing:
@@ -298,7 +300,7 @@ def _plan_round(results: dict, covered: float, total: int, k: int, ks: int, dens
     new_per_slice = (1 - OVERLAP) * ks
     count = int(max(1, min(workers, math.ceil((missing + 3) / new_per_slice))))
     size = int(min(ks, max(MIN_KS, math.ceil((missing + 3) / ((1 - OVERLAP) * count)))))
-    size = int(min(size * boost, max(2, (n or 4 * size * boost) // 4)))
+    size = int(min(size * boost, max(2, n // 4)))
     plan, lower = [], max(covered, 0.0)
     for _ in range(count):
         if not results and not plan:
