@@ -28,6 +28,14 @@ from scipy.sparse.csgraph import connected_components
 from mhw.errors import InputError, MhwWarning, OperatorError, SolverError
 from mhw.mesh import Mesh
 from mhw.operator import LaplaceBeltrami, laplace_beltrami, one_norm, symmetric_form
+from mhw.slicing import (
+    complete_by_inertia,
+    inertia_below,
+    rayleigh_ritz,
+    slice_workers,
+    solve_by_slices,
+    start_vector,
+)
 
 __all__ = ["Eigenbasis", "eigenbasis", "eigenvalue_count", "solve_eigenproblem"]
 
@@ -192,14 +200,6 @@ def _sign_fixes(y: np.ndarray) -> np.ndarray:
     return s
 
 
-def _rayleigh_ritz(a: sp.spmatrix, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Orthonormalize the columns of ``y`` and diagonalize ``a`` on their span."""
-    q, _ = la.qr(y, mode="economic", overwrite_a=False, check_finite=False)
-    h = q.T @ (a @ q)
-    w, z = la.eigh((h + h.T) * 0.5, check_finite=False)
-    return w, q @ z
-
-
 def _solve_symmetric(a: sp.csc_matrix, k: int, solver: str, tol: float,
                      maxiter: int | None, progress, area: float | None = None
                      ) -> tuple[np.ndarray, np.ndarray, dict]:
@@ -208,8 +208,6 @@ def _solve_symmetric(a: sp.csc_matrix, k: int, solver: str, tol: float,
     if solver == "auto":
         dense = n <= DENSE_MAX_N or k >= n - 1 or (k > DENSE_K_FRACTION * n and n <= DENSE_LIMIT_N)
         if area is not None and n >= SLICES_MIN_N:
-            from mhw.slicing import slice_workers
-
             sliced = k >= (SLICES_MIN_K_PARALLEL if slice_workers(n) > 1 else SLICES_MIN_K)
         else:
             sliced = False
@@ -218,8 +216,6 @@ def _solve_symmetric(a: sp.csc_matrix, k: int, solver: str, tol: float,
     shift = 1e-8 * diag_scale if diag_scale > 0 else 1e-8  # below 0: A + shift·I is definite
     got = None
     if solver == "slices":
-        from mhw.slicing import solve_by_slices
-
         with progress() as bar:
             got = solve_by_slices(a, k, float(area if area is not None else n), progress=bar)
         if got is None:
@@ -250,10 +246,12 @@ def _solve_symmetric(a: sp.csc_matrix, k: int, solver: str, tol: float,
                 "degenerate: try mhw.clean_mesh(mesh) or method='robust'"
             ) from None
         w = y = None
+        solves = [0]  # counted here: a disabled progress bar does not count
         with progress() as bar:
 
             def solve(x):
                 bar.update(1)
+                solves[0] += 1
                 return lu.solve(np.asarray(x, dtype=np.float64))
 
             op = sla.LinearOperator((n, n), matvec=solve, dtype=np.float64)
@@ -264,7 +262,8 @@ def _solve_symmetric(a: sp.csc_matrix, k: int, solver: str, tol: float,
             last_error: Exception | None = None
             for i, opts in enumerate(attempts):
                 try:
-                    w, y = sla.eigsh(a, k, sigma=-shift, which="LM", OPinv=op, tol=tol, **opts)
+                    w, y = sla.eigsh(a, k, sigma=-shift, which="LM", OPinv=op, tol=tol,
+                                     v0=start_vector(n), **opts)
                     break
                 except sla.ArpackNoConvergence as exc:
                     last_error = exc
@@ -273,17 +272,29 @@ def _solve_symmetric(a: sp.csc_matrix, k: int, solver: str, tol: float,
                 except sla.ArpackError as exc:
                     last_error = exc
                     break
-            info["solves"] = bar.n
-        if w is None:
+            if w is None:
+                raise SolverError(
+                    f"the eigen-solver did not converge for k={k} on n={n} ({last_error}); "
+                    "ask for fewer pairs, or check the mesh with mhw.diagnose(mesh) and follow its "
+                    "remedy (mhw.clean_mesh, method='robust')"
+                )
+            orth = np.abs(y.T @ y - np.eye(k)).max()
+            if orth > 1e-12:
+                w, y = rayleigh_ritz(a, y)
+            order = np.argsort(w, kind="stable")
+            # Lanczos can miss a copy of a repeated eigenvalue without a trace in the residuals:
+            # one inertia count proves the k pairs are the k smallest, or finds the missed ones
+            proven = complete_by_inertia(a, w[order], y[:, order], bar)
+            info["solves"] = solves[0]
+        if proven is None:
             raise SolverError(
-                f"the eigen-solver did not converge for k={k} on n={n} ({last_error}); "
-                "ask for fewer pairs, or check the mesh with mhw.diagnose(mesh) and follow its "
-                "remedy (mhw.clean_mesh, method='robust')"
+                f"the {k} eigenpairs do not match Sylvester's count of the eigenvalues below "
+                f"{w.max():.6g} on n={n}; check the mesh with mhw.diagnose(mesh)"
             )
-        orth = np.abs(y.T @ y - np.eye(k)).max()
-        if orth > 1e-12:
-            w, y = _rayleigh_ritz(a, y)
+        w, y, missed = proven
         info["shift"] = -shift
+        if missed:
+            info["recovered"] = missed
     else:
         raise InputError(f"unknown solver {solver!r}; use 'auto', 'dense', 'slices' or 'arpack'")
     order = np.argsort(w, kind="stable")
@@ -372,8 +383,6 @@ def eigenvalue_count(operator: LaplaceBeltrami, lam: float) -> int:
     is congruent to S − lam·M), read off a sparse LU with symmetric ordering
     and diagonal pivots (:func:`mhw.slicing.inertia_below`).
     """
-    from mhw.slicing import inertia_below
-
     if lam <= 0:
         return 0
     a = operator.symmetric()

@@ -28,6 +28,7 @@ import os
 import warnings
 
 import numpy as np
+import scipy.linalg as la
 import scipy.sparse as sp
 import scipy.sparse.linalg as sla
 
@@ -35,7 +36,10 @@ from mhw.errors import InputError
 
 log = logging.getLogger("mhw")
 
-__all__ = ["solve_by_slices", "inertia_below", "solve_slice", "slice_workers"]
+__all__ = [
+    "complete_by_inertia", "inertia_below", "slice_workers", "solve_by_slices", "solve_slice",
+    "rayleigh_ritz", "start_vector",
+]
 
 #: Pairs per slice; ARPACK's Krylov space per slice, as a multiple of it; the fraction of a
 #: slice's width that overlaps the part already covered; the smallest last slice.
@@ -104,10 +108,30 @@ def solve_slice(a: sp.csc_matrix, sigma: float, ks: int, progress=None,
     room = n - 1 - (0 if deflate is None else deflate.shape[1])
     ks = int(min(ks, room - 1))
     ncv = int(min(room, max(ks + 10, NCV_FACTOR * ks + 1)))
+    v0 = start_vector(n)
+    if deflate is not None:
+        v0 -= deflate @ (deflate.T @ v0)
     w, v = sla.eigsh(a, ks, sigma=sigma, which="LM", OPinv=op, tol=TOL, ncv=ncv,
-                     maxiter=max(1000, 20 * ks))
+                     maxiter=max(1000, 20 * ks), v0=v0)
     order = np.argsort(w)
     return w[order], v[:, order], below
+
+
+def rayleigh_ritz(a: sp.spmatrix, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Orthonormalize the columns of ``y`` and diagonalize ``a`` on their span."""
+    q, _ = la.qr(y, mode="economic", overwrite_a=False, check_finite=False)
+    h = q.T @ (a @ q)
+    w, z = la.eigh((h + h.T) * 0.5, check_finite=False)
+    return w, q @ z
+
+
+def start_vector(n: int) -> np.ndarray:
+    """The Krylov starting vector of every shift-invert solve: fixed, so that results repeat.
+
+    ARPACK's own default draws from a random stream that persists between calls,
+    so a solve's result would depend on what ran before it in the process.
+    """
+    return np.random.default_rng(20120).standard_normal(n)
 
 
 def _slice_task(args: tuple) -> tuple:
@@ -215,10 +239,8 @@ def _first_k(a, values: np.ndarray, vectors: np.ndarray, k: int):
     # residual/gap: a Rayleigh–Ritz step on the span of just those pairs fixes it
     off = np.abs(vectors.T @ vectors - np.eye(k)) > 1e-10
     if off.any():
-        from mhw.eigen import _rayleigh_ritz
-
         idx = np.flatnonzero(off.any(axis=0))
-        values[idx], vectors[:, idx] = _rayleigh_ritz(a, vectors[:, idx])
+        values[idx], vectors[:, idx] = rayleigh_ritz(a, vectors[:, idx])
         order = np.argsort(values, kind="stable")
         values, vectors = values[order], np.asfortranarray(vectors[:, order])
     return values, vectors
@@ -234,8 +256,8 @@ def _prove_complete(a, results: dict, values: np.ndarray, vectors: np.ndarray, k
     gap above λ_k (one more factorization). If the count is larger, a pair was
     missed (one copy of a repeated eigenvalue); the counts every slice read off
     its own factorization locate the interval between two shifts that lacks it,
-    and a slice there with everything found so far deflated finds it. Returns
-    None when the counts cannot be reconciled.
+    and a slice there with everything found so far deflated finds it
+    (:func:`_fill_missing`). Returns None when the counts cannot be reconciled.
     """
     for sigma in sorted(results):
         below = results[sigma][2]
@@ -244,31 +266,86 @@ def _prove_complete(a, results: dict, values: np.ndarray, vectors: np.ndarray, k
         if np.min(np.abs(values - sigma)) > 1e-8 * abs(sigma) and below == int(np.sum(values < sigma)):
             return _first_k(a, values, vectors, k)
         break
-    for _attempt in range(4):
-        j = _gap_after(values, k)
-        if j is None:
-            return None
-        cut = values[j - 1] + 0.5 * (values[j] - values[j - 1])
+    j = _gap_after(values, k)
+    if j is None:
+        return None
+    cut = values[j - 1] + 0.5 * (values[j] - values[j - 1])
+    count = inertia_below(a, cut)
+    if count is None:
+        return None
+    marks = [(sg, results[sg][2]) for sg in sorted(results) if sg < cut]
+    if any(c is None for _, c in marks):
+        return None
+    filled = _fill_missing(a, values, vectors, [(-np.inf, 0)] + marks + [(cut, count)], progress)
+    return None if filled is None else _first_k(a, filled[0], filled[1], k)
+
+
+def complete_by_inertia(a: sp.csc_matrix, values: np.ndarray, vectors: np.ndarray, progress=None):
+    """Prove that k pairs from one shift-invert solve are the k smallest; find any it missed.
+
+    ``values`` (sorted) and ``vectors`` (orthonormal) are k genuine eigenpairs
+    of the symmetric PSD ``a``. Lanczos with one starting vector can miss a copy
+    of a repeated eigenvalue (meshes with symmetries have exact multiplicities)
+    and return the next value in its place, which no residual reveals. One
+    Sylvester count at c, a tenth of the mean spacing above λ_k, settles it: if it equals
+    k, nothing was missed; if it is larger, the pairs below c not found yet
+    are found with the found ones deflated (:func:`_fill_missing`), and the k
+    smallest of all are returned. Returns ``(values, vectors, missed)`` or
+    None when the count contradicts the pairs (fewer eigenvalues than found).
+    """
+    k = values.size
+    spacing = float(values[-1] - values[0]) / max(k - 1, 1)  # Weyl: about even on a surface
+    if k < 2 or spacing <= 0:
+        return values, vectors, 0  # one pair: 0, the smallest value of a PSD connected operator
+    for nudge in (0.1, 0.07):  # just above λ_k: rarely another eigenvalue in between
+        cut = float(values[-1] + nudge * spacing)
         count = inertia_below(a, cut)
-        if count == j:
-            return _first_k(a, values, vectors, k)
-        if count is None or count < j:
-            log.warning("slices: inertia count %s below %.6g, expected %d", count, cut, j)
-            return None
-        marks = [(sg, results[sg][2]) for sg in sorted(results) if sg < cut]
-        if any(c is None for _, c in marks):
-            return None
-        marks.append((cut, count))
-        repaired = []
+        if count is not None:
+            break
+    else:
+        log.warning("the eigenpairs could not be checked by an inertia count")
+        return values, vectors, 0
+    if count == k:
+        return values, vectors, 0
+    filled = _fill_missing(a, values, vectors, [(-np.inf, 0), (cut, count)], progress)
+    if filled is None:
+        return None
+    values, vectors, new = filled
+    missed = int(np.sum(new[:k]))
+    if missed:
+        log.info("the shift-invert solve had missed %d pair(s), found by a deflated solve", missed)
+    return _first_k(a, values, vectors, k) + (missed,)
+
+
+def _fill_missing(a, values: np.ndarray, vectors: np.ndarray, marks: list, progress):
+    """Complete (values, vectors) below the last mark, from Sylvester counts at the marks.
+
+    ``marks`` are ascending (σ, number of eigenvalues below σ). In every interval
+    between two marks that holds fewer found values than its counts say, a
+    slice at its middle with all pairs found so far deflated returns the
+    nearest others, which are the missing ones (the interval's own values are
+    nearer than any outside it). Up to four rounds (two lost copies of one
+    value can need two). Returns (values, vectors, new) sorted, ``new`` marking
+    the pairs added, or None when the counts cannot be reconciled.
+    """
+    new = np.zeros(values.size, dtype=bool)
+    for attempt in range(5):
+        gaps = []
         for (lo, c_lo), (hi, c_hi) in zip(marks[:-1], marks[1:], strict=True):
             missing = (c_hi - c_lo) - int(np.sum((values >= lo) & (values < hi)))
-            if missing == 0:
-                continue
             if missing < 0 or missing > max(8, (c_hi - c_lo) // 2):
                 # more found than exist, or more missing than lost copies explain: not repairable
                 log.warning("slices: %d pairs counted in [%.6g, %.6g), %d found", c_hi - c_lo, lo, hi,
                             c_hi - c_lo - missing)
                 return None
+            if missing:
+                gaps.append((lo, hi, missing))
+        if not gaps:
+            return values, vectors, new
+        if attempt == 4:
+            return None
+        repaired = []
+        for lo, hi, missing in gaps:
             mu = 0.5 * (max(lo, 0.0) + hi)
             log.info("slices: %d pair(s) missing in [%.6g, %.6g); a deflated slice at %.6g",
                      missing, lo, hi, mu)
@@ -279,12 +356,11 @@ def _prove_complete(a, results: dict, values: np.ndarray, vectors: np.ndarray, k
                 return None
             take = (w >= lo) & (w < hi)
             repaired.append((w[take], v[:, take]))
-        if not repaired:
-            return None
         values = np.concatenate([values] + [w for w, _ in repaired])
         vectors = np.concatenate([vectors] + [v for _, v in repaired], axis=1)
+        new = np.concatenate([new] + [np.ones(w.size, dtype=bool) for w, _ in repaired])
         order = np.argsort(values, kind="stable")
-        values, vectors = values[order], vectors[:, order]
+        values, vectors, new = values[order], vectors[:, order], new[order]
     return None
 
 

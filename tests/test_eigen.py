@@ -102,6 +102,29 @@ def test_arpack_path_matches_scipy_eigsh_on_a_large_mesh(load):
     assert _gram_error(basis) < 1e-10 and basis.residuals(op).max() < 1e-10
 
 
+def test_a_copy_the_arpack_solve_misses_is_recovered(monkeypatch):
+    # single-vector Lanczos can return the next value in place of one copy of a repeated
+    # eigenvalue, with perfect residuals: the inertia count exposes it and a deflated solve
+    # finds it (the sphere's clusters of 2l+1 have exact repeats)
+    op = mhw.laplace_beltrami(mhw.shapes.icosphere(3))
+    w_ref = la.eigh(op.symmetric().toarray(), eigvals_only=True)
+    eigsh = sla.eigsh
+
+    def lossy(a, k, **kwargs):
+        w, v = eigsh(a, k, **kwargs)
+        if k == 60:  # the main solve, not the deflated one: lose a copy of the l = 5 cluster
+            w2, v2 = eigsh(a, k + 1, **kwargs)
+            drop = int(np.argsort(w2)[30])
+            w, v = np.delete(w2, drop), np.delete(v2, drop, axis=1)
+        return w, v
+
+    monkeypatch.setattr(eigen.sla, "eigsh", lossy)
+    basis = mhw.eigenbasis(op, 60, cache=False, solver="arpack")
+    assert basis.meta["recovered"] == 1
+    assert np.allclose(basis.values, w_ref[:60], rtol=1e-9, atol=1e-12)
+    assert _gram_error(basis) < 1e-10 and basis.residuals(op).max() < 1e-10
+
+
 def test_k_at_or_above_n_uses_the_dense_fallback():
     m = mhw.shapes.icosphere(0)  # 12 vertices
     with pytest.warns(mhw.MhwWarning, match="all 12 pairs"):
@@ -219,6 +242,14 @@ def test_spectrum_slicing_matches_one_solve(load, name, k):
     one = mhw.eigenbasis(op, k, cache=False, solver="arpack")
     assert sliced.meta["solver"] == "slices" and sliced.meta["slices"] >= 2
     assert np.allclose(sliced.values, one.values, rtol=1e-8, atol=1e-12)
+    if name == "sphere":
+        # independent of either solver: the multiplicities 2l+1 (l = 0..9 make exactly 100) and
+        # Sylvester's count between the l = 9 and l = 10 clusters (λ ∝ l(l+1))
+        lam = sliced.values
+        for ell in range(1, 9):
+            block = lam[ell**2 : (ell + 1) ** 2]
+            assert lam[(ell + 1) ** 2] - block.max() > 20 * (block.max() - block.min())
+        assert mhw.eigenvalue_count(op, lam[-1] * (90 + 110) / (2 * 90)) == 100
     assert _gram_error(sliced) < 1e-10 and sliced.residuals(op).max() < 1e-10
     # same eigenspaces: the projector onto the first k is basis-independent
     cut = k - 1 if name != "sphere" else 81  # end of a whole cluster (l = 8) for the sphere

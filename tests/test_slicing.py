@@ -123,3 +123,29 @@ def test_slices_smaller_than_a_cluster(k):
         values, vectors, _ = slicing.solve_by_slices(a, k, float(op.mass.sum()), ks=20, workers=workers)
         assert np.allclose(values, w_ref[:k], rtol=1e-9, atol=1e-11)
         assert np.abs(vectors.T @ vectors - np.eye(k)).max() < 1e-10
+
+
+@pytest.mark.parametrize("k, dropped", [(60, [40]), (99, [90, 91]), (99, [98]), (100, [99]), (64, [5, 30])])
+def test_pairs_one_solve_missed_are_found_by_inertia(sphere, k, dropped):
+    # k genuine pairs with some of the k smallest missing (the next ones in their place): the
+    # count exposes them and a deflated solve restores the dense LAPACK result
+    a, _area, w_ref, y_ref = sphere
+    keep = [i for i in range(k + len(dropped)) if i not in dropped]
+    values, vectors, missed = slicing.complete_by_inertia(a, w_ref[keep], y_ref[:, keep])
+    assert missed == len(dropped)
+    assert np.allclose(values, w_ref[:k], rtol=1e-9, atol=1e-11)
+    assert np.abs(vectors.T @ vectors - np.eye(k)).max() < 1e-10
+    assert (np.linalg.norm(a @ vectors - vectors * values, axis=0) / one_norm(a)).max() < 1e-10
+
+
+def test_complete_pairs_pass_the_inertia_check_untouched(sphere):
+    a, _area, w_ref, y_ref = sphere
+    values, vectors, missed = slicing.complete_by_inertia(a, w_ref[:81], y_ref[:, :81])
+    assert missed == 0 and np.array_equal(values, w_ref[:81])
+
+
+def test_more_pairs_than_eigenvalues_fail_the_inertia_check(sphere):
+    # a pair returned twice: more values below the cut than the matrix has
+    a, _area, w_ref, y_ref = sphere
+    idx = list(range(40)) + [39]
+    assert slicing.complete_by_inertia(a, w_ref[idx], y_ref[:, idx]) is None
