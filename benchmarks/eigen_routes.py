@@ -1,7 +1,7 @@
 """Where the time of a k = 300 eigen-solve goes: scipy, mhw, and a BLAS-3 block Lanczos, in one run.
 
     python benchmarks/eigen_routes.py [--mesh nefertiti.obj] [--k 300] [--blocks 16 32] [--pardiso]
-    python benchmarks/eigen_routes.py --sweep        # slicing's pairs per slice and Krylov size
+    python benchmarks/eigen_routes.py --sweep        # slicing's pairs per slice and overlap
     python benchmarks/eigen_routes.py --thresholds   # where slicing beats one ARPACK solve
 
 Issue 6 asks for an eigenbasis 5x faster than scipy's eigsh(S, k, M, sigma). This
@@ -11,6 +11,9 @@ and behind the limit it reports. It times, side by side:
 - scipy's eigsh with its default settings (the reference);
 - mhw.eigenbasis (no cache), with its slices in parallel worker processes and,
   with MHW_WORKERS=1, one after the other;
+- one slice (the 60 pairs nearest one shift, on one factorization, one BLAS
+  thread) by ARPACK, as scipy runs it, and by mhw.slicing.lanczos, the
+  semi-orthogonal Lanczos without restarts that mhw's slices use;
 - a shift-invert *block* Lanczos with full reorthogonalization, the textbook
   BLAS-3 alternative to ARPACK: blocks of b vectors, classical Gram-Schmidt
   twice against the whole basis, Cholesky-QR twice within the block, the
@@ -26,7 +29,7 @@ pypardiso; not a dependency of mhw) instead of SuperLU, to show how much a
 faster sparse factorization changes.
 
 --sweep times mhw.eigenbasis over mhw.slicing's KS (pairs per slice) and
-NCV_FACTOR (ARPACK's Krylov space per slice, as a multiple of KS), twice each;
+OVERLAP (the part of a slice's width that overlaps the one below), twice each;
 --thresholds times one ARPACK solve against slicing for several meshes and k,
 the measurements behind mhw.eigen's SLICES_MIN_K and SLICES_MIN_K_PARALLEL.
 """
@@ -132,18 +135,53 @@ def block_lanczos(a: sp.csc_matrix, k: int, null: np.ndarray, b: int, pardiso: b
 
 
 def _sweep(op) -> None:
-    print(f"{'KS':>4} {'NCV_FACTOR':>10}   seconds (two runs)   slices")
-    defaults = slicing.KS, slicing.NCV_FACTOR
-    for ks in (40, 60, 80):
-        for factor in (1.3, 1.5, 2.0):
-            slicing.KS, slicing.NCV_FACTOR = ks, factor
+    print(f"{'KS':>4} {'OVERLAP':>8}   seconds (two runs)   slices")
+    defaults = slicing.KS, slicing.OVERLAP
+    for ks in (40, 60, 80, 100):
+        for overlap in (0.06, 0.12, 0.2):
+            slicing.KS, slicing.OVERLAP = ks, overlap
             times = []
             for _ in range(2):
                 t = time.perf_counter()
                 basis = mhw.eigenbasis(op, 300, cache=False, solver="slices")
                 times.append(time.perf_counter() - t)
-            print(f"{ks:>4} {factor:>10.1f}   {times[0]:6.2f} {times[1]:6.2f}        {basis.meta['slices']}")
-    slicing.KS, slicing.NCV_FACTOR = defaults
+            print(f"{ks:>4} {overlap:>8.2f}   {times[0]:6.2f} {times[1]:6.2f}        {basis.meta['slices']}")
+    slicing.KS, slicing.OVERLAP = defaults
+
+
+def _one_slice(a: sp.csc_matrix, sigma: float, ks: int = 60) -> None:
+    """One slice by ARPACK (as scipy runs it) and by mhw's Lanczos, same factorization, one thread."""
+    from threadpoolctl import threadpool_limits
+
+    n = a.shape[0]
+    solve, _below = slicing.factor_at(a, sigma)
+    counts = {"arpack": 0, "lanczos": 0}
+
+    def counted(name):
+        def apply(x):
+            counts[name] += 1
+            return solve(x)
+        return apply
+
+    with threadpool_limits(1):
+        t = time.perf_counter()
+        op = sla.LinearOperator((n, n), matvec=counted("arpack"), dtype=np.float64)
+        w_ar, y_ar = sla.eigsh(a, ks, sigma=sigma, OPinv=op, v0=slicing.start_vector(n))
+        t_ar = time.perf_counter() - t
+        t = time.perf_counter()
+        theta, y = slicing.lanczos(counted("lanczos"), slicing.start_vector(n), ks, 4 * ks + 20)
+        y = slicing.orthonormalize(y)
+        t_la = time.perf_counter() - t
+    w = sigma + 1.0 / theta
+    for name, key, secs, vals, vecs in (("ARPACK", "arpack", t_ar, w_ar, y_ar),
+                                        ("semi-orthogonal Lanczos", "lanczos", t_la, w, y)):
+        res = (np.linalg.norm(a @ vecs - vecs * vals, axis=0) / one_norm(a)).max()
+        orth = np.abs(vecs.T @ vecs - np.eye(ks)).max()
+        print(f"    {name:<24} {secs:6.2f} s  {counts[key]:4d} solves "
+              f"({1e3 * secs / counts[key]:.1f} ms per solve in all), residual {res:.1e}, "
+              f"orthogonality {orth:.1e}")
+    print(f"    same values: {np.abs(np.sort(w) - np.sort(w_ar)).max() / np.abs(w_ar).max():.1e} "
+          f"(relative), ARPACK / Lanczos = {t_ar / t_la:.2f}")
 
 
 def _thresholds(data: Path) -> None:
@@ -197,6 +235,10 @@ def main() -> None:
         label = f"mhw.eigenbasis, {basis.meta.get('workers', 1)} worker(s)"
         print(f"{label:<32}{t_mhw:7.2f} s   scipy/mhw = {t_scipy / t_mhw:.2f}   "
               f"{basis.meta.get('slices')} slices")
+
+    sigma = float(np.mean(np.sort(w_ref)[k // 5:k // 5 + 2]))  # between two eigenvalues, as slices are
+    print(f"one slice of 60 pairs at σ = {sigma:.4g}, between λ_{k // 5} and the next:")
+    _one_slice(a, sigma)
 
     null = np.sqrt(op.mass) / np.linalg.norm(np.sqrt(op.mass))
     scale = np.maximum(np.abs(w_ref), 1e-12 * w_ref.max())

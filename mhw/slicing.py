@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import logging
 import math
+import mmap
 import os
 import warnings
 
@@ -38,21 +39,23 @@ log = logging.getLogger("mhw")
 
 __all__ = [
     "complete_by_inertia", "inertia_below", "slice_workers", "solve_by_slices", "solve_slice",
-    "rayleigh_ritz", "start_vector",
+    "lanczos", "orthonormalize", "rayleigh_ritz", "start_vector",
 ]
 
-#: Pairs per slice; ARPACK's Krylov space per slice, as a multiple of it; the fraction of a
-#: slice's width that overlaps the part already covered; the smallest last slice.
-#: Measured on a 50K-vertex mesh at k = 300 (benchmarks/eigen_routes.py --sweep).
+#: Pairs per slice; the fraction of a slice's width that overlaps the part already covered;
+#: the smallest last slice. Measured on a 50K-vertex mesh at k = 300
+#: (benchmarks/eigen_routes.py --sweep).
 KS = 60
-NCV_FACTOR = 1.5
 OVERLAP = 0.12
 MIN_KS = 12
 #: From this many vertices on the slices of a round run in parallel worker processes.
 PARALLEL_MIN_N = 20000
-#: ARPACK tolerance per slice (0: machine precision). Looser tolerances save little here and
-#: stop the iteration before the copies of a repeated eigenvalue have surfaced.
-TOL = 0.0
+#: A slice's Lanczos stops when its Ritz pairs have relative residuals below LANCZOS_TOL
+#: (about ‖(A − λ)y‖ / ‖A‖), or gives up after MAX_STEPS_FACTOR·ks + 20 steps (ARPACK then).
+LANCZOS_TOL = 1e-12
+MAX_STEPS_FACTOR = 4
+#: A Lanczos vector is reorthogonalized when its overlap with an earlier one exceeds this.
+SEMI_ORTHOGONALITY = 1e-11
 
 
 def factor_at(a: sp.csc_matrix, sigma: float):
@@ -102,19 +105,79 @@ def solve_slice(a: sp.csc_matrix, sigma: float, ks: int, progress=None,
         y = solve_shifted(x)
         return y - deflate @ (deflate.T @ y)
 
-    op = sla.LinearOperator((n, n), matvec=solve, dtype=np.float64)
-    # a Krylov space of 1.5·ks vectors (scipy's default is 2·ks): the few extra restarts cost
-    # less than orthogonalizing the longer space (benchmarks/eigen_routes.py --sweep measures it)
     room = n - 1 - (0 if deflate is None else deflate.shape[1])
     ks = int(min(ks, room - 1))
-    ncv = int(min(room, max(ks + 10, NCV_FACTOR * ks + 1)))
     v0 = start_vector(n)
     if deflate is not None:
         v0 -= deflate @ (deflate.T @ v0)
-    w, v = sla.eigsh(a, ks, sigma=sigma, which="LM", OPinv=op, tol=TOL, ncv=ncv,
+    got = lanczos(solve, v0, ks, max_steps=int(min(room, MAX_STEPS_FACTOR * ks + 20)))
+    if got is not None:
+        theta, v = got
+        order = np.argsort(sigma + 1.0 / theta)
+        return sigma + 1.0 / theta[order], orthonormalize(v[:, order]), below
+    log.info("slices: Lanczos at σ=%.6g did not converge in its steps; ARPACK instead", sigma)
+    op = sla.LinearOperator((n, n), matvec=solve, dtype=np.float64)
+    ncv = int(min(room, max(ks + 10, 2 * ks + 1)))
+    w, v = sla.eigsh(a, ks, sigma=sigma, which="LM", OPinv=op, tol=0.0, ncv=ncv,
                      maxiter=max(1000, 20 * ks), v0=v0)
     order = np.argsort(w)
     return w[order], v[:, order], below
+
+
+def lanczos(apply, v0: np.ndarray, ks: int, max_steps: int, tol: float = LANCZOS_TOL,
+            semi: float = SEMI_ORTHOGONALITY):
+    """The ks Ritz pairs of largest |θ| of the symmetric operator ``apply``, or None.
+
+    Lanczos without restarts, kept semi-orthogonal (Simon 1984): each new
+    vector's overlaps with all earlier ones are measured (one matrix–vector
+    product with the basis), and only when one exceeds ``semi`` is it
+    reorthogonalized against them (classical Gram–Schmidt, twice). ARPACK
+    orthogonalizes every vector twice and restarts, which on a 50K-vertex mesh
+    costs twice the solves themselves. Simon's ω-recurrence would estimate the
+    overlaps for free, but it assumes round-off of ε‖OP‖ per step, and an LU
+    solve's is orders above that. Semi-orthogonality keeps the Ritz values
+    accurate to working precision; the Ritz vectors come out orthogonal to
+    about ``semi``, which the caller restores (:func:`orthonormalize`). Every
+    5 steps the tridiagonal is diagonalized; the ks values of largest |θ| have
+    converged when β_{m+1}|z_m,i| <= tol·|θ_i| (for θ = 1/(λ − σ) this bounds
+    ‖(A − λ)y‖ by about tol·‖A‖). Returns ``(theta, vectors (n, ks))``, or
+    None if not converged in ``max_steps``.
+    """
+    n = v0.size
+    eps = np.finfo(np.float64).eps
+    max_steps = int(max(1, min(max_steps, n)))
+    basis = np.empty((min(max_steps, 2 * ks + 40) + 1, n))  # rows: Lanczos vectors; grows
+    alpha, beta = np.zeros(max_steps), np.zeros(max_steps + 1)
+    basis[0] = v0 / np.linalg.norm(v0)
+    norm_op = 0.0
+    for j in range(max_steps):
+        r = apply(basis[j])
+        if j:
+            r -= beta[j] * basis[j - 1]
+        alpha[j] = basis[j] @ r
+        r -= alpha[j] * basis[j]
+        overlap = basis[:j + 1] @ r
+        b = float(np.linalg.norm(r))
+        if np.abs(overlap).max() > semi * b:
+            r -= overlap @ basis[:j + 1]
+            alpha[j] += overlap[j]
+            b = float(np.linalg.norm(r))
+        norm_op = max(norm_op, abs(alpha[j]) + b + beta[j])
+        m = j + 1
+        broke = b <= n * eps * norm_op  # an invariant subspace: its Ritz pairs are exact
+        if not broke:
+            beta[m] = b
+            if m >= basis.shape[0]:
+                basis = np.concatenate([basis, np.empty((min(max_steps + 1, 2 * m) - m, n))])
+            basis[m] = r / b
+        if m >= ks and (broke or m % 5 == 0 or m == max_steps):
+            theta, z = la.eigh_tridiagonal(alpha[:m], beta[1:m])
+            wanted = np.argsort(-np.abs(theta), kind="stable")[:ks]
+            if broke or np.all(b * np.abs(z[-1, wanted]) <= tol * np.abs(theta[wanted])):
+                return theta[wanted], (z[:, wanted].T @ basis[:m]).T
+        if broke:
+            return None
+    return None
 
 
 def rayleigh_ritz(a: sp.spmatrix, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -123,6 +186,19 @@ def rayleigh_ritz(a: sp.spmatrix, y: np.ndarray) -> tuple[np.ndarray, np.ndarray
     h = q.T @ (a @ q)
     w, z = la.eigh((h + h.T) * 0.5, check_finite=False)
     return w, q @ z
+
+
+def orthonormalize(y: np.ndarray, gram: np.ndarray | None = None) -> np.ndarray:
+    """``y (yᵀy)^{-1/2}``: the orthonormal columns nearest to nearly orthonormal ``y``.
+
+    For Ritz vectors orthogonal to about 1e-11 (a semi-orthogonal Lanczos basis)
+    this moves each by about its overlaps and so keeps the residuals; two
+    products of n × k by k × k (one if ``gram`` = yᵀy is given), a fraction of
+    a Rayleigh–Ritz step.
+    """
+    g = y.T @ y if gram is None else gram
+    w, z = la.eigh((g + g.T) * 0.5, check_finite=False)
+    return y @ ((z / np.sqrt(w)) @ z.T)
 
 
 def start_vector(n: int) -> np.ndarray:
@@ -134,16 +210,40 @@ def start_vector(n: int) -> np.ndarray:
     return np.random.default_rng(20120).standard_normal(n)
 
 
+#: A worker process's state, inherited from the parent when the pool forks it
+#: (:func:`_init_worker`): the matrix, and the shared buffer the slices' vectors come back in.
+_WORKER: dict = {}
+
+
+def _init_worker(a: sp.csc_matrix, buffer, slot_cols: int) -> None:
+    _WORKER.update(a=a, buffer=buffer, slot_cols=slot_cols)
+
+
+def _slot(buffer, n: int, slot: int, slot_cols: int, cols: int) -> np.ndarray:
+    """The (n, cols) view of slot ``slot`` of the shared buffer (slots of n × slot_cols)."""
+    return np.ndarray((n, cols), dtype=np.float64, buffer=buffer, offset=slot * n * slot_cols * 8, order="F")
+
+
 def _slice_task(args: tuple) -> tuple:
-    """One slice in a worker process, with one BLAS thread (the workers share the cores)."""
-    a, sigma, ks = args
+    """One slice in a worker process, with one BLAS thread (the workers share the cores).
+
+    The vectors go back through the worker's slot of the shared buffer (pickling
+    tens of megabytes through a pipe costs a tenth of a second per slice); a
+    slice larger than a slot sends them pickled.
+    """
+    sigma, ks, slot = args
+    a = _WORKER["a"]
     from threadpoolctl import threadpool_limits
 
     try:
         with threadpool_limits(1):
-            return "ok", solve_slice(a, sigma, ks)
+            w, v, below = solve_slice(a, sigma, ks)
     except Exception as exc:  # sent back as text: an exception may not survive pickling
         return "error", f"{type(exc).__name__}: {exc}"
+    if v.shape[1] <= _WORKER["slot_cols"]:
+        _slot(_WORKER["buffer"], a.shape[0], slot, _WORKER["slot_cols"], v.shape[1])[...] = v
+        v = None
+    return "ok", (w, v, below)
 
 
 def slice_workers(n: int) -> int:
@@ -190,18 +290,20 @@ def solve_by_slices(a: sp.csc_matrix, k: int, area: float, *, ks: int | None = N
     density = area / (4 * math.pi)  # eigenvalues per unit λ, until a slice has measured it
     results: dict[float, tuple] = {}
     covered, total = 0.0, 0
-    pool = None
+    pool = buffer = None
     if workers > 1:
         import multiprocessing as mp
         from concurrent.futures import ProcessPoolExecutor
 
-        pool = ProcessPoolExecutor(workers, mp_context=mp.get_context("fork"))
+        buffer = mmap.mmap(-1, workers * n * ks * 8)  # anonymous and shared with the forked workers
+        pool = ProcessPoolExecutor(workers, mp_context=mp.get_context("fork"), initializer=_init_worker,
+                                   initargs=(a, buffer, ks))
     try:
         boost = 1  # doubles while rounds add nothing: a slice inside one cluster of equal values
         for _round in range(2 * math.ceil(k / ks) + 8):
             plan = _plan_round(results, covered, total, k, ks, density, workers, boost, n)
             try:
-                solved = _run_round(a, plan, pool, progress)
+                solved = _run_round(a, plan, pool, progress, (buffer, ks))
             except RuntimeError as exc:
                 log.warning("slicing failed (%s)", exc)
                 return None
@@ -219,65 +321,94 @@ def solve_by_slices(a: sp.csc_matrix, k: int, area: float, *, ks: int | None = N
             log.info("slices: covered up to λ=%.6g (%d pairs)", covered, total)
         else:
             return None
+        # the picks are in increasing order of value (slice by slice, each sorted): no sorting
+        values = np.concatenate([results[sg][0][take] for sg, take in picks])
+        cut, count = _proof_point(results, values, k, covered)
+        if cut is None:
+            return None
+        # the count at the cut (one factorization) runs in a worker while the parent joins
+        # the vectors and checks their orthogonality, on the bet that the count will agree
+        pending = pool.submit(_count_task, cut) if count is None and pool is not None else None
+        vectors = np.empty((n, values.size), order="F")
+        start = 0
+        for sg, take in picks:
+            vectors[:, start:start + int(take.sum())] = results[sg][1][:, take]
+            start += int(take.sum())
+        first = _first_k(a, values, vectors, k)
+        if count is None:
+            count = pending.result() if pending is not None else inertia_below(a, cut)
     finally:
         if pool is not None:
             pool.shutdown(wait=True, cancel_futures=True)
-    # the picks are in increasing order of value (slice by slice, each sorted): no sorting needed
-    values = np.concatenate([results[sg][0][take] for sg, take in picks])
-    vectors = np.concatenate([results[sg][1][:, take] for sg, take in picks], axis=1)
-    proven = _prove_complete(a, results, values, vectors, k, progress, covered)
-    if proven is None:
+    if count is None:
         return None
-    values, vectors = proven
-    return values, vectors, {"solver": "slices", "slices": len(results), "workers": workers}
+    below = int(np.sum(values < cut))
+    if count != below:
+        # a pair was missed (one copy of a repeated eigenvalue): the counts every slice read
+        # off its own factorization locate the interval that lacks it
+        marks = [(sg, results[sg][2]) for sg in sorted(results) if sg < cut]
+        if any(c is None for _, c in marks):
+            return None
+        filled = _fill_missing(a, values, vectors, [(-np.inf, 0)] + marks + [(cut, count)], progress)
+        if filled is None:
+            return None
+        first = _first_k(a, filled[0], filled[1], k)
+    return first[0], first[1], {"solver": "slices", "slices": len(results), "workers": workers}
+
+
+def _count_task(cut: float) -> int | None:
+    """An inertia count in a worker process, with one BLAS thread."""
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(1):
+        return inertia_below(_WORKER["a"], cut)
 
 
 def _first_k(a, values: np.ndarray, vectors: np.ndarray, k: int):
-    """The first k pairs, made orthonormal where two slices left them only nearly so."""
+    """The first k pairs, made orthonormal where two slices left them only nearly so.
+
+    Two pairs found by two slices are orthogonal only to about residual/gap.
+    Those with an overlap above 3e-11 are orthonormalized together
+    (:func:`orthonormalize`, from the Gram matrix already at hand): each moves
+    by about its overlap δ, so its residual grows by about δ·gap, the residual
+    it had. An overlap above 0.1 (two slices that found nearly the same vector)
+    gets a Rayleigh–Ritz step on the span instead.
+    """
     values, vectors = values[:k].copy(), np.asfortranarray(vectors[:, :k])
-    # two pairs with a tiny gap, found by two slices, are orthogonal only to about
-    # residual/gap: a Rayleigh–Ritz step on the span of just those pairs fixes it
-    off = np.abs(vectors.T @ vectors - np.eye(k)) > 1e-10
+    gram = vectors.T @ vectors
+    off = np.abs(gram - np.eye(k)) > 3e-11
     if off.any():
         idx = np.flatnonzero(off.any(axis=0))
-        values[idx], vectors[:, idx] = rayleigh_ritz(a, vectors[:, idx])
-        order = np.argsort(values, kind="stable")
-        values, vectors = values[order], np.asfortranarray(vectors[:, order])
+        sub = gram[np.ix_(idx, idx)]
+        if np.abs(sub - np.eye(idx.size)).max() > 0.1:
+            values[idx], vectors[:, idx] = rayleigh_ritz(a, vectors[:, idx])
+            order = np.argsort(values, kind="stable")
+            values, vectors = values[order], np.asfortranarray(vectors[:, order])
+        else:
+            vectors[:, idx] = orthonormalize(vectors[:, idx], sub)
     return values, vectors
 
 
-def _prove_complete(a, results: dict, values: np.ndarray, vectors: np.ndarray, k: int, progress,
-                    covered: float = -np.inf):
-    """The first k of (values, vectors), proven complete by inertia counts; repaired if not.
+def _proof_point(results: dict, values: np.ndarray, k: int, covered: float):
+    """Where the stitched values are proven complete: ``(c, count below c or None)``.
 
     The proof is a count of the eigenvalues below some c above λ_k that equals
-    the number found below c: first at a slice's own shift (its count is free)
-    if one lies above λ_k inside the covered part, else at a cut in the first
-    gap above λ_k (one more factorization). If the count is larger, a pair was
-    missed (one copy of a repeated eigenvalue); the counts every slice read off
-    its own factorization locate the interval between two shifts that lacks it,
-    and a slice there with everything found so far deflated finds it
-    (:func:`_fill_missing`). Returns None when the counts cannot be reconciled.
+    the number found below c: at a slice's own shift (its count is free) if one
+    lies above λ_k inside the covered part, else at a cut in the first gap above
+    λ_k (:func:`_gap_after`), whose count takes one more factorization
+    (count None). ``(None, None)`` when there is no such gap.
     """
     for sigma in sorted(results):
         below = results[sigma][2]
         if below is None or sigma <= values[k - 1] or sigma >= covered:
             continue
-        if np.min(np.abs(values - sigma)) > 1e-8 * abs(sigma) and below == int(np.sum(values < sigma)):
-            return _first_k(a, values, vectors, k)
+        if np.min(np.abs(values - sigma)) > 1e-8 * abs(sigma):
+            return sigma, below
         break
     j = _gap_after(values, k)
     if j is None:
-        return None
-    cut = values[j - 1] + 0.5 * (values[j] - values[j - 1])
-    count = inertia_below(a, cut)
-    if count is None:
-        return None
-    marks = [(sg, results[sg][2]) for sg in sorted(results) if sg < cut]
-    if any(c is None for _, c in marks):
-        return None
-    filled = _fill_missing(a, values, vectors, [(-np.inf, 0)] + marks + [(cut, count)], progress)
-    return None if filled is None else _first_k(a, filled[0], filled[1], k)
+        return None, None
+    return float(values[j - 1] + 0.5 * (values[j] - values[j - 1])), None
 
 
 def complete_by_inertia(a: sp.csc_matrix, values: np.ndarray, vectors: np.ndarray, progress=None):
@@ -399,8 +530,11 @@ def _plan_round(results: dict, covered: float, total: int, k: int, ks: int, dens
     return plan
 
 
-def _run_round(a: sp.csc_matrix, plan: list, pool, progress) -> dict:
-    """Solve the planned slices, at once in ``pool`` if there is one; {σ: (values, vectors)}."""
+def _run_round(a: sp.csc_matrix, plan: list, pool, progress, slots=(None, 0)) -> dict:
+    """Solve the planned slices, at once in ``pool`` if there is one; {σ: (values, vectors, below)}.
+
+    ``slots`` is the buffer shared with the workers and its columns per slot.
+    """
     if pool is None or len(plan) == 1:
         out = {}
         for sigma, size in plan:
@@ -413,13 +547,18 @@ def _run_round(a: sp.csc_matrix, plan: list, pool, progress) -> dict:
         # Python >= 3.12 warns about fork() in a process with threads (here BLAS's own);
         # the workers only run numpy/scipy code, whose BLAS re-initializes itself after fork
         warnings.filterwarnings("ignore", message=".*multi-threaded.*fork", category=DeprecationWarning)
-        futures = [(sigma, pool.submit(_slice_task, (a, sigma, size))) for sigma, size in plan]
+        futures = [(sigma, pool.submit(_slice_task, (sigma, size, slot)))
+                   for slot, (sigma, size) in enumerate(plan)]
+    buffer, slot_cols = slots
     out = {}
-    for sigma, future in futures:
+    for slot, (sigma, future) in enumerate(futures):
         status, value = future.result()
         if status != "ok":
             raise RuntimeError(f"slice at {sigma:.6g}: {value}")
-        out[sigma] = value
+        w, v, below = value
+        if v is None:
+            v = _slot(buffer, a.shape[0], slot, slot_cols, w.size).copy(order="F")
+        out[sigma] = w, v, below
         if progress is not None:
             progress.update(int(1.5 * len(value[0])))  # about the solves a slice takes
     return out

@@ -149,3 +149,29 @@ def test_more_pairs_than_eigenvalues_fail_the_inertia_check(sphere):
     a, _area, w_ref, y_ref = sphere
     idx = list(range(40)) + [39]
     assert slicing.complete_by_inertia(a, w_ref[idx], y_ref[:, idx]) is None
+
+
+def test_semi_orthogonal_lanczos_matches_dense_lapack(sphere):
+    # the 40 eigenvalues nearest σ, from the shift-invert operator, against the dense spectrum
+    a, _area, w_ref, _y = sphere
+    sigma = 0.5 * (w_ref[60] + w_ref[64])
+    solve, _below = slicing.factor_at(a, sigma)
+    theta, y = slicing.lanczos(solve, slicing.start_vector(a.shape[0]), 40, 200)
+    values = np.sort(sigma + 1.0 / theta)
+    nearest = np.sort(w_ref[np.argsort(np.abs(w_ref - sigma))[:40]])
+    assert np.allclose(values, nearest, rtol=1e-10, atol=1e-12)
+    y = slicing.orthonormalize(y)
+    assert np.abs(y.T @ y - np.eye(40)).max() < 1e-13
+
+
+def test_lanczos_gives_up_after_its_steps():
+    a = mhw.laplace_beltrami(mhw.shapes.icosphere(3)).symmetric().tocsc()
+    solve, _below = slicing.factor_at(a, 0.05)
+    assert slicing.lanczos(solve, slicing.start_vector(a.shape[0]), 30, 32) is None
+
+
+def test_a_slice_whose_lanczos_does_not_converge_is_solved_by_arpack(sphere, monkeypatch):
+    a, area, w_ref, y_ref = sphere
+    monkeypatch.setattr(slicing, "lanczos", lambda *args, **kwargs: None)
+    got = slicing.solve_by_slices(a, 120, area, ks=30, workers=1)
+    _check(a, got, w_ref, y_ref, 120)
