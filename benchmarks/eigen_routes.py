@@ -31,7 +31,7 @@ faster sparse factorization changes.
 --sweep times mhw.eigenbasis over mhw.slicing's KS (pairs per slice) and
 OVERLAP (the part of a slice's width that overlaps the one below), twice each;
 --thresholds times one ARPACK solve against slicing for several meshes and k,
-the measurements behind mhw.eigen's SLICES_MIN_K and SLICES_MIN_K_PARALLEL.
+the measurements behind mhw.eigen's SLICES_MIN_N and SLICES_MIN_K.
 """
 
 from __future__ import annotations
@@ -185,8 +185,8 @@ def _one_slice(a: sp.csc_matrix, sigma: float, ks: int = 60) -> None:
 
 
 def _thresholds(data: Path) -> None:
-    for name, ks in (("nefertiti.obj", (50, 100, 200)), ("rocker-arm.obj", (100, 200, 300)),
-                     ("cheburashka.obj", (100, 200))):
+    for name, ks in (("nefertiti.obj", (30, 50, 100, 200)), ("rocker-arm.obj", (50, 100, 200, 300)),
+                     ("cheburashka.obj", (50, 100, 200))):
         op = mhw.laplace_beltrami(mhw.load_mesh(data / name))
         for k in ks:
             row = {}

@@ -32,7 +32,6 @@ from mhw.slicing import (
     complete_by_inertia,
     inertia_below,
     rayleigh_ritz,
-    slice_workers,
     solve_by_slices,
     start_vector,
 )
@@ -47,12 +46,11 @@ DENSE_MAX_N = 1000
 DENSE_K_FRACTION = 0.3
 #: The largest n for which a dense matrix is formed (about 1.2 GB in float64).
 DENSE_LIMIT_N = 12000
-#: Spectrum slicing (mhw.slicing) from this many vertices and pairs on (fewer pairs when its
-#: slices run in parallel): there one ARPACK solve spends most of its time orthogonalizing a
-#: 2k-vector Krylov space. Measured: benchmarks/eigen_routes.py --thresholds.
-SLICES_MIN_N = 5000
-SLICES_MIN_K = 200
-SLICES_MIN_K_PARALLEL = 100
+#: Spectrum slicing (mhw.slicing) from this many vertices and pairs on: there one ARPACK
+#: solve spends most of its time orthogonalizing a 2k-vector Krylov space, and a slice's
+#: semi-orthogonal Lanczos half as much. Measured: benchmarks/eigen_routes.py --thresholds.
+SLICES_MIN_N = 2000
+SLICES_MIN_K = 50
 
 
 @dataclass(frozen=True, eq=False)
@@ -201,16 +199,17 @@ def _sign_fixes(y: np.ndarray) -> np.ndarray:
 
 
 def _solve_symmetric(a: sp.csc_matrix, k: int, solver: str, tol: float,
-                     maxiter: int | None, progress, area: float | None = None
-                     ) -> tuple[np.ndarray, np.ndarray, dict]:
-    """The k smallest pairs of the symmetric PSD ``a`` (one connected component)."""
+                     maxiter: int | None, progress, area: float | None = None,
+                     null: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, dict]:
+    """The k smallest pairs of the symmetric PSD ``a`` (one connected component).
+
+    ``null`` is its null vector M^{1/2}·1 when known: the zero eigenvalue's
+    vector is then made exact (:func:`_exact_constants`).
+    """
     n = a.shape[0]
     if solver == "auto":
         dense = n <= DENSE_MAX_N or k >= n - 1 or (k > DENSE_K_FRACTION * n and n <= DENSE_LIMIT_N)
-        if area is not None and n >= SLICES_MIN_N:
-            sliced = k >= (SLICES_MIN_K_PARALLEL if slice_workers(n) > 1 else SLICES_MIN_K)
-        else:
-            sliced = False
+        sliced = area is not None and n >= SLICES_MIN_N and k >= SLICES_MIN_K
         solver = "dense" if dense else ("slices" if sliced else "arpack")
     diag_scale = float(np.mean(a.diagonal()))
     shift = 1e-8 * diag_scale if diag_scale > 0 else 1e-8  # below 0: A + shift·I is definite
@@ -301,11 +300,29 @@ def _solve_symmetric(a: sp.csc_matrix, k: int, solver: str, tol: float,
     w = np.maximum(w[order], 0.0)
     # a connected component has exactly one zero eigenvalue (the constants): snap its
     # round-off (~1e-16) so that ψ̂(0) = 0 holds exactly, as in Section 4.2.2
-    if w[0] <= 1e-10 * one_norm(a):
-        w[0] = 0.0
     if np.any(order != np.arange(order.size)):
         y = y[:, order]
+    if w[0] <= 1e-10 * one_norm(a):
+        w[0] = 0.0
+        if null is not None:
+            _exact_constants(y, null)
     return w, y, info
+
+
+def _exact_constants(y: np.ndarray, null: np.ndarray) -> None:
+    """Make column 0 of ``y`` the exact null vector and the others exactly orthogonal to it.
+
+    In the symmetric form the constants are M^{1/2}·1: a solver finds them to
+    round-off of its own (about 1e-12 from a semi-orthogonal Lanczos). Exact,
+    they give φ_0 = 1/√area everywhere, the heat kernel's limit 1/area
+    (Eq. 16), and every other φ_i a mass-weighted mean of 0, so that ψ̂_t(0) = 0
+    holds for the wavelets (Section 4.2.2). In place, in blocks of columns.
+    """
+    u = null / np.linalg.norm(null)
+    y[:, 0] = u if u @ y[:, 0] >= 0 else -u
+    for start in range(1, y.shape[1], 64):
+        block = y[:, start:start + 64]
+        block -= np.outer(u, u @ block)
 
 
 def solve_eigenproblem(
@@ -335,7 +352,7 @@ def solve_eigenproblem(
     n_comp, labels = connected_components(a, directed=False)
     if n_comp == 1:
         w, y, info = _solve_symmetric(a, k, solver, tol, maxiter, lambda: _progress("eigenbasis"),
-                                      area=float(mass.sum()))
+                                      area=float(mass.sum()), null=np.sqrt(mass))
     else:
         values, columns, rows, solvers = [], [], [], set()
         order = np.argsort(labels, kind="stable")
@@ -350,7 +367,7 @@ def solve_eigenproblem(
                 else:
                     wc, yc, ic = _solve_symmetric(sub, kc, solver, tol, maxiter,
                                                   lambda: _progress("eigenbasis"),
-                                                  area=float(mass[idx].sum()))
+                                                  area=float(mass[idx].sum()), null=np.sqrt(mass[idx]))
                 solvers.add(ic["solver"])
                 values.append(wc)
                 columns.append(yc)

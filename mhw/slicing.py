@@ -3,8 +3,12 @@
 ARPACK's cost grows with the square of its Krylov space (about 2k vectors), so one
 solve for k = 300 spends most of its time orthogonalizing. Slicing asks each of
 several shifts σ_j for only ``ks`` eigenpairs (band by band, as Vallet & Lévy 2008
-do), each from a Krylov space of 1.5·ks vectors, and stitches the slices by intervals:
+do) and stitches the slices by intervals:
 
+- each slice is a Lanczos run on (A − σ_j I)⁻¹ without restarts, kept
+  semi-orthogonal (:func:`lanczos`): it reorthogonalizes a vector only when its
+  measured overlap with the basis has grown, where ARPACK does it at every step
+  and restarts, and so takes half ARPACK's time for the same pairs;
 - slice j returns the ks eigenvalues nearest σ_j, so it holds *every* eigenvalue in
   the open interval (σ_j − r_j, σ_j + r_j), r_j being its farthest value;
 - the slices' intervals cover [0, λ_k] from the bottom up, each contributing the values
@@ -17,7 +21,8 @@ do), each from a Krylov space of 1.5·ks vectors, and stitches the slices by int
   that lacks it, and a slice there with the pairs found so far deflated finds it.
 
 Slices run in parallel worker processes (:func:`slice_workers`). If anything does
-not check out, the caller falls back to one plain solve.
+not check out, the caller falls back to one plain solve. :func:`complete_by_inertia`
+gives that one solve the same proof of completeness.
 """
 
 from __future__ import annotations
@@ -85,6 +90,10 @@ def solve_slice(a: sp.csc_matrix, sigma: float, ks: int, progress=None,
                 deflate: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, int | None]:
     """The ks eigenpairs of ``a`` nearest ``sigma`` (shift-invert Lanczos), sorted by value.
 
+    :func:`lanczos` on (A − σI)⁻¹, its Ritz vectors made orthonormal; should it
+    not converge within its steps (σ within round-off of an eigenvalue, say),
+    ARPACK solves the slice instead.
+
     Returns ``(values, vectors, below)``, ``below`` being the number of
     eigenvalues of ``a`` under σ read off the same factorization (Sylvester's
     inertia; None when the pivoting was not symmetric). ``deflate`` (orthonormal
@@ -131,7 +140,8 @@ def lanczos(apply, v0: np.ndarray, ks: int, max_steps: int, tol: float = LANCZOS
     Lanczos without restarts, kept semi-orthogonal (Simon 1984): each new
     vector's overlaps with all earlier ones are measured (one matrix–vector
     product with the basis), and only when one exceeds ``semi`` is it
-    reorthogonalized against them (classical Gram–Schmidt, twice). ARPACK
+    reorthogonalized against them (one classical Gram–Schmidt pass removes
+    overlaps that small to round-off; the next step measures again). ARPACK
     orthogonalizes every vector twice and restarts, which on a 50K-vertex mesh
     costs twice the solves themselves. Simon's ω-recurrence would estimate the
     overlaps for free, but it assumes round-off of ε‖OP‖ per step, and an LU

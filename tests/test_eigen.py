@@ -92,11 +92,11 @@ def test_agrees_with_dense_generalized_lapack_on_a_real_mesh(load, solver):
 def test_arpack_path_matches_scipy_eigsh_on_a_large_mesh(load):
     m = load("cheburashka.obj")  # 6669 vertices
     op = mhw.laplace_beltrami(m)
-    basis = mhw.eigenbasis(op, 60, cache=False)
+    basis = mhw.eigenbasis(op, 40, cache=False)  # below eigen.SLICES_MIN_K: one solve
     assert basis.meta["solver"] == "arpack"
     import scipy.sparse as sp
 
-    w = sla.eigsh(op.stiffness.tocsc(), 60, sp.diags(op.mass).tocsc(), sigma=-1e-6,
+    w = sla.eigsh(op.stiffness.tocsc(), 40, sp.diags(op.mass).tocsc(), sigma=-1e-6,
                   return_eigenvectors=False)
     assert np.allclose(basis.values, np.sort(w), rtol=1e-8, atol=1e-12)
     assert _gram_error(basis) < 1e-10 and basis.residuals(op).max() < 1e-10
@@ -257,3 +257,16 @@ def test_spectrum_slicing_matches_one_solve(load, name, k):
     p1 = sliced.vectors[:, :cut] @ (sliced.vectors[:, :cut].T @ (op.mass[:, None] * x))
     p2 = one.vectors[:, :cut] @ (one.vectors[:, :cut].T @ (op.mass[:, None] * x))
     assert np.abs(p1 - p2).max() < 1e-7 * np.abs(p1).max()
+
+
+@pytest.mark.parametrize("solver", ["slices", "arpack", "dense"])
+def test_the_constants_are_exact(load, solver):
+    # φ_0 = 1/√area (the null space of S) and every other φ_i has mass-weighted mean 0, to
+    # round-off, whatever the solver: the heat kernel's limit and ψ̂(0) = 0 rest on it
+    mesh = load("cow.obj")
+    basis = mhw.eigenbasis(mesh, 120, cache=False, solver=solver)
+    area = basis.mass.sum()
+    assert basis.values[0] == 0.0
+    assert np.abs(np.abs(basis.vectors[:, 0]) * np.sqrt(area) - 1).max() < 1e-14
+    means = basis.mass @ basis.vectors[:, 1:] / np.sqrt(area)
+    assert np.abs(means).max() < 1e-14
