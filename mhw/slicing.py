@@ -342,8 +342,11 @@ def solve_by_slices(a: sp.csc_matrix, k: int, area: float, *, ks: int | None = N
         vectors = np.empty((n, values.size), order="F")
         start = 0
         for sg, take in picks:
-            vectors[:, start:start + int(take.sum())] = results[sg][1][:, take]
-            start += int(take.sum())
+            cols = np.flatnonzero(take)  # a slice's picks are consecutive: copy a block, once
+            if cols.size == 0:
+                continue
+            vectors[:, start:start + cols.size] = results[sg][1][:, cols[0]:cols[-1] + 1]
+            start += cols.size
         first = _first_k(a, values, vectors, k)
         if count is None:
             count = pending.result() if pending is not None else inertia_below(a, cut)
