@@ -186,7 +186,8 @@ def _one_slice(a: sp.csc_matrix, sigma: float, ks: int = 60) -> None:
 
 def _thresholds(data: Path) -> None:
     for name, ks in (("nefertiti.obj", (30, 50, 100, 200)), ("rocker-arm.obj", (50, 100, 200, 300)),
-                     ("cheburashka.obj", (50, 100, 200))):
+                     ("cheburashka.obj", (50, 100, 200)), ("spot.obj", (50, 100, 300)),
+                     ("cow.obj", (50, 100, 300)), ("alligator.obj", (50, 100, 300))):
         op = mhw.laplace_beltrami(mhw.load_mesh(data / name))
         for k in ks:
             row = {}

@@ -348,11 +348,20 @@ def solve_by_slices(a: sp.csc_matrix, k: int, area: float, *, ks: int | None = N
             vectors[:, start:start + cols.size] = results[sg][1][:, cols[0]:cols[-1] + 1]
             start += cols.size
         first = _first_k(a, values, vectors, k)
+        if count is None and pending is not None:
+            try:
+                count = pending.result()
+            except Exception as exc:  # a worker that died: the count is made here instead
+                log.warning("slices: the count in a worker failed (%s)", exc)
         if count is None:
-            count = pending.result() if pending is not None else inertia_below(a, cut)
+            count = inertia_below(a, cut)
     finally:
         if pool is not None:
             pool.shutdown(wait=True, cancel_futures=True)
+            try:
+                buffer.close()
+            except BufferError:  # a view still alive (in a traceback): the collector frees it
+                pass
     if count is None:
         return None
     below = int(np.sum(values < cut))
