@@ -298,10 +298,10 @@ def _solve_symmetric(a: sp.csc_matrix, k: int, solver: str, tol: float,
         raise InputError(f"unknown solver {solver!r}; use 'auto', 'dense', 'slices' or 'arpack'")
     order = np.argsort(w, kind="stable")
     w = np.maximum(w[order], 0.0)
-    # a connected component has exactly one zero eigenvalue (the constants): snap its
-    # round-off (~1e-16) so that ψ̂(0) = 0 holds exactly, as in Section 4.2.2
     if np.any(order != np.arange(order.size)):
         y = y[:, order]
+    # a connected component has exactly one zero eigenvalue (the constants): snap its
+    # round-off (~1e-16) so that ψ̂(0) = 0 holds exactly, as in Section 4.2.2
     if w[0] <= 1e-10 * one_norm(a):
         w[0] = 0.0
         if null is not None:
