@@ -3,10 +3,11 @@
     python benchmarks/bench_eigen_cache.py [--mesh nefertiti.obj] [--k 300] [--repeat 1]
 
 Both solvers get the same normalized cotangent operator (S, M). scipy runs with
-its default settings: eigsh(S, k, M, sigma=...). Printed: seconds for each,
-the ratio scipy / mhw, the largest relative eigenvalue difference, the largest
-backward error of mhw's pairs, and the cache hit time and its speed-up over
-the computation (a hit includes building the operator to find the key).
+its default settings: eigsh(S, k, M, sigma=...). Printed: seconds for each
+(every run with --repeat, then the medians), the ratio scipy / mhw, the
+largest relative eigenvalue difference, the largest backward error of mhw's
+pairs, and the cache hit time and its speed-up over the computation (a hit
+includes building the operator to find the key).
 """
 
 from __future__ import annotations
@@ -46,6 +47,8 @@ def main() -> None:
         basis = mhw.eigenbasis(op, k, cache=False)
         t_mhw = time.perf_counter() - t
         rows.append((t_scipy, t_mhw))
+        if args.repeat > 1:
+            print(f"  run {len(rows)}: scipy {t_scipy:6.2f} s, mhw {t_mhw:5.2f} s, ratio {t_scipy / t_mhw:.2f}")
     t_scipy, t_mhw = np.median(np.array(rows), axis=0)
     w_ref = np.sort(w_ref)
     rel = np.abs(basis.values - w_ref) / np.maximum(np.abs(w_ref), 1e-12 * w_ref.max())
