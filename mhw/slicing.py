@@ -104,21 +104,17 @@ def solve_slice(a: sp.csc_matrix, sigma: float, ks: int, progress=None,
     n = a.shape[0]
     solve_shifted, below = factor_at(a, sigma)
 
+    def project(x):  # onto the complement of the deflated vectors
+        return x if deflate is None else x - deflate @ (deflate.T @ x)
+
     def solve(x):
         if progress is not None:
             progress.update(1)
-        x = np.asarray(x, dtype=np.float64)
-        if deflate is None:
-            return solve_shifted(x)
-        x = x - deflate @ (deflate.T @ x)
-        y = solve_shifted(x)
-        return y - deflate @ (deflate.T @ y)
+        return project(solve_shifted(project(np.asarray(x, dtype=np.float64))))
 
     room = n - 1 - (0 if deflate is None else deflate.shape[1])
     ks = int(min(ks, room - 1))
-    v0 = start_vector(n)
-    if deflate is not None:
-        v0 -= deflate @ (deflate.T @ v0)
+    v0 = project(start_vector(n))
     got = lanczos(solve, v0, ks, max_steps=int(min(room, MAX_STEPS_FACTOR * ks + 20)))
     if got is not None:
         theta, v = got
@@ -142,7 +138,7 @@ def lanczos(apply, v0: np.ndarray, ks: int, max_steps: int, tol: float = LANCZOS
     product with the basis), and only when one exceeds ``semi`` is it
     reorthogonalized against them (one classical Gram–Schmidt pass removes
     overlaps that small to round-off; the next step measures again). ARPACK
-    orthogonalizes every vector twice and restarts, which on a 50K-vertex mesh
+    orthogonalizes every vector and restarts, which on a 50K-vertex mesh
     costs twice the solves themselves. Simon's ω-recurrence would estimate the
     overlaps for free, but it assumes round-off of ε‖OP‖ per step, and an LU
     solve's is orders above that. Semi-orthogonality keeps the Ritz values
@@ -226,7 +222,11 @@ _WORKER: dict = {}
 
 
 def _init_worker(a: sp.csc_matrix, buffer, slot_cols: int) -> None:
-    _WORKER.update(a=a, buffer=buffer, slot_cols=slot_cols)
+    """Keep the parent's matrix and buffer, and limit BLAS to one thread for the worker's life
+    (the workers share the cores)."""
+    from threadpoolctl import threadpool_limits
+
+    _WORKER.update(a=a, buffer=buffer, slot_cols=slot_cols, blas=threadpool_limits(1))
 
 
 def _slot(buffer, n: int, slot: int, slot_cols: int, cols: int) -> np.ndarray:
@@ -235,19 +235,16 @@ def _slot(buffer, n: int, slot: int, slot_cols: int, cols: int) -> np.ndarray:
 
 
 def _slice_task(args: tuple) -> tuple:
-    """One slice in a worker process, with one BLAS thread (the workers share the cores).
+    """One slice in a worker process (:func:`_init_worker`).
 
     The vectors go back through the worker's slot of the shared buffer (pickling
-    tens of megabytes through a pipe costs a tenth of a second per slice); a
-    slice larger than a slot sends them pickled.
+    tens of megabytes through a pipe costs about 0.05 s per slice); a slice
+    larger than a slot sends them pickled.
     """
     sigma, ks, slot = args
     a = _WORKER["a"]
-    from threadpoolctl import threadpool_limits
-
     try:
-        with threadpool_limits(1):
-            w, v, below = solve_slice(a, sigma, ks)
+        w, v, below = solve_slice(a, sigma, ks)
     except Exception as exc:  # sent back as text: an exception may not survive pickling
         return "error", f"{type(exc).__name__}: {exc}"
     if v.shape[1] <= _WORKER["slot_cols"]:
@@ -379,11 +376,8 @@ def solve_by_slices(a: sp.csc_matrix, k: int, area: float, *, ks: int | None = N
 
 
 def _count_task(cut: float) -> int | None:
-    """An inertia count in a worker process, with one BLAS thread."""
-    from threadpoolctl import threadpool_limits
-
-    with threadpool_limits(1):
-        return inertia_below(_WORKER["a"], cut)
+    """An inertia count in a worker process (:func:`_init_worker`)."""
+    return inertia_below(_WORKER["a"], cut)
 
 
 def _first_k(a, values: np.ndarray, vectors: np.ndarray, k: int):
@@ -443,8 +437,9 @@ def complete_by_inertia(a: sp.csc_matrix, values: np.ndarray, vectors: np.ndarra
     Sylvester count at c, a tenth of the mean spacing above λ_k, settles it: if it equals
     k, nothing was missed; if it is larger, the pairs below c not found yet
     are found with the found ones deflated (:func:`_fill_missing`), and the k
-    smallest of all are returned. Returns ``(values, vectors, missed)`` or
-    None when the count contradicts the pairs (fewer eigenvalues than found).
+    smallest of all are returned. Returns ``(values, vectors, missed)``,
+    ``missed`` being how many of the k were not among the pairs given, or None
+    when the counts cannot be reconciled (fewer eigenvalues than pairs found).
     """
     k = values.size
     spacing = float(values[-1] - values[0]) / max(k - 1, 1)  # Weyl: about even on a surface
@@ -582,7 +577,7 @@ def _run_round(a: sp.csc_matrix, plan: list, pool, progress, slots=(None, 0)) ->
             v = _slot(buffer, a.shape[0], slot, slot_cols, w.size).copy(order="F")
         out[sigma] = w, v, below
         if progress is not None:
-            progress.update(int(1.5 * len(value[0])))  # about the solves a slice takes
+            progress.update(int(2.25 * w.size))  # about the solves a slice's Lanczos takes
     return out
 
 
