@@ -38,7 +38,7 @@ from mhw.kernels import (
 )
 from mhw.mesh import Mesh, from_pyvista, to_pyvista
 from mhw.operator import LaplaceBeltrami, laplace_beltrami
-from mhw.pipeline import decompose, filter, keypoints
+from mhw.pipeline import decompose, filter, filter_shape, keypoints
 from mhw.processing import (
     band_magnitudes,
     eigenfunction_ramp,
@@ -85,6 +85,7 @@ __all__ = [
     "enhance_mesh",
     "exaggerate_band",
     "filter",
+    "filter_shape",
     "filter_mesh",
     "heat_kernel_signature",
     "keypoints",

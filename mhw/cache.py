@@ -18,14 +18,13 @@ import hashlib
 import json
 import logging
 import os
-import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from mhw._files import atomic_path
-from mhw.errors import CacheError, CacheWarning, InputError
+from mhw.errors import CacheError, CacheWarning, InputError, warn
 
 __all__ = ["SpectralCache", "CacheEntry", "default_cache_dir", "resolve_cache", "FORMAT_VERSION"]
 
@@ -138,10 +137,9 @@ class SpectralCache:
         return data
 
     def _warn(self, path: Path, why: str) -> None:
-        warnings.warn(
+        warn(
             f"spectral cache file {path} is unusable: {why}; recomputing the eigenbasis",
             CacheWarning,
-            stacklevel=4,
         )
 
     def load(self, operator, k: int, dtype=np.float64):
@@ -214,12 +212,11 @@ class SpectralCache:
                         checksum=np.array(_checksum(values, vectors, mass, scalars)),
                     )
         except OSError as exc:
-            warnings.warn(
+            warn(
                 f"could not write to the spectral cache {self.directory} ({exc}); the "
                 "eigenbasis was computed but not cached. Set MHW_CACHE_DIR to a writable "
                 "folder, or pass cache=False",
                 CacheWarning,
-                stacklevel=3,
             )
             return None
         log.info("spectral cache stored: %s (k=%d)", path.name, basis.k)

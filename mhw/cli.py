@@ -6,21 +6,74 @@ import argparse
 import logging
 import sys
 import time
+import warnings
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 import mhw
-from mhw.errors import MhwError
+from mhw.errors import MhwError, MhwWarning
 
 __all__ = ["main"]
 
 
-def _load(path: str) -> mhw.Mesh:
-    return mhw.load_mesh(path)
+#: Remedies the library names in Python, and what a command-line user types instead.
+_CLI_REMEDIES = (
+    ("mhw.clean_mesh(mesh)", "--clean"),
+    ("method='robust'", "--method robust"),
+    ('method="robust"', "--method robust"),
+    ("pass k=...", "pass -k N"),
+    ("mhw.required_k gives K for a t and a tolerance", "-k N sets K"),
+)
+
+
+def _cli_message(exc: Exception) -> str:
+    text = str(exc)
+    for python, cli in _CLI_REMEDIES:
+        text = text.replace(python, cli)
+    return text
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """A warning on the command line: one line, no Python source, command-line remedies."""
+    kind = "warning" if issubclass(category, MhwWarning) else category.__name__
+    print(f"mhw: {kind}: {_cli_message(message)}", file=sys.stderr)
+
+
+@dataclass
+class _Input:
+    """The mesh a command works on, and the way back to the vertices of the file it came from."""
+
+    mesh: mhw.Mesh  # what the operator is built on (cleaned with --clean)
+    source: mhw.Mesh  # as read from the file
+    index_map: np.ndarray | None = None  # clean vertex i is input vertex index_map[i]
+
+    def to_input(self, values, axis: int = 0) -> np.ndarray:
+        """Per-vertex values (along ``axis``) on the file's vertices; NaN where --clean removed one."""
+        if self.index_map is None:
+            return np.asarray(values)
+        moved = np.moveaxis(np.asarray(values, dtype=np.float64), axis, 0)
+        back = mhw.to_input_vertices(moved, self.index_map, self.source.n_vertices)
+        return np.moveaxis(back, 0, axis)
+
+
+def _prepare(args) -> _Input:
+    """Read the file; with --clean repair it and say what was removed."""
+    source = mhw.load_mesh(args.file)
+    if not getattr(args, "clean", False):
+        return _Input(source, source)
+    clean, index_map = mhw.clean_mesh(source)
+    dv, df = source.n_vertices - clean.n_vertices, source.n_faces - clean.n_faces
+    if dv or df:
+        print(f"--clean: removed {dv} vertices and {df} faces (unused vertices, degenerate and "
+              "duplicate faces); results are given on the file's vertices, NaN where one was removed")
+    else:
+        print("--clean: nothing to remove")
+    return _Input(clean, source, index_map)
 
 
 def _cmd_info(args) -> int:
-    mesh = _load(args.file)
+    mesh = mhw.load_mesh(args.file)
     print(f"{args.file}: {mesh!r}")
     print(mhw.diagnose(mesh))
     lo, hi = mesh.vertices.min(axis=0), mesh.vertices.max(axis=0)
@@ -29,9 +82,9 @@ def _cmd_info(args) -> int:
 
 
 def _cmd_eigen(args) -> int:
-    mesh = _load(args.file)
+    inp = _prepare(args)
     t0 = time.perf_counter()
-    basis = mhw.eigenbasis(mesh, args.k, method=args.method, cache=_cache_arg(args),
+    basis = mhw.eigenbasis(inp.mesh, args.k, method=args.method, cache=_cache_arg(args),
                            dtype=np.float32 if args.float32 else np.float64)
     dt = time.perf_counter() - t0
     where = basis.meta.get("cache", "computed")
@@ -40,11 +93,8 @@ def _cmd_eigen(args) -> int:
           f"{' ...' if basis.k > 10 else ''}")
     print(f"area unit (mean vertex area): {basis.area_unit:.6g}")
     if args.out:
-        from mhw._files import atomic_path
-
-        with atomic_path(args.out) as tmp, open(tmp, "wb") as fh:
-            np.savez(fh, values=basis.values, vectors=basis.vectors, mass=basis.mass,
-                     area_unit=np.array(basis.area_unit))
+        _save_npz(args.out, values=basis.values, vectors=inp.to_input(basis.vectors),
+                  mass=inp.to_input(basis.mass), area_unit=np.array(basis.area_unit))
         print(f"wrote {args.out}")
     return 0
 
@@ -79,38 +129,43 @@ def _features_screenshot(mesh, feats, path, title: str) -> None:
 
 
 def _cmd_cwt(args) -> int:
-    mesh = _load(args.file)
+    inp = _prepare(args)
     ts = _scales(args.scales)
     if ts is None:
         raise ValueError("cwt needs --scales, e.g. --scales 10,20,40")
-    basis, _ = mhw.pipeline.basis_for(mesh, t_min=float(ts.min()), k=args.k, cache=_cache_arg(args))
-    res = mhw.cwt(basis, mesh.vertices, ts, order=args.order)
-    _save_npz(args.out, coefficients=res.coefficients, scales=res.scales, residual=res.residual,
-              truncation_bound=res.truncation_bound, eigenpairs=np.array(basis.k))
+    basis, _ = mhw.pipeline.basis_for(inp.mesh, t_min=float(ts.min()), k=args.k, method=args.method,
+                                      cache=_cache_arg(args))
+    res = mhw.cwt(basis, inp.mesh.vertices, ts, order=args.order)
+    _save_npz(args.out, coefficients=inp.to_input(res.coefficients, axis=1), scales=res.scales,
+              residual=inp.to_input(res.residual), truncation_bound=res.truncation_bound,
+              eigenpairs=np.array(basis.k))
     print(f"CWT of the coordinates at {ts.size} scales (K={basis.k}) -> {args.out}")
     return 0
 
 
 def _cmd_dwt(args) -> int:
-    res, basis = mhw.decompose(args.file, _scales(args.scales), k=args.k, cache=_cache_arg(args))
-    _save_npz(args.out, details=res.details, residual=res.residual, scales=res.scales,
-              truncation_bound=res.truncation_bound, eigenpairs=np.array(basis.k))
+    inp = _prepare(args)
+    res, basis = mhw.decompose(inp.mesh, _scales(args.scales), k=args.k, method=args.method,
+                               cache=_cache_arg(args))
+    _save_npz(args.out, details=inp.to_input(res.details, axis=1), residual=inp.to_input(res.residual),
+              scales=res.scales, truncation_bound=res.truncation_bound, eigenpairs=np.array(basis.k))
     print(f"DWT of the coordinates into {len(res)} bands (K={basis.k}) -> {args.out}")
     return 0
 
 
 def _cmd_features(args) -> int:
-    mesh = _load(args.file)
+    inp = _prepare(args)
     threshold = "mean" if args.threshold == "mean" else float(args.threshold)
-    feats, basis = mhw.keypoints(mesh, _scales(args.scales), k=args.k, threshold=threshold,
-                                 top=args.top, cache=_cache_arg(args))
+    feats, basis = mhw.keypoints(inp.mesh, _scales(args.scales), k=args.k, threshold=threshold,
+                                 top=args.top, method=args.method, cache=_cache_arg(args))
     print(f"{len(feats)} features on {args.file} (K={basis.k}, scales "
           f"{np.array2string(feats.scales, precision=3)})")
     if args.out:
-        feats.to_csv(args.out)
+        on_input = feats if inp.index_map is None else replace(feats, vertex=inp.index_map[feats.vertex])
+        on_input.to_csv(args.out)
         print(f"wrote {args.out}")
     if args.screenshot:
-        _features_screenshot(mesh, feats, args.screenshot, f"{len(feats)} MHW keypoints")
+        _features_screenshot(inp.mesh, feats, args.screenshot, f"{len(feats)} MHW keypoints")
     return 0
 
 
@@ -129,26 +184,37 @@ def _cmd_filter(args) -> int:
         kw["enhance"] = args.enhance
     if args.exaggerate is not None:
         band, factor = args.exaggerate.split(":") if ":" in args.exaggerate else (args.exaggerate, 2)
-        kw["exaggerate"] = (int(band), float(factor))
+        try:
+            kw["exaggerate"] = (int(band), float(factor))
+        except ValueError:
+            raise ValueError(f"--exaggerate takes BAND:FACTOR, e.g. 1:3, got {args.exaggerate!r}") from None
     if args.gains is not None:
         kw["gains"] = _scales(args.gains)
     if not kw:
         raise ValueError("choose a filter: --smooth A, --enhance A, --exaggerate BAND:FACTOR or --gains")
-    out, basis = mhw.filter(args.file, scales=_scales(args.scales), k=args.k, cache=_cache_arg(args), **kw)
+    inp = _prepare(args)
+    out, basis = mhw.filter_shape(inp.mesh, scales=_scales(args.scales), k=args.k, method=args.method,
+                                  cache=_cache_arg(args), **kw)
+    if inp.index_map is not None:  # the file's vertex numbering; removed vertices stay where they were
+        v = np.array(inp.source.vertices)
+        v[inp.index_map] = out.vertices
+        out = mhw.Mesh(v, inp.index_map[out.faces])
     mhw.save_mesh(args.output, out)
     print(f"filtered {args.file} (K={basis.k}) -> {args.output}")
     return 0
 
 
 def _cmd_view(args) -> int:
-    mesh = _load(args.file)
+    inp = _prepare(args)
+    opts = dict(k=args.k, t=args.t, mode=args.mode, method=args.method, up=args.up,
+                front=args.front, cache=_cache_arg(args))
     if args.screenshot:
-        v = mhw.viewer.Viewer(mesh, k=args.k, t=args.t, mode=args.mode, off_screen=True,
-                              cache=_cache_arg(args))
+        v = mhw.viewer.Viewer(inp.mesh, off_screen=True, **opts)
         v.screenshot(args.screenshot)
+        v.plotter.close()
         print(f"wrote {args.screenshot}")
         return 0
-    mhw.view(mesh, k=args.k, t=args.t, mode=args.mode, cache=_cache_arg(args))
+    mhw.view(inp.mesh, **opts)
     return 0
 
 
@@ -217,10 +283,17 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("file")
     s.set_defaults(func=_cmd_info)
 
+    def operator_options(s):
+        s.add_argument("--method", default="cotan", choices=mhw.operator.METHODS,
+                       help="Laplace-Beltrami operator (robust: non-manifold meshes, point clouds)")
+        s.add_argument("--clean", action="store_true",
+                       help="remove unused vertices, degenerate and duplicate faces first; results "
+                            "are mapped back to the file's vertices")
+
     s = sub.add_parser("eigen", help="compute the eigenbasis (fills the spectral cache)")
     s.add_argument("file")
     s.add_argument("-k", type=int, default=100, help="number of eigenpairs (default 100)")
-    s.add_argument("--method", default="cotan", choices=mhw.operator.METHODS)
+    operator_options(s)
     s.add_argument("--float32", action="store_true", help="store vectors in float32")
     s.add_argument("--no-cache", action="store_true", help="do not use the spectral cache")
     s.add_argument("--cache-dir", help="cache folder (default: MHW_CACHE_DIR or the user cache)")
@@ -234,6 +307,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     def common(s, scales_help="comma-separated scales t (normalized units)"):
         s.add_argument("file")
+        operator_options(s)
         s.add_argument("--scales", help=scales_help)
         s.add_argument("-k", type=int, default=None,
                        help="eigenpairs (default: enough for the smallest scale)")
@@ -260,7 +334,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.set_defaults(func=_cmd_features)
 
     s = sub.add_parser("filter", help="filter the geometry band by band")
-    common(s, "t_1,...,t_J (default 10,40,160,640)")
+    common(s, "t_1,...,t_J (default 5,10,20,40: detail bands that keep the shape's size)")
     g = s.add_argument_group("filters (choose one)")
     g.add_argument("--smooth", type=float, metavar="A", help="low-pass of strength A (1: strong)")
     g.add_argument("--enhance", type=float, metavar="A", help="boost fine bands by up to 1+A")
@@ -273,6 +347,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("view", help="the interactive viewer")
     s.add_argument("file")
+    operator_options(s)
+    s.add_argument("--up", default="y", help="the axis that points up on screen: x, y, z, -z, ... (default y)")
+    s.add_argument("--front", default="+z", help="the axis that faces the viewer (default +z)")
     s.add_argument("-k", type=int, default=300)
     s.add_argument("-t", type=float, default=20.0)
     s.add_argument("--mode", default="kernel", choices=("kernel", "cwt", "curvature", "keypoints"))
@@ -295,12 +372,11 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(levelname)s %(name)s: %(message)s")
     try:
-        return args.func(args)
-    except MhwError as exc:
-        print(f"mhw: error: {exc}", file=sys.stderr)
-        return 2
-    except (ValueError, OSError) as exc:
-        print(f"mhw: error: {exc}", file=sys.stderr)
+        with warnings.catch_warnings():
+            warnings.showwarning = _show_warning
+            return args.func(args)
+    except (MhwError, ValueError, OSError) as exc:
+        print(f"mhw: error: {_cli_message(exc)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("mhw: interrupted", file=sys.stderr)

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import logging
 import os
-import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -25,7 +24,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as sla
 from scipy.sparse.csgraph import connected_components
 
-from mhw.errors import InputError, MhwWarning, OperatorError, SolverError
+from mhw.errors import InputError, MhwWarning, OperatorError, SolverError, warn
 from mhw.mesh import Mesh
 from mhw.operator import LaplaceBeltrami, laplace_beltrami, one_norm, symmetric_form
 from mhw.slicing import (
@@ -477,10 +476,9 @@ def eigenbasis(
         raise InputError(f"k must be a positive integer, got {k!r}")
     k = int(k)
     if k > op.n:
-        warnings.warn(
+        warn(
             f"k={k} is more than the {op.n} vertices; computing all {op.n} pairs",
             MhwWarning,
-            stacklevel=2,
         )
         k = op.n
     dtype = np.dtype(dtype)

@@ -17,6 +17,7 @@ __all__ = [
     "MhwWarning",
     "CacheWarning",
     "MeshWarning",
+    "warn",
 ]
 
 
@@ -61,3 +62,21 @@ class MeshWarning(MhwWarning):
 
 class CacheWarning(MhwWarning):
     """A cache file was damaged or the cache folder is unusable; work goes on."""
+
+
+def warn(message: str, category: type[Warning] = MhwWarning) -> None:
+    """Issue a warning attributed to the caller's first line outside mhw.
+
+    Python shows the source line a warning is attributed to; for a call that goes
+    through several mhw functions a fixed ``stacklevel`` points into mhw's own
+    code. This walks up to the user's line instead.
+    """
+    import os
+    import sys
+    import warnings
+
+    package = os.path.dirname(os.path.abspath(__file__))
+    frame, level = sys._getframe(1), 1
+    while frame is not None and os.path.abspath(frame.f_code.co_filename).startswith(package + os.sep):
+        frame, level = frame.f_back, level + 1
+    warnings.warn(message, category, stacklevel=level)

@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
+import contextlib
+import logging
 import os
+import sys
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -11,13 +15,37 @@ from mhw._files import atomic_path
 from mhw.errors import MeshError, MeshIOError
 from mhw.mesh import Mesh, from_pyvista, to_pyvista
 
-__all__ = ["load_mesh", "save_mesh", "MESH_FORMATS"]
+__all__ = ["load_mesh", "save_mesh", "triangle_strips", "MESH_FORMATS"]
 
 #: Triangle-mesh formats read and written by libigl.
 _IGL_FORMATS = {".obj", ".off", ".ply", ".stl", ".wrl", ".mesh"}
 #: Formats handled by pyvista (these also carry polylines and point clouds).
 _VTK_FORMATS = {".vtk", ".vtp"}
 MESH_FORMATS = tuple(sorted(_IGL_FORMATS | _VTK_FORMATS))
+
+log = logging.getLogger("mhw")
+
+
+@contextlib.contextmanager
+def _c_stderr_to_log():
+    """Send what C++ code prints on the process's stderr (libigl's reader notes) to the log."""
+    try:
+        fd = sys.stderr.fileno()
+    except (AttributeError, OSError, ValueError):  # no real stderr (some notebook front ends)
+        fd = 2
+    sys.stderr.flush()
+    saved = os.dup(fd)
+    with tempfile.TemporaryFile() as tmp:
+        os.dup2(tmp.fileno(), fd)
+        try:
+            yield
+        finally:
+            os.dup2(saved, fd)
+            os.close(saved)
+            tmp.seek(0)
+            text = tmp.read().decode(errors="replace").strip()
+            if text:
+                log.info("libigl: %s", " ".join(text.split()))
 
 
 def _suffix(path: Path) -> str:
@@ -89,28 +117,74 @@ def _read_ply(path: Path) -> Mesh:
         raise MeshIOError(f"{path}: the PLY vertices need x, y and z properties") from None
     if v.shape[0] == 0:
         raise MeshIOError(f"{path}: the PLY file has no vertices")
-    f = np.zeros((0, 3), dtype=np.int64)
-    if "face" in names and ply["face"].count:
-        data = ply["face"].data
-        prop = next((c for c in ("vertex_indices", "vertex_index") if c in data.dtype.names), None)
-        if prop is None:
-            raise MeshIOError(f"{path}: the PLY faces have no vertex_indices property")
-        polys = [np.asarray(p, dtype=np.int64).ravel() for p in data[prop]]
-        sizes = np.array([len(p) for p in polys])
-        if (sizes < 3).any():
-            raise MeshIOError(f"{path}: a PLY face has fewer than three vertices")
-        if (sizes == 3).all():
-            f = np.vstack(polys)
-        else:
-            import igl
-
-            corners = np.concatenate(polys)
-            offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
-            f, _ = igl.polygons_to_triangles(corners, offsets)
+    blocks = []
+    for element in ply.elements:
+        if element.name == "vertex" or element.count == 0:
+            continue
+        data = element.data
+        prop = next((c for c in ("vertex_indices", "vertex_index") if c in (data.dtype.names or ())),
+                    None)
+        if element.name == "face":
+            if prop is None:
+                raise MeshIOError(f"{path}: the PLY faces have no vertex_indices property")
+            blocks.append(_ply_polygons(path, data[prop]))
+        elif element.name == "tristrips":
+            if prop is None:
+                raise MeshIOError(f"{path}: the PLY triangle strips have no vertex_indices property")
+            blocks.append(triangle_strips(data[prop]))
+        elif prop is not None:  # e.g. a range grid: faces mhw cannot decode must not vanish
+            raise MeshIOError(
+                f"{path}: the PLY element '{element.name}' holds faces that mhw cannot decode "
+                "(it reads 'face' and 'tristrips'); convert the file to face lists, for example "
+                "with MeshLab or pyvista"
+            )
+    f = np.vstack(blocks) if blocks else np.zeros((0, 3), dtype=np.int64)
     try:
         return Mesh(v, f)
     except MeshError as exc:
         raise MeshError(f"{path}: {exc}") from None
+
+
+def _ply_polygons(path: Path, lists) -> np.ndarray:
+    """PLY face lists as triangles (polygons fan-triangulated by libigl)."""
+    polys = [np.asarray(p, dtype=np.int64).ravel() for p in lists]
+    sizes = np.array([len(p) for p in polys])
+    if (sizes < 3).any():
+        raise MeshIOError(f"{path}: a PLY face has fewer than three vertices")
+    if (sizes == 3).all():
+        return np.vstack(polys)
+    import igl
+
+    corners = np.concatenate(polys)
+    offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+    f, _ = igl.polygons_to_triangles(corners, offsets)
+    return np.asarray(f, dtype=np.int64)
+
+
+def triangle_strips(strips) -> np.ndarray:
+    """Triangles (m, 3) of triangle strips, each a sequence of vertex indices.
+
+    In a strip every three consecutive indices make a triangle, and every second
+    triangle is flipped so that all keep the strip's orientation: a, b, c, d gives
+    (a, b, c) and (c, b, d). An index of -1 ends a strip and starts a new one (the
+    PLY convention); triangles that repeat a vertex, which strips use to join
+    pieces, are left out.
+
+    >>> triangle_strips([[0, 1, 2, 3, -1, 4, 5, 6]]).tolist()
+    [[0, 1, 2], [2, 1, 3], [4, 5, 6]]
+    """
+    pieces = [np.append(np.asarray(s, dtype=np.int64).ravel(), -1) for s in strips]
+    x = np.concatenate(pieces) if pieces else np.zeros(0, dtype=np.int64)
+    if x.size < 3:
+        return np.zeros((0, 3), dtype=np.int64)
+    a, b, c = x[:-2], x[1:-1], x[2:]
+    k = np.arange(a.size)
+    # where the strip that holds position k started: one past the last -1 at or before k
+    start = np.maximum.accumulate(np.where(x[:-2] == -1, k + 1, 0))
+    odd = (k - start) % 2 == 1
+    tri = np.stack([np.where(odd, b, a), np.where(odd, a, b), c], axis=1)
+    keep = (a >= 0) & (b >= 0) & (c >= 0) & (a != b) & (b != c) & (a != c)
+    return tri[keep]
 
 
 def _obj_elements(path: Path, kind: bytes) -> list[list[int]]:
@@ -188,7 +262,8 @@ def load_mesh(path: str | os.PathLike) -> Mesh:
 
     _header_counts(p, suffix)
     try:
-        v, f = igl.read_triangle_mesh(str(p))
+        with _c_stderr_to_log():
+            v, f = igl.read_triangle_mesh(str(p))
     except Exception as exc:
         raise MeshIOError(
             f"{p}: libigl could not read it as a {suffix[1:].upper()} mesh ({exc}); "

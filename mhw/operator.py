@@ -15,13 +15,12 @@ the physical values are ``λ_phys = λ / L²`` and ``t_phys = t · L²``.
 from __future__ import annotations
 
 import hashlib
-import warnings
 from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
 
-from mhw.errors import MeshWarning, OperatorError
+from mhw.errors import MeshWarning, OperatorError, warn
 from mhw.mesh import Mesh
 from mhw.repair import degenerate_faces, nonmanifold_edges
 
@@ -242,6 +241,18 @@ def laplace_beltrami(
                 "mhw.clean_mesh(mesh) to remove them, or method='robust'"
             )
 
+    if mesh.n_faces:
+        used = np.zeros(mesh.n_vertices, dtype=bool)
+        used[mesh.faces.ravel()] = True
+        if not used.all():
+            # each one would be a component of its own with a zero eigenvalue (robust gives
+            # them a mollified mass), so a basis of k < their number would be all zeros
+            first = int(np.flatnonzero(~used)[0])
+            raise OperatorError(
+                f"{int((~used).sum())} vertices are used by no face (first: vertex {first}); the "
+                f"{method} operator would give each of them a zero eigenvalue of its own. Use "
+                "mhw.clean_mesh(mesh), which removes them and returns the map back to your vertices"
+            )
     if method == "cotan":
         s, m = _cotan(mesh, mass)
     elif method == "intrinsic_delaunay":
@@ -276,11 +287,10 @@ def laplace_beltrami(
     if method in ("cotan", "intrinsic_delaunay") and mesh.dim == 2:
         bad = nonmanifold_edges(mesh.faces, mesh.n_vertices)
         if bad.size:
-            warnings.warn(
+            warn(
                 f"the mesh has {len(bad)} non-manifold edges; the {method} "
                 "operator is defined but method='robust' is made for such meshes",
                 MeshWarning,
-                stacklevel=2,
             )
 
     dim = 1 if method == "polyline" else 2

@@ -10,20 +10,19 @@ from __future__ import annotations
 
 import logging
 import os
-import warnings
 
 import numpy as np
 
 from mhw.eigen import Eigenbasis, eigenbasis
-from mhw.errors import InputError, MhwWarning
+from mhw.errors import InputError, MhwWarning, warn
 from mhw.features import Features, default_feature_scales, detect_features
 from mhw.io import load_mesh
 from mhw.mesh import Mesh
 from mhw.operator import LaplaceBeltrami, laplace_beltrami
-from mhw.processing import enhance_gains, exaggerate_gains, smooth_gains
+from mhw.processing import enhance_gains, exaggerate_gains, filter_scales, smooth_gains
 from mhw.transforms import WARN_TOL, DWTResult, dwt, geometric_scales, idwt, required_k
 
-__all__ = ["basis_for", "decompose", "filter", "keypoints", "DEFAULT_K", "MAX_K"]
+__all__ = ["basis_for", "decompose", "filter_shape", "filter", "keypoints", "DEFAULT_K", "MAX_K"]
 
 log = logging.getLogger("mhw")
 
@@ -56,10 +55,10 @@ def basis_for(mesh: Mesh, *, t_min: float | None = None, k: int | None = None,
         else:
             k = max(required_k(op, float(t_min), tol), min(50, op.n))
             if k > MAX_K:
-                warnings.warn(
+                warn(
                     f"t={t_min:g} would need K={k} eigenpairs for tolerance {tol:g}; using "
                     f"K={MAX_K} (pass k=... to use more, or choose a larger smallest scale)",
-                    MhwWarning, stacklevel=3)
+                    MhwWarning)
                 k = MAX_K
     k = int(min(k, op.n))
     log.info("pipeline: K=%d eigenpairs for n=%d", k, op.n)
@@ -80,7 +79,7 @@ def decompose(mesh, scales=None, *, k: int | None = None, tol: float = WARN_TOL,
     return dwt(basis, f, ts, warn_tol=tol), basis
 
 
-def filter(mesh, gains=None, scales=None, *, smooth: float | None = None,
+def filter_shape(mesh, gains=None, scales=None, *, smooth: float | None = None,
            enhance: float | None = None, exaggerate: tuple[int, float] | None = None,
            k: int | None = None, tol: float = WARN_TOL, method: str = "cotan",
            cache=True) -> tuple[Mesh, Eigenbasis]:
@@ -91,7 +90,7 @@ def filter(mesh, gains=None, scales=None, *, smooth: float | None = None,
     Returns ``(filtered Mesh, basis)``.
     """
     m = _as_mesh(mesh)
-    ts = geometric_scales() if scales is None else np.atleast_1d(np.asarray(scales, dtype=float))
+    ts = filter_scales() if scales is None else np.atleast_1d(np.asarray(scales, dtype=float))
     presets = [p for p in (smooth, enhance, exaggerate) if p is not None]
     if len(presets) + (gains is not None) > 1:
         raise InputError("give either gains or one of smooth=, enhance=, exaggerate=")
@@ -105,6 +104,13 @@ def filter(mesh, gains=None, scales=None, *, smooth: float | None = None,
     basis, _ = basis_for(m, t_min=float(ts.min()), k=k, tol=tol, method=method, cache=cache)
     res = dwt(basis, m.vertices, ts, warn_tol=tol)
     return m.with_vertices(idwt(res, gains)), basis
+
+
+def filter(*args, **kw):  # noqa: A001 - the old name, kept one release
+    """Deprecated alias of :func:`filter_shape` (``filter`` shadowed the builtin)."""
+    warn("mhw.filter is renamed mhw.filter_shape; the old name goes in the next release",
+                  DeprecationWarning)
+    return filter_shape(*args, **kw)
 
 
 def keypoints(mesh, scales=None, *, k: int | None = None, threshold="mean", top: int | None = None,

@@ -10,6 +10,7 @@ machine without a display.
 from __future__ import annotations
 
 import os
+import sys
 
 import numpy as np
 
@@ -23,12 +24,28 @@ __all__ = [
     "kernel_at",
     "look_at",
     "features",
+    "feature_glyphs",
+    "symmetric_range",
     "mesh_row",
     "screenshot",
     "curve_functions",
     "spectrum",
     "truncation_curves",
 ]
+
+def _headless_rendering() -> None:
+    """Off-screen rendering on a Linux machine without a display goes straight to EGL.
+
+    VTK's default window first tries X and prints "bad X server connection" on every
+    render before it falls back to EGL; asking for EGL at once is the same picture
+    without the noise. A choice the user made (the variable set) is kept.
+    """
+    if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY")
+                                                 or os.environ.get("WAYLAND_DISPLAY")):
+        os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
+
+
+_headless_rendering()
 
 #: Diverging colormap for signed fields (wavelets, detail bands), centred on 0.
 DIVERGING = "RdBu_r"
@@ -53,17 +70,21 @@ def _poly(mesh: Mesh):
 def scalar_field(mesh: Mesh, values=None, *, plotter=None, diverging: bool | None = None,
                  cmap: str | None = None, clim=None, title: str | None = None,
                  show_edges: bool = False, scalar_bar: bool = True, bar_title: str = "",
-                 name: str = "field",
+                 name: str = "field", up="y", front="+z",
                  off_screen: bool | None = None, **mesh_kw):
     """A scalar field (n,) on the mesh; signed fields get a diverging colormap centred on 0.
 
-    ``diverging`` defaults to True when the values take both signs.
+    ``diverging`` defaults to True when the values take both signs. The camera is set by
+    :func:`orient` (``up``, ``front``; ``up=None`` leaves it alone).
     """
     p = plotter if plotter is not None else new_plotter(off_screen=off_screen)
+    if up is not None:
+        orient(p, mesh, up, front)
     poly = _poly(mesh)
     kw = dict(show_edges=show_edges, smooth_shading=mesh.dim == 2,
               split_sharp_edges=mesh.dim == 2, name=name)
     if values is None:
+        mesh_kw.pop("scalar_bar_args", None)
         p.add_mesh(poly, color="lightgray", **kw, **mesh_kw)
     else:
         v = np.asarray(values, dtype=np.float64)
@@ -73,17 +94,31 @@ def scalar_field(mesh: Mesh, values=None, *, plotter=None, diverging: bool | Non
             diverging = bool(v.min() < 0 < v.max())
         if clim is None:
             if diverging:
-                m = float(np.abs(v).max()) or 1.0
-                clim = (-m, m)
+                clim = symmetric_range(v)
             else:
                 clim = (float(v.min()), float(v.max()) if v.max() > v.min() else float(v.min()) + 1)
         poly.point_data["values"] = v
+        bar_args = {"title": bar_title, "color": "black", **mesh_kw.pop("scalar_bar_args", {})}
         p.add_mesh(poly, scalars="values", cmap=cmap or (DIVERGING if diverging else SEQUENTIAL),
-                   clim=clim, show_scalar_bar=scalar_bar,
-                   scalar_bar_args={"title": bar_title, "color": "black"}, **kw, **mesh_kw)
+                   clim=clim, show_scalar_bar=scalar_bar, scalar_bar_args=bar_args, **kw, **mesh_kw)
     if title:
         p.add_text(title, font_size=10, color="black", name=f"{name}-title")
     return p
+
+
+def symmetric_range(values, balance: float = 1.5) -> tuple[float, float]:
+    """A colour range (-m, m) centred on 0 for a signed field, in which both signs show.
+
+    m is max |values|, but at most ``balance`` times the extreme of the weaker sign:
+    a Mexican hat's negative lobe is several times weaker than its peak, and with
+    m = peak it would be drawn nearly white. Values beyond ±m take the end colours.
+    """
+    v = np.asarray(values, dtype=np.float64)
+    m = float(np.abs(v).max()) or 1.0
+    weaker = min(float(v.max()), float(-v.min()))
+    if weaker > 0:
+        m = min(m, balance * weaker)
+    return -m, m
 
 
 def _ball_radius(mesh: Mesh, factor: float) -> float:
@@ -108,6 +143,47 @@ def kernel_at(mesh: Mesh, values, center: int, *, plotter=None, ball: float = 0.
     return p
 
 
+_AXES = {"x": 0, "y": 1, "z": 2}
+
+
+def _axis(name) -> np.ndarray:
+    """"x", "+y", "-z" (or a 3-vector) as a unit vector."""
+    if isinstance(name, str):
+        text = name.strip().lower()
+        sign = -1.0 if text.startswith("-") else 1.0
+        axis = text.lstrip("+-")
+        if axis not in _AXES:
+            raise InputError(f"an axis is 'x', 'y' or 'z' with an optional sign, got {name!r}")
+        v = np.zeros(3)
+        v[_AXES[axis]] = sign
+        return v
+    v = np.asarray(name, dtype=np.float64).reshape(3)
+    if not np.linalg.norm(v) > 0:
+        raise InputError("an axis vector must not be zero")
+    return v / np.linalg.norm(v)
+
+
+def orient(plotter, mesh: Mesh, up="y", front="+z") -> None:
+    """Stand the mesh upright: axis ``up`` points up the screen, its ``front`` side faces us.
+
+    The camera looks from the front, a little from the right and from above, at the
+    whole shape. OBJ files are usually y-up (the default); scans are often z-up
+    (``up="z", front="-y"``).
+    """
+    u, f = _axis(up), _axis(front)
+    f = f - (f @ u) * u
+    if np.linalg.norm(f) < 1e-9:
+        raise InputError(f"front {front!r} must not be along up {up!r}")
+    f /= np.linalg.norm(f)
+    right = np.cross(u, f)
+    d = f + 0.35 * right + 0.25 * u
+    d /= np.linalg.norm(d)
+    lo, hi = mesh.vertices.min(axis=0), mesh.vertices.max(axis=0)
+    centre = (lo + hi) / 2
+    diag = float(np.linalg.norm(hi - lo)) or 1.0
+    plotter.camera_position = [tuple(centre + 2.2 * diag * d), tuple(centre), tuple(u)]
+
+
 def look_at(plotter, mesh: Mesh, point) -> None:
     """Place the camera outside the shape on the ray from its centroid through ``point``."""
     centroid = mesh.vertices.mean(axis=0)
@@ -120,38 +196,66 @@ def look_at(plotter, mesh: Mesh, point) -> None:
     plotter.camera_position = [tuple(centroid + 2.2 * diag * d), tuple(centroid), tuple(up)]
 
 
-def features(mesh: Mesh, feats, *, plotter=None, values=None, color: str = "limegreen",
-             size: float = 0.01, title: str | None = None, off_screen: bool | None = None, **kw):
-    """Keypoints as balls whose radius grows with the scale (Fig. 8).
+def feature_glyphs(mesh: Mesh, feats, *, size: float = 0.01):
+    """Balls at the keypoints whose radius grows with the scale, as one ``pyvista.PolyData``.
 
-    The radius is ``size · diag · (1 + log2(t / t_min))``.
+    The radius is ``size · diag · (1 + log2(t / t_min))``; None when there are no keypoints.
     """
     import pyvista as pv
 
+    if not len(feats):
+        return None
+    t = np.asarray(feats.scale, dtype=np.float64)
+    radii = _ball_radius(mesh, size) * (1 + np.log2(t / t.min()))
+    cloud = pv.PolyData(np.asarray(feats.position, dtype=np.float64))
+    cloud.point_data["radius"] = radii
+    return cloud.glyph(scale="radius", orient=False,
+                       geom=pv.Sphere(radius=1.0, theta_resolution=16, phi_resolution=16))
+
+
+def features(mesh: Mesh, feats, *, plotter=None, values=None, color: str = "limegreen",
+             size: float = 0.01, title: str | None = None, off_screen: bool | None = None, **kw):
+    """Keypoints as balls whose radius grows with the scale (Fig. 8; see :func:`feature_glyphs`)."""
     p = scalar_field(mesh, values, plotter=plotter, title=title, off_screen=off_screen, **kw)
-    if len(feats):
-        t = np.asarray(feats.scale, dtype=np.float64)
-        radii = _ball_radius(mesh, size) * (1 + np.log2(t / t.min()))
-        cloud = pv.PolyData(np.asarray(feats.position, dtype=np.float64))
-        cloud.point_data["radius"] = radii
-        glyphs = cloud.glyph(scale="radius", geom=pv.Sphere(radius=1.0, theta_resolution=16,
-                                                             phi_resolution=16), orient=False)
+    glyphs = feature_glyphs(mesh, feats, size=size)
+    if glyphs is not None:
         p.add_mesh(glyphs, color=color, name="features")
     return p
 
 
 def mesh_row(meshes, titles=None, scalars=None, *, off_screen: bool | None = None,
-             window_size=None, link_views: bool = True, **kw):
-    """A row of meshes with titles (residual shapes, filtered shapes: Figs. 9–11)."""
+             window_size=None, link_views: bool = True, shared_range: bool = False,
+             up="y", front="+z", **kw):
+    """A row of meshes (residual shapes, filtered shapes, bands: Figs. 2–4, 7, 9–11).
+
+    Every panel with scalars gets its own colour bar under it, titled like the panel
+    (``shared_range=True`` gives all panels the colour range of the whole row, so
+    that their colours compare). Signed fields use a diverging map centred on 0.
+    """
     meshes = list(meshes)
     n = len(meshes)
+    if titles is not None and len(titles) != n:
+        raise InputError(f"{n} meshes but {len(titles)} titles")
+    if scalars is not None and len(scalars) != n:
+        raise InputError(f"{n} meshes but {len(scalars)} scalar fields")
+    clim = None
+    if shared_range and scalars is not None:
+        allv = np.concatenate([np.ravel(s) for s in scalars])
+        signed = bool(allv.min() < 0 < allv.max())
+        clim = symmetric_range(allv) if signed else (float(allv.min()), float(allv.max()))
     p = new_plotter(off_screen=off_screen, shape=(1, n),
-                    window_size=window_size or (320 * n, 360))
+                    window_size=window_size or (320 * n, 400))
     for i, m in enumerate(meshes):
         p.subplot(0, i)
         s = None if scalars is None else scalars[i]
-        scalar_field(m, s, plotter=p, title=None if titles is None else titles[i],
-                     name=f"mesh{i}", scalar_bar=False, **kw)
+        title = None if titles is None else str(titles[i])
+        # a colour bar is keyed by its title in pyvista: each panel's must be its own
+        bar = {"title": title or f"panel {i + 1}", "color": "black", "vertical": False,
+               "position_x": 0.1, "position_y": 0.03, "width": 0.8, "height": 0.08,
+               "fmt": "%.2g", "n_labels": 3, "title_font_size": 12, "label_font_size": 10}
+        scalar_field(m, s, plotter=p, title=title if s is None else None, name=f"mesh{i}",
+                     clim=clim, scalar_bar=s is not None, up=up, front=front,
+                     scalar_bar_args=bar, **kw)
     if link_views:
         p.link_views()
     return p

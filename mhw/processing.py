@@ -23,6 +23,7 @@ __all__ = [
     "smooth_gains",
     "enhance_gains",
     "exaggerate_gains",
+    "filter_scales",
     "smooth_mesh",
     "enhance_mesh",
     "exaggerate_band",
@@ -62,30 +63,42 @@ def filter_mesh(basis: Eigenbasis, mesh: Mesh, scales=None, gains=None, *,
                 warn_tol: float | None = WARN_TOL) -> Mesh:
     """Filter the geometry: v' = Σ_j Γ_j W_v(·, t_j) + R (Eqs. 24, 26).
 
-    ``scales``: t_1 … t_J (default :func:`mhw.geometric_scales`); ``gains``:
+    ``scales``: t_1 … t_J (default :func:`filter_scales`); ``gains``:
     None or J ones (the input back, to round-off), J numbers (a global filter)
     or a (J, n) array (a space–frequency filter). Returns a new Mesh with the
     same faces.
     """
     check_mesh(basis, mesh)
-    res = dwt(basis, mesh.vertices, scales, warn_tol=warn_tol)
+    res = dwt(basis, mesh.vertices, _levels(scales)[0], warn_tol=warn_tol)
     return mesh.with_vertices(idwt(res, gains))
 
 
-def smooth_gains(levels: int, amount: float = 1.0) -> np.ndarray:
-    """Low-pass gains max(0, 1 − amount·(1 − j/J)) for the bands j = 0 (finest) … J−1.
+def _ramp(levels: int) -> np.ndarray:
+    """1 on the finest band (j = 0) down to 0 on the coarsest (j = J−1); [1] for one band."""
+    if levels < 1:
+        raise InputError("a filter needs at least one band")
+    if levels == 1:
+        return np.ones(1)
+    return 1.0 - np.arange(levels, dtype=np.float64) / (levels - 1)
 
-    With ``amount=1`` the finest band is removed (gain 0) and band j keeps
-    j/J of itself; ``amount=0`` leaves the shape unchanged.
+
+def smooth_gains(levels: int, amount: float = 1.0) -> np.ndarray:
+    """Low-pass gains max(0, 1 − amount·(1 − j/(J−1))) for the bands j = 0 (finest) … J−1.
+
+    With ``amount=1`` the finest band is removed (gain 0); the coarsest band keeps
+    gain 1, like the residual, so the shape is smoothed, not shrunk; ``amount=0``
+    leaves it unchanged.
     """
-    j = np.arange(levels, dtype=np.float64)
-    return np.clip(1.0 - amount * (1.0 - j / levels), 0.0, None)
+    return np.clip(1.0 - amount * _ramp(levels), 0.0, None)
 
 
 def enhance_gains(levels: int, amount: float = 1.0) -> np.ndarray:
-    """High-boost gains: 1 + amount·(1 − j/J), largest on the finest band."""
-    j = np.arange(levels, dtype=np.float64)
-    return 1.0 + amount * (1.0 - j / levels)
+    """High-boost gains 1 + amount·(1 − j/(J−1)): 1 + amount on the finest band, 1 on the coarsest.
+
+    The coarsest band and the residual keep gain 1, so detail is sharpened and the
+    shape's overall size is kept (Fig. 10).
+    """
+    return 1.0 + amount * _ramp(levels)
 
 
 def exaggerate_gains(levels: int, band: int, factor: float = 2.0) -> np.ndarray:
@@ -97,8 +110,19 @@ def exaggerate_gains(levels: int, band: int, factor: float = 2.0) -> np.ndarray:
     return g
 
 
+def filter_scales() -> np.ndarray:
+    """The default bands of the global filters: t = 5, 10, 20, 40 (normalized units).
+
+    A filter that scales a band whose wavelets are as wide as the shape changes
+    the shape's size, not its detail: on the rocker arm (10,044 vertices) with
+    the decomposition scales 10 … 640 an enhancement enlarges it by a best-fit
+    factor 1.14 even with the coarsest band at gain 1, with 5 … 40 by 1.03.
+    """
+    return geometric_scales(5.0, 2.0, 4)
+
+
 def _levels(scales) -> tuple[np.ndarray, int]:
-    ts = geometric_scales() if scales is None else np.atleast_1d(np.asarray(scales, dtype=float))
+    ts = filter_scales() if scales is None else np.atleast_1d(np.asarray(scales, dtype=float))
     return ts, ts.size
 
 

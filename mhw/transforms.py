@@ -18,13 +18,12 @@ bound (``truncation_bound``) and warn when it exceeds ``warn_tol`` times
 from __future__ import annotations
 
 import math
-import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from mhw.eigen import Eigenbasis, mass_norm
-from mhw.errors import InputError, MeshError, MhwWarning
+from mhw.errors import InputError, MeshError, MhwWarning, warn
 from mhw.kernels import Kernel, heat, mexican_hat
 
 __all__ = [
@@ -154,13 +153,12 @@ def _warn_truncation(basis: Eigenbasis, kernel: Kernel, f: np.ndarray, warn_tol:
         bad = np.flatnonzero(rel_t > warn_tol)
         if bad.size:
             t = kernel.scales[bad[0]] if kernel.scales is not None else float("nan")
-            warnings.warn(
+            warn(
                 f"{kernel.name}: at t={t:.4g} the {basis.n - basis.k} eigenpairs left out of "
                 f"the K={basis.k} basis may change the result by up to {rel_t[bad].max():.2g} "
                 "of its scale; use larger t or more pairs (mhw.required_k gives K for a t and "
                 "a tolerance)",
                 MhwWarning,
-                stacklevel=3,
             )
     return bound[0] if kernel.single else bound
 

@@ -1,32 +1,71 @@
 """The interactive pyvista viewer: ``mhw.view(mesh)`` and ``mhw view FILE``.
 
-A slider sets t on a log scale; keys (or the buttons) choose the kernel (heat,
-Mexican hat, biharmonic) and what is shown (the kernel at the picked vertex,
-the CWT magnitude, the mean curvature, the keypoints); picking a point moves
-the kernel's centre. The state lives in :class:`Viewer`; every callback is a
-plain method that tests call directly, off-screen, and screenshot.
+What a person can do, on the desktop:
+
+- drag the **t slider** (bottom; log scale, its title shows t);
+- press **k** to cycle the kernel (heat, Mexican hat, biharmonic) and **m** to
+  cycle what is shown (the kernel at the centre vertex, the CWT magnitude of
+  the coordinates, the mean curvature, the keypoints);
+- **click** on the surface (press and release without moving) or press **p**
+  with the mouse over it to move the kernel's centre there; dragging rotates.
+
+In Jupyter (``pip install "mhw[notebook]"``) the same state is driven by
+ipywidgets beside pyvista's trame widget: a t slider, kernel and mode
+buttons and a centre box; the 3D view rotates on drag in the browser.
+
+The scene is built once and every change updates it in place (scalars,
+colour range, titles, the centre ball): VTK widgets such as the slider keep
+pointers into the renderer, so actors are never removed under them (removing
+them was a segmentation fault on the first click). Every state change is
+logged on the ``mhw.viewer`` logger (``mhw -v view`` prints it), so a test
+that drives the real window can read what happened.
 """
 
 from __future__ import annotations
 
+import logging
 import math
+import os
+import sys
 
 import numpy as np
 
 from mhw.curvature import mean_curvature
 from mhw.eigen import Eigenbasis
-from mhw.errors import InputError
+from mhw.errors import InputError, MhwError
 from mhw.features import detect_features
 from mhw.kernels import biharmonic, heat, mexican_hat
 from mhw.mesh import Mesh
-from mhw.plot import features as plot_features
-from mhw.plot import kernel_at, new_plotter, scalar_field, screenshot
-from mhw.transforms import cwt, kernel_rows
+from mhw.plot import DIVERGING, SEQUENTIAL, new_plotter, orient, screenshot, symmetric_range
+from mhw.transforms import convolve, cwt, kernel_rows
 
-__all__ = ["Viewer", "view", "KERNELS", "MODES"]
+__all__ = ["Viewer", "view", "KERNELS", "MODES", "has_display", "in_jupyter"]
+
+log = logging.getLogger("mhw.viewer")
 
 KERNELS = {"heat": heat, "mexican_hat": mexican_hat, "biharmonic": biharmonic}
 MODES = ("kernel", "cwt", "curvature", "keypoints")
+HELP = "drag: rotate   click or p: move the centre   k: kernel   m: what is shown   slider: t"
+#: Above this many vertices the slider recomputes on release only, not while it moves.
+LIVE_SLIDER_LIMIT = 200_000
+#: A press and release closer than this (pixels) is a click, not a drag.
+CLICK_PIXELS = 3
+
+
+def in_jupyter() -> bool:
+    """True inside a Jupyter (IPython) kernel."""
+    shell = sys.modules.get("IPython")
+    if shell is None:
+        return False
+    ip = shell.get_ipython()
+    return ip is not None and hasattr(ip, "kernel")
+
+
+def has_display() -> bool:
+    """Whether a desktop window can open (an X or Wayland display on Linux)."""
+    if not sys.platform.startswith("linux"):
+        return True
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
 
 class Viewer:
@@ -39,85 +78,163 @@ class Viewer:
         Computed (through the spectral cache) with ``k`` pairs if not given.
     t : float
         Initial scale (normalized units).
+    kernel : {"heat", "mexican_hat", "biharmonic"}
+    mode : {"kernel", "cwt", "curvature", "keypoints"}
+    center : int
+        Vertex index of the kernel's centre.
+    method : str
+        The operator, when the basis is computed here (see :func:`mhw.laplace_beltrami`).
+    up, front : str
+        The camera (see :func:`mhw.plot.orient`): ``up="z", front="-y"`` for z-up scans.
     off_screen : bool
         Render without a window (for tests and screenshots).
+
+    The callbacks (``set_t``, ``set_kernel``, ``set_mode``, ``pick``,
+    ``cycle_kernel``, ``cycle_mode``) are plain methods: the widgets, the
+    keys, the Jupyter controls and scripts all call them.
     """
 
     def __init__(self, mesh: Mesh, basis: Eigenbasis | None = None, *, k: int = 300,
                  t: float = 20.0, kernel: str = "mexican_hat", mode: str = "kernel",
                  center: int = 0, off_screen: bool | None = None, cache=True,
-                 window_size=(900, 700)) -> None:
+                 method: str = "cotan", up="y", front="+z",
+                 window_size=(900, 700), notebook: bool = False) -> None:
+        if not isinstance(mesh, Mesh):
+            raise InputError(f"Viewer expects an mhw.Mesh, got {type(mesh).__name__}")
         if basis is None:
             from mhw.pipeline import basis_for
 
-            basis, _ = basis_for(mesh, k=k, cache=cache)
+            basis, _ = basis_for(mesh, k=k, method=method, cache=cache)
         self.mesh, self.basis = mesh, basis
+        self.up, self.front = up, front
         self.t = float(t)
         self.kernel = kernel
         self.mode = mode
         self.center = int(center)
-        self._help = False
-        self.plotter = new_plotter(off_screen=off_screen, window_size=window_size)
+        self.features = None
+        self._listeners: list = []
         self._check()
+        self.plotter = new_plotter(off_screen=off_screen, window_size=window_size,
+                                   notebook=notebook)
+        self._build_scene()
         self.render()
+
+    def __repr__(self) -> str:
+        return (f"Viewer({self.mesh.n_vertices} vertices, K={self.basis.k}: kernel={self.kernel!r}, "
+                f"mode={self.mode!r}, center={self.center}, t={self.t:.4g})")
 
     # -- what is shown ---------------------------------------------------------
     @property
     def t_range(self) -> tuple[float, float]:
         """Scales the slider offers: from the smallest the basis resolves to λ_1·t = 10."""
         lam = self.basis.values
-        lam1 = float(lam[lam > lam[-1] * 1e-9][0]) if (lam > lam[-1] * 1e-9).any() else 1.0
+        positive = lam > lam[-1] * 1e-9
+        lam1 = float(lam[positive][0]) if positive.any() else 1.0
         lo = math.log(100.0) / float(lam[-1]) / 4
         return lo, max(10.0 / lam1, lo * 10)
 
     def _check(self) -> None:
         if self.kernel not in KERNELS:
-            raise InputError(f"kernel must be one of {', '.join(KERNELS)}")
+            raise InputError(f"kernel must be one of {', '.join(KERNELS)}, got {self.kernel!r}")
         if self.mode not in MODES:
-            raise InputError(f"mode must be one of {', '.join(MODES)}")
+            raise InputError(f"mode must be one of {', '.join(MODES)}, got {self.mode!r}")
         if not 0 <= self.center < self.mesh.n_vertices:
             raise InputError(f"center must be a vertex index in 0..{self.mesh.n_vertices - 1}")
 
     def field(self) -> tuple[np.ndarray, str]:
-        """The scalars of the current state and a title."""
+        """The scalars of the current state (n,) and a title."""
         b, m, t = self.basis, self.mesh, self.t
         if self.mode == "kernel":
             values = kernel_rows(b, KERNELS[self.kernel](t), self.center)
             return values, f"{self.kernel} at vertex {self.center}, t = {t:.4g}"
         if self.mode == "cwt":
-            order = {"heat": None, "mexican_hat": 1, "biharmonic": 2}[self.kernel]
-            if order is None:
-                from mhw.transforms import convolve
-
+            if self.kernel == "heat":
                 w = convolve(b, heat(t), m.vertices, warn_tol=None) - m.vertices
-                return np.linalg.norm(w, axis=1), f"|h_t * v − v|, t = {t:.4g}"
+                return np.linalg.norm(w, axis=1), f"norm of h_t * v - v, t = {t:.4g}"
+            order = 1 if self.kernel == "mexican_hat" else 2
             w = cwt(b, m.vertices, [t], order=order, warn_tol=None).coefficients[0]
-            return np.linalg.norm(w, axis=1), f"|W_v(x, t)| ({self.kernel}), t = {t:.4g}"
+            return np.linalg.norm(w, axis=1), f"norm of W_v(x, t), {self.kernel}, t = {t:.4g}"
         if self.mode == "curvature":
             return mean_curvature(b, m, t, warn_tol=None), f"mean curvature, t = {t:.4g}"
         return np.zeros(m.n_vertices), "keypoints"
 
-    def render(self) -> None:
-        """Redraw the plotter for the current state."""
+    def _build_scene(self) -> None:
+        """Every actor, once: the surface, its scalar bar, the title, the centre ball, the help."""
+        import pyvista as pv
+
         p = self.plotter
-        p.clear_actors() if hasattr(p, "clear_actors") else p.clear()
+        self._poly = self.mesh.to_pyvista()
+        self._poly.point_data["values"] = np.zeros(self.mesh.n_vertices)
+        smooth = self.mesh.dim == 2
+        self._surface = p.add_mesh(
+            self._poly, scalars="values", cmap=DIVERGING, clim=(-1.0, 1.0), name="surface",
+            smooth_shading=smooth, split_sharp_edges=smooth, show_scalar_bar=True,
+            scalar_bar_args={"title": "", "color": "black", "vertical": True,
+                             "position_x": 0.88, "position_y": 0.2, "height": 0.6, "width": 0.06,
+                             "fmt": "%.3g"})
+        self._scalar_bar = next(iter(p.scalar_bars.values()))
+        self._title = p.add_text("", position=(0.01, 0.95), viewport=True, font_size=11,
+                                 color="black", name="title")
+        diag = float(np.linalg.norm(np.ptp(self.mesh.vertices, axis=0)))
+        self._ball_shape = pv.Sphere(radius=0.015 * diag, center=(0.0, 0.0, 0.0))
+        self._ball_base = np.array(self._ball_shape.points)
+        self._ball = p.add_mesh(self._ball_shape, color="black", name="center", pickable=False)
+        self._features_actor = None
+        self._help = None
+        orient(p, self.mesh, self.up, self.front)
+
+    def _show_features(self, visible: bool) -> None:
+        if visible and self._features_actor is None:
+            from mhw.plot import feature_glyphs
+
+            self.features = detect_features(self.basis, self.mesh, warn_tol=None)
+            glyphs = feature_glyphs(self.mesh, self.features)
+            if glyphs is not None:
+                self._features_actor = self.plotter.add_mesh(glyphs, color="limegreen",
+                                                             name="features", pickable=False)
+        if self._features_actor is not None:
+            self._features_actor.SetVisibility(bool(visible))
+
+    def render(self) -> None:
+        """Update the scene in place for the current state and redraw it."""
         values, title = self.field()
-        if self.mode == "keypoints":
-            feats = detect_features(self.basis, self.mesh, warn_tol=None)
-            self.features = feats
-            plot_features(self.mesh, feats, plotter=p, title=f"{len(feats)} keypoints")
-        elif self.mode == "kernel":
-            kernel_at(self.mesh, values, self.center, plotter=p, title=title, focus=False)
-        else:
-            scalar_field(self.mesh, values, plotter=p, title=title)
-        if self._help:
-            p.add_text("k: kernel   m: what is shown   p: move the centre to the point under the mouse",
-                       position="lower_left", font_size=8, color="black", name="help")
         self.values = values
+        keypoints = self.mode == "keypoints"
+        self._show_features(keypoints)
+        if keypoints:
+            title = f"{len(self.features)} keypoints"
+        mapper = self._surface.mapper
+        mapper.scalar_visibility = not keypoints
+        self._scalar_bar.SetVisibility(not keypoints)
+        if not keypoints:
+            self._poly.point_data["values"][:] = values
+            self._poly.point_data["values"].Modified()
+            signed = bool(values.min() < 0 < values.max())
+            if signed:
+                clim = symmetric_range(values)
+            else:
+                lo, hi = float(values.min()), float(values.max())
+                clim = (lo, hi if hi > lo else lo + 1.0)
+            mapper.lookup_table.cmap = DIVERGING if signed else SEQUENTIAL
+            mapper.scalar_range = clim
+        self._ball.SetVisibility(self.mode == "kernel")
+        self._ball_shape.points[:] = self._ball_base + self.mesh.vertices[self.center]
+        self._ball_shape.Modified()
+        self._title.input = title
+        if getattr(self, "_slider", None) is not None:
+            self._slider.GetRepresentation().SetTitleText(f"t = {self.t:.3g}")
+        self.plotter.render()
+        log.info("viewer: kernel=%s mode=%s center=%d t=%.6g", self.kernel, self.mode,
+                 self.center, self.t)
+        for listener in self._listeners:
+            listener()
 
     # -- callbacks (plain methods: tests drive them) ----------------------------
     def set_t(self, t: float) -> None:
-        self.t = float(t)
+        t = float(t)
+        if not (math.isfinite(t) and t > 0):
+            raise InputError(f"t must be a positive number, got {t}")
+        self.t = t
         self.render()
 
     def set_log_t(self, log10_t: float) -> None:
@@ -125,13 +242,21 @@ class Viewer:
         self.set_t(10.0 ** float(log10_t))
 
     def set_kernel(self, name: str) -> None:
-        self.kernel = name
-        self._check()
+        old, self.kernel = self.kernel, name
+        try:
+            self._check()
+        except InputError:
+            self.kernel = old
+            raise
         self.render()
 
     def set_mode(self, name: str) -> None:
-        self.mode = name
-        self._check()
+        old, self.mode = self.mode, name
+        try:
+            self._check()
+        except InputError:
+            self.mode = old
+            raise
         self.render()
 
     def cycle_kernel(self) -> None:
@@ -145,32 +270,158 @@ class Viewer:
         """Move the kernel's centre to a vertex index or to the vertex nearest a 3D point."""
         p = np.asarray(point_or_vertex)
         if p.ndim == 0:
-            self.center = int(p)
+            c = int(p)
         else:
-            self.center = int(np.argmin(np.linalg.norm(self.mesh.vertices - p, axis=1)))
-        self._check()
+            c = int(np.argmin(np.linalg.norm(self.mesh.vertices - p, axis=1)))
+        if not 0 <= c < self.mesh.n_vertices:
+            raise InputError(f"center must be a vertex index in 0..{self.mesh.n_vertices - 1}")
+        self.center = c
         self.render()
+
+    def pick_at_pixel(self, x: int, y: int) -> bool:
+        """Move the centre to the surface point under display pixel (x, y); False off the surface."""
+        from vtkmodules.vtkRenderingCore import vtkCellPicker
+
+        picker = vtkCellPicker()
+        picker.SetTolerance(0.0005)
+        picker.PickFromListOn()
+        picker.AddPickList(self._surface)
+        if not picker.Pick(x, y, 0, self.plotter.renderer) or picker.GetCellId() < 0:
+            log.info("viewer: nothing under pixel (%d, %d)", x, y)
+            return False
+        self.pick(np.array(picker.GetPickPosition()))
+        return True
 
     def screenshot(self, path) -> str:
         return screenshot(self.plotter, path)
 
-    # -- widgets ----------------------------------------------------------------
+    # -- desktop widgets -----------------------------------------------------------
     def add_widgets(self) -> None:
-        """Slider for log10 t, keys k (kernel) and m (mode), point picking."""
+        """The t slider, the keys k, m and p, and picking by a click."""
         p = self.plotter
         lo, hi = self.t_range
-        p.add_slider_widget(self.set_log_t, [math.log10(lo), math.log10(hi)],
-                            value=math.log10(min(max(self.t, lo), hi)), title="log10 t",
-                            pointa=(0.6, 0.08), pointb=(0.95, 0.08), color="black")
+        live = self.mesh.n_vertices <= LIVE_SLIDER_LIMIT
+        self._slider = p.add_slider_widget(
+            self.set_log_t, [math.log10(lo), math.log10(hi)],
+            value=math.log10(min(max(self.t, lo), hi)), title=f"t = {self.t:.3g}",
+            pointa=(0.1, 0.1), pointb=(0.6, 0.1), color="black", style="modern",
+            interaction_event="always" if live else "end", title_height=0.025)
+        self._slider.GetRepresentation().SetShowSliderLabel(False)  # it would show log10 t
         p.add_key_event("k", self.cycle_kernel)
         p.add_key_event("m", self.cycle_mode)
-        self._help = True
+        p.add_key_event("p", self._pick_under_pointer)
+        self._help = p.add_text(HELP, position=(0.01, 0.01), viewport=True, font_size=8,
+                                color="black", name="help")
+        self._observe_clicks()
+        if p.iren is not None:
+            # VTK's own 'p' (a CharEvent) picks through the style and draws a red box around the
+            # whole actor; our 'p' is a KeyPressEvent, so the char is blanked before the style sees it.
+            p.iren.interactor.AddObserver("CharEvent", self._blank_p_char, 1.0)
         self.render()
-        p.enable_point_picking(callback=self.pick, show_message=False, left_clicking=False)
+
+    def _observe_clicks(self) -> None:
+        """A click (press and release in one place) picks; a drag is left to the camera."""
+        iren = self.plotter.iren
+        if iren is not None:
+            iren.add_observer("LeftButtonPressEvent", self._on_press)
+            iren.add_observer("LeftButtonReleaseEvent", self._on_release)
+
+    def _blank_p_char(self, interactor, _event) -> None:
+        if interactor.GetKeyCode() in ("p", "P"):
+            interactor.SetKeyCode("\0")
+
+    def _event_position(self) -> tuple[int, int]:
+        x, y = self.plotter.iren.interactor.GetEventPosition()
+        return int(x), int(y)
+
+    def _on_press(self, *_args) -> None:
+        self._press_at = self._event_position()
+
+    def _on_release(self, *_args) -> None:
+        start = getattr(self, "_press_at", None)
+        self._press_at = None
+        if start is None:
+            return
+        x, y = self._event_position()
+        if abs(x - start[0]) <= CLICK_PIXELS and abs(y - start[1]) <= CLICK_PIXELS:
+            self.pick_at_pixel(x, y)
+
+    def _pick_under_pointer(self) -> None:
+        self.pick_at_pixel(*self._event_position())
+
+    # -- Jupyter ------------------------------------------------------------------------
+    def widget(self):
+        """An ipywidgets box: controls for t, kernel, mode and centre above pyvista's trame view.
+
+        Needs the ``notebook`` extra (``pip install "mhw[notebook]"``). The buttons take the
+        place of the desktop keys (the browser does not pass keys to the view) and call the
+        same methods; in the 3D view a drag rotates and a click moves the centre.
+        """
+        try:
+            import ipywidgets as w
+        except ImportError:
+            raise MhwError('the Jupyter viewer needs ipywidgets and trame: '
+                           'pip install "mhw[notebook]"') from None
+        lo, hi = self.t_range
+        t_slider = w.FloatLogSlider(value=min(max(self.t, lo), hi), base=10, min=math.log10(lo),
+                                    max=math.log10(hi), step=0.01, description="t",
+                                    readout_format=".3g", continuous_update=False)
+        kernel = w.ToggleButtons(options=list(KERNELS), value=self.kernel, description="kernel")
+        mode = w.ToggleButtons(options=list(MODES), value=self.mode, description="show")
+        center = w.BoundedIntText(value=self.center, min=0, max=self.mesh.n_vertices - 1,
+                                  description="centre")
+        status = w.HTML()
+        self._title.SetVisibility(False)  # the status line says it; trame's menu would cover it
+        self._observe_clicks()  # trame sends the browser's mouse to this interactor; keys it keeps
+        view3d = self.plotter.show(jupyter_backend="trame", return_viewer=True)
+        trame_viewer = getattr(view3d, "viewer", None)
+        syncing = []
+
+        def sync() -> None:
+            syncing.append(True)
+            try:
+                t_slider.value, kernel.value, mode.value = self.t, self.kernel, self.mode
+                center.value = self.center
+                status.value = f"<code>{self._title.input}</code>"
+            finally:
+                syncing.pop()
+            if trame_viewer is not None:
+                trame_viewer.update()
+
+        def on(handler):
+            def callback(change):
+                if not syncing:
+                    handler(change["new"])
+            return callback
+
+        t_slider.observe(on(self.set_t), names="value")
+        kernel.observe(on(self.set_kernel), names="value")
+        mode.observe(on(self.set_mode), names="value")
+        center.observe(on(self.pick), names="value")
+        self._listeners.append(sync)
+        sync()
+        return w.VBox([w.HBox([t_slider, center]), kernel, mode, status, view3d])
 
 
 def view(mesh: Mesh, basis: Eigenbasis | None = None, *, show: bool = True, **kw) -> Viewer:
-    """Open the interactive viewer on ``mesh`` (see :class:`Viewer` for the options)."""
+    """Open the interactive viewer on ``mesh`` (see :class:`Viewer` for the options).
+
+    On the desktop this opens a window (it needs a display: on a machine without
+    one, use ``Viewer(..., off_screen=True).screenshot(path)`` or ``xvfb-run``); in
+    Jupyter it displays the controls and the 3D widget in the notebook.
+    Returns the :class:`Viewer`, whose state (``t``, ``kernel``, ``mode``,
+    ``center``) can be read and set from code.
+    """
+    if show and in_jupyter():
+        from IPython.display import display
+
+        v = Viewer(mesh, basis, notebook=True, **kw)
+        display(v.widget())
+        return v
+    if show and not kw.get("off_screen") and not has_display():
+        raise MhwError("no display to open the viewer's window on (DISPLAY is not set); run it "
+                       "under a desktop session or 'xvfb-run', or save a picture instead "
+                       "(mhw view FILE --screenshot out.png)")
     v = Viewer(mesh, basis, **kw)
     v.add_widgets()
     if show:

@@ -4,6 +4,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 
 import mhw
 from mhw.cli import main
@@ -95,3 +96,83 @@ def test_view_screenshot(tmp_path):
     png = tmp_path / "v.png"
     assert main(["view", str(src), "--screenshot", str(png), "-k", "50", "--mode", "curvature"]) == 0
     assert png.stat().st_size > 1000
+
+
+# -- every command on every raw mesh a person has (../shared/meshes), as they come ------------
+
+PYTHON_REMEDIES = ("mhw.", "clean_mesh(", "method='", 'method="', "k=...")
+COMMANDS = {
+    "eigen": lambda path, out: ["eigen", path, "-k", "40", "-o", str(out / "basis.npz")],
+    "cwt": lambda path, out: ["cwt", path, "-k", "40", "--scales", "20,80", "-o", str(out / "cwt.npz")],
+    "dwt": lambda path, out: ["dwt", path, "-k", "40", "--scales", "20,80", "-o", str(out / "dwt.npz")],
+    "features": lambda path, out: ["features", path, "-k", "40", "--out", str(out / "f.csv")],
+    "filter": lambda path, out: ["filter", path, "-k", "40", "--smooth", "1", "-o", str(out / "f.obj")],
+    "view": lambda path, out: ["view", path, "-k", "40", "--screenshot", str(out / "v.png")],
+}
+
+
+def _shared_meshes():
+    from conftest import data_dir
+
+    return sorted(p.name for p in data_dir().glob("*.obj"))
+
+
+@pytest.mark.parametrize("name", _shared_meshes())
+def test_every_command_on_every_raw_mesh_works_or_names_a_command_line_remedy(name, tmp_path, capsys,
+                                                                                session_cache):
+    from conftest import mesh_path
+
+    path = str(mesh_path(name))
+    cache = ["--cache-dir", str(session_cache.directory)]
+    for command, argv in COMMANDS.items():
+        for extra in ([], ["--clean"]):
+            out = tmp_path / f"{command}{'-clean' if extra else ''}"
+            out.mkdir()
+            status = main(argv(path, out) + cache + extra)
+            err = capsys.readouterr().err
+            assert status in (0, 2), (command, extra, status, err)
+            if status == 2:
+                assert err.startswith("mhw: error: "), err
+                assert not any(r in err for r in PYTHON_REMEDIES), f"a Python remedy on the CLI: {err}"
+                assert not extra, f"{command} --clean still fails on {name}: {err}"
+                assert "--clean" in err or "--method robust" in err, err
+            else:
+                assert any(out.iterdir()), f"{command} on {name} wrote nothing"
+    with np.load(tmp_path / "cwt-clean" / "cwt.npz") as z:  # mapped back to the file's vertices
+        assert z["coefficients"].shape[1] == mhw.load_mesh(path).n_vertices
+
+
+def test_clean_maps_results_back_to_the_files_vertices(tmp_path, capsys):
+    """Unused vertices in front of a sphere: --clean gives results on the file's numbering."""
+    sphere = mhw.shapes.icosphere(2)
+    v = np.vstack([[[5.0, 5, 5], [6.0, 6, 6]], sphere.vertices])
+    raw = mhw.Mesh(v, sphere.faces + 2)
+    path = mhw.save_mesh(tmp_path / "raw.off", raw)
+    assert main(["eigen", str(path), "-k", "5", "--no-cache"]) == 2
+    assert "--clean" in capsys.readouterr().err
+    assert main(["eigen", str(path), "-k", "5", "--no-cache", "--clean", "-o", str(tmp_path / "b.npz")]) == 0
+    assert "removed 2 vertices" in capsys.readouterr().out
+    with np.load(tmp_path / "b.npz") as z:
+        vec = z["vectors"]
+    reference = mhw.eigenbasis(sphere, 5, cache=False).vectors  # the clean sphere by itself
+    assert np.isnan(vec[:2]).all()
+    np.testing.assert_allclose(np.abs(vec[2:, 0]), np.abs(reference[:, 0]), atol=1e-10)
+    out = tmp_path / "smooth.off"
+    assert main(["filter", str(path), "-k", "60", "--no-cache", "--clean", "--smooth", "1", "-o", str(out)]) == 0
+    filtered = mhw.load_mesh(out)
+    assert filtered.n_vertices == raw.n_vertices
+    np.testing.assert_array_equal(filtered.vertices[:2], v[:2])  # removed vertices stay put
+    np.testing.assert_array_equal(filtered.faces, raw.faces)
+
+
+def test_robust_never_returns_an_all_zero_spectrum(tmp_path, capsys):
+    sphere = mhw.shapes.icosphere(2)
+    raw = mhw.Mesh(np.vstack([np.eye(3) * 9, sphere.vertices]), sphere.faces + 3)
+    with pytest.raises(mhw.OperatorError, match="used by no face"):
+        mhw.laplace_beltrami(raw, method="robust")
+    path = mhw.save_mesh(tmp_path / "raw.off", raw)
+    assert main(["eigen", str(path), "-k", "4", "--no-cache", "--method", "robust", "--clean"]) == 0
+    out = capsys.readouterr().out
+    lam = mhw.eigenbasis(mhw.clean_mesh(raw)[0], 4, method="robust", cache=False).values
+    assert np.count_nonzero(lam > 1e-8) == 3  # one component: one zero, then l = 1 (physical ≈ 2)
+    assert "4 eigenpairs" in out

@@ -100,3 +100,50 @@ def test_overwrite_false_protects_existing_files(tmp_path):
 
 def test_formats_listed():
     assert {".obj", ".off", ".ply", ".stl"} <= set(mio.MESH_FORMATS)
+
+
+def _canonical(faces):
+    """Each triangle rotated to start at its smallest index (keeps orientation), rows sorted."""
+    f = np.asarray(faces)
+    r = np.argmin(f, axis=1)
+    rolled = np.stack([np.roll(row, -k) for row, k in zip(f, r, strict=True)])
+    return rolled[np.lexsort(rolled.T[::-1])]
+
+
+@pytest.mark.parametrize("text", [True, False], ids=["ascii", "binary"])
+def test_ply_triangle_strips_load_with_their_triangles(tmp_path, text):
+    """A range-scan style PLY: a grid stored as one strip per row, rows joined by -1."""
+    from plyfile import PlyData, PlyElement
+
+    rows, cols = 5, 7
+    idx = np.arange(rows * cols).reshape(rows, cols)
+    xy = np.stack(np.meshgrid(np.arange(cols), np.arange(rows)), axis=-1).reshape(-1, 2)
+    expected = []  # written out by hand, with the orientation of the strip's first triangle
+    strip = []
+    for r in range(rows - 1):
+        for j in range(cols - 1):
+            expected += [(idx[r, j], idx[r + 1, j], idx[r, j + 1]),
+                         (idx[r, j + 1], idx[r + 1, j], idx[r + 1, j + 1])]
+        strip += [int(i) for pair in zip(idx[r], idx[r + 1], strict=True) for i in pair] + [-1]
+    vertex = np.array([(x, y, 0.0) for x, y in xy], dtype=[("x", "f4"), ("y", "f4"), ("z", "f4")])
+    strips = np.empty(1, dtype=[("vertex_indices", "O")])
+    strips["vertex_indices"][0] = np.array(strip[:-1], dtype=np.int32)
+    path = tmp_path / "scan.ply"
+    PlyData([PlyElement.describe(vertex, "vertex"),
+             PlyElement.describe(strips, "tristrips", len_types={"vertex_indices": "i4"},
+                                 val_types={"vertex_indices": "i4"})], text=text).write(str(path))
+    mesh = mhw.load_mesh(path)
+    assert mesh.dim == 2 and mesh.n_faces == 2 * (rows - 1) * (cols - 1)
+    np.testing.assert_array_equal(_canonical(mesh.faces), _canonical(expected))
+    normals = np.cross(*(mesh.vertices[mesh.faces[:, i]] - mesh.vertices[mesh.faces[:, 0]] for i in (1, 2)))
+    assert (normals[:, 2] < 0).all() or (normals[:, 2] > 0).all()  # one orientation throughout
+    assert mhw.diagnose(mesh).n_components == 1
+
+
+def test_ply_face_elements_mhw_cannot_decode_are_an_error(tmp_path):
+    path = tmp_path / "grid.ply"
+    path.write_text("ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
+                    "property float z\nelement range_grid 1\nproperty list uchar int vertex_indices\n"
+                    "end_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n")
+    with pytest.raises(mhw.MeshIOError, match="range_grid"):
+        mhw.load_mesh(path)

@@ -20,12 +20,12 @@ def test_decompose_from_a_path_uses_the_cache_and_chooses_k(tmp_path, private_ca
 
 def test_filter_presets_and_keypoints():
     mesh = mhw.shapes.torus(2.0, 0.8, 80, 30)
-    out, basis = mhw.filter(mesh, smooth=1.0, scales=[10.0, 40.0], k=200)
+    out, basis = mhw.filter_shape(mesh, smooth=1.0, scales=[10.0, 40.0], k=200)
     assert basis.k == 200 and out.n_vertices == mesh.n_vertices
-    same, _ = mhw.filter(mesh, gains=[1.0, 1.0], scales=[10.0, 40.0], k=200)
+    same, _ = mhw.filter_shape(mesh, gains=[1.0, 1.0], scales=[10.0, 40.0], k=200)
     assert np.allclose(same.vertices, mesh.vertices)
     with pytest.raises(ValueError):
-        mhw.filter(mesh, gains=[1, 1], smooth=1.0)
+        mhw.filter_shape(mesh, gains=[1, 1], smooth=1.0)
     feats, b = mhw.keypoints(mhw.shapes.box(n=15), k=100)
     assert isinstance(feats, mhw.Features) and b.k == 100
     # the box's strongest features are its 8 corners
@@ -36,3 +36,10 @@ def test_filter_presets_and_keypoints():
 def test_pipeline_rejects_other_inputs():
     with pytest.raises(TypeError):
         mhw.keypoints(42)
+
+
+def test_the_old_name_filter_still_works_and_warns():
+    mesh = mhw.shapes.icosphere(2)
+    with pytest.warns(DeprecationWarning, match="filter_shape"):
+        out, _ = mhw.filter(mesh, gains=[1.0, 1.0], scales=[10.0, 40.0], k=40, cache=False)
+    assert np.allclose(out.vertices, mesh.vertices, atol=1e-10)

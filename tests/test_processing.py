@@ -84,6 +84,26 @@ def test_eigenfunction_ramp_eq27_and_space_frequency_filter_fig11(rocker):
 
 
 def test_gain_presets():
-    assert np.allclose(mhw.processing.smooth_gains(4), [0, 0.25, 0.5, 0.75])
-    assert np.allclose(mhw.processing.enhance_gains(4), [2, 1.75, 1.5, 1.25])
+    """The finest band gets 1 ∓ amount, the coarsest keeps gain 1 like the residual."""
+    assert np.allclose(mhw.processing.smooth_gains(4), [0, 1 / 3, 2 / 3, 1])
+    assert np.allclose(mhw.processing.enhance_gains(4), [2, 5 / 3, 4 / 3, 1])
+    assert np.allclose(mhw.processing.enhance_gains(1, 0.5), [1.5])
     assert np.allclose(mhw.processing.exaggerate_gains(3, 2, 5.0), [1, 1, 5])
+
+
+def _best_fit_scale(x, y, w):
+    """s minimizing Σ w |(y − ȳ) − s (x − x̄)|², the mass-weighted least-squares similarity scale."""
+    xc, yc = x - np.average(x, 0, w), y - np.average(y, 0, w)
+    return float((w[:, None] * xc * yc).sum() / (w[:, None] * xc * xc).sum())
+
+
+def test_global_filters_sharpen_or_smooth_detail_without_rescaling_the_shape(load, session_cache):
+    """Fig. 10: enhancement sharpens detail; it must not enlarge the shape (it did, by 1.27)."""
+    mesh = load("rocker-arm.obj")
+    basis = mhw.eigenbasis(mesh, 300, cache=session_cache)
+    enhanced = mhw.enhance_mesh(basis, mesh, warn_tol=None)
+    smoothed = mhw.smooth_mesh(basis, mesh, warn_tol=None)
+    for out in (enhanced, smoothed):
+        assert abs(_best_fit_scale(mesh.vertices, out.vertices, basis.mass) - 1) < 0.05
+    h = np.sqrt(basis.area_unit)  # about one edge length
+    assert np.linalg.norm(enhanced.vertices - mesh.vertices, axis=1).mean() > 0.5 * h  # it did something
