@@ -9,6 +9,7 @@ machine without a display.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import sys
 
@@ -33,19 +34,27 @@ __all__ = [
     "truncation_curves",
 ]
 
-def _headless_rendering() -> None:
-    """Off-screen rendering on a Linux machine without a display goes straight to EGL.
+@contextlib.contextmanager
+def _headless_rendering():
+    """On a Linux machine without a display, create the render window for EGL directly.
 
     VTK's default window first tries X and prints "bad X server connection" on every
     render before it falls back to EGL; asking for EGL at once is the same picture
-    without the noise. A choice the user made (the variable set) is kept.
+    without the noise. The variable is set only while mhw creates a plotter, so that
+    neither the user's choice nor a child process with a display is affected.
     """
-    if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY")
-                                                 or os.environ.get("WAYLAND_DISPLAY")):
-        os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
+    key = "VTK_DEFAULT_OPENGL_WINDOW"
+    headless = sys.platform.startswith("linux") and not (
+        os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+    if not headless or key in os.environ:
+        yield
+        return
+    os.environ[key] = "vtkEGLRenderWindow"
+    try:
+        yield
+    finally:
+        os.environ.pop(key, None)
 
-
-_headless_rendering()
 
 #: Diverging colormap for signed fields (wavelets, detail bands), centred on 0.
 DIVERGING = "RdBu_r"
@@ -58,7 +67,8 @@ def new_plotter(*, off_screen: bool | None = None, window_size=(800, 600), shape
 
     if off_screen is None:
         off_screen = bool(pv.OFF_SCREEN)
-    p = pv.Plotter(off_screen=off_screen, window_size=list(window_size), shape=shape, **kw)
+    with _headless_rendering():
+        p = pv.Plotter(off_screen=off_screen, window_size=list(window_size), shape=shape, **kw)
     p.set_background("white")
     return p
 
@@ -78,8 +88,6 @@ def scalar_field(mesh: Mesh, values=None, *, plotter=None, diverging: bool | Non
     :func:`orient` (``up``, ``front``; ``up=None`` leaves it alone).
     """
     p = plotter if plotter is not None else new_plotter(off_screen=off_screen)
-    if up is not None:
-        orient(p, mesh, up, front)
     poly = _poly(mesh)
     kw = dict(show_edges=show_edges, smooth_shading=mesh.dim == 2,
               split_sharp_edges=mesh.dim == 2, name=name)
@@ -99,11 +107,56 @@ def scalar_field(mesh: Mesh, values=None, *, plotter=None, diverging: bool | Non
                 clim = (float(v.min()), float(v.max()) if v.max() > v.min() else float(v.min()) + 1)
         poly.point_data["values"] = v
         bar_args = {"title": bar_title, "color": "black", **mesh_kw.pop("scalar_bar_args", {})}
+        bar_args["title"] = vtk_text(bar_args["title"])
         p.add_mesh(poly, scalars="values", cmap=cmap or (DIVERGING if diverging else SEQUENTIAL),
                    clim=clim, show_scalar_bar=scalar_bar, scalar_bar_args=bar_args, **kw, **mesh_kw)
+        if scalar_bar:
+            bar = p.scalar_bars[bar_args["title"]]
+            use_font(bar.GetTitleTextProperty(), bar.GetLabelTextProperty())
     if title:
-        p.add_text(title, font_size=10, color="black", name=f"{name}-title")
+        add_title(p, title, name=f"{name}-title")
+    if up is not None:  # after the actors: the clipping range is set from them
+        orient(p, mesh, up, front)
     return p
+
+
+def vtk_text(text: str) -> str:
+    """``text`` as VTK draws it: VTK's text renderer drops an ASCII "|", so it becomes "∣" (U+2223)."""
+    return str(text).replace("|", "\u2223")
+
+
+def _font_file() -> str | None:
+    """DejaVu Sans (shipped with matplotlib): VTK's own fonts lack ‖, ∣, ψ and λ."""
+    global _FONT
+    if _FONT is None:
+        from matplotlib import font_manager
+
+        try:
+            _FONT = font_manager.findfont("DejaVu Sans", fallback_to_default=True)
+        except Exception:  # no font at all: keep VTK's
+            _FONT = ""
+    return _FONT or None
+
+
+_FONT: str | None = None
+
+
+def use_font(*props) -> None:
+    """Draw these VTK text properties with :func:`_font_file`'s font."""
+    path = _font_file()
+    if path is None:
+        return
+    for prop in props:
+        prop.SetFontFamily(4)  # VTK_FONT_FILE
+        prop.SetFontFile(path)
+
+
+def add_title(plotter, text: str, *, name: str = "title", font_size: int = 10, **kw):
+    """A title at the top left of the current panel, in the font that draws every symbol."""
+    actor = plotter.add_text(vtk_text(text), font_size=font_size, color="black", name=name, **kw)
+    prop = actor.prop if hasattr(actor, "prop") else actor.GetTextProperty()
+    use_font(prop)
+    return actor
 
 
 def symmetric_range(values, balance: float = 1.5) -> tuple[float, float]:
@@ -182,6 +235,7 @@ def orient(plotter, mesh: Mesh, up="y", front="+z") -> None:
     centre = (lo + hi) / 2
     diag = float(np.linalg.norm(hi - lo)) or 1.0
     plotter.camera_position = [tuple(centre + 2.2 * diag * d), tuple(centre), tuple(u)]
+    plotter.renderer.ResetCameraClippingRange()
 
 
 def look_at(plotter, mesh: Mesh, point) -> None:

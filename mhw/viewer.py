@@ -23,6 +23,7 @@ that drives the real window can read what happened.
 
 from __future__ import annotations
 
+import html
 import logging
 import math
 import os
@@ -36,7 +37,17 @@ from mhw.errors import InputError, MhwError
 from mhw.features import detect_features
 from mhw.kernels import biharmonic, heat, mexican_hat
 from mhw.mesh import Mesh
-from mhw.plot import DIVERGING, SEQUENTIAL, new_plotter, orient, screenshot, symmetric_range
+from mhw.plot import (
+    DIVERGING,
+    SEQUENTIAL,
+    add_title,
+    new_plotter,
+    orient,
+    screenshot,
+    symmetric_range,
+    use_font,
+    vtk_text,
+)
 from mhw.transforms import convolve, cwt, kernel_rows
 
 __all__ = ["Viewer", "view", "KERNELS", "MODES", "has_display", "in_jupyter"]
@@ -150,10 +161,10 @@ class Viewer:
         if self.mode == "cwt":
             if self.kernel == "heat":
                 w = convolve(b, heat(t), m.vertices, warn_tol=None) - m.vertices
-                return np.linalg.norm(w, axis=1), f"norm of h_t * v - v, t = {t:.4g}"
+                return np.linalg.norm(w, axis=1), f"‖h_t * v − v‖, t = {t:.4g}"
             order = 1 if self.kernel == "mexican_hat" else 2
             w = cwt(b, m.vertices, [t], order=order, warn_tol=None).coefficients[0]
-            return np.linalg.norm(w, axis=1), f"norm of W_v(x, t), {self.kernel}, t = {t:.4g}"
+            return np.linalg.norm(w, axis=1), f"‖W_v(x, t)‖, {self.kernel}, t = {t:.4g}"
         if self.mode == "curvature":
             return mean_curvature(b, m, t, warn_tol=None), f"mean curvature, t = {t:.4g}"
         return np.zeros(m.n_vertices), "keypoints"
@@ -173,8 +184,8 @@ class Viewer:
                              "position_x": 0.88, "position_y": 0.2, "height": 0.6, "width": 0.06,
                              "fmt": "%.3g"})
         self._scalar_bar = next(iter(p.scalar_bars.values()))
-        self._title = p.add_text("", position=(0.01, 0.95), viewport=True, font_size=11,
-                                 color="black", name="title")
+        use_font(self._scalar_bar.GetTitleTextProperty(), self._scalar_bar.GetLabelTextProperty())
+        self._title = add_title(p, "", position=(0.01, 0.95), viewport=True, font_size=11)
         diag = float(np.linalg.norm(np.ptp(self.mesh.vertices, axis=0)))
         self._ball_shape = pv.Sphere(radius=0.015 * diag, center=(0.0, 0.0, 0.0))
         self._ball_base = np.array(self._ball_shape.points)
@@ -220,7 +231,8 @@ class Viewer:
         self._ball.SetVisibility(self.mode == "kernel")
         self._ball_shape.points[:] = self._ball_base + self.mesh.vertices[self.center]
         self._ball_shape.Modified()
-        self._title.input = title
+        self.title = title
+        self._title.input = vtk_text(title)
         if getattr(self, "_slider", None) is not None:
             self._slider.GetRepresentation().SetTitleText(f"t = {self.t:.3g}")
         self.plotter.render()
@@ -310,8 +322,7 @@ class Viewer:
         p.add_key_event("k", self.cycle_kernel)
         p.add_key_event("m", self.cycle_mode)
         p.add_key_event("p", self._pick_under_pointer)
-        self._help = p.add_text(HELP, position=(0.01, 0.01), viewport=True, font_size=8,
-                                color="black", name="help")
+        self._help = add_title(p, HELP, position=(0.01, 0.01), viewport=True, font_size=8, name="help")
         self._observe_clicks()
         if p.iren is not None:
             # VTK's own 'p' (a CharEvent) picks through the style and draws a red box around the
@@ -382,7 +393,7 @@ class Viewer:
             try:
                 t_slider.value, kernel.value, mode.value = self.t, self.kernel, self.mode
                 center.value = self.center
-                status.value = f"<code>{self._title.input}</code>"
+                status.value = f"<code>{html.escape(self.title)}</code>"
             finally:
                 syncing.pop()
             if trame_viewer is not None:

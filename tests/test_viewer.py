@@ -226,7 +226,7 @@ def test_a_person_uses_the_viewer_and_a_figure_in_jupyterlab(request, tmp_path):
             shown = canvas(viewer_frame, "3-before-button")
             button = next(b for b in driver.find_elements(By.TAG_NAME, "button") if b.text.strip() == "cwt")
             button.click()
-            wait(lambda: status_line().startswith("norm of W_v"), "the cwt button", 30)
+            wait(lambda: status_line().startswith("‖W_v"), "the cwt button", 30)
             time.sleep(3)
             assert person.changed(shown, canvas(viewer_frame, "4-cwt")) > 2000
 
