@@ -25,10 +25,10 @@ def main() -> None:
         kernel = mhw.mexican_hat(20.0)
         f = mesh.vertices
         t = time.perf_counter()
-        a = mhw.convolve(basis, kernel, f, method="spatial", warn_tol=None)
+        a = mhw.convolve(basis, f, kernel, method="spatial", warn_tol=None)
         t_conv = time.perf_counter() - t
         t = time.perf_counter()
-        b = mhw.convolve(basis, kernel, f, warn_tol=None)
+        b = mhw.convolve(basis, f, kernel, method="spectral", warn_tol=None)
         t_four = time.perf_counter() - t
         diff = np.abs(a - b).max() / np.abs(b).max()
         print(f"{mesh.n_vertices:>7}{k:>6}{t_conv:>15.3f}{t_four:>11.4f}{t_conv / t_four:>9.0f}{diff:>14.1e}")

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import logging
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import scipy.linalg as la
@@ -74,6 +74,9 @@ class Eigenbasis:
         The operator's content hash (what the spectral cache is keyed on).
     meta : dict
         Operator parameters and solver facts (method, mass, solver, ...).
+    operator : LaplaceBeltrami or None
+        The operator the pairs belong to (set by :func:`eigenbasis`). With it,
+        kernels are applied to what the basis leaves out too (:func:`mhw.apply_kernel`).
     """
 
     values: np.ndarray
@@ -83,6 +86,7 @@ class Eigenbasis:
     dim: int = 2
     key: str = ""
     meta: dict = field(default_factory=dict)
+    operator: LaplaceBeltrami | None = field(default=None, repr=False, compare=False)
 
     @property
     def k(self) -> int:
@@ -141,7 +145,7 @@ class Eigenbasis:
             raise InputError(f"k must be in 1..{self.k}, got {k}")
         return Eigenbasis(
             self.values[:k], self.vectors[:, :k], self.mass, self.area_unit, self.dim,
-            self.key, dict(self.meta),
+            self.key, dict(self.meta), self.operator,
         )
 
     def residuals(self, operator: LaplaceBeltrami) -> np.ndarray:
@@ -490,7 +494,7 @@ def eigenbasis(
     if store is not None:
         hit = store.load(op, k, dtype)
         if hit is not None:
-            return hit
+            return replace(hit, operator=op)
     values, vectors, info = solve_eigenproblem(op.stiffness, op.mass, k, solver=solver)
     meta.update(info)
     basis = Eigenbasis(
@@ -501,6 +505,7 @@ def eigenbasis(
         dim=op.dim,
         key=op.key,
         meta=meta,
+        operator=op,
     )
     if store is not None:
         store.save(op, basis)

@@ -20,7 +20,7 @@ from mhw.io import load_mesh
 from mhw.mesh import Mesh
 from mhw.operator import LaplaceBeltrami, laplace_beltrami
 from mhw.processing import enhance_gains, exaggerate_gains, filter_scales, smooth_gains
-from mhw.transforms import WARN_TOL, DWTResult, dwt, geometric_scales, idwt, required_k
+from mhw.transforms import DWTResult, dwt, geometric_scales, idwt, required_k
 
 __all__ = ["basis_for", "decompose", "filter_shape", "filter", "keypoints", "DEFAULT_K", "MAX_K"]
 
@@ -28,6 +28,9 @@ log = logging.getLogger("mhw")
 
 #: K when no scale fixes it (the paper uses K = 300 in all its experiments).
 DEFAULT_K = 300
+#: The truncation level K is chosen for at the smallest scale: what the basis leaves out
+#: beyond it is added eigen-free where the accuracy asks for it (mhw.apply_kernel).
+WARN_TOL = 1e-2
 #: The most eigenpairs a pipeline picks by itself; pass ``k`` to go beyond.
 MAX_K = 2000
 
@@ -76,7 +79,7 @@ def decompose(mesh, scales=None, *, k: int | None = None, tol: float = WARN_TOL,
     ts = geometric_scales() if scales is None else np.atleast_1d(np.asarray(scales, dtype=float))
     basis, _ = basis_for(m, t_min=float(ts.min()), k=k, tol=tol, method=method, cache=cache)
     f = m.vertices if signal is None else signal
-    return dwt(basis, f, ts, warn_tol=tol), basis
+    return dwt(basis, f, ts), basis
 
 
 def filter_shape(mesh, gains=None, scales=None, *, smooth: float | None = None,
@@ -102,7 +105,7 @@ def filter_shape(mesh, gains=None, scales=None, *, smooth: float | None = None,
     elif exaggerate is not None:
         gains = exaggerate_gains(j, int(exaggerate[0]), float(exaggerate[1]))
     basis, _ = basis_for(m, t_min=float(ts.min()), k=k, tol=tol, method=method, cache=cache)
-    res = dwt(basis, m.vertices, ts, warn_tol=tol)
+    res = dwt(basis, m.vertices, ts)
     return m.with_vertices(idwt(res, gains)), basis
 
 
@@ -129,5 +132,5 @@ def keypoints(mesh, scales=None, *, k: int | None = None, threshold="mean", top:
     else:
         ts = np.atleast_1d(np.asarray(scales, dtype=float))
         basis, _ = basis_for(m, t_min=float(ts.min()), k=k, tol=tol, method=method, cache=cache)
-    feats = detect_features(basis, m, ts, signal=signal, threshold=threshold, top=top, warn_tol=tol)
+    feats = detect_features(basis, m, ts, signal=signal, threshold=threshold, top=top)
     return feats, basis

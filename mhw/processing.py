@@ -42,7 +42,7 @@ def residual_shapes(basis: Eigenbasis, mesh: Mesh, scales, *,
     ts = np.atleast_1d(np.asarray(scales, dtype=np.float64))
     out = []
     positive = ts[ts > 0]
-    smooth = convolve(basis, heat(positive), mesh.vertices, warn_tol=warn_tol) if positive.size else []
+    smooth = convolve(basis, mesh.vertices, heat(positive), warn_tol=warn_tol) if positive.size else []
     i = 0
     for t in ts:
         if t == 0:

@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from mhw.apply import ACCURACY, apply_kernel
 from mhw.eigen import Eigenbasis, mass_norm
 from mhw.errors import InputError, MeshError, MhwWarning, warn
 from mhw.kernels import Kernel, heat, mexican_hat
@@ -45,8 +46,9 @@ __all__ = [
     "truncation_curve",
 ]
 
-#: Default relative truncation level above which the transforms warn.
-WARN_TOL = 1e-2
+#: The accuracy the transforms aim at by default (see :func:`mhw.apply_kernel`).
+WARN_TOL = ACCURACY
+_UNSET = object()
 
 
 # -- helpers -------------------------------------------------------------------
@@ -166,12 +168,16 @@ def _warn_truncation(basis: Eigenbasis, kernel: Kernel, f: np.ndarray, warn_tol:
 # -- bivariate kernels in space (Eq. 6) -----------------------------------------
 
 
-def kernel_rows(basis: Eigenbasis, kernel: Kernel, centers) -> np.ndarray:
+def kernel_rows(basis: Eigenbasis, kernel: Kernel, centers, *, method: str = "auto",
+                accuracy: float = ACCURACY, warn_tol=_UNSET) -> np.ndarray:
     """θ(x, ·) for the centre vertices x (Eq. 6): θ(x, y) = Σ_k g(λ_k) φ_k(x) φ_k(y).
 
     ``centers`` is an int or a sequence of C vertex indices. Returns (C, n)
     for a single-scale kernel ((n,) for an int centre), (T, C, n) for T scales.
-    These are the wavelets of the paper's Figs. 1–3.
+    These are the wavelets of the paper's Figs. 1–3. A row is the kernel applied
+    to the unit impulse δ_x = e_x / m_x (⟨δ_x, φ_k⟩ = φ_k(x)), through
+    :func:`mhw.apply_kernel`: at scales the basis cannot resolve, the rest comes
+    from the operator (``method="auto"``).
     """
     basis, kernel = _check_basis(basis), _check_kernel(kernel)
     c = np.asarray(centers)
@@ -179,13 +185,13 @@ def kernel_rows(basis: Eigenbasis, kernel: Kernel, centers) -> np.ndarray:
     c = np.atleast_1d(c).astype(np.int64, copy=False)
     if c.size and (c.min() < -basis.n or c.max() >= basis.n):
         raise InputError(f"centre vertices must be in 0..{basis.n - 1}, got {c}")
-    g = kernel(basis.values)  # (k,) or (T, k)
-    phi_c = np.asarray(basis.vectors[c], dtype=np.float64)  # (C, k)
-    if g.ndim == 1:
-        out = (phi_c * g) @ basis.vectors.T
-        return out[0] if scalar else out
-    out = np.einsum("ck,tk,nk->tcn", phi_c, g, basis.vectors, optimize=True)
-    return out[:, 0] if scalar else out
+    delta = np.zeros((basis.n, c.size))
+    delta[c % basis.n, np.arange(c.size)] = 1.0 / basis.mass[c % basis.n]
+    res = apply_kernel(basis, delta, kernel, **_apply_options(method, accuracy, warn_tol))
+    out = np.moveaxis(np.asarray(res.values), -1, -2)  # (C, n) or (T, C, n)
+    if scalar:
+        return out[..., 0, :]
+    return out
 
 
 def kernel_diagonal(basis: Eigenbasis, kernel: Kernel) -> np.ndarray:
@@ -209,35 +215,39 @@ def kernel_matrix(basis: Eigenbasis, kernel: Kernel) -> np.ndarray:
 # -- convolution (Eq. 5, Theorem 1) ---------------------------------------------
 
 
-def convolve(basis: Eigenbasis, kernel: Kernel, f, method: str = "spectral",
-             warn_tol: float | None = WARN_TOL) -> np.ndarray:
-    """The convolution θ(x, y) * f(x) = ⟨θ(x, ·), f⟩ (Eq. 5).
+def convolve(basis: Eigenbasis, f, kernel: Kernel, method: str = "auto", *,
+             accuracy: float = ACCURACY, return_bound: bool = False, warn_tol=_UNSET):
+    """The convolution θ(x, y) * f(x) = ⟨θ(x, ·), f⟩ (Eq. 5), i.e. g(L) f.
 
-    ``method="spectral"`` (default): Φ (g(λ) ⊙ Φᵀ M f) by the convolution
-    theorem (Theorem 1; Eq. 21), O(K n) per scale and channel.
-    ``method="spatial"``: builds θ(x, y) (Eq. 6) and integrates against f with
-    the mass, O(K n²): the reference route of Eq. 19 (and Fig. 6).
+    ``method``: ``"auto"`` (default), ``"spectral"`` (Φ (g(λ) ⊙ Φᵀ M f) by the
+    convolution theorem, Theorem 1; Eq. 21), ``"spatial"`` (θ(x, y) built in space
+    and integrated against f with the mass, O(K n²): Eq. 19 and Fig. 6),
+    ``"hybrid"`` or ``"chebyshev"``: see :func:`mhw.apply_kernel`, which does the work.
 
     ``f`` is (n,) or (n, c); the result is (n[, c]) for a single-scale kernel,
-    (T, n[, c]) for T scales. Both methods agree to round-off. Warns when the
-    truncation bound (see :func:`truncation_bound`) exceeds ``warn_tol``.
+    (T, n[, c]) for T scales. With ``return_bound=True`` it is ``(values, bound)``,
+    the bound an upper bound of the M-norm error per scale and channel. Warns when
+    the bound exceeds ``accuracy`` times the result. (``convolve(basis, kernel, f)``,
+    the order before 0.2, still works and warns.)
     """
+    if isinstance(f, Kernel) and not isinstance(kernel, Kernel):
+        warn("convolve(basis, kernel, f) is now convolve(basis, f, kernel); the old order "
+             "goes in the next release", DeprecationWarning)
+        f, kernel = kernel, f
     basis, kernel = _check_basis(basis), _check_kernel(kernel)
-    f = _signal(basis, f)
-    f_hat = basis.forward(f)  # (k[, c])
-    _warn_truncation(basis, kernel, f, warn_tol, f_hat)
-    g = kernel(basis.values)
-    if method == "spectral":
-        if g.ndim == 1:
-            return basis.inverse(g.reshape(g.shape + (1,) * (f.ndim - 1)) * f_hat)
-        return _synthesize(basis, g, f_hat)
-    if method == "spatial":
-        mf = f * (basis.mass if f.ndim == 1 else basis.mass[:, None])
-        phi = np.asarray(basis.vectors, dtype=np.float64)
-        gs = g[None] if g.ndim == 1 else g
-        out = np.stack([((phi * gi) @ phi.T) @ mf for gi in gs])
-        return out[0] if g.ndim == 1 else out
-    raise InputError(f"unknown method {method!r}; use 'spectral' or 'spatial'")
+    res = apply_kernel(basis, _signal(basis, f), kernel, **_apply_options(method, accuracy, warn_tol))
+    return (res.values, res.bound) if return_bound else res.values
+
+
+def _apply_options(method: str, accuracy: float, warn_tol) -> dict:
+    """``warn_tol`` (before 0.2): None silences the accuracy warning, a number is the accuracy."""
+    opts = {"method": method, "accuracy": accuracy}
+    if warn_tol is not _UNSET:
+        if warn_tol is None:
+            opts["warn_if_inaccurate"] = False
+        else:
+            opts["accuracy"] = float(warn_tol)
+    return opts
 
 
 def _synthesize(basis: Eigenbasis, g: np.ndarray, f_hat: np.ndarray) -> np.ndarray:
@@ -334,42 +344,51 @@ class CWTResult:
         constant per connected component).
     order : float
         The order p of the wavelet λᵖ e^{−λt} (1: the MHW).
-    truncation_bound : ndarray, (T,) or (T, c)
-        M-norm bound of what the eigenpairs outside the basis could add.
+    bound : ndarray, (T,) or (T, c)
+        A proven upper bound of the M-norm error of each scale's coefficients
+        (truncation and the solver's round-off; see :func:`mhw.apply_kernel`).
+    method : tuple of str
+        How each scale was computed ("spectral" or "hybrid", ...).
     """
 
     coefficients: np.ndarray
     scales: np.ndarray
     residual: np.ndarray
     order: float = 1.0
-    truncation_bound: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    bound: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    method: tuple = ()
 
     def __len__(self) -> int:
         return int(self.scales.shape[0])
 
+    @property
+    def truncation_bound(self) -> np.ndarray:
+        """The name of ``bound`` before 0.2."""
+        return self.bound
 
-def cwt(basis: Eigenbasis, f, scales, *, order: int | float = 1,
-        warn_tol: float | None = WARN_TOL) -> CWTResult:
+
+def cwt(basis: Eigenbasis, f, scales, *, order: int | float = 1, method: str = "auto",
+        accuracy: float = ACCURACY, warn_tol=_UNSET) -> CWTResult:
     """The continuous MHW transform W_f(x, t) = ψ_t * f at the given scales (Eqs. 19, 21).
 
-    All scales are computed with two matrix products: f̂ = Φᵀ M f, then
-    Φ (ψ̂_t ⊙ f̂) for every t at once. ``order`` selects the p-th order wavelet
-    (Eq. 12; 2 is the biharmonic one).
+    The spectral part of all scales is two matrix products, f̂ = Φᵀ M f, then
+    Φ (ψ̂_t ⊙ f̂) for every t at once; at scales the basis cannot resolve to
+    ``accuracy`` the rest is added eigen-free (:func:`mhw.apply_kernel`,
+    ``method="auto"``). ``order`` selects the p-th order wavelet (Eq. 12; 2 is the
+    biharmonic one).
 
-    Returns a :class:`CWTResult` with ``coefficients`` (T, n[, c]).
+    Returns a :class:`CWTResult` with ``coefficients`` (T, n[, c]) and ``bound``.
     """
     basis = _check_basis(basis)
     f = _signal(basis, f)
     ts = np.atleast_1d(np.asarray(scales, dtype=np.float64))
     if ts.ndim != 1 or not (ts > 0).all() or not np.isfinite(ts).all():
         raise InputError("scales must be a 1-D sequence of positive numbers")
-    kernel = mexican_hat(ts, order)
-    f_hat = basis.forward(f)
-    bound = _warn_truncation(basis, kernel, f, warn_tol, f_hat)
-    coefficients = _synthesize(basis, kernel(basis.values), f_hat)
+    res = apply_kernel(basis, f, mexican_hat(ts, order), **_apply_options(method, accuracy, warn_tol))
     z = _zero_modes(basis)
-    residual = basis.vectors[:, z] @ f_hat[z]
-    return CWTResult(coefficients, ts, residual, float(order), np.asarray(bound))
+    residual = basis.vectors[:, z] @ basis.forward(f)[z]
+    return CWTResult(np.asarray(res.values), ts, residual, float(order), np.asarray(res.bound),
+                     res.method)
 
 
 def _log_quadrature_weights(scales: np.ndarray) -> np.ndarray:
@@ -460,27 +479,40 @@ class DWTResult:
         R = h_{t_J} * f (Eq. 24).
     scales : ndarray, (J,)
         t_1 … t_J.
-    truncation_bound : ndarray, (J,) or (J, c)
-        M-norm bound of the error of each band caused by the truncated basis
-        (band 0 and the residual share the bound of h_{t_1}).
+    bound : ndarray, (J,) or (J, c)
+        A proven upper bound of the M-norm error of each band (band 0 has that
+        of h_{t_1} * f, band j the sum of those of h_{t_j} and h_{t_{j+1}}).
+    residual_bound : ndarray, () or (c,)
+        The same for the residual R = h_{t_J} * f.
+    method : tuple of str
+        How each h_{t_j} * f was computed.
     """
 
     details: np.ndarray
     residual: np.ndarray
     scales: np.ndarray
-    truncation_bound: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    bound: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    residual_bound: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    method: tuple = ()
 
     def __len__(self) -> int:
         return int(self.scales.shape[0])
 
+    @property
+    def truncation_bound(self) -> np.ndarray:
+        """The name of ``bound`` before 0.2."""
+        return self.bound
 
-def dwt(basis: Eigenbasis, f, scales=None, *, warn_tol: float | None = WARN_TOL) -> DWTResult:
+
+def dwt(basis: Eigenbasis, f, scales=None, *, method: str = "auto", accuracy: float = ACCURACY,
+        warn_tol=_UNSET) -> DWTResult:
     """The discrete MHW transform (Eqs. 22–23, 25) with t_0 = 0 < t_1 < … < t_J.
 
     ``scales`` are t_1 … t_J (default :func:`geometric_scales`). The bands are
-    W(·, t_j) = (h_{t_{j−1}} − h_{t_j}) * f; the first, f − h_{t_1} * f, is formed
-    in space, so that :func:`idwt` without gains returns f to round-off even
-    for the part of f that the basis cannot represent.
+    W(·, t_j) = (h_{t_{j−1}} − h_{t_j}) * f (Eq. 22, :func:`mhw.dwt_band`), formed as
+    differences of the smoothed signals h_{t_j} * f (one :func:`mhw.apply_kernel`
+    for all scales), and the first, f − h_{t_1} * f, in space: :func:`idwt` without
+    gains returns f to round-off whatever the accuracy of the smoothing.
     """
     basis = _check_basis(basis)
     f = _signal(basis, f)
@@ -489,16 +521,15 @@ def dwt(basis: Eigenbasis, f, scales=None, *, warn_tol: float | None = WARN_TOL)
         raise InputError("scales must be a 1-D sequence of positive numbers t_1 … t_J")
     if (np.diff(ts) <= 0).any():
         raise InputError("scales must increase: t_1 < t_2 < … < t_J")
-    kern = heat(ts)
-    f_hat = basis.forward(f)
-    heat_bound = _warn_truncation(basis, kern, f, warn_tol, f_hat)  # per scale t_j
-    smooth = _synthesize(basis, kern(basis.values), f_hat)  # h_{t_j} * f, (J, n[, c])
+    res = apply_kernel(basis, f, heat(ts), **_apply_options(method, accuracy, warn_tol))
+    smooth = np.asarray(res.values)  # h_{t_j} * f, (J, n[, c])
+    heat_bound = np.asarray(res.bound)
     details = np.empty((ts.size,) + f.shape)
     details[0] = f - smooth[0]
     details[1:] = smooth[:-1] - smooth[1:]
     band_bound = np.array(heat_bound, copy=True)
     band_bound[1:] = heat_bound[:-1] + heat_bound[1:]
-    return DWTResult(details, smooth[-1], ts, band_bound)
+    return DWTResult(details, smooth[-1], ts, band_bound, heat_bound[-1], res.method)
 
 
 def idwt(result: DWTResult, gains=None) -> np.ndarray:

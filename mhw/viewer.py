@@ -160,7 +160,7 @@ class Viewer:
             return values, f"{self.kernel} at vertex {self.center}, t = {t:.4g}"
         if self.mode == "cwt":
             if self.kernel == "heat":
-                w = convolve(b, heat(t), m.vertices, warn_tol=None) - m.vertices
+                w = convolve(b, m.vertices, heat(t), warn_tol=None) - m.vertices
                 return np.linalg.norm(w, axis=1), f"‖h_t * v − v‖, t = {t:.4g}"
             order = 1 if self.kernel == "mexican_hat" else 2
             w = cwt(b, m.vertices, [t], order=order, warn_tol=None).coefficients[0]

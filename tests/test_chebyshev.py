@@ -31,7 +31,7 @@ def test_gershgorin_bounds_the_spectrum(woody):
 def test_eigen_free_matches_the_dense_reference_within_its_bound(woody, kernel):
     mesh, op, full = woody
     f = np.column_stack([mesh.vertices, np.random.default_rng(0).normal(size=mesh.n_vertices)])
-    ref = mhw.convolve(full, kernel, f)
+    ref = mhw.convolve(full, f, kernel)
     res = chebyshev.apply_kernel(op, kernel, f, tol=1e-8)
     err = _mnorm(op, (res.values - ref).reshape(-1, f.shape[0], f.shape[1]).transpose(1, 0, 2)
                  .reshape(f.shape[0], -1)).reshape(-1, f.shape[1]).max(axis=1)
@@ -46,11 +46,11 @@ def test_hybrid_is_exact_where_the_basis_suffices_and_bounded_elsewhere(woody):
     part = full.truncate(80)
     kernel = mhw.mexican_hat([0.1, 1.0, 200.0])
     f = mesh.vertices
-    ref = mhw.convolve(full, kernel, f)
+    ref = mhw.convolve(full, f, kernel)
     res = chebyshev.hybrid_convolve(part, op, kernel, f, tol=1e-9)
     assert res.degree[2] == 0  # t = 200: the 80 pairs already meet the tolerance
     for i in range(3):
         err = _mnorm(op, res.values[i] - ref[i]).max()
         assert err <= res.error_bound[i] * (1 + 1e-9) + 1e-12
-    plain = mhw.convolve(part, kernel, f, warn_tol=None)
+    plain = mhw.convolve(part, f, kernel, method="spectral", warn_tol=None)
     assert _mnorm(op, plain[0] - ref[0]).max() > 100 * _mnorm(op, res.values[0] - ref[0]).max()

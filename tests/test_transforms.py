@@ -4,6 +4,8 @@ References: the theorems of the paper, dense linear algebra (scipy.linalg.expm),
 and the operator M⁻¹S itself.
 """
 
+import warnings
+
 import numpy as np
 import pytest
 import scipy.linalg as la
@@ -72,7 +74,7 @@ def test_short_time_limit_is_the_laplace_beltrami_operator_eq18(full_small):
     mesh, op, basis = full_small
     f = mesh.vertices[:, 0] ** 2 + np.sin(mesh.vertices[:, 1])
     reference = op.apply(f)  # M⁻¹ S f, the discrete −Δ f
-    errs = [np.abs(mhw.convolve(basis, mhw.mexican_hat(t), f) - reference).max()
+    errs = [np.abs(mhw.convolve(basis, f, mhw.mexican_hat(t)) - reference).max()
             for t in (1e-1, 1e-2, 1e-3, 1e-5)]
     assert all(a > b for a, b in zip(errs, errs[1:], strict=False))
     assert errs[-1] < 1e-4 * np.abs(reference).max()
@@ -84,7 +86,7 @@ def test_full_basis_heat_equals_expm(full_small):
     f = np.random.default_rng(0).normal(size=(basis.n, 2))
     for t in (0.3, 3.0, 30.0):
         expected = la.expm(-t * a) @ f
-        got = mhw.convolve(basis, mhw.heat(t), f)
+        got = mhw.convolve(basis, f, mhw.heat(t))
         assert np.abs(got - expected).max() < 1e-10 * np.abs(expected).max()
 
 
@@ -92,8 +94,8 @@ def test_spectral_and_spatial_convolution_agree(cow):
     mesh, basis = cow
     f = mesh.vertices
     for kernel in (mhw.heat(20.0), mhw.mexican_hat([20.0, 80.0]), mhw.biharmonic(40.0)):
-        a = mhw.convolve(basis, kernel, f, warn_tol=None)
-        b = mhw.convolve(basis, kernel, f, method="spatial", warn_tol=None)
+        a = mhw.convolve(basis, f, kernel, method="spectral", warn_tol=None)
+        b = mhw.convolve(basis, f, kernel, method="spatial", warn_tol=None)
         assert a.shape == b.shape
         assert np.abs(a - b).max() < 1e-10 * np.abs(a).max()
 
@@ -103,7 +105,7 @@ def test_convolution_theorem_and_parseval(cow):
     rng = np.random.default_rng(1)
     f = rng.normal(size=basis.n)
     g = mhw.mexican_hat(30.0)
-    w = mhw.convolve(basis, g, f, warn_tol=None)
+    w = mhw.convolve(basis, f, g, warn_tol=None)
     # Theorem 1: the transform of a convolution is the pointwise product
     assert np.allclose(basis.forward(w), g(basis.values) * basis.forward(f))
     # Theorem 2 on two functions of the span
@@ -132,7 +134,7 @@ def test_truncation_bound_holds_against_a_complete_basis(full_small):
     for k in (20, 60, 120):
         part = basis.truncate(k)
         for kernel in (mhw.heat(2.0), mhw.mexican_hat(1.0)):
-            err = mhw.convolve(basis, kernel, f) - mhw.convolve(part, kernel, f, warn_tol=None)
+            err = mhw.convolve(basis, f, kernel) - mhw.convolve(part, f, kernel, method="spectral", warn_tol=None)
             actual = np.sqrt(basis.mass @ err**2)
             bound = mhw.truncation_bound(part, kernel, f)
             assert actual <= bound * (1 + 1e-9) + 1e-14
@@ -142,7 +144,11 @@ def test_truncation_bound_holds_against_a_complete_basis(full_small):
 def test_small_t_warns_and_required_k_meets_the_tolerance(cow):
     mesh, basis = cow
     with pytest.warns(mhw.MhwWarning, match="required_k"):
-        mhw.cwt(basis, mesh.vertices, [0.5, 50.0])
+        mhw.cwt(basis, mesh.vertices, [0.5, 50.0], method="spectral")
+    with warnings.catch_warnings():  # by default the rest is added eigen-free: no warning
+        warnings.simplefilter("error", mhw.MhwWarning)
+        res = mhw.cwt(basis, mesh.vertices, [0.5, 50.0])
+    assert res.method == ("hybrid", "spectral") and (res.bound <= 1e-3 * np.abs(res.coefficients).max()).all()
     t, tol = 40.0, 1e-3
     k = mhw.required_k(mesh, t, tol)
     enough = mhw.eigenbasis(mesh, k, cache=False)
@@ -161,7 +167,7 @@ def test_cwt_is_the_multiscale_convolution_and_has_the_right_residual(cow):
     ts = [20.0, 40.0, 80.0]
     res = mhw.cwt(basis, mesh.vertices, ts)
     assert res.coefficients.shape == (3, basis.n, 3) and len(res) == 3
-    assert np.allclose(res.coefficients, mhw.convolve(basis, mhw.mexican_hat(ts), mesh.vertices))
+    assert np.allclose(res.coefficients, mhw.convolve(basis, mesh.vertices, mhw.mexican_hat(ts)))
     # R_f = f̂(0) φ₀ is the mass-weighted mean on a connected mesh
     mean = (basis.mass @ mesh.vertices) / basis.mass.sum()
     assert np.allclose(res.residual, mean[None, :])
@@ -172,7 +178,7 @@ def test_icwt_reconstructs_the_span_within_the_predicted_error(cow):
     mesh, basis = cow
     f = np.column_stack([mesh.vertices, np.random.default_rng(5).normal(size=basis.n)])
     ts = mhw.cwt_scales(basis, 1e-3)
-    res = mhw.cwt(basis, f, ts, warn_tol=None)
+    res = mhw.cwt(basis, f, ts, method="spectral", warn_tol=None)  # the span of the basis
     rec = mhw.icwt(res)
     inside = basis.project(f)
     rel = np.sqrt(basis.mass @ (rec - inside) ** 2) / np.sqrt(basis.mass @ (inside - res.residual) ** 2)
@@ -252,8 +258,8 @@ def test_bad_inputs(cow):
     with pytest.raises(ValueError, match="positive"):
         mhw.cwt(basis, mesh.vertices, [0.0, 1.0])
     with pytest.raises(ValueError, match="NaN"):
-        mhw.convolve(basis, mhw.heat(1.0), np.full(basis.n, np.nan))
+        mhw.convolve(basis, np.full(basis.n, np.nan), mhw.heat(1.0))
     with pytest.raises(TypeError, match="kernel"):
-        mhw.convolve(basis, lambda lam: lam, mesh.vertices)
+        mhw.convolve(basis, mesh.vertices, lambda lam: lam)
     with pytest.raises(ValueError, match="order=1"):
         mhw.icwt(mhw.cwt(basis, mesh.vertices, [50.0], order=2))

@@ -1,0 +1,446 @@
+"""One way to apply a kernel: g(L) f with a true error bound (Eqs. 5, 19, 21; Theorem 5).
+
+Every function of mhw that applies a kernel to a signal (convolution, CWT, DWT,
+kernel rows, mean curvature, keypoints, filters, pipelines) comes here, like
+PyGSP's single ``filter(method=)``. Methods:
+
+- ``"spectral"``: Φ (g(λ) ⊙ Φᵀ M f) with the K pairs of the basis (Eq. 21);
+- ``"spatial"``: the same truncated kernel built in space and integrated
+  against f (Eq. 19): the reference route, O(K n²);
+- ``"chebyshev"``: eigen-free, p(L) f with p the Chebyshev interpolant of g on
+  [0, λ_max] (Hammond et al. 2011), by sparse products only;
+- ``"hybrid"``: the low band from the basis, exactly, and p(L) applied to the
+  part of f the basis leaves out;
+- ``"auto"`` (default): per scale, spectral where its bound meets ``accuracy``,
+  hybrid where it does not (when the basis carries its operator).
+
+**The bound.** Constants (one per connected component) are applied exactly,
+g(0)·f̄, so nothing below depends on where the mesh sits or on a constant added
+to f. Let f_c be the rest and r = f_c − P_K f_c the part outside the basis. The
+pairs left out add g(L) r, and for any q > 0 on the tail,
+
+    ‖g(L) r‖_M ≤ sup_{λ_K ≤ λ ≤ λ_max} |g(λ) / q(λ)| · ‖q(L) r‖_M .
+
+mhw takes the smallest of q = 1 (Theorem 5), λ and λ², whose norms ‖L r‖, ‖L² r‖
+cost two sparse products; for a wavelet at small t, where g grows like λ on the
+tail, q = λ makes the bound tight. For the hybrid the same holds with g − p in
+place of g. To this is added the floor of the eigen-solver: the pairs are exact
+only to their backward error and orthogonality (:func:`solver_floor`).
+``bound`` is absolute (units of f, M-norm), per scale and channel;
+``relative_bound`` divides it by the M-norm of the non-constant part of the result.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.polynomial import chebyshev as npcheb
+
+from mhw.eigen import Eigenbasis, mass_norm
+from mhw.errors import InputError, MhwWarning, warn
+from mhw.kernels import Kernel
+from mhw.operator import LaplaceBeltrami, one_norm
+
+__all__ = ["KernelResult", "apply_kernel", "solver_floor", "METHODS", "ACCURACY"]
+
+METHODS = ("auto", "spectral", "hybrid", "chebyshev", "spatial")
+#: Default relative accuracy of every result mhw returns.
+ACCURACY = 1e-3
+#: Polynomial degrees tried, smallest first.
+DEGREES = (4, 8, 12, 16, 24, 32, 48, 64, 96, 128, 192, 256, 384, 512, 768, 1024, 1536, 2048)
+#: Floating-point allowance of a polynomial recurrence, relative to sup|g|·‖f‖_M per degree.
+EPS = np.finfo(np.float64).eps
+#: Margin on a supremum read off a grid of 4,000 log-spaced points (smooth kernels).
+GRID_MARGIN = 1.01
+
+
+@dataclass(frozen=True)
+class KernelResult:
+    """g(L) f with its error bound.
+
+    Attributes
+    ----------
+    values : ndarray, (n[, c]) for a single-scale kernel, (T, n[, c]) for T scales
+    bound : ndarray, () or (c,), or (T,) or (T, c)
+        An upper bound of ‖values − g(L) f‖_M (absolute, in the units of f).
+    reference : ndarray, same shape as ``bound``
+        ‖values − g(0) f̄‖_M, the size of the non-constant part of the result.
+    method : tuple of str
+        The method used at each scale.
+    degree : ndarray of int, (T,) or ()
+        The Chebyshev degree used per scale (0 for the spectral methods).
+    """
+
+    values: np.ndarray
+    bound: np.ndarray
+    reference: np.ndarray
+    method: tuple
+    degree: np.ndarray
+
+    @property
+    def relative_bound(self) -> np.ndarray:
+        """``bound / reference`` (0 where both are 0)."""
+        with np.errstate(divide="ignore", invalid="ignore"):
+            rel = np.where(self.reference > 0, self.bound / self.reference,
+                           np.where(self.bound > 0, np.inf, 0.0))
+        return rel
+
+
+# -- the pieces -------------------------------------------------------------------
+
+
+def solver_floor(basis: Eigenbasis) -> float:
+    """How exact the pairs are: the larger of the M-orthogonality error and the backward error.
+
+    ``max(‖ΦᵀMΦ − I‖_max, max_i ‖A y_i − λ_i y_i‖/‖A‖₁)`` times √K (a product with Φ
+    sums K such errors), computed once per basis and kept in ``basis.meta["floor"]``.
+    With no operator the backward error is not known and only orthogonality counts.
+    """
+    if "floor" in basis.meta:
+        return float(basis.meta["floor"])
+    phi = np.asarray(basis.vectors, dtype=np.float64)
+    gram = phi.T @ (basis.mass[:, None] * phi)
+    gram[np.diag_indices_from(gram)] -= 1.0
+    err = float(np.abs(gram).max())
+    if basis.operator is not None:
+        err = max(err, float(basis.residuals(basis.operator).max()))
+    floor = max(err, EPS) * math.sqrt(basis.k)
+    basis.meta["floor"] = floor
+    return floor
+
+
+def _constants(basis: Eigenbasis | None, op: LaplaceBeltrami | None, f: np.ndarray) -> np.ndarray:
+    """The part of f in the null space of L: its mass-weighted mean on each component."""
+    mass = basis.mass if basis is not None else op.mass
+    if basis is not None:
+        z = np.flatnonzero(basis.values <= 1e-9 * max(float(basis.values[-1]), 1e-300))
+        if z.size:
+            labels = np.argmax(np.abs(np.asarray(basis.vectors[:, z], dtype=np.float64)), axis=1)
+            # a zero mode is constant on its component and 0 elsewhere
+            support = np.abs(np.asarray(basis.vectors[:, z], dtype=np.float64)) > 0
+            labels = np.where(support.any(axis=1), np.argmax(support, axis=1), labels)
+        else:
+            labels = np.zeros(len(mass), dtype=np.int64)
+    else:
+        from scipy.sparse.csgraph import connected_components
+
+        _, labels = connected_components(op.stiffness, directed=False)
+    m = mass if f.ndim == 1 else mass[:, None]
+    n_comp = int(labels.max()) + 1
+    area = np.bincount(labels, weights=mass, minlength=n_comp)
+    if f.ndim == 1:
+        mean = np.bincount(labels, weights=m * f, minlength=n_comp) / area
+    else:
+        mean = np.stack([np.bincount(labels, weights=m[:, 0] * f[:, j], minlength=n_comp)
+                         for j in range(f.shape[1])], axis=1) / area[:, None]
+    return mean[labels]
+
+
+def _lambda_max(op: LaplaceBeltrami) -> tuple[float, object]:
+    a = op.symmetric().tocsr()
+    return one_norm(a), a
+
+
+def _grid(lo: float, hi: float) -> np.ndarray:
+    lo = max(lo, hi * 1e-12, 1e-300)
+    return np.unique(np.concatenate([np.geomspace(lo, hi, 4000), np.linspace(lo, hi, 2000)]))
+
+
+def _tail_sups(kernel: Kernel, lo: float, hi: float, g_minus=None) -> np.ndarray:
+    """sup over [lo, hi] of |g(λ) − p(λ)| / λ^j for j = 0, 1, 2: (3, T)."""
+    lam = _grid(lo, hi)
+    vals = np.atleast_2d(kernel(lam))
+    if g_minus is not None:
+        vals = vals - g_minus(lam)
+    a = np.abs(vals)
+    return np.stack([(a / lam**j).max(axis=1) for j in range(3)]) * GRID_MARGIN
+
+
+def _norms(op: LaplaceBeltrami | None, r: np.ndarray) -> np.ndarray:
+    """‖r‖_M, ‖L r‖_M, ‖L² r‖_M per channel: (3, c) or (3,)."""
+    out = [mass_norm(op.mass, r)]
+    x = r
+    for _ in range(2):
+        x = op.apply(x)
+        out.append(mass_norm(op.mass, x))
+    return np.stack(out)
+
+
+def _combine(sups: np.ndarray, norms: np.ndarray) -> np.ndarray:
+    """min_j sup_j · norm_j: (T[, c]); a norm of inf (not known) never wins."""
+    with np.errstate(invalid="ignore"):
+        prod = sups * norms[:, None] if norms.ndim == 1 else sups[:, :, None] * norms[:, None, :]
+    return np.nan_to_num(prod, nan=np.inf).min(axis=0)
+
+
+def _fit(kernel_i, lam_max: float, lo: float, target: float, norms: np.ndarray, peak: float):
+    """The Chebyshev interpolant of one scale's g on [0, λ_max] of the lowest degree whose
+    tail bound (see the module doc) meets ``target``: (coefficients, bound per channel, degree)."""
+    last = None
+    for d in DEGREES:
+        c = npcheb.chebinterpolate(lambda x: kernel_i(lam_max * (x + 1) / 2), d)
+        p = lambda lam, c=c: npcheb.chebval(2 * lam / lam_max - 1, c)  # noqa: E731
+        # the grid misses p's wiggles between its points by at most the coefficients of
+        # the next degrees; add them
+        tail = float(np.abs(npcheb.chebinterpolate(lambda x: kernel_i(lam_max * (x + 1) / 2),
+                                                   2 * d + 2)[d + 1:]).sum())
+        sups = _tail_sups(_OneScale(kernel_i), lo, lam_max, g_minus=lambda lam, p=p: p(lam)[None])
+        sups = sups + tail
+        rounding = 4 * d * EPS * peak
+        bound = _combine(sups, norms)[0] + rounding * norms[0]
+        last = (c, bound, d)
+        if np.max(bound) <= target:
+            break
+    return last
+
+
+class _OneScale:
+    """A kernel of one scale as a callable (the pieces above take Kernel-like callables)."""
+
+    def __init__(self, fn) -> None:
+        self.fn = fn
+
+    def __call__(self, lam):
+        return np.atleast_2d(self.fn(lam))
+
+
+def _recurrence(a, coeffs: list, y: np.ndarray, lam_max: float) -> list:
+    """Σ_k c_k T_k(2A/λ_max − I) y for every coefficient vector, on one shared recurrence."""
+    m = max(len(c) for c in coeffs)
+    out = [c[0] * y for c in coeffs]
+    if m == 1:
+        return out
+    s = 2.0 / lam_max
+    t_prev, t_cur = y, s * (a @ y) - y
+    for i, c in enumerate(coeffs):
+        if len(c) > 1:
+            out[i] = out[i] + c[1] * t_cur
+    for k in range(2, m):
+        t_prev, t_cur = t_cur, 2.0 * (s * (a @ t_cur) - t_cur) - t_prev
+        for i, c in enumerate(coeffs):
+            if len(c) > k:
+                out[i] = out[i] + c[k] * t_cur
+    return out
+
+
+def _polynomial(op: LaplaceBeltrami, a, coeffs: list, x: np.ndarray, lam_max: float) -> list:
+    """p(L) x = M^{-1/2} p(A) M^{1/2} x for each p."""
+    sq = np.sqrt(op.mass) if x.ndim == 1 else np.sqrt(op.mass)[:, None]
+    return [y / sq for y in _recurrence(a, coeffs, x * sq, lam_max)]
+
+
+# -- the one function -------------------------------------------------------------
+
+
+def apply_kernel(basis, f, kernel: Kernel, *, method: str = "auto", accuracy: float = ACCURACY,
+                 warn_if_inaccurate: bool = True) -> KernelResult:
+    """g(L) f, the kernel applied to a signal (Eq. 5: θ * f), with a true error bound.
+
+    Parameters
+    ----------
+    basis : Eigenbasis or LaplaceBeltrami
+        An eigenbasis (with its operator, as :func:`mhw.eigenbasis` returns it, for the
+        hybrid), or an operator alone (then only ``"chebyshev"``, which ``"auto"`` picks).
+    f : ndarray, (n,) or (n, c)
+    kernel : Kernel
+        One scale or T scales (``mhw.heat(t)``, ``mhw.mexican_hat([t1, t2])``, ...).
+    method : {"auto", "spectral", "hybrid", "chebyshev", "spatial"}
+        See the module documentation.
+    accuracy : float
+        The relative accuracy ``auto`` aims at, per scale (bound ≤ accuracy · ‖result‖,
+        the non-constant part), and above which a warning quotes the bound.
+    warn_if_inaccurate : bool
+        Warn (``MhwWarning``) where the bound exceeds ``accuracy``.
+
+    Returns
+    -------
+    KernelResult
+        ``values`` (n[, c]) or (T, n[, c]); ``bound`` and ``relative_bound`` per scale and
+        channel; ``method`` and ``degree`` per scale.
+
+    Examples
+    --------
+    >>> import numpy as np, mhw
+    >>> sphere = mhw.shapes.icosphere(3)
+    >>> basis = mhw.eigenbasis(sphere, 30, cache=False)
+    >>> f = np.random.default_rng(0).normal(size=basis.n)      # mostly outside 30 pairs
+    >>> res = mhw.apply_kernel(basis, f, mhw.heat(0.5))
+    >>> res.method, bool(res.relative_bound <= 1e-3)
+    (('hybrid',), True)
+    >>> mhw.apply_kernel(basis, f, mhw.heat(0.5), method="spectral", warn_if_inaccurate=False).method
+    ('spectral',)
+    """
+    if method not in METHODS:
+        raise InputError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
+    if not isinstance(kernel, Kernel):
+        raise InputError(f"expected an mhw kernel (mhw.heat(t), mhw.mexican_hat(t), ...), got "
+                         f"{type(kernel).__name__}")
+    if not (0 < accuracy < 1):
+        raise InputError(f"accuracy must be in (0, 1), got {accuracy}")
+    if isinstance(basis, LaplaceBeltrami):
+        op, basis = basis, None
+        if method == "auto":
+            method = "chebyshev"
+        if method != "chebyshev":
+            raise InputError(f"method={method!r} needs an eigenbasis; with an operator alone "
+                             "use method='chebyshev' (or 'auto')")
+    elif isinstance(basis, Eigenbasis):
+        op = basis.operator
+        if method in ("hybrid", "chebyshev") and op is None:
+            raise InputError(f"method={method!r} needs the basis' operator; compute the basis "
+                             "with mhw.eigenbasis(mesh, k), which keeps it")
+    else:
+        raise InputError(f"expected an mhw.Eigenbasis or LaplaceBeltrami, got {type(basis).__name__}")
+    n = basis.n if basis is not None else op.n
+    f = np.asarray(f, dtype=np.float64)
+    if f.ndim not in (1, 2) or f.shape[0] != n:
+        raise InputError(f"f must have shape ({n},) or ({n}, c), got {f.shape}")
+    if not np.isfinite(f).all():
+        raise InputError("f has NaN or infinite values")
+
+    g0 = np.atleast_1d(np.asarray(kernel(np.zeros(1)), dtype=np.float64).reshape(-1))  # (T,)
+    n_scales = g0.size
+    const = _constants(basis, op, f)
+    fc = f - const
+    expand = (slice(None),) + (None,) * f.ndim
+    values = g0[expand] * const[None]  # (T, n[, c]): constants exactly
+    peak = np.atleast_1d(np.asarray(kernel.sup(0.0), dtype=np.float64))
+    fc_norm = mass_norm(basis.mass if basis is not None else op.mass, fc)
+    const_norm = mass_norm(basis.mass if basis is not None else op.mass, const)
+    bound = np.multiply.outer(4 * EPS * np.abs(g0), const_norm)  # (T[, c])
+    methods = [method] * n_scales
+    degrees = np.zeros(n_scales, dtype=int)
+    lam_max = a = None
+    if op is not None:
+        lam_max, a = _lambda_max(op)
+
+    if basis is None or method == "chebyshev":
+        out, bnd, degs = _chebyshev(op, a, lam_max, kernel, fc, 0.0, fc_norm, peak, accuracy)
+        values = values + out
+        bound = bound + bnd
+        degrees[:] = degs
+    else:
+        f_hat = basis.forward(fc)
+        gk = np.atleast_2d(kernel(basis.values))  # (T, K)
+        if method == "spatial":
+            low = _spatial(basis, gk, fc)
+        else:
+            low = _synthesize(basis, gk, f_hat)
+        r = fc - basis.inverse(f_hat)
+        r = r - basis.project(r)  # once more: the low band of r down to round-off
+        lam_k = float(basis.values[-1])
+        # f_c has no constant part, so round-off in the pairs reaches it through λ ≥ λ_1 only
+        n_zero = int(np.count_nonzero(basis.values <= 1e-9 * max(lam_k, 1e-300)))
+        lam_1 = float(basis.values[min(n_zero, basis.k - 1)])
+        sup_nonzero = np.atleast_1d(np.asarray(kernel.sup(lam_1), dtype=np.float64))
+        floor = solver_floor(basis) * np.multiply.outer(sup_nonzero, fc_norm)  # (T[, c])
+        if basis.k >= basis.n:  # complete: nothing is left out
+            tail = np.zeros_like(floor)
+        elif op is None:
+            sup = np.atleast_1d(np.asarray(kernel.sup(lam_k), dtype=np.float64))
+            tail = np.multiply.outer(sup, mass_norm(basis.mass, r))
+        else:
+            norms = _norms(op, r)
+            tail = _combine(_tail_sups(kernel, lam_k, lam_max), norms)
+        values = values + low
+        spectral_bound = tail + floor
+        ref = mass_norm_t(basis.mass, low)
+        scale = np.multiply.outer(peak, fc_norm)  # sup|g|·‖f_c‖: for a result that is 0
+        target = accuracy * np.where(ref > 0, ref, scale)
+        need = np.zeros(n_scales, dtype=bool)
+        if method == "hybrid" and basis.k < basis.n:
+            need[:] = True
+        elif method == "auto" and op is not None and basis.k < basis.n:
+            # the hybrid helps where what the basis leaves out is too large, not the floor
+            too_big = tail > np.maximum(0.5 * target, floor)
+            need = too_big.reshape(n_scales, -1).any(axis=1)
+        if need.any():
+            idx = np.flatnonzero(need)
+            sub = kernel[idx] if kernel.scales is not None and not kernel.single else kernel
+            out, bnd, degs = _chebyshev(op, a, lam_max, sub, r, lam_k, fc_norm, peak[idx],
+                                        accuracy, norms=norms,
+                                        target=0.5 * target.reshape(n_scales, -1)[idx].min(axis=1))
+            for j, i in enumerate(idx):
+                values[i] = values[i] + out[j]
+                spectral_bound[i] = bnd[j] + floor[i]
+                methods[i] = "hybrid"
+                degrees[i] = degs[j]
+        for i in range(n_scales):
+            if methods[i] == "auto":
+                methods[i] = "spectral"
+        bound = bound + spectral_bound
+    reference = mass_norm_t(basis.mass if basis is not None else op.mass, values - g0[expand] * const[None])
+    result = KernelResult(values, bound, reference, tuple(methods), degrees)
+    if warn_if_inaccurate:
+        _warn(result, kernel, accuracy, basis)
+    if kernel.single:
+        return KernelResult(values[0], bound[0], reference[0], tuple(methods), degrees[0])
+    return result
+
+
+def mass_norm_t(mass: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """‖x[t]‖_M for every scale t: (T,) or (T, c)."""
+    m = mass.reshape((1, -1) + (1,) * (x.ndim - 2))
+    return np.sqrt(np.sum(m * x * x, axis=1))
+
+
+def _synthesize(basis: Eigenbasis, g: np.ndarray, f_hat: np.ndarray) -> np.ndarray:
+    """Φ (g_t ⊙ f̂) for all T scales in one matrix product: (T, n[, c])."""
+    t, k = g.shape
+    if f_hat.ndim == 1:
+        return (g * f_hat[None, :]) @ basis.vectors.T
+    c = f_hat.shape[1]
+    coeff = g[:, :, None] * f_hat[None, :, :]  # (T, k, c)
+    out = basis.vectors @ coeff.transpose(1, 0, 2).reshape(k, t * c)  # (n, T*c)
+    return out.reshape(basis.n, t, c).transpose(1, 0, 2)
+
+
+def _spatial(basis: Eigenbasis, g: np.ndarray, f: np.ndarray) -> np.ndarray:
+    """Eq. 19: θ(x, y) built in space, integrated against f with the mass: (T, n[, c])."""
+    mf = f * (basis.mass if f.ndim == 1 else basis.mass[:, None])
+    phi = np.asarray(basis.vectors, dtype=np.float64)
+    return np.stack([((phi * gi) @ phi.T) @ mf for gi in g])
+
+
+def _chebyshev(op, a, lam_max, kernel, x, lo, fc_norm, peak, accuracy, norms=None, target=None):
+    """p(L) x per scale with p fitted on [0, λ_max] and its error measured on [lo, λ_max]."""
+    g = lambda lam: np.atleast_2d(kernel(lam))  # noqa: E731
+    n_scales = g(np.zeros(1)).shape[0]
+    if norms is None:  # eigen-free: x holds every frequency, only q = 1 is valid
+        n0 = mass_norm(op.mass, x)
+        norms = np.stack([n0, np.full_like(n0, np.inf), np.full_like(n0, np.inf)])
+    if target is None:
+        target = accuracy * peak * np.max(fc_norm) * 0.5
+    coeffs, bounds, degs = [], [], []
+    for i in range(n_scales):
+        gi = lambda lam, i=i: g(np.atleast_1d(lam))[i]  # noqa: E731
+        c, b, d = _fit(gi, lam_max, lo, float(np.atleast_1d(target)[i]), norms, float(peak[i]))
+        coeffs.append(c)
+        bounds.append(b)
+        degs.append(d)
+    outs = _polynomial(op, a, coeffs, x, lam_max)
+    return np.stack(outs), np.stack(bounds), np.array(degs)
+
+
+def _warn(result: KernelResult, kernel: Kernel, accuracy: float, basis) -> None:
+    rel = np.atleast_1d(result.relative_bound)
+    rel_t = rel.reshape(rel.shape[0], -1).max(axis=1) if rel.ndim > 1 else rel
+    bad = np.flatnonzero(rel_t > accuracy)
+    if not bad.size:
+        return
+    t = kernel.scales[bad[0]] if kernel.scales is not None else float("nan")
+    if basis is not None and basis.operator is None:
+        remedy = ("compute the basis with mhw.eigenbasis(mesh, k), which keeps the operator, "
+                  "so that the rest is applied without eigenpairs (method='hybrid')")
+    elif basis is not None and "spectral" in result.method:
+        remedy = ("use method='auto', which adds what the basis leaves out eigen-free, or more "
+                  "pairs (mhw.required_k gives K for a t and an accuracy)")
+    elif basis is not None:
+        remedy = ("the eigen-solver's round-off sets this floor (the result is that small); "
+                  "use a smaller t or a dense basis")
+    else:
+        remedy = "a higher polynomial degree was not enough; use an eigenbasis"
+    warn(f"{kernel.name}: at t={t:.4g} the result is accurate only to {rel_t[bad].max():.2g} of "
+         f"its size (a proven bound; asked: {accuracy:g}); {remedy}", MhwWarning)
