@@ -1,9 +1,9 @@
-"""Eigen-free heat and Mexican hat at small t (Chebyshev, mhw.chebyshev) on a large mesh.
+"""Eigen-free heat and Mexican hat at small t (Chebyshev, mhw.apply_kernel on the operator) on a large mesh.
 
     python benchmarks/bench_eigenfree.py [--mesh nefertiti.obj]
 
 For small t a truncated basis is inaccurate (Fig. 5) and needs the whole eigen-solve
-first. Printed per t: the polynomial degree, the time of mhw.chebyshev.apply_kernel
+first. Printed per t: the polynomial degree, the time of mhw.apply_kernel(operator, f, kernel)
 on the coordinates, its M-norm error bound relative to ‖f‖_M, and, side by side, the
 time of the K = 300 eigen-solve it avoids together with that basis' own truncation
 bound at the same t (relative to sup|g|·‖f‖_M).
@@ -19,7 +19,6 @@ from pathlib import Path
 import numpy as np
 
 import mhw
-from mhw import chebyshev
 
 
 def main() -> None:
@@ -40,11 +39,11 @@ def main() -> None:
         for tt in (0.5, 2.0, 8.0):
             kernel = make(tt)
             t = time.perf_counter()
-            res = chebyshev.apply_kernel(op, kernel, f, tol=1e-8)
+            res = mhw.apply_kernel(op, f, kernel, method="chebyshev", accuracy=1e-8)
             dt = time.perf_counter() - t
             peak = float(kernel.sup(0.0))
             trunc = np.max(mhw.truncation_bound(basis, kernel, f)) / (peak * fnorm)
-            rel = res.error_bound.max() / (peak * fnorm)
+            rel = res.bound.max() / (peak * fnorm)
             print(f"{name:<14}{tt:>6g}{int(res.degree):>8d}{dt:>9.3f}{rel:>11.1e}   {trunc:.1e}")
 
 

@@ -18,12 +18,14 @@ from mhw.errors import (
     CacheError,
     CacheWarning,
     InputError,
+    InputTypeError,
     MeshError,
     MeshIOError,
     MeshWarning,
     MhwError,
     MhwWarning,
     OperatorError,
+    OutputExistsError,
     SolverError,
 )
 from mhw.features import Features, detect_features, repeatability
@@ -81,6 +83,8 @@ __all__ = [
     "apply_kernel",
     "Features",
     "InputError",
+    "InputTypeError",
+    "OutputExistsError",
     "band_magnitudes",
     "decompose",
     "detect_features",

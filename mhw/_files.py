@@ -12,6 +12,8 @@ import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
+from mhw.errors import OutputExistsError
+
 
 def _final_mode(target: Path) -> int:
     """The mode of the file being replaced, else 0666 less the umask."""
@@ -33,7 +35,7 @@ def atomic_path(path: str | os.PathLike, *, overwrite: bool = True) -> Iterator[
     """
     target = Path(path)
     if not overwrite and target.exists():
-        raise FileExistsError(f"{target} exists; pass overwrite=True to replace it")
+        raise OutputExistsError(f"{target} exists; pass overwrite=True to replace it")
     folder = target.parent if str(target.parent) else Path(".")
     fd, tmp_name = tempfile.mkstemp(
         prefix=f".{target.stem}.", suffix=f".tmp{target.suffix}", dir=folder

@@ -39,15 +39,19 @@ import numpy as np
 from numpy.polynomial import chebyshev as npcheb
 
 from mhw.eigen import Eigenbasis, mass_norm
-from mhw.errors import InputError, MhwWarning, warn
+from mhw.errors import InputError, InputTypeError, MhwWarning, warn
 from mhw.kernels import Kernel
 from mhw.operator import LaplaceBeltrami, one_norm
 
-__all__ = ["KernelResult", "apply_kernel", "solver_floor", "METHODS", "ACCURACY"]
+__all__ = ["KernelResult", "DiagonalResult", "apply_kernel", "kernel_diagonal_bounded", "solver_floor",
+           "METHODS", "ACCURACY"]
 
 METHODS = ("auto", "spectral", "hybrid", "chebyshev", "spatial")
 #: Default relative accuracy of every result mhw returns.
 ACCURACY = 1e-3
+#: ``auto`` starts a hybrid only when n × its natural degree (:func:`natural_degree`) is below
+#: this: at large t with few pairs the cure is more pairs, not a polynomial of degree 1000.
+HYBRID_BUDGET = 2e7
 #: Polynomial degrees tried, smallest first.
 DEGREES = (4, 8, 12, 16, 24, 32, 48, 64, 96, 128, 192, 256, 384, 512, 768, 1024, 1536, 2048)
 #: Floating-point allowance of a polynomial recurrence, relative to sup|g|·‖f‖_M per degree.
@@ -92,23 +96,53 @@ class KernelResult:
 
 
 def solver_floor(basis: Eigenbasis) -> float:
-    """How exact the pairs are: the larger of the M-orthogonality error and the backward error.
+    """How M-orthonormal the pairs are: ‖ΦᵀMΦ − I‖_max · √K (kept in ``basis.meta``)."""
+    if "floor" not in basis.meta:
+        phi = np.asarray(basis.vectors, dtype=np.float64)
+        gram = phi.T @ (basis.mass[:, None] * phi)
+        gram[np.diag_indices_from(gram)] -= 1.0
+        basis.meta["floor"] = max(float(np.abs(gram).max()), EPS) * math.sqrt(basis.k)
+    return float(basis.meta["floor"])
 
-    ``max(‖ΦᵀMΦ − I‖_max, max_i ‖A y_i − λ_i y_i‖/‖A‖₁)`` times √K (a product with Φ
-    sums K such errors), computed once per basis and kept in ``basis.meta["floor"]``.
-    With no operator the backward error is not known and only orthogonality counts.
+
+def vector_errors(basis: Eigenbasis) -> np.ndarray:
+    """A bound of each eigenvector's error angle: its residual over its gap (Davis–Kahan), (K,).
+
+    ``sin θ_i ≤ ‖A y_i − λ_i y_i‖ / gap_i``, with the gap to the nearest eigenvalue of another
+    cluster (vectors inside a cluster of equal eigenvalues may mix: every kernel is equal on
+    them). The last pair's gap is taken to the one below it. Without the operator the
+    residuals are not known and the orthogonality error stands in for them.
     """
-    if "floor" in basis.meta:
-        return float(basis.meta["floor"])
-    phi = np.asarray(basis.vectors, dtype=np.float64)
-    gram = phi.T @ (basis.mass[:, None] * phi)
-    gram[np.diag_indices_from(gram)] -= 1.0
-    err = float(np.abs(gram).max())
+    if "vector_errors" in basis.meta:
+        return basis.meta["vector_errors"]
+    lam = np.asarray(basis.values, dtype=np.float64)
     if basis.operator is not None:
-        err = max(err, float(basis.residuals(basis.operator).max()))
-    floor = max(err, EPS) * math.sqrt(basis.k)
-    basis.meta["floor"] = floor
-    return floor
+        a_norm = one_norm(basis.operator.symmetric())
+        res = basis.residuals(basis.operator) * a_norm  # absolute residuals
+    else:
+        a_norm = max(float(lam[-1]), 1e-300)
+        res = np.full(lam.size, solver_floor(basis) * a_norm)
+    cluster = 1e-9 * a_norm + 10 * res.max()
+    gaps = np.full(lam.size, np.inf)
+    for i in range(lam.size):
+        d = np.abs(lam - lam[i])
+        d = d[d > cluster]
+        if d.size:
+            gaps[i] = d.min()
+    err = np.minimum(1.0, res / np.maximum(gaps, 1e-300))
+    zero = lam <= 1e-9 * a_norm
+    err[zero] = 0.0  # the constants are exact (set so by the solver)
+    res = np.where(zero, 0.0, res)
+    basis.meta["vector_errors"] = (err, res)
+    return err, res
+
+
+def _lipschitz(kernel: Kernel, lo: float, hi: float) -> np.ndarray:
+    """sup |g'(λ)| over [lo, hi] per scale (finite differences on a fine grid, with a margin)."""
+    lam = _grid(lo, hi)
+    g = np.atleast_2d(kernel(lam))
+    slope = np.abs(np.diff(g, axis=1)) / np.diff(lam)[None, :]
+    return slope.max(axis=1) * 1.1
 
 
 def _constants(basis: Eigenbasis | None, op: LaplaceBeltrami | None, f: np.ndarray) -> np.ndarray:
@@ -175,11 +209,24 @@ def _combine(sups: np.ndarray, norms: np.ndarray) -> np.ndarray:
     return np.nan_to_num(prod, nan=np.inf).min(axis=0)
 
 
-def _fit(kernel_i, lam_max: float, lo: float, target: float, norms: np.ndarray, peak: float):
+def natural_degree(t: float | None, lam_max: float) -> int:
+    """About the degree a Chebyshev interpolant of λ^p e^{−λt} on [0, λ_max] needs: 2√(t λ_max) + 16.
+
+    Below it the error hardly falls with the degree, so a fit is not judged stagnant there.
+    """
+    if t is None or not np.isfinite(t) or t <= 0:
+        return 512
+    return int(2 * math.sqrt(t * lam_max) + 16)
+
+
+def _fit(kernel_i, lam_max: float, lo: float, target: float, norms: np.ndarray, peak: float,
+         natural: int = 512):
     """The Chebyshev interpolant of one scale's g on [0, λ_max] of the lowest degree whose
-    tail bound (see the module doc) meets ``target``: (coefficients, bound per channel, degree)."""
+    tail bound (see the module doc) meets ``target``: (coefficients, bound per channel, degree).
+    Past ``natural`` (see :func:`natural_degree`) a degree that does not halve the bound ends
+    the search: round-off, or a target no degree reaches."""
     last = None
-    for d in DEGREES:
+    for d in (d for d in DEGREES if d <= max(4 * natural, DEGREES[0])):
         c = npcheb.chebinterpolate(lambda x: kernel_i(lam_max * (x + 1) / 2), d)
         p = lambda lam, c=c: npcheb.chebval(2 * lam / lam_max - 1, c)  # noqa: E731
         # the grid misses p's wiggles between its points by at most the coefficients of
@@ -190,6 +237,13 @@ def _fit(kernel_i, lam_max: float, lo: float, target: float, norms: np.ndarray, 
         sups = sups + tail
         rounding = 4 * d * EPS * peak
         bound = _combine(sups, norms)[0] + rounding * norms[0]
+        if last is not None and d > natural and np.max(bound) > 0.5 * np.max(last[1]):
+            # stagnating (round-off, or a target below what any degree reaches): keep the
+            # lower degree unless this one is better
+            if np.max(bound) >= np.max(last[1]):
+                break
+            last = (c, bound, d)
+            break
         last = (c, bound, d)
         if np.max(bound) <= target:
             break
@@ -275,10 +329,11 @@ def apply_kernel(basis, f, kernel: Kernel, *, method: str = "auto", accuracy: fl
     if method not in METHODS:
         raise InputError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
     if not isinstance(kernel, Kernel):
-        raise InputError(f"expected an mhw kernel (mhw.heat(t), mhw.mexican_hat(t), ...), got "
+        raise InputTypeError(f"expected an mhw kernel (mhw.heat(t), mhw.mexican_hat(t), ...), got "
                          f"{type(kernel).__name__}")
     if not (0 < accuracy < 1):
         raise InputError(f"accuracy must be in (0, 1), got {accuracy}")
+    asked = method
     if isinstance(basis, LaplaceBeltrami):
         op, basis = basis, None
         if method == "auto":
@@ -292,7 +347,7 @@ def apply_kernel(basis, f, kernel: Kernel, *, method: str = "auto", accuracy: fl
             raise InputError(f"method={method!r} needs the basis' operator; compute the basis "
                              "with mhw.eigenbasis(mesh, k), which keeps it")
     else:
-        raise InputError(f"expected an mhw.Eigenbasis or LaplaceBeltrami, got {type(basis).__name__}")
+        raise InputTypeError(f"expected an mhw.Eigenbasis or LaplaceBeltrami, got {type(basis).__name__}")
     n = basis.n if basis is not None else op.n
     f = np.asarray(f, dtype=np.float64)
     if f.ndim not in (1, 2) or f.shape[0] != n:
@@ -312,12 +367,18 @@ def apply_kernel(basis, f, kernel: Kernel, *, method: str = "auto", accuracy: fl
     bound = np.multiply.outer(4 * EPS * np.abs(g0), const_norm)  # (T[, c])
     methods = [method] * n_scales
     degrees = np.zeros(n_scales, dtype=int)
+    floor_limited = np.zeros(n_scales, dtype=bool)
     lam_max = a = None
     if op is not None:
         lam_max, a = _lambda_max(op)
 
     if basis is None or method == "chebyshev":
         out, bnd, degs = _chebyshev(op, a, lam_max, kernel, fc, 0.0, fc_norm, peak, accuracy)
+        size = mass_norm_t(op.mass, out).reshape(n_scales, -1).min(axis=1)
+        short = bnd.reshape(n_scales, -1).max(axis=1) > accuracy * size
+        if short.any():  # aim again, now at the size of the result itself
+            out, bnd, degs = _chebyshev(op, a, lam_max, kernel, fc, 0.0, fc_norm, peak, accuracy,
+                                        target=0.5 * accuracy * np.maximum(size, 1e-300))
         values = values + out
         bound = bound + bnd
         degrees[:] = degs
@@ -331,11 +392,19 @@ def apply_kernel(basis, f, kernel: Kernel, *, method: str = "auto", accuracy: fl
         r = fc - basis.inverse(f_hat)
         r = r - basis.project(r)  # once more: the low band of r down to round-off
         lam_k = float(basis.values[-1])
-        # f_c has no constant part, so round-off in the pairs reaches it through λ ≥ λ_1 only
+        # f_c has no constant part, so round-off in the pairs reaches it through λ ≥ λ_1 only:
+        # each pair's error angle, weighted by the kernel there (twice: in Φ and in Φᵀ), and
+        # the orthogonality of the whole basis
         n_zero = int(np.count_nonzero(basis.values <= 1e-9 * max(lam_k, 1e-300)))
         lam_1 = float(basis.values[min(n_zero, basis.k - 1)])
         sup_nonzero = np.atleast_1d(np.asarray(kernel.sup(lam_1), dtype=np.float64))
-        floor = solver_floor(basis) * np.multiply.outer(sup_nonzero, fc_norm)  # (T[, c])
+        # a pair mixed with another by an angle θ ≤ res/gap changes g(L) f by at most
+        # |g(λ_i) − g(λ_j)| θ ≤ min(|g(λ_i)| θ, sup|g'| res): the smaller of the two per pair
+        angles, res_abs = vector_errors(basis)
+        slope = _lipschitz(kernel, lam_1, lam_max if lam_max is not None else 2 * lam_k)
+        weighted = 2.0 * np.minimum(np.abs(gk) * angles[None, :],
+                                    slope[:, None] * res_abs[None, :]).sum(axis=1)  # (T,)
+        floor = np.multiply.outer(weighted + solver_floor(basis) * sup_nonzero, fc_norm)  # (T[, c])
         if basis.k >= basis.n:  # complete: nothing is left out
             tail = np.zeros_like(floor)
         elif op is None:
@@ -346,6 +415,7 @@ def apply_kernel(basis, f, kernel: Kernel, *, method: str = "auto", accuracy: fl
             tail = _combine(_tail_sups(kernel, lam_k, lam_max), norms)
         values = values + low
         spectral_bound = tail + floor
+        floor_limited = (floor >= tail).reshape(n_scales, -1).all(axis=1)
         ref = mass_norm_t(basis.mass, low)
         scale = np.multiply.outer(peak, fc_norm)  # sup|g|·‖f_c‖: for a result that is 0
         target = accuracy * np.where(ref > 0, ref, scale)
@@ -356,6 +426,10 @@ def apply_kernel(basis, f, kernel: Kernel, *, method: str = "auto", accuracy: fl
             # the hybrid helps where what the basis leaves out is too large, not the floor
             too_big = tail > np.maximum(0.5 * target, floor)
             need = too_big.reshape(n_scales, -1).any(axis=1)
+            scales = kernel.scales if kernel.scales is not None else [None] * n_scales
+            affordable = np.array([basis.n * natural_degree(s, lam_max) <= HYBRID_BUDGET
+                                   for s in scales])
+            need &= affordable
         if need.any():
             idx = np.flatnonzero(need)
             sub = kernel[idx] if kernel.scales is not None and not kernel.single else kernel
@@ -374,7 +448,7 @@ def apply_kernel(basis, f, kernel: Kernel, *, method: str = "auto", accuracy: fl
     reference = mass_norm_t(basis.mass if basis is not None else op.mass, values - g0[expand] * const[None])
     result = KernelResult(values, bound, reference, tuple(methods), degrees)
     if warn_if_inaccurate:
-        _warn(result, kernel, accuracy, basis)
+        _warn(result, kernel, accuracy, basis, asked, floor_limited)
     if kernel.single:
         return KernelResult(values[0], bound[0], reference[0], tuple(methods), degrees[0])
     return result
@@ -414,9 +488,11 @@ def _chebyshev(op, a, lam_max, kernel, x, lo, fc_norm, peak, accuracy, norms=Non
     if target is None:
         target = accuracy * peak * np.max(fc_norm) * 0.5
     coeffs, bounds, degs = [], [], []
+    scales = kernel.scales if kernel.scales is not None else [None] * n_scales
     for i in range(n_scales):
         gi = lambda lam, i=i: g(np.atleast_1d(lam))[i]  # noqa: E731
-        c, b, d = _fit(gi, lam_max, lo, float(np.atleast_1d(target)[i]), norms, float(peak[i]))
+        c, b, d = _fit(gi, lam_max, lo, float(np.atleast_1d(target)[i]), norms, float(peak[i]),
+                       natural_degree(scales[i], lam_max))
         coeffs.append(c)
         bounds.append(b)
         degs.append(d)
@@ -424,23 +500,171 @@ def _chebyshev(op, a, lam_max, kernel, x, lo, fc_norm, peak, accuracy, norms=Non
     return np.stack(outs), np.stack(bounds), np.array(degs)
 
 
-def _warn(result: KernelResult, kernel: Kernel, accuracy: float, basis) -> None:
+def _warn(result: KernelResult, kernel: Kernel, accuracy: float, basis, asked: str,
+          floor_limited: np.ndarray) -> None:
     rel = np.atleast_1d(result.relative_bound)
     rel_t = rel.reshape(rel.shape[0], -1).max(axis=1) if rel.ndim > 1 else rel
     bad = np.flatnonzero(rel_t > accuracy)
     if not bad.size:
         return
-    t = kernel.scales[bad[0]] if kernel.scales is not None else float("nan")
-    if basis is not None and basis.operator is None:
+    i = int(bad[np.argmax(rel_t[bad])])
+    t = kernel.scales[i] if kernel.scales is not None else float("nan")
+    how = result.method[i]
+    if basis is None:
+        remedy = "the polynomial degree it would take is beyond the search; use an eigenbasis"
+    elif basis.operator is None:
         remedy = ("compute the basis with mhw.eigenbasis(mesh, k), which keeps the operator, "
-                  "so that the rest is applied without eigenpairs (method='hybrid')")
-    elif basis is not None and "spectral" in result.method:
+                  "so that the rest is applied without eigenpairs (method='auto')")
+    elif how == "spectral" and asked == "spectral":
         remedy = ("use method='auto', which adds what the basis leaves out eigen-free, or more "
                   "pairs (mhw.required_k gives K for a t and an accuracy)")
-    elif basis is not None:
-        remedy = ("the eigen-solver's round-off sets this floor (the result is that small); "
-                  "use a smaller t or a dense basis")
+    elif how == "spectral" and floor_limited[i]:
+        remedy = ("the eigen-solver's round-off sets this floor (the result is that small); a "
+                  "smaller t or a dense basis gives more")
+    elif how == "spectral":
+        remedy = ("adding the rest eigen-free would take a polynomial of too high a degree at this "
+                  "t; more pairs reach it (mhw.required_k gives K for a t and an accuracy)")
     else:
-        remedy = "a higher polynomial degree was not enough; use an eigenbasis"
+        remedy = (f"the eigen-free part stopped at degree {int(np.atleast_1d(result.degree)[i])}; "
+                  "more pairs (mhw.required_k gives K for a t and an accuracy) reach it")
     warn(f"{kernel.name}: at t={t:.4g} the result is accurate only to {rel_t[bad].max():.2g} of "
          f"its size (a proven bound; asked: {accuracy:g}); {remedy}", MhwWarning)
+
+
+# -- the diagonal θ(x, x) (Fig. 4, the signatures) ------------------------------------
+
+#: The eigen-free diagonal costs n · degree sparse products of a column; above this many
+#: column products it is not attempted (the warning then names the K needed).
+DIAGONAL_BUDGET = 2e5
+
+
+@dataclass(frozen=True)
+class DiagonalResult:
+    """θ(x, x) = Σ_k g(λ_k) φ_k(x)² with a per-vertex bound.
+
+    ``values`` and ``bound``: (n,) or (T, n), in the basis' (normalized) units; ``method``
+    per scale ("spectral" or "chebyshev"), ``degree`` per scale.
+    """
+
+    values: np.ndarray
+    bound: np.ndarray
+    method: tuple
+    degree: np.ndarray
+
+    @property
+    def relative_bound(self) -> np.ndarray:
+        """max_x bound / max_x |θ(x, x)| per scale: (T,) or ()."""
+        v = np.atleast_2d(self.values)
+        b = np.atleast_2d(self.bound)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            rel = b.max(axis=1) / np.abs(v).max(axis=1)
+        rel = np.nan_to_num(rel, nan=0.0)
+        return rel if np.ndim(self.values) == 2 else rel[0]
+
+
+def kernel_diagonal_bounded(basis, kernel: Kernel, *, method: str = "auto", accuracy: float = ACCURACY,
+                            warn_if_inaccurate: bool = True) -> DiagonalResult:
+    """θ(x, x) for every vertex with a proven bound per vertex (Fig. 4; Theorem 5 for the diagonal).
+
+    ``"spectral"``: Σ_{k<K} g(λ_k) φ_k(x)²; what the pairs left out add at x is at most
+    ``sup_{λ ≥ λ_K} |g| · (1/m_x − Σ_{k<K} φ_k(x)²)``, because Σ over all pairs of φ_k(x)²
+    is 1/m_x. ``"chebyshev"``: eigen-free, θ(x, x) = g(A)_xx / m_x with A the symmetric
+    form, and p(A)_xx computed exactly column by column (local Chebyshev columns); the
+    error is at most ``sup_{[0, λ_max]} |g − p| / m_x``. ``"auto"``: spectral where it meets
+    ``accuracy`` (relative to max_x |θ(x, x)|), Chebyshev where it does not and costs less
+    than :data:`DIAGONAL_BUDGET`; otherwise spectral with a warning that quotes the bound
+    and the K that would meet the accuracy (:func:`mhw.required_k`).
+    """
+    if method not in ("auto", "spectral", "chebyshev"):
+        raise InputError(f"unknown method {method!r}; use 'auto', 'spectral' or 'chebyshev'")
+    if not isinstance(basis, Eigenbasis):
+        raise InputTypeError(f"expected an mhw.Eigenbasis, got {type(basis).__name__}")
+    op = basis.operator
+    g = np.atleast_2d(kernel(basis.values))  # (T, K)
+    n_scales = g.shape[0]
+    phi2 = np.asarray(basis.vectors, dtype=np.float64) ** 2  # (n, K)
+    values = g @ phi2.T  # (T, n)
+    lam_k = float(basis.values[-1])
+    left = np.maximum(1.0 / basis.mass - phi2.sum(axis=1), 0.0)  # Σ_{k ≥ K} φ_k(x)²
+    if basis.k >= basis.n:
+        left[:] = 0.0
+    peak = np.atleast_1d(np.asarray(kernel.sup(0.0), dtype=np.float64))
+    tail_sup = np.atleast_1d(np.asarray(kernel.sup(lam_k), dtype=np.float64))
+    floor = solver_floor(basis) * peak[:, None] / basis.mass[None, :]
+    bound = tail_sup[:, None] * left[None, :] + floor
+    methods = ["spectral"] * n_scales
+    degrees = np.zeros(n_scales, dtype=int)
+    scale = np.abs(values).max(axis=1)
+    need = np.zeros(n_scales, dtype=bool)
+    if method == "chebyshev" or (method == "auto" and op is not None):
+        need = (bound.max(axis=1) > accuracy * scale) if method == "auto" else np.ones(n_scales, bool)
+    if need.any():
+        if op is None:
+            raise InputError("method='chebyshev' needs the basis' operator (mhw.eigenbasis keeps it)")
+        lam_max, a = _lambda_max(op)
+        for i in np.flatnonzero(need):
+            gi = lambda lam, i=i: np.atleast_2d(kernel(np.atleast_1d(lam)))[i]  # noqa: E731
+            target = 0.5 * accuracy * scale[i] * float(basis.mass.min())
+            c, err, d = _fit_sup(gi, lam_max, target, float(peak[i]))
+            if method == "auto" and basis.n * d > DIAGONAL_BUDGET:
+                continue
+            values[i] = _polynomial_diagonal(a, c, lam_max) / basis.mass
+            bound[i] = err / basis.mass
+            methods[i], degrees[i] = "chebyshev", d
+    result = DiagonalResult(values, bound, tuple(methods), degrees)
+    if warn_if_inaccurate:
+        rel = np.atleast_1d(result.relative_bound)
+        bad = np.flatnonzero(rel > accuracy)
+        if bad.size:
+            t = kernel.scales[bad[0]] if kernel.scales is not None else float("nan")
+            need_k = _k_needed(basis, kernel, bad[0], accuracy)
+            warn(f"{kernel.name}: θ(x, x) at t={t:.4g} is accurate only to {rel[bad].max():.2g} of "
+                 f"its largest value (a proven bound; asked: {accuracy:g}); about K={need_k} pairs "
+                 "would meet it", MhwWarning)
+    if kernel.single:
+        return DiagonalResult(values[0], bound[0], tuple(methods), degrees[0])
+    return result
+
+
+def _k_needed(basis: Eigenbasis, kernel: Kernel, i: int, accuracy: float) -> str:
+    """The K whose tail sup is below ``accuracy`` times the peak, by an inertia count."""
+    if basis.operator is None or kernel.scales is None:
+        return "more"
+    from mhw.transforms import required_k
+
+    t = float(kernel.scales[i])
+    order = 0 if kernel.name.startswith("heat") else (2 if "biharmonic" in kernel.name else 1)
+    try:
+        return str(required_k(basis.operator, t, accuracy, order=order))
+    except Exception:  # the count needs a factorization; never fail the warning itself
+        return "more"
+
+
+def _fit_sup(gi, lam_max: float, target: float, peak: float):
+    """The lowest-degree Chebyshev interpolant of g on [0, λ_max] with sup |g − p| ≤ target."""
+    lam = _grid(0.0, lam_max)
+    exact = gi(lam)
+    last = None
+    for d in DEGREES:
+        c = npcheb.chebinterpolate(lambda x: gi(lam_max * (x + 1) / 2), d)
+        more = npcheb.chebinterpolate(lambda x: gi(lam_max * (x + 1) / 2), 2 * d + 2)
+        err = float(np.abs(npcheb.chebval(2 * lam / lam_max - 1, c) - exact).max()) * GRID_MARGIN
+        err += float(np.abs(more[d + 1:]).sum()) + 4 * d * EPS * peak
+        last = (c, err, d)
+        if err <= target:
+            break
+    return last
+
+
+def _polynomial_diagonal(a, c: np.ndarray, lam_max: float, block: int = 256) -> np.ndarray:
+    """diag p(A), exactly, by applying p(A) to blocks of unit columns (local Chebyshev columns)."""
+    import scipy.sparse as sp
+
+    n = a.shape[0]
+    out = np.empty(n)
+    for start in range(0, n, block):
+        idx = np.arange(start, min(n, start + block))
+        e = sp.csr_matrix((np.ones(idx.size), (idx, np.arange(idx.size))), shape=(n, idx.size)).toarray()
+        col = _recurrence(a, [c], e, lam_max)[0]
+        out[idx] = col[idx, np.arange(idx.size)]
+    return out

@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from mhw._files import atomic_path
-from mhw.errors import CacheError, CacheWarning, InputError, warn
+from mhw.errors import CacheError, CacheWarning, InputTypeError, warn
 
 __all__ = ["SpectralCache", "CacheEntry", "default_cache_dir", "resolve_cache", "FORMAT_VERSION"]
 
@@ -287,4 +287,4 @@ def resolve_cache(cache) -> SpectralCache | None:
         return cache
     if isinstance(cache, (str, os.PathLike)):
         return SpectralCache(cache)
-    raise InputError(f"cache must be True, False, a folder path or a SpectralCache, got {cache!r}")
+    raise InputTypeError(f"cache must be True, False, a folder path or a SpectralCache, got {cache!r}")

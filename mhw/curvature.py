@@ -9,10 +9,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from mhw.apply import ACCURACY
 from mhw.eigen import Eigenbasis
 from mhw.errors import MeshError
 from mhw.mesh import Mesh
-from mhw.transforms import WARN_TOL, check_mesh, cwt
+from mhw.transforms import _UNSET, check_mesh, cwt
 
 __all__ = ["mean_curvature", "vertex_normals"]
 
@@ -31,23 +32,25 @@ def vertex_normals(mesh: Mesh) -> np.ndarray:
     return n
 
 
-def mean_curvature(basis: Eigenbasis, mesh: Mesh, t, *, signed: bool = True,
-                   warn_tol: float | None = WARN_TOL) -> np.ndarray:
+def mean_curvature(basis: Eigenbasis, mesh: Mesh, t, *, signed: bool = True, method: str = "auto",
+                   accuracy: float = ACCURACY, warn_tol=_UNSET) -> np.ndarray:
     """Mean curvature H from the MHW transform of the coordinates at scale(s) ``t``.
 
     H(x, t) = ±‖W_v(x, t)‖ / 2 in physical units (1/length of the mesh's
     coordinates), whatever the normalization of the basis; the sign is that of
     W_v · n for libigl's area-weighted vertex normals (positive on a sphere
-    with outward normals). As t → 0⁺ this tends to H (a smaller t needs more
-    eigenpairs: see :func:`mhw.required_k`). For a polyline the result is the
-    unsigned curvature κ = ‖W_v‖.
+    with outward normals). As t → 0⁺ this tends to H; at small t what the basis
+    leaves out is added eigen-free (``method="auto"``, see :func:`mhw.apply_kernel`),
+    so a K = 300 basis gives the curvature of the complete basis, not a smoothed one.
+    For a polyline the result is the unsigned curvature κ = ‖W_v‖.
 
     ``t`` (normalized units when the basis is normalized) is a number — result
     (n,) — or a sequence of T scales — result (T, n).
     """
     check_mesh(basis, mesh)
     ts = np.atleast_1d(np.asarray(t, dtype=np.float64))
-    w = cwt(basis, mesh.vertices, ts, warn_tol=warn_tol).coefficients  # (T, n, 3)
+    w = cwt(basis, mesh.vertices, ts, method=method, accuracy=accuracy,
+            warn_tol=warn_tol).coefficients  # (T, n, 3)
     unit2 = basis.length_unit**2  # normalized λ = λ_phys · L²
     norm = np.linalg.norm(w, axis=2) / unit2
     if mesh.dim == 2:

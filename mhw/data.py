@@ -12,7 +12,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from mhw import shapes
-from mhw.errors import MeshIOError
+from mhw.errors import InputError, MeshIOError
 from mhw.io import load_mesh, save_mesh
 from mhw.mesh import Mesh
 
@@ -41,7 +41,7 @@ def data_dir() -> Path | None:
 def sample(name: str) -> Mesh:
     """A generated sample shape: read from ``data/`` when shipped, else generated (same mesh)."""
     if name not in SAMPLES:
-        raise KeyError(f"no sample {name!r}; samples are {', '.join(SAMPLES)}")
+        raise InputError(f"no sample {name!r}; samples are {', '.join(SAMPLES)}")
     file, make = SAMPLES[name]
     path = _SHIPPED / file
     return load_mesh(path) if path.is_file() else make()

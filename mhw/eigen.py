@@ -24,7 +24,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as sla
 from scipy.sparse.csgraph import connected_components
 
-from mhw.errors import InputError, MhwWarning, OperatorError, SolverError, warn
+from mhw.errors import InputError, InputTypeError, MhwWarning, SolverError, warn
 from mhw.mesh import Mesh
 from mhw.operator import LaplaceBeltrami, laplace_beltrami, one_norm, symmetric_form
 from mhw.slicing import (
@@ -143,9 +143,13 @@ class Eigenbasis:
         """A basis of the first ``k`` pairs (a new object; this one is unchanged)."""
         if not 1 <= k <= self.k:
             raise InputError(f"k must be in 1..{self.k}, got {k}")
+        meta = dict(self.meta)
+        if "vector_errors" in meta:  # the same pairs: their error angles and residuals carry over
+            angles, residuals = meta["vector_errors"]
+            meta["vector_errors"] = (angles[:k], residuals[:k])
         return Eigenbasis(
             self.values[:k], self.vectors[:, :k], self.mass, self.area_unit, self.dim,
-            self.key, dict(self.meta), self.operator,
+            self.key, meta, self.operator,
         )
 
     def residuals(self, operator: LaplaceBeltrami) -> np.ndarray:
@@ -472,7 +476,7 @@ def eigenbasis(
     elif isinstance(mesh_or_operator, LaplaceBeltrami):
         op = mesh_or_operator
     else:
-        raise OperatorError(
+        raise InputTypeError(
             f"eigenbasis expects an mhw.Mesh or mhw.LaplaceBeltrami, got "
             f"{type(mesh_or_operator).__name__}"
         )

@@ -9,6 +9,8 @@ from __future__ import annotations
 __all__ = [
     "MhwError",
     "InputError",
+    "InputTypeError",
+    "OutputExistsError",
     "MeshError",
     "MeshIOError",
     "OperatorError",
@@ -25,11 +27,22 @@ class MhwError(Exception):
     """Root of all errors raised by mhw."""
 
 
-class InputError(MhwError, ValueError, TypeError):
-    """An argument is not what the function takes (shape, type, range); the message says which.
+class InputError(MhwError, ValueError):
+    """An argument's value is not what the function takes (shape, range, NaN); the message says which.
 
-    It is also a ``ValueError`` and a ``TypeError``, so code that catches those keeps working.
+    A ``ValueError``: almost every bad argument is a bad value (an array of the wrong shape,
+    a negative scale). A wrong *type* is :class:`InputTypeError`, an ``InputError`` that is
+    also a ``TypeError``, as Python's own conventions have it; ``except mhw.InputError``
+    catches both.
     """
+
+
+class InputTypeError(InputError, TypeError):
+    """An argument is of the wrong type (a list where an mhw.Mesh is taken, ...)."""
+
+
+class OutputExistsError(MhwError, FileExistsError):
+    """The file to write exists and overwriting was not asked for."""
 
 
 class MeshError(MhwError, ValueError):

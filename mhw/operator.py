@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from mhw.errors import MeshWarning, OperatorError, warn
+from mhw.errors import InputTypeError, MeshWarning, OperatorError, warn
 from mhw.mesh import Mesh
 from mhw.repair import degenerate_faces, nonmanifold_edges
 
@@ -211,7 +211,7 @@ def laplace_beltrami(
     (True, 1.0)
     """
     if not isinstance(mesh, Mesh):
-        raise OperatorError(
+        raise InputTypeError(
             f"laplace_beltrami expects an mhw.Mesh, got {type(mesh).__name__}; "
             "wrap arrays with mhw.Mesh(vertices, faces)"
         )

@@ -14,7 +14,7 @@ import os
 import numpy as np
 
 from mhw.eigen import Eigenbasis, eigenbasis
-from mhw.errors import InputError, MhwWarning, warn
+from mhw.errors import InputError, InputTypeError, MhwWarning, warn
 from mhw.features import Features, default_feature_scales, detect_features
 from mhw.io import load_mesh
 from mhw.mesh import Mesh
@@ -40,7 +40,7 @@ def _as_mesh(mesh_or_path) -> Mesh:
         return mesh_or_path
     if isinstance(mesh_or_path, (str, os.PathLike)):
         return load_mesh(mesh_or_path)
-    raise InputError(f"expected an mhw.Mesh or a file path, got {type(mesh_or_path).__name__}")
+    raise InputTypeError(f"expected an mhw.Mesh or a file path, got {type(mesh_or_path).__name__}")
 
 
 def basis_for(mesh: Mesh, *, t_min: float | None = None, k: int | None = None,

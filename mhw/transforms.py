@@ -10,9 +10,13 @@ is ``(θ * f)(x) = Σ_y θ(x, y) m_y f(y)`` (Eq. 5).
 Truncation (Fig. 5, Theorem 5). With K eigenpairs a kernel g is applied exactly
 to the part of f inside the basis; the dropped pairs would have added
 ``Σ_{k≥K} g(λ_k) f̂(k) φ_k``, whose M-norm is at most
-``sup_{λ≥λ_K} |g(λ)| · ‖f − P_K f‖_M`` (Parseval). The transforms report this
-bound (``truncation_bound``) and warn when it exceeds ``warn_tol`` times
-``sup |g| · ‖f‖_M``.
+``sup_{λ≥λ_K} |g(λ)| · ‖f − P_K f‖_M`` (Parseval; :func:`truncation_bound`).
+Every transform here applies its kernels through :func:`mhw.apply_kernel`: by
+default (``method="auto"``) what the basis leaves out is added eigen-free where
+the basis alone would miss ``accuracy`` (1e-3 of the result), and every result
+carries a proven bound (``bound`` on the result objects, ``return_bound=True``
+for the array functions) that also covers the eigen-solver's round-off. A
+warning quotes the bound wherever it exceeds the accuracy.
 """
 
 from __future__ import annotations
@@ -22,9 +26,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from mhw.apply import ACCURACY, apply_kernel
+from mhw.apply import ACCURACY, apply_kernel, kernel_diagonal_bounded
 from mhw.eigen import Eigenbasis, mass_norm
-from mhw.errors import InputError, MeshError, MhwWarning, warn
+from mhw.errors import InputError, InputTypeError, MeshError, warn
 from mhw.kernels import Kernel, heat, mexican_hat
 
 __all__ = [
@@ -56,13 +60,13 @@ _UNSET = object()
 
 def _check_basis(basis) -> Eigenbasis:
     if not isinstance(basis, Eigenbasis):
-        raise InputError(f"expected an mhw.Eigenbasis, got {type(basis).__name__}")
+        raise InputTypeError(f"expected an mhw.Eigenbasis, got {type(basis).__name__}")
     return basis
 
 
 def _check_kernel(kernel) -> Kernel:
     if not isinstance(kernel, Kernel):
-        raise InputError(
+        raise InputTypeError(
             f"expected an mhw kernel (mhw.heat(t), mhw.mexican_hat(t), ...), got {type(kernel).__name__}"
         )
     return kernel
@@ -141,30 +145,6 @@ def _scale_bound(basis: Eigenbasis, kernel: Kernel, f: np.ndarray | None,
     return np.multiply.outer(tail, _outside_norm(basis, f, f_hat))
 
 
-def _warn_truncation(basis: Eigenbasis, kernel: Kernel, f: np.ndarray, warn_tol: float | None,
-                     f_hat: np.ndarray | None = None):
-    """Warn about scales where the truncation bound is large; return the bound (as
-    :func:`truncation_bound` shapes it)."""
-    bound = _scale_bound(basis, kernel, f, f_hat)
-    if warn_tol is not None and not _complete(basis):
-        peak = np.atleast_1d(np.asarray(kernel.sup(0.0), dtype=np.float64))
-        scale = np.multiply.outer(peak, _mnorm(basis, f))
-        with np.errstate(divide="ignore", invalid="ignore"):
-            rel = np.where(scale > 0, bound / scale, 0.0)
-        rel_t = rel.reshape(rel.shape[0], -1).max(axis=1)  # worst channel per scale
-        bad = np.flatnonzero(rel_t > warn_tol)
-        if bad.size:
-            t = kernel.scales[bad[0]] if kernel.scales is not None else float("nan")
-            warn(
-                f"{kernel.name}: at t={t:.4g} the {basis.n - basis.k} eigenpairs left out of "
-                f"the K={basis.k} basis may change the result by up to {rel_t[bad].max():.2g} "
-                "of its scale; use larger t or more pairs (mhw.required_k gives K for a t and "
-                "a tolerance)",
-                MhwWarning,
-            )
-    return bound[0] if kernel.single else bound
-
-
 # -- bivariate kernels in space (Eq. 6) -----------------------------------------
 
 
@@ -194,12 +174,19 @@ def kernel_rows(basis: Eigenbasis, kernel: Kernel, centers, *, method: str = "au
     return out
 
 
-def kernel_diagonal(basis: Eigenbasis, kernel: Kernel) -> np.ndarray:
-    """θ(x, x) = Σ_k g(λ_k) φ_k(x)² for every vertex (Fig. 4): (n,) or (T, n)."""
+def kernel_diagonal(basis: Eigenbasis, kernel: Kernel, *, method: str = "auto",
+                    accuracy: float = ACCURACY, return_bound: bool = False, warn_tol=_UNSET):
+    """θ(x, x) = Σ_k g(λ_k) φ_k(x)² for every vertex (Fig. 4): (n,) or (T, n).
+
+    In the basis' units (normalized when the basis is). Where the K pairs cannot give it
+    to ``accuracy``, the diagonal is computed eigen-free, or a warning quotes the bound and
+    the K needed: see :func:`mhw.apply.kernel_diagonal_bounded`. With ``return_bound=True``
+    returns ``(values, bound)``, the bound per vertex.
+    """
     basis, kernel = _check_basis(basis), _check_kernel(kernel)
-    g = kernel(basis.values)
-    sq = np.asarray(basis.vectors, dtype=np.float64) ** 2  # (n, k)
-    return sq @ g if g.ndim == 1 else g @ sq.T
+    opts = _apply_options(method, accuracy, warn_tol)
+    res = kernel_diagonal_bounded(basis, kernel, **opts)
+    return (res.values, res.bound) if return_bound else res.values
 
 
 def kernel_matrix(basis: Eigenbasis, kernel: Kernel) -> np.ndarray:
@@ -248,17 +235,6 @@ def _apply_options(method: str, accuracy: float, warn_tol) -> dict:
         else:
             opts["accuracy"] = float(warn_tol)
     return opts
-
-
-def _synthesize(basis: Eigenbasis, g: np.ndarray, f_hat: np.ndarray) -> np.ndarray:
-    """Φ (g_t ⊙ f̂) for all T scales in one matrix product: (T, n[, c])."""
-    t, k = g.shape
-    if f_hat.ndim == 1:
-        return (g * f_hat[None, :]) @ basis.vectors.T
-    c = f_hat.shape[1]
-    coeff = g[:, :, None] * f_hat[None, :, :]  # (T, k, c)
-    out = basis.vectors @ coeff.transpose(1, 0, 2).reshape(k, t * c)  # (n, T*c)
-    return out.reshape(basis.n, t, c).transpose(1, 0, 2)
 
 
 # -- truncation control ----------------------------------------------------------
@@ -318,11 +294,11 @@ def truncation_curve(basis: Eigenbasis, kernel: Kernel, fractions) -> np.ndarray
     (len(fractions),) for a single-scale kernel, (T, len(fractions)) else.
     """
     basis, kernel = _check_basis(basis), _check_kernel(kernel)
-    ref = kernel_diagonal(basis, kernel)
+    ref = kernel_diagonal(basis, kernel, method="spectral", warn_tol=None)
     errs = []
     for q in np.atleast_1d(fractions):
         kq = max(1, min(basis.k, int(math.ceil(float(q) * basis.k - 1e-9))))
-        d = kernel_diagonal(basis.truncate(kq), kernel)
+        d = kernel_diagonal(basis.truncate(kq), kernel, method="spectral", warn_tol=None)
         errs.append(np.abs(d - ref).max(axis=-1) / np.abs(ref).max(axis=-1))
     return np.stack(errs, axis=-1)
 
@@ -407,7 +383,8 @@ def icwt_error(scales, values) -> np.ndarray:
 
     The inverse CWT (Eq. 20) by quadrature multiplies the k-th Fourier
     coefficient by c(λ_k) = Σ_i w_i λ_k e^{−λ_k t_i} instead of 1 (λ_k > 0),
-    so ‖icwt − (f − R)‖_M ≤ max_k |c(λ_k) − 1| · ‖f − R‖_M on the basis.
+    so ‖icwt − (P_K f − R)‖_M ≤ max_k |c(λ_k) − 1| · ‖P_K f − R‖_M: on the span of
+    the basis only; what lies outside it (f − P_K f) this does not bound.
     """
     ts = np.sort(np.asarray(scales, dtype=np.float64))
     lam = np.asarray(values, dtype=np.float64)
@@ -419,9 +396,12 @@ def icwt_error(scales, values) -> np.ndarray:
 def icwt(result: CWTResult) -> np.ndarray:
     """Inverse CWT (Eq. 20): f = ∫₀^∞ W_f(x, t) dt + R_f, by quadrature in ln t.
 
-    Exact up to the quadrature: see :func:`icwt_error` for the error of a given
-    set of scales and :func:`cwt_scales` for scales that meet a tolerance.
-    Only the first-order wavelet (the MHW) integrates to the identity.
+    Exact on the span of the basis, up to the quadrature: for a CWT computed with
+    ``method="spectral"`` and the scales of :func:`cwt_scales`, ``icwt`` returns the
+    projection P_K f to the tolerance :func:`icwt_error` gives. The part of f outside
+    the basis is not reconstructed (:func:`icwt_error` does not cover it): on a
+    K = 300 basis of a real mesh that part can be most of a rough signal. Only the
+    first-order wavelet (the MHW) integrates to the identity.
     """
     if result.order != 1:
         raise InputError("the inverse CWT of Eq. 20 holds for the first-order MHW (order=1)")

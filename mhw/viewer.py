@@ -33,7 +33,7 @@ import numpy as np
 
 from mhw.curvature import mean_curvature
 from mhw.eigen import Eigenbasis
-from mhw.errors import InputError, MhwError
+from mhw.errors import InputError, InputTypeError, MhwError
 from mhw.features import detect_features
 from mhw.kernels import biharmonic, heat, mexican_hat
 from mhw.mesh import Mesh
@@ -111,7 +111,7 @@ class Viewer:
                  method: str = "cotan", up="y", front="+z",
                  window_size=(900, 700), notebook: bool = False) -> None:
         if not isinstance(mesh, Mesh):
-            raise InputError(f"Viewer expects an mhw.Mesh, got {type(mesh).__name__}")
+            raise InputTypeError(f"Viewer expects an mhw.Mesh, got {type(mesh).__name__}")
         if basis is None:
             from mhw.pipeline import basis_for
 

@@ -205,7 +205,7 @@ def test_info_and_clear(mesh, tmp_path):
 
 
 def test_resolve_cache_rejects_nonsense():
-    with pytest.raises(TypeError):
+    with pytest.raises(mhw.InputTypeError):  # an MhwError, and a TypeError
         mcache.resolve_cache(3.5)
 
 

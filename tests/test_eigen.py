@@ -1,5 +1,8 @@
 """The eigenbasis against analytic spectra, dense LAPACK and the paper's Eq. 4."""
 
+import contextlib
+import warnings
+
 import numpy as np
 import pytest
 import scipy.linalg as la
@@ -172,12 +175,12 @@ def test_every_shared_mesh_gets_a_basis_directly_or_by_the_named_remedy(load, na
     assert basis.residuals(op).max() < 1e-9
 
 
-class _no_warning:
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        return False
+@contextlib.contextmanager
+def _no_warning():
+    """Fails the test if a MeshWarning is issued inside."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", mhw.MeshWarning)
+        yield
 
 
 def test_forward_inverse_and_parseval():
@@ -220,9 +223,14 @@ def test_solver_failure_is_a_clear_error(monkeypatch):
         mhw.eigenbasis(mhw.shapes.icosphere(4), 10, cache=False, solver="arpack")
 
 
-def test_bad_input_type():
-    with pytest.raises(mhw.OperatorError, match="Mesh"):
-        mhw.eigenbasis(np.zeros((3, 3)), 3)
+def test_bad_input_type_is_an_input_type_error_everywhere():
+    for call in (lambda: mhw.eigenbasis(np.zeros((3, 3)), 3),
+                 lambda: mhw.laplace_beltrami(np.zeros((3, 3)))):
+        with pytest.raises(mhw.InputTypeError, match="Mesh") as info:
+            call()
+        assert isinstance(info.value, TypeError) and isinstance(info.value, mhw.InputError)
+    with pytest.raises(mhw.InputError, match="no sample"):
+        mhw.data.sample("nonsense")
 
 
 def test_eigenvalue_count_by_inertia_matches_the_spectrum(load):

@@ -177,7 +177,7 @@ def test_single_triangle_and_two_vertices():
     # one linear element of length 2: S = [[1, -1], [-1, 1]] / 2, M = diag(1, 1) → λ = 0, 1
     assert np.allclose(b.physical_values, [0, 1.0])
     err = _basis_or_error(mhw.Mesh([[0, 0, 0], [1, 0, 0]]), method="robust", k=2)
-    assert isinstance(err, mhw.MhwError) or err.k == 2
+    assert isinstance(err, mhw.OperatorError) and "three points" in str(err)
 
 
 def test_isolated_vertices_zero_area_and_needles():

@@ -38,7 +38,10 @@ def test_residual_shapes_fig9(rocker):
     assert np.allclose(basis.mass @ shapes[-1].vertices / basis.mass.sum(), c0)
     res = mhw.dwt(basis, mesh.vertices, SCALES, warn_tol=None)
     mags = mhw.band_magnitudes(res)
-    assert mags.shape == (4, mesh.n_vertices) and (mags >= 0).all()
+    assert mags.shape == (4, mesh.n_vertices)
+    # the bands add up to v − R: by the triangle inequality their magnitudes cover its length
+    gap = np.linalg.norm(mesh.vertices - res.residual, axis=1)
+    assert (gap <= mags.sum(axis=0) * (1 + 1e-12)).all() and (mags.sum(axis=0) > 0).all()
 
 
 def _band_energy(basis, verts):
@@ -75,10 +78,11 @@ def test_eigenfunction_ramp_eq27_and_space_frequency_filter_fig11(rocker):
     res = mhw.dwt(basis, mesh.vertices, SCALES, warn_tol=None)
     expected = (gamma[None, :, None] * res.details).sum(axis=0) + res.residual
     assert np.allclose(out.vertices, expected)
-    # where Γ = 1 the vertex does not move; where Γ < 1 it is smoothed
-    lo = np.argmin(gamma)
-    move = np.linalg.norm(out.vertices - mesh.vertices, axis=1)
-    assert move[lo] > 0
+    # the bands sum to v − R (lossless), so each vertex moves by (Γ(x) − 1)(v − R)(x):
+    # not at all where Γ = 1, towards the residual where Γ < 1, away from it where Γ > 1
+    np.testing.assert_allclose(out.vertices - mesh.vertices,
+                               (gamma - 1)[:, None] * (mesh.vertices - res.residual),
+                               atol=1e-10 * np.abs(mesh.vertices).max())
     with pytest.raises(ValueError):
         mhw.eigenfunction_ramp(basis, 0)
 

@@ -62,8 +62,10 @@ def test_long_time_limits_eq16_eq17(cow):
     mesh, basis = cow
     area = basis.mass.sum()
     for t in (1e4, 1e5):
-        psi = mhw.kernel_rows(basis, mhw.mexican_hat(t), [0, 10])
-        heat = mhw.kernel_rows(basis, mhw.heat(t), [0, 10])
+        # what varies over the mesh is below the solver's round-off here: the warning that
+        # says so is true, and not what this test is about
+        psi = mhw.kernel_rows(basis, mhw.mexican_hat(t), [0, 10], warn_tol=None)
+        heat = mhw.kernel_rows(basis, mhw.heat(t), [0, 10], warn_tol=None)
         assert np.abs(psi).max() < np.exp(-basis.values[1] * t) * basis.values[-1] * 10
         assert np.allclose(heat, 1 / area, rtol=1e-12, atol=10 * np.exp(-basis.values[1] * t))
     psi_far = np.abs(mhw.kernel_rows(basis, mhw.mexican_hat(1e5), 0)).max()

@@ -1,0 +1,119 @@
+"""mhw.apply_kernel: every method against a complete dense basis, the bound true and tight.
+
+The reference is the complete eigen-system of spot.obj from dense LAPACK (all 2,930 pairs):
+g(L) f exactly, to round-off. The K-pair bases are computed independently (the sliced
+solver), so the bound must also cover the solver's round-off.
+"""
+
+import warnings
+
+import numpy as np
+import pytest
+
+import mhw
+
+KERNELS = {"heat": mhw.heat, "mexican_hat": mhw.mexican_hat, "biharmonic": mhw.biharmonic}
+TIMES = (0.01, 1.0, 100.0)
+
+
+@pytest.fixture(scope="module")
+def spot(load, session_cache):
+    mesh = load("spot.obj")
+    full = mhw.eigenbasis(mesh, mesh.n_vertices, cache=session_cache)  # dense: every pair
+    assert full.meta["solver"] == "dense"
+    parts = {k: mhw.eigenbasis(mesh, k, cache=False) for k in (50, 300)}
+    return mesh, full, parts
+
+
+def _mnorm(mass, x):
+    return np.sqrt(np.sum(mass[:, None] * x * x, axis=0)) if x.ndim == 2 else np.sqrt(mass @ x**2)
+
+
+def _signals(mesh):
+    rng = np.random.default_rng(0)
+    return {"coordinates": mesh.vertices, "translated": mesh.vertices + [10.0, -3.0, 5.0],
+            "random": rng.normal(size=mesh.n_vertices)}
+
+
+def test_the_bound_holds_always_is_tight_in_the_median_and_ignores_translation(spot):
+    mesh, full, parts = spot
+    ratios = []
+    for k, basis in parts.items():
+        for name, kernel in KERNELS.items():
+            for t in TIMES:
+                seen = {}
+                for sig, f in _signals(mesh).items():
+                    ref = mhw.apply_kernel(full, f, kernel(t), method="spectral").values
+                    res = mhw.apply_kernel(basis, f, kernel(t), warn_if_inaccurate=False)
+                    err = np.atleast_1d(_mnorm(full.mass, res.values - ref))
+                    bound = np.atleast_1d(res.bound)
+                    assert (err <= bound).all(), (k, name, t, sig, err, bound)
+                    ratios += list(bound / np.maximum(err, 1e-300))
+                    seen[sig] = (err, bound)
+                # a translation changes neither the error nor the bound, but for the round-off
+                # of the constants themselves (a few ulps of the translation)
+                (e0, b0), (e1, b1) = seen["coordinates"], seen["translated"]
+                ulps = 8 * np.finfo(float).eps * 11.6 * np.sqrt(full.mass.sum())
+                np.testing.assert_allclose(b1, b0, rtol=1e-6, atol=ulps)
+                np.testing.assert_allclose(e1, e0, rtol=1e-3, atol=1e-9 * np.abs(mesh.vertices).max())
+    assert np.median(ratios) <= 10, np.median(ratios)
+
+
+@pytest.mark.parametrize("method", ["spectral", "spatial", "hybrid"])
+def test_every_method_is_within_its_bound(spot, method):
+    mesh, full, parts = spot
+    basis = parts[50]
+    f = _signals(mesh)["random"]
+    kernel = mhw.mexican_hat([0.1, 10.0])
+    ref = mhw.apply_kernel(full, f, kernel, method="spectral").values
+    res = mhw.apply_kernel(basis, f, kernel, method=method, warn_if_inaccurate=False)
+    for i in range(2):
+        assert _mnorm(full.mass, res.values[i] - ref[i]) <= res.bound[i]
+    assert res.method == (method, method)
+
+
+def test_eigen_free_alone_from_the_operator(spot):
+    mesh, full, _ = spot
+    op = mhw.laplace_beltrami(mesh)
+    f = mesh.vertices
+    for kernel in (mhw.heat(0.5), mhw.mexican_hat(2.0)):
+        ref = mhw.apply_kernel(full, f, kernel, method="spectral").values
+        res = mhw.apply_kernel(op, f, kernel)
+        assert res.method == ("chebyshev",)
+        assert (_mnorm(full.mass, res.values - ref) <= res.bound).all()
+        assert (res.relative_bound <= 1e-3).all()
+
+
+def test_auto_is_accurate_where_the_basis_is_not_and_warns_where_it_cannot_be(spot):
+    mesh, full, parts = spot
+    basis = parts[300]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", mhw.MhwWarning)
+        res = mhw.apply_kernel(basis, mesh.vertices, mhw.mexican_hat(0.01))
+    assert res.method == ("hybrid",) and (res.relative_bound <= 1e-3).all()
+    spectral_only = mhw.Eigenbasis(basis.values, basis.vectors, basis.mass, basis.area_unit)
+    with pytest.warns(mhw.MhwWarning, match="accurate only to"):
+        mhw.apply_kernel(spectral_only, mesh.vertices, mhw.mexican_hat(0.01))
+
+
+def test_mean_curvature_at_small_t_is_the_complete_basis_result(spot):
+    """K = 300 and default settings: within 1 % (median) of the complete basis, t = 0.01 … 1."""
+    mesh, full, parts = spot
+    for t in (0.01, 0.1, 1.0):
+        h = mhw.mean_curvature(parts[300], mesh, t)
+        ref = mhw.mean_curvature(full, mesh, t)
+        assert np.median(np.abs(h - ref) / np.abs(ref)) < 0.01, t
+
+
+def test_heat_kernel_signature_at_small_t_within_its_bound(spot):
+    mesh, full, parts = spot
+    values, bound = mhw.heat_kernel_signature(parts[300], [0.1], return_bound=True)
+    ref = mhw.heat_kernel_signature(full, [0.1])
+    assert (np.abs(values - ref) <= bound).all()
+    assert (bound <= 1e-3 * ref.max()).all()  # the stated accuracy is met
+    _, coarse_bound = mhw.heat_kernel_signature(parts[300], [1.0], return_bound=True, method="spectral",
+                                                accuracy=0.5)
+    with pytest.warns(mhw.MhwWarning, match="pairs would meet it"):  # never silent
+        mhw.heat_kernel_signature(parts[50], [1.0], method="spectral")
+    assert (np.abs(mhw.heat_kernel_signature(parts[300], [1.0], method="spectral", accuracy=0.5)
+                   - mhw.heat_kernel_signature(full, [1.0])) <= coarse_bound).all()
