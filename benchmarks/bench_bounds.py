@@ -68,7 +68,8 @@ def main() -> None:
                         worst_e = max(worst_e, float((np.abs(e1 - e0) / scale).max()))
                         worst_b = max(worst_b, float((np.abs(b1 - b0) / scale).max()))
             r = np.array(ratios)
-            print(f"{name:<11} {method:<9} {len(r):>6} {held:>4}/{len(args.ks.split(',')) * 3 * 3 * len(TIMES):<5} "
+            total = len(args.ks.split(",")) * len(KERNELS) * 3 * len(TIMES)
+            print(f"{name:<11} {method:<9} {len(r):>6} {held:>4}/{total:<5} "
                   f"{np.median(r):8.2f} {r.min():7.2f} {r.max():9.2e} "
                   f"{worst_e:>20.1e} {worst_b:>12.1e}  (relative to the bound)")
 
