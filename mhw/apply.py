@@ -150,13 +150,9 @@ def _constants(basis: Eigenbasis | None, op: LaplaceBeltrami | None, f: np.ndarr
     mass = basis.mass if basis is not None else op.mass
     if basis is not None:
         z = np.flatnonzero(basis.values <= 1e-9 * max(float(basis.values[-1]), 1e-300))
-        if z.size:
-            labels = np.argmax(np.abs(np.asarray(basis.vectors[:, z], dtype=np.float64)), axis=1)
-            # a zero mode is constant on its component and 0 elsewhere
-            support = np.abs(np.asarray(basis.vectors[:, z], dtype=np.float64)) > 0
-            labels = np.where(support.any(axis=1), np.argmax(support, axis=1), labels)
-        else:
-            labels = np.zeros(len(mass), dtype=np.int64)
+        # a zero mode is constant on its component and 0 elsewhere: it names the component
+        labels = (np.argmax(np.abs(np.asarray(basis.vectors[:, z], dtype=np.float64)), axis=1)
+                  if z.size else np.zeros(len(mass), dtype=np.int64))
     else:
         from scipy.sparse.csgraph import connected_components
 
@@ -448,7 +444,9 @@ def apply_kernel(basis, f, kernel: Kernel, *, method: str = "auto", accuracy: fl
     reference = mass_norm_t(basis.mass if basis is not None else op.mass, values - g0[expand] * const[None])
     result = KernelResult(values, bound, reference, tuple(methods), degrees)
     if warn_if_inaccurate:
-        _warn(result, kernel, accuracy, basis, asked, floor_limited)
+        f_norm = mass_norm(basis.mass if basis is not None else op.mass, f)
+        constant = np.atleast_1d(fc_norm <= 1e3 * EPS * f_norm)  # per channel
+        _warn(result, kernel, accuracy, basis, asked, floor_limited, constant)
     if kernel.single:
         return KernelResult(values[0], bound[0], reference[0], tuple(methods), degrees[0])
     return result
@@ -501,8 +499,12 @@ def _chebyshev(op, a, lam_max, kernel, x, lo, fc_norm, peak, accuracy, norms=Non
 
 
 def _warn(result: KernelResult, kernel: Kernel, accuracy: float, basis, asked: str,
-          floor_limited: np.ndarray) -> None:
+          floor_limited: np.ndarray, constant: np.ndarray) -> None:
     rel = np.atleast_1d(result.relative_bound)
+    if rel.ndim > 1:  # a channel that is constant on every component has nothing to filter
+        rel = np.where(np.atleast_1d(constant)[None, :], 0.0, rel)
+    elif np.all(constant):
+        return
     rel_t = rel.reshape(rel.shape[0], -1).max(axis=1) if rel.ndim > 1 else rel
     bad = np.flatnonzero(rel_t > accuracy)
     if not bad.size:

@@ -33,7 +33,7 @@ def vertex_normals(mesh: Mesh) -> np.ndarray:
 
 
 def mean_curvature(basis: Eigenbasis, mesh: Mesh, t, *, signed: bool = True, method: str = "auto",
-                   accuracy: float = ACCURACY, warn_tol=_UNSET) -> np.ndarray:
+                   accuracy: float = ACCURACY, return_bound: bool = False, warn_tol=_UNSET):
     """Mean curvature H from the MHW transform of the coordinates at scale(s) ``t``.
 
     H(x, t) = ±‖W_v(x, t)‖ / 2 in physical units (1/length of the mesh's
@@ -45,12 +45,15 @@ def mean_curvature(basis: Eigenbasis, mesh: Mesh, t, *, signed: bool = True, met
     For a polyline the result is the unsigned curvature κ = ‖W_v‖.
 
     ``t`` (normalized units when the basis is normalized) is a number — result
-    (n,) — or a sequence of T scales — result (T, n).
+    (n,) — or a sequence of T scales — result (T, n). With ``return_bound=True``
+    returns ``(H, bound)``: a bound of the M-norm error of |H| per scale, () or (T,),
+    from ‖ ‖W‖ − ‖W*‖ ‖ ≤ ‖W − W*‖ (for the magnitude: the sign can flip where W is
+    tangential and small).
     """
     check_mesh(basis, mesh)
     ts = np.atleast_1d(np.asarray(t, dtype=np.float64))
-    w = cwt(basis, mesh.vertices, ts, method=method, accuracy=accuracy,
-            warn_tol=warn_tol).coefficients  # (T, n, 3)
+    res = cwt(basis, mesh.vertices, ts, method=method, accuracy=accuracy, warn_tol=warn_tol)
+    w = res.coefficients  # (T, n, 3)
     unit2 = basis.length_unit**2  # normalized λ = λ_phys · L²
     norm = np.linalg.norm(w, axis=2) / unit2
     if mesh.dim == 2:
@@ -61,4 +64,9 @@ def mean_curvature(basis: Eigenbasis, mesh: Mesh, t, *, signed: bool = True, met
             h = h * sign
     else:
         h = norm
-    return h[0] if np.ndim(t) == 0 else h
+    bound = np.sqrt(np.sum(np.asarray(res.bound) ** 2, axis=-1)) / unit2  # the 3 channels together
+    if mesh.dim == 2:
+        bound = bound / 2.0
+    if np.ndim(t) == 0:
+        h, bound = h[0], bound[0]
+    return (h, bound) if return_bound else h

@@ -149,7 +149,7 @@ def _scale_bound(basis: Eigenbasis, kernel: Kernel, f: np.ndarray | None,
 
 
 def kernel_rows(basis: Eigenbasis, kernel: Kernel, centers, *, method: str = "auto",
-                accuracy: float = ACCURACY, warn_tol=_UNSET) -> np.ndarray:
+                accuracy: float = ACCURACY, return_bound: bool = False, warn_tol=_UNSET):
     """θ(x, ·) for the centre vertices x (Eq. 6): θ(x, y) = Σ_k g(λ_k) φ_k(x) φ_k(y).
 
     ``centers`` is an int or a sequence of C vertex indices. Returns (C, n)
@@ -157,7 +157,8 @@ def kernel_rows(basis: Eigenbasis, kernel: Kernel, centers, *, method: str = "au
     These are the wavelets of the paper's Figs. 1–3. A row is the kernel applied
     to the unit impulse δ_x = e_x / m_x (⟨δ_x, φ_k⟩ = φ_k(x)), through
     :func:`mhw.apply_kernel`: at scales the basis cannot resolve, the rest comes
-    from the operator (``method="auto"``).
+    from the operator (``method="auto"``). With ``return_bound=True`` returns
+    ``(rows, bound)``, the bound of each row's M-norm error: (C,) or (T, C).
     """
     basis, kernel = _check_basis(basis), _check_kernel(kernel)
     c = np.asarray(centers)
@@ -169,9 +170,10 @@ def kernel_rows(basis: Eigenbasis, kernel: Kernel, centers, *, method: str = "au
     delta[c % basis.n, np.arange(c.size)] = 1.0 / basis.mass[c % basis.n]
     res = apply_kernel(basis, delta, kernel, **_apply_options(method, accuracy, warn_tol))
     out = np.moveaxis(np.asarray(res.values), -1, -2)  # (C, n) or (T, C, n)
+    bound = np.asarray(res.bound)
     if scalar:
-        return out[..., 0, :]
-    return out
+        out, bound = out[..., 0, :], bound[..., 0]
+    return (out, bound) if return_bound else out
 
 
 def kernel_diagonal(basis: Eigenbasis, kernel: Kernel, *, method: str = "auto",

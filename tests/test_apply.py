@@ -100,9 +100,13 @@ def test_mean_curvature_at_small_t_is_the_complete_basis_result(spot):
     """K = 300 and default settings: within 1 % (median) of the complete basis, t = 0.01 … 1."""
     mesh, full, parts = spot
     for t in (0.01, 0.1, 1.0):
-        h = mhw.mean_curvature(parts[300], mesh, t)
+        h, bound = mhw.mean_curvature(parts[300], mesh, t, return_bound=True)
         ref = mhw.mean_curvature(full, mesh, t)
         assert np.median(np.abs(h - ref) / np.abs(ref)) < 0.01, t
+        assert np.sqrt(full.mass @ (np.abs(h) - np.abs(ref)) ** 2) <= bound  # for |H|
+    rows, row_bound = mhw.kernel_rows(parts[50], mhw.mexican_hat(0.5), [3, 700], return_bound=True)
+    ref_rows = mhw.kernel_rows(full, mhw.mexican_hat(0.5), [3, 700], method="spectral")
+    assert (np.sqrt(((rows - ref_rows) ** 2) @ full.mass) <= row_bound).all()
 
 
 def test_heat_kernel_signature_at_small_t_within_its_bound(spot):
@@ -117,3 +121,19 @@ def test_heat_kernel_signature_at_small_t_within_its_bound(spot):
         mhw.heat_kernel_signature(parts[50], [1.0], method="spectral")
     assert (np.abs(mhw.heat_kernel_signature(parts[300], [1.0], method="spectral", accuracy=0.5)
                    - mhw.heat_kernel_signature(full, [1.0])) <= coarse_bound).all()
+
+
+def test_constants_are_exact_on_every_component():
+    """Two spheres apart: a constant on each is left as it is by the heat kernel and killed
+    by the wavelet, exactly, whatever the basis holds."""
+    a, b = mhw.shapes.icosphere(2), mhw.shapes.icosphere(2)
+    two = mhw.Mesh(np.vstack([a.vertices, b.vertices + [5.0, 0, 0]]),
+                   np.vstack([a.faces, b.faces + a.n_vertices]))
+    basis = mhw.eigenbasis(two, 12, cache=False)
+    f = np.r_[np.full(a.n_vertices, 3.0), np.full(b.n_vertices, -7.0)]
+    with warnings.catch_warnings():  # nothing to filter: nothing to warn about
+        warnings.simplefilter("error", mhw.MhwWarning)
+        heat = mhw.apply_kernel(basis, f, mhw.heat(0.3))
+        wave = mhw.apply_kernel(basis, f, mhw.mexican_hat(0.3))
+    np.testing.assert_allclose(heat.values, f, rtol=1e-13)
+    assert np.abs(wave.values).max() < 1e-12 and wave.bound < 1e-12
