@@ -137,7 +137,7 @@ def _cmd_cwt(args) -> int:
                                       cache=_cache_arg(args))
     res = mhw.cwt(basis, inp.mesh.vertices, ts, order=args.order)
     _save_npz(args.out, coefficients=inp.to_input(res.coefficients, axis=1), scales=res.scales,
-              residual=inp.to_input(res.residual), truncation_bound=res.truncation_bound,
+              residual=inp.to_input(res.residual), bound=res.bound, truncation_bound=res.bound,
               eigenpairs=np.array(basis.k))
     print(f"CWT of the coordinates at {ts.size} scales (K={basis.k}) -> {args.out}")
     return 0
@@ -148,7 +148,8 @@ def _cmd_dwt(args) -> int:
     res, basis = mhw.decompose(inp.mesh, _scales(args.scales), k=args.k, method=args.method,
                                cache=_cache_arg(args))
     _save_npz(args.out, details=inp.to_input(res.details, axis=1), residual=inp.to_input(res.residual),
-              scales=res.scales, truncation_bound=res.truncation_bound, eigenpairs=np.array(basis.k))
+              scales=res.scales, bound=res.bound, truncation_bound=res.bound,
+              eigenpairs=np.array(basis.k))
     print(f"DWT of the coordinates into {len(res)} bands (K={basis.k}) -> {args.out}")
     return 0
 
