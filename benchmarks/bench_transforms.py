@@ -4,8 +4,11 @@
 
 With a cached basis a multi-scale transform is two dense products, Φᵀ(M f) and
 Φ·(g(λ) ⊙ f̂) for all T scales at once. Printed: the time of those two products
-alone (the floor), of mhw.cwt and mhw.dwt, and the ratios, for T = 5 and T = 50
-(median of 7 runs each), and the paper's Table 2 WT column for comparison.
+alone (the floor); of mhw.cwt with method="spectral" (the same products plus the proven
+bound: the part of f outside the basis and two sparse products with it); of mhw.cwt and
+mhw.dwt by default (method="auto", which adds the rest eigen-free at scales the basis
+cannot give to 1e-3), and the ratios, for T = 5 and T = 50 (median of 7 runs each), and
+the paper's Table 2 WT column for comparison.
 """
 
 from __future__ import annotations
@@ -51,14 +54,17 @@ def main() -> None:
             return phi @ coeff
 
         t_floor = median_time(floor)
-        t_cwt = median_time(lambda s=scales: mhw.cwt(basis, f, s, warn_tol=None))
+        t_spectral = median_time(lambda s=scales: mhw.cwt(basis, f, s, method="spectral", warn_tol=None))
         with warnings.catch_warnings():
-            warnings.simplefilter("ignore", mhw.MhwWarning)  # t = 20 is below the basis' reach
-            t_cwt_checked = median_time(lambda s=scales: mhw.cwt(basis, f, s))
-        t_dwt = median_time(lambda s=scales: mhw.dwt(basis, f, s, warn_tol=None))
-        print(f"T={t_count:>3}: two GEMMs {t_floor * 1e3:7.1f} ms | cwt {t_cwt * 1e3:7.1f} ms "
-              f"({t_cwt / t_floor:4.2f}x) | cwt with truncation warning {t_cwt_checked * 1e3:7.1f} ms "
-              f"({t_cwt_checked / t_floor:4.2f}x) | dwt {t_dwt * 1e3:7.1f} ms ({t_dwt / t_floor:4.2f}x)")
+            warnings.simplefilter("ignore", mhw.MhwWarning)
+            res = mhw.cwt(basis, f, scales)
+            t_cwt = median_time(lambda s=scales: mhw.cwt(basis, f, s))
+            t_dwt = median_time(lambda s=scales: mhw.dwt(basis, f, s))
+        hybrid = sum(m == "hybrid" for m in res.method)
+        print(f"T={t_count:>3}: two GEMMs {t_floor * 1e3:7.1f} ms | cwt spectral with its bound "
+              f"{t_spectral * 1e3:7.1f} ms ({t_spectral / t_floor:4.2f}x) | cwt default {t_cwt * 1e3:7.1f} ms "
+              f"({t_cwt / t_floor:4.2f}x; {hybrid} of {t_count} scales hybrid) | dwt default "
+              f"{t_dwt * 1e3:7.1f} ms ({t_dwt / t_floor:4.2f}x)")
     print("paper, Table 2: 1.09 s for a 5-level WT at V = 50,000, K = 300 (2012 hardware)")
 
 

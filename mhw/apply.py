@@ -356,7 +356,7 @@ def apply_kernel(basis, f, kernel: Kernel, *, method: str = "auto", accuracy: fl
     const = _constants(basis, op, f)
     fc = f - const
     expand = (slice(None),) + (None,) * f.ndim
-    values = g0[expand] * const[None]  # (T, n[, c]): constants exactly
+    values = None  # the non-constant part of the result, (T, n[, c]); constants come last
     peak = np.atleast_1d(np.asarray(kernel.sup(0.0), dtype=np.float64))
     fc_norm = mass_norm(basis.mass if basis is not None else op.mass, fc)
     const_norm = mass_norm(basis.mass if basis is not None else op.mass, const)
@@ -375,7 +375,7 @@ def apply_kernel(basis, f, kernel: Kernel, *, method: str = "auto", accuracy: fl
         if short.any():  # aim again, now at the size of the result itself
             out, bnd, degs = _chebyshev(op, a, lam_max, kernel, fc, 0.0, fc_norm, peak, accuracy,
                                         target=0.5 * accuracy * np.maximum(size, 1e-300))
-        values = values + out
+        values = out
         bound = bound + bnd
         degrees[:] = degs
     else:
@@ -383,9 +383,10 @@ def apply_kernel(basis, f, kernel: Kernel, *, method: str = "auto", accuracy: fl
         gk = np.atleast_2d(kernel(basis.values))  # (T, K)
         if method == "spatial":
             low = _spatial(basis, gk, fc)
-        else:
-            low = _synthesize(basis, gk, f_hat)
-        r = fc - basis.inverse(f_hat)
+            back = basis.inverse(f_hat)
+        else:  # Φ f̂ rides along in the synthesis product: one pass over Φ for both
+            low, back = _synthesize(basis, gk, f_hat, with_inverse=True)
+        r = fc - back
         r = r - basis.project(r)  # once more: the low band of r down to round-off
         lam_k = float(basis.values[-1])
         # f_c has no constant part, so round-off in the pairs reaches it through λ ≥ λ_1 only:
@@ -409,7 +410,7 @@ def apply_kernel(basis, f, kernel: Kernel, *, method: str = "auto", accuracy: fl
         else:
             norms = _norms(op, r)
             tail = _combine(_tail_sups(kernel, lam_k, lam_max), norms)
-        values = values + low
+        values = low
         spectral_bound = tail + floor
         floor_limited = (floor >= tail).reshape(n_scales, -1).all(axis=1)
         ref = mass_norm_t(basis.mass, low)
@@ -433,7 +434,7 @@ def apply_kernel(basis, f, kernel: Kernel, *, method: str = "auto", accuracy: fl
                                         accuracy, norms=norms,
                                         target=0.5 * target.reshape(n_scales, -1)[idx].min(axis=1))
             for j, i in enumerate(idx):
-                values[i] = values[i] + out[j]
+                values[i] += out[j]
                 spectral_bound[i] = bnd[j] + floor[i]
                 methods[i] = "hybrid"
                 degrees[i] = degs[j]
@@ -441,7 +442,9 @@ def apply_kernel(basis, f, kernel: Kernel, *, method: str = "auto", accuracy: fl
             if methods[i] == "auto":
                 methods[i] = "spectral"
         bound = bound + spectral_bound
-    reference = mass_norm_t(basis.mass if basis is not None else op.mass, values - g0[expand] * const[None])
+    reference = mass_norm_t(basis.mass if basis is not None else op.mass, values)
+    if np.any(g0 != 0):  # the constants, exactly (a wavelet has g(0) = 0: nothing to add)
+        values += g0[expand] * const[None]
     result = KernelResult(values, bound, reference, tuple(methods), degrees)
     if warn_if_inaccurate:
         f_norm = mass_norm(basis.mass if basis is not None else op.mass, f)
@@ -453,20 +456,32 @@ def apply_kernel(basis, f, kernel: Kernel, *, method: str = "auto", accuracy: fl
 
 
 def mass_norm_t(mass: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """‖x[t]‖_M for every scale t: (T,) or (T, c)."""
-    m = mass.reshape((1, -1) + (1,) * (x.ndim - 2))
-    return np.sqrt(np.sum(m * x * x, axis=1))
+    """‖x[t]‖_M for every scale t: (T,) or (T, c), without a temporary of x's size."""
+    if x.ndim == 2:
+        return np.sqrt(np.einsum("tn,n,tn->t", x, mass, x, optimize=True))
+    return np.sqrt(np.einsum("tnc,n,tnc->tc", x, mass, x, optimize=True))
 
 
-def _synthesize(basis: Eigenbasis, g: np.ndarray, f_hat: np.ndarray) -> np.ndarray:
-    """Φ (g_t ⊙ f̂) for all T scales in one matrix product: (T, n[, c])."""
+def _synthesize(basis: Eigenbasis, g: np.ndarray, f_hat: np.ndarray, with_inverse: bool = False):
+    """Φ (g_t ⊙ f̂) for all T scales in one matrix product: (T, n[, c]).
+
+    With ``with_inverse`` also Φ f̂ (the projection of f), from the same product.
+    """
     t, k = g.shape
+    fh = f_hat[:, None] if f_hat.ndim == 1 else f_hat
+    c = fh.shape[1]
+    coeff = (g[:, :, None] * fh[None, :, :]).transpose(1, 0, 2).reshape(k, t * c)  # (k, T*c)
+    if with_inverse:
+        coeff = np.concatenate([coeff, fh], axis=1)
+    out = basis.vectors @ coeff  # (n, T*c [+ c])
+    low = out[:, :t * c].reshape(basis.n, t, c).transpose(1, 0, 2)
     if f_hat.ndim == 1:
-        return (g * f_hat[None, :]) @ basis.vectors.T
-    c = f_hat.shape[1]
-    coeff = g[:, :, None] * f_hat[None, :, :]  # (T, k, c)
-    out = basis.vectors @ coeff.transpose(1, 0, 2).reshape(k, t * c)  # (n, T*c)
-    return out.reshape(basis.n, t, c).transpose(1, 0, 2)
+        low = low[..., 0]
+    low = np.ascontiguousarray(low)
+    if not with_inverse:
+        return low
+    back = out[:, t * c:]
+    return low, (back[:, 0] if f_hat.ndim == 1 else np.ascontiguousarray(back))
 
 
 def _spatial(basis: Eigenbasis, g: np.ndarray, f: np.ndarray) -> np.ndarray:

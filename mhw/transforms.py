@@ -363,8 +363,9 @@ def cwt(basis: Eigenbasis, f, scales, *, order: int | float = 1, method: str = "
     if ts.ndim != 1 or not (ts > 0).all() or not np.isfinite(ts).all():
         raise InputError("scales must be a 1-D sequence of positive numbers")
     res = apply_kernel(basis, f, mexican_hat(ts, order), **_apply_options(method, accuracy, warn_tol))
-    z = _zero_modes(basis)
-    residual = basis.vectors[:, z] @ basis.forward(f)[z]
+    z = _zero_modes(basis)  # R_f: the projection on the constants, from those columns only
+    phi_z = np.asarray(basis.vectors[:, z], dtype=np.float64)
+    residual = phi_z @ (phi_z.T @ (f * (basis.mass if f.ndim == 1 else basis.mass[:, None])))
     return CWTResult(np.asarray(res.values), ts, residual, float(order), np.asarray(res.bound),
                      res.method)
 
