@@ -56,6 +56,29 @@ def _headless_rendering():
         os.environ.pop(key, None)
 
 
+def _no_wasm_download() -> None:
+    """Keep pyvista's Jupyter backend from downloading VTK's WebAssembly build at run time.
+
+    trame-pyvista (the ``notebook`` extra) requires trame-vtklocal and enables it in every
+    Jupyter session; it then fetches a VTK WebAssembly bundle from the web, for a "wasm"
+    rendering mode that mhw does not use. Offline the fetch fails with a traceback in the
+    notebook. trame-vtklocal copies from ``VTK_WASM_DIR_OVERRIDE`` instead when that folder
+    exists, so mhw points it at an empty folder of its own, unless the variable is set.
+    """
+    if "VTK_WASM_DIR_OVERRIDE" in os.environ:
+        return
+    import tempfile
+
+    folder = os.path.join(tempfile.gettempdir(), "mhw-no-vtk-wasm")
+    try:
+        os.makedirs(folder, exist_ok=True)
+    except OSError:
+        return
+    os.environ["VTK_WASM_DIR_OVERRIDE"] = folder
+
+
+_no_wasm_download()
+
 #: Diverging colormap for signed fields (wavelets, detail bands), centred on 0.
 DIVERGING = "RdBu_r"
 SEQUENTIAL = "viridis"

@@ -23,7 +23,9 @@ that drives the real window can read what happened.
 
 from __future__ import annotations
 
+import contextlib
 import html
+import io
 import logging
 import math
 import os
@@ -384,7 +386,10 @@ class Viewer:
         status = w.HTML()
         self._title.SetVisibility(False)  # the status line says it; trame's menu would cover it
         self._observe_clicks()  # trame sends the browser's mouse to this interactor; keys it keeps
-        view3d = self.plotter.show(jupyter_backend="trame", return_viewer=True)
+        # trame-vtklocal prints "Using wasm_dir: …" when pyvista starts its trame server
+        # (see mhw.plot._no_wasm_download): not a line for the user's notebook
+        with contextlib.redirect_stdout(io.StringIO()):
+            view3d = self.plotter.show(jupyter_backend="trame", return_viewer=True)
         trame_viewer = getattr(view3d, "viewer", None)
         syncing = []
 

@@ -237,7 +237,10 @@ def test_a_person_uses_the_viewer_and_a_figure_in_jupyterlab(request, tmp_path):
             assert person.changed(fig, canvas(figure_frame, "6-figure-dragged")) > 2000
             assert kernel() == "idle", f"the kernel is {kernel()}"
             page = driver.find_element(By.TAG_NAME, "body").text
-            assert "Kernel Restarting" not in page and "Traceback" not in page
+            (shots / "page.txt").write_text(page)  # what a person reads, for the record
+            assert "Kernel Restarting" not in page, f"the kernel restarted; see {shots}/page.txt"
+            assert "Traceback" not in page, f"a traceback on the page; see {shots}/page.txt"
+            assert "wasm_dir" not in page, "trame-vtklocal's set-up line reached the notebook"
         finally:
             driver.save_screenshot(str(shots / "last.png"))
             driver.quit()
