@@ -255,23 +255,22 @@ class Viewer:
         """The slider's callback: t = 10**value."""
         self.set_t(10.0 ** float(log10_t))
 
-    def set_kernel(self, name: str) -> None:
-        old, self.kernel = self.kernel, name
+    def _set(self, attribute: str, value) -> None:
+        """Set one piece of state, keep the old value if it is refused, and redraw."""
+        old = getattr(self, attribute)
+        setattr(self, attribute, value)
         try:
             self._check()
         except InputError:
-            self.kernel = old
+            setattr(self, attribute, old)
             raise
         self.render()
 
+    def set_kernel(self, name: str) -> None:
+        self._set("kernel", name)
+
     def set_mode(self, name: str) -> None:
-        old, self.mode = self.mode, name
-        try:
-            self._check()
-        except InputError:
-            self.mode = old
-            raise
-        self.render()
+        self._set("mode", name)
 
     def cycle_kernel(self) -> None:
         names = list(KERNELS)
