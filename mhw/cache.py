@@ -26,7 +26,8 @@ import numpy as np
 from mhw._files import atomic_path
 from mhw.errors import CacheError, CacheWarning, InputTypeError, warn
 
-__all__ = ["SpectralCache", "CacheEntry", "default_cache_dir", "resolve_cache", "FORMAT_VERSION"]
+__all__ = ["SpectralCache", "CacheEntry", "CacheInfo", "StoredBasis", "default_cache_dir", "resolve_cache",
+           "FORMAT_VERSION"]
 
 log = logging.getLogger("mhw")
 
@@ -55,7 +56,7 @@ def _checksum(values: np.ndarray, vectors: np.ndarray, mass: np.ndarray, scalars
 
 @dataclass(frozen=True)
 class CacheEntry:
-    """One cached eigenbasis, as listed by :meth:`SpectralCache.info`."""
+    """One cached eigenbasis, as listed by :meth:`SpectralCache.entries`."""
 
     path: Path
     key: str
@@ -63,6 +64,30 @@ class CacheEntry:
     k: int
     dtype: str
     bytes: int
+
+
+@dataclass(frozen=True)
+class CacheInfo:
+    """What :meth:`SpectralCache.info` reports: the folder, its files and their bytes."""
+
+    directory: Path
+    files: int
+    bytes: int
+    entries: tuple[CacheEntry, ...]
+
+
+@dataclass(frozen=True, eq=False)
+class StoredBasis:
+    """The plain arrays of one cached eigenbasis, as :meth:`SpectralCache.load` returns them.
+
+    ``values`` (k,), ``vectors`` (n, k) and ``meta`` (the solver's report, plus
+    ``cache``: the file's path); ``key`` is the file key (:meth:`SpectralCache.key_for`).
+    """
+
+    key: str
+    values: np.ndarray
+    vectors: np.ndarray
+    meta: dict
 
 
 class SpectralCache:
@@ -81,19 +106,16 @@ class SpectralCache:
     def __repr__(self) -> str:
         return f"SpectralCache({str(self.directory)!r})"
 
-    # -- keys and paths --------------------------------------------------------
+    # -- keys ------------------------------------------------------------------
     @staticmethod
-    def key_for(operator, dtype) -> str:
-        """The file key of ``operator``'s eigenbasis stored as ``dtype``."""
+    def key_for(operator_key: str, dtype) -> str:
+        """The file key of the eigenbasis of the operator ``operator_key`` stored as ``dtype``."""
         h = hashlib.sha256()
-        h.update(f"mhw-eigenbasis-v{FORMAT_VERSION}|{operator.key}|{np.dtype(dtype).str}".encode())
+        h.update(f"mhw-eigenbasis-v{FORMAT_VERSION}|{operator_key}|{np.dtype(dtype).str}".encode())
         return h.hexdigest()
 
-    def path_for(self, operator, dtype) -> Path:
-        return self.directory / f"{self.key_for(operator, dtype)}.npz"
-
     # -- reading ---------------------------------------------------------------
-    def _read(self, path: Path, key: str, operator, dtype, warn: bool = True) -> dict | None:
+    def _read(self, path: Path, key: str, mass: np.ndarray, dtype, warn: bool = True) -> dict | None:
         """The checked arrays of ``path``, or None (with a warning) if unusable."""
         try:
             with np.load(path, allow_pickle=False) as z:
@@ -108,29 +130,8 @@ class SpectralCache:
                 self._warn(path, f"cannot be read ({type(exc).__name__}: {exc})")
             return None
         try:
-            version = int(data["format_version"])
-            if version != FORMAT_VERSION:
-                raise ValueError(f"format version {version}, expected {FORMAT_VERSION}")
-            if str(data["key"]) != key:
-                raise ValueError("it holds another key")
-            values, vectors, mass, scalars = (
-                data["values"], data["vectors"], data["mass"], data["scalars"]
-            )
-            n = operator.n
-            if values.ndim != 1 or vectors.shape != (n, values.shape[0]) or mass.shape != (n,):
-                raise ValueError(
-                    f"shapes values {values.shape}, vectors {vectors.shape}, mass {mass.shape} "
-                    f"do not fit n={n}"
-                )
-            if vectors.dtype != np.dtype(dtype) or values.dtype != np.float64:
-                raise ValueError(f"dtype {vectors.dtype}, expected {np.dtype(dtype)}")
-            if scalars.shape != (2,):
-                raise ValueError("scalars have the wrong shape")
-            if _checksum(values, vectors, mass, scalars) != str(data["checksum"]):
-                raise ValueError("checksum mismatch (the file is damaged)")
-            if not np.array_equal(mass, operator.mass):
-                raise ValueError("its mass does not match the operator")
-        except Exception as exc:
+            _check_arrays(data, key, mass, dtype)
+        except ValueError as exc:
             if warn:
                 self._warn(path, str(exc))
             return None
@@ -142,20 +143,18 @@ class SpectralCache:
             CacheWarning,
         )
 
-    def load(self, operator, k: int, dtype=np.float64):
-        """The cached eigenbasis of ``operator`` with its first ``k`` pairs, or None.
+    def load(self, operator_key: str, mass: np.ndarray, k: int, dtype=np.float64) -> StoredBasis | None:
+        """The first ``k`` cached pairs of the operator ``operator_key`` (mass ``mass``), or None.
 
         None when nothing is cached, the cached basis has fewer than ``k``
         pairs, or the file is unusable (then with a :class:`CacheWarning`).
         """
-        from mhw.eigen import Eigenbasis
-
-        key = self.key_for(operator, dtype)
+        key = self.key_for(operator_key, dtype)
         path = self.directory / f"{key}.npz"
         if not path.exists():
             log.info("spectral cache miss: %s", path.name)
             return None
-        data = self._read(path, key, operator, dtype)
+        data = self._read(path, key, mass, dtype)
         if data is None:
             return None
         cached_k = data["values"].shape[0]
@@ -165,52 +164,40 @@ class SpectralCache:
         log.info("spectral cache hit: %s (k=%d of %d)", path.name, k, cached_k)
         meta = json.loads(str(data["meta"]))
         meta["cache"] = str(path)
-        area_unit, dim = data["scalars"]
-        return Eigenbasis(
-            values=data["values"][:k].copy(),
-            vectors=np.asfortranarray(data["vectors"][:, :k]),
-            mass=operator.mass,
-            area_unit=float(area_unit),
-            dim=int(dim),
-            key=operator.key,
-            meta=meta,
-        )
+        return StoredBasis(key, data["values"][:k].copy(), np.asfortranarray(data["vectors"][:, :k]), meta)
 
     # -- writing ---------------------------------------------------------------
-    def save(self, operator, basis) -> Path | None:
-        """Store ``basis`` for ``operator`` atomically; returns the path or None.
+    def save(self, operator_key: str, values: np.ndarray, vectors: np.ndarray, mass: np.ndarray,
+             meta: dict, *, area_unit: float = 1.0, dim: int = 2) -> Path | None:
+        """Store the pairs of the operator ``operator_key`` atomically; returns the path or None.
 
-        A basis with fewer pairs than the cached one does not replace it. An
-        unwritable folder (or a full disk) gives a :class:`CacheWarning` and
-        returns None; the computation goes on uncached.
+        The file key includes the vectors' dtype. A basis with fewer pairs than
+        the cached one does not replace it. An unwritable folder (or a full disk)
+        gives a :class:`CacheWarning` and returns None; the computation goes on
+        uncached.
         """
-        dtype = basis.vectors.dtype
-        key = self.key_for(operator, dtype)
+        key = self.key_for(operator_key, vectors.dtype)
         path = self.directory / f"{key}.npz"
+        k = int(values.shape[0])
         if path.exists():
-            current = self._read(path, key, operator, dtype, warn=False)
-            if current is not None and current["values"].shape[0] >= basis.k:
+            current = self._read(path, key, mass, vectors.dtype, warn=False)
+            if current is not None and current["values"].shape[0] >= k:
                 return path  # a valid file with at least as many pairs stays
-        values = np.ascontiguousarray(basis.values, dtype=np.float64)
-        vectors = np.asfortranarray(basis.vectors)
-        mass = np.ascontiguousarray(basis.mass, dtype=np.float64)
-        scalars = np.array([basis.area_unit, basis.dim], dtype=np.float64)
-        meta = np.array(json.dumps({a: b for a, b in basis.meta.items() if a != "cache"}))
+        arrays = {
+            "values": np.ascontiguousarray(values, dtype=np.float64),
+            "vectors": np.asfortranarray(vectors),
+            "mass": np.ascontiguousarray(mass, dtype=np.float64),
+            # the operator's area_unit and dim, a record for readers of the file
+            "scalars": np.array([area_unit, dim], dtype=np.float64),
+        }
+        text = json.dumps({a: b for a, b in meta.items() if a != "cache"})
         try:
             self.directory.mkdir(parents=True, exist_ok=True)
             with atomic_path(path) as tmp:
                 with open(tmp, "wb") as fh:
-                    np.savez(
-                        fh,
-                        format_version=np.array(FORMAT_VERSION),
-                        key=np.array(key),
-                        values=values,
-                        vectors=vectors,
-                        mass=mass,
-                        scalars=scalars,
-                        meta=meta,
-                        checksum=np.array(_checksum(values, vectors, mass, scalars)),
-                    )
+                    np.savez(fh, format_version=np.array(FORMAT_VERSION), key=np.array(key),
+                             meta=np.array(text), checksum=np.array(_checksum(*arrays.values())),
+                             **arrays)
         except OSError as exc:
             warn(
                 f"could not write to the spectral cache {self.directory} ({exc}); the "
@@ -219,7 +206,7 @@ class SpectralCache:
                 CacheWarning,
             )
             return None
-        log.info("spectral cache stored: %s (k=%d)", path.name, basis.k)
+        log.info("spectral cache stored: %s (k=%d)", path.name, k)
         return path
 
     # -- housekeeping ----------------------------------------------------------
@@ -240,15 +227,10 @@ class SpectralCache:
                 continue
         return out
 
-    def info(self) -> dict:
-        """Folder, number of files and bytes used, and the entries."""
-        entries = self.entries()
-        return {
-            "directory": str(self.directory),
-            "files": len(entries),
-            "bytes": int(sum(e.bytes for e in entries)),
-            "entries": entries,
-        }
+    def info(self) -> CacheInfo:
+        """The folder, the number of files and bytes used, and the entries."""
+        entries = tuple(self.entries())
+        return CacheInfo(self.directory, len(entries), int(sum(e.bytes for e in entries)), entries)
 
     def clear(self) -> int:
         """Delete every cached eigenbasis (and leftover temporary files); returns the count."""
@@ -264,6 +246,30 @@ class SpectralCache:
             except OSError as exc:
                 raise CacheError(f"could not delete {p} ({exc}); check the folder's permissions") from None
         return removed
+
+
+def _check_arrays(data: dict, key: str, mass: np.ndarray, dtype) -> None:
+    """ValueError naming what is wrong with a cache file's arrays for this key and mass."""
+    version = int(data["format_version"])
+    if version != FORMAT_VERSION:
+        raise ValueError(f"format version {version}, expected {FORMAT_VERSION}")
+    if str(data["key"]) != key:
+        raise ValueError("it holds another key")
+    values, vectors, stored_mass, scalars = data["values"], data["vectors"], data["mass"], data["scalars"]
+    n = mass.shape[0]
+    if values.ndim != 1 or vectors.shape != (n, values.shape[0]) or stored_mass.shape != (n,):
+        raise ValueError(
+            f"shapes values {values.shape}, vectors {vectors.shape}, mass {stored_mass.shape} "
+            f"do not fit n={n}"
+        )
+    if vectors.dtype != np.dtype(dtype) or values.dtype != np.float64:
+        raise ValueError(f"dtype {vectors.dtype}, expected {np.dtype(dtype)}")
+    if scalars.shape != (2,):
+        raise ValueError("scalars have the wrong shape")
+    if _checksum(values, vectors, stored_mass, scalars) != str(data["checksum"]):
+        raise ValueError("checksum mismatch (the file is damaged)")
+    if not np.array_equal(stored_mass, mass):
+        raise ValueError("its mass does not match the operator")
 
 
 def _npz_member_header(z, name: str) -> tuple[tuple[int, ...], str]:

@@ -223,9 +223,9 @@ def _cmd_cache(args) -> int:
     store = mhw.SpectralCache(args.cache_dir) if args.cache_dir else mhw.SpectralCache()
     if args.action == "info":
         info = store.info()
-        print(f"spectral cache: {info['directory']}")
-        print(f"{info['files']} eigenbases, {info['bytes'] / 1e6:.1f} MB")
-        for e in info["entries"]:
+        print(f"spectral cache: {info.directory}")
+        print(f"{info.files} eigenbases, {info.bytes / 1e6:.1f} MB")
+        for e in info.entries:
             print(f"  {e.key[:16]}…  n={e.n:<8d} k={e.k:<5d} {e.dtype:<8s} {e.bytes / 1e6:8.1f} MB")
     else:
         n = store.clear()

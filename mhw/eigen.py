@@ -16,34 +16,30 @@ from __future__ import annotations
 
 import logging
 import os
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.linalg as la
 import scipy.sparse as sp
-import scipy.sparse.linalg as sla
 from scipy.sparse.csgraph import connected_components
 
+from mhw.cache import resolve_cache
 from mhw.errors import InputError, InputTypeError, MhwWarning, SolverError, warn
 from mhw.mesh import Mesh
-from mhw.operator import LaplaceBeltrami, laplace_beltrami, one_norm, symmetric_form
-from mhw.slicing import (
-    complete_by_inertia,
-    inertia_below,
-    rayleigh_ritz,
-    solve_by_slices,
-    start_vector,
-)
+from mhw.operator import LaplaceBeltrami, laplace_beltrami, length_unit, one_norm, symmetric_form
+from mhw.slicing import SlicingUnproven, inertia_below, sliced_pairs
+from mhw.solvers import arpack_pairs, dense_pairs
 
 __all__ = ["Eigenbasis", "eigenbasis", "eigenvalue_count", "solve_eigenproblem"]
 
 log = logging.getLogger("mhw")
 
-#: Below this many vertices the dense solver is used whatever k is.
+#: Below this many vertices ``solver="auto"`` is dense whatever k is.
 DENSE_MAX_N = 1000
-#: Dense solver for k above this fraction of n (when n allows a dense matrix).
+#: ``solver="auto"`` is dense for k above this fraction of n, while n ≤ DENSE_LIMIT_N.
 DENSE_K_FRACTION = 0.3
-#: The largest n for which a dense matrix is formed (about 1.2 GB in float64).
+#: The largest n for which ``solver="auto"`` goes dense because k is a large fraction of n
+#: (a 12,000² matrix is 1.2 GB); beyond it only k ≥ n − 1 goes dense, up to the memory limit
+#: of :func:`mhw.solvers.dense_pairs`.
 DENSE_LIMIT_N = 12000
 #: Spectrum slicing (mhw.slicing) from this many vertices and pairs on: there one ARPACK
 #: solve spends most of its time orthogonalizing a 2k-vector Krylov space, and a slice's
@@ -98,8 +94,8 @@ class Eigenbasis:
 
     @property
     def length_unit(self) -> float:
-        """``area_unit ** (1/dim)``: λ_phys = λ / length_unit², t_phys = t · length_unit²."""
-        return float(self.area_unit ** (1.0 / self.dim))
+        """See :func:`mhw.operator.length_unit`."""
+        return length_unit(self.area_unit, self.dim)
 
     @property
     def physical_values(self) -> np.ndarray:
@@ -205,104 +201,43 @@ def _sign_fixes(y: np.ndarray) -> np.ndarray:
     return s
 
 
-def _solve_symmetric(a: sp.csc_matrix, k: int, solver: str, tol: float,
-                     maxiter: int | None, progress, area: float | None = None,
-                     null: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, dict]:
-    """The k smallest pairs of the symmetric PSD ``a`` (one connected component).
+def choose_solver(n: int, k: int) -> str:
+    """The solver ``solver="auto"`` uses for ``k`` pairs of a connected ``n``-vertex operator.
 
-    ``null`` is its null vector M^{1/2}·1 when known: the zero eigenvalue's
-    vector is then made exact (:func:`_exact_constants`).
+    Dense LAPACK for small n, for k close to n, and for k above
+    :data:`DENSE_K_FRACTION` of n while n ≤ :data:`DENSE_LIMIT_N`; spectrum slicing
+    from :data:`SLICES_MIN_N` vertices and :data:`SLICES_MIN_K` pairs on; one
+    ARPACK solve otherwise.
     """
-    n = a.shape[0]
+    if n <= DENSE_MAX_N or k >= n - 1 or (k > DENSE_K_FRACTION * n and n <= DENSE_LIMIT_N):
+        return "dense"
+    return "slices" if n >= SLICES_MIN_N and k >= SLICES_MIN_K else "arpack"
+
+
+def _connected_pairs(a: sp.csc_matrix, k: int, solver: str, *, area: float, null: np.ndarray,
+                     **options) -> tuple[np.ndarray, np.ndarray, dict]:
+    """The k smallest pairs of one connected component's symmetric form ``a``.
+
+    Runs the chosen solver (slicing that cannot prove its result falls back to
+    ARPACK), sorts the pairs, and makes the zero eigenvalue and its vector, the
+    null vector ``null`` = M^{1/2}·1, exact (:func:`_exact_constants`).
+    """
     if solver == "auto":
-        dense = n <= DENSE_MAX_N or k >= n - 1 or (k > DENSE_K_FRACTION * n and n <= DENSE_LIMIT_N)
-        sliced = area is not None and n >= SLICES_MIN_N and k >= SLICES_MIN_K
-        solver = "dense" if dense else ("slices" if sliced else "arpack")
-    diag_scale = float(np.mean(a.diagonal()))
-    shift = 1e-8 * diag_scale if diag_scale > 0 else 1e-8  # below 0: A + shift·I is definite
-    got = None
-    if solver == "slices":
-        with progress() as bar:
-            got = solve_by_slices(a, k, float(area if area is not None else n), progress=bar)
-        if got is None:
-            log.info("spectrum slicing could not prove its result complete; using one ARPACK solve")
-            solver = "arpack"
-    if solver == "arpack" and k >= n - 1:
-        raise SolverError(f"ARPACK needs k < n - 1 (k={k}, n={n}); use solver='dense'")
-    info: dict = {"solver": solver}
-    if got is not None:
-        w, y, info = got  # orthonormal: mhw.slicing has made sure
-    elif solver == "dense":
-        if n > DENSE_LIMIT_N * 2:
-            raise SolverError(
-                f"a dense eigen-solve on n={n} vertices would need {8 * n * n / 1e9:.1f} GB; "
-                f"ask for fewer pairs (k < {int(DENSE_K_FRACTION * n)}) to use the sparse solver"
-            )
-        w, y = la.eigh(a.toarray(), subset_by_index=[0, k - 1], check_finite=False)
-    elif solver == "arpack":
-        try:
-            lu = sla.splu(
-                (a + shift * sp.identity(n, format="csc")).tocsc(),
-                permc_spec="MMD_AT_PLUS_A",
-                options={"SymmetricMode": True},
-            )
-        except RuntimeError as exc:
-            raise SolverError(
-                f"the shifted operator could not be factorized ({exc}); the mesh is probably "
-                "degenerate: try mhw.clean_mesh(mesh) or method='robust'"
-            ) from None
-        w = y = None
-        solves = [0]  # counted here: a disabled progress bar does not count
-        with progress() as bar:
-
-            def solve(x):
-                bar.update(1)
-                solves[0] += 1
-                return lu.solve(np.asarray(x, dtype=np.float64))
-
-            op = sla.LinearOperator((n, n), matvec=solve, dtype=np.float64)
-            attempts = [
-                dict(ncv=None, maxiter=maxiter or max(1000, 10 * k)),
-                dict(ncv=min(n - 1, max(4 * k + 1, 40)), maxiter=(maxiter or 1000) * 5),
-            ]
-            last_error: Exception | None = None
-            for i, opts in enumerate(attempts):
-                try:
-                    w, y = sla.eigsh(a, k, sigma=-shift, which="LM", OPinv=op, tol=tol,
-                                     v0=start_vector(n), **opts)
-                    break
-                except sla.ArpackNoConvergence as exc:
-                    last_error = exc
-                    log.warning("ARPACK did not converge (attempt %d); retrying with ncv=%s",
-                                i + 1, attempts[-1]["ncv"])
-                except sla.ArpackError as exc:
-                    last_error = exc
-                    break
-            if w is None:
-                raise SolverError(
-                    f"the eigen-solver did not converge for k={k} on n={n} ({last_error}); "
-                    "ask for fewer pairs, or check the mesh with mhw.diagnose(mesh) and follow its "
-                    "remedy (mhw.clean_mesh, method='robust')"
-                )
-            orth = np.abs(y.T @ y - np.eye(k)).max()
-            if orth > 1e-12:
-                w, y = rayleigh_ritz(a, y)
-            order = np.argsort(w, kind="stable")
-            # Lanczos can miss a copy of a repeated eigenvalue without a trace in the residuals:
-            # one inertia count proves the k pairs are the k smallest, or finds the missed ones
-            proven = complete_by_inertia(a, w[order], y[:, order], bar)
-            info["solves"] = solves[0]
-        if proven is None:
-            raise SolverError(
-                f"the {k} eigenpairs do not match Sylvester's count of the eigenvalues below "
-                f"{w.max():.6g} on n={n}; check the mesh with mhw.diagnose(mesh)"
-            )
-        w, y, missed = proven
-        info["shift"] = -shift
-        if missed:
-            info["recovered"] = missed
-    else:
+        solver = choose_solver(a.shape[0], k)
+    if solver not in ("dense", "arpack", "slices"):
         raise InputError(f"unknown solver {solver!r}; use 'auto', 'dense', 'slices' or 'arpack'")
+    with _progress("eigenbasis") as bar:
+        if solver == "slices":
+            try:
+                w, y, report = sliced_pairs(a, k, area=area, progress=bar)
+            except SlicingUnproven as exc:
+                log.info("spectrum slicing could not prove its result complete (%s); using one "
+                         "ARPACK solve", exc)
+                solver = "arpack"
+        if solver == "arpack":
+            w, y, report = arpack_pairs(a, k, progress=bar, **options)
+        elif solver == "dense":
+            w, y, report = dense_pairs(a, k)
     order = np.argsort(w, kind="stable")
     w = np.maximum(w[order], 0.0)
     if np.any(order != np.arange(order.size)):
@@ -311,9 +246,8 @@ def _solve_symmetric(a: sp.csc_matrix, k: int, solver: str, tol: float,
     # round-off (~1e-16) so that ψ̂(0) = 0 holds exactly, as in Section 4.2.2
     if w[0] <= 1e-10 * one_norm(a):
         w[0] = 0.0
-        if null is not None:
-            _exact_constants(y, null)
-    return w, y, info
+        _exact_constants(y, null)
+    return w, y, report
 
 
 def _exact_constants(y: np.ndarray, null: np.ndarray) -> None:
@@ -332,6 +266,42 @@ def _exact_constants(y: np.ndarray, null: np.ndarray) -> None:
         block -= np.outer(u, u @ block)
 
 
+def _components_pairs(a: sp.csc_matrix, mass: np.ndarray, k: int, labels: np.ndarray, solver: str,
+                      **options) -> tuple[np.ndarray, np.ndarray, dict]:
+    """The k smallest pairs of a block-diagonal ``a``, one connected component at a time.
+
+    Each component is solved on its own (its k smallest pairs, or all of a small
+    one) and the k smallest of the union are kept, so that a thousand tiny pieces
+    cost a thousand tiny dense solves and every zero eigenvalue is found.
+    """
+    n, n_comp = a.shape[0], int(labels.max()) + 1
+    order = np.argsort(labels, kind="stable")
+    bounds = np.searchsorted(labels[order], np.arange(n_comp + 1))
+    values, columns, rows, solvers = [], [], [], set()
+    with _progress("eigenbasis (components)") as bar:
+        for c in range(n_comp):
+            idx = order[bounds[c]: bounds[c + 1]]
+            if idx.size == 1:
+                wc, yc, rc = np.zeros(1), np.ones((1, 1)), {"solver": "dense"}
+            else:
+                wc, yc, rc = _connected_pairs(a[idx][:, idx].tocsc(), min(k, idx.size), solver,
+                                              area=float(mass[idx].sum()), null=np.sqrt(mass[idx]),
+                                              **options)
+            solvers.add(rc["solver"])
+            values.append(wc)
+            columns.append(yc)
+            rows.append(idx)
+            bar.update(1)
+    w_all = np.concatenate(values)
+    pick = np.argsort(w_all, kind="stable")[:k]
+    owner = np.concatenate([np.full(len(v), i) for i, v in enumerate(values)])
+    local = np.concatenate([np.arange(len(v)) for v in values])
+    y = np.zeros((n, k))
+    for j, p in enumerate(pick):
+        y[rows[owner[p]], j] = columns[owner[p]][:, local[p]]
+    return w_all[pick], y, {"solver": "+".join(sorted(solvers)), "components": n_comp}
+
+
 def solve_eigenproblem(
     stiffness: sp.spmatrix,
     mass: np.ndarray,
@@ -343,60 +313,32 @@ def solve_eigenproblem(
 ) -> tuple[np.ndarray, np.ndarray, dict]:
     """The ``k`` smallest pairs of ``S φ = λ diag(mass) φ``.
 
-    Returns ``(values (k,), vectors (n, k) M-orthonormal, info)``; ``info``
-    names the solver used. ``solver`` is "auto", "dense", "slices" or "arpack".
-
-    A mesh of several connected components is block diagonal: each component
-    is solved on its own (its k smallest pairs, or all of a small one) and the
-    k smallest of the union are kept, so that a thousand tiny pieces cost a
-    thousand tiny dense solves and every zero eigenvalue is found.
+    Returns ``(values (k,), vectors (n, k) M-orthonormal, report)``; ``report``
+    names the solver used. ``solver`` is "auto" (:func:`choose_solver`),
+    "dense" (:func:`mhw.solvers.dense_pairs`), "slices"
+    (:func:`mhw.slicing.sliced_pairs`) or "arpack"
+    (:func:`mhw.solvers.arpack_pairs`); ``tol`` and ``maxiter`` go to ARPACK.
+    Several connected components are solved one by one.
     """
     n = mass.shape[0]
     if not 1 <= k <= n:
         raise InputError(f"k must be in 1..{n}, got {k}")
-    d = 1.0 / np.sqrt(mass)
     a = symmetric_form(stiffness, mass)
     n_comp, labels = connected_components(a, directed=False)
+    options = {"tol": tol, "maxiter": maxiter}
     if n_comp == 1:
-        w, y, info = _solve_symmetric(a, k, solver, tol, maxiter, lambda: _progress("eigenbasis"),
-                                      area=float(mass.sum()), null=np.sqrt(mass))
+        w, y, report = _connected_pairs(a, k, solver, area=float(mass.sum()), null=np.sqrt(mass),
+                                        **options)
     else:
-        values, columns, rows, solvers = [], [], [], set()
-        order = np.argsort(labels, kind="stable")
-        bounds = np.searchsorted(labels[order], np.arange(n_comp + 1))
-        with _progress("eigenbasis (components)") as bar:
-            for c in range(n_comp):
-                idx = order[bounds[c]: bounds[c + 1]]
-                kc = min(k, idx.size)
-                sub = a[idx][:, idx].tocsc()
-                if idx.size == 1:
-                    wc, yc, ic = np.zeros(1), np.ones((1, 1)), {"solver": "dense"}
-                else:
-                    wc, yc, ic = _solve_symmetric(sub, kc, solver, tol, maxiter,
-                                                  lambda: _progress("eigenbasis"),
-                                                  area=float(mass[idx].sum()), null=np.sqrt(mass[idx]))
-                solvers.add(ic["solver"])
-                values.append(wc)
-                columns.append(yc)
-                rows.append(idx)
-                bar.update(1)
-        w_all = np.concatenate(values)
-        pick = np.argsort(w_all, kind="stable")[:k]
-        owner = np.concatenate([np.full(len(v), i) for i, v in enumerate(values)])
-        local = np.concatenate([np.arange(len(v)) for v in values])
-        y = np.zeros((n, k))
-        for j, p in enumerate(pick):
-            y[rows[owner[p]], j] = columns[owner[p]][:, local[p]]
-        w = w_all[pick]
-        info = {"solver": "+".join(sorted(solvers)), "components": int(n_comp)}
+        w, y, report = _components_pairs(a, mass, k, labels, solver, **options)
     if not (np.isfinite(w).all() and np.isfinite(y).all()):
         raise SolverError("the eigen-solver returned NaN; check the mesh with mhw.diagnose(mesh)")
     # φ = M^{-1/2} y with the signs fixed, in place: y is a fresh array of the solver's
     signs = _sign_fixes(y)
     vectors = np.asfortranarray(y)
-    vectors *= d[:, None]
+    vectors *= (1.0 / np.sqrt(mass))[:, None]
     vectors *= signs[None, :]
-    return w, vectors, info
+    return w, vectors, report
 
 
 def eigenvalue_count(operator: LaplaceBeltrami, lam: float) -> int:
@@ -419,23 +361,46 @@ def eigenvalue_count(operator: LaplaceBeltrami, lam: float) -> int:
     return count
 
 
+def _as_operator(mesh_or_operator, method: str, mass_type: str, normalize: bool) -> LaplaceBeltrami:
+    if isinstance(mesh_or_operator, Mesh):
+        return laplace_beltrami(mesh_or_operator, method=method, mass_type=mass_type, normalize=normalize)
+    if isinstance(mesh_or_operator, LaplaceBeltrami):
+        return mesh_or_operator
+    raise InputTypeError(
+        f"eigenbasis expects an mhw.Mesh or mhw.LaplaceBeltrami, got {type(mesh_or_operator).__name__}"
+    )
+
+
+def _pair_count(k, n: int) -> int:
+    if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or k < 1:
+        raise InputError(f"k must be a positive integer, got {k!r}")
+    if k > n:
+        warn(f"k={k} is more than the {n} vertices; computing all {n} pairs", MhwWarning)
+    return int(min(k, n))
+
+
 def eigenbasis(
     mesh_or_operator: Mesh | LaplaceBeltrami,
     k: int,
     *,
     method: str = "cotan",
-    mass: str = "voronoi",
+    mass_type: str = "voronoi",
     normalize: bool = True,
     cache=True,
     dtype=np.float64,
     solver: str = "auto",
+    mass: str | None = None,
 ) -> Eigenbasis:
     """The ``k`` smallest Laplace–Beltrami eigenpairs of a mesh (Eq. 3).
+
+    The one place where operator, cache and solver meet: the operator is built
+    (or taken), the cache is asked for its pairs, and only on a miss
+    :func:`solve_eigenproblem` runs and the cache stores what it found.
 
     Parameters
     ----------
     mesh_or_operator : Mesh or LaplaceBeltrami
-        A mesh (the operator is built with ``method``, ``mass`` and
+        A mesh (the operator is built with ``method``, ``mass_type`` and
         ``normalize``, see :func:`mhw.laplace_beltrami`) or a ready operator.
     k : int
         Number of pairs. Above ``n`` it is lowered to ``n`` with a warning.
@@ -448,9 +413,11 @@ def eigenbasis(
     solver : {"auto", "arpack", "slices", "dense"}
         "auto" uses dense LAPACK for small ``n`` or ``k`` close to ``n``,
         spectrum slicing (:mod:`mhw.slicing`, proven complete by inertia
-        counts) for large ``n`` and ``k``, and one ARPACK solve otherwise.
-        Slicing runs its slices in worker processes on meshes of 20,000
-        vertices or more; ``MHW_WORKERS=1`` keeps it in this process.
+        counts) for large ``n`` and ``k``, and one ARPACK solve otherwise
+        (:func:`choose_solver`). Slicing runs its slices in worker processes on
+        meshes of 20,000 vertices or more; ``MHW_WORKERS=1`` keeps it in this process.
+    mass : str, optional
+        The old name of ``mass_type`` (deprecated).
 
     Returns
     -------
@@ -469,48 +436,24 @@ def eigenbasis(
     >>> bool(np.allclose(basis.vectors.T @ (basis.mass[:, None] * basis.vectors), np.eye(9)))
     True
     """
-    from mhw.cache import SpectralCache, resolve_cache
-
-    if isinstance(mesh_or_operator, Mesh):
-        op = laplace_beltrami(mesh_or_operator, method=method, mass=mass, normalize=normalize)
-    elif isinstance(mesh_or_operator, LaplaceBeltrami):
-        op = mesh_or_operator
-    else:
-        raise InputTypeError(
-            f"eigenbasis expects an mhw.Mesh or mhw.LaplaceBeltrami, got "
-            f"{type(mesh_or_operator).__name__}"
-        )
-    if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or k < 1:
-        raise InputError(f"k must be a positive integer, got {k!r}")
-    k = int(k)
-    if k > op.n:
-        warn(
-            f"k={k} is more than the {op.n} vertices; computing all {op.n} pairs",
-            MhwWarning,
-        )
-        k = op.n
+    if mass is not None:
+        warn("eigenbasis(mass=...) is renamed mass_type=...; the old name goes in the next release",
+             DeprecationWarning)
+        mass_type = mass
+    op = _as_operator(mesh_or_operator, method, mass_type, normalize)
+    k = _pair_count(k, op.n)
     dtype = np.dtype(dtype)
     if dtype not in (np.dtype(np.float64), np.dtype(np.float32)):
         raise InputError(f"dtype must be float64 or float32, got {dtype}")
-
-    store: SpectralCache | None = resolve_cache(cache)
-    meta = {"method": op.method, "mass": op.mass_type, "normalize": op.normalize}
-    if store is not None:
-        hit = store.load(op, k, dtype)
-        if hit is not None:
-            return replace(hit, operator=op)
-    values, vectors, info = solve_eigenproblem(op.stiffness, op.mass, k, solver=solver)
-    meta.update(info)
-    basis = Eigenbasis(
-        values=values,
-        vectors=np.asfortranarray(vectors.astype(dtype, copy=False)),
-        mass=op.mass,
-        area_unit=op.area_unit,
-        dim=op.dim,
-        key=op.key,
-        meta=meta,
-        operator=op,
-    )
-    if store is not None:
-        store.save(op, basis)
-    return basis
+    store = resolve_cache(cache)
+    stored = store.load(op.key, op.mass, k, dtype) if store is not None else None
+    if stored is not None:
+        values, vectors, meta = stored.values, stored.vectors, stored.meta
+    else:
+        values, vectors, report = solve_eigenproblem(op.stiffness, op.mass, k, solver=solver)
+        meta = {"method": op.method, "mass": op.mass_type, "normalize": op.normalize, **report}
+        vectors = np.asfortranarray(vectors.astype(dtype, copy=False))
+        if store is not None:
+            store.save(op.key, values, vectors, op.mass, meta, area_unit=op.area_unit, dim=op.dim)
+    return Eigenbasis(values=values, vectors=vectors, mass=op.mass, area_unit=op.area_unit,
+                      dim=op.dim, key=op.key, meta=meta, operator=op)

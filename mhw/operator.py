@@ -20,11 +20,11 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from mhw.errors import InputTypeError, MeshWarning, OperatorError, warn
+from mhw.errors import InputError, InputTypeError, MeshWarning, OperatorError, warn
 from mhw.mesh import Mesh
 from mhw.repair import degenerate_faces, nonmanifold_edges
 
-__all__ = ["LaplaceBeltrami", "laplace_beltrami", "METHODS", "MASS_TYPES"]
+__all__ = ["LaplaceBeltrami", "laplace_beltrami", "length_unit", "symmetric_form", "METHODS", "MASS_TYPES"]
 
 METHODS = ("cotan", "intrinsic_delaunay", "robust", "polyline")
 MASS_TYPES = ("voronoi", "barycentric")
@@ -67,8 +67,8 @@ class LaplaceBeltrami:
 
     @property
     def length_unit(self) -> float:
-        """``area_unit ** (1/dim)``: λ_phys = λ / length_unit², t_phys = t · length_unit²."""
-        return float(self.area_unit ** (1.0 / self.dim))
+        """See :func:`length_unit`."""
+        return length_unit(self.area_unit, self.dim)
 
     def symmetric(self) -> sp.csc_matrix:
         """The symmetric form M^{-1/2} S M^{-1/2} (see :func:`symmetric_form`)."""
@@ -82,9 +82,14 @@ class LaplaceBeltrami:
 
     def __repr__(self) -> str:
         return (
-            f"LaplaceBeltrami(n={self.n}, method={self.method!r}, mass={self.mass_type!r}, "
+            f"LaplaceBeltrami(n={self.n}, method={self.method!r}, mass_type={self.mass_type!r}, "
             f"normalize={self.normalize}, area_unit={self.area_unit:.6g})"
         )
+
+
+def length_unit(area_unit: float, dim: int) -> float:
+    """L = area_unit^(1/dim), the normalization's unit of length: λ_phys = λ / L², t_phys = t · L²."""
+    return float(area_unit ** (1.0 / dim))
 
 
 def symmetric_form(stiffness: sp.spmatrix, mass: np.ndarray) -> sp.csc_matrix:
@@ -163,11 +168,12 @@ def _operator_key(mesh: Mesh, params: dict) -> str:
 def laplace_beltrami(
     mesh: Mesh,
     method: str = "cotan",
-    mass: str = "voronoi",
+    mass_type: str = "voronoi",
     normalize: bool = True,
     *,
     mollify_factor: float = 1e-5,
     n_neighbors: int = 30,
+    mass: str | None = None,
 ) -> LaplaceBeltrami:
     """Build the Laplace–Beltrami operator ``(S, M)`` of ``mesh`` (Eq. 3).
 
@@ -184,12 +190,14 @@ def laplace_beltrami(
         package, for non-manifold meshes, degenerate faces and point clouds.
         ``"polyline"``: linear elements on a curve; chosen automatically for a
         polyline mesh.
-    mass : {"voronoi", "barycentric"}
+    mass_type : {"voronoi", "barycentric"}
         The lumped mass for "cotan" and "intrinsic_delaunay".
     normalize : bool
         Divide the mass by the mean vertex area (Section 6.1; see module doc).
     mollify_factor, n_neighbors
         Passed to ``robust-laplacian`` for ``method="robust"``.
+    mass : str, optional
+        The old name of ``mass_type`` (deprecated).
 
     Returns
     -------
@@ -201,7 +209,8 @@ def laplace_beltrami(
     OperatorError
         When the operator would not be well defined: unreferenced vertices
         (zero mass) or degenerate faces; the message names the remedy
-        (``mhw.clean_mesh`` or ``method="robust"``).
+        (``mhw.clean_mesh`` or ``method="robust"``). InputError for an unknown
+        ``method`` or ``mass_type``.
 
     Examples
     --------
@@ -210,15 +219,47 @@ def laplace_beltrami(
     >>> bool(np.allclose(op.stiffness @ np.ones(op.n), 0)), round(float(op.mass.mean()), 12)
     (True, 1.0)
     """
+    if mass is not None:
+        warn("laplace_beltrami(mass=...) is renamed mass_type=...; the old name goes in the next "
+             "release", DeprecationWarning)
+        mass_type = mass
+    method = _check_request(mesh, method, mass_type)
+    if method in ("cotan", "intrinsic_delaunay", "polyline"):
+        _check_faces(mesh, method)
+    if method == "cotan":
+        s, m = _cotan(mesh, mass_type)
+    elif method == "intrinsic_delaunay":
+        s, m = _intrinsic_delaunay(mesh, mass_type)
+    elif method == "robust":
+        s, m = _robust(mesh, mollify_factor, n_neighbors)
+    else:
+        s, m = _polyline(mesh)
+    s, m = _checked_matrices(mesh, s, m, method)
+    dim = 1 if method == "polyline" else 2
+    area_unit = float(m.mean()) if normalize else 1.0
+    if normalize:
+        m = m / area_unit
+        # rescaling lengths by L = area_unit**(1/dim) scales stiffness by L**(dim-2)
+        s = s * (area_unit ** ((2.0 - dim) / dim))
+    params = dict(method=method, mass=mass_type, normalize=bool(normalize))  # key names of v1
+    if method == "robust":
+        params.update(mollify_factor=float(mollify_factor), n_neighbors=int(n_neighbors))
+    return LaplaceBeltrami(stiffness=s.tocsr(), mass=m, area_unit=area_unit, dim=dim, method=method,
+                           mass_type=mass_type, normalize=bool(normalize),
+                           key=_operator_key(mesh, params))
+
+
+def _check_request(mesh, method: str, mass_type: str) -> str:
+    """The method that applies to ``mesh`` (polyline for curves), or an error naming the right one."""
     if not isinstance(mesh, Mesh):
         raise InputTypeError(
             f"laplace_beltrami expects an mhw.Mesh, got {type(mesh).__name__}; "
             "wrap arrays with mhw.Mesh(vertices, faces)"
         )
     if method not in METHODS:
-        raise OperatorError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
-    if mass not in MASS_TYPES:
-        raise OperatorError(f"unknown mass {mass!r}; choose one of {', '.join(MASS_TYPES)}")
+        raise InputError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
+    if mass_type not in MASS_TYPES:
+        raise InputError(f"unknown mass_type {mass_type!r}; choose one of {', '.join(MASS_TYPES)}")
     if mesh.is_polyline and method != "robust":
         method = "polyline"
     if method == "polyline" and not mesh.is_polyline:
@@ -231,16 +272,18 @@ def laplace_beltrami(
         raise OperatorError("method='robust' works on triangles and point clouds, not polylines")
     if mesh.n_vertices < 2:
         raise OperatorError("the Laplace–Beltrami operator needs at least two vertices")
+    return method
 
-    if method in ("cotan", "intrinsic_delaunay", "polyline"):
-        degen = degenerate_faces(mesh)
-        if degen.size:
-            raise OperatorError(
-                f"{degen.size} degenerate faces (zero area or a repeated vertex, first: face "
-                f"{degen[0]}) make the {method} operator undefined; use "
-                "mhw.clean_mesh(mesh) to remove them, or method='robust'"
-            )
 
+def _check_faces(mesh: Mesh, method: str) -> None:
+    """Refuse degenerate faces and vertices used by no face (the operator is undefined there)."""
+    degen = degenerate_faces(mesh)
+    if degen.size:
+        raise OperatorError(
+            f"{degen.size} degenerate faces (zero area or a repeated vertex, first: face "
+            f"{degen[0]}) make the {method} operator undefined; use "
+            "mhw.clean_mesh(mesh) to remove them, or method='robust'"
+        )
     if mesh.n_faces:
         used = np.zeros(mesh.n_vertices, dtype=bool)
         used[mesh.faces.ravel()] = True
@@ -253,21 +296,17 @@ def laplace_beltrami(
                 f"{method} operator would give each of them a zero eigenvalue of its own. Use "
                 "mhw.clean_mesh(mesh), which removes them and returns the map back to your vertices"
             )
-    if method == "cotan":
-        s, m = _cotan(mesh, mass)
-    elif method == "intrinsic_delaunay":
-        s, m = _intrinsic_delaunay(mesh, mass)
-    elif method == "robust":
-        s, m = _robust(mesh, mollify_factor, n_neighbors)
-    else:
-        s, m = _polyline(mesh)
 
+
+def _checked_matrices(mesh: Mesh, s, m, method: str) -> tuple[sp.csr_matrix, np.ndarray]:
+    """``(S, m)`` sized to the mesh, exactly symmetric, positive mass and finite, or an OperatorError."""
+    n = mesh.n_vertices
     m = np.asarray(m, dtype=np.float64).ravel()
-    if m.shape[0] < mesh.n_vertices:  # libigl sizes M by the largest face index
-        m = np.concatenate([m, np.zeros(mesh.n_vertices - m.shape[0])])
-    if s.shape != (mesh.n_vertices, mesh.n_vertices):
+    if m.shape[0] < n:  # libigl sizes M by the largest face index
+        m = np.concatenate([m, np.zeros(n - m.shape[0])])
+    if s.shape != (n, n):
         s = sp.csr_matrix(s)
-        s.resize((mesh.n_vertices, mesh.n_vertices))
+        s.resize((n, n))
     s = sp.csr_matrix(s, dtype=np.float64)
     s = ((s + s.T) * 0.5).tocsr()
     s.sum_duplicates()
@@ -292,23 +331,4 @@ def laplace_beltrami(
                 "operator is defined but method='robust' is made for such meshes",
                 MeshWarning,
             )
-
-    dim = 1 if method == "polyline" else 2
-    area_unit = float(m.mean()) if normalize else 1.0
-    if normalize:
-        m = m / area_unit
-        # rescaling lengths by L = area_unit**(1/dim) scales stiffness by L**(dim-2)
-        s = s * (area_unit ** ((2.0 - dim) / dim))
-    params = dict(method=method, mass=mass, normalize=bool(normalize))
-    if method == "robust":
-        params.update(mollify_factor=float(mollify_factor), n_neighbors=int(n_neighbors))
-    return LaplaceBeltrami(
-        stiffness=s.tocsr(),
-        mass=m,
-        area_unit=area_unit,
-        dim=dim,
-        method=method,
-        mass_type=mass,
-        normalize=bool(normalize),
-        key=_operator_key(mesh, params),
-    )
+    return s, m

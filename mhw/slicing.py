@@ -38,12 +38,13 @@ import scipy.linalg as la
 import scipy.sparse as sp
 import scipy.sparse.linalg as sla
 
-from mhw.errors import InputError
+from mhw.errors import InputError, SolverError
 
 log = logging.getLogger("mhw")
 
 __all__ = [
-    "complete_by_inertia", "inertia_below", "slice_workers", "solve_by_slices", "solve_slice",
+    "complete_by_inertia", "inertia_below", "slice_workers", "sliced_pairs", "SlicingUnproven",
+    "solve_slice",
     "lanczos", "orthonormalize", "rayleigh_ritz", "start_vector",
 ]
 
@@ -70,6 +71,22 @@ def factor_at(a: sp.csc_matrix, sigma: float):
     comes from the same factorization (Sylvester's inertia: the negative pivots)
     and is None when the pivoting was not symmetric. RuntimeError if A − σI is
     singular to working precision.
+
+    Why the count is valid: with ``SymmetricMode`` SuperLU applies the column
+    ordering Pc to the rows as well, and ``diag_pivot_thresh=0`` makes it take the
+    diagonal entry as the pivot whenever that is non-zero. When the row permutation
+    it reports equals the column one (``perm_r == perm_c``), no row interchange
+    happened, so P (A − σI) Pᵀ = L U with L unit lower triangular; the symmetry and
+    the uniqueness of an LDU factorization give U = D Lᵀ with D = diag(U). Then
+    A − σI = (PᵀL) D (PᵀL)ᵀ is congruent to D, and Sylvester's law of inertia says
+    the number of negative entries of D is the number of eigenvalues below σ. When
+    the permutations differ (a zero pivot forced an interchange), U is not D Lᵀ and
+    its diagonal says nothing about the inertia: we return None, and the caller moves
+    the shift (:func:`mhw.eigenvalue_count`) or proves completeness another way.
+    Without pivoting for size, D can be computed with a large element growth; a count
+    that is then wrong cannot go unnoticed, because every count is compared with the
+    eigenvalues actually found (:func:`complete_by_inertia`, :func:`_proof_point`),
+    and a mismatch leads to another solve or an error, never to a result.
     """
     n = a.shape[0]
     lu = sla.splu((a - sigma * sp.identity(n, format="csc")).tocsc(), permc_spec="MMD_AT_PLUS_A",
@@ -257,10 +274,15 @@ def slice_workers(n: int) -> int:
     """How many slices run at once: ``MHW_WORKERS``, else the cores for n >= PARALLEL_MIN_N.
 
     Worker processes are forked (POSIX only), so the matrix is not re-imported;
-    where fork is unavailable the slices run one after the other.
+    where fork is unavailable, and inside a daemonic worker process (a Dask worker),
+    the slices run one after the other in this process.
     """
     import multiprocessing as mp
 
+    if mp.current_process().daemon:
+        # a daemonic process (a Dask or multiprocessing worker) may not have children:
+        # the slices run one after the other in it
+        return 1
     env = os.environ.get("MHW_WORKERS")
     if env is not None:
         try:
@@ -275,28 +297,30 @@ def slice_workers(n: int) -> int:
     return int(max(1, min(wanted, cores)))
 
 
-def solve_by_slices(a: sp.csc_matrix, k: int, area: float, *, ks: int | None = None,
-                    progress=None, workers: int | None = None):
-    """The k smallest eigenpairs of the symmetric PSD ``a`` (connected), or None.
+class SlicingUnproven(SolverError):
+    """Spectrum slicing could not prove its pairs complete (the caller solves in one piece)."""
+
+
+def sliced_pairs(a: sp.csc_matrix, k: int, *, area: float | None = None, ks: int | None = None,
+                 workers: int | None = None, progress=None) -> tuple[np.ndarray, np.ndarray, dict]:
+    """The k smallest eigenpairs of the symmetric PSD ``a`` (connected) by spectrum slicing.
 
     The slices are placed in rounds of ``workers`` slices that run at once
-    (:func:`slice_workers`). The first slice sits near the middle of the ks
-    smallest values as Weyl's law N(λ) ≈ area·λ/4π places them (``area``
-    being the total mass), low enough to reach below 0; should it not reach
-    0, a slice just below 0 follows. Every next shift is placed from the
-    eigenvalue density the latest slice measured, so that its interval
-    reaches ``OVERLAP`` of its width below the one before, and the last round
-    asks only for the pairs still missing. A misplaced slice leaves a gap,
-    which the next round fills. Returns ``(values, vectors, info)`` or None
-    when the result cannot be proven complete (the caller then solves in one
-    piece).
+    (:func:`slice_workers`; :func:`_cover`). The first slice sits near the middle
+    of the ks smallest values as Weyl's law N(λ) ≈ area·λ/4π places them
+    (``area`` being the total mass, n by default), low enough to reach below 0;
+    every next shift is placed from the eigenvalue density the latest slice
+    measured. The stitched pairs are proven complete by one inertia count
+    (:func:`_proof_point`); a pair found missing is found by a deflated slice
+    (:func:`_fill_missing`).
+
+    Returns ``(values, vectors, report)``; raises :class:`SlicingUnproven` when the
+    result cannot be proven complete.
     """
     n = a.shape[0]
     ks = int(min(KS if ks is None else ks, max(2, n // 4)))
     workers = slice_workers(n) if workers is None else max(1, int(workers))
-    density = area / (4 * math.pi)  # eigenvalues per unit λ, until a slice has measured it
-    results: dict[float, tuple] = {}
-    covered, total = 0.0, 0
+    area = float(n if area is None else area)
     pool = buffer = None
     if workers > 1:
         import multiprocessing as mp
@@ -306,44 +330,16 @@ def solve_by_slices(a: sp.csc_matrix, k: int, area: float, *, ks: int | None = N
         pool = ProcessPoolExecutor(workers, mp_context=mp.get_context("fork"), initializer=_init_worker,
                                    initargs=(a, buffer, ks))
     try:
-        boost = 1  # doubles while rounds add nothing: a slice inside one cluster of equal values
-        for _round in range(2 * math.ceil(k / ks) + 8):
-            plan = _plan_round(results, covered, total, k, ks, density, workers, boost, n)
-            try:
-                solved = _run_round(a, plan, pool, progress, (buffer, ks))
-            except RuntimeError as exc:
-                log.warning("slicing failed (%s)", exc)
-                return None
-            results.update(solved)
-            w = solved[max(solved)][0]
-            width = float(w.max() - max(float(w.min()), 0.0))
-            if w.size > 1 and width > 1e-6 * float(np.abs(w).max()):
-                density = (w.size - 1) / width
-            before = total
-            picks, covered, total = _stitch(results, k)
-            if picks is not None:
-                break
-            # no progress above 0: the slices saw one cluster only (below 0 a definite slice helps)
-            boost = 1 if total > before or covered <= 0 else min(2 * boost, 8)
-            log.info("slices: covered up to λ=%.6g (%d pairs)", covered, total)
-        else:
-            return None
+        results, picks, covered = _cover(a, k, ks, area, workers, pool, (buffer, ks), progress)
         # the picks are in increasing order of value (slice by slice, each sorted): no sorting
         values = np.concatenate([results[sg][0][take] for sg, take in picks])
         cut, count = _proof_point(results, values, k, covered)
         if cut is None:
-            return None
+            raise SlicingUnproven("no gap above the k-th value to place the proving count in")
         # the count at the cut (one factorization) runs in a worker while the parent joins
         # the vectors and checks their orthogonality, on the bet that the count will agree
         pending = pool.submit(_count_task, cut) if count is None and pool is not None else None
-        vectors = np.empty((n, values.size), order="F")
-        start = 0
-        for sg, take in picks:
-            cols = np.flatnonzero(take)  # a slice's picks are consecutive: copy a block, once
-            if cols.size == 0:
-                continue
-            vectors[:, start:start + cols.size] = results[sg][1][:, cols[0]:cols[-1] + 1]
-            start += cols.size
+        vectors = _join(results, picks, n, values.size)
         first = _first_k(a, values, vectors, k)
         if count is None and pending is not None:
             try:
@@ -360,19 +356,63 @@ def solve_by_slices(a: sp.csc_matrix, k: int, area: float, *, ks: int | None = N
             except BufferError:  # a view still alive (in a traceback): the collector frees it
                 pass
     if count is None:
-        return None
-    below = int(np.sum(values < cut))
-    if count != below:
+        raise SlicingUnproven(f"the inertia count at {cut:.6g} needed off-diagonal pivots")
+    if count != int(np.sum(values < cut)):
         # a pair was missed (one copy of a repeated eigenvalue): the counts every slice read
         # off its own factorization locate the interval that lacks it
         marks = [(sg, results[sg][2]) for sg in sorted(results) if sg < cut]
         if any(c is None for _, c in marks):
-            return None
+            raise SlicingUnproven("a slice's factorization could not count its interval")
         filled = _fill_missing(a, values, vectors, [(-np.inf, 0)] + marks + [(cut, count)], progress)
         if filled is None:
-            return None
+            raise SlicingUnproven("the pairs found do not match the inertia counts")
         first = _first_k(a, filled[0], filled[1], k)
     return first[0], first[1], {"solver": "slices", "slices": len(results), "workers": workers}
+
+
+def _cover(a, k: int, ks: int, area: float, workers: int, pool, slots, progress):
+    """Rounds of slices until their intervals cover the k smallest values: ``(results, picks, covered)``.
+
+    ``results`` maps each shift σ to its (values, vectors, below); ``picks`` and
+    ``covered`` are those of :func:`_stitch`. A misplaced slice leaves a gap,
+    which the next round fills.
+    """
+    density = area / (4 * math.pi)  # eigenvalues per unit λ, until a slice has measured it
+    results: dict[float, tuple] = {}
+    covered, total = 0.0, 0
+    boost = 1  # doubles while rounds add nothing: a slice inside one cluster of equal values
+    for _round in range(2 * math.ceil(k / ks) + 8):
+        plan = _plan_round(results, covered, total, k, ks, density, workers, boost, a.shape[0])
+        try:
+            solved = _run_round(a, plan, pool, progress, slots)
+        except RuntimeError as exc:
+            raise SlicingUnproven(f"slicing failed ({exc})") from None
+        results.update(solved)
+        w = solved[max(solved)][0]
+        width = float(w.max() - max(float(w.min()), 0.0))
+        if w.size > 1 and width > 1e-6 * float(np.abs(w).max()):
+            density = (w.size - 1) / width
+        before = total
+        picks, covered, total = _stitch(results, k)
+        if picks is not None:
+            return results, picks, covered
+        # no progress above 0: the slices saw one cluster only (below 0 a definite slice helps)
+        boost = 1 if total > before or covered <= 0 else min(2 * boost, 8)
+        log.info("slices: covered up to λ=%.6g (%d pairs)", covered, total)
+    raise SlicingUnproven(f"the slices did not cover the {k} smallest values in their rounds")
+
+
+def _join(results: dict, picks: list, n: int, size: int) -> np.ndarray:
+    """The picked vectors of all slices side by side, (n, size) in Fortran order."""
+    vectors = np.empty((n, size), order="F")
+    start = 0
+    for sg, take in picks:
+        cols = np.flatnonzero(take)  # a slice's picks are consecutive: copy a block, once
+        if cols.size == 0:
+            continue
+        vectors[:, start:start + cols.size] = results[sg][1][:, cols[0]:cols[-1] + 1]
+        start += cols.size
+    return vectors
 
 
 def _count_task(cut: float) -> int | None:

@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from mhw.apply import ACCURACY, apply_kernel, kernel_diagonal_bounded
+from mhw.apply import ACCURACY, apply_kernel, kernel_diagonal_bounded, required_k
 from mhw.eigen import Eigenbasis, mass_norm
 from mhw.errors import InputError, InputTypeError, MeshError, warn
 from mhw.kernels import Kernel, heat, mexican_hat
@@ -240,51 +240,6 @@ def _apply_options(method: str, accuracy: float, warn_tol) -> dict:
 
 
 # -- truncation control ----------------------------------------------------------
-
-
-def required_k(mesh_or_operator, t: float, tol: float = 1e-3, *, order: int | float = 0) -> int:
-    """How many eigenpairs make what the dropped pairs can add at scale ``t`` below ``tol``.
-
-    The dropped pairs change a kernel applied at scale t by at most
-    ``sup_{λ≥λ_K} |g(λ)|`` relative to the kernel's peak (:func:`truncation_bound`).
-    For the heat kernel (``order=0``) that is e^{−λ_K t} ≤ tol, i.e.
-    λ_K ≥ λ* = ln(1/tol)/t; for the p-th order MHW (``order=p``) λ* is found by
-    bisection. K is one more than the number of eigenvalues below λ*.
-
-    ``mesh_or_operator``: a Mesh (the default operator is built) or a
-    LaplaceBeltrami — then the count is exact, by Sylvester's inertia of
-    S − λ* M (:func:`mhw.eigenvalue_count`, one sparse factorization, no
-    eigen-solve); or a number of vertices n — then Weyl's law for a
-    normalized surface (area n), N(λ) ≈ n λ / 4π, with a 25 % margin.
-    ``t`` is in the operator's units (normalized by default).
-    """
-    from mhw.eigen import eigenvalue_count
-    from mhw.mesh import Mesh
-    from mhw.operator import LaplaceBeltrami, laplace_beltrami
-
-    if not (t > 0 and 0 < tol < 1):
-        raise InputError("need t > 0 and 0 < tol < 1")
-    if order == 0:
-        lam_needed = math.log(1.0 / tol) / t
-    else:
-        kern = mexican_hat(t, order)
-        peak = float(kern.sup(0.0))
-        lo, hi = order / t, order / t
-        while float(kern.sup(hi)) > tol * peak:
-            hi *= 2.0
-        for _ in range(60):  # bisection on the decreasing tail sup
-            mid = 0.5 * (lo + hi)
-            if float(kern.sup(mid)) > tol * peak:
-                lo = mid
-            else:
-                hi = mid
-        lam_needed = hi
-    if isinstance(mesh_or_operator, (Mesh, LaplaceBeltrami)):
-        op = mesh_or_operator if isinstance(mesh_or_operator, LaplaceBeltrami) else \
-            laplace_beltrami(mesh_or_operator)
-        return int(min(op.n, eigenvalue_count(op, lam_needed) + 1))
-    n = int(mesh_or_operator)
-    return int(min(n, math.ceil(1.25 * n * lam_needed / (4 * math.pi)) + 1))
 
 
 def truncation_curve(basis: Eigenbasis, kernel: Kernel, fractions) -> np.ndarray:

@@ -61,7 +61,7 @@ def test_cache_false_writes_nothing(mesh, private_cache):
 def test_key_covers_parameters_and_dtype_not_file_names(mesh, tmp_path):
     mhw.eigenbasis(mesh, 5, cache=tmp_path)
     mhw.eigenbasis(mesh, 5, cache=tmp_path, normalize=False)
-    mhw.eigenbasis(mesh, 5, cache=tmp_path, mass="barycentric")
+    mhw.eigenbasis(mesh, 5, cache=tmp_path, mass_type="barycentric")
     mhw.eigenbasis(mesh, 5, cache=tmp_path, dtype=np.float32)
     assert len(_files(tmp_path)) == 4
     # the same arrays read from two differently named files share one entry
@@ -158,7 +158,7 @@ def test_leftover_temporary_file_from_a_killed_writer_is_ignored(mesh, tmp_path)
     store = mhw.SpectralCache(tmp_path)
     op = mhw.laplace_beltrami(mesh)
     tmp_path.mkdir(exist_ok=True)
-    key = store.key_for(op, np.float64)
+    key = store.key_for(op.key, np.float64)
     (tmp_path / f".{key}.abc.tmp.npz").write_bytes(b"PK\x03\x04 half written")
     basis = mhw.eigenbasis(mesh, 5, cache=store)
     assert "cache" not in basis.meta
@@ -196,12 +196,13 @@ def test_two_processes_racing_on_one_key_both_get_a_correct_basis(tmp_path):
 
 def test_info_and_clear(mesh, tmp_path):
     store = mhw.SpectralCache(tmp_path)
-    assert store.info()["files"] == 0
+    assert store.info().files == 0
     mhw.eigenbasis(mesh, 7, cache=store)
     info = store.info()
-    assert info["files"] == 1 and info["bytes"] > 7 * mesh.n_vertices * 8
-    assert info["entries"][0].k == 7
-    assert store.clear() == 1 and store.info()["files"] == 0
+    assert info.files == 1 and info.bytes > 7 * mesh.n_vertices * 8
+    assert info.entries[0].k == 7 and info.entries[0].n == mesh.n_vertices
+    assert info.directory == tmp_path
+    assert store.clear() == 1 and store.info().files == 0
 
 
 def test_resolve_cache_rejects_nonsense():

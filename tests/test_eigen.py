@@ -9,7 +9,7 @@ import scipy.linalg as la
 import scipy.sparse.linalg as sla
 
 import mhw
-from mhw import eigen
+from mhw import solvers
 
 
 def _gram_error(basis):
@@ -121,7 +121,7 @@ def test_a_copy_the_arpack_solve_misses_is_recovered(monkeypatch):
             w, v = np.delete(w2, drop), np.delete(v2, drop, axis=1)
         return w, v
 
-    monkeypatch.setattr(eigen.sla, "eigsh", lossy)
+    monkeypatch.setattr(solvers.sla, "eigsh", lossy)
     basis = mhw.eigenbasis(op, 60, cache=False, solver="arpack")
     assert basis.meta["recovered"] == 1
     assert np.allclose(basis.values, w_ref[:60], rtol=1e-9, atol=1e-12)
@@ -218,7 +218,7 @@ def test_solver_failure_is_a_clear_error(monkeypatch):
     def never_converges(*args, **kwargs):
         raise sla.ArpackNoConvergence("no convergence", np.zeros(0), np.zeros((0, 0)))
 
-    monkeypatch.setattr(eigen.sla, "eigsh", never_converges)
+    monkeypatch.setattr(solvers.sla, "eigsh", never_converges)
     with pytest.raises(mhw.SolverError, match="did not converge"):
         mhw.eigenbasis(mhw.shapes.icosphere(4), 10, cache=False, solver="arpack")
 

@@ -73,7 +73,7 @@ def test_polyline_normalization_scales_lambda_by_length_unit_squared():
 
 def test_barycentric_mass_is_a_third_of_the_face_areas():
     m = mhw.shapes.torus(n_major=16, n_minor=8)
-    op = mhw.laplace_beltrami(m, mass="barycentric", normalize=False)
+    op = mhw.laplace_beltrami(m, mass_type="barycentric", normalize=False)
     v, f = m.vertices, m.faces
     area = 0.5 * np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]), axis=1)
     expected = np.bincount(f.ravel(), np.repeat(area / 3, 3), minlength=m.n_vertices)
@@ -110,14 +110,26 @@ def test_robust_on_nonmanifold_mesh_and_point_cloud(load):
         (mhw.Mesh([[0, 0, 0], [1, 0, 0], [2, 0, 0]], [[0, 1, 2]]), {}, "degenerate"),
         (mhw.Mesh([[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 1, 1]]), {}, "degenerate"),
         (mhw.Mesh(np.eye(3)), {}, "robust"),
-        (mhw.shapes.icosphere(0), {"method": "magic"}, "unknown method"),
-        (mhw.shapes.icosphere(0), {"mass": "full"}, "unknown mass"),
         (mhw.shapes.icosphere(0), {"method": "polyline"}, "edges"),
     ],
 )
 def test_operator_errors_name_the_remedy(mesh, kwargs, words):
     with pytest.raises(mhw.OperatorError, match=words):
         mhw.laplace_beltrami(mesh, **kwargs)
+
+
+@pytest.mark.parametrize("kwargs, words", [({"method": "magic"}, "unknown method .*cotan"),
+                                           ({"mass_type": "full"}, "unknown mass_type .*voronoi")])
+def test_an_unknown_option_is_an_input_error_naming_the_choices(kwargs, words):
+    with pytest.raises(mhw.InputError, match=words):
+        mhw.laplace_beltrami(mhw.shapes.icosphere(0), **kwargs)
+
+
+def test_the_old_mass_keyword_warns_and_gives_the_same_operator():
+    mesh = mhw.shapes.icosphere(1)
+    with pytest.warns(DeprecationWarning, match="mass_type"):
+        old = mhw.laplace_beltrami(mesh, mass="barycentric")
+    assert old.key == mhw.laplace_beltrami(mesh, mass_type="barycentric").key
 
 
 def test_robust_handles_a_degenerate_face():
@@ -132,7 +144,7 @@ def test_operator_key_changes_with_every_parameter():
     keys = {
         mhw.laplace_beltrami(m).key,
         mhw.laplace_beltrami(m, normalize=False).key,
-        mhw.laplace_beltrami(m, mass="barycentric").key,
+        mhw.laplace_beltrami(m, mass_type="barycentric").key,
         mhw.laplace_beltrami(m, method="intrinsic_delaunay").key,
         mhw.laplace_beltrami(m, method="robust").key,
         mhw.laplace_beltrami(m, method="robust", mollify_factor=1e-3).key,

@@ -37,7 +37,7 @@ def _check(a, got, w_ref, y_ref, k):
 @pytest.mark.parametrize("workers", [1, 2])
 def test_slices_match_dense_lapack(sphere, workers):
     a, area, w_ref, y_ref = sphere
-    got = slicing.solve_by_slices(a, 120, area, ks=30, workers=workers)
+    got = slicing.sliced_pairs(a, 120, area=area, ks=30, workers=workers)
     info = _check(a, got, w_ref, y_ref, 120)
     assert info["workers"] == workers and info["slices"] >= 4
 
@@ -46,7 +46,7 @@ def test_slices_match_dense_lapack(sphere, workers):
 def test_misplaced_shifts_are_repaired(sphere, area_error):
     # a wrong area misplaces every slice from Weyl's law: gaps are found and filled
     a, area, w_ref, y_ref = sphere
-    got = slicing.solve_by_slices(a, 120, area * area_error, ks=30, workers=2)
+    got = slicing.sliced_pairs(a, 120, area=area * area_error, ks=30, workers=2)
     _check(a, got, w_ref, y_ref, 120)
 
 
@@ -65,11 +65,11 @@ def test_a_missed_eigenvalue_is_found_again(sphere, monkeypatch):
 
     monkeypatch.setattr(slicing, "solve_slice", lossy)
     for workers in (1, 2):
-        got = slicing.solve_by_slices(a, 120, area, ks=30, workers=workers)
+        got = slicing.sliced_pairs(a, 120, area=area, ks=30, workers=workers)
         _check(a, got, w_ref, y_ref, 120)
 
 
-def test_counts_that_cannot_be_reconciled_give_none(sphere, monkeypatch):
+def test_counts_that_cannot_be_reconciled_are_refused(sphere, monkeypatch):
     a, area, *_ = sphere
     factor_at = slicing.factor_at
 
@@ -78,17 +78,19 @@ def test_counts_that_cannot_be_reconciled_give_none(sphere, monkeypatch):
         return solve, below + 10**6
 
     monkeypatch.setattr(slicing, "factor_at", miscounting)
-    assert slicing.solve_by_slices(a, 120, area, ks=30, workers=1) is None
+    with pytest.raises(slicing.SlicingUnproven):
+        slicing.sliced_pairs(a, 120, area=area, ks=30, workers=1)
 
 
-def test_a_failing_slice_in_a_worker_gives_none(sphere, monkeypatch):
+def test_a_failing_slice_in_a_worker_is_refused(sphere, monkeypatch):
     a, area, *_ = sphere
 
     def broken(a_, sigma, ks, progress=None, deflate=None):
         raise RuntimeError("factorization failed")
 
     monkeypatch.setattr(slicing, "solve_slice", broken)
-    assert slicing.solve_by_slices(a, 120, area, ks=30, workers=2) is None
+    with pytest.raises(slicing.SlicingUnproven, match="factorization failed"):
+        slicing.sliced_pairs(a, 120, area=area, ks=30, workers=2)
 
 
 def test_worker_count(monkeypatch):
@@ -120,7 +122,7 @@ def test_slices_smaller_than_a_cluster(k):
     a = op.symmetric().tocsc()
     w_ref = la.eigh(a.toarray(), eigvals_only=True)
     for workers in (1, 2):
-        values, vectors, _ = slicing.solve_by_slices(a, k, float(op.mass.sum()), ks=20, workers=workers)
+        values, vectors, _ = slicing.sliced_pairs(a, k, area=float(op.mass.sum()), ks=20, workers=workers)
         assert np.allclose(values, w_ref[:k], rtol=1e-9, atol=1e-11)
         assert np.abs(vectors.T @ vectors - np.eye(k)).max() < 1e-10
 
@@ -173,7 +175,7 @@ def test_lanczos_gives_up_after_its_steps():
 def test_a_slice_whose_lanczos_does_not_converge_is_solved_by_arpack(sphere, monkeypatch):
     a, area, w_ref, y_ref = sphere
     monkeypatch.setattr(slicing, "lanczos", lambda *args, **kwargs: None)
-    got = slicing.solve_by_slices(a, 120, area, ks=30, workers=1)
+    got = slicing.sliced_pairs(a, 120, area=area, ks=30, workers=1)
     _check(a, got, w_ref, y_ref, 120)
 
 
