@@ -216,6 +216,21 @@ def natural_degree(t: float | None, lam_max: float) -> int:
     return int(2 * math.sqrt(t * lam_max) + 16)
 
 
+def _interpolant(g, lam_max: float, degree: int) -> tuple[np.ndarray, float]:
+    """numpy's Chebyshev interpolant of g on [0, λ_max] and what a grid can miss of its error.
+
+    Returns ``(coefficients, tail)``: a grid of points misses the wiggles of g − p
+    between them by at most the coefficients of the degrees above ``degree``, which
+    ``tail`` sums (from the interpolant of twice the degree).
+    """
+    def on_unit(x):
+        return g(lam_max * (x + 1) / 2)
+
+    c = npcheb.chebinterpolate(on_unit, degree)
+    tail = float(np.abs(npcheb.chebinterpolate(on_unit, 2 * degree + 2)[degree + 1:]).sum())
+    return c, tail
+
+
 def _fit(kernel_i, lam_max: float, lo: float, target: float, norms: np.ndarray, peak: float,
          natural: int = 512):
     """The Chebyshev interpolant of one scale's g on [0, λ_max] of the lowest degree whose
@@ -224,12 +239,8 @@ def _fit(kernel_i, lam_max: float, lo: float, target: float, norms: np.ndarray, 
     the search: round-off, or a target no degree reaches."""
     last = None
     for d in (d for d in DEGREES if d <= max(4 * natural, DEGREES[0])):
-        c = npcheb.chebinterpolate(lambda x: kernel_i(lam_max * (x + 1) / 2), d)
+        c, tail = _interpolant(kernel_i, lam_max, d)
         p = lambda lam, c=c: npcheb.chebval(2 * lam / lam_max - 1, c)  # noqa: E731
-        # the grid misses p's wiggles between its points by at most the coefficients of
-        # the next degrees; add them
-        tail = float(np.abs(npcheb.chebinterpolate(lambda x: kernel_i(lam_max * (x + 1) / 2),
-                                                   2 * d + 2)[d + 1:]).sum())
         sups = _tail_sups(_OneScale(kernel_i), lo, lam_max, g_minus=lambda lam, p=p: p(lam)[None])
         sups = sups + tail
         rounding = 4 * d * EPS * peak
@@ -323,32 +334,12 @@ def apply_kernel(basis, f, kernel: Kernel, *, method: str = "auto", accuracy: fl
     >>> mhw.apply_kernel(basis, f, mhw.heat(0.5), method="spectral", warn_if_inaccurate=False).method
     ('spectral',)
     """
-    if method not in METHODS:
-        raise InputError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
-    if not isinstance(kernel, Kernel):
-        raise InputTypeError(f"expected an mhw kernel (mhw.heat(t), mhw.mexican_hat(t), ...), got "
-                         f"{type(kernel).__name__}")
-    if not (0 < accuracy < 1):
-        raise InputError(f"accuracy must be in (0, 1), got {accuracy}")
     asked = method
-    if isinstance(basis, LaplaceBeltrami):
-        op, basis = basis, None
-        if method == "auto":
-            method = "chebyshev"
-        if method != "chebyshev":
-            raise InputError(f"method={method!r} needs an eigenbasis; with an operator alone "
-                             "use method='chebyshev' (or 'auto')")
-    elif isinstance(basis, Eigenbasis):
-        op = basis.operator
-        if method in ("hybrid", "chebyshev") and op is None:
-            raise InputError(f"method={method!r} needs the basis' operator; compute the basis "
-                             "with mhw.eigenbasis(mesh, k), which keeps it")
-    else:
-        raise InputTypeError(f"expected an mhw.Eigenbasis or LaplaceBeltrami, got {type(basis).__name__}")
-    n = basis.n if basis is not None else op.n
+    basis, op, method = _resolve(basis, kernel, method, accuracy)
+    mass = basis.mass if basis is not None else op.mass
     f = np.asarray(f, dtype=np.float64)
-    if f.ndim not in (1, 2) or f.shape[0] != n:
-        raise InputError(f"f must have shape ({n},) or ({n}, c), got {f.shape}")
+    if f.ndim not in (1, 2) or f.shape[0] != mass.shape[0]:
+        raise InputError(f"f must have shape ({mass.shape[0]},) or ({mass.shape[0]}, c), got {f.shape}")
     if not np.isfinite(f).all():
         raise InputError("f has NaN or infinite values")
 
@@ -356,104 +347,143 @@ def apply_kernel(basis, f, kernel: Kernel, *, method: str = "auto", accuracy: fl
     n_scales = g0.size
     const = _constants(basis, op, f)
     fc = f - const
-    expand = (slice(None),) + (None,) * f.ndim
-    values = None  # the non-constant part of the result, (T, n[, c]); constants come last
     peak = np.atleast_1d(np.asarray(kernel.sup(0.0), dtype=np.float64))
-    fc_norm = mass_norm(basis.mass if basis is not None else op.mass, fc)
-    const_norm = mass_norm(basis.mass if basis is not None else op.mass, const)
-    bound = np.multiply.outer(4 * EPS * np.abs(g0), const_norm)  # (T[, c])
+    fc_norm = mass_norm(mass, fc)
+    bound = np.multiply.outer(4 * EPS * np.abs(g0), mass_norm(mass, const))  # (T[, c])
     methods = [method] * n_scales
     degrees = np.zeros(n_scales, dtype=int)
     floor_limited = np.zeros(n_scales, dtype=bool)
-    lam_max = a = None
-    if op is not None:
-        lam_max, a = _lambda_max(op)
-
+    lam_max, a = _lambda_max(op) if op is not None else (None, None)
     if basis is None or method == "chebyshev":
-        out, bnd, degs = _chebyshev(op, a, lam_max, kernel, fc, 0.0, fc_norm, peak, accuracy)
-        size = mass_norm_t(op.mass, out).reshape(n_scales, -1).min(axis=1)
-        short = bnd.reshape(n_scales, -1).max(axis=1) > accuracy * size
-        if short.any():  # aim again, now at the size of the result itself
-            out, bnd, degs = _chebyshev(op, a, lam_max, kernel, fc, 0.0, fc_norm, peak, accuracy,
-                                        target=0.5 * accuracy * np.maximum(size, 1e-300))
-        values = out
+        values, bnd, degrees[:] = _eigen_free(op, a, lam_max, kernel, fc, fc_norm, peak, accuracy)
         bound = bound + bnd
-        degrees[:] = degs
     else:
-        f_hat = basis.forward(fc)
-        gk = np.atleast_2d(kernel(basis.values))  # (T, K)
-        if method == "spatial":
-            low = _spatial(basis, gk, fc)
-            back = basis.inverse(f_hat)
-        else:  # Φ f̂ rides along in the synthesis product: one pass over Φ for both
-            low, back = _synthesize(basis, gk, f_hat, with_inverse=True)
-        r = fc - back
-        r = r - basis.project(r)  # once more: the low band of r down to round-off
-        lam_k = float(basis.values[-1])
-        # f_c has no constant part, so round-off in the pairs reaches it through λ ≥ λ_1 only:
-        # each pair's error angle, weighted by the kernel there (twice: in Φ and in Φᵀ), and
-        # the orthogonality of the whole basis
-        n_zero = int(np.count_nonzero(basis.values <= 1e-9 * max(lam_k, 1e-300)))
-        lam_1 = float(basis.values[min(n_zero, basis.k - 1)])
-        sup_nonzero = np.atleast_1d(np.asarray(kernel.sup(lam_1), dtype=np.float64))
-        # a pair mixed with another by an angle θ ≤ res/gap changes g(L) f by at most
-        # |g(λ_i) − g(λ_j)| θ ≤ min(|g(λ_i)| θ, sup|g'| res): the smaller of the two per pair
-        angles, res_abs = vector_errors(basis)
-        slope = _lipschitz(kernel, lam_1, lam_max if lam_max is not None else 2 * lam_k)
-        weighted = 2.0 * np.minimum(np.abs(gk) * angles[None, :],
-                                    slope[:, None] * res_abs[None, :]).sum(axis=1)  # (T,)
-        floor = np.multiply.outer(weighted + solver_floor(basis) * sup_nonzero, fc_norm)  # (T[, c])
-        if basis.k >= basis.n:  # complete: nothing is left out
-            tail = np.zeros_like(floor)
-        elif op is None:
-            sup = np.atleast_1d(np.asarray(kernel.sup(lam_k), dtype=np.float64))
-            tail = np.multiply.outer(sup, mass_norm(basis.mass, r))
-        else:
-            norms = _norms(op, r)
-            tail = _combine(_tail_sups(kernel, lam_k, lam_max), norms)
-        values = low
-        spectral_bound = tail + floor
-        floor_limited = (floor >= tail).reshape(n_scales, -1).all(axis=1)
-        ref = mass_norm_t(basis.mass, low)
-        scale = np.multiply.outer(peak, fc_norm)  # sup|g|·‖f_c‖: for a result that is 0
-        target = accuracy * np.where(ref > 0, ref, scale)
-        need = np.zeros(n_scales, dtype=bool)
-        if method == "hybrid" and basis.k < basis.n:
-            need[:] = True
-        elif method == "auto" and op is not None and basis.k < basis.n:
-            # the hybrid helps where what the basis leaves out is too large, not the floor
-            too_big = tail > np.maximum(0.5 * target, floor)
-            need = too_big.reshape(n_scales, -1).any(axis=1)
-            scales = kernel.scales if kernel.scales is not None else [None] * n_scales
-            affordable = np.array([basis.n * natural_degree(s, lam_max) <= HYBRID_BUDGET
-                                   for s in scales])
-            need &= affordable
-        if need.any():
-            idx = np.flatnonzero(need)
-            sub = kernel[idx] if kernel.scales is not None and not kernel.single else kernel
-            out, bnd, degs = _chebyshev(op, a, lam_max, sub, r, lam_k, fc_norm, peak[idx],
-                                        accuracy, norms=norms,
-                                        target=0.5 * target.reshape(n_scales, -1)[idx].min(axis=1))
-            for j, i in enumerate(idx):
-                values[i] += out[j]
-                spectral_bound[i] = bnd[j] + floor[i]
-                methods[i] = "hybrid"
-                degrees[i] = degs[j]
-        for i in range(n_scales):
-            if methods[i] == "auto":
-                methods[i] = "spectral"
-        bound = bound + spectral_bound
-    reference = mass_norm_t(basis.mass if basis is not None else op.mass, values)
+        values, bnd, floor_limited = _with_basis(basis, op, a, lam_max, kernel, fc, fc_norm, peak,
+                                                 accuracy, method, methods, degrees)
+        bound = bound + bnd
+    reference = mass_norm_t(mass, values)
     if np.any(g0 != 0):  # the constants, exactly (a wavelet has g(0) = 0: nothing to add)
-        values += g0[expand] * const[None]
+        values += g0[(slice(None),) + (None,) * f.ndim] * const[None]
     result = KernelResult(values, bound, reference, tuple(methods), degrees)
     if warn_if_inaccurate:
-        f_norm = mass_norm(basis.mass if basis is not None else op.mass, f)
-        constant = np.atleast_1d(fc_norm <= 1e3 * EPS * f_norm)  # per channel
+        constant = np.atleast_1d(fc_norm <= 1e3 * EPS * mass_norm(mass, f))  # per channel
         _warn(result, kernel, accuracy, basis, asked, floor_limited, constant)
     if kernel.single:
         return KernelResult(values[0], bound[0], reference[0], tuple(methods), degrees[0])
     return result
+
+
+def _resolve(basis, kernel, method: str, accuracy: float):
+    """``(basis or None, operator or None, method)`` of a request, or the InputError that names the fix."""
+    if method not in METHODS:
+        raise InputError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
+    if not isinstance(kernel, Kernel):
+        raise InputTypeError(f"expected an mhw kernel (mhw.heat(t), mhw.mexican_hat(t), ...), got "
+                             f"{type(kernel).__name__}")
+    if not (0 < accuracy < 1):
+        raise InputError(f"accuracy must be in (0, 1), got {accuracy}")
+    if isinstance(basis, LaplaceBeltrami):
+        method = "chebyshev" if method == "auto" else method
+        if method != "chebyshev":
+            raise InputError(f"method={method!r} needs an eigenbasis; with an operator alone "
+                             "use method='chebyshev' (or 'auto')")
+        return None, basis, method
+    if isinstance(basis, Eigenbasis):
+        if method in ("hybrid", "chebyshev") and basis.operator is None:
+            raise InputError(f"method={method!r} needs the basis' operator; compute the basis "
+                             "with mhw.eigenbasis(mesh, k), which keeps it")
+        return basis, basis.operator, method
+    raise InputTypeError(f"expected an mhw.Eigenbasis or LaplaceBeltrami, got {type(basis).__name__}")
+
+
+def _eigen_free(op, a, lam_max, kernel, fc, fc_norm, peak, accuracy):
+    """p(L) f_c for every scale, eigen-free: ``(values (T, n[, c]), bound, degrees)``.
+
+    Aimed first at ``accuracy`` of ‖f_c‖ (the size the result can have), then, where
+    the bound misses ``accuracy`` of the result's own size, once more at that size.
+    """
+    n_scales = peak.size
+    out, bnd, degs = _chebyshev(op, a, lam_max, kernel, fc, 0.0, fc_norm, peak, accuracy)
+    size = mass_norm_t(op.mass, out).reshape(n_scales, -1).min(axis=1)
+    short = bnd.reshape(n_scales, -1).max(axis=1) > accuracy * size
+    if short.any():
+        out, bnd, degs = _chebyshev(op, a, lam_max, kernel, fc, 0.0, fc_norm, peak, accuracy,
+                                    target=0.5 * accuracy * np.maximum(size, 1e-300))
+    return out, bnd, degs
+
+
+def _solver_floor_per_scale(basis, kernel, gk, lam_max, fc_norm) -> np.ndarray:
+    """What the pairs' own round-off can add to the spectral result, (T[, c]) (see :func:`solver_floor`).
+
+    f_c has no constant part, so round-off in the pairs reaches it through λ ≥ λ_1
+    only: each pair's error angle, weighted by the kernel there (twice: in Φ and in
+    Φᵀ), and the orthogonality of the whole basis.
+    """
+    lam_k = float(basis.values[-1])
+    n_zero = int(np.count_nonzero(basis.values <= 1e-9 * max(lam_k, 1e-300)))
+    lam_1 = float(basis.values[min(n_zero, basis.k - 1)])
+    sup_nonzero = np.atleast_1d(np.asarray(kernel.sup(lam_1), dtype=np.float64))
+    # a pair mixed with another by an angle θ ≤ res/gap changes g(L) f by at most
+    # |g(λ_i) − g(λ_j)| θ ≤ min(|g(λ_i)| θ, sup|g'| res): the smaller of the two per pair
+    angles, res_abs = vector_errors(basis)
+    slope = _lipschitz(kernel, lam_1, lam_max if lam_max is not None else 2 * lam_k)
+    weighted = 2.0 * np.minimum(np.abs(gk) * angles[None, :], slope[:, None] * res_abs[None, :]).sum(axis=1)
+    return np.multiply.outer(weighted + solver_floor(basis) * sup_nonzero, fc_norm)
+
+
+def _with_basis(basis, op, a, lam_max, kernel, fc, fc_norm, peak, accuracy, method, methods, degrees):
+    """The spectral result (Eq. 21) and, at the scales that need it, the hybrid's eigen-free tail.
+
+    Returns ``(values, bound, floor_limited)``; fills ``methods`` and ``degrees`` per scale.
+    """
+    n_scales = peak.size
+    f_hat = basis.forward(fc)
+    gk = np.atleast_2d(kernel(basis.values))  # (T, K)
+    if method == "spatial":
+        values = _spatial(basis, gk, fc)
+        back = basis.inverse(f_hat)
+    else:  # Φ f̂ rides along in the synthesis product: one pass over Φ for both
+        values, back = _synthesize(basis, gk, f_hat, with_inverse=True)
+    r = fc - back
+    r = r - basis.project(r)  # once more: the low band of r down to round-off
+    lam_k = float(basis.values[-1])
+    floor = _solver_floor_per_scale(basis, kernel, gk, lam_max, fc_norm)  # (T[, c])
+    norms = None
+    if basis.k >= basis.n:  # complete: nothing is left out
+        tail = np.zeros_like(floor)
+    elif op is None:
+        sup = np.atleast_1d(np.asarray(kernel.sup(lam_k), dtype=np.float64))
+        tail = np.multiply.outer(sup, mass_norm(basis.mass, r))
+    else:
+        norms = _norms(op, r)
+        tail = _combine(_tail_sups(kernel, lam_k, lam_max), norms)
+    bound = tail + floor
+    floor_limited = (floor >= tail).reshape(n_scales, -1).all(axis=1)
+    ref = mass_norm_t(basis.mass, values)
+    scale = np.multiply.outer(peak, fc_norm)  # sup|g|·‖f_c‖: for a result that is 0
+    target = accuracy * np.where(ref > 0, ref, scale)
+    need = np.zeros(n_scales, dtype=bool)
+    if method == "hybrid" and basis.k < basis.n:
+        need[:] = True
+    elif method == "auto" and op is not None and basis.k < basis.n:
+        # the hybrid helps where what the basis leaves out is too large, not the floor
+        need = (tail > np.maximum(0.5 * target, floor)).reshape(n_scales, -1).any(axis=1)
+        scales = kernel.scales if kernel.scales is not None else [None] * n_scales
+        need &= np.array([basis.n * natural_degree(s, lam_max) <= HYBRID_BUDGET for s in scales])
+    if need.any():
+        idx = np.flatnonzero(need)
+        sub = kernel[idx] if kernel.scales is not None and not kernel.single else kernel
+        out, bnd, degs = _chebyshev(op, a, lam_max, sub, r, lam_k, fc_norm, peak[idx], accuracy,
+                                    norms=norms, target=0.5 * target.reshape(n_scales, -1)[idx].min(axis=1))
+        for j, i in enumerate(idx):
+            values[i] += out[j]
+            bound[i] = bnd[j] + floor[i]
+            methods[i] = "hybrid"
+            degrees[i] = degs[j]
+    for i in range(n_scales):
+        if methods[i] == "auto":
+            methods[i] = "spectral"
+    return values, bound, floor_limited
 
 
 def mass_norm_t(mass: np.ndarray, x: np.ndarray) -> np.ndarray:
@@ -662,10 +692,9 @@ def _fit_sup(gi, lam_max: float, target: float, peak: float):
     exact = gi(lam)
     last = None
     for d in DEGREES:
-        c = npcheb.chebinterpolate(lambda x: gi(lam_max * (x + 1) / 2), d)
-        more = npcheb.chebinterpolate(lambda x: gi(lam_max * (x + 1) / 2), 2 * d + 2)
+        c, tail = _interpolant(gi, lam_max, d)
         err = float(np.abs(npcheb.chebval(2 * lam / lam_max - 1, c) - exact).max()) * GRID_MARGIN
-        err += float(np.abs(more[d + 1:]).sum()) + 4 * d * EPS * peak
+        err += tail + 4 * d * EPS * peak
         last = (c, err, d)
         if err <= target:
             break

@@ -156,16 +156,13 @@ class Mesh:
     @property
     def edges(self) -> np.ndarray:
         """Unique undirected edges, shape (e, 2), each row sorted."""
-        if self.dim == 1:
-            e = self.faces
-        elif self.dim == 2:
-            f = self.faces
-            e = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
-        else:
+        if self.dim == 0 or self.n_faces == 0:
             return np.zeros((0, 2), dtype=np.int64)
-        e = np.sort(e, axis=1)
+        import igl
+
+        e = np.sort(igl.edges(self.faces), axis=1)  # libigl's unique edges, each row sorted here
         e = e[e[:, 0] != e[:, 1]]
-        return np.unique(e, axis=0)
+        return e[np.lexsort((e[:, 1], e[:, 0]))]
 
     def content_hash(self) -> str:
         """SHA-256 of the vertex and face arrays (dtype, shape and bytes).

@@ -324,7 +324,7 @@ def _checked_matrices(mesh: Mesh, s, m, method: str) -> tuple[sp.csr_matrix, np.
             "mhw.clean_mesh(mesh) or method='robust'"
         )
     if method in ("cotan", "intrinsic_delaunay") and mesh.dim == 2:
-        bad = nonmanifold_edges(mesh.faces, mesh.n_vertices)
+        bad = nonmanifold_edges(mesh.faces)
         if bad.size:
             warn(
                 f"the mesh has {len(bad)} non-manifold edges; the {method} "

@@ -4,10 +4,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import igl
 import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
+from mhw.errors import MeshError
 from mhw.mesh import Mesh
 
 __all__ = ["Diagnosis", "diagnose", "clean_mesh", "degenerate_faces", "vertex_components"]
@@ -48,42 +50,69 @@ def degenerate_faces(mesh: Mesh, rtol: float = 1e-12) -> np.ndarray:
 
 
 def vertex_adjacency(mesh: Mesh) -> sp.csr_matrix:
-    """The symmetric vertex adjacency through the edges, (n, n) CSR with sorted indices."""
-    e = mesh.edges
+    """The symmetric vertex adjacency through the edges, (n, n) CSR with sorted indices (libigl)."""
     n = mesh.n_vertices
-    a = sp.coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(n, n))
-    a = (a + a.T).tocsr()
+    if mesh.n_faces == 0 or mesh.dim == 0:
+        return sp.csr_matrix((n, n))
+    a = sp.csr_matrix(igl.adjacency_matrix(mesh.faces), dtype=np.float64)
+    a.resize((n, n))  # libigl sizes it by the largest index used
     a.sort_indices()
     return a
 
 
 def vertex_components(mesh: Mesh) -> tuple[int, np.ndarray]:
-    """Connected components of the vertices through the faces.
+    """Connected components of the vertices through the faces (libigl's ``vertex_components``).
 
-    Returns ``(count, labels)`` with ``labels`` of shape (n,). An unreferenced
-    vertex is a component of its own.
+    Returns ``(count, labels)`` with ``labels`` of shape (n,). A vertex no face
+    uses is a component of its own.
     """
-    return connected_components(vertex_adjacency(mesh), directed=False)
+    n = mesh.n_vertices
+    if mesh.n_faces == 0 or mesh.dim == 0:
+        return n, np.arange(n)
+    got = np.asarray(igl.vertex_components(mesh.faces), dtype=np.int64)
+    labels = np.empty(n, dtype=np.int64)
+    labels[: got.size] = got
+    labels[got.size:] = got.max() + 1 + np.arange(n - got.size)  # beyond the largest index used
+    return int(labels.max()) + 1, labels
 
 
-def _duplicate_rows(f: np.ndarray, n: int) -> np.ndarray:
-    """Indices of faces whose vertex set (order ignored) occurs more than once."""
-    srt = np.sort(f, axis=1)
-    key = srt[:, 0]
-    for c in range(1, srt.shape[1]):
-        key = key * n + srt[:, c]  # n**3 < 2**63 for n < 2 million
-    _, inv, counts = np.unique(key, return_inverse=True, return_counts=True)
-    return np.flatnonzero(counts[inv] > 1)
+def _duplicate_rows(f: np.ndarray) -> np.ndarray:
+    """Indices of faces whose vertex set (order ignored) occurs more than once (libigl)."""
+    _, _, ic = igl.unique_simplices(f)
+    return np.flatnonzero(np.bincount(ic)[ic] > 1)
 
 
-def nonmanifold_edges(faces: np.ndarray, n: int) -> np.ndarray:
-    """Undirected edges (sorted rows, shape (e, 2)) shared by more than two triangles."""
-    e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
-    e = e[e[:, 0] != e[:, 1]]
-    key = np.minimum(e[:, 0], e[:, 1]) * n + np.maximum(e[:, 0], e[:, 1])
-    ukey, count = np.unique(key, return_counts=True)
-    bad = ukey[count > 2]
-    return np.column_stack([bad // n, bad % n])
+def _edge_face_counts(faces: np.ndarray):
+    """libigl's unique edge map: ``(unique edges (e, 2), faces per edge (e,), half-edge → edge)``."""
+    _, unique, emap, cumulative, _ = igl.unique_edge_map(faces)
+    return np.sort(unique, axis=1), np.diff(cumulative), emap
+
+
+def nonmanifold_edges(faces: np.ndarray) -> np.ndarray:
+    """Undirected edges (sorted rows, shape (e, 2)) shared by more than two triangles.
+
+    (libigl's ``is_edge_manifold`` also flags two faces of the same orientation,
+    a matter of orientation that :func:`diagnose` reports on its own.)
+    """
+    if len(faces) == 0:
+        return np.zeros((0, 2), dtype=np.int64)
+    unique, count, _ = _edge_face_counts(faces)
+    return unique[count > 2]
+
+
+def boundary_loop_count(boundary: np.ndarray, n: int) -> int:
+    """Connected pieces of the boundary-edge graph (``boundary``: (b, 2) edges).
+
+    Hand-written because libigl's ``boundary_loop_all`` walks each loop as a
+    simple cycle: where a boundary is pinched (two loops through one vertex, as
+    on the teapot's and the beetle's patches) it drops edges and splits or merges
+    pieces (tests/test_repair.py shows it on a bow tie and the shared meshes).
+    """
+    if len(boundary) == 0:
+        return 0
+    a = sp.coo_matrix((np.ones(len(boundary)), (boundary[:, 0], boundary[:, 1])), shape=(n, n))
+    _, labels = connected_components(a + a.T, directed=False)
+    return int(np.unique(labels[np.unique(boundary)]).size)
 
 
 @dataclass(frozen=True)
@@ -162,32 +191,24 @@ def diagnose(mesh: Mesh) -> Diagnosis:
     n_loops = 0
     bad_orient = 0
     if mesh.dim == 2 and mesh.n_faces:
-        dup = _duplicate_rows(f, n)
-        directed = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
-        directed = directed[directed[:, 0] != directed[:, 1]]
-        und_key = np.minimum(directed[:, 0], directed[:, 1]) * n + np.maximum(
-            directed[:, 0], directed[:, 1]
-        )
-        ukey, ecount = np.unique(und_key, return_counts=True)
-        uniq = np.column_stack([ukey // n, ukey % n])
-        nm_edges = uniq[ecount > 2]
-        bnd = uniq[ecount == 1]
+        dup = _duplicate_rows(f)
+        unique, count, emap = _edge_face_counts(f)
+        nm_edges = unique[count > 2]
+        bnd = unique[count == 1]
         n_bnd_edges = len(bnd)
-        _, dcount = np.unique(directed[:, 0] * n + directed[:, 1], return_counts=True)
+        # a half-edge's direction against its unique edge's: two in one direction = inconsistent
+        half = np.concatenate([f[:, [1, 2]], f[:, [2, 0]], f[:, [0, 1]]])
+        forward = half[:, 0] < half[:, 1]
+        _, dcount = np.unique(emap * 2 + forward, return_counts=True)
         bad_orient = int(np.sum(dcount > 1))
-        if n_bnd_edges:
-            a = sp.coo_matrix((np.ones(len(bnd)), (bnd[:, 0], bnd[:, 1])), shape=(n, n))
-            _, lab = connected_components(a + a.T, directed=False)
-            n_loops = len(np.unique(lab[np.unique(bnd)]))
+        n_loops = boundary_loop_count(bnd, n)
         if not degen.size:
-            import igl
-
             vm = np.ones(n, dtype=bool)
             got = np.asarray(igl.is_vertex_manifold(f), dtype=bool)  # sized by max index + 1
             vm[: got.size] = got
             nm_verts = np.flatnonzero(~vm & referenced)
     elif mesh.dim == 1 and mesh.n_faces:
-        dup = _duplicate_rows(f, n)
+        dup = _duplicate_rows(f)
         deg = np.bincount(mesh.edges.ravel(), minlength=n)
         nm_verts = np.flatnonzero(deg > 2)
         n_bnd_edges = int(np.sum(deg == 1))  # open ends of the curve
@@ -280,20 +301,21 @@ def clean_mesh(mesh: Mesh, *, split_nonmanifold: bool = False) -> tuple[Mesh, np
     keep[degenerate_faces(mesh)] = False
     f = f[keep]
     if len(f):
-        _, first = np.unique(np.sort(f, axis=1), axis=0, return_index=True)
+        # one copy of each vertex set, the first in the file, whatever its orientation
+        # (libigl's resolve_duplicated_faces drops both faces of an oppositely oriented
+        # pair, which would punch a hole where a scan has a doubled face)
+        _, first, _ = igl.unique_simplices(f)
         f = f[np.sort(first)]
     v = mesh.vertices
     origin = np.arange(mesh.n_vertices)
     if split_nonmanifold and mesh.dim == 2 and len(f):
-        import igl
-
         v, f, src = igl.split_nonmanifold(np.array(v), f)
         origin = np.asarray(src, dtype=np.int64)
-    used = np.zeros(len(v), dtype=bool)
-    used[f.ravel()] = True
-    new_index = np.cumsum(used) - 1
-    clean = Mesh(v[used], new_index[f] if len(f) else np.zeros((0, f.shape[1]), np.int64))
-    return clean, origin[np.flatnonzero(used)]
+    if len(f) == 0:
+        raise MeshError("every face of the mesh is degenerate (zero area or a repeated vertex): "
+                        "nothing is left to clean; check the file, or use method='robust' on its points")
+    v, f, _, kept = igl.remove_unreferenced(np.asarray(v, dtype=np.float64), f)
+    return Mesh(v, f), origin[np.asarray(kept, dtype=np.int64)]
 
 
 def to_input_vertices(values, index_map: np.ndarray, n_input: int, fill=np.nan) -> np.ndarray:

@@ -25,17 +25,8 @@ def icosphere(subdivisions: int = 3, radius: float = 1.0) -> Mesh:
     if subdivisions < 0:
         raise InputError("subdivisions must be >= 0")
     v, f = igl.icosahedron()
-    for _ in range(subdivisions):
-        e = np.sort(np.concatenate([f[:, [1, 2]], f[:, [2, 0]], f[:, [0, 1]]]), axis=1)
-        uniq, inv = np.unique(e, axis=0, return_inverse=True)
-        inv = inv.ravel()
-        mid = len(v) + inv.reshape(3, -1).T  # midpoint index opposite each corner
-        v = np.vstack([v, 0.5 * (v[uniq[:, 0]] + v[uniq[:, 1]])])
-        a, b, c = f[:, 0], f[:, 1], f[:, 2]
-        ma, mb, mc = mid[:, 0], mid[:, 1], mid[:, 2]  # opposite a, b, c
-        f = np.concatenate(
-            [np.column_stack(x) for x in ((a, mc, mb), (b, ma, mc), (c, mb, ma), (ma, mb, mc))]
-        )
+    for _ in range(subdivisions):  # one midpoint split at a time, each projected to the sphere
+        v, f = igl.upsample(v, f, 1)
         v = v / np.linalg.norm(v, axis=1, keepdims=True)
     return Mesh(radius * v / np.linalg.norm(v, axis=1, keepdims=True), f)
 

@@ -104,3 +104,56 @@ def test_split_nonmanifold_makes_the_beetle_edge_manifold(load):
     clean, index_map = mhw.clean_mesh(beetle, split_nonmanifold=True)
     assert mhw.diagnose(clean).nonmanifold_edges.size == 0
     assert np.array_equal(beetle.vertices[index_map], clean.vertices)
+
+
+# -- where mhw keeps its own code beside libigl's ------------------------------------------
+
+
+def test_libigl_boundary_loops_drop_edges_at_a_pinch_so_mhw_counts_pieces(load):
+    # a bow tie: two triangles sharing one vertex, whose boundary is one piece of six edges
+    import igl
+
+    bow = mhw.Mesh([[0, 0, 0], [1, 0, 0], [0, 1, 0], [-1, 0, 0], [0, -1, 0]], [[0, 1, 2], [0, 3, 4]])
+    loops = igl.boundary_loop_all(bow.faces)
+    assert sum(len(loop) for loop in loops) < 6  # libigl's walk loses the pinch vertex's second pass
+    assert mhw.diagnose(bow).n_boundary_loops == 1 and mhw.diagnose(bow).n_boundary_edges == 6
+    for name in ("teapot.obj", "beetle.obj"):  # the shared meshes with pinched boundaries
+        m = load(name)
+        walked = {tuple(sorted((a, b))) for loop in igl.boundary_loop_all(m.faces)
+                  for a, b in zip(loop, loop[1:] + loop[:1], strict=True)}
+        true = {tuple(e) for e in igl.boundary_facets(m.faces)[0].tolist()}
+        true = {tuple(sorted(e)) for e in true}
+        assert walked != true  # libigl's loops are not the boundary: edges dropped or invented
+        assert mhw.diagnose(m).n_boundary_edges == len(true)
+
+
+def test_libigl_resolve_duplicated_faces_would_punch_a_hole_so_clean_mesh_keeps_one_copy():
+    import igl
+
+    doubled = mhw.Mesh([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0]], [[0, 1, 2], [0, 2, 1], [1, 3, 2]])
+    assert len(igl.resolve_duplicated_faces(doubled.faces)[0]) == 1  # both copies gone
+    clean, index_map = mhw.clean_mesh(doubled)
+    assert clean.n_faces == 2 and index_map.tolist() == [0, 1, 2, 3]
+    assert clean.faces[0].tolist() == [0, 1, 2]  # the first copy, in the file's orientation
+
+
+def test_duplicate_faces_are_found_beyond_two_million_vertices():
+    # the old key sort·n² overflowed int64 above about 2M vertices; libigl's unique_simplices does not
+    n = 3_000_000
+    v = np.zeros((n, 3))
+    v[:, 0] = np.arange(n)
+    v[-3:] = [[0, 1, 0], [1, 1, 0], [0, 2, 0]]
+    faces = np.array([[n - 3, n - 2, n - 1], [n - 1, n - 3, n - 2], [0, 1, n - 3]])
+    d = mhw.diagnose(mhw.Mesh(v, faces))
+    assert d.duplicate_faces.tolist() == [0, 1]
+
+
+def test_edge_counts_agree_with_a_plain_count(load):
+    # libigl's unique edge map against a count by a dictionary, on a mesh with every kind of edge
+    from collections import Counter
+
+    m = load("beetle.obj")
+    count = Counter(tuple(sorted(e)) for f in m.faces.tolist() for e in ((f[0], f[1]), (f[1], f[2]), (f[2], f[0])))
+    d = mhw.diagnose(m)
+    assert d.n_boundary_edges == sum(1 for c in count.values() if c == 1)
+    assert sorted(map(tuple, d.nonmanifold_edges.tolist())) == sorted(e for e, c in count.items() if c > 2)
