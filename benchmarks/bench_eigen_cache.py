@@ -13,10 +13,8 @@ includes building the operator to find the key).
 from __future__ import annotations
 
 import argparse
-import os
 import tempfile
 import time
-from pathlib import Path
 
 import numpy as np
 import scipy.sparse as sp
@@ -31,7 +29,7 @@ def main() -> None:
     p.add_argument("--k", type=int, default=300)
     p.add_argument("--repeat", type=int, default=1)
     args = p.parse_args()
-    data = Path(os.environ.get("MHW_DATA_DIR", Path(__file__).resolve().parents[2] / "shared" / "meshes"))
+    data = mhw.data.data_dir()
     mesh = mhw.load_mesh(data / args.mesh)
     op = mhw.laplace_beltrami(mesh)
     k = args.k

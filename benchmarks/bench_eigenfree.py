@@ -12,9 +12,7 @@ bound at the same t (relative to sup|g|·‖f‖_M).
 from __future__ import annotations
 
 import argparse
-import os
 import time
-from pathlib import Path
 
 import numpy as np
 
@@ -25,7 +23,7 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--mesh", default="nefertiti.obj")
     args = p.parse_args()
-    data = Path(os.environ.get("MHW_DATA_DIR", Path(__file__).resolve().parents[2] / "shared" / "meshes"))
+    data = mhw.data.data_dir()
     mesh = mhw.load_mesh(data / args.mesh)
     op = mhw.laplace_beltrami(mesh)
     f = mesh.vertices
@@ -42,7 +40,7 @@ def main() -> None:
             res = mhw.apply_kernel(op, f, kernel, method="chebyshev", accuracy=1e-8)
             dt = time.perf_counter() - t
             peak = float(kernel.sup(0.0))
-            trunc = np.max(mhw.truncation_bound(basis, kernel, f)) / (peak * fnorm)
+            trunc = np.max(mhw.truncation_bound(basis, kernel, f=f)) / (peak * fnorm)
             rel = res.bound.max() / (peak * fnorm)
             print(f"{name:<14}{tt:>6g}{int(res.degree):>8d}{dt:>9.3f}{rel:>11.1e}   {trunc:.1e}")
 

@@ -32,7 +32,7 @@ def main() -> None:
     old = {"enhance": 1 + args.amount * (1 - j / 4), "smooth": np.clip(1 - args.amount * (1 - j / 4), 0, None)}
     new = {"enhance": enhance_gains(4, args.amount), "smooth": smooth_gains(4, args.amount)}
     for label, scales in (("10 … 640", mhw.geometric_scales()), ("5 … 40", filter_scales())):
-        basis, _ = mhw.pipeline.basis_for(mesh, t_min=float(scales.min()))
+        basis = mhw.pipeline.basis_for(mesh, t_min=float(scales.min()))
         res = mhw.dwt(basis, mesh.vertices, scales)
         for gains_name, gains in (("mhw 0.1", old), ("today", new)):
             sizes = {k: best_fit_scale(mesh.vertices, mhw.idwt(res, g), basis.mass) for k, g in gains.items()}

@@ -15,8 +15,6 @@ lengths, and the number of features, under
 from __future__ import annotations
 
 import argparse
-import os
-from pathlib import Path
 
 import numpy as np
 
@@ -39,7 +37,7 @@ def main() -> None:
                                                      "homer.obj", "cheburashka.obj"])
     p.add_argument("--k", type=int, default=300)
     args = p.parse_args()
-    data = Path(os.environ.get("MHW_DATA_DIR", Path(__file__).resolve().parents[2] / "shared" / "meshes"))
+    data = mhw.data.data_dir()
     radii = (1.0, 2.0, 4.0)
     print(f"{'mesh':<18}{'transformation':<28}{'features':>9}" + "".join(f"   r={r:g}h" for r in radii))
     for name in args.meshes:

@@ -15,7 +15,8 @@ import argparse
 import os
 import subprocess
 import sys
-from pathlib import Path
+
+import mhw
 
 CHILD = """
 import os, resource, sys, time
@@ -43,7 +44,7 @@ def main() -> None:
     p.add_argument("--k", type=int, default=300)
     p.add_argument("--dtype", nargs="+", default=["float32", "float64"])
     args = p.parse_args()
-    data = os.environ.get("MHW_DATA_DIR", str(Path(__file__).resolve().parents[2] / "shared" / "meshes"))
+    data = str(mhw.data.data_dir())
     for dtype in args.dtype:
         subprocess.run([sys.executable, "-c", CHILD, data, str(args.k), dtype], check=True,
                        env={**os.environ, "MHW_PROGRESS": "0"})

@@ -12,9 +12,7 @@ for reference only: ratios, not absolute times, are comparable.
 from __future__ import annotations
 
 import argparse
-import os
 import time
-from pathlib import Path
 
 import scipy.sparse as sp
 import scipy.sparse.linalg as sla
@@ -35,7 +33,7 @@ def main() -> None:
     p.add_argument("--k", type=int, default=300)
     p.add_argument("--meshes", nargs="+", default=[r[0] for r in ROWS])
     args = p.parse_args()
-    data = Path(os.environ.get("MHW_DATA_DIR", Path(__file__).resolve().parents[2] / "shared" / "meshes"))
+    data = mhw.data.data_dir()
     print(f"{'mesh':<16}{'V':>7}{'J':>3}{'scipy s':>9}{'mhw s':>8}{'ratio':>7}{'DWT ms':>8}{'CWT ms':>8}"
           f"   paper: {'data':<10}{'V':>7}{'eigen':>8}{'WT':>6}")
     for name, levels, paper in ROWS:

@@ -14,10 +14,8 @@ the paper's Table 2 WT column for comparison.
 from __future__ import annotations
 
 import argparse
-import os
 import time
 import warnings
-from pathlib import Path
 
 import numpy as np
 
@@ -38,7 +36,7 @@ def main() -> None:
     p.add_argument("--mesh", default="nefertiti.obj")
     p.add_argument("--k", type=int, default=300)
     args = p.parse_args()
-    data = Path(os.environ.get("MHW_DATA_DIR", Path(__file__).resolve().parents[2] / "shared" / "meshes"))
+    data = mhw.data.data_dir()
     mesh = mhw.load_mesh(data / args.mesh)
     basis = mhw.eigenbasis(mesh, args.k)
     f = np.asarray(mesh.vertices)

@@ -4,9 +4,9 @@
     python benchmarks/eigen_routes.py --sweep        # slicing's pairs per slice and overlap
     python benchmarks/eigen_routes.py --thresholds   # where slicing beats one ARPACK solve
 
-Issue 6 asks for an eigenbasis 5x faster than scipy's eigsh(S, k, M, sigma). This
+How much faster than scipy's eigsh(S, k, M, sigma) can an eigenbasis be here? This
 script is the evidence behind the route mhw takes (spectrum slicing, mhw.slicing)
-and behind the limit it reports. It times, side by side:
+and behind the limit README reports. It times, side by side:
 
 - scipy's eigsh with its default settings (the reference);
 - mhw.eigenbasis (no cache), with its slices in parallel worker processes and,
@@ -208,7 +208,7 @@ def main() -> None:
     p.add_argument("--sweep", action="store_true")
     p.add_argument("--thresholds", action="store_true")
     args = p.parse_args()
-    data = Path(os.environ.get("MHW_DATA_DIR", Path(__file__).resolve().parents[2] / "shared" / "meshes"))
+    data = mhw.data.data_dir()
     if args.thresholds:
         _thresholds(data)
         return

@@ -133,8 +133,8 @@ def _cmd_cwt(args) -> int:
     ts = _scales(args.scales)
     if ts is None:
         raise ValueError("cwt needs --scales, e.g. --scales 10,20,40")
-    basis, _ = mhw.pipeline.basis_for(inp.mesh, t_min=float(ts.min()), k=args.k, method=args.method,
-                                      cache=_cache_arg(args))
+    basis = mhw.pipeline.basis_for(inp.mesh, t_min=float(ts.min()), k=args.k, method=args.method,
+                                   cache=_cache_arg(args))
     res = mhw.cwt(basis, inp.mesh.vertices, ts, order=args.order)
     _save_npz(args.out, coefficients=inp.to_input(res.coefficients, axis=1), scales=res.scales,
               residual=inp.to_input(res.residual), bound=res.bound, truncation_bound=res.bound,
@@ -145,8 +145,9 @@ def _cmd_cwt(args) -> int:
 
 def _cmd_dwt(args) -> int:
     inp = _prepare(args)
-    res, basis = mhw.decompose(inp.mesh, _scales(args.scales), k=args.k, method=args.method,
-                               cache=_cache_arg(args))
+    dec = mhw.decompose(inp.mesh, _scales(args.scales), k=args.k, method=args.method,
+                        cache=_cache_arg(args))
+    res, basis = dec.dwt, dec.basis
     _save_npz(args.out, details=inp.to_input(res.details, axis=1), residual=inp.to_input(res.residual),
               scales=res.scales, bound=res.bound, truncation_bound=res.bound,
               eigenpairs=np.array(basis.k))
@@ -157,8 +158,9 @@ def _cmd_dwt(args) -> int:
 def _cmd_features(args) -> int:
     inp = _prepare(args)
     threshold = "mean" if args.threshold == "mean" else float(args.threshold)
-    feats, basis = mhw.keypoints(inp.mesh, _scales(args.scales), k=args.k, threshold=threshold,
-                                 top=args.top, method=args.method, cache=_cache_arg(args))
+    found = mhw.keypoints(inp.mesh, _scales(args.scales), k=args.k, threshold=threshold,
+                          top=args.top, method=args.method, cache=_cache_arg(args))
+    feats, basis = found.features, found.basis
     print(f"{len(feats)} features on {args.file} (K={basis.k}, scales "
           f"{np.array2string(feats.scales, precision=3)})")
     if args.out:
@@ -194,8 +196,9 @@ def _cmd_filter(args) -> int:
     if not kw:
         raise ValueError("choose a filter: --smooth A, --enhance A, --exaggerate BAND:FACTOR or --gains")
     inp = _prepare(args)
-    out, basis = mhw.filter_shape(inp.mesh, scales=_scales(args.scales), k=args.k, method=args.method,
-                                  cache=_cache_arg(args), **kw)
+    shaped = mhw.filter_shape(inp.mesh, _scales(args.scales), k=args.k, method=args.method,
+                              cache=_cache_arg(args), **kw)
+    out, basis = shaped.filtered, shaped.basis
     if inp.index_map is not None:  # the file's vertex numbering; removed vertices stay where they were
         v = np.array(inp.source.vertices)
         v[inp.index_map] = out.vertices
@@ -266,7 +269,7 @@ def _cmd_demo(args) -> int:
     err = np.abs(mhw.idwt(res) - v).max() / np.abs(v).max()
     print(f"DWT into 3 bands and back: relative error {err:.1e}")
     box = mhw.shapes.box(n=15)
-    feats, _ = mhw.keypoints(box, k=100, cache=_cache_arg(args))
+    feats = mhw.keypoints(box, k=100, cache=_cache_arg(args)).features
     print(f"box: {len(feats)} MHW keypoints, the strongest at "
           f"{np.array2string(feats.position[0], precision=3)}")
     if args.screenshot:
@@ -274,30 +277,39 @@ def _cmd_demo(args) -> int:
     return 0
 
 
-def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="mhw", description="Mexican hat wavelets on manifolds.")
-    p.add_argument("-v", "--verbose", action="store_true", help="log what mhw does")
-    p.add_argument("--version", action="version", version=f"mhw {mhw.__version__}")
-    sub = p.add_subparsers(dest="command", required=True)
+def _operator_options(s) -> None:
+    s.add_argument("--method", default="cotan", choices=mhw.operator.METHODS,
+                   help="Laplace-Beltrami operator (robust: non-manifold meshes, point clouds)")
+    s.add_argument("--clean", action="store_true",
+                   help="remove unused vertices, degenerate and duplicate faces first; results "
+                        "are mapped back to the file's vertices")
 
+
+def _cache_options(s) -> None:
+    s.add_argument("--no-cache", action="store_true", help="do not use the spectral cache")
+    s.add_argument("--cache-dir", help="cache folder (default: MHW_CACHE_DIR or the user cache)")
+
+
+def _analysis_options(s, scales_help: str = "comma-separated scales t (normalized units)") -> None:
+    """The options every analysis command shares: the file, the operator, the scales, K, the cache."""
+    s.add_argument("file")
+    _operator_options(s)
+    s.add_argument("--scales", help=scales_help)
+    s.add_argument("-k", type=int, default=None, help="eigenpairs (default: enough for the smallest scale)")
+    _cache_options(s)
+
+
+def _mesh_commands(sub) -> None:
     s = sub.add_parser("info", help="mesh facts and diagnosis")
     s.add_argument("file")
     s.set_defaults(func=_cmd_info)
 
-    def operator_options(s):
-        s.add_argument("--method", default="cotan", choices=mhw.operator.METHODS,
-                       help="Laplace-Beltrami operator (robust: non-manifold meshes, point clouds)")
-        s.add_argument("--clean", action="store_true",
-                       help="remove unused vertices, degenerate and duplicate faces first; results "
-                            "are mapped back to the file's vertices")
-
     s = sub.add_parser("eigen", help="compute the eigenbasis (fills the spectral cache)")
     s.add_argument("file")
     s.add_argument("-k", type=int, default=100, help="number of eigenpairs (default 100)")
-    operator_options(s)
+    _operator_options(s)
     s.add_argument("--float32", action="store_true", help="store vectors in float32")
-    s.add_argument("--no-cache", action="store_true", help="do not use the spectral cache")
-    s.add_argument("--cache-dir", help="cache folder (default: MHW_CACHE_DIR or the user cache)")
+    _cache_options(s)
     s.add_argument("-o", "--out", help="also write values and vectors to this .npz")
     s.set_defaults(func=_cmd_eigen)
 
@@ -306,28 +318,21 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--cache-dir", help="cache folder (default: MHW_CACHE_DIR or the user cache)")
     s.set_defaults(func=_cmd_cache)
 
-    def common(s, scales_help="comma-separated scales t (normalized units)"):
-        s.add_argument("file")
-        operator_options(s)
-        s.add_argument("--scales", help=scales_help)
-        s.add_argument("-k", type=int, default=None,
-                       help="eigenpairs (default: enough for the smallest scale)")
-        s.add_argument("--no-cache", action="store_true")
-        s.add_argument("--cache-dir")
 
+def _analysis_commands(sub) -> None:
     s = sub.add_parser("cwt", help="continuous MHW transform of the coordinates (.npz)")
-    common(s)
+    _analysis_options(s)
     s.add_argument("--order", type=float, default=1, help="wavelet order p (2: biharmonic)")
     s.add_argument("-o", "--out", default="cwt.npz")
     s.set_defaults(func=_cmd_cwt)
 
     s = sub.add_parser("dwt", help="discrete MHW transform of the coordinates (.npz)")
-    common(s, "t_1,...,t_J (default 10,40,160,640)")
+    _analysis_options(s, "t_1,...,t_J (default 10,40,160,640)")
     s.add_argument("-o", "--out", default="dwt.npz")
     s.set_defaults(func=_cmd_dwt)
 
     s = sub.add_parser("features", help="multi-scale MHW keypoints")
-    common(s)
+    _analysis_options(s)
     s.add_argument("--threshold", default="mean", help="'mean' (the paper's) or a number")
     s.add_argument("--top", type=int, help="keep the strongest N")
     s.add_argument("--out", help="write the features as CSV")
@@ -335,7 +340,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.set_defaults(func=_cmd_features)
 
     s = sub.add_parser("filter", help="filter the geometry band by band")
-    common(s, "t_1,...,t_J (default 5,10,20,40: detail bands that keep the shape's size)")
+    _analysis_options(s, "t_1,...,t_J (default 5,10,20,40: detail bands that keep the shape's size)")
     g = s.add_argument_group("filters (choose one)")
     g.add_argument("--smooth", type=float, metavar="A", help="low-pass of strength A (1: strong)")
     g.add_argument("--enhance", type=float, metavar="A", help="boost fine bands by up to 1+A")
@@ -346,24 +351,36 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--force", action="store_true", help="allow writing over the input file")
     s.set_defaults(func=_cmd_filter)
 
+
+def _interactive_commands(sub) -> None:
     s = sub.add_parser("view", help="the interactive viewer")
     s.add_argument("file")
-    operator_options(s)
+    _operator_options(s)
     s.add_argument("--up", default="y", help="the axis that points up on screen: x, y, z, -z, ... (default y)")
     s.add_argument("--front", default="+z", help="the axis that faces the viewer (default +z)")
     s.add_argument("-k", type=int, default=300)
     s.add_argument("-t", type=float, default=20.0)
     s.add_argument("--mode", default="kernel", choices=("kernel", "cwt", "curvature", "keypoints"))
     s.add_argument("--screenshot", help="render off-screen to this PNG instead of opening a window")
-    s.add_argument("--no-cache", action="store_true")
-    s.add_argument("--cache-dir")
+    _cache_options(s)
     s.set_defaults(func=_cmd_view)
 
     s = sub.add_parser("demo", help="the demo on generated shapes (no input needed)")
     s.add_argument("--subdivisions", type=int, default=4)
-    s.add_argument("--no-cache", action="store_true")
+    s.add_argument("--no-cache", action="store_true", help="do not use the spectral cache")
     s.add_argument("--screenshot", help="also write a PNG of the box's keypoints")
     s.set_defaults(func=_cmd_demo)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``mhw`` command line: one sub-command per task (``mhw --help`` lists them)."""
+    p = argparse.ArgumentParser(prog="mhw", description="Mexican hat wavelets on manifolds.")
+    p.add_argument("-v", "--verbose", action="store_true", help="log what mhw does")
+    p.add_argument("--version", action="version", version=f"mhw {mhw.__version__}")
+    sub = p.add_subparsers(dest="command", required=True)
+    _mesh_commands(sub)
+    _analysis_commands(sub)
+    _interactive_commands(sub)
     return p
 
 

@@ -9,17 +9,19 @@ from __future__ import annotations
 
 import math
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
 
 from mhw._files import atomic_write_text
+from mhw.apply import ACCURACY
 from mhw.eigen import Eigenbasis
-from mhw.errors import InputError
+from mhw.errors import InputError, warn
+from mhw.kernels import as_scales
 from mhw.mesh import Mesh
 from mhw.repair import vertex_adjacency
-from mhw.transforms import WARN_TOL, check_mesh, cwt
+from mhw.transforms import _UNSET, check_mesh, cwt
 
 __all__ = ["Features", "detect_features", "default_feature_scales", "repeatability"]
 
@@ -32,8 +34,9 @@ class Features:
     ----------------------------
     vertex : int ndarray (N,)
         Vertex index of each feature.
-    scale : float ndarray (N,)
-        The scale t at which it was found (the paper draws it as the ball size).
+    t : float ndarray (N,)
+        The scale t at which it was found (the paper draws it as the ball size):
+        ``scales[scale_index]``.
     scale_index : int ndarray (N,)
         Index of that scale in ``scales``.
     response : float ndarray (N,)
@@ -48,28 +51,39 @@ class Features:
         All scales searched.
     threshold : float ndarray (T,)
         The threshold used at each scale.
+    bound : float ndarray (T,) or (T, c)
+        The proven bound of the M-norm error of the CWT at each scale
+        (:attr:`mhw.CWTResult.bound`) the responses were read from.
     """
 
     vertex: np.ndarray
-    scale: np.ndarray
+    t: np.ndarray
     scale_index: np.ndarray
     response: np.ndarray
     strength: np.ndarray
     position: np.ndarray
     scales: np.ndarray
     threshold: np.ndarray
+    bound: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     def __len__(self) -> int:
         return int(self.vertex.shape[0])
+
+    @property
+    def scale(self) -> np.ndarray:
+        """The name of ``t`` before 0.2 (beside ``scales`` it read as the same thing)."""
+        warn("Features.scale is renamed Features.t; the old name goes in the next release",
+             DeprecationWarning)
+        return self.t
 
     def as_set(self) -> set[tuple[int, int]]:
         """{(vertex, scale_index)}: what two detections must share to be identical."""
         return set(zip(self.vertex.tolist(), self.scale_index.tolist(), strict=True))
 
     def to_csv(self, path: str | os.PathLike, *, overwrite: bool = True) -> None:
-        """Write ``vertex, scale, response, strength, x, y, z`` rows atomically."""
-        lines = ["vertex,scale,response,strength,x,y,z"]
-        for v, t, r, g, p in zip(self.vertex, self.scale, self.response, self.strength,
+        """Write ``vertex, t, response, strength, x, y, z`` rows atomically."""
+        lines = ["vertex,t,response,strength,x,y,z"]
+        for v, t, r, g, p in zip(self.vertex, self.t, self.response, self.strength,
                                  self.position, strict=True):
             lines.append(f"{v},{t:.10g},{r:.10g},{g:.10g},{p[0]:.10g},{p[1]:.10g},{p[2]:.10g}")
         atomic_write_text(path, "\n".join(lines) + "\n", overwrite=overwrite)
@@ -79,7 +93,7 @@ class Features:
 
 
 def default_feature_scales(basis: Eigenbasis, levels: int = 5, ratio: float = 2.0,
-                           tol: float = WARN_TOL) -> np.ndarray:
+                           tol: float = ACCURACY) -> np.ndarray:
     """Geometric scales starting at the smallest t the basis resolves to ``tol``.
 
     t_min = ln(1/tol) / λ_K, so that e^{−λ_K t_min} = tol, then ``levels`` scales
@@ -111,9 +125,9 @@ def _maxima(r: np.ndarray, adj: sp.csr_matrix) -> np.ndarray:
     return is_max & (r > lower) & (r > upper)
 
 
-def detect_features(basis: Eigenbasis, mesh: Mesh, scales=None, signal=None,
-                    threshold="mean", *, top: int | None = None, normalize: str | None = "mean",
-                    warn_tol: float | None = WARN_TOL) -> Features:
+def detect_features(basis: Eigenbasis, mesh: Mesh, scales=None, *, signal=None,
+                    threshold="mean", top: int | None = None, normalize: str | None = "mean",
+                    method: str = "auto", accuracy: float = ACCURACY, warn_tol=_UNSET) -> Features:
     """Local extrema of the MHW transform over space and scale (Section 6.2).
 
     Parameters
@@ -138,6 +152,9 @@ def detect_features(basis: Eigenbasis, mesh: Mesh, scales=None, signal=None,
         against the paper's threshold; "t": multiply by t (t·ψ̂_t has the same
         peak at every t, as in scale-normalized SIFT); None: raw responses.
         The threshold itself is applied to the raw response at each scale.
+    method, accuracy
+        How the CWT is computed and the relative accuracy it aims at
+        (:func:`mhw.apply_kernel`); ``Features.bound`` holds its proven bound.
 
     Returns
     -------
@@ -146,12 +163,10 @@ def detect_features(basis: Eigenbasis, mesh: Mesh, scales=None, signal=None,
         normalized basis), translation and renumbering.
     """
     check_mesh(basis, mesh)
-    ts = default_feature_scales(basis) if scales is None else \
-        np.atleast_1d(np.asarray(scales, dtype=np.float64))
-    if (np.diff(ts) <= 0).any():
-        raise InputError("scales must increase")
+    ts = as_scales(scales, lambda: default_feature_scales(basis), increasing=True)
     f = mesh.vertices if signal is None else np.asarray(signal, dtype=np.float64)
-    w = cwt(basis, f, ts, warn_tol=warn_tol).coefficients  # (T, n[, c])
+    res = cwt(basis, f, ts, method=method, accuracy=accuracy, warn_tol=warn_tol)
+    w = res.coefficients  # (T, n[, c])
     vector = w.ndim == 3
     raw = np.linalg.norm(w, axis=2) if vector else w
     mag = np.abs(raw)
@@ -183,13 +198,14 @@ def detect_features(basis: Eigenbasis, mesh: Mesh, scales=None, signal=None,
     ti, vi = ti[order], vi[order]
     return Features(
         vertex=vi.astype(np.int64),
-        scale=ts[ti],
+        t=ts[ti],
         scale_index=ti.astype(np.int64),
         response=raw[ti, vi],
         strength=r[ti, vi],
         position=np.array(mesh.vertices[vi]),
         scales=ts,
         threshold=level,
+        bound=np.asarray(res.bound),
     )
 
 

@@ -29,6 +29,7 @@ import numpy as np
 from mhw.errors import InputError
 
 __all__ = [
+    "as_scales",
     "Kernel",
     "heat",
     "mexican_hat",
@@ -37,6 +38,32 @@ __all__ = [
     "dwt_band",
     "spectral_kernel",
 ]
+
+
+def as_scales(scales, default=None, *, increasing: bool = False, zero: bool = False) -> np.ndarray:
+    """Scales t_1 … t_T as a float array (T,): the one place where scales are read and defaulted.
+
+    ``scales`` is a number or a 1-D sequence; when it is None, ``default`` (an
+    array, or a function of no arguments returning one) is used, and without a
+    default None is an error. Every t must be finite and positive (non-negative
+    with ``zero=True``); ``increasing=True`` also asks t_1 < t_2 < … (the DWT's bands).
+    """
+    if scales is None:
+        if default is None:
+            raise InputError("scales are needed: a number or a sequence of positive numbers t")
+        scales = default() if callable(default) else default
+    try:
+        ts = np.atleast_1d(np.asarray(scales, dtype=np.float64))
+    except (TypeError, ValueError):
+        raise InputError(f"scales must be numbers, got {scales!r}") from None
+    if ts.ndim != 1 or ts.size == 0:
+        raise InputError(f"scales must be a number or a non-empty 1-D sequence, got shape {ts.shape}")
+    if not np.isfinite(ts).all() or ((ts < 0).any() if zero else (ts <= 0).any()):
+        kind = "non-negative" if zero else "positive"
+        raise InputError(f"scales must be finite and {kind}, got {ts}")
+    if increasing and (np.diff(ts) <= 0).any():
+        raise InputError(f"scales must increase: t_1 < t_2 < … < t_J, got {ts}")
+    return ts
 
 
 def _scales(t) -> tuple[np.ndarray, bool]:
@@ -220,7 +247,12 @@ def laplace_beltrami_kernel() -> Kernel:
 def dwt_band(t_prev, t) -> Kernel:
     """The discrete MHW ψ̂_{t_j}(λ) = e^{−λ t_{j−1}} − e^{−λ t_j} (Eq. 22).
 
-    ``t_prev`` and ``t`` are numbers or equal-length sequences.
+    ``t_prev`` and ``t`` are numbers or equal-length sequences. :func:`mhw.dwt`
+    applies this kernel as the difference h_{t_{j−1}} * f − h_{t_j} * f of one set of
+    smoothed signals, so that its bands sum back to f to round-off whatever the
+    accuracy of the smoothing (applied band by band, a hybrid result on a K = 300
+    basis of spot.obj reconstructs to 5e-6 instead of 2e-17; the two agree within
+    their bounds, tests/test_transforms.py).
     """
     a, single_a = _scales(t_prev)
     b, single_b = _scales(t)

@@ -20,18 +20,20 @@ if TYPE_CHECKING:  # pragma: no cover
 __all__ = ["Mesh", "from_pyvista", "to_pyvista"]
 
 
-def _as_vertices(vertices) -> np.ndarray:
+def _as_array(values, what: str, kinds: tuple, remedy: tuple[str, str]) -> np.ndarray:
+    """``values`` as an array of one of the dtype ``kinds``, or a MeshError naming the remedy."""
     try:
-        v = np.asarray(vertices)
+        a = np.asarray(values)
     except Exception as exc:  # ragged lists and the like
-        raise MeshError(f"vertices could not be read as an array: {exc}") from None
-    if v.dtype == object or not (
-        np.issubdtype(v.dtype, np.floating) or np.issubdtype(v.dtype, np.integer)
-    ):
-        raise MeshError(
-            f"vertices must be real numbers (float or int), got dtype {v.dtype}; "
-            "pass a float64 array of shape (n, 3)"
-        )
+        raise MeshError(f"{what} could not be read as an array: {exc}") from None
+    if a.dtype == object or not (any(np.issubdtype(a.dtype, k) for k in kinds) or a.size == 0):
+        raise MeshError(f"{what} must be {remedy[0]}, got dtype {a.dtype}; {remedy[1]}")
+    return a
+
+
+def _as_vertices(vertices) -> np.ndarray:
+    v = _as_array(vertices, "vertices", (np.floating, np.integer),
+                  ("real numbers (float or int)", "pass a float64 array of shape (n, 3)"))
     if v.ndim != 2 or v.shape[1] not in (2, 3):
         raise MeshError(
             f"vertices must have shape (n, 3) (or (n, 2) for planar data), got {v.shape}"
@@ -54,19 +56,10 @@ def _as_vertices(vertices) -> np.ndarray:
 def _as_faces(faces, n_vertices: int) -> np.ndarray:
     if faces is None:
         return np.zeros((0, 3), dtype=np.int64)
-    try:
-        f = np.asarray(faces)
-    except Exception as exc:
-        raise MeshError(f"faces could not be read as an array: {exc}") from None
+    f = _as_array(faces, "faces", (np.integer,),
+                  ("an integer array", "cast with faces.astype(int) if the values are whole numbers"))
     if f.size == 0:
         f = f.reshape(0, f.shape[1] if f.ndim == 2 and f.shape[1] in (2, 3) else 3)
-    if f.dtype == object or not (
-        np.issubdtype(f.dtype, np.integer) or f.size == 0
-    ):
-        raise MeshError(
-            f"faces must be an integer array, got dtype {f.dtype}; "
-            "cast with faces.astype(int) if the values are whole numbers"
-        )
     if f.ndim != 2 or f.shape[1] not in (2, 3):
         raise MeshError(
             f"faces must have shape (m, 3) for triangles or (m, 2) for polyline edges, "

@@ -225,7 +225,8 @@ def laplace_beltrami(
         mass_type = mass
     method = _check_request(mesh, method, mass_type)
     if method in ("cotan", "intrinsic_delaunay", "polyline"):
-        _check_faces(mesh, method)
+        _check_degenerate(mesh, method)
+    _check_unreferenced(mesh, method)
     if method == "cotan":
         s, m = _cotan(mesh, mass_type)
     elif method == "intrinsic_delaunay":
@@ -275,8 +276,8 @@ def _check_request(mesh, method: str, mass_type: str) -> str:
     return method
 
 
-def _check_faces(mesh: Mesh, method: str) -> None:
-    """Refuse degenerate faces and vertices used by no face (the operator is undefined there)."""
+def _check_degenerate(mesh: Mesh, method: str) -> None:
+    """Refuse degenerate faces (the cotangent weights are undefined there)."""
     degen = degenerate_faces(mesh)
     if degen.size:
         raise OperatorError(
@@ -284,6 +285,10 @@ def _check_faces(mesh: Mesh, method: str) -> None:
             f"{degen[0]}) make the {method} operator undefined; use "
             "mhw.clean_mesh(mesh) to remove them, or method='robust'"
         )
+
+
+def _check_unreferenced(mesh: Mesh, method: str) -> None:
+    """Refuse vertices used by no face, with every method (each would be a component of its own)."""
     if mesh.n_faces:
         used = np.zeros(mesh.n_vertices, dtype=bool)
         used[mesh.faces.ravel()] = True

@@ -1,15 +1,17 @@
 """One call from a mesh (or a file) to a result: decomposition, filtering, keypoints.
 
-Each function gets its eigenbasis from the spectral cache, chooses K from the
-scales with the truncation control of :func:`mhw.required_k` (unless ``k`` is
-given), and returns its result together with the basis it used. The CLI and
-the viewer call these.
+Each function takes a mesh or a file path, gets its eigenbasis from the spectral
+cache, chooses K from the scales with the truncation control of
+:func:`mhw.required_k` (unless ``k`` is given), and returns one object carrying
+its result, the mesh and the basis it used (:class:`PipelineResult`). The CLI,
+the viewer and ``mhw batch`` call these.
 """
 
 from __future__ import annotations
 
 import logging
 import os
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -17,12 +19,14 @@ from mhw.eigen import Eigenbasis, eigenbasis
 from mhw.errors import InputError, InputTypeError, MhwWarning, warn
 from mhw.features import Features, default_feature_scales, detect_features
 from mhw.io import load_mesh
+from mhw.kernels import as_scales
 from mhw.mesh import Mesh
-from mhw.operator import LaplaceBeltrami, laplace_beltrami
+from mhw.operator import laplace_beltrami
 from mhw.processing import enhance_gains, exaggerate_gains, filter_scales, smooth_gains
 from mhw.transforms import DWTResult, dwt, geometric_scales, idwt, required_k
 
-__all__ = ["basis_for", "decompose", "filter_shape", "filter", "keypoints", "DEFAULT_K", "MAX_K"]
+__all__ = ["basis_for", "decompose", "filter_shape", "filter", "keypoints", "PipelineResult", "Decomposition",
+           "Keypoints", "FilteredShape", "DEFAULT_K", "MAX_K"]
 
 log = logging.getLogger("mhw")
 
@@ -43,13 +47,69 @@ def _as_mesh(mesh_or_path) -> Mesh:
     raise InputTypeError(f"expected an mhw.Mesh or a file path, got {type(mesh_or_path).__name__}")
 
 
+@dataclass(frozen=True, eq=False)
+class PipelineResult:
+    """What every pipeline returns: the eigenbasis it used and the mesh it ran on, plus its result.
+
+    Unpacking one as ``result, basis = ...`` (the tuples of mhw 0.1) still works for
+    one release, with a DeprecationWarning.
+    """
+
+    basis: Eigenbasis
+    mesh: Mesh
+
+    def _legacy(self):
+        raise NotImplementedError
+
+    def __iter__(self):
+        warn(f"{type(self).__name__} is one object now: use .{self._legacy_name} and .basis instead of "
+             "unpacking it (the tuple goes in the next release)", DeprecationWarning)
+        return iter((self._legacy(), self.basis))
+
+
+@dataclass(frozen=True, eq=False)
+class Decomposition(PipelineResult):
+    """:func:`decompose`'s result: ``dwt``, the :class:`mhw.DWTResult` of the coordinates (or signal)."""
+
+    dwt: DWTResult
+    _legacy_name = "dwt"
+
+    def _legacy(self):
+        return self.dwt
+
+
+@dataclass(frozen=True, eq=False)
+class Keypoints(PipelineResult):
+    """:func:`keypoints`' result: ``features``, the :class:`mhw.Features` found on ``mesh``."""
+
+    features: Features
+    _legacy_name = "features"
+
+    def _legacy(self):
+        return self.features
+
+
+@dataclass(frozen=True, eq=False)
+class FilteredShape(PipelineResult):
+    """:func:`filter_shape`'s result: the ``filtered`` mesh, the ``scales`` and the ``gains`` used."""
+
+    filtered: Mesh
+    scales: np.ndarray
+    gains: np.ndarray
+    _legacy_name = "filtered"
+
+    def _legacy(self):
+        return self.filtered
+
+
 def basis_for(mesh: Mesh, *, t_min: float | None = None, k: int | None = None,
-              tol: float = WARN_TOL, method: str = "cotan", cache=True) -> tuple[Eigenbasis, LaplaceBeltrami]:
+              tol: float = WARN_TOL, method: str = "cotan", cache=True) -> Eigenbasis:
     """The eigenbasis a pipeline uses: ``k`` pairs if given, else enough for ``t_min``.
 
     With ``t_min``, K = :func:`mhw.required_k` (exact eigenvalue count) for a
     truncation level ``tol`` at the smallest scale, capped at :data:`MAX_K`
-    (with a warning); without either, :data:`DEFAULT_K`.
+    (with a warning); without either, :data:`DEFAULT_K`. The operator is the
+    basis' own (``basis.operator``).
     """
     op = laplace_beltrami(mesh, method=method)
     if k is None:
@@ -65,35 +125,37 @@ def basis_for(mesh: Mesh, *, t_min: float | None = None, k: int | None = None,
                 k = MAX_K
     k = int(min(k, op.n))
     log.info("pipeline: K=%d eigenpairs for n=%d", k, op.n)
-    return eigenbasis(op, k, cache=cache), op
+    return eigenbasis(op, k, cache=cache)
 
 
-def decompose(mesh, scales=None, *, k: int | None = None, tol: float = WARN_TOL,
-              method: str = "cotan", cache=True, signal=None) -> tuple[DWTResult, Eigenbasis]:
+def decompose(mesh, scales=None, *, signal=None, k: int | None = None, tol: float = WARN_TOL,
+              method: str = "cotan", cache=True) -> Decomposition:
     """The DWT of the coordinates (or ``signal``) at ``scales`` (default 10, 40, 160, 640).
 
-    Returns ``(DWTResult, basis)``; the residual is the residual shape R_{t_J}
-    and ``details[j]`` the band W(·, t_{j+1}) (Fig. 9).
+    ``mesh`` is an :class:`mhw.Mesh` or a file path. Returns a :class:`Decomposition`:
+    ``.dwt.residual`` is the residual shape R_{t_J} and ``.dwt.details[j]`` the band
+    W(·, t_{j+1}) (Fig. 9), ``.basis`` the eigenbasis used.
     """
     m = _as_mesh(mesh)
-    ts = geometric_scales() if scales is None else np.atleast_1d(np.asarray(scales, dtype=float))
-    basis, _ = basis_for(m, t_min=float(ts.min()), k=k, tol=tol, method=method, cache=cache)
+    ts = as_scales(scales, geometric_scales)
+    basis = basis_for(m, t_min=float(ts.min()), k=k, tol=tol, method=method, cache=cache)
     f = m.vertices if signal is None else signal
-    return dwt(basis, f, ts), basis
+    return Decomposition(mesh=m, basis=basis, dwt=dwt(basis, f, ts))
 
 
-def filter_shape(mesh, gains=None, scales=None, *, smooth: float | None = None,
-           enhance: float | None = None, exaggerate: tuple[int, float] | None = None,
-           k: int | None = None, tol: float = WARN_TOL, method: str = "cotan",
-           cache=True) -> tuple[Mesh, Eigenbasis]:
+def filter_shape(mesh, scales=None, gains=None, *, smooth: float | None = None,
+                 enhance: float | None = None, exaggerate: tuple[int, float] | None = None,
+                 k: int | None = None, tol: float = WARN_TOL, method: str = "cotan",
+                 cache=True) -> FilteredShape:
     """Filter a mesh's geometry band by band (Eqs. 24, 26; Figs. 10–11).
 
     Give the gains directly (J numbers or a (J, n) array), or one preset:
     ``smooth=amount``, ``enhance=amount``, ``exaggerate=(band, factor)``.
-    Returns ``(filtered Mesh, basis)``.
+    ``scales`` default to :func:`mhw.processing.filter_scales`. Returns a
+    :class:`FilteredShape` (``.filtered``, ``.basis``, ``.scales``, ``.gains``).
     """
     m = _as_mesh(mesh)
-    ts = filter_scales() if scales is None else np.atleast_1d(np.asarray(scales, dtype=float))
+    ts = as_scales(scales, filter_scales)
     presets = [p for p in (smooth, enhance, exaggerate) if p is not None]
     if len(presets) + (gains is not None) > 1:
         raise InputError("give either gains or one of smooth=, enhance=, exaggerate=")
@@ -104,22 +166,24 @@ def filter_shape(mesh, gains=None, scales=None, *, smooth: float | None = None,
         gains = enhance_gains(j, enhance)
     elif exaggerate is not None:
         gains = exaggerate_gains(j, int(exaggerate[0]), float(exaggerate[1]))
-    basis, _ = basis_for(m, t_min=float(ts.min()), k=k, tol=tol, method=method, cache=cache)
+    basis = basis_for(m, t_min=float(ts.min()), k=k, tol=tol, method=method, cache=cache)
     res = dwt(basis, m.vertices, ts)
-    return m.with_vertices(idwt(res, gains)), basis
+    gains = np.ones(j) if gains is None else np.asarray(gains, dtype=np.float64)
+    return FilteredShape(mesh=m, basis=basis, filtered=m.with_vertices(idwt(res, gains)), scales=ts,
+                         gains=gains)
 
 
 def filter(*args, **kw):  # noqa: A001 - the old name, kept one release
     """Deprecated alias of :func:`filter_shape` (``filter`` shadowed the builtin)."""
     warn("mhw.filter is renamed mhw.filter_shape; the old name goes in the next release",
-                  DeprecationWarning)
+         DeprecationWarning)
     return filter_shape(*args, **kw)
 
 
-def keypoints(mesh, scales=None, *, k: int | None = None, threshold="mean", top: int | None = None,
-              tol: float = WARN_TOL, method: str = "cotan", cache=True,
-              signal=None) -> tuple[Features, Eigenbasis]:
-    """Multi-scale MHW keypoints (Section 6.2, Fig. 8). Returns ``(Features, basis)``.
+def keypoints(mesh, scales=None, *, signal=None, k: int | None = None, threshold="mean",
+              top: int | None = None, tol: float = WARN_TOL, method: str = "cotan",
+              cache=True) -> Keypoints:
+    """Multi-scale MHW keypoints (Section 6.2, Fig. 8). Returns :class:`Keypoints` (``.features``).
 
     Without ``scales``, K defaults to :data:`DEFAULT_K` and the scales to
     :func:`mhw.features.default_feature_scales` of that basis; with scales, K
@@ -127,10 +191,10 @@ def keypoints(mesh, scales=None, *, k: int | None = None, threshold="mean", top:
     """
     m = _as_mesh(mesh)
     if scales is None:
-        basis, _ = basis_for(m, k=k, tol=tol, method=method, cache=cache)
+        basis = basis_for(m, k=k, tol=tol, method=method, cache=cache)
         ts = default_feature_scales(basis, tol=tol)
     else:
-        ts = np.atleast_1d(np.asarray(scales, dtype=float))
-        basis, _ = basis_for(m, t_min=float(ts.min()), k=k, tol=tol, method=method, cache=cache)
+        ts = as_scales(scales)
+        basis = basis_for(m, t_min=float(ts.min()), k=k, tol=tol, method=method, cache=cache)
     feats = detect_features(basis, m, ts, signal=signal, threshold=threshold, top=top)
-    return feats, basis
+    return Keypoints(mesh=m, basis=basis, features=feats)

@@ -96,10 +96,6 @@ def new_plotter(*, off_screen: bool | None = None, window_size=(800, 600), shape
     return p
 
 
-def _poly(mesh: Mesh):
-    return mesh.to_pyvista()
-
-
 def scalar_field(mesh: Mesh, values=None, *, plotter=None, diverging: bool | None = None,
                  cmap: str | None = None, clim=None, title: str | None = None,
                  show_edges: bool = False, scalar_bar: bool = True, bar_title: str = "",
@@ -111,7 +107,7 @@ def scalar_field(mesh: Mesh, values=None, *, plotter=None, diverging: bool | Non
     :func:`orient` (``up``, ``front``; ``up=None`` leaves it alone).
     """
     p = plotter if plotter is not None else new_plotter(off_screen=off_screen)
-    poly = _poly(mesh)
+    poly = mesh.to_pyvista()
     kw = dict(show_edges=show_edges, smooth_shading=mesh.dim == 2,
               split_sharp_edges=mesh.dim == 2, name=name)
     if values is None:
@@ -282,7 +278,7 @@ def feature_glyphs(mesh: Mesh, feats, *, size: float = 0.01):
 
     if not len(feats):
         return None
-    t = np.asarray(feats.scale, dtype=np.float64)
+    t = np.asarray(feats.t, dtype=np.float64)
     radii = _ball_radius(mesh, size) * (1 + np.log2(t / t.min()))
     cloud = pv.PolyData(np.asarray(feats.position, dtype=np.float64))
     cloud.point_data["radius"] = radii

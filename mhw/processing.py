@@ -10,11 +10,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from mhw.apply import ACCURACY
 from mhw.eigen import Eigenbasis
-from mhw.errors import InputError
-from mhw.kernels import heat
+from mhw.errors import InputError, warn
+from mhw.kernels import as_scales, heat
 from mhw.mesh import Mesh
-from mhw.transforms import WARN_TOL, DWTResult, check_mesh, convolve, dwt, geometric_scales, idwt
+from mhw.transforms import _UNSET, DWTResult, check_mesh, convolve, dwt, geometric_scales, idwt
 
 __all__ = [
     "residual_shapes",
@@ -32,17 +33,19 @@ __all__ = [
 ]
 
 
-def residual_shapes(basis: Eigenbasis, mesh: Mesh, scales, *,
-                    warn_tol: float | None = WARN_TOL) -> list[Mesh]:
+def residual_shapes(basis: Eigenbasis, mesh: Mesh, scales, *, method: str = "auto",
+                    accuracy: float = ACCURACY, warn_tol=_UNSET) -> list[Mesh]:
     """The residual shapes R_t = h_t * v at each scale (Fig. 9, top); t = 0 gives the input.
 
-    Returns one :class:`Mesh` per scale (same faces).
+    Returns one :class:`Mesh` per scale (same faces). ``method`` and ``accuracy`` as
+    in :func:`mhw.apply_kernel`.
     """
     check_mesh(basis, mesh)
-    ts = np.atleast_1d(np.asarray(scales, dtype=np.float64))
+    ts = as_scales(scales, zero=True)
     out = []
     positive = ts[ts > 0]
-    smooth = convolve(basis, mesh.vertices, heat(positive), warn_tol=warn_tol) if positive.size else []
+    smooth = convolve(basis, mesh.vertices, heat(positive), method=method, accuracy=accuracy,
+                      warn_tol=warn_tol) if positive.size else []
     i = 0
     for t in ts:
         if t == 0:
@@ -59,17 +62,17 @@ def band_magnitudes(result: DWTResult) -> np.ndarray:
     return np.linalg.norm(d, axis=2) if d.ndim == 3 else np.abs(d)
 
 
-def filter_mesh(basis: Eigenbasis, mesh: Mesh, scales=None, gains=None, *,
-                warn_tol: float | None = WARN_TOL) -> Mesh:
+def filter_mesh(basis: Eigenbasis, mesh: Mesh, scales=None, gains=None, *, method: str = "auto",
+                accuracy: float = ACCURACY, warn_tol=_UNSET) -> Mesh:
     """Filter the geometry: v' = Σ_j Γ_j W_v(·, t_j) + R (Eqs. 24, 26).
 
     ``scales``: t_1 … t_J (default :func:`filter_scales`); ``gains``:
     None or J ones (the input back, to round-off), J numbers (a global filter)
     or a (J, n) array (a space–frequency filter). Returns a new Mesh with the
-    same faces.
+    same faces. ``method`` and ``accuracy`` as in :func:`mhw.apply_kernel`.
     """
     check_mesh(basis, mesh)
-    res = dwt(basis, mesh.vertices, _levels(scales)[0], warn_tol=warn_tol)
+    res = dwt(basis, mesh.vertices, _levels(scales)[0], method=method, accuracy=accuracy, warn_tol=warn_tol)
     return mesh.with_vertices(idwt(res, gains))
 
 
@@ -122,7 +125,7 @@ def filter_scales() -> np.ndarray:
 
 
 def _levels(scales) -> tuple[np.ndarray, int]:
-    ts = filter_scales() if scales is None else np.atleast_1d(np.asarray(scales, dtype=float))
+    ts = as_scales(scales, filter_scales, increasing=True)
     return ts, ts.size
 
 
@@ -138,31 +141,59 @@ def enhance_mesh(basis: Eigenbasis, mesh: Mesh, scales=None, amount: float = 1.0
     return filter_mesh(basis, mesh, ts, enhance_gains(j, amount), **kw)
 
 
-def exaggerate_band(basis: Eigenbasis, mesh: Mesh, band: int, factor: float = 2.0,
-                    scales=None, **kw) -> Mesh:
-    """Band exaggeration: one band scaled by ``factor``, the others kept."""
+def exaggerate_band(basis: Eigenbasis, mesh: Mesh, scales=None, *old, band: int | None = None,
+                    factor: float = 2.0, **kw) -> Mesh:
+    """Band exaggeration: band ``band`` scaled by ``factor``, the others kept (Eq. 24 with gains).
+
+    ``exaggerate_band(basis, mesh, band, factor, scales)``, the order of mhw 0.1, still
+    works for one release, with a DeprecationWarning.
+    """
+    if band is None and isinstance(scales, (int, np.integer)) and not isinstance(scales, bool):
+        warn("exaggerate_band(basis, mesh, band, factor, scales) is now "
+             "exaggerate_band(basis, mesh, scales, band=..., factor=...); the old order goes in the "
+             "next release", DeprecationWarning)
+        band, scales = int(scales), (old[1] if len(old) > 1 else kw.pop("scales", None))
+        factor = float(old[0]) if old else factor
+    elif old:
+        raise InputError("exaggerate_band takes band= and factor= by name")
+    if band is None:
+        raise InputError("exaggerate_band needs band=j, the index of the band to scale")
     ts, j = _levels(scales)
     return filter_mesh(basis, mesh, ts, exaggerate_gains(j, band, factor), **kw)
 
 
-def eigenfunction_ramp(basis: Eigenbasis, k: int, low: float = 0.5, high: float = 2.0) -> np.ndarray:
-    """The linear filter along an eigenfunction of Eq. 27, shape (n,).
+def eigenfunction_ramp(basis: Eigenbasis, index: int, low: float = 0.5, high: float = 2.0) -> np.ndarray:
+    """The linear filter along the eigenfunction φ_index of Eq. 27, shape (n,).
 
-    Γ(x) = (high − low)(φ_k(x) − min φ_k)/(max φ_k − min φ_k) + low; the paper's
-    values are low = 0.5, high = 2.0 (1.5·(…) + 0.5): smoothing where φ_k is
-    small, enhancement where it is large.
+    Γ(x) = (high − low)(φ_i(x) − min φ_i)/(max φ_i − min φ_i) + low; the paper's
+    values are low = 0.5, high = 2.0 (1.5·(…) + 0.5): smoothing where φ_i is
+    small, enhancement where it is large. ``index`` counts from 0 (φ_0 is constant).
     """
-    if not 0 <= k < basis.k:
-        raise InputError(f"k must be in 0..{basis.k - 1}")
-    phi = np.asarray(basis.vectors[:, k], dtype=np.float64)
+    if isinstance(index, bool) or not isinstance(index, (int, np.integer)) or not 0 <= index < basis.k:
+        raise InputError(f"index must be an eigenfunction index in 0..{basis.k - 1}, got {index!r}")
+    phi = np.asarray(basis.vectors[:, index], dtype=np.float64)
     span = phi.max() - phi.min()
     if span <= 1e-9 * np.abs(phi).max():
-        raise InputError(f"φ_{k} is constant; choose k >= 1 on a connected mesh")
+        raise InputError(f"φ_{index} is constant; choose index >= 1 on a connected mesh")
     return (high - low) * (phi - phi.min()) / span + low
 
 
-def space_frequency_filter(basis: Eigenbasis, mesh: Mesh, gamma, scales=None, **kw) -> Mesh:
-    """Eq. 26 with the same per-vertex filter Γ(x) (n,) on every band, or Γ(x, t_j) (J, n)."""
+def space_frequency_filter(basis: Eigenbasis, mesh: Mesh, scales=None, *old, gamma=None, **kw) -> Mesh:
+    """Eq. 26 with the same per-vertex filter Γ(x) (n,) on every band, or Γ(x, t_j) (J, n).
+
+    ``space_frequency_filter(basis, mesh, gamma, scales)``, the order of mhw 0.1, still
+    works for one release, with a DeprecationWarning.
+    """
+    if gamma is None and scales is not None and np.ndim(scales) >= 1 and \
+            np.shape(scales)[-1] == basis.n and basis.n > 1:
+        warn("space_frequency_filter(basis, mesh, gamma, scales) is now "
+             "space_frequency_filter(basis, mesh, scales, gamma=...); the old order goes in the next "
+             "release", DeprecationWarning)
+        gamma, scales = scales, (old[0] if old else kw.pop("scales", None))
+    elif old:
+        raise InputError("space_frequency_filter takes gamma= by name")
+    if gamma is None:
+        raise InputError("space_frequency_filter needs gamma=, the filter Γ(x) (n,) or Γ(x, t_j) (J, n)")
     ts, j = _levels(scales)
     g = np.asarray(gamma, dtype=np.float64)
     if g.shape == (basis.n,):

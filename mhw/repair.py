@@ -182,41 +182,47 @@ def diagnose(mesh: Mesh) -> Diagnosis:
     referenced[f.ravel()] = True
     unref = np.flatnonzero(~referenced) if mesh.dim else np.zeros(0, dtype=np.int64)
     degen = degenerate_faces(mesh)
-    empty = np.zeros(0, dtype=np.int64)
-
-    dup = empty
-    nm_edges = np.zeros((0, 2), dtype=np.int64)
-    nm_verts = empty
-    n_bnd_edges = 0
-    n_loops = 0
-    bad_orient = 0
     if mesh.dim == 2 and mesh.n_faces:
-        dup = _duplicate_rows(f)
-        unique, count, emap = _edge_face_counts(f)
-        nm_edges = unique[count > 2]
-        bnd = unique[count == 1]
-        n_bnd_edges = len(bnd)
-        # a half-edge's direction against its unique edge's: two in one direction = inconsistent
-        half = np.concatenate([f[:, [1, 2]], f[:, [2, 0]], f[:, [0, 1]]])
-        forward = half[:, 0] < half[:, 1]
-        _, dcount = np.unique(emap * 2 + forward, return_counts=True)
-        bad_orient = int(np.sum(dcount > 1))
-        n_loops = boundary_loop_count(bnd, n)
-        if not degen.size:
-            vm = np.ones(n, dtype=bool)
-            got = np.asarray(igl.is_vertex_manifold(f), dtype=bool)  # sized by max index + 1
-            vm[: got.size] = got
-            nm_verts = np.flatnonzero(~vm & referenced)
+        facts = _surface_facts(f, n, referenced, check_vertices=not degen.size)
     elif mesh.dim == 1 and mesh.n_faces:
-        dup = _duplicate_rows(f)
         deg = np.bincount(mesh.edges.ravel(), minlength=n)
-        nm_verts = np.flatnonzero(deg > 2)
-        n_bnd_edges = int(np.sum(deg == 1))  # open ends of the curve
-        n_loops = n_bnd_edges // 2
+        ends = int(np.sum(deg == 1))  # open ends of the curve
+        facts = dict(duplicate_faces=_duplicate_rows(f), nonmanifold_edges=np.zeros((0, 2), dtype=np.int64),
+                     nonmanifold_vertices=np.flatnonzero(deg > 2), n_boundary_edges=ends,
+                     n_boundary_loops=ends // 2, inconsistently_oriented_edges=0)
+    else:
+        empty = np.zeros(0, dtype=np.int64)
+        facts = dict(duplicate_faces=empty, nonmanifold_edges=np.zeros((0, 2), dtype=np.int64),
+                     nonmanifold_vertices=empty, n_boundary_edges=0, n_boundary_loops=0,
+                     inconsistently_oriented_edges=0)
+    _, labels = vertex_components(mesh) if mesh.dim else (n, np.arange(n))
+    n_comp = len(np.unique(labels[referenced])) if mesh.dim else n
+    problems, notes = _findings(mesh.dim, unref, degen, n_comp, facts)
+    return Diagnosis(n_vertices=n, n_faces=mesh.n_faces, dim=mesh.dim, unreferenced_vertices=unref,
+                     degenerate_faces=degen, n_components=n_comp, problems=problems, notes=notes, **facts)
 
-    n_comp, labels = vertex_components(mesh) if mesh.dim else (n, np.arange(n))
-    n_comp_ref = len(np.unique(labels[referenced])) if mesh.dim else n
 
+def _surface_facts(f: np.ndarray, n: int, referenced: np.ndarray, check_vertices: bool) -> dict:
+    """Duplicates, non-manifold edges and vertices, boundary and orientation of a triangle mesh."""
+    unique, count, emap = _edge_face_counts(f)
+    bnd = unique[count == 1]
+    # a half-edge's direction against its unique edge's: two in one direction = inconsistent
+    half = np.concatenate([f[:, [1, 2]], f[:, [2, 0]], f[:, [0, 1]]])
+    _, dcount = np.unique(emap * 2 + (half[:, 0] < half[:, 1]), return_counts=True)
+    nm_verts = np.zeros(0, dtype=np.int64)
+    if check_vertices:  # libigl's test needs faces without repeated vertices
+        vm = np.ones(n, dtype=bool)
+        got = np.asarray(igl.is_vertex_manifold(f), dtype=bool)  # sized by max index + 1
+        vm[: got.size] = got
+        nm_verts = np.flatnonzero(~vm & referenced)
+    return dict(duplicate_faces=_duplicate_rows(f), nonmanifold_edges=unique[count > 2],
+                nonmanifold_vertices=nm_verts, n_boundary_edges=len(bnd),
+                n_boundary_loops=boundary_loop_count(bnd, n),
+                inconsistently_oriented_edges=int(np.sum(dcount > 1)))
+
+
+def _findings(dim: int, unref, degen, n_comp: int, facts: dict) -> tuple[list[str], list[str]]:
+    """The problems (what stops the cotangent operator) and notes (what is worth knowing)."""
     problems, notes = [], []
     if unref.size:
         problems.append(
@@ -228,45 +234,30 @@ def diagnose(mesh: Mesh) -> Diagnosis:
             f"{degen.size} degenerate faces (zero area or a repeated vertex): "
             "use mhw.clean_mesh(mesh), or method='robust'"
         )
-    if dup.size:
-        notes.append(f"{dup.size} faces share their vertex set with another face")
-    if nm_edges.size:
+    if facts["duplicate_faces"].size:
+        notes.append(f"{facts['duplicate_faces'].size} faces share their vertex set with another face")
+    if facts["nonmanifold_edges"].size:
         notes.append(
-            f"{len(nm_edges)} non-manifold edges (more than two faces); the cotangent "
+            f"{len(facts['nonmanifold_edges'])} non-manifold edges (more than two faces); the cotangent "
             "operator is still defined there, method='robust' is made for this case"
         )
-    if nm_verts.size:
-        notes.append(f"{nm_verts.size} non-manifold vertices")
-    if n_comp_ref > 1:
-        notes.append(f"{n_comp_ref} connected components (one zero eigenvalue each)")
-    if mesh.dim == 2 and n_bnd_edges:
+    if facts["nonmanifold_vertices"].size:
+        notes.append(f"{facts['nonmanifold_vertices'].size} non-manifold vertices")
+    if n_comp > 1:
+        notes.append(f"{n_comp} connected components (one zero eigenvalue each)")
+    if dim == 2 and facts["n_boundary_edges"]:
         notes.append(
-            f"{n_loops} boundary loops ({n_bnd_edges} boundary edges); "
+            f"{facts['n_boundary_loops']} boundary loops ({facts['n_boundary_edges']} boundary edges); "
             "the eigenbasis uses the free (Neumann) condition there"
         )
-    if mesh.dim == 1 and n_bnd_edges:
-        notes.append(f"{n_bnd_edges} open curve ends (Neumann condition)")
-    if bad_orient:
-        notes.append(f"{bad_orient} edges are traversed twice in the same direction "
-                     "(inconsistent orientation; normals may flip)")
-    if mesh.dim == 0:
+    if dim == 1 and facts["n_boundary_edges"]:
+        notes.append(f"{facts['n_boundary_edges']} open curve ends (Neumann condition)")
+    if facts["inconsistently_oriented_edges"]:
+        notes.append(f"{facts['inconsistently_oriented_edges']} edges are traversed twice in the same "
+                     "direction (inconsistent orientation; normals may flip)")
+    if dim == 0:
         notes.append("point cloud: only method='robust' builds an operator")
-    return Diagnosis(
-        n_vertices=n,
-        n_faces=mesh.n_faces,
-        dim=mesh.dim,
-        unreferenced_vertices=unref,
-        degenerate_faces=degen,
-        duplicate_faces=dup,
-        nonmanifold_edges=nm_edges,
-        nonmanifold_vertices=nm_verts,
-        n_components=n_comp_ref,
-        n_boundary_edges=n_bnd_edges,
-        n_boundary_loops=n_loops,
-        inconsistently_oriented_edges=bad_orient,
-        problems=problems,
-        notes=notes,
-    )
+    return problems, notes
 
 
 def clean_mesh(mesh: Mesh, *, split_nonmanifold: bool = False) -> tuple[Mesh, np.ndarray]:

@@ -29,7 +29,7 @@ import numpy as np
 from mhw.apply import ACCURACY, apply_kernel, kernel_diagonal_bounded, required_k
 from mhw.eigen import Eigenbasis, mass_norm
 from mhw.errors import InputError, InputTypeError, MeshError, warn
-from mhw.kernels import Kernel, heat, mexican_hat
+from mhw.kernels import Kernel, as_scales, heat, mexican_hat
 
 __all__ = [
     "kernel_rows",
@@ -88,11 +88,6 @@ def _signal(basis: Eigenbasis, f) -> np.ndarray:
     return f
 
 
-def _mnorm(basis: Eigenbasis, f: np.ndarray) -> np.ndarray:
-    """M-norm of f per channel: () for (n,), (c,) for (n, c)."""
-    return mass_norm(basis.mass, f)
-
-
 def _zero_modes(basis: Eigenbasis) -> np.ndarray:
     """Indices of the (numerically) zero eigenvalues: one per connected component."""
     scale = max(float(basis.values[-1]), np.finfo(float).tiny)
@@ -108,14 +103,19 @@ def _complete(basis: Eigenbasis) -> bool:
     return basis.k >= basis.n
 
 
-def truncation_bound(basis: Eigenbasis, kernel: Kernel, f=None) -> np.ndarray:
+def truncation_bound(basis: Eigenbasis, kernel: Kernel, *old, f=None) -> np.ndarray:
     """What the dropped pairs could add to ``kernel`` applied to ``f`` (Theorem 5).
 
     Returns ``sup_{λ ≥ λ_K} |g(λ)| · ‖f − P_K f‖_M`` (an M-norm bound, per
     scale and channel: shape (T,) or (T, c), or () / (c,) for a single scale).
     Without ``f``, the factor ‖f − P_K f‖_M is left out (a bound per unit of
-    out-of-basis energy). Zero for a complete basis.
+    out-of-basis energy). Zero for a complete basis. ``f`` is a keyword (it is
+    optional); ``truncation_bound(basis, kernel, f)``, the form of 0.1, warns.
     """
+    if old:
+        warn("truncation_bound(basis, kernel, f) is now truncation_bound(basis, kernel, f=f); the "
+             "positional f goes in the next release", DeprecationWarning)
+        f = old[0]
     basis, kernel = _check_basis(basis), _check_kernel(kernel)
     bound = _scale_bound(basis, kernel, None if f is None else _signal(basis, f))
     return bound[0] if kernel.single else bound
@@ -129,7 +129,7 @@ def _outside_norm(basis: Eigenbasis, f: np.ndarray, f_hat: np.ndarray | None = N
     """
     if f_hat is None:
         f_hat = basis.forward(f)
-    total = _mnorm(basis, f) ** 2
+    total = mass_norm(basis.mass, f) ** 2
     inside = np.sum(np.asarray(f_hat) ** 2, axis=0)
     return np.sqrt(np.maximum(total - inside, 0.0) + 8 * np.finfo(np.float64).eps * total)
 
@@ -275,21 +275,24 @@ class CWTResult:
     residual : ndarray, (n,) or (n, c)
         R_f = f̂(0) φ₀ (Eq. 20): the projection on the zero eigenvalues (one
         constant per connected component).
-    order : float
-        The order p of the wavelet λᵖ e^{−λt} (1: the MHW).
     bound : ndarray, (T,) or (T, c)
         A proven upper bound of the M-norm error of each scale's coefficients
         (truncation and the solver's round-off; see :func:`mhw.apply_kernel`).
     method : tuple of str
         How each scale was computed ("spectral" or "hybrid", ...).
+    order : float
+        The order p of the wavelet λᵖ e^{−λt} (1: the MHW).
+
+    The fields are those of :class:`DWTResult`, in the same order: the transform,
+    the scales, the residual, the bound, the method.
     """
 
     coefficients: np.ndarray
     scales: np.ndarray
     residual: np.ndarray
-    order: float = 1.0
     bound: np.ndarray = field(default_factory=lambda: np.zeros(0))
     method: tuple = ()
+    order: float = 1.0
 
     def __len__(self) -> int:
         return int(self.scales.shape[0])
@@ -314,15 +317,13 @@ def cwt(basis: Eigenbasis, f, scales, *, order: int | float = 1, method: str = "
     """
     basis = _check_basis(basis)
     f = _signal(basis, f)
-    ts = np.atleast_1d(np.asarray(scales, dtype=np.float64))
-    if ts.ndim != 1 or not (ts > 0).all() or not np.isfinite(ts).all():
-        raise InputError("scales must be a 1-D sequence of positive numbers")
+    ts = as_scales(scales)
     res = apply_kernel(basis, f, mexican_hat(ts, order), **_apply_options(method, accuracy, warn_tol))
     z = _zero_modes(basis)  # R_f: the projection on the constants, from those columns only
     phi_z = np.asarray(basis.vectors[:, z], dtype=np.float64)
     residual = phi_z @ (phi_z.T @ (f * (basis.mass if f.ndim == 1 else basis.mass[:, None])))
-    return CWTResult(np.asarray(res.values), ts, residual, float(order), np.asarray(res.bound),
-                     res.method)
+    return CWTResult(coefficients=np.asarray(res.values), scales=ts, residual=residual,
+                     bound=np.asarray(res.bound), method=res.method, order=float(order))
 
 
 def _log_quadrature_weights(scales: np.ndarray) -> np.ndarray:
@@ -336,8 +337,8 @@ def _log_quadrature_weights(scales: np.ndarray) -> np.ndarray:
     return w * scales
 
 
-def icwt_error(scales, values) -> np.ndarray:
-    """The quadrature factor error |c(λ) − 1| of :func:`icwt` for eigenvalues ``values``.
+def icwt_error(scales, eigenvalues) -> np.ndarray:
+    """The quadrature factor error |c(λ) − 1| of :func:`icwt` at the given ``eigenvalues``.
 
     The inverse CWT (Eq. 20) by quadrature multiplies the k-th Fourier
     coefficient by c(λ_k) = Σ_i w_i λ_k e^{−λ_k t_i} instead of 1 (λ_k > 0),
@@ -345,7 +346,7 @@ def icwt_error(scales, values) -> np.ndarray:
     the basis only; what lies outside it (f − P_K f) this does not bound.
     """
     ts = np.sort(np.asarray(scales, dtype=np.float64))
-    lam = np.asarray(values, dtype=np.float64)
+    lam = np.asarray(eigenvalues, dtype=np.float64)
     w = _log_quadrature_weights(ts)
     c = (w[:, None] * lam[None, :] * np.exp(-np.outer(ts, lam))).sum(axis=0)
     return np.abs(c - 1.0)
@@ -393,7 +394,7 @@ def cwt_scales(basis: Eigenbasis, tol: float = 1e-3, *, per_octave: int | None =
     return ts
 
 
-# -- DWT (Theorem 7, Eqs. 22–26) -------------------------------------------------
+# -- DWT (Theorem 7, Eqs. 22–25) -------------------------------------------------
 
 
 def geometric_scales(first: float = 10.0, ratio: float = 4.0, levels: int = 4) -> np.ndarray:
@@ -413,10 +414,10 @@ class DWTResult:
         ``details[j]`` = W_f(·, t_{j+1}) = (h_{t_j} − h_{t_{j+1}}) * f, with
         t_0 = 0; ``details[0]`` = f − h_{t_1} * f holds all the high
         frequencies, including the part outside the basis.
-    residual : ndarray, (n,) or (n, c)
-        R = h_{t_J} * f (Eq. 24).
     scales : ndarray, (J,)
         t_1 … t_J.
+    residual : ndarray, (n,) or (n, c)
+        R = h_{t_J} * f (Eq. 24).
     bound : ndarray, (J,) or (J, c)
         A proven upper bound of the M-norm error of each band (band 0 has that
         of h_{t_1} * f, band j the sum of those of h_{t_j} and h_{t_{j+1}}).
@@ -427,8 +428,8 @@ class DWTResult:
     """
 
     details: np.ndarray
-    residual: np.ndarray
     scales: np.ndarray
+    residual: np.ndarray
     bound: np.ndarray = field(default_factory=lambda: np.zeros(0))
     residual_bound: np.ndarray = field(default_factory=lambda: np.zeros(0))
     method: tuple = ()
@@ -454,11 +455,7 @@ def dwt(basis: Eigenbasis, f, scales=None, *, method: str = "auto", accuracy: fl
     """
     basis = _check_basis(basis)
     f = _signal(basis, f)
-    ts = geometric_scales() if scales is None else np.atleast_1d(np.asarray(scales, dtype=np.float64))
-    if ts.ndim != 1 or not (ts > 0).all() or not np.isfinite(ts).all():
-        raise InputError("scales must be a 1-D sequence of positive numbers t_1 … t_J")
-    if (np.diff(ts) <= 0).any():
-        raise InputError("scales must increase: t_1 < t_2 < … < t_J")
+    ts = as_scales(scales, geometric_scales, increasing=True)
     res = apply_kernel(basis, f, heat(ts), **_apply_options(method, accuracy, warn_tol))
     smooth = np.asarray(res.values)  # h_{t_j} * f, (J, n[, c])
     heat_bound = np.asarray(res.bound)
@@ -467,7 +464,8 @@ def dwt(basis: Eigenbasis, f, scales=None, *, method: str = "auto", accuracy: fl
     details[1:] = smooth[:-1] - smooth[1:]
     band_bound = np.array(heat_bound, copy=True)
     band_bound[1:] = heat_bound[:-1] + heat_bound[1:]
-    return DWTResult(details, smooth[-1], ts, band_bound, heat_bound[-1], res.method)
+    return DWTResult(details=details, scales=ts, residual=smooth[-1], bound=band_bound,
+                     residual_bound=heat_bound[-1], method=res.method)
 
 
 def idwt(result: DWTResult, gains=None) -> np.ndarray:

@@ -35,10 +35,11 @@ import numpy as np
 
 from mhw.curvature import mean_curvature
 from mhw.eigen import Eigenbasis
-from mhw.errors import InputError, InputTypeError, MhwError
+from mhw.errors import InputError, InputTypeError, MhwError, warn
 from mhw.features import detect_features
 from mhw.kernels import biharmonic, heat, mexican_hat
 from mhw.mesh import Mesh
+from mhw.pipeline import basis_for
 from mhw.plot import (
     DIVERGING,
     SEQUENTIAL,
@@ -107,17 +108,19 @@ class Viewer:
     keys, the Jupyter controls and scripts all call them.
     """
 
-    def __init__(self, mesh: Mesh, basis: Eigenbasis | None = None, *, k: int = 300,
+    def __init__(self, mesh: Mesh, *old, basis: Eigenbasis | None = None, k: int = 300,
                  t: float = 20.0, kernel: str = "mexican_hat", mode: str = "kernel",
                  center: int = 0, off_screen: bool | None = None, cache=True,
                  method: str = "cotan", up="y", front="+z",
                  window_size=(900, 700), notebook: bool = False) -> None:
         if not isinstance(mesh, Mesh):
             raise InputTypeError(f"Viewer expects an mhw.Mesh, got {type(mesh).__name__}")
+        if old:  # Viewer(mesh, basis), the order of mhw 0.1
+            warn("Viewer(mesh, basis) is now Viewer(mesh, basis=basis); the positional basis goes in "
+                 "the next release", DeprecationWarning)
+            basis = old[0]
         if basis is None:
-            from mhw.pipeline import basis_for
-
-            basis, _ = basis_for(mesh, k=k, method=method, cache=cache)
+            basis = basis_for(mesh, k=k, method=method, cache=cache)
         self.mesh, self.basis = mesh, basis
         self.up, self.front = up, front
         self.t = float(t)
@@ -418,7 +421,7 @@ class Viewer:
         return w.VBox([w.HBox([t_slider, center]), kernel, mode, status, view3d])
 
 
-def view(mesh: Mesh, basis: Eigenbasis | None = None, *, show: bool = True, **kw) -> Viewer:
+def view(mesh: Mesh, *, basis: Eigenbasis | None = None, show: bool = True, **kw) -> Viewer:
     """Open the interactive viewer on ``mesh`` (see :class:`Viewer` for the options).
 
     On the desktop this opens a window (it needs a display: on a machine without
@@ -430,14 +433,14 @@ def view(mesh: Mesh, basis: Eigenbasis | None = None, *, show: bool = True, **kw
     if show and in_jupyter():
         from IPython.display import display
 
-        v = Viewer(mesh, basis, notebook=True, **kw)
+        v = Viewer(mesh, basis=basis, notebook=True, **kw)
         display(v.widget())
         return v
     if show and not kw.get("off_screen") and not has_display():
         raise MhwError("no display to open the viewer's window on (DISPLAY is not set); run it "
                        "under a desktop session or 'xvfb-run', or save a picture instead "
                        "(mhw view FILE --screenshot out.png)")
-    v = Viewer(mesh, basis, **kw)
+    v = Viewer(mesh, basis=basis, **kw)
     v.add_widgets()
     if show:
         v.plotter.show()

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import pytest
@@ -13,8 +12,11 @@ REPO = Path(__file__).resolve().parents[1]
 
 
 def data_dir() -> Path:
-    """MHW_DATA_DIR, or ../shared/meshes beside the repository."""
-    return Path(os.environ.get("MHW_DATA_DIR", REPO.parent / "shared" / "meshes"))
+    """The shared meshes: :func:`mhw.data.data_dir` (MHW_DATA_DIR, or ../shared/meshes)."""
+    folder = mhw.data.data_dir()
+    if folder is None:
+        raise FileNotFoundError("the shared meshes were not found; set MHW_DATA_DIR to their folder")
+    return folder
 
 
 def mesh_path(name: str) -> Path:

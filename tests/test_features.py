@@ -125,7 +125,7 @@ def test_to_csv_atomic(tmp_path, rocker):
     path = tmp_path / "f.csv"
     f.to_csv(path)
     rows = path.read_text().strip().splitlines()
-    assert rows[0].startswith("vertex,scale,response") and len(rows) == 4
+    assert rows[0].startswith("vertex,t,response") and len(rows) == 4
     assert int(rows[1].split(",")[0]) == f.vertex[0]
     with pytest.raises(mhw.OutputExistsError):  # an MhwError, and a FileExistsError
         f.to_csv(path, overwrite=False)

@@ -59,7 +59,7 @@ def test_smoothing_lowers_every_band_and_enhancing_raises_the_fine_ones(rocker):
     # on the span, a filter multiplies f̂(k) by c(λ_k) = Σ_j Γ_j b_j(λ_k) + e^{−λ_k t_J},
     # with the band kernels b_j of Eq. 22
     inside = mesh.with_vertices(basis.project(mesh.vertices))
-    ex = mhw.exaggerate_band(basis, inside, 1, 3.0, SCALES, warn_tol=None)
+    ex = mhw.exaggerate_band(basis, inside, SCALES, band=1, factor=3.0, warn_tol=None)
     lam = basis.values
     t = np.concatenate([[0.0], SCALES])
     bands = np.exp(-np.outer(t[:-1], lam)) - np.exp(-np.outer(t[1:], lam))
@@ -74,7 +74,7 @@ def test_eigenfunction_ramp_eq27_and_space_frequency_filter_fig11(rocker):
     phi = basis.vectors[:, 3]
     assert gamma.min() == pytest.approx(0.5) and gamma.max() == pytest.approx(2.0)
     assert np.allclose(gamma, 1.5 * (phi - phi.min()) / (phi.max() - phi.min()) + 0.5)
-    out = mhw.space_frequency_filter(basis, mesh, gamma, SCALES, warn_tol=None)
+    out = mhw.space_frequency_filter(basis, mesh, SCALES, gamma=gamma, warn_tol=None)
     res = mhw.dwt(basis, mesh.vertices, SCALES, warn_tol=None)
     expected = (gamma[None, :, None] * res.details).sum(axis=0) + res.residual
     assert np.allclose(out.vertices, expected)
@@ -85,6 +85,19 @@ def test_eigenfunction_ramp_eq27_and_space_frequency_filter_fig11(rocker):
                                atol=1e-10 * np.abs(mesh.vertices).max())
     with pytest.raises(ValueError):
         mhw.eigenfunction_ramp(basis, 0)
+    with pytest.warns(DeprecationWarning, match="gamma="):  # the order of 0.1, one more release
+        old = mhw.space_frequency_filter(basis, mesh, gamma, SCALES, warn_tol=None)
+    assert np.array_equal(old.vertices, out.vertices)
+
+
+def test_the_old_order_of_exaggerate_band_warns_and_gives_the_same(rocker):
+    mesh, basis = rocker
+    new = mhw.exaggerate_band(basis, mesh, SCALES, band=2, factor=1.5, warn_tol=None)
+    with pytest.warns(DeprecationWarning, match="band="):
+        old = mhw.exaggerate_band(basis, mesh, 2, 1.5, SCALES, warn_tol=None)
+    assert np.array_equal(old.vertices, new.vertices)
+    with pytest.raises(mhw.InputError, match="band="):
+        mhw.exaggerate_band(basis, mesh, SCALES)
 
 
 def test_gain_presets():

@@ -138,9 +138,9 @@ def test_truncation_bound_holds_against_a_complete_basis(full_small):
         for kernel in (mhw.heat(2.0), mhw.mexican_hat(1.0)):
             err = mhw.convolve(basis, f, kernel) - mhw.convolve(part, f, kernel, method="spectral", warn_tol=None)
             actual = np.sqrt(basis.mass @ err**2)
-            bound = mhw.truncation_bound(part, kernel, f)
+            bound = mhw.truncation_bound(part, kernel, f=f)
             assert actual <= bound * (1 + 1e-9) + 1e-14
-    assert mhw.truncation_bound(basis, mhw.heat(1.0), f) == 0
+    assert mhw.truncation_bound(basis, mhw.heat(1.0), f=f) == 0
 
 
 def test_small_t_warns_and_required_k_meets_the_tolerance(cow):
@@ -227,6 +227,19 @@ def test_dwt_bands_follow_eq25_and_gains_eq26(cow):
         mhw.idwt(res, gains=np.ones(5))
     with pytest.raises(ValueError, match="increase"):
         mhw.dwt(basis, f, [40.0, 10.0])
+
+
+def test_dwt_bands_are_the_dwt_band_kernel_of_eq22_within_both_bounds(cow):
+    # dwt forms band j as h_{t_{j-1}} f − h_{t_j} f (lossless by construction); applied as the
+    # kernel of Eq. 22 (mhw.dwt_band) it must agree within the two results' proven bounds
+    mesh, basis = cow
+    f = mesh.vertices
+    ts = np.array([1.0, 4.0, 16.0, 64.0])
+    res = mhw.dwt(basis, f, ts)
+    bands = mhw.apply_kernel(basis, f, mhw.dwt_band(np.r_[0.0, ts[:-1]], ts))
+    err = np.sqrt((basis.mass[None, :, None] * (bands.values - res.details) ** 2).sum(axis=1))
+    assert (err <= bands.bound + res.bound).all()
+    assert np.abs(mhw.idwt(res) - f).max() <= 1e-12 * np.abs(f).max()
 
 
 def test_figure5_truncation_accuracy_on_the_400_point_circle():
