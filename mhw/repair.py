@@ -91,8 +91,9 @@ def _edge_face_counts(faces: np.ndarray):
 def nonmanifold_edges(faces: np.ndarray) -> np.ndarray:
     """Undirected edges (sorted rows, shape (e, 2)) shared by more than two triangles.
 
-    (libigl's ``is_edge_manifold`` also flags two faces of the same orientation,
-    a matter of orientation that :func:`diagnose` reports on its own.)
+    From libigl's unique edge map. libigl's ``is_edge_manifold`` answers the yes/no
+    question right, but its per-edge flags in the Python bindings mark the other edges
+    of the faces (tests/test_repair.py shows it), so they are not used.
     """
     if len(faces) == 0:
         return np.zeros((0, 2), dtype=np.int64)

@@ -157,3 +157,15 @@ def test_edge_counts_agree_with_a_plain_count(load):
     d = mhw.diagnose(m)
     assert d.n_boundary_edges == sum(1 for c in count.values() if c == 1)
     assert sorted(map(tuple, d.nonmanifold_edges.tolist())) == sorted(e for e, c in count.items() if c > 2)
+
+
+def test_libigl_is_edge_manifold_flags_the_wrong_edges_so_mhw_counts_faces_per_edge():
+    import igl
+
+    fan = np.array([[0, 1, 2], [1, 0, 3], [0, 1, 4]])  # three faces on the edge (0, 1)
+    manifold, _, edges, _, flags = igl.is_edge_manifold(fan)
+    assert not manifold
+    flagged = {tuple(sorted(e)) for e in edges[np.asarray(flags, dtype=bool)].tolist()}
+    assert (0, 1) not in flagged and len(flagged) == 6  # every edge but the non-manifold one
+    m = mhw.Mesh(np.random.default_rng(0).normal(size=(5, 3)), fan)
+    assert mhw.diagnose(m).nonmanifold_edges.tolist() == [[0, 1]]

@@ -160,8 +160,12 @@ def test_semi_orthogonal_lanczos_matches_dense_lapack(sphere):
     solve, _below = slicing.factor_at(a, sigma)
     theta, y = slicing.lanczos(solve, slicing.start_vector(a.shape[0]), 40, 200)
     values = np.sort(sigma + 1.0 / theta)
-    nearest = np.sort(w_ref[np.argsort(np.abs(w_ref - sigma))[:40]])
-    assert np.allclose(values, nearest, rtol=1e-10, atol=1e-12)
+    # every value is an eigenvalue, and every distinct eigenvalue of the nearest 30 is among them
+    # (a single-vector Krylov space may hold only some copies of a repeated eigenvalue: the
+    # sphere has exact multiplicities; the inertia counts of sliced_pairs find the others)
+    assert np.abs(values[:, None] - w_ref[None, :]).min(axis=1).max() < 1e-10
+    nearest = w_ref[np.argsort(np.abs(w_ref - sigma))[:30]]
+    assert np.abs(nearest[:, None] - values[None, :]).min(axis=1).max() < 1e-10
     y = slicing.orthonormalize(y)
     assert np.abs(y.T @ y - np.eye(40)).max() < 1e-13
 
