@@ -352,6 +352,59 @@ def _analysis_commands(sub) -> None:
     s.set_defaults(func=_cmd_filter)
 
 
+def _cmd_batch(args) -> int:
+    from mhw.collection import batch
+
+    params = dict(k=args.k, scales=_scales(args.scales), method=args.method, clean=args.clean,
+                  order=args.order, top=args.top,
+                  threshold="mean" if args.threshold == "mean" else float(args.threshold),
+                  smooth=args.smooth, enhance=args.enhance, gains=_scales(args.gains),
+                  dtype="float32" if args.float32 else "float64", cache=_cache_arg(args))
+    if args.exaggerate is not None:
+        band, factor = args.exaggerate.split(":") if ":" in args.exaggerate else (args.exaggerate, 2)
+        params["exaggerate"] = (int(band), float(factor))
+    report = batch(args.task, args.inputs, args.out, scheduler=args.scheduler, workers=args.workers,
+                   memory_limit=args.memory_limit, retries=args.retries, retry_failed=args.retry_failed,
+                   progress=not args.no_progress, **params)
+    print(report.summary())
+    print(f"manifest: {report.manifest}")
+    return 0 if report.ok else 1
+
+
+def _batch_commands(sub) -> None:
+    from mhw.collection import TASKS
+
+    s = sub.add_parser("batch", help="one task over many meshes, on Dask (local workers or a cluster)",
+                       description="Run a task over many meshes (files, folders, globs or .txt lists of "
+                                   "paths) on a Dask LocalCluster, or on a cluster with --scheduler. "
+                                   "Results go to OUT/results.zarr and OUT/manifest.parquet; a rerun "
+                                   "skips what is complete.")
+    s.add_argument("task", choices=TASKS)
+    s.add_argument("inputs", nargs="+", help="mesh files, folders, globs, or text files listing paths")
+    s.add_argument("-o", "--out", required=True, help="the output folder")
+    _operator_options(s)
+    s.add_argument("--scales", help="comma-separated scales t (normalized units)")
+    s.add_argument("-k", type=int, default=None, help="eigenpairs (default: as the single-mesh command)")
+    _cache_options(s)
+    s.add_argument("--order", type=float, default=1, help="cwt: wavelet order p")
+    s.add_argument("--threshold", default="mean", help="features: 'mean' or a number")
+    s.add_argument("--top", type=int, help="features: keep the strongest N")
+    g = s.add_argument_group("filter (choose one)")
+    g.add_argument("--smooth", type=float, metavar="A")
+    g.add_argument("--enhance", type=float, metavar="A")
+    g.add_argument("--exaggerate", metavar="BAND:FACTOR")
+    g.add_argument("--gains", help="comma-separated gain per band")
+    s.add_argument("--float32", action="store_true", help="eigen: store vectors in float32")
+    d = s.add_argument_group("Dask")
+    d.add_argument("--workers", type=int, help="local worker processes (default: the cores)")
+    d.add_argument("--memory-limit", help="per local worker, e.g. 4GB (default: the memory shared out)")
+    d.add_argument("--scheduler", metavar="ADDRESS", help="run on this Dask scheduler (tcp://host:8786)")
+    d.add_argument("--retries", type=int, default=2, help="tries again for a task whose worker died")
+    d.add_argument("--retry-failed", action="store_true", help="also run the meshes that failed before")
+    s.add_argument("--no-progress", action="store_true", help="no progress bar")
+    s.set_defaults(func=_cmd_batch)
+
+
 def _interactive_commands(sub) -> None:
     s = sub.add_parser("view", help="the interactive viewer")
     s.add_argument("file")
@@ -380,6 +433,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True)
     _mesh_commands(sub)
     _analysis_commands(sub)
+    _batch_commands(sub)
     _interactive_commands(sub)
     return p
 

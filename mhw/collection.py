@@ -1,0 +1,729 @@
+"""Collections of meshes: one task over many files on Dask distributed (``mhw.batch``, ``mhw batch``).
+
+A batch runs one of :data:`TASKS` over many meshes, each mesh a Dask task that
+calls the same single-mesh functions as the CLI (:mod:`mhw.pipeline`), so that
+a collection's results are those of the single-mesh API. By default it runs on
+a ``LocalCluster`` of worker processes on this machine (one thread and one BLAS
+thread each, as many as cores); ``client=`` (Python) or ``--scheduler ADDRESS``
+(CLI) runs the same batch on any Dask cluster.
+
+The output folder holds
+
+- ``results.zarr``: one Zarr group per mesh, named by the SHA-256 of the file's
+  bytes, with the task's arrays and, as attributes, the source path, the vertex
+  count, the task's parameters, the mhw version and the seconds and peak memory;
+- ``manifest.parquet``: a row per input file (path, hash, vertices, status,
+  seconds, peak memory, error message, warnings);
+- ``features.parquet`` (task ``features``): a row per keypoint of every mesh;
+- ``filtered/`` (task ``filter``): the filtered meshes.
+
+**Safe and resumable.** A group is written in ``.partial/`` and renamed into the
+store once complete, so a run interrupted at any moment leaves nothing in the
+store that looks complete and is not; a rerun skips every mesh whose group is
+complete (and, unless ``retry_failed``, every mesh that failed before). One
+batch at a time writes a folder (a lock file; a second one is refused). Only
+the client writes: the workers compute and send their arrays back.
+
+**Failures stay local.** A mesh that cannot be read or solved becomes a failed
+row with its :class:`~mhw.MhwError` message; a worker that dies (killed, out of
+memory) has its task retried up to ``retries`` times, then recorded as failed.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import glob
+import hashlib
+import json
+import logging
+import os
+import shutil
+import threading
+import time
+import uuid
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from mhw.errors import InputError, MhwError
+
+__all__ = ["TASKS", "BatchParams", "BatchReport", "batch", "open_results", "validate", "estimate_memory",
+           "collect_inputs", "process_mesh"]
+
+log = logging.getLogger("mhw")
+
+TASKS = ("eigen", "features", "signatures", "cwt", "dwt", "filter")
+#: Files a folder or a glob contributes (what mhw.load_mesh reads).
+MESH_SUFFIXES = (".obj", ".off", ".ply", ".stl", ".vtp", ".vtk")
+STORE, MANIFEST, FEATURES, FILTERED, PARTIAL, FAILED = (
+    "results.zarr", "manifest.parquet", "features.parquet", "filtered", ".partial", ".failed")
+MANIFEST_COLUMNS = ("path", "hash", "vertices", "status", "seconds", "peak_memory", "error", "warnings")
+FEATURE_COLUMNS = ("path", "hash", "vertex", "t", "response", "strength", "x", "y", "z")
+
+
+def _need_dask():
+    try:
+        import distributed  # noqa: F401
+        import pyarrow  # noqa: F401
+        import zarr  # noqa: F401
+    except ImportError as exc:
+        raise MhwError(f"mhw batch needs Dask distributed, Zarr and pyarrow ({exc.name} is missing): "
+                       'pip install "mhw[batch]"') from None
+
+
+@dataclass(frozen=True)
+class BatchParams:
+    """The task and its parameters: those of the single-mesh commands (``mhw features -k ...``)."""
+
+    task: str
+    k: int | None = None
+    scales: tuple[float, ...] | None = None
+    method: str = "cotan"
+    clean: bool = False
+    order: float = 1.0  # cwt: the wavelet order p
+    threshold: str | float = "mean"  # features
+    top: int | None = None  # features
+    smooth: float | None = None  # filter presets, one of four
+    enhance: float | None = None
+    exaggerate: tuple[int, float] | None = None
+    gains: tuple[float, ...] | None = None
+    dtype: str = "float64"  # eigen: the stored vectors
+    cache: str | bool = True  # True: MHW_CACHE_DIR on the worker; a folder; False: no cache
+
+    def __post_init__(self) -> None:
+        if self.task not in TASKS:
+            raise InputError(f"unknown task {self.task!r}; choose one of {', '.join(TASKS)}")
+        if self.task in ("signatures", "cwt") and self.scales is None:
+            raise InputError(f"the {self.task} task needs scales (--scales 5,10,20)")
+        if self.task == "filter" and sum(x is not None for x in (self.smooth, self.enhance, self.exaggerate,
+                                                                  self.gains)) != 1:
+            raise InputError("the filter task needs one of smooth=, enhance=, exaggerate=, gains=")
+        if self.k is not None and (isinstance(self.k, bool) or int(self.k) < 1):
+            raise InputError(f"k must be a positive integer, got {self.k!r}")
+
+    def record(self) -> dict:
+        """The parameters that decide the results (JSON), stored on the store and each group."""
+        out = dataclasses.asdict(self)
+        out.pop("cache")
+        return json.loads(json.dumps(out))
+
+
+@dataclass(frozen=True)
+class BatchReport:
+    """What :func:`batch` did: counts, the failures with their messages, and the files it wrote."""
+
+    out: Path
+    computed: int
+    skipped: int
+    failed: tuple[tuple[str, str], ...]
+    seconds: float
+    manifest: Path
+    store: Path
+    dashboard: str | None = None
+    total: int = 0
+
+    @property
+    def ok(self) -> bool:
+        return not self.failed
+
+    def summary(self) -> str:
+        lines = [f"{self.total} meshes: {self.computed} computed, {self.skipped} already complete, "
+                 f"{len(self.failed)} failed ({self.seconds:.1f} s) -> {self.out}"]
+        lines += [f"  failed: {path}: {why}" for path, why in self.failed]
+        return "\n".join(lines)
+
+
+# -- inputs --------------------------------------------------------------------------
+
+
+def collect_inputs(items) -> list[Path]:
+    """Mesh files from files, folders (every mesh file below them), globs and text files of paths.
+
+    A ``.txt`` or ``.lst`` file lists one path per line (blank lines and ``#`` comments
+    skipped; relative paths are relative to the list). A path that does not exist is
+    an :class:`~mhw.InputError`, except inside a list, where it becomes a failed row.
+    """
+    if isinstance(items, (str, os.PathLike)):
+        items = [items]
+    found: list[Path] = []
+    for item in items:
+        text = str(item)
+        path = Path(text).expanduser()
+        if any(c in text for c in "*?["):
+            matches = sorted(Path(p) for p in glob.glob(os.path.expanduser(text), recursive=True))
+            found += [p for p in matches if p.is_file()]
+        elif path.is_dir():
+            found += sorted(p for p in path.rglob("*") if p.is_file() and p.suffix.lower() in MESH_SUFFIXES)
+        elif path.is_file() and path.suffix.lower() in (".txt", ".lst"):
+            for line in path.read_text().splitlines():
+                line = line.strip()
+                if line and not line.startswith("#"):
+                    listed = Path(line).expanduser()
+                    found.append(listed if listed.is_absolute() else path.parent / listed)
+        elif path.is_file():
+            found.append(path)
+        else:
+            raise InputError(f"{text} is neither a mesh file, a folder, a glob nor a list of paths")
+    # absolute, but as the user named them (a symbolic link stays a link); one entry per real file
+    unique = list({p.resolve(): p.absolute() for p in reversed(found)}.values())[::-1]
+    if not unique:
+        raise InputError(f"no mesh files found in {', '.join(map(str, items))}")
+    return unique
+
+
+def _file_digest(path: Path) -> str | None:
+    """SHA-256 of the file's bytes (None when it cannot be read)."""
+    h = hashlib.sha256()
+    try:
+        with open(path, "rb") as fh:
+            for block in iter(lambda: fh.read(1 << 20), b""):
+                h.update(block)
+    except OSError:
+        return None
+    return h.hexdigest()
+
+
+def _vertex_estimate(path: Path) -> int:
+    """A quick count of the vertices a file holds, to order and size the tasks (no parsing)."""
+    try:
+        size = path.stat().st_size
+        with open(path, "rb") as fh:
+            head = fh.read(4096)
+        if path.suffix.lower() == ".obj":
+            with open(path, "rb") as fh:
+                return sum(chunk.count(b"\nv ") for chunk in iter(lambda: fh.read(1 << 22), b"")) + 1
+        if path.suffix.lower() == ".ply" and b"element vertex" in head:
+            return int(head.split(b"element vertex", 1)[1].split()[0])
+        if path.suffix.lower() == ".off":
+            words = head.split()
+            return int(words[1]) if words and words[0].upper().endswith(b"OFF") and len(words) > 1 else size // 40
+        return size // 40
+    except (OSError, ValueError, IndexError):
+        return 0
+
+
+def estimate_memory(n: int, k: int | None, scales: int = 5) -> int:
+    """Bytes one mesh task needs at most, from its vertex count ``n`` and K (measured with margin).
+
+    The eigenbasis holds n × K float64 vectors, the solver about three times that while it
+    stitches and orthogonalizes, the sparse factorization about 300 floats per vertex, and a
+    multi-scale transform of the coordinates (T + 2) · 3 arrays of n floats, twice.
+    """
+    k = 300 if k is None else int(k)
+    return int(8 * n * (4 * min(k, n) + 300) + 8 * n * 3 * (scales + 2) * 2 + 200e6)
+
+
+# -- the task on one mesh (runs in a worker) ------------------------------------------
+
+
+class _PeakMemory:
+    """The peak resident memory of this process while the block runs (sampled every 20 ms)."""
+
+    def __init__(self) -> None:
+        import psutil
+
+        self._proc = psutil.Process()
+        self.peak = self._proc.memory_info().rss
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+
+    def _run(self) -> None:
+        while not self._stop.wait(0.02):
+            self.peak = max(self.peak, self._proc.memory_info().rss)
+
+    def __enter__(self):
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self._stop.set()
+        self._thread.join()
+        self.peak = max(self.peak, self._proc.memory_info().rss)
+
+
+def _on_input(values, index_map, n_input: int, axis: int = 0) -> np.ndarray:
+    """Per-vertex values of a cleaned mesh on the file's vertices (NaN where cleaning removed one)."""
+    from mhw.repair import to_input_vertices
+
+    if index_map is None:
+        return np.asarray(values)
+    moved = np.moveaxis(np.asarray(values, dtype=np.float64), axis, 0)
+    return np.moveaxis(to_input_vertices(moved, index_map, n_input), 0, axis)
+
+
+def _compute(mesh, source, index_map, params: BatchParams) -> tuple[dict, dict]:
+    """The task's arrays and attributes for one mesh, from the single-mesh functions."""
+    import mhw
+
+    p, scales, n_in = params, params.scales, source.n_vertices
+    common = dict(k=p.k, method=p.method, cache=p.cache)
+    if p.task == "eigen":
+        op = mhw.laplace_beltrami(mesh, method=p.method)
+        basis = mhw.eigenbasis(op, p.k or mhw.pipeline.DEFAULT_K, cache=p.cache, dtype=p.dtype)
+        return {"values": basis.values}, {"k": basis.k, "solver": str(basis.meta.get("solver")),
+                                          "operator_key": op.key}
+    if p.task == "features":
+        found = mhw.keypoints(mesh, scales, threshold=p.threshold, top=p.top, **common)
+        f = found.features
+        vertex = f.vertex if index_map is None else index_map[f.vertex]
+        return ({"vertex": vertex, "t": f.t, "scale_index": f.scale_index, "response": f.response,
+                 "strength": f.strength, "position": f.position, "scales": f.scales, "bound": f.bound},
+                {"k": found.basis.k})
+    if p.task == "filter":
+        shaped = mhw.filter_shape(mesh, scales, gains=p.gains, smooth=p.smooth, enhance=p.enhance,
+                                  exaggerate=p.exaggerate, **common)
+        v = np.array(source.vertices)
+        v[index_map if index_map is not None else slice(None)] = shaped.filtered.vertices
+        return {"vertices": v, "scales": shaped.scales, "gains": shaped.gains}, {"k": shaped.basis.k}
+    if p.task == "dwt":
+        dec = mhw.decompose(mesh, scales, **common)
+        r = dec.dwt
+        return ({"details": _on_input(r.details, index_map, n_in, 1),
+                 "residual": _on_input(r.residual, index_map, n_in), "scales": r.scales, "bound": r.bound,
+                 "residual_bound": r.residual_bound}, {"k": dec.basis.k})
+    ts = mhw.kernels.as_scales(scales)
+    basis = mhw.pipeline.basis_for(mesh, t_min=float(ts.min()), k=p.k, method=p.method, cache=p.cache)
+    if p.task == "cwt":
+        r = mhw.cwt(basis, mesh.vertices, ts, order=p.order)
+        return ({"coefficients": _on_input(r.coefficients, index_map, n_in, 1),
+                 "residual": _on_input(r.residual, index_map, n_in), "scales": r.scales, "bound": r.bound},
+                {"k": basis.k})
+    hks, hks_bound = mhw.heat_kernel_signature(basis, ts, return_bound=True)
+    msig, msig_bound = mhw.mhw_signature(basis, ts, return_bound=True)
+    return ({"hks": _on_input(hks, index_map, n_in, 1), "hks_bound": _on_input(hks_bound, index_map, n_in, 1),
+             "mhw": _on_input(msig, index_map, n_in, 1), "mhw_bound": _on_input(msig_bound, index_map, n_in, 1),
+             "scales": ts}, {"k": basis.k})
+
+
+def process_mesh(path: str, params: BatchParams) -> dict:
+    """One mesh's task, as a Dask worker runs it: a dict with ``status`` "done" or "failed".
+
+    Never raises for a bad mesh: an :class:`~mhw.MhwError` (or any other error, named
+    with its type) becomes ``status="failed"`` with the message. The eigen-solver runs in
+    this process (``MHW_WORKERS=1``): a Dask worker is daemonic and may not have children.
+    """
+    import mhw
+
+    os.environ.setdefault("MHW_WORKERS", "1")
+    os.environ.setdefault("MHW_PROGRESS", "0")
+    start = time.perf_counter()
+    out: dict = {"path": path, "vertices": None, "warnings": ""}
+    with _PeakMemory() as mem, warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", mhw.MhwWarning)
+        try:
+            source = mhw.load_mesh(path)
+            out["vertices"] = source.n_vertices
+            mesh, index_map = (mhw.clean_mesh(source) if params.clean else (source, None))
+            arrays, attrs = _compute(mesh, source, index_map, params)
+            out.update(status="done", arrays=arrays, attrs=attrs, error="")
+        except MhwError as exc:
+            out.update(status="failed", error=f"{type(exc).__name__}: {exc}")
+        except Exception as exc:  # not an mhw error: a bug, but it stays this mesh's failure
+            log.exception("batch: %s failed unexpectedly", path)
+            out.update(status="failed", error=f"unexpected {type(exc).__name__}: {exc}")
+    out["warnings"] = " | ".join(dict.fromkeys(str(w.message) for w in caught if
+                                               issubclass(w.category, mhw.MhwWarning)))
+    out.update(seconds=time.perf_counter() - start, peak_memory=int(mem.peak))
+    return out
+
+
+# -- the store ---------------------------------------------------------------------
+
+
+def _chunks(a: np.ndarray) -> tuple[int, ...]:
+    """One scale (or the whole array) per chunk along the first axis of many-scale arrays, ≤ 64 MB."""
+    if a.ndim <= 1:
+        return (max(1, a.shape[0]),) if a.ndim == 1 else ()
+    rows = max(1, min(a.shape[1], int(64e6 // max(1, a.itemsize * int(np.prod(a.shape[2:], dtype=np.int64))))))
+    return (1, rows) + a.shape[2:]
+
+
+def _write_group(out: Path, digest: str, result: dict, params: BatchParams) -> None:
+    """Write one mesh's group in .partial/ and rename it into the store, complete."""
+    import zarr
+
+    import mhw
+
+    tmp = out / PARTIAL / f"{digest}-{uuid.uuid4().hex[:8]}"
+    group = zarr.open_group(str(tmp), mode="w")
+    for name, value in result["arrays"].items():
+        a = np.asarray(value)
+        if a.dtype == object:
+            a = a.astype(np.float64)
+        group.create_array(name, data=np.ascontiguousarray(a), chunks=_chunks(a) if a.ndim else "auto")
+    attrs = dict(result["attrs"], source=result["path"], vertices=int(result["vertices"]),
+                 params=params.record(), mhw_version=mhw.__version__, seconds=float(result["seconds"]),
+                 peak_memory=int(result["peak_memory"]), warnings=result["warnings"], complete=True)
+    group.attrs.update(attrs)  # the flag goes in with the rest, after every array is written
+    target = out / STORE / digest
+    try:
+        os.rename(tmp, target)  # atomic on one filesystem: the store never holds half a group
+    except OSError:
+        shutil.rmtree(tmp, ignore_errors=True)  # the same content is already there
+        if not _complete(target):
+            raise
+
+
+def _complete(group_path: Path) -> bool:
+    try:
+        meta = json.loads((group_path / "zarr.json").read_text())
+    except (OSError, ValueError):
+        return False
+    return bool(meta.get("attributes", {}).get("complete"))
+
+
+def _open_store(out: Path, params: BatchParams) -> None:
+    """Create the store, or check that an existing one holds this task with these parameters."""
+    import zarr
+
+    root = out / STORE
+    if (root / "zarr.json").exists():
+        stored = dict(zarr.open_group(str(root), mode="r").attrs).get("params")
+        if stored != params.record():
+            raise InputError(f"{root} holds the results of another task or other parameters ({stored}); "
+                             "choose another output folder for this batch")
+        return
+    group = zarr.open_group(str(root), mode="w")
+    group.attrs.update({"params": params.record(), "layout": "one group per mesh, named by its SHA-256"})
+
+
+def _record_failure(out: Path, digest: str, path: str, error: str, vertices: int | None = None) -> None:
+    from mhw._files import atomic_write_text
+
+    (out / FAILED).mkdir(parents=True, exist_ok=True)
+    record = {"path": path, "error": error, "vertices": vertices}
+    atomic_write_text(out / FAILED / f"{digest}.json", json.dumps(record))
+
+
+def _write_tables(out: Path, inputs: list[tuple[Path, str | None]], errors: dict[str, str]) -> None:
+    """manifest.parquet (a row per input) and features.parquet (a row per keypoint), atomically."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+    import zarr
+
+    from mhw._files import atomic_path
+
+    rows = {c: [] for c in MANIFEST_COLUMNS}
+    feats = {c: [] for c in FEATURE_COLUMNS}
+    for path, digest in inputs:
+        group_path = out / STORE / digest if digest else None
+        if group_path is not None and _complete(group_path):
+            g = zarr.open_group(str(group_path), mode="r")
+            a = dict(g.attrs)
+            row = (str(path), digest, a["vertices"], "done", a["seconds"], a["peak_memory"], "", a["warnings"])
+            if "vertex" in g:
+                pos = g["position"][:]
+                n_f = g["vertex"].shape[0]
+                columns = (("path", [str(path)] * n_f), ("hash", [digest] * n_f), ("vertex", g["vertex"][:]),
+                           ("t", g["t"][:]), ("response", g["response"][:]), ("strength", g["strength"][:]),
+                           ("x", pos[:, 0]), ("y", pos[:, 1]), ("z", pos[:, 2]))
+                for name, col in columns:
+                    feats[name].extend(np.asarray(col).tolist())
+        else:
+            record = _failure(out, digest)
+            error = errors.get(str(path)) or record.get("error") or "not computed (interrupted)"
+            row = (str(path), digest or "", record.get("vertices"), "failed", None, None, error, "")
+        for c, v in zip(MANIFEST_COLUMNS, row, strict=True):
+            rows[c].append(v)
+    tables = [(MANIFEST, pa.table(rows))]
+    if any(feats["path"]) or (out / FEATURES).exists() or _task_of(out) == "features":
+        tables.append((FEATURES, pa.table(feats)))
+    for name, table in tables:
+        with atomic_path(out / name) as tmp:
+            pq.write_table(table, tmp)
+
+
+def _failure(out: Path, digest: str | None) -> dict:
+    if not digest:
+        return {}
+    try:
+        return json.loads((out / FAILED / f"{digest}.json").read_text())
+    except (OSError, ValueError):
+        return {}
+
+
+def _failure_message(out: Path, digest: str | None) -> str | None:
+    return _failure(out, digest).get("error")
+
+
+def _task_of(out: Path) -> str | None:
+    try:
+        return json.loads((out / STORE / "zarr.json").read_text())["attributes"]["params"]["task"]
+    except (OSError, ValueError, KeyError):
+        return None
+
+
+def validate(out: str | os.PathLike) -> list[str]:
+    """Problems of a batch folder (empty when valid): every group complete and readable, the tables agree."""
+    import pyarrow.parquet as pq
+    import zarr
+
+    out = Path(out)
+    problems = []
+    root = out / STORE
+    if not (root / "zarr.json").exists():
+        return [f"{root} is not a Zarr store"]
+    for child in sorted(p for p in root.iterdir() if p.is_dir()):
+        if not _complete(child):
+            problems.append(f"group {child.name} is not marked complete")
+            continue
+        g = zarr.open_group(str(child), mode="r")
+        for name in g.array_keys():
+            a = g[name]
+            if a.ndim and not np.isfinite(np.asarray(a[(slice(0, 1),) * a.ndim], dtype=float)).all() \
+                    and name not in ("details", "residual", "coefficients", "hks", "mhw", "hks_bound",
+                                     "mhw_bound", "vertices"):
+                problems.append(f"group {child.name}: {name} is not finite")
+    if (out / MANIFEST).exists():
+        manifest = pq.read_table(out / MANIFEST).to_pydict()
+        for path, digest, status in zip(manifest["path"], manifest["hash"], manifest["status"], strict=True):
+            if status == "done" and not _complete(root / digest):
+                problems.append(f"manifest says {path} is done, but its group {digest} is not complete")
+    return problems
+
+
+def open_results(out: str | os.PathLike) -> dict:
+    """Every complete group of a batch folder as lazy Dask arrays: {hash: {name: dask.array}}."""
+    import dask.array as da
+    import zarr
+
+    root = Path(out) / STORE
+    found = {}
+    for child in sorted(p for p in root.iterdir() if p.is_dir() and _complete(p)):
+        g = zarr.open_group(str(child), mode="r")
+        found[child.name] = {name: da.from_zarr(g[name]) for name in g.array_keys()}
+    return found
+
+
+# -- the run ------------------------------------------------------------------------
+
+
+@contextlib.contextmanager
+def _locked(out: Path):
+    from filelock import FileLock, Timeout
+
+    out.mkdir(parents=True, exist_ok=True)
+    lock = FileLock(str(out / ".lock"))
+    try:
+        lock.acquire(timeout=0)
+    except Timeout:
+        raise MhwError(f"another mhw batch is writing {out} (its lock {out / '.lock'} is held); wait for "
+                       "it to finish, or choose another output folder") from None
+    try:
+        yield
+    finally:
+        lock.release()
+
+
+def _local_cluster(workers: int | None, memory_limit, retries: int):
+    import dask
+    from distributed import LocalCluster
+
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    n = int(workers or cores)
+    if not log.isEnabledFor(logging.INFO):  # Dask's own INFO lines only with mhw -v
+        for name in ("distributed", "bokeh", "tornado"):
+            logging.getLogger(name).setLevel(logging.ERROR)
+    single = {v: "1" for v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")}
+    with dask.config.set({"distributed.scheduler.allowed-failures": int(retries),
+                          "distributed.nanny.pre-spawn-environ": {**single, "MHW_WORKERS": "1",
+                                                                   "MHW_PROGRESS": "0"}}):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # "port 8787 is in use": another dashboard is fine
+            return LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                memory_limit=memory_limit or "auto", dashboard_address=":0",
+                                silence_logs=logging.ERROR)
+
+
+def _worker_memory(client) -> float | None:
+    limits = [w.get("memory_limit") for w in client.scheduler_info(n_workers=-1)["workers"].values()]
+    limits = [x for x in limits if x]
+    return float(min(limits)) if limits else None
+
+
+def batch(task: str, inputs, out: str | os.PathLike, *, client=None, scheduler: str | None = None,
+          workers: int | None = None, memory_limit=None, retries: int = 2, retry_failed: bool = False,
+          progress: bool = True, **params) -> BatchReport:
+    """Run ``task`` over many meshes on Dask and store the results in the folder ``out``.
+
+    Parameters
+    ----------
+    task : {"eigen", "features", "signatures", "cwt", "dwt", "filter"}
+    inputs : path, or sequence of paths, folders, globs and text files listing paths
+        (:func:`collect_inputs`).
+    out : folder
+        ``results.zarr``, ``manifest.parquet`` (and ``features.parquet``, ``filtered/``).
+    client : distributed.Client, optional
+        Run on this cluster; else on ``scheduler`` (an address), else on a new
+        LocalCluster of ``workers`` processes (default: the cores) with
+        ``memory_limit`` each (default: the memory shared out).
+    retries : int
+        How often a task whose worker died is tried again before it is recorded as failed.
+    retry_failed : bool
+        Run again the meshes that failed before (otherwise a rerun skips them).
+    **params
+        The task's parameters (:class:`BatchParams`): ``k``, ``scales``, ``method``,
+        ``clean``, ``order``, ``threshold``, ``top``, ``smooth``, ``enhance``,
+        ``exaggerate``, ``gains``, ``dtype``, ``cache``.
+
+    Returns a :class:`BatchReport`. An interrupted run (Ctrl-C) writes its tables and
+    re-raises KeyboardInterrupt; the next run goes on where it stopped.
+    """
+    _need_dask()
+    spec = BatchParams(task=task, **_normalized(params))
+    out = Path(out).expanduser()
+    paths = collect_inputs(inputs)
+    start = time.perf_counter()
+    with _locked(out):
+        _open_store(out, spec)
+        shutil.rmtree(out / PARTIAL, ignore_errors=True)  # what an interrupted run left unfinished
+        (out / PARTIAL).mkdir(parents=True, exist_ok=True)
+        listed = [(p, _file_digest(p)) for p in paths]
+        errors = {str(p): "the file cannot be read (missing or no permission)" for p, d in listed if d is None}
+        todo, skipped = _plan(out, listed, retry_failed)
+        own = None
+        if not todo:
+            _write_tables(out, listed, errors)
+            return _report(out, listed, errors, 0, skipped, start, None)
+        if client is None:
+            from distributed import Client
+
+            own = Client(scheduler) if scheduler else Client(_local_cluster(workers, memory_limit, retries))
+        run = own or client
+        try:
+            computed = _run(run, out, todo, spec, errors, progress)
+        except KeyboardInterrupt:
+            _write_tables(out, listed, errors)
+            raise
+        finally:
+            dashboard = getattr(run, "dashboard_link", None)
+            if own is not None:
+                cluster = own.cluster
+                own.close()
+                if cluster is not None:
+                    cluster.close()
+        _write_tables(out, listed, errors)
+    return _report(out, listed, errors, computed, skipped, start, dashboard)
+
+
+def _report(out, listed, errors, computed, skipped, start, dashboard) -> BatchReport:
+    failed = tuple((str(p), errors.get(str(p)) or _failure_message(out, d) or "not computed")
+                   for p, d in listed if not (d and _complete(out / STORE / d)))
+    return BatchReport(out, computed, skipped, failed, time.perf_counter() - start, out / MANIFEST,
+                       out / STORE, dashboard, len(listed))
+
+
+def _normalized(params: dict) -> dict:
+    """Tuples where the parameters are sequences (they are stored as JSON and compared)."""
+    p = dict(params)
+    for name in ("scales", "gains"):
+        if p.get(name) is not None:
+            p[name] = tuple(float(x) for x in np.atleast_1d(np.asarray(p[name], dtype=float)))
+    if p.get("exaggerate") is not None:
+        band, factor = p["exaggerate"]
+        p["exaggerate"] = (int(band), float(factor))
+    if isinstance(p.get("cache"), os.PathLike):
+        p["cache"] = str(p["cache"])
+    unknown = set(p) - {f.name for f in dataclasses.fields(BatchParams)}
+    if unknown:
+        raise InputError(f"unknown batch parameters: {', '.join(sorted(unknown))}")
+    return p
+
+
+def _plan(out: Path, listed, retry_failed: bool):
+    """The (path, digest, estimated vertices) to compute, largest first, and how many are complete."""
+    todo, skipped, seen = [], 0, set()
+    for path, digest in listed:
+        if digest is None:
+            continue
+        if _complete(out / STORE / digest):
+            skipped += 1
+            continue
+        if digest in seen:  # a duplicate of a file already planned: one task serves both
+            continue
+        if not retry_failed and _failure_message(out, digest) is not None:
+            continue
+        seen.add(digest)
+        todo.append((path, digest, _vertex_estimate(path)))
+    todo.sort(key=lambda x: -x[2])
+    return todo, skipped
+
+
+def _run(client, out: Path, todo: list, spec: BatchParams, errors: dict, progress: bool) -> int:
+    """Submit the tasks, write each result as it arrives; the count of meshes computed."""
+    from distributed import as_completed
+    from tqdm import tqdm
+
+    limit = _worker_memory(client)
+    futures = {}
+    for path, digest, n in todo:
+        need = estimate_memory(n, spec.k, len(spec.scales or ()) or 5)
+        if limit is not None and need > limit:
+            message = (f"needs about {need / 1e9:.1f} GB for about {n} vertices, more than a worker's "
+                       f"{limit / 1e9:.1f} GB; use fewer workers (--workers 1), a smaller -k, or a "
+                       "cluster with larger workers (--scheduler)")
+            errors[str(path)] = message
+            _record_failure(out, digest, str(path), message)
+            continue
+        key = f"mhw-{spec.task}-{digest[:16]}-{uuid.uuid4().hex[:6]}"
+        fut = client.submit(process_mesh, str(path), spec, key=key, priority=n, pure=False)
+        futures[fut] = (path, digest)
+    if getattr(client, "dashboard_link", None) and progress:
+        print(f"mhw batch: dashboard at {client.dashboard_link}")
+    done = failed = 0
+    bar = tqdm(total=len(futures), desc=f"mhw batch {spec.task}", unit=" meshes", disable=not progress,
+               mininterval=0.5)
+    try:
+        for fut in as_completed(futures):
+            path, digest = futures.pop(fut)
+            result = _result_of(fut)
+            if result["status"] == "done":
+                _write_group(out, digest, result, spec)
+                with contextlib.suppress(FileNotFoundError):
+                    (out / FAILED / f"{digest}.json").unlink()
+                if spec.task == "filter":
+                    _save_filtered(out, path, digest, result)
+                done += 1
+            else:
+                errors[str(path)] = result["error"]
+                _record_failure(out, digest, str(path), result["error"], result.get("vertices"))
+                failed += 1
+            bar.update(1)
+            bar.set_postfix(done=done, failed=failed, running=min(len(futures), _n_workers(client)))
+    except BaseException:
+        for fut in futures:
+            fut.cancel()
+        raise
+    finally:
+        bar.close()
+    return done
+
+
+def _n_workers(client) -> int:
+    try:
+        return len(client.scheduler_info(n_workers=-1)["workers"])
+    except Exception:
+        return 0
+
+
+def _result_of(fut) -> dict:
+    """The task's result, or a failed one when its worker died more often than allowed."""
+    try:
+        return fut.result()
+    except Exception as exc:  # KilledWorker and what a broken cluster raises
+        name = type(exc).__name__
+        why = ("its worker died each time it ran it (killed, or out of memory)" if name == "KilledWorker"
+               else f"{name}: {exc}")
+        return {"status": "failed", "error": why}
+
+
+def _save_filtered(out: Path, path: Path, digest: str, result: dict) -> None:
+    import mhw
+
+    source = mhw.load_mesh(path)
+    target = out / FILTERED / f"{path.stem}-{digest[:12]}{path.suffix.lower() if path.suffix else '.ply'}"
+    target.parent.mkdir(parents=True, exist_ok=True)
+    mhw.save_mesh(target, source.with_vertices(result["arrays"]["vertices"]))
