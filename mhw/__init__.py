@@ -9,9 +9,10 @@ from __future__ import annotations
 
 import logging
 
-from mhw import chebyshev, data, pipeline, plot, shapes, viewer
+from mhw import chebyshev, collection, data, pipeline, plot, shapes, viewer
 from mhw.apply import KernelResult, apply_kernel
 from mhw.cache import SpectralCache, default_cache_dir
+from mhw.collection import batch
 from mhw.curvature import mean_curvature, vertex_normals
 from mhw.eigen import Eigenbasis, eigenbasis, eigenvalue_count, solve_eigenproblem
 from mhw.errors import (
@@ -79,6 +80,8 @@ __version__ = "0.1.0"
 logging.getLogger("mhw").addHandler(logging.NullHandler())
 
 __all__ = [
+    "batch",
+    "collection",
     "KernelResult",
     "apply_kernel",
     "Features",

@@ -168,7 +168,11 @@ def collect_inputs(items) -> list[Path]:
         else:
             raise InputError(f"{text} is neither a mesh file, a folder, a glob nor a list of paths")
     # absolute, but as the user named them (a symbolic link stays a link); one entry per real file
-    unique = list({p.resolve(): p.absolute() for p in reversed(found)}.values())[::-1]
+    unique, seen = [], set()
+    for p in found:
+        if p.resolve() not in seen:
+            seen.add(p.resolve())
+            unique.append(p.absolute())
     if not unique:
         raise InputError(f"no mesh files found in {', '.join(map(str, items))}")
     return unique
