@@ -302,12 +302,102 @@ def _compute(mesh, source, index_map, params: BatchParams) -> tuple[dict, dict]:
              "scales": ts}, {"k": basis.k})
 
 
-def process_mesh(path: str, params: BatchParams) -> dict:
+def _slice_task(a, sigma: float, size: int) -> tuple:
+    """One slice of a large mesh's spectrum as a Dask task (:class:`_DaskSlices`)."""
+    from mhw.slicing import solve_slice
+
+    try:
+        return "ok", solve_slice(a, sigma, size)
+    except Exception as exc:  # sent back as text, like the forked workers do
+        return "error", f"{type(exc).__name__}: {exc}"
+
+
+def _count_task(a, cut: float):
+    from mhw.slicing import inertia_below
+
+    return inertia_below(a, cut)
+
+
+class _DaskSlices:
+    """The slices of one large mesh as Dask tasks on the cluster its own task runs on.
+
+    The runner of :func:`mhw.slicing.sliced_pairs` inside a worker: the matrix is
+    scattered once, every slice is a task of high priority (ahead of the meshes
+    waiting), and while the mesh's task waits for them it secedes from its worker's
+    thread pool, so that this worker runs slices too. The plan is that of the
+    single-mesh API on this machine (rounds of as many slices as there are workers).
+    """
+
+    PRIORITY = 10**9
+
+    def __init__(self, client, a, workers: int) -> None:
+        from distributed import secede
+
+        self.client, self.workers = client, workers
+        self.a = client.scatter(a, direct=True)
+        # out of the worker's thread pool for the whole solve: the scheduler then sees this
+        # worker free when it places each round's slices (rejoining between rounds made it
+        # place them all on the other worker, one after the other)
+        secede()
+        self.seceded = True
+
+    def slice(self, sigma: float, size: int, slot: int):
+        return self.client.submit(_slice_task, self.a, sigma, size, priority=self.PRIORITY, pure=False)
+
+    def count(self, cut: float):
+        return self.client.submit(_count_task, self.a, cut, priority=self.PRIORITY, pure=False)
+
+    def gather(self, futures: list) -> list:
+        return self.client.gather(futures)
+
+    @staticmethod
+    def unpack(value: tuple, slot: int) -> tuple:
+        return value
+
+    def close(self) -> None:
+        from distributed import rejoin
+
+        self.client.cancel([self.a])
+        if self.seceded:
+            self.seceded = False
+            rejoin()
+
+
+@contextlib.contextmanager
+def _slices_on_the_cluster(spread: bool):
+    """Inside a Dask worker, when ``spread``: a large mesh's spectrum slices go to the cluster as tasks."""
+    from mhw.slicing import PARALLEL_MIN_N, slices_on
+
+    if not spread:
+        yield
+        return
+    try:
+        from distributed import get_client, get_worker
+
+        get_worker()
+    except (ImportError, ValueError):
+        yield
+        return
+    client = get_client()
+    workers = len(client.scheduler_info(n_workers=-1)["workers"])
+
+    def factory(a, ks):
+        return _DaskSlices(client, a, workers) if a.shape[0] >= PARALLEL_MIN_N and workers > 1 else None
+
+    with slices_on(factory):
+        yield
+
+
+def process_mesh(path: str, params: BatchParams, spread_slices: bool = False) -> dict:
     """One mesh's task, as a Dask worker runs it: a dict with ``status`` "done" or "failed".
 
     Never raises for a bad mesh: an :class:`~mhw.MhwError` (or any other error, named
-    with its type) becomes ``status="failed"`` with the message. The eigen-solver runs in
-    this process (``MHW_WORKERS=1``): a Dask worker is daemonic and may not have children.
+    with its type) becomes ``status="failed"`` with the message. The eigen-solver starts no
+    processes here (``MHW_WORKERS=1``: a Dask worker is daemonic and may not have children).
+    With ``spread_slices`` (the batch sets it when it has fewer meshes than workers, so that
+    workers would idle) a large mesh's spectrum slices run as tasks on the same cluster
+    (:class:`_DaskSlices`); with more meshes than workers, spreading them measured slower
+    (benchmarks/bench_batch.py: the slices' rounds wait for workers busy with other meshes).
     """
     import mhw
 
@@ -321,7 +411,8 @@ def process_mesh(path: str, params: BatchParams) -> dict:
             source = mhw.load_mesh(path)
             out["vertices"] = source.n_vertices
             mesh, index_map = (mhw.clean_mesh(source) if params.clean else (source, None))
-            arrays, attrs = _compute(mesh, source, index_map, params)
+            with _slices_on_the_cluster(spread_slices):
+                arrays, attrs = _compute(mesh, source, index_map, params)
             out.update(status="done", arrays=arrays, attrs=attrs, error="")
         except MhwError as exc:
             out.update(status="failed", error=f"{type(exc).__name__}: {exc}")
@@ -657,23 +748,25 @@ def _plan(out: Path, listed, retry_failed: bool):
 
 
 def _run(client, out: Path, todo: list, spec: BatchParams, errors: dict, progress: bool) -> int:
-    """Submit the tasks, write each result as it arrives; the count of meshes computed."""
+    """Submit the tasks, largest first, and write each result as it arrives; the count computed.
+
+    With fewer meshes than workers, a large mesh's spectrum slices are spread over the
+    workers (:func:`_spreads`), which would otherwise idle. With more, every mesh is one
+    task on one core: spreading the slices of the largest first, the others after it,
+    measured slower on this project's 2-core machine (30.4 s against 22.3 s for the shared
+    meshes): two slices at once ran 1.6× slower each, and the others waited
+    (benchmarks/bench_batch.py).
+    """
     from distributed import as_completed
     from tqdm import tqdm
 
-    limit = _worker_memory(client)
-    futures = {}
+    workers = max(1, _n_workers(client))
+    todo = [item for item in todo if _fits(client, out, item, spec, errors)]
+    futures: dict = {}
     for path, digest, n in todo:
-        need = estimate_memory(n, spec.k, len(spec.scales or ()) or 5)
-        if limit is not None and need > limit:
-            message = (f"needs about {need / 1e9:.1f} GB for about {n} vertices, more than a worker's "
-                       f"{limit / 1e9:.1f} GB; use fewer workers (--workers 1), a smaller -k, or a "
-                       "cluster with larger workers (--scheduler)")
-            errors[str(path)] = message
-            _record_failure(out, digest, str(path), message)
-            continue
         key = f"mhw-{spec.task}-{digest[:16]}-{uuid.uuid4().hex[:6]}"
-        fut = client.submit(process_mesh, str(path), spec, key=key, priority=n, pure=False)
+        spread = len(todo) < workers and _spreads(n, spec, workers)
+        fut = client.submit(process_mesh, str(path), spec, spread, key=key, priority=n, pure=False)
         futures[fut] = (path, digest)
     if getattr(client, "dashboard_link", None) and progress:
         print(f"mhw batch: dashboard at {client.dashboard_link}")
@@ -681,22 +774,12 @@ def _run(client, out: Path, todo: list, spec: BatchParams, errors: dict, progres
     bar = tqdm(total=len(futures), desc=f"mhw batch {spec.task}", unit=" meshes", disable=not progress,
                mininterval=0.5)
     try:
-        for fut in as_completed(futures):
+        for fut in as_completed(list(futures)):
             path, digest = futures.pop(fut)
-            result = _result_of(fut)
-            if result["status"] == "done":
-                _write_group(out, digest, result, spec)
-                with contextlib.suppress(FileNotFoundError):
-                    (out / FAILED / f"{digest}.json").unlink()
-                if spec.task == "filter":
-                    _save_filtered(out, path, digest, result)
-                done += 1
-            else:
-                errors[str(path)] = result["error"]
-                _record_failure(out, digest, str(path), result["error"], result.get("vertices"))
-                failed += 1
+            ok = _store(out, path, digest, _result_of(fut), spec, errors)
+            done, failed = done + ok, failed + (not ok)
             bar.update(1)
-            bar.set_postfix(done=done, failed=failed, running=min(len(futures), _n_workers(client)))
+            bar.set_postfix(done=done, failed=failed, running=min(len(futures), workers))
     except BaseException:
         for fut in futures:
             fut.cancel()
@@ -704,6 +787,44 @@ def _run(client, out: Path, todo: list, spec: BatchParams, errors: dict, progres
     finally:
         bar.close()
     return done
+
+
+def _spreads(n: int, spec: BatchParams, workers: int) -> bool:
+    """Whether a mesh of about ``n`` vertices has its spectrum slices spread over the workers."""
+    from mhw.eigen import SLICES_MIN_K
+    from mhw.pipeline import DEFAULT_K
+    from mhw.slicing import PARALLEL_MIN_N
+
+    return workers > 1 and n >= PARALLEL_MIN_N and (spec.k or DEFAULT_K) >= SLICES_MIN_K
+
+
+def _fits(client, out: Path, item, spec: BatchParams, errors: dict) -> bool:
+    """False (and a failed row with the estimate) when the mesh would not fit in a worker's memory."""
+    path, digest, n = item
+    limit = _worker_memory(client)
+    need = estimate_memory(n, spec.k, len(spec.scales or ()) or 5)
+    if limit is None or need <= limit:
+        return True
+    message = (f"needs about {need / 1e9:.1f} GB for about {n} vertices, more than a worker's "
+               f"{limit / 1e9:.1f} GB; use fewer workers (--workers 1), a smaller -k, or a "
+               "cluster with larger workers (--scheduler)")
+    errors[str(path)] = message
+    _record_failure(out, digest, str(path), message)
+    return False
+
+
+def _store(out: Path, path: Path, digest: str, result: dict, spec: BatchParams, errors: dict) -> bool:
+    """Write a finished mesh's group (or its failure); True when it succeeded."""
+    if result["status"] == "done":
+        _write_group(out, digest, result, spec)
+        with contextlib.suppress(FileNotFoundError):
+            (out / FAILED / f"{digest}.json").unlink()
+        if spec.task == "filter":
+            _save_filtered(out, path, digest, result)
+        return True
+    errors[str(path)] = result["error"]
+    _record_failure(out, digest, str(path), result["error"], result.get("vertices"))
+    return False
 
 
 def _n_workers(client) -> int:

@@ -27,6 +27,8 @@ gives that one solve the same proof of completeness.
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import logging
 import math
 import mmap
@@ -43,7 +45,8 @@ from mhw.errors import InputError, SolverError
 log = logging.getLogger("mhw")
 
 __all__ = [
-    "complete_by_inertia", "inertia_below", "slice_workers", "sliced_pairs", "SlicingUnproven",
+    "complete_by_inertia", "inertia_below", "slice_workers", "sliced_pairs", "SlicingUnproven", "ForkedSlices",
+    "slices_on",
     "solve_slice",
     "lanczos", "orthonormalize", "rayleigh_ritz", "start_vector",
 ]
@@ -297,6 +300,71 @@ def slice_workers(n: int) -> int:
     return int(max(1, min(wanted, cores)))
 
 
+class ForkedSlices:
+    """Slices in forked worker processes; their vectors come back through a shared buffer.
+
+    The runner interface of :func:`sliced_pairs` (another is ``mhw.collection``'s, which
+    runs slices as Dask tasks): ``workers``, ``slice(sigma, size, slot)`` and
+    ``count(cut)`` return futures, ``gather(futures)`` their results, ``unpack`` a
+    slice's result as (values, vectors, below), and ``close()``.
+    """
+
+    def __init__(self, a: sp.csc_matrix, workers: int, ks: int) -> None:
+        import multiprocessing as mp
+        from concurrent.futures import ProcessPoolExecutor
+
+        self.workers, self.n, self.ks = workers, a.shape[0], ks
+        self.buffer = mmap.mmap(-1, workers * self.n * ks * 8)  # anonymous, shared with the forked workers
+        self.pool = ProcessPoolExecutor(workers, mp_context=mp.get_context("fork"), initializer=_init_worker,
+                                        initargs=(a, self.buffer, ks))
+
+    def slice(self, sigma: float, size: int, slot: int):
+        with warnings.catch_warnings():
+            # Python >= 3.12 warns about fork() in a process with threads (here BLAS's own);
+            # the workers only run numpy/scipy code, whose BLAS re-initializes itself after fork
+            warnings.filterwarnings("ignore", message=".*multi-threaded.*fork", category=DeprecationWarning)
+            return self.pool.submit(_slice_task, (sigma, size, slot))
+
+    def count(self, cut: float):
+        return self.pool.submit(_count_task, cut)
+
+    @staticmethod
+    def gather(futures: list) -> list:
+        return [f.result() for f in futures]
+
+    def unpack(self, value: tuple, slot: int) -> tuple:
+        w, v, below = value
+        if v is None:
+            v = _slot(self.buffer, self.n, slot, self.ks, w.size).copy(order="F")
+        return w, v, below
+
+    def close(self) -> None:
+        self.pool.shutdown(wait=True, cancel_futures=True)
+        try:
+            self.buffer.close()
+        except BufferError:  # a view still alive (in a traceback): the collector frees it
+            pass
+
+
+#: A function (a, ks) -> runner or None that :func:`sliced_pairs` asks first (see :func:`slices_on`).
+_RUNNER: contextvars.ContextVar = contextvars.ContextVar("mhw_slice_runner", default=None)
+
+
+@contextlib.contextmanager
+def slices_on(factory):
+    """Within the block, :func:`sliced_pairs` runs its slices on ``factory(a, ks)``'s runner.
+
+    ``factory`` returns a runner (see :class:`ForkedSlices`) or None (then the slices run
+    as without it). Per thread: ``mhw.collection`` uses it to send a large mesh's slices
+    to the Dask cluster the mesh's own task runs on.
+    """
+    token = _RUNNER.set(factory)
+    try:
+        yield
+    finally:
+        _RUNNER.reset(token)
+
+
 class SlicingUnproven(SolverError):
     """Spectrum slicing could not prove its pairs complete (the caller solves in one piece)."""
 
@@ -319,18 +387,16 @@ def sliced_pairs(a: sp.csc_matrix, k: int, *, area: float | None = None, ks: int
     """
     n = a.shape[0]
     ks = int(min(KS if ks is None else ks, max(2, n // 4)))
-    workers = slice_workers(n) if workers is None else max(1, int(workers))
     area = float(n if area is None else area)
-    pool = buffer = None
-    if workers > 1:
-        import multiprocessing as mp
-        from concurrent.futures import ProcessPoolExecutor
-
-        buffer = mmap.mmap(-1, workers * n * ks * 8)  # anonymous and shared with the forked workers
-        pool = ProcessPoolExecutor(workers, mp_context=mp.get_context("fork"), initializer=_init_worker,
-                                   initargs=(a, buffer, ks))
+    factory = _RUNNER.get() if workers is None else None
+    pool = factory(a, ks) if factory is not None else None
+    if pool is not None:
+        workers = pool.workers
+    else:
+        workers = slice_workers(n) if workers is None else max(1, int(workers))
+        pool = ForkedSlices(a, workers, ks) if workers > 1 else None
     try:
-        results, picks, covered = _cover(a, k, ks, area, workers, pool, (buffer, ks), progress)
+        results, picks, covered = _cover(a, k, ks, area, workers, pool, progress)
         # the picks are in increasing order of value (slice by slice, each sorted): no sorting
         values = np.concatenate([results[sg][0][take] for sg, take in picks])
         cut, count = _proof_point(results, values, k, covered)
@@ -338,23 +404,19 @@ def sliced_pairs(a: sp.csc_matrix, k: int, *, area: float | None = None, ks: int
             raise SlicingUnproven("no gap above the k-th value to place the proving count in")
         # the count at the cut (one factorization) runs in a worker while the parent joins
         # the vectors and checks their orthogonality, on the bet that the count will agree
-        pending = pool.submit(_count_task, cut) if count is None and pool is not None else None
+        pending = pool.count(cut) if count is None and pool is not None else None
         vectors = _join(results, picks, n, values.size)
         first = _first_k(a, values, vectors, k)
         if count is None and pending is not None:
             try:
-                count = pending.result()
+                count = pool.gather([pending])[0]
             except Exception as exc:  # a worker that died: the count is made here instead
                 log.warning("slices: the count in a worker failed (%s)", exc)
         if count is None:
             count = inertia_below(a, cut)
     finally:
         if pool is not None:
-            pool.shutdown(wait=True, cancel_futures=True)
-            try:
-                buffer.close()
-            except BufferError:  # a view still alive (in a traceback): the collector frees it
-                pass
+            pool.close()
     if count is None:
         raise SlicingUnproven(f"the inertia count at {cut:.6g} needed off-diagonal pivots")
     if count != int(np.sum(values < cut)):
@@ -370,7 +432,7 @@ def sliced_pairs(a: sp.csc_matrix, k: int, *, area: float | None = None, ks: int
     return first[0], first[1], {"solver": "slices", "slices": len(results), "workers": workers}
 
 
-def _cover(a, k: int, ks: int, area: float, workers: int, pool, slots, progress):
+def _cover(a, k: int, ks: int, area: float, workers: int, pool, progress):
     """Rounds of slices until their intervals cover the k smallest values: ``(results, picks, covered)``.
 
     ``results`` maps each shift σ to its (values, vectors, below); ``picks`` and
@@ -384,7 +446,7 @@ def _cover(a, k: int, ks: int, area: float, workers: int, pool, slots, progress)
     for _round in range(2 * math.ceil(k / ks) + 8):
         plan = _plan_round(results, covered, total, k, ks, density, workers, boost, a.shape[0])
         try:
-            solved = _run_round(a, plan, pool, progress, slots)
+            solved = _run_round(a, plan, pool, progress)
         except RuntimeError as exc:
             raise SlicingUnproven(f"slicing failed ({exc})") from None
         results.update(solved)
@@ -587,10 +649,10 @@ def _plan_round(results: dict, covered: float, total: int, k: int, ks: int, dens
     return plan
 
 
-def _run_round(a: sp.csc_matrix, plan: list, pool, progress, slots=(None, 0)) -> dict:
-    """Solve the planned slices, at once in ``pool`` if there is one; {σ: (values, vectors, below)}.
+def _run_round(a: sp.csc_matrix, plan: list, pool, progress) -> dict:
+    """Solve the planned slices, at once on the runner ``pool`` if there is one.
 
-    ``slots`` is the buffer shared with the workers and its columns per slot.
+    Returns {σ: (values, vectors, below)}.
     """
     if pool is None or len(plan) == 1:
         out = {}
@@ -600,21 +662,12 @@ def _run_round(a: sp.csc_matrix, plan: list, pool, progress, slots=(None, 0)) ->
             except (RuntimeError, sla.ArpackError) as exc:
                 raise RuntimeError(f"slice at {sigma:.6g}: {exc}") from None
         return out
-    with warnings.catch_warnings():
-        # Python >= 3.12 warns about fork() in a process with threads (here BLAS's own);
-        # the workers only run numpy/scipy code, whose BLAS re-initializes itself after fork
-        warnings.filterwarnings("ignore", message=".*multi-threaded.*fork", category=DeprecationWarning)
-        futures = [(sigma, pool.submit(_slice_task, (sigma, size, slot)))
-                   for slot, (sigma, size) in enumerate(plan)]
-    buffer, slot_cols = slots
+    futures = [pool.slice(sigma, size, slot) for slot, (sigma, size) in enumerate(plan)]
     out = {}
-    for slot, (sigma, future) in enumerate(futures):
-        status, value = future.result()
+    for slot, ((sigma, _), (status, value)) in enumerate(zip(plan, pool.gather(futures), strict=True)):
         if status != "ok":
             raise RuntimeError(f"slice at {sigma:.6g}: {value}")
-        w, v, below = value
-        if v is None:
-            v = _slot(buffer, a.shape[0], slot, slot_cols, w.size).copy(order="F")
+        w, v, below = pool.unpack(value, slot)
         out[sigma] = w, v, below
         if progress is not None:
             progress.update(int(2.25 * w.size))  # about the solves a slice's Lanczos takes

@@ -250,3 +250,22 @@ def test_inputs_from_a_list_and_a_glob(folder, tmp_path):
     assert [p.name for p in got] == ["spot.obj", "woody.obj", "spot-again.obj", "suzanne.obj"]
     with pytest.raises(mhw.InputError, match="neither a mesh file"):
         collection.collect_inputs([tmp_path / "nothing-here"])
+
+
+def test_a_single_large_mesh_spreads_its_spectrum_slices_over_the_workers(cluster, load, tmp_path):
+    # one mesh and two workers: its slices run as Dask tasks on both, with the same result
+    import igl
+    from distributed import get_task_stream
+
+    cow = load("cow.obj")
+    v, f = igl.upsample(np.array(cow.vertices), np.array(cow.faces), 2)
+    path = mhw.save_mesh(tmp_path / "cow-fine.ply", mhw.Mesh(v, f))
+    assert len(v) >= mhw.slicing.PARALLEL_MIN_N
+    with get_task_stream(cluster) as stream:
+        report = mhw.batch("eigen", path, tmp_path / "out", client=cluster, k=60, cache=False, progress=False)
+    assert report.ok
+    slices = [t for t in stream.data if str(t["key"]).startswith("_slice_task")]
+    assert len(slices) >= 2 and len({t["worker"] for t in slices}) == 2
+    group = collection.open_results(tmp_path / "out")[collection._file_digest(path)]
+    ref = mhw.eigenbasis(mhw.load_mesh(path), 60, cache=False)
+    np.testing.assert_allclose(group["values"].compute(), ref.values, rtol=1e-10, atol=1e-12)

@@ -186,17 +186,13 @@ def test_a_slice_whose_lanczos_does_not_converge_is_solved_by_arpack(sphere, mon
 def test_worker_slices_come_back_through_their_slot_or_pickled(sphere):
     # a slice that fits its slot of the shared buffer comes back through it, a larger one
     # pickled; both must be the pairs nearest their shift, with the count below it
-    import mmap
-    import multiprocessing as mp
-    from concurrent.futures import ProcessPoolExecutor
-
     a, _area, w_ref, _y = sphere
-    n, slot_cols = a.shape[0], 10
-    buffer = mmap.mmap(-1, 2 * n * slot_cols * 8)
     plan = [(float(np.mean(w_ref[35:37])), 8), (float(np.mean(w_ref[80:82])), 20)]  # between clusters
-    with ProcessPoolExecutor(2, mp_context=mp.get_context("fork"), initializer=slicing._init_worker,
-                             initargs=(a, buffer, slot_cols)) as pool:
-        out = slicing._run_round(a, plan, pool, None, (buffer, slot_cols))
+    pool = slicing.ForkedSlices(a, 2, 10)  # slots of 10 columns: the second slice does not fit
+    try:
+        out = slicing._run_round(a, plan, pool, None)
+    finally:
+        pool.close()
     for sigma, size in plan:
         w, v, below = out[sigma]
         nearest = np.sort(w_ref[np.argsort(np.abs(w_ref - sigma))[:size]])
