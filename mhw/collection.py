@@ -224,7 +224,7 @@ def estimate_memory(n: int, k: int | None, scales: int = 5) -> int:
 
 
 class _PeakMemory:
-    """The peak resident memory of this process while the block runs (sampled every 20 ms)."""
+    """The peak resident memory of this process while the block runs (sampled every 50 ms)."""
 
     def __init__(self) -> None:
         import psutil
@@ -235,7 +235,7 @@ class _PeakMemory:
         self._thread = threading.Thread(target=self._run, daemon=True)
 
     def _run(self) -> None:
-        while not self._stop.wait(0.02):
+        while not self._stop.wait(0.05):
             self.peak = max(self.peak, self._proc.memory_info().rss)
 
     def __enter__(self):
@@ -493,29 +493,51 @@ def _record_failure(out: Path, digest: str, path: str, error: str, vertices: int
     atomic_write_text(out / FAILED / f"{digest}.json", json.dumps(record))
 
 
-def _write_tables(out: Path, inputs: list[tuple[Path, str | None]], errors: dict[str, str]) -> None:
-    """manifest.parquet (a row per input) and features.parquet (a row per keypoint), atomically."""
+#: What _write_tables needs of each group written in this run, kept so that it is not read back.
+_SUMMARY_ARRAYS = ("vertex", "t", "response", "strength", "position")
+
+
+def _summary(result: dict) -> dict:
+    a = result["arrays"]
+    return {"vertices": int(result["vertices"]), "seconds": float(result["seconds"]),
+            "peak_memory": int(result["peak_memory"]), "warnings": result["warnings"],
+            **{name: np.asarray(a[name]) for name in _SUMMARY_ARRAYS if name in a}}
+
+
+def _read_summary(group_path: Path) -> dict:
+    import zarr
+
+    g = zarr.open_group(str(group_path), mode="r")
+    attrs = dict(g.attrs)
+    return {**{k: attrs[k] for k in ("vertices", "seconds", "peak_memory", "warnings")},
+            **{name: g[name][:] for name in _SUMMARY_ARRAYS if name in g}}
+
+
+def _write_tables(out: Path, inputs: list[tuple[Path, str | None]], errors: dict[str, str],
+                  fresh: dict | None = None) -> None:
+    """manifest.parquet (a row per input) and features.parquet (a row per keypoint), atomically.
+
+    ``fresh`` holds the summaries of the groups written in this run; the others are read
+    from the store.
+    """
     import pyarrow as pa
     import pyarrow.parquet as pq
-    import zarr
 
     from mhw._files import atomic_path
 
+    fresh = fresh or {}
     rows = {c: [] for c in MANIFEST_COLUMNS}
     feats = {c: [] for c in FEATURE_COLUMNS}
     for path, digest in inputs:
-        group_path = out / STORE / digest if digest else None
-        if group_path is not None and _complete(group_path):
-            g = zarr.open_group(str(group_path), mode="r")
-            a = dict(g.attrs)
+        if digest and (digest in fresh or _complete(out / STORE / digest)):
+            a = fresh[digest] if digest in fresh else _read_summary(out / STORE / digest)
             row = (str(path), digest, a["vertices"], "done", a["seconds"], a["peak_memory"], "", a["warnings"])
-            if "vertex" in g:
-                pos = g["position"][:]
-                n_f = g["vertex"].shape[0]
-                columns = (("path", [str(path)] * n_f), ("hash", [digest] * n_f), ("vertex", g["vertex"][:]),
-                           ("t", g["t"][:]), ("response", g["response"][:]), ("strength", g["strength"][:]),
-                           ("x", pos[:, 0]), ("y", pos[:, 1]), ("z", pos[:, 2]))
-                for name, col in columns:
+            if "vertex" in a:
+                n_f = len(a["vertex"])
+                for name, col in (("path", [str(path)] * n_f), ("hash", [digest] * n_f), ("vertex", a["vertex"]),
+                                  ("t", a["t"]), ("response", a["response"]), ("strength", a["strength"]),
+                                  ("x", a["position"][:, 0]), ("y", a["position"][:, 1]),
+                                  ("z", a["position"][:, 2])):
                     feats[name].extend(np.asarray(col).tolist())
         else:
             record = _failure(out, digest)
@@ -623,7 +645,10 @@ def _local_cluster(workers: int | None, memory_limit, retries: int):
         for name in ("distributed", "bokeh", "tornado"):
             logging.getLogger(name).setLevel(logging.ERROR)
     single = {v: "1" for v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")}
+    # Dask's statistical profiler samples each task's stack every 10 ms: 5–10 % of a mesh's
+    # time here, for a dashboard view a batch does not need
     with dask.config.set({"distributed.scheduler.allowed-failures": int(retries),
+                          "distributed.worker.profile.enabled": False,
                           "distributed.nanny.pre-spawn-environ": {**single, "MHW_WORKERS": "1",
                                                                    "MHW_PROGRESS": "0"}}):
         with warnings.catch_warnings():
@@ -688,10 +713,11 @@ def batch(task: str, inputs, out: str | os.PathLike, *, client=None, scheduler: 
 
             own = Client(scheduler) if scheduler else Client(_local_cluster(workers, memory_limit, retries))
         run = own or client
+        fresh: dict = {}
         try:
-            computed = _run(run, out, todo, spec, errors, progress)
+            computed = _run(run, out, todo, spec, errors, progress, fresh)
         except KeyboardInterrupt:
-            _write_tables(out, listed, errors)
+            _write_tables(out, listed, errors, fresh)
             raise
         finally:
             dashboard = getattr(run, "dashboard_link", None)
@@ -700,7 +726,7 @@ def batch(task: str, inputs, out: str | os.PathLike, *, client=None, scheduler: 
                 own.close()
                 if cluster is not None:
                     cluster.close()
-        _write_tables(out, listed, errors)
+        _write_tables(out, listed, errors, fresh)
     return _report(out, listed, errors, computed, skipped, start, dashboard)
 
 
@@ -747,7 +773,7 @@ def _plan(out: Path, listed, retry_failed: bool):
     return todo, skipped
 
 
-def _run(client, out: Path, todo: list, spec: BatchParams, errors: dict, progress: bool) -> int:
+def _run(client, out: Path, todo: list, spec: BatchParams, errors: dict, progress: bool, fresh: dict) -> int:
     """Submit the tasks, largest first, and write each result as it arrives; the count computed.
 
     With fewer meshes than workers, a large mesh's spectrum slices are spread over the
@@ -776,7 +802,10 @@ def _run(client, out: Path, todo: list, spec: BatchParams, errors: dict, progres
     try:
         for fut in as_completed(list(futures)):
             path, digest = futures.pop(fut)
-            ok = _store(out, path, digest, _result_of(fut), spec, errors)
+            result = _result_of(fut)
+            ok = _store(out, path, digest, result, spec, errors)
+            if ok:
+                fresh[digest] = _summary(result)
             done, failed = done + ok, failed + (not ok)
             bar.update(1)
             bar.set_postfix(done=done, failed=failed, running=min(len(futures), workers))

@@ -1,6 +1,6 @@
 """The shape of the API and of the package: argument order, imports, function size, names.
 
-These walk the package itself, so that a rule written in README (and issue 13) holds for
+These walk the package itself, so that a rule written in README holds for
 every public function, including the ones added later.
 """
 

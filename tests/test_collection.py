@@ -269,3 +269,17 @@ def test_a_single_large_mesh_spreads_its_spectrum_slices_over_the_workers(cluste
     group = collection.open_results(tmp_path / "out")[collection._file_digest(path)]
     ref = mhw.eigenbasis(mhw.load_mesh(path), 60, cache=False)
     np.testing.assert_allclose(group["values"].compute(), ref.values, rtol=1e-10, atol=1e-12)
+
+
+def test_the_filter_task_writes_the_meshes_the_single_mesh_api_gives(cluster, folder, tmp_path):
+    out = tmp_path / "out"
+    report = mhw.batch("filter", [folder / "woody.obj", folder / "spot.obj"], out, client=cluster,
+                       smooth=1.0, k=100, cache=False, progress=False)
+    assert report.ok
+    for name in ("woody.obj", "spot.obj"):
+        written = list((out / "filtered").glob(f"{Path(name).stem}-*.obj"))
+        assert len(written) == 1
+        ref = mhw.filter_shape(folder / name, smooth=1.0, k=100, cache=False).filtered
+        got = mhw.load_mesh(written[0])
+        np.testing.assert_allclose(got.vertices, ref.vertices, rtol=0, atol=1e-6 * np.abs(ref.vertices).max())
+        np.testing.assert_array_equal(got.faces, ref.faces)
