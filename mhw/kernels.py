@@ -251,7 +251,7 @@ def dwt_band(t_prev, t) -> Kernel:
     applies this kernel as the difference h_{t_{j−1}} * f − h_{t_j} * f of one set of
     smoothed signals, so that its bands sum back to f to round-off whatever the
     accuracy of the smoothing (applied band by band, a hybrid result on a K = 300
-    basis of spot.obj reconstructs to 5e-6 instead of 2e-17; the two agree within
+    basis of spot.obj reconstructs to 3e-6 instead of 1e-17; the two agree within
     their bounds, tests/test_transforms.py; benchmarks/bench_dwt_bands.py).
     """
     a, single_a = _scales(t_prev)
