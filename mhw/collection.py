@@ -39,6 +39,7 @@ import json
 import logging
 import os
 import shutil
+import sys
 import threading
 import time
 import uuid
@@ -659,9 +660,21 @@ def _local_cluster(workers: int | None, memory_limit, retries: int):
 
 
 def _worker_memory(client) -> float | None:
-    limits = [w.get("memory_limit") for w in client.scheduler_info(n_workers=-1)["workers"].values()]
-    limits = [x for x in limits if x]
+    """The smallest memory a worker has: its limit, or its declared ``memory`` resource if smaller."""
+    limits = []
+    for w in client.scheduler_info(n_workers=-1)["workers"].values():
+        limits += [x for x in (w.get("memory_limit"), (w.get("resources") or {}).get("memory")) if x]
     return float(min(limits)) if limits else None
+
+
+def _memory_resources(client) -> bool:
+    """Whether every worker declares a ``memory`` resource (``dask worker --resources memory=8e9``).
+
+    Then each mesh asks for its estimated bytes of it, so that a worker with several
+    threads is never handed meshes whose estimates add up to more than its memory.
+    """
+    workers = client.scheduler_info(n_workers=-1)["workers"].values()
+    return bool(workers) and all("memory" in (w.get("resources") or {}) for w in workers)
 
 
 def batch(task: str, inputs, out: str | os.PathLike, *, client=None, scheduler: str | None = None,
@@ -788,14 +801,19 @@ def _run(client, out: Path, todo: list, spec: BatchParams, errors: dict, progres
 
     workers = max(1, _n_workers(client))
     todo = [item for item in todo if _fits(client, out, item, spec, errors)]
+    by_memory = _memory_resources(client)
     futures: dict = {}
     for path, digest, n in todo:
         key = f"mhw-{spec.task}-{digest[:16]}-{uuid.uuid4().hex[:6]}"
         spread = len(todo) < workers and _spreads(n, spec, workers)
-        fut = client.submit(process_mesh, str(path), spec, spread, key=key, priority=n, pure=False)
+        need = {"memory": estimate_memory(n, spec.k, len(spec.scales or ()) or 5)} if by_memory else None
+        fut = client.submit(process_mesh, str(path), spec, spread, key=key, priority=n, pure=False,
+                            resources=need)
         futures[fut] = (path, digest)
-    if getattr(client, "dashboard_link", None) and progress:
-        print(f"mhw batch: dashboard at {client.dashboard_link}")
+    if getattr(client, "dashboard_link", None):
+        log.info("batch: dashboard at %s", client.dashboard_link)
+        if progress:  # part of the progress display, on its stream
+            tqdm.write(f"mhw batch: dashboard at {client.dashboard_link}", file=sys.stderr)
     done = failed = 0
     bar = tqdm(total=len(futures), desc=f"mhw batch {spec.task}", unit=" meshes", disable=not progress,
                mininterval=0.5)

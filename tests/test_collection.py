@@ -283,3 +283,20 @@ def test_the_filter_task_writes_the_meshes_the_single_mesh_api_gives(cluster, fo
         got = mhw.load_mesh(written[0])
         np.testing.assert_allclose(got.vertices, ref.vertices, rtol=0, atol=1e-6 * np.abs(ref.vertices).max())
         np.testing.assert_array_equal(got.faces, ref.faces)
+
+
+def test_workers_that_declare_memory_get_meshes_by_their_estimates(folder, tmp_path, monkeypatch):
+    # a worker with two threads and 300 MB of declared memory: a mesh estimated at 200 MB runs,
+    # one estimated at 500 MB is refused before it runs (it would never be scheduled)
+    from distributed import Client, LocalCluster
+
+    with LocalCluster(n_workers=1, threads_per_worker=2, processes=True, resources={"memory": 3e8},
+                      dashboard_address=None) as local, Client(local) as client:
+        monkeypatch.setattr(collection, "estimate_memory", lambda n, k, scales=5: 2e8)
+        ok = mhw.batch("eigen", folder / "woody.obj", tmp_path / "a", client=client, k=10, cache=False,
+                       progress=False)
+        assert ok.ok and ok.computed == 1
+        monkeypatch.setattr(collection, "estimate_memory", lambda n, k, scales=5: 5e8)
+        refused = mhw.batch("eigen", folder / "cow.obj", tmp_path / "b", client=client, k=10, cache=False,
+                            progress=False)
+        assert not refused.ok and "more than a worker's 0.3 GB" in refused.failed[0][1]
