@@ -335,7 +335,9 @@ class _DaskSlices:
         from distributed import secede
 
         self.client, self.workers = client, workers
-        self.a = client.scatter(a, direct=True)
+        # on every worker, so that the matrix's place does not draw all slices to one of them
+        self.a = client.scatter(a, broadcast=True)
+        self.addresses = sorted(client.scheduler_info(n_workers=-1)["workers"])
         # out of the worker's thread pool for the whole solve: the scheduler then sees this
         # worker free when it places each round's slices (rejoining between rounds made it
         # place them all on the other worker, one after the other)
@@ -343,7 +345,10 @@ class _DaskSlices:
         self.seceded = True
 
     def slice(self, sigma: float, size: int, slot: int):
-        return self.client.submit(_slice_task, self.a, sigma, size, priority=self.PRIORITY, pure=False)
+        # the slices of a round on different workers where they can (any worker if one is gone)
+        where = [self.addresses[slot % len(self.addresses)]] if self.addresses else None
+        return self.client.submit(_slice_task, self.a, sigma, size, priority=self.PRIORITY, pure=False,
+                                  workers=where, allow_other_workers=True)
 
     def count(self, cut: float):
         return self.client.submit(_count_task, self.a, cut, priority=self.PRIORITY, pure=False)

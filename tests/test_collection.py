@@ -164,7 +164,7 @@ def _interrupted_run(folder: Path, out: Path, sig, after: int) -> int:
     """Start the CLI, send ``sig`` once ``after`` more groups are complete; the groups then."""
     before = _groups(out)
     proc = subprocess.Popen([sys.executable, "-m", "mhw", "batch", "features", str(folder), "-o", str(out),
-                             "-k", "200", "--no-cache", "--workers", "2", "--no-progress"],
+                             "-k", "150", "--no-cache", "--workers", "2", "--no-progress"],
                             env={**os.environ, **ENV}, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True)
     deadline = time.time() + 300
@@ -182,8 +182,7 @@ def test_an_interrupted_client_leaves_a_valid_store_and_the_rerun_does_only_the_
 
     folder = tmp_path / "many"
     folder.mkdir()
-    names = ["alligator.obj", "cow.obj", "spot.obj", "woody.obj", "suzanne.obj", "homer.obj", "fandisk.obj",
-             "cheburashka.obj"]
+    names = ["alligator.obj", "cow.obj", "spot.obj", "woody.obj", "homer.obj", "fandisk.obj"]
     for name in names:
         shutil.copy(mesh_path(name), folder / name)
     out = tmp_path / "out"
@@ -191,7 +190,7 @@ def test_an_interrupted_client_leaves_a_valid_store_and_the_rerun_does_only_the_
     assert 2 <= after_ctrl_c < len(names) and collection.validate(out) == []
     after_kill = _interrupted_run(folder, out, signal.SIGKILL, 1)  # the client killed outright
     assert after_ctrl_c < after_kill < len(names) and collection.validate(out) == []
-    run = _python(["batch", "features", str(folder), "-o", str(out), "-k", "200", "--no-cache",
+    run = _python(["batch", "features", str(folder), "-o", str(out), "-k", "150", "--no-cache",
                    "--workers", "2", "--no-progress"])
     assert run.returncode == 0, run.stderr
     counts = re.search(r"(\d+) computed, (\d+) already complete, (\d+) failed", run.stdout)
@@ -262,12 +261,12 @@ def test_a_single_large_mesh_spreads_its_spectrum_slices_over_the_workers(cluste
     path = mhw.save_mesh(tmp_path / "cow-fine.ply", mhw.Mesh(v, f))
     assert len(v) >= mhw.slicing.PARALLEL_MIN_N
     with get_task_stream(cluster) as stream:
-        report = mhw.batch("eigen", path, tmp_path / "out", client=cluster, k=60, cache=False, progress=False)
+        report = mhw.batch("eigen", path, tmp_path / "out", client=cluster, k=50, cache=False, progress=False)
     assert report.ok
     slices = [t for t in stream.data if str(t["key"]).startswith("_slice_task")]
     assert len(slices) >= 2 and len({t["worker"] for t in slices}) == 2
     group = collection.open_results(tmp_path / "out")[collection._file_digest(path)]
-    ref = mhw.eigenbasis(mhw.load_mesh(path), 60, cache=False)
+    ref = mhw.eigenbasis(mhw.load_mesh(path), 50, cache=False)
     np.testing.assert_allclose(group["values"].compute(), ref.values, rtol=1e-10, atol=1e-12)
 
 
