@@ -713,7 +713,10 @@ def batch(task: str, inputs, out: str | os.PathLike, *, client=None, scheduler: 
     _need_dask()
     spec = BatchParams(task=task, **_normalized(params))
     out = Path(out).expanduser()
-    paths = collect_inputs(inputs)
+    # never the batch's own outputs (filtered meshes) as inputs, when OUT lies below an input folder
+    paths = [p for p in collect_inputs(inputs) if not p.resolve().is_relative_to(out.resolve())]
+    if not paths:
+        raise InputError(f"every input lies inside the output folder {out}; choose another output folder")
     start = time.perf_counter()
     with _locked(out):
         _open_store(out, spec)

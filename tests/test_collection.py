@@ -299,3 +299,14 @@ def test_workers_that_declare_memory_get_meshes_by_their_estimates(folder, tmp_p
         refused = mhw.batch("eigen", folder / "cow.obj", tmp_path / "b", client=client, k=10, cache=False,
                             progress=False)
         assert not refused.ok and "more than a worker's 0.3 GB" in refused.failed[0][1]
+
+
+def test_the_outputs_of_a_filter_batch_inside_its_input_folder_are_not_taken_as_inputs(cluster, folder, tmp_path):
+    meshes = tmp_path / "few"
+    meshes.mkdir()
+    shutil.copy(folder / "woody.obj", meshes / "woody.obj")
+    out = meshes / "out"
+    for _ in range(2):
+        report = mhw.batch("filter", meshes, out, client=cluster, smooth=1.0, k=40, cache=False, progress=False)
+        assert report.ok and report.total == 1
+    assert len(list((out / "filtered").iterdir())) == 1
