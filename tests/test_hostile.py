@@ -132,28 +132,39 @@ def test_valid_oddities_load_correctly(tmp_path):
         assert results[str(p)] == ["ok", nv, nf], p.name
 
 
-@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
-@given(data=st.binary(max_size=600), suffix=st.sampled_from([".obj", ".off", ".ply", ".stl"]))
-def test_readers_on_random_bytes(tmp_path_factory, data, suffix):
+# each example is a handful of files read in one child process (a child per file made these the
+# slowest tests of the suite): 8 × 5 random files, 6 × 5 random OBJ texts
+@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(files=st.lists(st.tuples(st.binary(max_size=600), st.sampled_from([".obj", ".off", ".ply", ".stl"])),
+                      min_size=5, max_size=5))
+def test_readers_on_random_bytes(tmp_path_factory, files):
     folder = tmp_path_factory.mktemp("fuzz")
-    p = folder / f"x{suffix}"
-    p.write_bytes(data)
-    kind = _load_in_child([p], timeout=60)[str(p)][0]
-    assert kind in ("ok", "mhw")
+    paths = []
+    for i, (data, suffix) in enumerate(files):
+        p = folder / f"x{i}{suffix}"
+        p.write_bytes(data)
+        paths.append(p)
+    results = _load_in_child(paths, timeout=60)
+    for p in paths:
+        assert results[str(p)][0] in ("ok", "mhw"), p.read_bytes()
 
 
-@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
-@given(lines=st.lists(st.one_of(
+@settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(texts=st.lists(st.lists(st.one_of(
     st.tuples(st.just("v"), st.floats(allow_nan=True, allow_infinity=True, width=32),
               st.floats(-10, 10), st.floats(-10, 10)),
     st.tuples(st.just("f"), st.integers(-6, 8), st.integers(-6, 8), st.integers(-6, 8))),
-    max_size=12))
-def test_readers_on_random_obj_text(tmp_path_factory, lines):
+    max_size=12), min_size=5, max_size=5))
+def test_readers_on_random_obj_text(tmp_path_factory, texts):
     folder = tmp_path_factory.mktemp("objfuzz")
-    p = folder / "x.obj"
-    p.write_text("".join(" ".join(str(x) for x in line) + "\n" for line in lines))
-    kind = _load_in_child([p], timeout=60)[str(p)][0]
-    assert kind in ("ok", "mhw")
+    paths = []
+    for i, lines in enumerate(texts):
+        p = folder / f"x{i}.obj"
+        p.write_text("".join(" ".join(str(x) for x in line) + "\n" for line in lines))
+        paths.append(p)
+    results = _load_in_child(paths, timeout=60)
+    for p in paths:
+        assert results[str(p)][0] in ("ok", "mhw"), p.read_text()
 
 
 # -- arrays that are meshes but hostile to the operator or the solver ------------------
