@@ -159,6 +159,10 @@ def filter_shape(mesh, scales=None, gains=None, *, smooth: float | None = None,
     presets = [p for p in (smooth, enhance, exaggerate) if p is not None]
     if len(presets) + (gains is not None) > 1:
         raise InputError("give either gains or one of smooth=, enhance=, exaggerate=")
+    if not presets and gains is None:
+        # nothing to filter with; in mhw 0.1 the second positional argument was the gains
+        raise InputError("give gains= or one of smooth=, enhance=, exaggerate= (the second positional "
+                         "argument of filter_shape is the scales; in 0.1 it was the gains)")
     j = ts.size
     if smooth is not None:
         gains = smooth_gains(j, smooth)

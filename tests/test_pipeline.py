@@ -35,6 +35,8 @@ def test_filter_presets_and_keypoints():
     assert np.allclose(same.vertices, mesh.vertices)
     with pytest.raises(ValueError):
         mhw.filter_shape(mesh, gains=[1, 1], smooth=1.0)
+    with pytest.raises(mhw.InputError, match="in 0.1 it was the gains"):  # the old order, not a no-op
+        mhw.filter_shape(mesh, [0.5, 1.0, 1.5, 2.0], k=200)
     found = mhw.keypoints(mhw.shapes.box(n=15), k=100)
     feats = found.features
     assert isinstance(feats, mhw.Features) and found.basis.k == 100

@@ -141,6 +141,8 @@ def test_truncation_bound_holds_against_a_complete_basis(full_small):
             bound = mhw.truncation_bound(part, kernel, f=f)
             assert actual <= bound * (1 + 1e-9) + 1e-14
     assert mhw.truncation_bound(basis, mhw.heat(1.0), f=f) == 0
+    with pytest.warns(DeprecationWarning, match="f=f"):  # the positional f of 0.1
+        assert mhw.truncation_bound(basis, mhw.heat(1.0), f) == 0
 
 
 def test_small_t_warns_and_required_k_meets_the_tolerance(cow):

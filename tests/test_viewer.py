@@ -244,3 +244,12 @@ def test_a_person_uses_the_viewer_and_a_figure_in_jupyterlab(request, tmp_path):
         finally:
             driver.save_screenshot(str(shots / "last.png"))
             driver.quit()
+
+
+def test_the_positional_basis_of_0_1_warns_and_is_used(viewer):
+    with pytest.warns(DeprecationWarning, match="basis=basis"):
+        old = Viewer(viewer.mesh, viewer.basis, off_screen=True, window_size=(200, 150))
+    try:
+        assert old.basis is viewer.basis
+    finally:
+        old.plotter.close()
