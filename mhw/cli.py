@@ -52,9 +52,8 @@ class _Input:
         """Per-vertex values (along ``axis``) on the file's vertices; NaN where --clean removed one."""
         if self.index_map is None:
             return np.asarray(values)
-        moved = np.moveaxis(np.asarray(values, dtype=np.float64), axis, 0)
-        back = mhw.to_input_vertices(moved, self.index_map, self.source.n_vertices)
-        return np.moveaxis(back, 0, axis)
+        return mhw.to_input_vertices(np.asarray(values, dtype=np.float64), self.index_map,
+                                     self.source.n_vertices, axis=axis)
 
 
 def _prepare(args) -> _Input:

@@ -255,8 +255,7 @@ def _on_input(values, index_map, n_input: int, axis: int = 0) -> np.ndarray:
 
     if index_map is None:
         return np.asarray(values)
-    moved = np.moveaxis(np.asarray(values, dtype=np.float64), axis, 0)
-    return np.moveaxis(to_input_vertices(moved, index_map, n_input), 0, axis)
+    return to_input_vertices(np.asarray(values, dtype=np.float64), index_map, n_input, axis=axis)
 
 
 def _compute(mesh, source, index_map, params: BatchParams) -> tuple[dict, dict]:
@@ -808,7 +807,8 @@ def _run(client, out: Path, todo: list, spec: BatchParams, errors: dict, progres
     from tqdm import tqdm
 
     workers = max(1, _n_workers(client))
-    todo = [item for item in todo if _fits(client, out, item, spec, errors)]
+    limit = _worker_memory(client)
+    todo = [item for item in todo if _fits(limit, out, item, spec, errors)]
     by_memory = _memory_resources(client)
     futures: dict = {}
     for path, digest, n in todo:
@@ -853,10 +853,9 @@ def _spreads(n: int, spec: BatchParams, workers: int) -> bool:
     return workers > 1 and n >= PARALLEL_MIN_N and (spec.k or DEFAULT_K) >= SLICES_MIN_K
 
 
-def _fits(client, out: Path, item, spec: BatchParams, errors: dict) -> bool:
-    """False (and a failed row with the estimate) when the mesh would not fit in a worker's memory."""
+def _fits(limit: float | None, out: Path, item, spec: BatchParams, errors: dict) -> bool:
+    """False (and a failed row with the estimate) when the mesh would not fit in ``limit`` bytes."""
     path, digest, n = item
-    limit = _worker_memory(client)
     need = estimate_memory(n, spec.k, len(spec.scales or ()) or 5)
     if limit is None or need <= limit:
         return True

@@ -58,13 +58,12 @@ class PipelineResult:
     basis: Eigenbasis
     mesh: Mesh
 
-    def _legacy(self):
-        raise NotImplementedError
+    _legacy_name = ""  # the field that was first in the tuple of 0.1
 
     def __iter__(self):
         warn(f"{type(self).__name__} is one object now: use .{self._legacy_name} and .basis instead of "
              "unpacking it (the tuple goes in the next release)", DeprecationWarning)
-        return iter((self._legacy(), self.basis))
+        return iter((getattr(self, self._legacy_name), self.basis))
 
 
 @dataclass(frozen=True, eq=False)
@@ -74,9 +73,6 @@ class Decomposition(PipelineResult):
     dwt: DWTResult
     _legacy_name = "dwt"
 
-    def _legacy(self):
-        return self.dwt
-
 
 @dataclass(frozen=True, eq=False)
 class Keypoints(PipelineResult):
@@ -84,9 +80,6 @@ class Keypoints(PipelineResult):
 
     features: Features
     _legacy_name = "features"
-
-    def _legacy(self):
-        return self.features
 
 
 @dataclass(frozen=True, eq=False)
@@ -97,9 +90,6 @@ class FilteredShape(PipelineResult):
     scales: np.ndarray
     gains: np.ndarray
     _legacy_name = "filtered"
-
-    def _legacy(self):
-        return self.filtered
 
 
 def basis_for(mesh: Mesh, *, t_min: float | None = None, k: int | None = None,

@@ -310,13 +310,14 @@ def clean_mesh(mesh: Mesh, *, split_nonmanifold: bool = False) -> tuple[Mesh, np
     return Mesh(v, f), origin[np.asarray(kept, dtype=np.int64)]
 
 
-def to_input_vertices(values, index_map: np.ndarray, n_input: int, fill=np.nan) -> np.ndarray:
+def to_input_vertices(values, index_map: np.ndarray, n_input: int, fill=np.nan, *, axis: int = 0) -> np.ndarray:
     """Carry per-vertex ``values`` of a cleaned mesh back to the input's vertices.
 
-    ``values`` has shape (n_clean, ...) ; the result has shape (n_input, ...),
-    with ``fill`` at input vertices that the clean mesh dropped.
+    ``values`` has the clean mesh's n_clean vertices along ``axis`` (e.g. (n_clean, ...),
+    or (T, n_clean, c) with ``axis=1``); the result has n_input there, with ``fill`` at
+    input vertices that the clean mesh dropped.
     """
-    values = np.asarray(values)
+    values = np.moveaxis(np.asarray(values), axis, 0)
     out = np.full((n_input,) + values.shape[1:], fill, dtype=np.result_type(values, fill))
     out[index_map] = values
-    return out
+    return np.moveaxis(out, 0, axis)
