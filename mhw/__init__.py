@@ -9,11 +9,11 @@ from __future__ import annotations
 
 import logging
 
-from mhw import chebyshev, collection, data, pipeline, plot, shapes, viewer
+from mhw import budget, chebyshev, collection, data, pipeline, plot, shapes, viewer
 from mhw.apply import KernelResult, apply_kernel
 from mhw.cache import SpectralCache, default_cache_dir
 from mhw.collection import batch
-from mhw.curvature import mean_curvature, vertex_normals
+from mhw.curvature import curvature_of, mean_curvature, vertex_normals
 from mhw.eigen import Eigenbasis, eigenbasis, eigenvalue_count, solve_eigenproblem
 from mhw.errors import (
     CacheError,
@@ -29,10 +29,11 @@ from mhw.errors import (
     OutputExistsError,
     SolverError,
 )
-from mhw.features import Features, detect_features, repeatability
+from mhw.features import Features, detect_features, features_of, repeatability
 from mhw.io import load_mesh, save_mesh
 from mhw.kernels import (
     Kernel,
+    stack,
     biharmonic,
     dwt_band,
     heat,
@@ -42,7 +43,7 @@ from mhw.kernels import (
 )
 from mhw.mesh import Mesh, from_pyvista, to_pyvista
 from mhw.operator import LaplaceBeltrami, laplace_beltrami
-from mhw.pipeline import decompose, filter, filter_shape, keypoints
+from mhw.pipeline import Analysis, analyze, decompose, filter, filter_shape, keypoints
 from mhw.processing import (
     band_magnitudes,
     eigenfunction_ramp,
@@ -62,6 +63,7 @@ from mhw.transforms import (
     cwt,
     cwt_scales,
     dwt,
+    dwt_of,
     geometric_scales,
     icwt,
     icwt_error,
@@ -82,6 +84,13 @@ logging.getLogger("mhw").addHandler(logging.NullHandler())
 __all__ = [
     "batch",
     "collection",
+    "budget",
+    "Analysis",
+    "analyze",
+    "stack",
+    "features_of",
+    "curvature_of",
+    "dwt_of",
     "KernelResult",
     "apply_kernel",
     "Features",

@@ -399,17 +399,97 @@ def _resolve(basis, kernel, method: str, accuracy: float):
 def _eigen_free(op, a, lam_max, kernel, fc, fc_norm, peak, accuracy):
     """p(L) f_c for every scale, eigen-free: ``(values (T, n[, c]), bound, degrees)``.
 
-    Aimed first at ``accuracy`` of ‖f_c‖ (the size the result can have), then, where
-    the bound misses ``accuracy`` of the result's own size, once more at that size.
+    One three-term recurrence T_k(Â) y, y = M^{1/2} f_c, serves all scales: each scale
+    adds c_k T_k y to its own sum (its truncated Chebyshev series, :func:`chebyshev_series`)
+    and leaves the recurrence once its bound is below half ``accuracy`` of its result's
+    size, measured on the sum itself as it grows (:func:`_series_bound`). So a scale costs
+    the degree its own accuracy needs, and the sequence of sparse products is shared.
     """
     n_scales = peak.size
-    out, bnd, degs = _chebyshev(op, a, lam_max, kernel, fc, 0.0, fc_norm, peak, accuracy)
-    size = mass_norm_t(op.mass, out).reshape(n_scales, -1).min(axis=1)
-    short = bnd.reshape(n_scales, -1).max(axis=1) > accuracy * size
-    if short.any():
-        out, bnd, degs = _chebyshev(op, a, lam_max, kernel, fc, 0.0, fc_norm, peak, accuracy,
-                                    target=0.5 * accuracy * np.maximum(size, 1e-300))
-    return out, bnd, degs
+    scales = kernel.scales if kernel.scales is not None else [None] * n_scales
+    series = [chebyshev_series(lambda lam, i=i: np.atleast_2d(kernel(np.atleast_1d(lam)))[i], lam_max,
+                               natural_degree(scales[i], lam_max)) for i in range(n_scales)]
+    sq = np.sqrt(op.mass) if fc.ndim == 1 else np.sqrt(op.mass)[:, None]
+    y = np.ascontiguousarray(fc * sq)
+    out = np.empty((n_scales,) + fc.shape)
+    for i, (c, _) in enumerate(series):
+        np.multiply(y, c[0], out=out[i])
+    degrees = np.zeros(n_scales, dtype=int)
+    bound = np.zeros((n_scales,) + np.shape(fc_norm))
+    active = list(range(n_scales))
+    s = 2.0 / lam_max
+    t_prev, t_cur, k = None, y, 0
+    while active:
+        nxt = a @ t_cur  # T_{k+1} = 2 (s A − I) T_k − T_{k−1}, in place on the product
+        if k == 0:
+            nxt *= s
+            nxt -= t_cur
+        else:
+            nxt *= 2.0 * s
+            nxt -= 2.0 * t_cur
+            nxt -= t_prev
+        t_prev, t_cur = t_cur, nxt
+        k += 1
+        for i in list(active):
+            c, tails = series[i]
+            if k < c.size:
+                _axpy(c[k], t_cur, out[i])
+            if k % CHECK_EVERY and k < c.size - 1:
+                continue
+            b = _series_bound(c, tails, k, fc_norm)
+            size = np.sqrt(np.sum(out[i] * out[i], axis=0))  # ‖p(L) f_c‖_M = ‖p(Â) y‖₂
+            if np.all(b <= 0.5 * accuracy * np.maximum(size - b, 0.0)) or k >= c.size - 1 or \
+                    np.all(tails[k] <= 4 * k * EPS * np.abs(c).sum()):  # nothing left to gain
+                bound[i], degrees[i] = b, k
+                active.remove(i)
+    out /= sq[None]
+    return out, bound, degrees
+
+
+def _axpy(alpha: float, x: np.ndarray, y: np.ndarray) -> None:
+    """y += alpha·x in place, without a temporary (BLAS daxpy on the flat arrays)."""
+    from scipy.linalg.blas import daxpy
+
+    daxpy(x.reshape(-1), y.reshape(-1), a=alpha)
+
+
+#: How often (in degrees) the eigen-free recurrence measures each scale's result and bound.
+CHECK_EVERY = 8
+#: The largest degree of one eigen-free series (2¹⁴ + 1 Chebyshev points fit it).
+MAX_SERIES_DEGREE = 12288
+
+
+def chebyshev_series(g, lam_max: float, natural: int = 64) -> tuple[np.ndarray, np.ndarray]:
+    """The Chebyshev series of g on [0, λ_max], and the bound of its truncation at every degree.
+
+    Returns ``(c, tails)``: ``c[k]`` the coefficients (from g at N Chebyshev points by one
+    DCT, N doubling until the top quarter of the coefficients is at round-off), and
+    ``tails[d]`` ≥ sup |g − Σ_{k≤d} c_k T_k| on [0, λ_max]: the coefficients above d plus
+    twice those of the top quarter (what aliasing can have moved into the others). Unlike an
+    interpolant of degree d, the truncations of one series are nested, so one recurrence can
+    stop at any degree (the heat kernel's series decays fast: a smooth function's does).
+    """
+    from scipy.fft import dct
+
+    m = 1 << max(6, int(math.ceil(math.log2(max(4 * natural, 64)))))
+    while True:
+        x = np.cos(np.pi * (np.arange(m) + 0.5) / m)
+        c = dct(np.asarray(g(lam_max * (x + 1) / 2), dtype=np.float64), type=2) / m
+        c[0] *= 0.5
+        size = np.abs(c).sum()
+        top = np.abs(c[3 * m // 4:]).sum()
+        if top <= 1e3 * EPS * max(size, 1e-300) or m >= 4 * MAX_SERIES_DEGREE // 3:
+            break
+        m *= 2
+    keep = c[: 3 * m // 4]
+    tails = np.concatenate([np.cumsum(np.abs(keep[::-1]))[::-1][1:], [0.0]]) + 2 * top
+    return keep, tails
+
+
+def _series_bound(c: np.ndarray, tails: np.ndarray, d: int, fc_norm) -> np.ndarray:
+    """‖g(L) f_c − S_d(L) f_c‖_M ≤ (sup|g − S_d| + rounding) · ‖f_c‖_M, per channel."""
+    rounding = 4 * d * EPS * float(np.abs(c).sum())
+    return (float(tails[min(d, tails.size - 1)]) + rounding) * np.asarray(fc_norm)
 
 
 def _solver_floor_per_scale(basis, kernel, gk, lam_max, fc_norm) -> np.ndarray:

@@ -122,7 +122,8 @@ class SpectralCache:
                 missing = [f for f in _FIELDS if f not in z.files]
                 if missing:
                     raise ValueError(f"fields missing: {', '.join(missing)}")
-                data = {f: z[f] for f in _FIELDS}
+                data = {f: z[f] for f in _FIELDS if f != "vectors"}
+                data["vectors"] = _mapped_member(path, z, "vectors")
         except FileNotFoundError:
             return None
         except Exception as exc:  # truncated zip, bad header, flipped bits, ...
@@ -142,6 +143,15 @@ class SpectralCache:
             f"spectral cache file {path} is unusable: {why}; recomputing the eigenbasis",
             CacheWarning,
         )
+
+    def has(self, operator_key: str, k: int, dtype=np.float64) -> bool:
+        """Whether a file with at least ``k`` pairs of this operator is cached (from its header only)."""
+        path = self.directory / f"{self.key_for(operator_key, dtype)}.npz"
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                return _npz_member_header(z, "vectors")[0][1] >= k
+        except Exception:  # missing or unreadable: not usable as it is
+            return False
 
     def load(self, operator_key: str, mass: np.ndarray, k: int, dtype=np.float64) -> StoredBasis | None:
         """The first ``k`` cached pairs of the operator ``operator_key`` (mass ``mass``), or None.
@@ -164,7 +174,10 @@ class SpectralCache:
         log.info("spectral cache hit: %s (k=%d of %d)", path.name, k, cached_k)
         meta = json.loads(str(data["meta"]))
         meta["cache"] = str(path)
-        return StoredBasis(key, data["values"][:k].copy(), np.asfortranarray(data["vectors"][:, :k]), meta)
+        vectors = data["vectors"][:, :k]  # a view of the memory map: the basis is not read in twice
+        if not vectors.flags.f_contiguous:
+            vectors = np.asfortranarray(vectors)
+        return StoredBasis(key, data["values"][:k].copy(), vectors, meta)
 
     # -- writing ---------------------------------------------------------------
     def save(self, operator_key: str, values: np.ndarray, vectors: np.ndarray, mass: np.ndarray,
@@ -270,6 +283,34 @@ def _check_arrays(data: dict, key: str, mass: np.ndarray, dtype) -> None:
         raise ValueError("checksum mismatch (the file is damaged)")
     if not np.array_equal(stored_mass, mass):
         raise ValueError("its mass does not match the operator")
+
+
+def _mapped_member(path: Path, z, name: str) -> np.ndarray:
+    """One member of an uncompressed npz as a read-only memory map (not read into memory).
+
+    ``np.savez`` stores its members uncompressed, so a member's array is a contiguous run of
+    the file after its zip and .npy headers; a compressed member is read the usual way.
+    """
+    import zipfile
+
+    from numpy.lib import format as npformat
+
+    info = z.zip.getinfo(f"{name}.npy")
+    if info.compress_type != zipfile.ZIP_STORED:
+        return z[name]
+    with open(path, "rb") as fh:
+        fh.seek(info.header_offset)
+        local = fh.read(30)  # the local file header: its name and extra field lengths at 26 and 28
+        start = info.header_offset + 30 + int.from_bytes(local[26:28], "little") + \
+            int.from_bytes(local[28:30], "little")
+        fh.seek(start)
+        major, _ = npformat.read_magic(fh)
+        reader = npformat.read_array_header_1_0 if major == 1 else npformat.read_array_header_2_0
+        shape, fortran, dtype = reader(fh)
+        offset = fh.tell()
+    if dtype.hasobject:
+        raise ValueError(f"{name} holds Python objects")
+    return np.memmap(path, dtype=dtype, mode="r", offset=offset, shape=shape, order="F" if fortran else "C")
 
 
 def _npz_member_header(z, name: str) -> tuple[tuple[int, ...], str]:

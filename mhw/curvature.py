@@ -13,7 +13,8 @@ from mhw.apply import ACCURACY
 from mhw.eigen import Eigenbasis
 from mhw.errors import MeshError
 from mhw.mesh import Mesh
-from mhw.transforms import _UNSET, check_mesh, cwt
+from mhw.operator import LaplaceBeltrami
+from mhw.transforms import _UNSET, CWTResult, check_mesh, cwt
 
 __all__ = ["mean_curvature", "vertex_normals"]
 
@@ -32,7 +33,7 @@ def vertex_normals(mesh: Mesh) -> np.ndarray:
     return n
 
 
-def mean_curvature(basis: Eigenbasis, mesh: Mesh, t, *, signed: bool = True, method: str = "auto",
+def mean_curvature(basis: Eigenbasis | LaplaceBeltrami, mesh: Mesh, t, *, signed: bool = True, method: str = "auto",
                    accuracy: float = ACCURACY, return_bound: bool = False, warn_tol=_UNSET):
     """Mean curvature H from the MHW transform of the coordinates at scale(s) ``t``.
 
@@ -42,7 +43,8 @@ def mean_curvature(basis: Eigenbasis, mesh: Mesh, t, *, signed: bool = True, met
     with outward normals). As t → 0⁺ this tends to H; at small t what the basis
     leaves out is added eigen-free (``method="auto"``, see :func:`mhw.apply_kernel`),
     so a K = 300 basis gives the curvature of the complete basis, not a smoothed one.
-    For a polyline the result is the unsigned curvature κ = ‖W_v‖.
+    For a polyline the result is the unsigned curvature κ = ‖W_v‖. An operator
+    (:func:`mhw.laplace_beltrami`) in place of the basis makes it eigen-free.
 
     ``t`` (normalized units when the basis is normalized) is a number — result
     (n,) — or a sequence of T scales — result (T, n). With ``return_bound=True``
@@ -53,8 +55,24 @@ def mean_curvature(basis: Eigenbasis, mesh: Mesh, t, *, signed: bool = True, met
     check_mesh(basis, mesh)
     ts = np.atleast_1d(np.asarray(t, dtype=np.float64))
     res = cwt(basis, mesh.vertices, ts, method=method, accuracy=accuracy, warn_tol=warn_tol)
-    w = res.coefficients  # (T, n, 3)
-    unit2 = basis.length_unit**2  # normalized λ = λ_phys · L²
+    h, bound = curvature_of(res, mesh, basis.length_unit, signed=signed)
+    if np.ndim(t) == 0:
+        h, bound = h[0], bound[0]
+    return (h, bound) if return_bound else h
+
+
+def curvature_of(transform: CWTResult, mesh: Mesh, length_unit: float = 1.0, *,
+                 signed: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """H(x, t) and its bound from a CWT of the coordinates already computed: ((T, n), (T,)).
+
+    ``length_unit`` is the operator's (``basis.length_unit``), so that H is in the
+    units of the coordinates; see :func:`mean_curvature`.
+    """
+    w = transform.coefficients  # (T, n, 3)
+    if w.ndim != 3 or w.shape[1] != mesh.n_vertices or w.shape[2] != mesh.vertices.shape[1]:
+        raise MeshError(f"expected the CWT of this mesh's coordinates, shape (T, {mesh.n_vertices}, "
+                        f"{mesh.vertices.shape[1]}), got {w.shape}")
+    unit2 = length_unit**2  # normalized λ = λ_phys · L²
     norm = np.linalg.norm(w, axis=2) / unit2
     if mesh.dim == 2:
         h = norm / 2.0
@@ -64,9 +82,7 @@ def mean_curvature(basis: Eigenbasis, mesh: Mesh, t, *, signed: bool = True, met
             h = h * sign
     else:
         h = norm
-    bound = np.sqrt(np.sum(np.asarray(res.bound) ** 2, axis=-1)) / unit2  # the 3 channels together
+    bound = np.sqrt(np.sum(np.asarray(transform.bound) ** 2, axis=-1)) / unit2  # the 3 channels together
     if mesh.dim == 2:
         bound = bound / 2.0
-    if np.ndim(t) == 0:
-        h, bound = h[0], bound[0]
-    return (h, bound) if return_bound else h
+    return h, bound

@@ -22,6 +22,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
+from mhw.budget import SOLVES_PER_PAIR, check_fits, estimate_eigenbasis
 from mhw.cache import resolve_cache
 from mhw.errors import InputError, InputTypeError, MhwWarning, SolverError, warn
 from mhw.mesh import Mesh
@@ -186,10 +187,16 @@ def _progress_enabled() -> bool:
     return bool(getattr(sys.stderr, "isatty", lambda: False)())
 
 
-def _progress(desc: str):
+def _progress(desc: str, estimate=None):
+    """A tqdm bar of solves; with an estimate, its total is the solves expected and its
+    description the predicted memory and time."""
     from tqdm import tqdm  # the text bar: works in terminals and notebooks without ipywidgets
 
-    return tqdm(desc=desc, unit=" solves", delay=2.0, mininterval=0.5,
+    total = None
+    if estimate is not None:
+        total = int(SOLVES_PER_PAIR * estimate.k * 1.12)
+        desc = f"{desc} (estimate: {estimate.peak_bytes / 1e9:.1f} GB, {estimate.seconds:.0f} s)"
+    return tqdm(desc=desc, total=total, unit=" solves", delay=2.0, mininterval=0.5,
                 disable=not _progress_enabled(), leave=False)
 
 
@@ -215,7 +222,7 @@ def choose_solver(n: int, k: int) -> str:
 
 
 def _connected_pairs(a: sp.csc_matrix, k: int, solver: str, *, area: float, null: np.ndarray,
-                     **options) -> tuple[np.ndarray, np.ndarray, dict]:
+                     estimate=None, **options) -> tuple[np.ndarray, np.ndarray, dict]:
     """The k smallest pairs of one connected component's symmetric form ``a``.
 
     Runs the chosen solver (slicing that cannot prove its result falls back to
@@ -226,7 +233,7 @@ def _connected_pairs(a: sp.csc_matrix, k: int, solver: str, *, area: float, null
         solver = choose_solver(a.shape[0], k)
     if solver not in ("dense", "arpack", "slices"):
         raise InputError(f"unknown solver {solver!r}; use 'auto', 'dense', 'slices' or 'arpack'")
-    with _progress("eigenbasis") as bar:
+    with _progress("eigenbasis", estimate) as bar:
         if solver == "slices":
             try:
                 w, y, report = sliced_pairs(a, k, area=area, progress=bar)
@@ -278,6 +285,7 @@ def _components_pairs(a: sp.csc_matrix, mass: np.ndarray, k: int, labels: np.nda
     order = np.argsort(labels, kind="stable")
     bounds = np.searchsorted(labels[order], np.arange(n_comp + 1))
     values, columns, rows, solvers = [], [], [], set()
+    options.pop("estimate", None)
     with _progress("eigenbasis (components)") as bar:
         for c in range(n_comp):
             idx = order[bounds[c]: bounds[c + 1]]
@@ -310,6 +318,7 @@ def solve_eigenproblem(
     solver: str = "auto",
     tol: float = 0.0,
     maxiter: int | None = None,
+    estimate=None,
 ) -> tuple[np.ndarray, np.ndarray, dict]:
     """The ``k`` smallest pairs of ``S φ = λ diag(mass) φ``.
 
@@ -318,14 +327,15 @@ def solve_eigenproblem(
     "dense" (:func:`mhw.solvers.dense_pairs`), "slices"
     (:func:`mhw.slicing.sliced_pairs`) or "arpack"
     (:func:`mhw.solvers.arpack_pairs`); ``tol`` and ``maxiter`` go to ARPACK.
-    Several connected components are solved one by one.
+    Several connected components are solved one by one. ``estimate`` (a
+    :class:`mhw.budget.SolveEstimate`) is shown on the progress bar.
     """
     n = mass.shape[0]
     if not 1 <= k <= n:
         raise InputError(f"k must be in 1..{n}, got {k}")
     a = symmetric_form(stiffness, mass)
     n_comp, labels = connected_components(a, directed=False)
-    options = {"tol": tol, "maxiter": maxiter}
+    options = {"tol": tol, "maxiter": maxiter, "estimate": estimate}
     if n_comp == 1:
         w, y, report = _connected_pairs(a, k, solver, area=float(mass.sum()), null=np.sqrt(mass),
                                         **options)
@@ -440,17 +450,24 @@ def eigenbasis(
         warn("eigenbasis(mass=...) is renamed mass_type=...; the old name goes in the next release",
              DeprecationWarning)
         mass_type = mass
-    op = _as_operator(mesh_or_operator, method, mass_type, normalize)
-    k = _pair_count(k, op.n)
     dtype = np.dtype(dtype)
     if dtype not in (np.dtype(np.float64), np.dtype(np.float32)):
         raise InputError(f"dtype must be float64 or float32, got {dtype}")
+    if isinstance(mesh_or_operator, Mesh) and isinstance(k, (int, np.integer)) and k >= 1:
+        # refused from n alone, in well under a second, before even the operator is built
+        check_fits(estimate_eigenbasis(mesh_or_operator.n_vertices, k, dtype=dtype))
+    op = _as_operator(mesh_or_operator, method, mass_type, normalize)
+    k = _pair_count(k, op.n)
     store = resolve_cache(cache)
     stored = store.load(op.key, op.mass, k, dtype) if store is not None else None
     if stored is not None:
         values, vectors, meta = stored.values, stored.vectors, stored.meta
     else:
-        values, vectors, report = solve_eigenproblem(op.stiffness, op.mass, k, solver=solver)
+        estimate = estimate_eigenbasis(op.n, k, dtype=dtype, nnz=op.stiffness.nnz)
+        check_fits(estimate)  # before any large allocation: the MemoryBudgetError has the ways out
+        log.info("eigenbasis: %s", estimate)
+        values, vectors, report = solve_eigenproblem(op.stiffness, op.mass, k, solver=solver,
+                                                     estimate=estimate)
         meta = {"method": op.method, "mass": op.mass_type, "normalize": op.normalize, **report}
         vectors = np.asfortranarray(vectors.astype(dtype, copy=False))
         if store is not None:

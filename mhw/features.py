@@ -17,11 +17,12 @@ import scipy.sparse as sp
 from mhw._files import atomic_write_text
 from mhw.apply import ACCURACY
 from mhw.eigen import Eigenbasis
-from mhw.errors import InputError, warn
+from mhw.errors import InputError, InputTypeError, warn
 from mhw.kernels import as_scales
 from mhw.mesh import Mesh
+from mhw.operator import LaplaceBeltrami
 from mhw.repair import vertex_adjacency
-from mhw.transforms import _UNSET, check_mesh, cwt
+from mhw.transforms import _UNSET, CWTResult, check_mesh, cwt
 
 __all__ = ["Features", "detect_features", "default_feature_scales", "repeatability"]
 
@@ -92,14 +93,24 @@ class Features:
         return f"Features({len(self)} features over {self.scales.size} scales)"
 
 
-def default_feature_scales(basis: Eigenbasis, levels: int = 5, ratio: float = 2.0,
+#: The basis whose smallest resolved scale the eigen-free route's default scales copy.
+WEYL_K = 300
+
+
+def default_feature_scales(basis: Eigenbasis | LaplaceBeltrami, levels: int = 5, ratio: float = 2.0,
                            tol: float = ACCURACY) -> np.ndarray:
     """Geometric scales starting at the smallest t the basis resolves to ``tol``.
 
     t_min = ln(1/tol) / λ_K, so that e^{−λ_K t_min} = tol, then ``levels`` scales
-    with the given ``ratio``.
+    with the given ``ratio``. For an operator (the eigen-free route) λ_K is Weyl's
+    estimate 4πK / area of a K = :data:`WEYL_K` basis, so that both routes look at
+    about the same scales by default.
     """
-    t_min = math.log(1.0 / tol) / float(basis.values[-1]) if basis.k < basis.n else 1.0
+    if isinstance(basis, LaplaceBeltrami):
+        lam_k = 4 * math.pi * WEYL_K / float(basis.mass.sum())
+        t_min = math.log(1.0 / tol) / lam_k if WEYL_K < basis.n else 1.0
+    else:
+        t_min = math.log(1.0 / tol) / float(basis.values[-1]) if basis.k < basis.n else 1.0
     return t_min * ratio ** np.arange(levels, dtype=np.float64)
 
 
@@ -125,7 +136,7 @@ def _maxima(r: np.ndarray, adj: sp.csr_matrix) -> np.ndarray:
     return is_max & (r > lower) & (r > upper)
 
 
-def detect_features(basis: Eigenbasis, mesh: Mesh, scales=None, *, signal=None,
+def detect_features(basis: Eigenbasis | LaplaceBeltrami, mesh: Mesh, scales=None, *, signal=None,
                     threshold="mean", top: int | None = None, normalize: str | None = "mean",
                     method: str = "auto", accuracy: float = ACCURACY, warn_tol=_UNSET) -> Features:
     """Local extrema of the MHW transform over space and scale (Section 6.2).
@@ -133,7 +144,8 @@ def detect_features(basis: Eigenbasis, mesh: Mesh, scales=None, *, signal=None,
     Parameters
     ----------
     basis, mesh
-        The eigenbasis and the mesh it belongs to.
+        The eigenbasis and the mesh it belongs to; an operator
+        (:func:`mhw.laplace_beltrami`) in place of the basis makes the CWT eigen-free.
     scales : sequence of T floats, optional
         Default :func:`default_feature_scales` (five octaves from the smallest
         scale the basis resolves).
@@ -166,6 +178,24 @@ def detect_features(basis: Eigenbasis, mesh: Mesh, scales=None, *, signal=None,
     ts = as_scales(scales, lambda: default_feature_scales(basis), increasing=True)
     f = mesh.vertices if signal is None else np.asarray(signal, dtype=np.float64)
     res = cwt(basis, f, ts, method=method, accuracy=accuracy, warn_tol=warn_tol)
+    return features_of(res, mesh, threshold=threshold, top=top, normalize=normalize)
+
+
+def features_of(transform: CWTResult, mesh: Mesh, *, threshold="mean", top: int | None = None,
+                normalize: str | None = "mean") -> Features:
+    """The space–scale extrema of a CWT already computed (:func:`detect_features` without its CWT).
+
+    ``transform`` is a :class:`mhw.CWTResult` of ``mesh`` at increasing scales;
+    ``threshold``, ``top`` and ``normalize`` are those of :func:`detect_features`.
+    """
+    if not isinstance(transform, CWTResult):
+        raise InputTypeError(f"expected an mhw.CWTResult, got {type(transform).__name__}")
+    res, ts = transform, transform.scales
+    if res.coefficients.shape[1] != mesh.n_vertices:
+        raise InputError(f"the transform has {res.coefficients.shape[1]} vertices, the mesh "
+                         f"{mesh.n_vertices}")
+    if ts.size > 1 and np.any(np.diff(ts) <= 0):
+        raise InputError("the transform's scales must increase (the extrema compare adjacent scales)")
     w = res.coefficients  # (T, n[, c])
     vector = w.ndim == 3
     raw = np.linalg.norm(w, axis=2) if vector else w

@@ -29,6 +29,7 @@ import numpy as np
 from mhw.errors import InputError
 
 __all__ = [
+    "stack",
     "as_scales",
     "Kernel",
     "heat",
@@ -270,6 +271,35 @@ def dwt_band(t_prev, t) -> Kernel:
 
     return Kernel(lambda lam: np.exp(-lam * ca) - np.exp(-lam * cb), b, "dwt_band(t0, t)",
                   single_a and single_b, peaks=peaks)
+
+
+def stack(*kernels: Kernel) -> Kernel:
+    """The scales of several kernels as one kernel (scales concatenated, in order).
+
+    Applied by :func:`mhw.apply_kernel`, the eigen-free route then serves all of them
+    with one Chebyshev recurrence (a CWT and a DWT of the same signal, say).
+    """
+    if not kernels or not all(isinstance(k, Kernel) and k.scales is not None for k in kernels):
+        raise InputError("stack takes one or more kernels with scales (mhw.heat(ts), mhw.mexican_hat(ts))")
+    sizes = [k.n_scales for k in kernels]
+    fns = [k._function for k in kernels]
+
+    def function(lam):
+        return np.concatenate([np.broadcast_to(f(lam), (m, np.shape(lam)[-1])) for f, m in zip(fns, sizes,
+                                                                                             strict=True)])
+
+    peaks = None
+    if all(k._peaks is not None for k in kernels):
+        def peaks(scales):  # the scales come back in the stacked order
+            out, start = [], 0
+            for k, m in zip(kernels, sizes, strict=True):
+                p = np.atleast_2d(k._peaks(scales[start:start + m]))
+                out.append(np.broadcast_to(p, (m, p.shape[-1])))
+                start += m
+            width = max(o.shape[1] for o in out)
+            return np.concatenate([np.pad(o, ((0, 0), (0, width - o.shape[1])), mode="edge") for o in out])
+    return Kernel(function, np.concatenate([k.scales for k in kernels]),
+                  " + ".join(k.name for k in kernels), single=False, peaks=peaks)
 
 
 def spectral_kernel(function: Callable, scales=None, name: str | None = None) -> Kernel:

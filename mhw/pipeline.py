@@ -15,18 +15,22 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mhw.apply import ACCURACY, apply_kernel
+from mhw.budget import estimate_eigenbasis
+from mhw.cache import resolve_cache
+from mhw.curvature import curvature_of
 from mhw.eigen import Eigenbasis, eigenbasis
 from mhw.errors import InputError, InputTypeError, MhwWarning, warn
-from mhw.features import Features, default_feature_scales, detect_features
+from mhw.features import Features, default_feature_scales, detect_features, features_of
 from mhw.io import load_mesh
-from mhw.kernels import as_scales
+from mhw.kernels import as_scales, heat, mexican_hat, stack
 from mhw.mesh import Mesh
-from mhw.operator import laplace_beltrami
+from mhw.operator import LaplaceBeltrami, laplace_beltrami
 from mhw.processing import enhance_gains, exaggerate_gains, filter_scales, smooth_gains
-from mhw.transforms import DWTResult, dwt, geometric_scales, idwt, required_k
+from mhw.transforms import CWTResult, DWTResult, constant_part, dwt, dwt_of, geometric_scales, idwt, required_k
 
 __all__ = ["basis_for", "decompose", "filter_shape", "filter", "keypoints", "PipelineResult", "Decomposition",
-           "Keypoints", "FilteredShape", "DEFAULT_K", "MAX_K"]
+           "Keypoints", "FilteredShape", "Analysis", "analyze", "DEFAULT_K", "MAX_K"]
 
 log = logging.getLogger("mhw")
 
@@ -37,6 +41,8 @@ DEFAULT_K = 300
 WARN_TOL = 1e-2
 #: The most eigenpairs a pipeline picks by itself; pass ``k`` to go beyond.
 MAX_K = 2000
+#: A pipeline goes eigen-free (``eigen_free=None``) when the eigen-solve is estimated above this.
+EIGEN_FREE_SECONDS = 120.0
 
 
 def _as_mesh(mesh_or_path) -> Mesh:
@@ -55,7 +61,7 @@ class PipelineResult:
     one release, with a DeprecationWarning.
     """
 
-    basis: Eigenbasis
+    basis: Eigenbasis | LaplaceBeltrami  # the operator alone on the eigen-free route
     mesh: Mesh
 
     _legacy_name = ""  # the field that was first in the tuple of 0.1
@@ -93,15 +99,28 @@ class FilteredShape(PipelineResult):
 
 
 def basis_for(mesh: Mesh, *, t_min: float | None = None, k: int | None = None,
-              tol: float = WARN_TOL, method: str = "cotan", cache=True) -> Eigenbasis:
-    """The eigenbasis a pipeline uses: ``k`` pairs if given, else enough for ``t_min``.
+              tol: float = WARN_TOL, method: str = "cotan", cache=True,
+              eigen_free: bool | None = None) -> Eigenbasis | LaplaceBeltrami:
+    """The eigenbasis a pipeline uses: ``k`` pairs if given, else enough for ``t_min``;
+    or the operator alone, for the eigen-free route.
 
     With ``t_min``, K = :func:`mhw.required_k` (exact eigenvalue count) for a
     truncation level ``tol`` at the smallest scale, capped at :data:`MAX_K`
     (with a warning); without either, :data:`DEFAULT_K`. The operator is the
     basis' own (``basis.operator``).
+
+    ``eigen_free``: True returns the operator (every transform then runs on sparse
+    products, :func:`mhw.apply_kernel`), False always solves; None (default) goes
+    eigen-free when the basis is not cached and its eigen-solve would not fit in memory
+    or would take more than :data:`EIGEN_FREE_SECONDS` (:func:`mhw.budget.estimate_eigenbasis`).
     """
     op = laplace_beltrami(mesh, method=method)
+    if eigen_free is None:
+        guess = DEFAULT_K if k is None and t_min is None else (k or required_k(op.n, float(t_min), tol))
+        eigen_free = _eigen_free_is_better(op, int(min(guess, MAX_K, op.n)), cache)
+    if eigen_free:
+        log.info("pipeline: eigen-free (no eigenbasis) for n=%d", op.n)
+        return op
     if k is None:
         if t_min is None:
             k = DEFAULT_K
@@ -116,6 +135,18 @@ def basis_for(mesh: Mesh, *, t_min: float | None = None, k: int | None = None,
     k = int(min(k, op.n))
     log.info("pipeline: K=%d eigenpairs for n=%d", k, op.n)
     return eigenbasis(op, k, cache=cache)
+
+
+def _eigen_free_is_better(op: LaplaceBeltrami, k: int, cache) -> bool:
+    """True when the K-pair basis is not cached and would not fit, or would take too long."""
+    store = resolve_cache(cache)
+    if store is not None and store.has(op.key, k):
+        return False
+    est = estimate_eigenbasis(op.n, k, nnz=op.stiffness.nnz)
+    if not est.fits or est.seconds > EIGEN_FREE_SECONDS:
+        log.info("pipeline: the eigenbasis would take %s; eigen-free instead", est)
+        return True
+    return False
 
 
 def decompose(mesh, scales=None, *, signal=None, k: int | None = None, tol: float = WARN_TOL,
@@ -192,3 +223,48 @@ def keypoints(mesh, scales=None, *, signal=None, k: int | None = None, threshold
         basis = basis_for(m, t_min=float(ts.min()), k=k, tol=tol, method=method, cache=cache)
     feats = detect_features(basis, m, ts, signal=signal, threshold=threshold, top=top)
     return Keypoints(mesh=m, basis=basis, features=feats)
+
+
+@dataclass(frozen=True, eq=False)
+class Analysis(PipelineResult):
+    """:func:`analyze`'s result: the ``cwt``, the ``dwt``, the ``features`` found in that CWT, and
+    the mean ``curvature`` (T, n) at the CWT's scales with its ``curvature_bound`` (T,)."""
+
+    cwt: CWTResult
+    dwt: DWTResult
+    features: Features
+    curvature: np.ndarray
+    curvature_bound: np.ndarray
+    _legacy_name = "cwt"
+
+
+def analyze(mesh, scales=None, *, dwt_scales=None, k: int | None = None, accuracy: float = ACCURACY,
+            tol: float = WARN_TOL, method: str = "cotan", cache=True,
+            eigen_free: bool | None = None) -> Analysis:
+    """The multi-scale analysis of a shape in one pass: CWT, DWT, keypoints and mean curvature.
+
+    The MHW transform of the coordinates at ``scales`` (default
+    :func:`mhw.features.default_feature_scales`) and the heat smoothings of the DWT at
+    ``dwt_scales`` (default: the same scales) are applied as one stacked kernel
+    (:func:`mhw.kernels.stack`), so that on the eigen-free route (large meshes, see
+    :func:`basis_for`) one Chebyshev recurrence serves all of them. The keypoints
+    (:func:`mhw.features.features_of`) and the curvature (:func:`mhw.curvature.curvature_of`)
+    are read off that CWT. Every part carries its proven bound.
+    """
+    m = _as_mesh(mesh)
+    if scales is None and dwt_scales is None:
+        t_min = None
+    else:
+        t_min = min(float(np.min(as_scales(x))) for x in (scales, dwt_scales) if x is not None)
+    source = basis_for(m, t_min=t_min, k=k, tol=tol, method=method, cache=cache, eigen_free=eigen_free)
+    ts = as_scales(scales, lambda: default_feature_scales(source), increasing=True)
+    dts = as_scales(dwt_scales, lambda: ts, increasing=True)
+    f = m.vertices
+    res = apply_kernel(source, f, stack(mexican_hat(ts), heat(dts)), accuracy=accuracy)
+    values, bound, n_cwt = np.asarray(res.values), np.asarray(res.bound), ts.size
+    transform = CWTResult(coefficients=values[:n_cwt], scales=ts, residual=constant_part(source, f),
+                          bound=bound[:n_cwt], method=res.method[:n_cwt], order=1.0)
+    bands = dwt_of(f, dts, values[n_cwt:], bound[n_cwt:], res.method[n_cwt:])
+    h, h_bound = curvature_of(transform, m, source.length_unit)
+    return Analysis(mesh=m, basis=source, cwt=transform, dwt=bands, features=features_of(transform, m),
+                    curvature=h, curvature_bound=h_bound)

@@ -26,10 +26,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from mhw.apply import ACCURACY, apply_kernel, kernel_diagonal_bounded, required_k
+from mhw.apply import ACCURACY, _constants, apply_kernel, kernel_diagonal_bounded, required_k
 from mhw.eigen import Eigenbasis, mass_norm
 from mhw.errors import InputError, InputTypeError, MeshError, warn
 from mhw.kernels import Kernel, as_scales, heat, mexican_hat
+from mhw.operator import LaplaceBeltrami
 
 __all__ = [
     "kernel_rows",
@@ -46,6 +47,8 @@ __all__ = [
     "DWTResult",
     "dwt",
     "idwt",
+    "dwt_of",
+    "constant_part",
     "geometric_scales",
     "truncation_curve",
 ]
@@ -64,6 +67,23 @@ def _check_basis(basis) -> Eigenbasis:
     return basis
 
 
+def _check_source(source) -> Eigenbasis | LaplaceBeltrami:
+    """An eigenbasis, or an operator alone (the eigen-free route of :func:`mhw.apply_kernel`)."""
+    if not isinstance(source, (Eigenbasis, LaplaceBeltrami)):
+        raise InputTypeError(f"expected an mhw.Eigenbasis or an mhw.LaplaceBeltrami (eigen-free), got "
+                             f"{type(source).__name__}")
+    return source
+
+
+def constant_part(source: Eigenbasis | LaplaceBeltrami, f: np.ndarray) -> np.ndarray:
+    """R_f, the projection of f on the constants: its mass-weighted mean on each component."""
+    if isinstance(source, Eigenbasis):
+        z = _zero_modes(source)  # from those columns only
+        phi_z = np.asarray(source.vectors[:, z], dtype=np.float64)
+        return phi_z @ (phi_z.T @ (f * (source.mass if f.ndim == 1 else source.mass[:, None])))
+    return _constants(None, source, f)
+
+
 def _check_kernel(kernel) -> Kernel:
     if not isinstance(kernel, Kernel):
         raise InputTypeError(
@@ -72,14 +92,14 @@ def _check_kernel(kernel) -> Kernel:
     return kernel
 
 
-def check_mesh(basis: Eigenbasis, mesh) -> None:
+def check_mesh(basis: Eigenbasis | LaplaceBeltrami, mesh) -> None:
     """Raise a MeshError unless ``mesh`` has the basis' vertices."""
     if mesh.n_vertices != basis.n:
         raise MeshError(f"the mesh has {mesh.n_vertices} vertices, the basis {basis.n}; "
-                        "compute the basis on this mesh")
+                        "compute the basis (or operator) on this mesh")
 
 
-def _signal(basis: Eigenbasis, f) -> np.ndarray:
+def _signal(basis: Eigenbasis | LaplaceBeltrami, f) -> np.ndarray:
     f = np.asarray(f, dtype=np.float64)
     if f.ndim not in (1, 2) or f.shape[0] != basis.n:
         raise InputError(f"f must have shape ({basis.n},) or ({basis.n}, c), got {f.shape}")
@@ -204,7 +224,7 @@ def kernel_matrix(basis: Eigenbasis, kernel: Kernel) -> np.ndarray:
 # -- convolution (Eq. 5, Theorem 1) ---------------------------------------------
 
 
-def convolve(basis: Eigenbasis, f, kernel: Kernel, method: str = "auto", *,
+def convolve(basis: Eigenbasis | LaplaceBeltrami, f, kernel: Kernel, method: str = "auto", *,
              accuracy: float = ACCURACY, return_bound: bool = False, warn_tol=_UNSET):
     """The convolution θ(x, y) * f(x) = ⟨θ(x, ·), f⟩ (Eq. 5), i.e. g(L) f.
 
@@ -223,7 +243,7 @@ def convolve(basis: Eigenbasis, f, kernel: Kernel, method: str = "auto", *,
         warn("convolve(basis, kernel, f) is now convolve(basis, f, kernel); the old order "
              "goes in the next release", DeprecationWarning)
         f, kernel = kernel, f
-    basis, kernel = _check_basis(basis), _check_kernel(kernel)
+    basis, kernel = _check_source(basis), _check_kernel(kernel)
     res = apply_kernel(basis, _signal(basis, f), kernel, **_apply_options(method, accuracy, warn_tol))
     return (res.values, res.bound) if return_bound else res.values
 
@@ -303,7 +323,7 @@ class CWTResult:
         return self.bound
 
 
-def cwt(basis: Eigenbasis, f, scales, *, order: int | float = 1, method: str = "auto",
+def cwt(basis: Eigenbasis | LaplaceBeltrami, f, scales, *, order: int | float = 1, method: str = "auto",
         accuracy: float = ACCURACY, warn_tol=_UNSET) -> CWTResult:
     """The continuous MHW transform W_f(x, t) = ψ_t * f at the given scales (Eqs. 19, 21).
 
@@ -311,17 +331,17 @@ def cwt(basis: Eigenbasis, f, scales, *, order: int | float = 1, method: str = "
     Φ (ψ̂_t ⊙ f̂) for every t at once; at scales the basis cannot resolve to
     ``accuracy`` the rest is added eigen-free (:func:`mhw.apply_kernel`,
     ``method="auto"``). ``order`` selects the p-th order wavelet (Eq. 12; 2 is the
-    biharmonic one).
+    biharmonic one). Given an operator (:func:`mhw.laplace_beltrami`) instead of a basis,
+    the transform is eigen-free: one Chebyshev recurrence of sparse products serves all
+    scales, each to its own accuracy (no eigen-solve: meshes of millions of vertices).
 
     Returns a :class:`CWTResult` with ``coefficients`` (T, n[, c]) and ``bound``.
     """
-    basis = _check_basis(basis)
+    basis = _check_source(basis)
     f = _signal(basis, f)
     ts = as_scales(scales)
     res = apply_kernel(basis, f, mexican_hat(ts, order), **_apply_options(method, accuracy, warn_tol))
-    z = _zero_modes(basis)  # R_f: the projection on the constants, from those columns only
-    phi_z = np.asarray(basis.vectors[:, z], dtype=np.float64)
-    residual = phi_z @ (phi_z.T @ (f * (basis.mass if f.ndim == 1 else basis.mass[:, None])))
+    residual = constant_part(basis, f)
     return CWTResult(coefficients=np.asarray(res.values), scales=ts, residual=residual,
                      bound=np.asarray(res.bound), method=res.method, order=float(order))
 
@@ -443,7 +463,7 @@ class DWTResult:
         return self.bound
 
 
-def dwt(basis: Eigenbasis, f, scales=None, *, method: str = "auto", accuracy: float = ACCURACY,
+def dwt(basis: Eigenbasis | LaplaceBeltrami, f, scales=None, *, method: str = "auto", accuracy: float = ACCURACY,
         warn_tol=_UNSET) -> DWTResult:
     """The discrete MHW transform (Eqs. 22–23, 25) with t_0 = 0 < t_1 < … < t_J.
 
@@ -451,21 +471,30 @@ def dwt(basis: Eigenbasis, f, scales=None, *, method: str = "auto", accuracy: fl
     W(·, t_j) = (h_{t_{j−1}} − h_{t_j}) * f (Eq. 22, :func:`mhw.dwt_band`), formed as
     differences of the smoothed signals h_{t_j} * f (one :func:`mhw.apply_kernel`
     for all scales), and the first, f − h_{t_1} * f, in space: :func:`idwt` without
-    gains returns f to round-off whatever the accuracy of the smoothing.
+    gains returns f to round-off whatever the accuracy of the smoothing. An operator in
+    place of the basis makes it eigen-free (see :func:`cwt`).
     """
-    basis = _check_basis(basis)
+    basis = _check_source(basis)
     f = _signal(basis, f)
     ts = as_scales(scales, geometric_scales, increasing=True)
     res = apply_kernel(basis, f, heat(ts), **_apply_options(method, accuracy, warn_tol))
-    smooth = np.asarray(res.values)  # h_{t_j} * f, (J, n[, c])
-    heat_bound = np.asarray(res.bound)
+    return dwt_of(f, ts, np.asarray(res.values), np.asarray(res.bound), res.method)
+
+
+def dwt_of(f: np.ndarray, scales: np.ndarray, smooth: np.ndarray, heat_bound: np.ndarray,
+           method: tuple = ()) -> DWTResult:
+    """The DWT from the smoothed signals h_{t_j} * f already computed, (J, n[, c]), and their bounds.
+
+    The bands are their differences and the first is f − h_{t_1} * f (see :func:`dwt`).
+    """
+    ts = np.asarray(scales, dtype=np.float64)
     details = np.empty((ts.size,) + f.shape)
     details[0] = f - smooth[0]
     details[1:] = smooth[:-1] - smooth[1:]
     band_bound = np.array(heat_bound, copy=True)
     band_bound[1:] = heat_bound[:-1] + heat_bound[1:]
     return DWTResult(details=details, scales=ts, residual=smooth[-1], bound=band_bound,
-                     residual_bound=heat_bound[-1], method=res.method)
+                     residual_bound=heat_bound[-1], method=tuple(method))
 
 
 def idwt(result: DWTResult, gains=None) -> np.ndarray:
