@@ -33,13 +33,13 @@ from mhw.features import Features, detect_features, features_of, repeatability
 from mhw.io import load_mesh, save_mesh
 from mhw.kernels import (
     Kernel,
-    stack,
     biharmonic,
     dwt_band,
     heat,
     laplace_beltrami_kernel,
     mexican_hat,
     spectral_kernel,
+    stack,
 )
 from mhw.mesh import Mesh, from_pyvista, to_pyvista
 from mhw.operator import LaplaceBeltrami, laplace_beltrami

@@ -33,8 +33,8 @@ def vertex_normals(mesh: Mesh) -> np.ndarray:
     return n
 
 
-def mean_curvature(basis: Eigenbasis | LaplaceBeltrami, mesh: Mesh, t, *, signed: bool = True, method: str = "auto",
-                   accuracy: float = ACCURACY, return_bound: bool = False, warn_tol=_UNSET):
+def mean_curvature(basis: Eigenbasis | LaplaceBeltrami, mesh: Mesh, t, *, signed: bool = True,
+                   method: str = "auto", accuracy: float = ACCURACY, return_bound: bool = False, warn_tol=_UNSET):
     """Mean curvature H from the MHW transform of the coordinates at scale(s) ``t``.
 
     H(x, t) = ±‖W_v(x, t)‖ / 2 in physical units (1/length of the mesh's
