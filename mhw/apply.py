@@ -174,6 +174,28 @@ def _lambda_max(op: LaplaceBeltrami) -> tuple[float, object]:
     return one_norm(a), a
 
 
+#: The eigen-free route warns when λ_max exceeds this multiple of the median row's 1-norm.
+STIFF_RATIO = 100.0
+_STIFF_CHECKED: set = set()  # the operators (by content key) already checked in this process
+
+
+def _warn_if_stiff(op: LaplaceBeltrami, a, lam_max: float) -> None:
+    """Warn (once per operator) when a few rows set λ_max: the eigen-free degree grows as √λ_max."""
+    if op.key in _STIFF_CHECKED:
+        return
+    _STIFF_CHECKED.add(op.key)
+    rows = np.add.reduceat(np.abs(a.data), a.indptr[:-1]) if a.nnz else np.zeros(1)
+    median = float(np.median(rows))
+    if median > 0 and lam_max > STIFF_RATIO * median:
+        share = float(np.mean(rows > 0.1 * lam_max))
+        hint = (" laplace_beltrami(mesh, method='intrinsic_delaunay') bounds it on scans"
+                if op.method == "cotan" else "")
+        warn(f"eigen-free: λ_max ≤ {lam_max:.4g} is {lam_max / median:.0f}× the median row of the operator "
+             f"(set by {share:.2%} of the vertices: badly shaped triangles); the polynomial degree grows "
+             f"as √(t·λ_max), so this costs {np.sqrt(lam_max / (10 * median)):.1f}× a clean mesh's "
+             f"time.{hint}", MhwWarning)
+
+
 def _grid(lo: float, hi: float) -> np.ndarray:
     lo = max(lo, hi * 1e-12, 1e-300)
     return np.unique(np.concatenate([np.geomspace(lo, hi, 4000), np.linspace(lo, hi, 2000)]))
@@ -355,6 +377,8 @@ def apply_kernel(basis, f, kernel: Kernel, *, method: str = "auto", accuracy: fl
     floor_limited = np.zeros(n_scales, dtype=bool)
     lam_max, a = _lambda_max(op) if op is not None else (None, None)
     if basis is None or method == "chebyshev":
+        if warn_if_inaccurate:
+            _warn_if_stiff(op, a, lam_max)
         values, bnd, degrees[:] = _eigen_free(op, a, lam_max, kernel, fc, fc_norm, peak, accuracy)
         bound = bound + bnd
     else:
@@ -410,51 +434,111 @@ def _eigen_free(op, a, lam_max, kernel, fc, fc_norm, peak, accuracy):
     series = [chebyshev_series(lambda lam, i=i: np.atleast_2d(kernel(np.atleast_1d(lam)))[i], lam_max,
                                natural_degree(scales[i], lam_max)) for i in range(n_scales)]
     sq = np.sqrt(op.mass) if fc.ndim == 1 else np.sqrt(op.mass)[:, None]
-    y = np.ascontiguousarray(fc * sq)
-    out = np.empty((n_scales,) + fc.shape)
-    for i, (c, _) in enumerate(series):
-        np.multiply(y, c[0], out=out[i])
+    shape = fc.shape
+    y = np.ascontiguousarray(fc * sq).reshape(-1)
+    out = np.zeros((n_scales, y.size))
     degrees = np.zeros(n_scales, dtype=int)
     bound = np.zeros((n_scales,) + np.shape(fc_norm))
     active = list(range(n_scales))
-    s = 2.0 / lam_max
-    t_prev, t_cur, k = None, y, 0
-    while active:
-        nxt = a @ t_cur  # T_{k+1} = 2 (s A − I) T_k − T_{k−1}, in place on the product
-        if k == 0:
-            nxt *= s
-            nxt -= t_cur
-        else:
-            nxt *= 2.0 * s
-            nxt -= 2.0 * t_cur
-            nxt -= t_prev
-        t_prev, t_cur = t_cur, nxt
-        k += 1
-        for i in list(active):
-            c, tails = series[i]
-            if k < c.size:
-                _axpy(c[k], t_cur, out[i])
-            if k % CHECK_EVERY and k < c.size - 1:
-                continue
-            b = _series_bound(c, tails, k, fc_norm)
-            size = np.sqrt(np.sum(out[i] * out[i], axis=0))  # ‖p(L) f_c‖_M = ‖p(Â) y‖₂
-            if np.all(b <= 0.5 * accuracy * np.maximum(size - b, 0.0)) or k >= c.size - 1 or \
-                    np.all(tails[k] <= 4 * k * EPS * np.abs(c).sum()):  # nothing left to gain
-                bound[i], degrees[i] = b, k
-                active.remove(i)
-    out /= sq[None]
-    return out, bound, degrees
+    block = np.empty((BLOCK_STEPS, y.size))  # T_k y for the degrees of one block, k0 … k0 + B − 1
+    block[0] = y
+    products = _Products(a, 2.0 / lam_max, shape)
+    t_prev, t_cur, k, k0, filled = None, block[0], 0, 0, 1
+    try:
+        while active:
+            for row in range(filled, BLOCK_STEPS):  # T_{k+1} = 2 (s A − I) T_k − T_{k−1}
+                products.step(t_cur, t_prev, block[row])
+                t_prev, t_cur, k = t_cur, block[row], k + 1
+            coeffs = np.zeros((len(active), BLOCK_STEPS))
+            for j, i in enumerate(active):
+                seg = series[i][0][k0:k0 + BLOCK_STEPS]
+                coeffs[j, :seg.size] = seg
+            out[active] += coeffs @ block  # one product per block, not an update per degree
+            for i in list(active):
+                c, tails = series[i]
+                b = _series_bound(c, tails, k, fc_norm)
+                o = out[i].reshape(shape)
+                size = np.sqrt(np.einsum("n...,n...->...", o, o))  # ‖p(L) f_c‖_M = ‖p(Â) y‖₂
+                if np.all(b <= 0.5 * accuracy * np.maximum(size - b, 0.0)) or k >= c.size - 1 or \
+                        np.all(tails[min(k, tails.size - 1)] <= 4 * k * EPS * np.abs(c).sum()):
+                    bound[i], degrees[i] = b, k  # met, or nothing left to gain
+                    active.remove(i)
+            t_prev, t_cur = t_prev.copy(), t_cur.copy()  # their rows are the next block's
+            k0, filled = k + 1, 0
+    finally:
+        products.close()
+    values = out.reshape((n_scales,) + shape)
+    values /= sq[None]
+    return values, bound, degrees
 
 
-def _axpy(alpha: float, x: np.ndarray, y: np.ndarray) -> None:
-    """y += alpha·x in place, without a temporary (BLAS daxpy on the flat arrays)."""
-    from scipy.linalg.blas import daxpy
-
-    daxpy(x.reshape(-1), y.reshape(-1), a=alpha)
+#: Degrees per block of the eigen-free recurrence: the block's Chebyshev vectors are added to
+#: every scale's sum by one matrix product, and each scale's bound is checked once per block.
+BLOCK_STEPS = 8
 
 
-#: How often (in degrees) the eigen-free recurrence measures each scale's result and bound.
-CHECK_EVERY = 8
+class _Products:
+    """The recurrence's step, out = 2 (s A − I) x − prev (s A x − x at the first), on row
+    blocks of A in threads: scipy's sparse product and numpy's arithmetic release the GIL,
+    so the cores share each step. Threads: ``MHW_THREADS``, else the cores (at most 4) for
+    n ≥ :data:`THREADED_MIN_N`, and 1 inside a daemonic worker (Dask's)."""
+
+    def __init__(self, a, s: float, shape: tuple) -> None:
+        self.a, self.s, self.shape = a, s, shape
+        n = a.shape[0]
+        count = _threads(n)
+        cuts = np.searchsorted(a.indptr, np.linspace(0, a.nnz, count + 1)[1:-1])
+        edges = [0] + [int(c) for c in cuts] + [n]
+        self.blocks = [(r0, r1, a[r0:r1]) for r0, r1 in zip(edges[:-1], edges[1:], strict=True) if r1 > r0]
+        self.pool = None
+        if len(self.blocks) > 1:
+            from concurrent.futures import ThreadPoolExecutor
+
+            self.pool = ThreadPoolExecutor(len(self.blocks))
+
+    def _rows(self, r0: int, r1: int, a_rows, x, prev, out) -> None:
+        part = out[r0:r1]
+        np.multiply(a_rows @ x, self.s if prev is None else 2.0 * self.s, out=part)
+        part -= x[r0:r1]
+        if prev is not None:
+            part -= x[r0:r1]
+            part -= prev[r0:r1]
+
+    def step(self, x: np.ndarray, prev, out: np.ndarray) -> None:
+        x2, out2 = x.reshape(self.shape), out.reshape(self.shape)
+        prev2 = None if prev is None else prev.reshape(self.shape)
+        if self.pool is None:
+            self._rows(0, self.a.shape[0], self.a, x2, prev2, out2)
+            return
+        futures = [self.pool.submit(self._rows, r0, r1, rows, x2, prev2, out2) for r0, r1, rows in self.blocks]
+        for f in futures:
+            f.result()
+
+    def close(self) -> None:
+        if self.pool is not None:
+            self.pool.shutdown()
+
+
+#: The eigen-free recurrence runs its sparse products in threads from this many vertices on.
+THREADED_MIN_N = 50_000
+
+
+def _threads(n: int) -> int:
+    import multiprocessing as mp
+    import os
+
+    env = os.environ.get("MHW_THREADS")
+    if env is not None:
+        try:
+            return max(1, int(env))
+        except ValueError:
+            raise InputError(f"MHW_THREADS must be a whole number, got {env!r}") from None
+    if n < THREADED_MIN_N or mp.current_process().daemon:
+        return 1
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    return int(min(4, cores))
+
+
 #: The largest degree of one eigen-free series (2¹⁴ + 1 Chebyshev points fit it).
 MAX_SERIES_DEGREE = 12288
 

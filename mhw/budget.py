@@ -9,17 +9,19 @@ the kernel's out-of-memory handler halfway through.
 
 The model counts the copies the solver really holds (see :mod:`mhw.slicing`):
 
-- per slicing worker: one sparse LU of A − σI (SuperLU keeps L and U, each with
-  ``fill(n)`` entries of 8-byte values and 4-byte indices), its Lanczos vectors
-  (``LANCZOS_VECTORS_PER_PAIR`` per pair of a slice, plus 40) and the slice's Ritz vectors;
-- in the main process: the operator, the returned (n, K) vectors in their dtype, the
-  float64 columns of the slot each worker sends its vectors back through, and one slice of
-  float64 vectors being stitched.
+- per slicing worker: one factorization of A − σI (:mod:`mhw.factor`; PARDISO's LDLᵀ, or
+  SuperLU's L and U), its Lanczos vectors (``LANCZOS_VECTORS_PER_PAIR`` per pair of a
+  slice, plus 16) and its copies of the sparse matrix;
+- in the main process: the operator, the returned (n, K + 8) vectors in their dtype, and
+  the slots (one slice's vectors per worker, in that dtype) the workers send them through.
+  With one worker the slices run in the main process, which then holds both parts.
 
-The fill and the speeds are power laws fitted to the factorizations of nefertiti
-subdivided once and twice (199,878 and 799,506 vertices) on the reference machine (2
-cores): ``python benchmarks/bench_large.py`` prints the estimate beside the measurement.
-The estimate is a planning figure, not a bound; it errs on the large side.
+The factor sizes and speeds are power laws fitted to nefertiti subdivided once and twice
+(199,878 and 799,506 vertices) on the reference machine (2 cores, one thread per worker);
+the wall time divides the work by 1 + 0.2 per extra worker, the speed-up measured there
+(the solves are bound by memory bandwidth, which the workers share). ``python
+benchmarks/bench_large.py`` prints the estimate beside the measurement. The estimate is a
+planning figure, not a bound; it errs on the large side.
 """
 
 from __future__ import annotations
@@ -34,18 +36,21 @@ from mhw.errors import MhwError
 
 __all__ = ["SolveEstimate", "MemoryBudgetError", "estimate_eigenbasis", "available_memory", "check_fits"]
 
-#: nnz(L) of SuperLU's LU of A − σI (MMD on AᵀA + A): 45.3 per vertex at 199,878 vertices,
-#: times (n / 199,878)^0.2 (60.1 per vertex at 799,506).
-FILL_PER_VERTEX = 45.3
-FILL_EXPONENT = 0.2
-FILL_AT = 199_878
-#: Seconds of one factorization and of one solve at FILL_AT vertices, and their growth with n.
-FACTOR_SECONDS, FACTOR_EXPONENT = 2.7, 1.41
-SOLVE_SECONDS, SOLVE_EXPONENT = 0.052, 1.22
-#: Lanczos solves per pair found (measured: 2.2 to 2.5).
-SOLVES_PER_PAIR = 2.5
-#: Lanczos vectors a slice keeps per pair it is asked for (its steps), plus 40.
-LANCZOS_VECTORS_PER_PAIR = 2.5
+#: Bytes of one factorization per vertex at FIT_AT vertices, and their growth with n:
+#: PARDISO 680 (136 MB at 199,878; 597 MB at 799,506), SuperLU's L and U 1,090.
+FACTOR_BYTES = {"pardiso": (680.0, 0.068), "superlu": (1090.0, 0.2)}
+#: Seconds of one factorization and of one solve at FIT_AT vertices (one thread), and growth.
+FACTOR_SECONDS = {"pardiso": (2.5, 1.06), "superlu": (2.7, 1.41)}
+SOLVE_SECONDS = {"pardiso": (0.063, 0.93), "superlu": (0.052, 1.22)}
+FIT_AT = 199_878
+#: Lanczos solves per pair found (measured: 2.25 for 60 pairs), and the time around them
+#: (orthogonalization, the Ritz vectors) as a fraction of the solves'.
+SOLVES_PER_PAIR = 2.25
+OVERHEAD = 0.4
+#: Lanczos vectors a slice keeps per pair it is asked for, plus 16.
+LANCZOS_VECTORS_PER_PAIR = 2.3
+#: The wall-time speed-up of each worker beyond the first (memory-bound solves).
+WORKER_SPEEDUP = 0.2
 #: What the solver may use of the memory available: the rest is the user's.
 MEMORY_SHARE = 0.85
 
@@ -59,7 +64,7 @@ class SolveEstimate:
     """The predicted cost of an eigen-solve (:func:`estimate_eigenbasis`).
 
     ``peak_bytes`` is all processes together, ``main_bytes`` and ``worker_bytes`` its
-    parts, ``seconds`` the wall time; ``fill`` the entries of one factor.
+    parts, ``seconds`` the wall time; ``fill`` the bytes of one factorization.
     """
 
     n: int
@@ -118,40 +123,40 @@ def _parse_bytes(text: str) -> float:
         raise MhwError(f"MHW_MEMORY_LIMIT must be a number of bytes such as 8G, got {text!r}") from None
 
 
-def fill(n: int) -> float:
-    """Predicted entries of L (and of U) in SuperLU's factorization of an n-vertex surface."""
-    return FILL_PER_VERTEX * n * (max(n, 1) / FILL_AT) ** FILL_EXPONENT
+def _law(table: dict, backend: str, n: int) -> float:
+    base, exponent = table[backend]
+    return base * (max(n, 1) / FIT_AT) ** exponent
 
 
 def estimate_eigenbasis(n: int, k: int, *, dtype=np.float64, workers: int | None = None,
-                        nnz: int | None = None, slice_pairs: int | None = None) -> SolveEstimate:
+                        nnz: int | None = None, pairs: int | None = None) -> SolveEstimate:
     """The memory and time ``mhw.eigenbasis`` will take for ``k`` pairs of an n-vertex mesh.
 
     ``workers`` defaults to what slicing would use (:func:`mhw.slicing.slice_workers`),
-    ``nnz`` (the operator's entries) to 7n, ``slice_pairs`` to :data:`mhw.slicing.KS`.
+    ``nnz`` (the operator's entries) to 7n, ``pairs`` (per slice) to :func:`mhw.slicing.slice_pairs`.
     Small problems (dense, or a single ARPACK solve) are estimated the same way, which
     overstates them a little.
     """
-    from mhw.slicing import KS, OVERLAP, slice_workers
+    from mhw.factor import backend
+    from mhw.slicing import OVERLAP, slice_pairs, slice_workers
 
     n, k = int(n), int(min(k, n))
     workers = slice_workers(n) if workers is None else max(1, int(workers))
-    ks = int(min(KS if slice_pairs is None else slice_pairs, max(2, n // 4)))
+    ks = int(min(slice_pairs(n) if pairs is None else pairs, max(2, n // 4)))
     nnz = 7 * n if nnz is None else int(nnz)
     itemsize = np.dtype(dtype).itemsize
-    lu = fill(n)
-    lu_bytes = 2 * lu * 12 + 16 * n  # L and U: values and row indices, plus column pointers
-    lanczos = (LANCZOS_VECTORS_PER_PAIR * ks + 41) * n * 8
-    worker = lu_bytes + lanczos + 2 * ks * n * 8 + 3 * nnz * 12
-    main = 3 * nnz * 12 + n * k * itemsize + workers * ks * n * 8 + ks * n * 8 + 40 * n * 8
-    if workers == 1:  # the slices run in this process: its peak is one slice's plus the result
-        main, worker, workers = main + worker, 0.0, 1
+    using = backend()
+    factor = _law(FACTOR_BYTES, using, n) * n
+    matrices = 3 * nnz * 12
+    worker = factor + (LANCZOS_VECTORS_PER_PAIR * ks + 16) * n * 8 + matrices
+    main = matrices + n * (k + 8) * itemsize + workers * ks * n * itemsize
+    if workers == 1:  # the slices run in this process: it holds both parts, and a slice in float64
+        main, worker = main + worker + ks * n * 8, 0.0
     slices = math.ceil((k + 3) / ((1 - OVERLAP) * ks)) + 1  # and the proving count
-    scale = max(n, 1) / FILL_AT
-    factor_s = FACTOR_SECONDS * scale**FACTOR_EXPONENT
-    solve_s = SOLVE_SECONDS * scale**SOLVE_EXPONENT
-    seconds = (slices * factor_s + SOLVES_PER_PAIR * k * (1 + OVERLAP) * solve_s) / max(workers, 1)
-    return SolveEstimate(n=n, k=k, dtype=np.dtype(dtype).name, workers=workers, slice_pairs=ks, fill=lu,
+    solves = SOLVES_PER_PAIR * k * (1 + OVERLAP)
+    work = slices * _law(FACTOR_SECONDS, using, n) + (1 + OVERHEAD) * solves * _law(SOLVE_SECONDS, using, n)
+    seconds = work / (1 + WORKER_SPEEDUP * (workers - 1))
+    return SolveEstimate(n=n, k=k, dtype=np.dtype(dtype).name, workers=workers, slice_pairs=ks, fill=factor,
                          main_bytes=float(main), worker_bytes=float(worker), seconds=float(seconds),
                          available_bytes=available_memory())
 

@@ -98,6 +98,11 @@ def _cmd_eigen(args) -> int:
     return 0
 
 
+def _eigen_free(args):
+    """--eigen-free (True), --eigenbasis (False) or neither (None: chosen from the estimate)."""
+    return getattr(args, "eigen_free", None)
+
+
 def _cache_arg(args):
     return False if getattr(args, "no_cache", False) else (getattr(args, "cache_dir", None) or True)
 
@@ -133,24 +138,24 @@ def _cmd_cwt(args) -> int:
     if ts is None:
         raise ValueError("cwt needs --scales, e.g. --scales 10,20,40")
     basis = mhw.pipeline.basis_for(inp.mesh, t_min=float(ts.min()), k=args.k, method=args.method,
-                                   cache=_cache_arg(args))
+                                   cache=_cache_arg(args), eigen_free=_eigen_free(args))
     res = mhw.cwt(basis, inp.mesh.vertices, ts, order=args.order)
     _save_npz(args.out, coefficients=inp.to_input(res.coefficients, axis=1), scales=res.scales,
               residual=inp.to_input(res.residual), bound=res.bound, truncation_bound=res.bound,
-              eigenpairs=np.array(basis.k))
-    print(f"CWT of the coordinates at {ts.size} scales (K={basis.k}) -> {args.out}")
+              eigenpairs=np.array(mhw.pipeline.pairs_used(basis)))
+    print(f"CWT of the coordinates at {ts.size} scales ({mhw.pipeline.describe(basis)}) -> {args.out}")
     return 0
 
 
 def _cmd_dwt(args) -> int:
     inp = _prepare(args)
     dec = mhw.decompose(inp.mesh, _scales(args.scales), k=args.k, method=args.method,
-                        cache=_cache_arg(args))
+                        cache=_cache_arg(args), eigen_free=_eigen_free(args))
     res, basis = dec.dwt, dec.basis
     _save_npz(args.out, details=inp.to_input(res.details, axis=1), residual=inp.to_input(res.residual),
               scales=res.scales, bound=res.bound, truncation_bound=res.bound,
-              eigenpairs=np.array(basis.k))
-    print(f"DWT of the coordinates into {len(res)} bands (K={basis.k}) -> {args.out}")
+              eigenpairs=np.array(mhw.pipeline.pairs_used(basis)))
+    print(f"DWT of the coordinates into {len(res)} bands ({mhw.pipeline.describe(basis)}) -> {args.out}")
     return 0
 
 
@@ -158,9 +163,10 @@ def _cmd_features(args) -> int:
     inp = _prepare(args)
     threshold = "mean" if args.threshold == "mean" else float(args.threshold)
     found = mhw.keypoints(inp.mesh, _scales(args.scales), k=args.k, threshold=threshold,
-                          top=args.top, method=args.method, cache=_cache_arg(args))
+                          top=args.top, method=args.method, cache=_cache_arg(args),
+                          eigen_free=_eigen_free(args))
     feats, basis = found.features, found.basis
-    print(f"{len(feats)} features on {args.file} (K={basis.k}, scales "
+    print(f"{len(feats)} features on {args.file} ({mhw.pipeline.describe(basis)}, scales "
           f"{np.array2string(feats.scales, precision=3)})")
     if args.out:
         on_input = feats if inp.index_map is None else replace(feats, vertex=inp.index_map[feats.vertex])
@@ -196,14 +202,14 @@ def _cmd_filter(args) -> int:
         raise ValueError("choose a filter: --smooth A, --enhance A, --exaggerate BAND:FACTOR or --gains")
     inp = _prepare(args)
     shaped = mhw.filter_shape(inp.mesh, _scales(args.scales), k=args.k, method=args.method,
-                              cache=_cache_arg(args), **kw)
+                              cache=_cache_arg(args), eigen_free=_eigen_free(args), **kw)
     out, basis = shaped.filtered, shaped.basis
     if inp.index_map is not None:  # the file's vertex numbering; removed vertices stay where they were
         v = np.array(inp.source.vertices)
         v[inp.index_map] = out.vertices
         out = mhw.Mesh(v, inp.index_map[out.faces])
     mhw.save_mesh(args.output, out)
-    print(f"filtered {args.file} (K={basis.k}) -> {args.output}")
+    print(f"filtered {args.file} ({mhw.pipeline.describe(basis)}) -> {args.output}")
     return 0
 
 
@@ -295,6 +301,12 @@ def _analysis_options(s, scales_help: str = "comma-separated scales t (normalize
     _operator_options(s)
     s.add_argument("--scales", help=scales_help)
     s.add_argument("-k", type=int, default=None, help="eigenpairs (default: enough for the smallest scale)")
+    route = s.add_mutually_exclusive_group()
+    route.add_argument("--eigen-free", dest="eigen_free", action="store_const", const=True, default=None,
+                       help="no eigenbasis: Chebyshev polynomials of the operator (large meshes); by "
+                            "default chosen when the eigenbasis would not fit in memory or take long")
+    route.add_argument("--eigenbasis", dest="eigen_free", action="store_const", const=False,
+                       help="always compute the eigenbasis")
     _cache_options(s)
 
 

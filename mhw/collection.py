@@ -275,26 +275,29 @@ def _compute(mesh, source, index_map, params: BatchParams) -> tuple[dict, dict]:
         vertex = f.vertex if index_map is None else index_map[f.vertex]
         return ({"vertex": vertex, "t": f.t, "scale_index": f.scale_index, "response": f.response,
                  "strength": f.strength, "position": f.position, "scales": f.scales, "bound": f.bound},
-                {"k": found.basis.k})
+                {"k": mhw.pipeline.pairs_used(found.basis)})
     if p.task == "filter":
         shaped = mhw.filter_shape(mesh, scales, gains=p.gains, smooth=p.smooth, enhance=p.enhance,
                                   exaggerate=p.exaggerate, **common)
         v = np.array(source.vertices)
         v[index_map if index_map is not None else slice(None)] = shaped.filtered.vertices
-        return {"vertices": v, "scales": shaped.scales, "gains": shaped.gains}, {"k": shaped.basis.k}
+        return ({"vertices": v, "scales": shaped.scales, "gains": shaped.gains},
+                {"k": mhw.pipeline.pairs_used(shaped.basis)})
     if p.task == "dwt":
         dec = mhw.decompose(mesh, scales, **common)
         r = dec.dwt
         return ({"details": _on_input(r.details, index_map, n_in, 1),
                  "residual": _on_input(r.residual, index_map, n_in), "scales": r.scales, "bound": r.bound,
-                 "residual_bound": r.residual_bound}, {"k": dec.basis.k})
+                 "residual_bound": r.residual_bound}, {"k": mhw.pipeline.pairs_used(dec.basis)})
     ts = mhw.kernels.as_scales(scales)
-    basis = mhw.pipeline.basis_for(mesh, t_min=float(ts.min()), k=p.k, method=p.method, cache=p.cache)
+    # the signatures are diagonals of the kernels: they need the eigenbasis
+    basis = mhw.pipeline.basis_for(mesh, t_min=float(ts.min()), k=p.k, method=p.method, cache=p.cache,
+                                   eigen_free=None if p.task == "cwt" else False)
     if p.task == "cwt":
         r = mhw.cwt(basis, mesh.vertices, ts, order=p.order)
         return ({"coefficients": _on_input(r.coefficients, index_map, n_in, 1),
                  "residual": _on_input(r.residual, index_map, n_in), "scales": r.scales, "bound": r.bound},
-                {"k": basis.k})
+                {"k": mhw.pipeline.pairs_used(basis)})
     hks, hks_bound = mhw.heat_kernel_signature(basis, ts, return_bound=True)
     msig, msig_bound = mhw.mhw_signature(basis, ts, return_bound=True)
     return ({"hks": _on_input(hks, index_map, n_in, 1), "hks_bound": _on_input(hks_bound, index_map, n_in, 1),

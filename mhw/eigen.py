@@ -194,7 +194,7 @@ def _progress(desc: str, estimate=None):
 
     total = None
     if estimate is not None:
-        total = int(SOLVES_PER_PAIR * estimate.k * 1.12)
+        total = int(SOLVES_PER_PAIR * estimate.k * 1.12)  # the slices' solves (with their overlap)
         desc = f"{desc} (estimate: {estimate.peak_bytes / 1e9:.1f} GB, {estimate.seconds:.0f} s)"
     return tqdm(desc=desc, total=total, unit=" solves", delay=2.0, mininterval=0.5,
                 disable=not _progress_enabled(), leave=False)
@@ -202,8 +202,11 @@ def _progress(desc: str, estimate=None):
 
 def _sign_fixes(y: np.ndarray) -> np.ndarray:
     """±1 per column making its largest-magnitude entry positive (reproducible output)."""
-    idx = np.argmax(np.abs(y), axis=0)
-    s = np.sign(y[idx, np.arange(y.shape[1])])
+    s = np.ones(y.shape[1])
+    for start in range(0, y.shape[1], 32):  # in blocks of columns: |y| is not formed whole
+        block = y[:, start:start + 32]
+        idx = np.argmax(np.abs(block), axis=0)
+        s[start:start + block.shape[1]] = np.sign(block[idx, np.arange(block.shape[1])])
     s[s == 0] = 1.0
     return s
 
@@ -222,7 +225,7 @@ def choose_solver(n: int, k: int) -> str:
 
 
 def _connected_pairs(a: sp.csc_matrix, k: int, solver: str, *, area: float, null: np.ndarray,
-                     estimate=None, **options) -> tuple[np.ndarray, np.ndarray, dict]:
+                     estimate=None, dtype=np.float64, **options) -> tuple[np.ndarray, np.ndarray, dict]:
     """The k smallest pairs of one connected component's symmetric form ``a``.
 
     Runs the chosen solver (slicing that cannot prove its result falls back to
@@ -236,7 +239,7 @@ def _connected_pairs(a: sp.csc_matrix, k: int, solver: str, *, area: float, null
     with _progress("eigenbasis", estimate) as bar:
         if solver == "slices":
             try:
-                w, y, report = sliced_pairs(a, k, area=area, progress=bar)
+                w, y, report = sliced_pairs(a, k, area=area, progress=bar, dtype=dtype)
             except SlicingUnproven as exc:
                 log.info("spectrum slicing could not prove its result complete (%s); using one "
                          "ARPACK solve", exc)
@@ -319,6 +322,7 @@ def solve_eigenproblem(
     tol: float = 0.0,
     maxiter: int | None = None,
     estimate=None,
+    dtype=np.float64,
 ) -> tuple[np.ndarray, np.ndarray, dict]:
     """The ``k`` smallest pairs of ``S φ = λ diag(mass) φ``.
 
@@ -328,7 +332,8 @@ def solve_eigenproblem(
     (:func:`mhw.slicing.sliced_pairs`) or "arpack"
     (:func:`mhw.solvers.arpack_pairs`); ``tol`` and ``maxiter`` go to ARPACK.
     Several connected components are solved one by one. ``estimate`` (a
-    :class:`mhw.budget.SolveEstimate`) is shown on the progress bar.
+    :class:`mhw.budget.SolveEstimate`) is shown on the progress bar. ``dtype`` is the
+    vectors' storage (spectrum slicing stitches them straight into it).
     """
     n = mass.shape[0]
     if not 1 <= k <= n:
@@ -338,14 +343,14 @@ def solve_eigenproblem(
     options = {"tol": tol, "maxiter": maxiter, "estimate": estimate}
     if n_comp == 1:
         w, y, report = _connected_pairs(a, k, solver, area=float(mass.sum()), null=np.sqrt(mass),
-                                        **options)
+                                        dtype=dtype, **options)
     else:
         w, y, report = _components_pairs(a, mass, k, labels, solver, **options)
     if not (np.isfinite(w).all() and np.isfinite(y).all()):
         raise SolverError("the eigen-solver returned NaN; check the mesh with mhw.diagnose(mesh)")
     # φ = M^{-1/2} y with the signs fixed, in place: y is a fresh array of the solver's
     signs = _sign_fixes(y)
-    vectors = np.asfortranarray(y)
+    vectors = np.asfortranarray(y if y.dtype == np.dtype(dtype) else y.astype(dtype))
     vectors *= (1.0 / np.sqrt(mass))[:, None]
     vectors *= signs[None, :]
     return w, vectors, report
@@ -467,7 +472,7 @@ def eigenbasis(
         check_fits(estimate)  # before any large allocation: the MemoryBudgetError has the ways out
         log.info("eigenbasis: %s", estimate)
         values, vectors, report = solve_eigenproblem(op.stiffness, op.mass, k, solver=solver,
-                                                     estimate=estimate)
+                                                     estimate=estimate, dtype=dtype)
         meta = {"method": op.method, "mass": op.mass_type, "normalize": op.normalize, **report}
         vectors = np.asfortranarray(vectors.astype(dtype, copy=False))
         if store is not None:

@@ -30,7 +30,7 @@ from mhw.processing import enhance_gains, exaggerate_gains, filter_scales, smoot
 from mhw.transforms import CWTResult, DWTResult, constant_part, dwt, dwt_of, geometric_scales, idwt, required_k
 
 __all__ = ["basis_for", "decompose", "filter_shape", "filter", "keypoints", "PipelineResult", "Decomposition",
-           "Keypoints", "FilteredShape", "Analysis", "analyze", "DEFAULT_K", "MAX_K"]
+           "Keypoints", "FilteredShape", "Analysis", "analyze", "pairs_used", "describe", "DEFAULT_K", "MAX_K"]
 
 log = logging.getLogger("mhw")
 
@@ -137,6 +137,16 @@ def basis_for(mesh: Mesh, *, t_min: float | None = None, k: int | None = None,
     return eigenbasis(op, k, cache=cache)
 
 
+def pairs_used(source: Eigenbasis | LaplaceBeltrami) -> int:
+    """The number of eigenpairs a result was computed with: 0 on the eigen-free route."""
+    return source.k if isinstance(source, Eigenbasis) else 0
+
+
+def describe(source: Eigenbasis | LaplaceBeltrami) -> str:
+    """``"K=300"``, or ``"eigen-free"`` for an operator (messages of the CLI and the batch)."""
+    return f"K={source.k}" if isinstance(source, Eigenbasis) else "eigen-free"
+
+
 def _eigen_free_is_better(op: LaplaceBeltrami, k: int, cache) -> bool:
     """True when the K-pair basis is not cached and would not fit, or would take too long."""
     store = resolve_cache(cache)
@@ -150,7 +160,7 @@ def _eigen_free_is_better(op: LaplaceBeltrami, k: int, cache) -> bool:
 
 
 def decompose(mesh, scales=None, *, signal=None, k: int | None = None, tol: float = WARN_TOL,
-              method: str = "cotan", cache=True) -> Decomposition:
+              method: str = "cotan", cache=True, eigen_free: bool | None = None) -> Decomposition:
     """The DWT of the coordinates (or ``signal``) at ``scales`` (default 10, 40, 160, 640).
 
     ``mesh`` is an :class:`mhw.Mesh` or a file path. Returns a :class:`Decomposition`:
@@ -159,7 +169,8 @@ def decompose(mesh, scales=None, *, signal=None, k: int | None = None, tol: floa
     """
     m = _as_mesh(mesh)
     ts = as_scales(scales, geometric_scales)
-    basis = basis_for(m, t_min=float(ts.min()), k=k, tol=tol, method=method, cache=cache)
+    basis = basis_for(m, t_min=float(ts.min()), k=k, tol=tol, method=method, cache=cache,
+                      eigen_free=eigen_free)
     f = m.vertices if signal is None else signal
     return Decomposition(mesh=m, basis=basis, dwt=dwt(basis, f, ts))
 
@@ -167,7 +178,7 @@ def decompose(mesh, scales=None, *, signal=None, k: int | None = None, tol: floa
 def filter_shape(mesh, scales=None, gains=None, *, smooth: float | None = None,
                  enhance: float | None = None, exaggerate: tuple[int, float] | None = None,
                  k: int | None = None, tol: float = WARN_TOL, method: str = "cotan",
-                 cache=True) -> FilteredShape:
+                 cache=True, eigen_free: bool | None = None) -> FilteredShape:
     """Filter a mesh's geometry band by band (Eqs. 24, 26; Figs. 10–11).
 
     Give the gains directly (J numbers or a (J, n) array), or one preset:
@@ -191,7 +202,8 @@ def filter_shape(mesh, scales=None, gains=None, *, smooth: float | None = None,
         gains = enhance_gains(j, enhance)
     elif exaggerate is not None:
         gains = exaggerate_gains(j, int(exaggerate[0]), float(exaggerate[1]))
-    basis = basis_for(m, t_min=float(ts.min()), k=k, tol=tol, method=method, cache=cache)
+    basis = basis_for(m, t_min=float(ts.min()), k=k, tol=tol, method=method, cache=cache,
+                      eigen_free=eigen_free)
     res = dwt(basis, m.vertices, ts)
     gains = np.ones(j) if gains is None else np.asarray(gains, dtype=np.float64)
     return FilteredShape(mesh=m, basis=basis, filtered=m.with_vertices(idwt(res, gains)), scales=ts,
@@ -207,7 +219,7 @@ def filter(*args, **kw):  # noqa: A001 - the old name, kept one release
 
 def keypoints(mesh, scales=None, *, signal=None, k: int | None = None, threshold="mean",
               top: int | None = None, tol: float = WARN_TOL, method: str = "cotan",
-              cache=True) -> Keypoints:
+              cache=True, eigen_free: bool | None = None) -> Keypoints:
     """Multi-scale MHW keypoints (Section 6.2, Fig. 8). Returns :class:`Keypoints` (``.features``).
 
     Without ``scales``, K defaults to :data:`DEFAULT_K` and the scales to
@@ -216,11 +228,12 @@ def keypoints(mesh, scales=None, *, signal=None, k: int | None = None, threshold
     """
     m = _as_mesh(mesh)
     if scales is None:
-        basis = basis_for(m, k=k, tol=tol, method=method, cache=cache)
+        basis = basis_for(m, k=k, tol=tol, method=method, cache=cache, eigen_free=eigen_free)
         ts = default_feature_scales(basis, tol=tol)
     else:
         ts = as_scales(scales)
-        basis = basis_for(m, t_min=float(ts.min()), k=k, tol=tol, method=method, cache=cache)
+        basis = basis_for(m, t_min=float(ts.min()), k=k, tol=tol, method=method, cache=cache,
+                          eigen_free=eigen_free)
     feats = detect_features(basis, m, ts, signal=signal, threshold=threshold, top=top)
     return Keypoints(mesh=m, basis=basis, features=feats)
 

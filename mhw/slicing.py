@@ -41,6 +41,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as sla
 
 from mhw.errors import InputError, SolverError
+from mhw.factor import factorize
 
 log = logging.getLogger("mhw")
 
@@ -55,6 +56,10 @@ __all__ = [
 #: the smallest last slice. Measured on a 50K-vertex mesh at k = 300
 #: (benchmarks/eigen_routes.py --sweep).
 KS = 60
+#: From this many vertices on, slices of KS_LARGE pairs: a slice's Lanczos vectors are most of a
+#: worker's memory (136 vectors, 0.87 GB at 800K vertices for 60 pairs), and at that size the
+#: extra factorizations cost about what the shorter orthogonalization saves.
+LARGE_N, KS_LARGE = 400_000, 30
 OVERLAP = 0.12
 MIN_KS = 12
 #: From this many vertices on the slices of a round run in parallel worker processes.
@@ -70,140 +75,170 @@ SEMI_ORTHOGONALITY = 1e-11
 def factor_at(a: sp.csc_matrix, sigma: float):
     """``(solve, below)`` for A − σI: a solve function and the number of eigenvalues below σ.
 
-    One SuperLU factorization with symmetric-mode (diagonal) pivoting; ``below``
-    comes from the same factorization (Sylvester's inertia: the negative pivots)
-    and is None when the pivoting was not symmetric. RuntimeError if A − σI is
-    singular to working precision.
-
-    Why the count is valid: with ``SymmetricMode`` SuperLU applies the column
-    ordering Pc to the rows as well, and ``diag_pivot_thresh=0`` makes it take the
-    diagonal entry as the pivot whenever that is non-zero. When the row permutation
-    it reports equals the column one (``perm_r == perm_c``), no row interchange
-    happened, so P (A − σI) Pᵀ = L U with L unit lower triangular; the symmetry and
-    the uniqueness of an LDU factorization give U = D Lᵀ with D = diag(U). Then
-    A − σI = (PᵀL) D (PᵀL)ᵀ is congruent to D, and Sylvester's law of inertia says
-    the number of negative entries of D is the number of eigenvalues below σ. When
-    the permutations differ (a zero pivot forced an interchange), U is not D Lᵀ and
-    its diagonal says nothing about the inertia: we return None, and the caller moves
-    the shift (:func:`mhw.eigenvalue_count`) or proves completeness another way.
-    Without pivoting for size, D can be computed with a large element growth; a count
-    that is then wrong cannot go unnoticed, because every count is compared with the
-    eigenvalues actually found (:func:`complete_by_inertia`, :func:`_proof_point`),
-    and a mismatch leads to another solve or an error, never to a result.
+    One factorization (:func:`mhw.factor.factorize`: PARDISO or SuperLU); ``below`` is
+    Sylvester's inertia read off it, None when it cannot prove the count. RuntimeError
+    if A − σI is singular to working precision. :func:`solve_slice` uses the factor
+    object itself (its block size).
     """
-    n = a.shape[0]
-    lu = sla.splu((a - sigma * sp.identity(n, format="csc")).tocsc(), permc_spec="MMD_AT_PLUS_A",
-                  diag_pivot_thresh=0.0, options={"SymmetricMode": True})
-    below = int(np.sum(lu.U.diagonal() < 0)) if np.array_equal(lu.perm_r, lu.perm_c) else None
-    return (lambda x: lu.solve(np.asarray(x, dtype=np.float64))), below
+    f = factorize(a, sigma)
+    return f.solve, f.below
 
 
 def inertia_below(a: sp.csc_matrix, c: float) -> int | None:
     """Number of eigenvalues of ``a`` below ``c`` (None if the factorization cannot prove it)."""
     try:
-        return factor_at(a, c)[1]
+        f = factorize(a, c)
     except RuntimeError:
         return None
+    f.close()
+    return f.below
 
 
 def solve_slice(a: sp.csc_matrix, sigma: float, ks: int, progress=None,
-                deflate: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, int | None]:
+                deflate: np.ndarray | None = None, out=None) -> tuple[np.ndarray, np.ndarray, int | None]:
     """The ks eigenpairs of ``a`` nearest ``sigma`` (shift-invert Lanczos), sorted by value.
 
-    :func:`lanczos` on (A − σI)⁻¹, its Ritz vectors made orthonormal; should it
-    not converge within its steps (σ within round-off of an eigenvalue, say),
-    ARPACK solves the slice instead.
+    :func:`lanczos` on (A − σI)⁻¹ with the factor's block size, its Ritz vectors made
+    orthonormal; should it not converge within its steps (σ within round-off of an
+    eigenvalue, say), ARPACK solves the slice instead.
 
     Returns ``(values, vectors, below)``, ``below`` being the number of
     eigenvalues of ``a`` under σ read off the same factorization (Sylvester's
-    inertia; None when the pivoting was not symmetric). ``deflate`` (orthonormal
+    inertia; None when it cannot prove it). ``deflate`` (orthonormal
     columns, eigenvectors already found) is projected out of the operator, so
     that the pairs returned are the nearest *others*: this finds the missing
     copies of a repeated eigenvalue, which a single-vector Krylov space can miss.
+    ``out(cols)``, if given, returns the (n, cols) Fortran-ordered array the vectors
+    are written into (a worker's slot of shared memory: no copy of them is made).
     """
     n = a.shape[0]
-    solve_shifted, below = factor_at(a, sigma)
+    factor = factorize(a, sigma)
+    below = factor.below
 
     def project(x):  # onto the complement of the deflated vectors
         return x if deflate is None else x - deflate @ (deflate.T @ x)
 
     def solve(x):
         if progress is not None:
-            progress.update(1)
-        return project(solve_shifted(project(np.asarray(x, dtype=np.float64))))
+            progress.update(1 if x.ndim == 1 else x.shape[1])
+        return project(factor.solve(project(np.asarray(x, dtype=np.float64))))
 
     room = n - 1 - (0 if deflate is None else deflate.shape[1])
     ks = int(min(ks, room - 1))
-    v0 = project(start_vector(n))
-    got = lanczos(solve, v0, ks, max_steps=int(min(room, MAX_STEPS_FACTOR * ks + 20)))
-    if got is not None:
-        theta, v = got
-        order = np.argsort(sigma + 1.0 / theta)
-        return sigma + 1.0 / theta[order], orthonormalize(v[:, order]), below
-    log.info("slices: Lanczos at σ=%.6g did not converge in its steps; ARPACK instead", sigma)
-    op = sla.LinearOperator((n, n), matvec=solve, dtype=np.float64)
-    ncv = int(min(room, max(ks + 10, 2 * ks + 1)))
-    w, v = sla.eigsh(a, ks, sigma=sigma, which="LM", OPinv=op, tol=0.0, ncv=ncv,
-                     maxiter=max(1000, 20 * ks), v0=v0)
+    block = int(max(1, min(factor.block, ks // 4 or 1)))
+    v0 = project(start_vector(n, block))
+    try:
+        got = lanczos(solve, v0, ks, max_steps=int(min(room, MAX_STEPS_FACTOR * ks + 20 + 2 * block)),
+                      out=out)
+        if got is not None:
+            theta, v = got
+            order = np.argsort(sigma + 1.0 / theta)
+            return sigma + 1.0 / theta[order], v[:, order] if out is None else v, below
+        log.info("slices: Lanczos at σ=%.6g did not converge in its steps; ARPACK instead", sigma)
+        op = sla.LinearOperator((n, n), matvec=solve, dtype=np.float64)
+        ncv = int(min(room, max(ks + 10, 2 * ks + 1)))
+        w, v = sla.eigsh(a, ks, sigma=sigma, which="LM", OPinv=op, tol=0.0, ncv=ncv,
+                         maxiter=max(1000, 20 * ks), v0=v0[:, 0] if v0.ndim == 2 else v0)
+    finally:
+        factor.close()
     order = np.argsort(w)
-    return w[order], v[:, order], below
+    v = v[:, order]
+    if out is not None:
+        target = out(v.shape[1])
+        target[...] = v
+        v = target
+    return w[order], v, below
 
 
 def lanczos(apply, v0: np.ndarray, ks: int, max_steps: int, tol: float = LANCZOS_TOL,
-            semi: float = SEMI_ORTHOGONALITY):
+            semi: float = SEMI_ORTHOGONALITY, out=None):
     """The ks Ritz pairs of largest |θ| of the symmetric operator ``apply``, or None.
 
-    Lanczos without restarts, kept semi-orthogonal (Simon 1984): each new
-    vector's overlaps with all earlier ones are measured (one matrix–vector
-    product with the basis), and only when one exceeds ``semi`` is it
-    reorthogonalized against them (one classical Gram–Schmidt pass removes
-    overlaps that small to round-off; the next step measures again). ARPACK
-    orthogonalizes every vector and restarts, which on a 50K-vertex mesh
-    costs twice the solves themselves. Simon's ω-recurrence would estimate the
-    overlaps for free, but it assumes round-off of ε‖OP‖ per step, and an LU
-    solve's is orders above that. Semi-orthogonality keeps the Ritz values
-    accurate to working precision; the Ritz vectors come out orthogonal to
-    about ``semi``, which the caller restores (:func:`orthonormalize`). Every
-    5 steps the tridiagonal is diagonalized; the ks values of largest |θ| have
-    converged when β_{m+1}|z_m,i| <= tol·|θ_i| (for θ = 1/(λ − σ) this bounds
-    ‖(A − λ)y‖ by about tol·‖A‖). Returns ``(theta, vectors (n, ks))``, or
-    None if not converged in ``max_steps``.
+    Block Lanczos without restarts (block size b = the columns of ``v0``; b = 1 is the
+    classical one), kept semi-orthogonal (Simon 1984): each new block's overlaps with
+    all earlier vectors are measured (one product with the basis), and only when one
+    exceeds ``semi`` is it reorthogonalized against them (one classical Gram–Schmidt
+    pass removes overlaps that small to round-off; the next step measures again).
+    ARPACK orthogonalizes every vector and restarts. A block costs more Krylov vectors
+    than one vector for the same pairs but its solves share one pass over the factor,
+    which for a supernodal factor (PARDISO) costs a third per column. Semi-orthogonality
+    keeps the Ritz values accurate to working precision; the Ritz vectors come out
+    orthogonal to about ``semi``, and are made orthonormal here (:func:`orthonormalize`).
+    Every other block step the block tridiagonal is diagonalized; the ks values of largest
+    |θ| have converged when ‖B_{j+1} Z_{last, i}‖ <= tol·|θ_i| (for θ = 1/(λ − σ) this
+    bounds ‖(A − λ)y‖ by about tol·‖A‖). ``max_steps`` counts applications to one vector.
+
+    Returns ``(theta, vectors (n, ks))`` sorted by decreasing |θ| (or, with ``out``, in
+    increasing 1/θ order, written into ``out(ks)``), or None if not converged.
     """
-    n = v0.size
+    v0 = np.asarray(v0, dtype=np.float64)
+    n = v0.shape[0]
+    v0 = v0.reshape(n, -1)
+    b = v0.shape[1]
     eps = np.finfo(np.float64).eps
-    max_steps = int(max(1, min(max_steps, n)))
-    basis = np.empty((min(max_steps, 2 * ks + 40) + 1, n))  # rows: Lanczos vectors; grows
-    alpha, beta = np.zeros(max_steps), np.zeros(max_steps + 1)
-    basis[0] = v0 / np.linalg.norm(v0)
-    norm_op = 0.0
-    for j in range(max_steps):
-        r = apply(basis[j])
-        if j:
-            r -= beta[j] * basis[j - 1]
-        alpha[j] = basis[j] @ r
-        r -= alpha[j] * basis[j]
-        overlap = basis[:j + 1] @ r
-        b = float(np.linalg.norm(r))
-        if np.abs(overlap).max() > semi * b:
-            r -= overlap @ basis[:j + 1]
-            alpha[j] += overlap[j]
-            b = float(np.linalg.norm(r))
-        norm_op = max(norm_op, abs(alpha[j]) + b + beta[j])
-        m = j + 1
-        broke = b <= n * eps * norm_op  # an invariant subspace: its Ritz pairs are exact
-        if not broke:
-            beta[m] = b
-            if m >= basis.shape[0]:
-                basis = np.concatenate([basis, np.empty((min(max_steps + 1, 2 * m) - m, n))])
-            basis[m] = r / b
-        if m >= ks and (broke or m % 5 == 0 or m == max_steps):
-            theta, z = la.eigh_tridiagonal(alpha[:m], beta[1:m])
+    max_cols = int(max(b, min(max_steps, n) // b * b))
+    # rows: Lanczos vectors; np.empty reserves address space only, pages are touched as used
+    basis = np.empty((max_cols + b, n))
+    q, _ = la.qr(v0, mode="economic")
+    basis[:b] = q.T
+    t = np.zeros((max_cols + b, max_cols + b))
+    r_prev, m, norm_op = None, 0, 0.0
+    while m + b <= max_cols:
+        w = np.ascontiguousarray(np.asarray(apply(basis[m:m + b].T if b > 1 else basis[m]),
+                                            dtype=np.float64).reshape(n, b).T)  # (b, n)
+        if m:
+            w -= r_prev @ basis[m - b:m]
+        alpha = basis[m:m + b] @ w.T
+        w -= alpha @ basis[m:m + b]
+        overlap = basis[:m + b] @ w.T  # (m + b, b)
+        size = np.linalg.norm(w, axis=1)
+        if np.abs(overlap).max() > semi * max(size.min(), 1e-300):
+            w -= overlap.T @ basis[:m + b]
+            alpha += overlap[m:m + b].T
+        alpha = 0.5 * (alpha + alpha.T)
+        t[m:m + b, m:m + b] = alpha
+        q, r = la.qr(w.T, mode="economic", check_finite=False)
+        norm_op = max(norm_op, float(np.abs(alpha).sum(axis=1).max() + np.abs(r).sum(axis=0).max()))
+        broke = np.abs(np.diag(r)).min() <= n * eps * norm_op  # an invariant subspace
+        m += b
+        if not broke and m + b <= t.shape[0]:
+            t[m:m + b, m - b:m] = r
+            t[m - b:m, m:m + b] = r.T
+            basis[m:m + b] = q.T
+        r_prev = r
+        if m >= ks and (broke or (m // b) % (2 if b > 1 else 5) == 0 or m + b > max_cols):
+            theta, z = la.eigh(t[:m, :m])
             wanted = np.argsort(-np.abs(theta), kind="stable")[:ks]
-            if broke or np.all(b * np.abs(z[-1, wanted]) <= tol * np.abs(theta[wanted])):
-                return theta[wanted], (z[:, wanted].T @ basis[:m]).T
+            res = np.abs(z[m - b:m, wanted]) if broke else np.linalg.norm(r @ z[m - b:m, wanted], axis=0)
+            if broke or np.all(res <= tol * np.abs(theta[wanted])):
+                if out is not None:
+                    wanted = wanted[np.argsort(1.0 / theta[wanted], kind="stable")]
+                return theta[wanted], _ritz_vectors(basis[:m], z[:, wanted], out)
         if broke:
             return None
     return None
+
+
+def _ritz_vectors(basis: np.ndarray, z: np.ndarray, out) -> np.ndarray:
+    """The orthonormal Ritz vectors basisᵀ z (yᵀy)^{-1/2}, (n, ks); into ``out(ks)`` if given.
+
+    With ``out`` (a worker's slot, in the result's dtype) no (n, ks) float64 array is
+    formed: a first pass over blocks of rows accumulates the Gram matrix yᵀy, a second
+    writes each block of ``basisᵀ (z (yᵀy)^{-1/2})`` into the target, in its dtype.
+    """
+    if out is None:
+        return orthonormalize(basis.T @ z)
+    target = out(z.shape[1])
+    n, rows = basis.shape[1], 32768
+    g = np.zeros((z.shape[1], z.shape[1]))
+    for start in range(0, n, rows):
+        y = basis[:, start:start + rows].T @ z
+        g += y.T @ y
+    w, e = la.eigh((g + g.T) * 0.5, check_finite=False)
+    zf = z @ ((e / np.sqrt(w)) @ e.T)
+    for start in range(0, n, rows):
+        target[start:start + rows] = basis[:, start:start + rows].T @ zf
+    return target
 
 
 def rayleigh_ritz(a: sp.spmatrix, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -227,13 +262,15 @@ def orthonormalize(y: np.ndarray, gram: np.ndarray | None = None) -> np.ndarray:
     return y @ ((z / np.sqrt(w)) @ z.T)
 
 
-def start_vector(n: int) -> np.ndarray:
-    """The Krylov starting vector of every shift-invert solve: fixed, so that results repeat.
+def start_vector(n: int, block: int = 1) -> np.ndarray:
+    """The Krylov starting vector (n,), or block (n, b), of every shift-invert solve: fixed,
+    so that results repeat.
 
     ARPACK's own default draws from a random stream that persists between calls,
     so a solve's result would depend on what ran before it in the process.
     """
-    return np.random.default_rng(20120).standard_normal(n)
+    rng = np.random.default_rng(20120)
+    return rng.standard_normal(n) if block == 1 else rng.standard_normal((n, block))
 
 
 #: A worker process's state, inherited from the parent when the pool forks it
@@ -241,17 +278,18 @@ def start_vector(n: int) -> np.ndarray:
 _WORKER: dict = {}
 
 
-def _init_worker(a: sp.csc_matrix, buffer, slot_cols: int) -> None:
+def _init_worker(a: sp.csc_matrix, buffer, slot_cols: int, dtype=np.float64) -> None:
     """Keep the parent's matrix and buffer, and limit BLAS to one thread for the worker's life
     (the workers share the cores)."""
     from threadpoolctl import threadpool_limits
 
-    _WORKER.update(a=a, buffer=buffer, slot_cols=slot_cols, blas=threadpool_limits(1))
+    _WORKER.update(a=a, buffer=buffer, slot_cols=slot_cols, dtype=np.dtype(dtype), blas=threadpool_limits(1))
 
 
-def _slot(buffer, n: int, slot: int, slot_cols: int, cols: int) -> np.ndarray:
-    """The (n, cols) view of slot ``slot`` of the shared buffer (slots of n × slot_cols)."""
-    return np.ndarray((n, cols), dtype=np.float64, buffer=buffer, offset=slot * n * slot_cols * 8, order="F")
+def _slot(buffer, n: int, slot: int, slot_cols: int, cols: int, dtype=np.float64) -> np.ndarray:
+    """The (n, cols) view of slot ``slot`` of the shared buffer (slots of n × slot_cols of dtype)."""
+    size = np.dtype(dtype).itemsize
+    return np.ndarray((n, cols), dtype=dtype, buffer=buffer, offset=slot * n * slot_cols * size, order="F")
 
 
 def _slice_task(args: tuple) -> tuple:
@@ -263,14 +301,23 @@ def _slice_task(args: tuple) -> tuple:
     """
     sigma, ks, slot = args
     a = _WORKER["a"]
+    n, slot_cols = a.shape[0], _WORKER["slot_cols"]
+
+    def into_slot(cols: int) -> np.ndarray:  # the vectors are formed in the slot itself
+        if cols > slot_cols:
+            return np.empty((n, cols), order="F", dtype=_WORKER["dtype"])  # too large for a slot: pickled
+        return _slot(_WORKER["buffer"], n, slot, slot_cols, cols, _WORKER["dtype"])
+
     try:
-        w, v, below = solve_slice(a, sigma, ks)
+        w, v, below = solve_slice(a, sigma, ks, out=into_slot)
     except Exception as exc:  # sent back as text: an exception may not survive pickling
         return "error", f"{type(exc).__name__}: {exc}"
-    if v.shape[1] <= _WORKER["slot_cols"]:
-        _slot(_WORKER["buffer"], a.shape[0], slot, _WORKER["slot_cols"], v.shape[1])[...] = v
-        v = None
-    return "ok", (w, v, below)
+    return "ok", (w, None if v.shape[1] <= slot_cols else v, below)
+
+
+def slice_pairs(n: int) -> int:
+    """Pairs per slice for an n-vertex operator: :data:`KS`, :data:`KS_LARGE` from :data:`LARGE_N` on."""
+    return KS_LARGE if n >= LARGE_N else KS
 
 
 def slice_workers(n: int) -> int:
@@ -309,14 +356,16 @@ class ForkedSlices:
     slice's result as (values, vectors, below), and ``close()``.
     """
 
-    def __init__(self, a: sp.csc_matrix, workers: int, ks: int) -> None:
+    def __init__(self, a: sp.csc_matrix, workers: int, ks: int, dtype=np.float64) -> None:
         import multiprocessing as mp
         from concurrent.futures import ProcessPoolExecutor
 
-        self.workers, self.n, self.ks = workers, a.shape[0], ks
-        self.buffer = mmap.mmap(-1, workers * self.n * ks * 8)  # anonymous, shared with the forked workers
+        self.workers, self.n, self.ks, self.dtype = workers, a.shape[0], ks, np.dtype(dtype)
+        # anonymous, shared with the forked workers; in the dtype of the result, which the
+        # workers write their vectors in (float32 slots are half the memory)
+        self.buffer = mmap.mmap(-1, workers * self.n * ks * self.dtype.itemsize)
         self.pool = ProcessPoolExecutor(workers, mp_context=mp.get_context("fork"), initializer=_init_worker,
-                                        initargs=(a, self.buffer, ks))
+                                        initargs=(a, self.buffer, ks, self.dtype))
 
     def slice(self, sigma: float, size: int, slot: int):
         with warnings.catch_warnings():
@@ -334,16 +383,15 @@ class ForkedSlices:
 
     def unpack(self, value: tuple, slot: int) -> tuple:
         w, v, below = value
-        if v is None:
-            v = _slot(self.buffer, self.n, slot, self.ks, w.size).copy(order="F")
+        if v is None:  # a view of the slot, valid until the slot's next slice (see _cover)
+            v = _slot(self.buffer, self.n, slot, self.ks, w.size, self.dtype)
         return w, v, below
 
     def close(self) -> None:
         self.pool.shutdown(wait=True, cancel_futures=True)
-        try:
-            self.buffer.close()
-        except BufferError:  # a view still alive (in a traceback): the collector frees it
-            pass
+        # the buffer is not closed here: slices unpacked from it are views of it, and it is
+        # freed (unmapped) with the last of them
+        self.buffer = None
 
 
 #: A function (a, ks) -> runner or None that :func:`sliced_pairs` asks first (see :func:`slices_on`).
@@ -370,7 +418,8 @@ class SlicingUnproven(SolverError):
 
 
 def sliced_pairs(a: sp.csc_matrix, k: int, *, area: float | None = None, ks: int | None = None,
-                 workers: int | None = None, progress=None) -> tuple[np.ndarray, np.ndarray, dict]:
+                 workers: int | None = None, progress=None,
+                 dtype=np.float64) -> tuple[np.ndarray, np.ndarray, dict]:
     """The k smallest eigenpairs of the symmetric PSD ``a`` (connected) by spectrum slicing.
 
     The slices are placed in rounds of ``workers`` slices that run at once
@@ -382,11 +431,15 @@ def sliced_pairs(a: sp.csc_matrix, k: int, *, area: float | None = None, ks: int
     (:func:`_proof_point`); a pair found missing is found by a deflated slice
     (:func:`_fill_missing`).
 
+    The vectors are stitched straight into one (n, k + a few) array of ``dtype`` as the
+    slices come in (:class:`_Stitched`): nothing but the slots the workers send their
+    vectors through and that array holds them.
+
     Returns ``(values, vectors, report)``; raises :class:`SlicingUnproven` when the
     result cannot be proven complete.
     """
     n = a.shape[0]
-    ks = int(min(KS if ks is None else ks, max(2, n // 4)))
+    ks = int(min(slice_pairs(n) if ks is None else ks, max(2, n // 4)))
     area = float(n if area is None else area)
     factory = _RUNNER.get() if workers is None else None
     pool = factory(a, ks) if factory is not None else None
@@ -394,18 +447,16 @@ def sliced_pairs(a: sp.csc_matrix, k: int, *, area: float | None = None, ks: int
         workers = pool.workers
     else:
         workers = slice_workers(n) if workers is None else max(1, int(workers))
-        pool = ForkedSlices(a, workers, ks) if workers > 1 else None
+        pool = ForkedSlices(a, workers, ks, dtype) if workers > 1 else None
     try:
-        results, picks, covered = _cover(a, k, ks, area, workers, pool, progress)
-        # the picks are in increasing order of value (slice by slice, each sorted): no sorting
-        values = np.concatenate([results[sg][0][take] for sg, take in picks])
-        cut, count = _proof_point(results, values, k, covered)
+        results, kept = _cover(a, k, ks, area, workers, pool, progress, dtype)
+        values, vectors = kept.values(), kept.vectors()
+        cut, count = _proof_point(results, values, k, kept.covered)
         if cut is None:
             raise SlicingUnproven("no gap above the k-th value to place the proving count in")
-        # the count at the cut (one factorization) runs in a worker while the parent joins
-        # the vectors and checks their orthogonality, on the bet that the count will agree
+        # the count at the cut (one factorization) runs in a worker while the parent checks
+        # the vectors' orthogonality, on the bet that the count will agree
         pending = pool.count(cut) if count is None and pool is not None else None
-        vectors = _join(results, picks, n, values.size)
         first = _first_k(a, values, vectors, k)
         if count is None and pending is not None:
             try:
@@ -425,56 +476,121 @@ def sliced_pairs(a: sp.csc_matrix, k: int, *, area: float | None = None, ks: int
         marks = [(sg, results[sg][2]) for sg in sorted(results) if sg < cut]
         if any(c is None for _, c in marks):
             raise SlicingUnproven("a slice's factorization could not count its interval")
-        filled = _fill_missing(a, values, vectors, [(-np.inf, 0)] + marks + [(cut, count)], progress)
+        below_cut = int(np.sum(values < cut))
+        if below_cut > vectors.shape[1]:
+            raise SlicingUnproven("more values below the proving cut than vectors kept")
+        filled = _fill_missing(a, values[:below_cut], np.asarray(vectors[:, :below_cut], dtype=np.float64),
+                               [(-np.inf, 0)] + marks + [(cut, count)], progress)
         if filled is None:
             raise SlicingUnproven("the pairs found do not match the inertia counts")
-        first = _first_k(a, filled[0], filled[1], k)
+        first = _first_k(a, filled[0], np.asarray(filled[1], dtype=dtype), k)
     return first[0], first[1], {"solver": "slices", "slices": len(results), "workers": workers}
 
 
-def _cover(a, k: int, ks: int, area: float, workers: int, pool, progress):
-    """Rounds of slices until their intervals cover the k smallest values: ``(results, picks, covered)``.
+def _cover(a, k: int, ks: int, area: float, workers: int, pool, progress, dtype=np.float64):
+    """Rounds of slices until their intervals cover the k smallest values: ``(results, kept)``.
 
-    ``results`` maps each shift σ to its (values, vectors, below); ``picks`` and
-    ``covered`` are those of :func:`_stitch`. A misplaced slice leaves a gap,
-    which the next round fills.
+    ``results`` maps each shift σ to its (values, None, below): the vectors go into
+    ``kept`` (:class:`_Stitched`) as soon as a slice's part of the cover is known, and
+    are not kept otherwise. A misplaced slice leaves a gap, which the next round fills.
     """
     density = area / (4 * math.pi)  # eigenvalues per unit λ, until a slice has measured it
     results: dict[float, tuple] = {}
-    covered, total = 0.0, 0
+    kept = _Stitched(a.shape[0], k, dtype)
+    waiting: dict[float, tuple] = {}  # slices above a gap, with their vectors
     boost = 1  # doubles while rounds add nothing: a slice inside one cluster of equal values
     for _round in range(2 * math.ceil(k / ks) + 8):
-        plan = _plan_round(results, covered, total, k, ks, density, workers, boost, a.shape[0])
+        plan = _plan_round(results, kept.covered, kept.total, k, ks, density, workers, boost, a.shape[0])
         try:
             solved = _run_round(a, plan, pool, progress)
         except RuntimeError as exc:
             raise SlicingUnproven(f"slicing failed ({exc})") from None
-        results.update(solved)
+        for sg, (w, v, below) in solved.items():
+            results[sg] = (w, None, below)
+            waiting[sg] = (w, v)
         w = solved[max(solved)][0]
         width = float(w.max() - max(float(w.min()), 0.0))
         if w.size > 1 and width > 1e-6 * float(np.abs(w).max()):
             density = (w.size - 1) / width
-        before = total
-        picks, covered, total = _stitch(results, k)
-        if picks is not None:
-            return results, picks, covered
+        before = kept.total
+        if kept.take(waiting, k):
+            return results, kept
+        for sg, (w_, v_) in waiting.items():  # the slots are reused by the next round
+            if not v_.flags.owndata:
+                waiting[sg] = (w_, np.array(v_, order="F"))
         # no progress above 0: the slices saw one cluster only (below 0 a definite slice helps)
-        boost = 1 if total > before or covered <= 0 else min(2 * boost, 8)
-        log.info("slices: covered up to λ=%.6g (%d pairs)", covered, total)
+        boost = 1 if kept.total > before or kept.covered <= 0 else min(2 * boost, 8)
+        log.info("slices: covered up to λ=%.6g (%d pairs)", kept.covered, kept.total)
     raise SlicingUnproven(f"the slices did not cover the {k} smallest values in their rounds")
 
 
-def _join(results: dict, picks: list, n: int, size: int) -> np.ndarray:
-    """The picked vectors of all slices side by side, (n, size) in Fortran order."""
-    vectors = np.empty((n, size), order="F")
-    start = 0
-    for sg, take in picks:
-        cols = np.flatnonzero(take)  # a slice's picks are consecutive: copy a block, once
-        if cols.size == 0:
-            continue
-        vectors[:, start:start + cols.size] = results[sg][1][:, cols[0]:cols[-1] + 1]
-        start += cols.size
-    return vectors
+#: Columns beyond k that :class:`_Stitched` keeps (copies of λ_k's cluster, for the proof).
+EXTRA_COLUMNS = 8
+
+
+class _Stitched:
+    """The cover of [0, ...) by the slices' intervals, stitched into one array as it grows.
+
+    Each slice holds every eigenvalue of (σ − r, σ + r), r being its farthest value.
+    From the slices that reach down to what is covered, the one reaching highest
+    contributes its values in [covered, σ + r − tol) (greedy interval cover; a slice
+    that reaches neither down nor up adds nothing and is dropped). Its vectors are
+    copied into ``vectors`` (n, k + EXTRA_COLUMNS) of the requested dtype; values past
+    that width are kept without their vectors, and columns past it that the proof
+    needs (a cluster of equal values at λ_k) go to an overflow list.
+    """
+
+    def __init__(self, n: int, k: int, dtype) -> None:
+        self._array = np.empty((n, k + EXTRA_COLUMNS), order="F", dtype=dtype)
+        self._values: list[np.ndarray] = []
+        self._overflow: list[np.ndarray] = []
+        self.covered, self.total, self.k = 0.0, 0, k
+
+    @staticmethod
+    def _span(sigma: float, w: np.ndarray) -> tuple[float, float]:
+        r = float(np.abs(w - sigma).max())
+        tol = 1e-8 * max(abs(sigma + r), float(np.abs(w).max()), 1e-300)
+        return sigma - r, sigma + r - tol
+
+    def take(self, waiting: dict, k: int) -> bool:
+        """Commit what the waiting slices add to the cover; True once it holds more than k
+        values with a gap above the k-th (:func:`_gap_after`)."""
+        while True:
+            spans = {sg: self._span(sg, w) for sg, (w, _) in waiting.items()}
+            for sg in [sg for sg, (_, top) in spans.items() if top <= self.covered]:
+                del waiting[sg]  # entirely inside what is covered: nothing to add
+            reach = [sg for sg in waiting if spans[sg][0] <= self.covered < spans[sg][1]]
+            if not reach:
+                return False  # nothing proves there is no eigenvalue above `covered`
+            best = max(reach, key=lambda sg: spans[sg][1])
+            (w, v), top = waiting.pop(best), spans[best][1]
+            take = (w >= (self.covered if self.total else -np.inf)) & (w < top)
+            self._put(w[take], v, np.flatnonzero(take))
+            self.covered = top
+            if self.total > k and _gap_after(self.values(), k):
+                return True
+
+    def _put(self, w: np.ndarray, v: np.ndarray, cols: np.ndarray) -> None:
+        start, width = self.total, self._array.shape[1]
+        self._values.append(w)
+        self.total += int(w.size)
+        if not cols.size:
+            return
+        block = v[:, cols[0]:cols[-1] + 1]  # a slice's picks are consecutive: copied once
+        inside = max(0, min(block.shape[1], width - start))
+        self._array[:, start:start + inside] = block[:, :inside]
+        if inside < block.shape[1]:
+            self._overflow.append(np.array(block[:, inside:], dtype=self._array.dtype, order="F"))
+
+    def values(self) -> np.ndarray:
+        return np.concatenate(self._values) if self._values else np.zeros(0)
+
+    def vectors(self) -> np.ndarray:
+        """The stitched vectors, (n, min(total, k + EXTRA_COLUMNS)) (a view), plus any overflow."""
+        width = min(self.total, self._array.shape[1])
+        if not self._overflow:
+            return self._array[:, :width]
+        return np.concatenate([self._array[:, :width]] + self._overflow, axis=1)
 
 
 def _count_task(cut: float) -> int | None:
@@ -486,25 +602,43 @@ def _first_k(a, values: np.ndarray, vectors: np.ndarray, k: int):
     """The first k pairs, made orthonormal where two slices left them only nearly so.
 
     Two pairs found by two slices are orthogonal only to about residual/gap.
-    Those with an overlap above 3e-11 are orthonormalized together
-    (:func:`orthonormalize`, from the Gram matrix already at hand): each moves
-    by about its overlap δ, so its residual grows by about δ·gap, the residual
-    it had. An overlap above 0.1 (two slices that found nearly the same vector)
-    gets a Rayleigh–Ritz step on the span instead.
+    Those with an overlap above 3e-11 (float64; 1e-6 for float32 vectors, whose own
+    rounding is 6e-8) are orthonormalized together (:func:`orthonormalize`, from the
+    Gram matrix, computed in float64 in blocks of rows), in float64 and in place: each
+    moves by about its overlap δ, so its residual grows by about δ·gap, the residual
+    it had. An overlap above 0.1 (two slices that found nearly the same vector) gets a
+    Rayleigh–Ritz step on the span instead.
     """
-    values, vectors = values[:k].copy(), np.asfortranarray(vectors[:, :k])
-    gram = vectors.T @ vectors
-    off = np.abs(gram - np.eye(k)) > 3e-11
+    values, vectors = values[:k].copy(), vectors[:, :k]
+    if not vectors.flags.f_contiguous:
+        vectors = np.asfortranarray(vectors)
+    gram = _gram(vectors)
+    level = 3e-11 if vectors.dtype == np.float64 else 1e-6
+    off = np.abs(gram - np.eye(k)) > level
     if off.any():
         idx = np.flatnonzero(off.any(axis=0))
         sub = gram[np.ix_(idx, idx)]
+        cols = np.asarray(vectors[:, idx], dtype=np.float64)
         if np.abs(sub - np.eye(idx.size)).max() > 0.1:
-            values[idx], vectors[:, idx] = rayleigh_ritz(a, vectors[:, idx])
+            values[idx], cols = rayleigh_ritz(a, cols)
+            vectors[:, idx] = cols
             order = np.argsort(values, kind="stable")
-            values, vectors = values[order], np.asfortranarray(vectors[:, order])
+            if np.any(order != np.arange(k)):
+                values, vectors = values[order], np.asfortranarray(vectors[:, order])
         else:
-            vectors[:, idx] = orthonormalize(vectors[:, idx], sub)
+            vectors[:, idx] = orthonormalize(cols, sub)
     return values, vectors
+
+
+def _gram(y: np.ndarray, rows: int = 65536) -> np.ndarray:
+    """yᵀy in float64, in blocks of rows (float32 columns are not upcast all at once)."""
+    if y.dtype == np.float64:
+        return y.T @ y
+    g = np.zeros((y.shape[1], y.shape[1]))
+    for start in range(0, y.shape[0], rows):
+        block = np.asarray(y[start:start + rows], dtype=np.float64)
+        g += block.T @ block
+    return g
 
 
 def _proof_point(results: dict, values: np.ndarray, k: int, covered: float):
@@ -686,36 +820,3 @@ def _gap_after(values: np.ndarray, k: int) -> int | None:
     scale = 1e-8 * np.maximum(np.abs(values[k:]), 1e-300)
     wide = np.flatnonzero(values[k:] - values[k - 1:-1] > scale)
     return int(k + wide[0]) if wide.size else None
-
-
-def _stitch(results: dict, k: int):
-    """Cover [0, ...) with the slices' intervals: ``(picks, covered, total)``, picks None while incomplete.
-
-    Each slice holds every eigenvalue of (σ − r, σ + r), r being its farthest
-    value. From the slices that reach down to what is covered, the one reaching
-    highest contributes its values in [covered, σ + r − tol) (greedy interval
-    cover; a slice that reaches neither down nor up adds nothing). When none
-    reaches down there is a gap, and ``covered`` tells where the next slice must
-    start. ``picks`` lists (σ, boolean mask) per slice used, once more than k
-    values are covered with a gap above the k-th (:func:`_gap_after`).
-    """
-    spans = {}
-    for sigma, (w, *_rest) in results.items():
-        r = float(np.abs(w - sigma).max())
-        tol = 1e-8 * max(abs(sigma + r), float(np.abs(w).max()), 1e-300)
-        spans[sigma] = (sigma - r, sigma + r - tol)
-    covered = 0.0  # a PSD matrix has no eigenvalue below 0 (its zero is at most round-off)
-    picks, values, total = [], [], 0
-    while True:
-        reach = [sg for sg, (low, top) in spans.items() if low <= covered and top > covered]
-        if not reach:
-            return None, covered, total  # nothing proves there is no eigenvalue above `covered`
-        best = max(reach, key=lambda sg: spans[sg][1])
-        w, top = results[best][0], spans.pop(best)[1]
-        take = (w >= (covered if picks else -np.inf)) & (w < top)
-        picks.append((best, take))
-        values.append(w[take])
-        total += int(take.sum())
-        covered = top
-        if total > k and _gap_after(np.concatenate(values), k):
-            return picks, covered, total

@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from mhw.apply import ACCURACY, _constants, apply_kernel, kernel_diagonal_bounded, required_k
+from mhw.chunked import ScaleStore, scale_groups
 from mhw.eigen import Eigenbasis, mass_norm
 from mhw.errors import InputError, InputTypeError, MeshError, warn
 from mhw.kernels import Kernel, as_scales, heat, mexican_hat
@@ -168,7 +169,7 @@ def _scale_bound(basis: Eigenbasis, kernel: Kernel, f: np.ndarray | None,
 # -- bivariate kernels in space (Eq. 6) -----------------------------------------
 
 
-def kernel_rows(basis: Eigenbasis, kernel: Kernel, centers, *, method: str = "auto",
+def kernel_rows(basis: Eigenbasis | LaplaceBeltrami, kernel: Kernel, centers, *, method: str = "auto",
                 accuracy: float = ACCURACY, return_bound: bool = False, warn_tol=_UNSET):
     """θ(x, ·) for the centre vertices x (Eq. 6): θ(x, y) = Σ_k g(λ_k) φ_k(x) φ_k(y).
 
@@ -178,9 +179,10 @@ def kernel_rows(basis: Eigenbasis, kernel: Kernel, centers, *, method: str = "au
     to the unit impulse δ_x = e_x / m_x (⟨δ_x, φ_k⟩ = φ_k(x)), through
     :func:`mhw.apply_kernel`: at scales the basis cannot resolve, the rest comes
     from the operator (``method="auto"``). With ``return_bound=True`` returns
-    ``(rows, bound)``, the bound of each row's M-norm error: (C,) or (T, C).
+    ``(rows, bound)``, the bound of each row's M-norm error: (C,) or (T, C). An operator
+    in place of the basis makes the rows eigen-free.
     """
-    basis, kernel = _check_basis(basis), _check_kernel(kernel)
+    basis, kernel = _check_source(basis), _check_kernel(kernel)
     c = np.asarray(centers)
     scalar = c.ndim == 0
     c = np.atleast_1d(c).astype(np.int64, copy=False)
@@ -324,7 +326,7 @@ class CWTResult:
 
 
 def cwt(basis: Eigenbasis | LaplaceBeltrami, f, scales, *, order: int | float = 1, method: str = "auto",
-        accuracy: float = ACCURACY, warn_tol=_UNSET) -> CWTResult:
+        accuracy: float = ACCURACY, warn_tol=_UNSET, store=None, overwrite: bool = False) -> CWTResult:
     """The continuous MHW transform W_f(x, t) = ψ_t * f at the given scales (Eqs. 19, 21).
 
     The spectral part of all scales is two matrix products, f̂ = Φᵀ M f, then
@@ -335,15 +337,40 @@ def cwt(basis: Eigenbasis | LaplaceBeltrami, f, scales, *, order: int | float = 
     the transform is eigen-free: one Chebyshev recurrence of sparse products serves all
     scales, each to its own accuracy (no eigen-solve: meshes of millions of vertices).
 
+    ``store`` (a path): the coefficients are written into a Zarr store a group of scales
+    at a time (:mod:`mhw.chunked`), never all in memory, and ``coefficients`` is the
+    store's (read-only) Zarr array; ``overwrite`` allows replacing an existing store.
+
     Returns a :class:`CWTResult` with ``coefficients`` (T, n[, c]) and ``bound``.
     """
     basis = _check_source(basis)
     f = _signal(basis, f)
     ts = as_scales(scales)
+    if store is not None:
+        return _cwt_to_store(basis, f, ts, order, _apply_options(method, accuracy, warn_tol), store, overwrite)
     res = apply_kernel(basis, f, mexican_hat(ts, order), **_apply_options(method, accuracy, warn_tol))
     residual = constant_part(basis, f)
     return CWTResult(coefficients=np.asarray(res.values), scales=ts, residual=residual,
                      bound=np.asarray(res.bound), method=res.method, order=float(order))
+
+
+def _cwt_to_store(basis, f, ts, order, options, store, overwrite: bool) -> CWTResult:
+    """:func:`cwt` into a Zarr store, one group of scales at a time."""
+    bounds, methods = [], []
+    residual = constant_part(basis, f)
+    with ScaleStore(store, overwrite=overwrite) as out:
+        coefficients = out.array("coefficients", (ts.size,) + f.shape)
+        for group in scale_groups(ts.size, f.size * 8.0):
+            res = apply_kernel(basis, f, mexican_hat(ts[group], order), **options)
+            coefficients[group] = res.values
+            bounds.append(np.asarray(res.bound))
+            methods += list(res.method)
+        bound = np.concatenate(bounds)
+        for name, value in (("scales", ts), ("bound", bound), ("residual", residual)):
+            out.put(name, value)
+        out.group.attrs.update(transform="cwt", order=float(order), method=methods)
+    return CWTResult(coefficients=out.open()["coefficients"], scales=ts, residual=residual, bound=bound,
+                     method=tuple(methods), order=float(order))
 
 
 def _log_quadrature_weights(scales: np.ndarray) -> np.ndarray:
@@ -464,7 +491,7 @@ class DWTResult:
 
 
 def dwt(basis: Eigenbasis | LaplaceBeltrami, f, scales=None, *, method: str = "auto", accuracy: float = ACCURACY,
-        warn_tol=_UNSET) -> DWTResult:
+        warn_tol=_UNSET, store=None, overwrite: bool = False) -> DWTResult:
     """The discrete MHW transform (Eqs. 22–23, 25) with t_0 = 0 < t_1 < … < t_J.
 
     ``scales`` are t_1 … t_J (default :func:`geometric_scales`). The bands are
@@ -472,11 +499,14 @@ def dwt(basis: Eigenbasis | LaplaceBeltrami, f, scales=None, *, method: str = "a
     differences of the smoothed signals h_{t_j} * f (one :func:`mhw.apply_kernel`
     for all scales), and the first, f − h_{t_1} * f, in space: :func:`idwt` without
     gains returns f to round-off whatever the accuracy of the smoothing. An operator in
-    place of the basis makes it eigen-free (see :func:`cwt`).
+    place of the basis makes it eigen-free (see :func:`cwt`). ``store``: the bands go
+    into a Zarr store a group of scales at a time, as for :func:`cwt`.
     """
     basis = _check_source(basis)
     f = _signal(basis, f)
     ts = as_scales(scales, geometric_scales, increasing=True)
+    if store is not None:
+        return _dwt_to_store(basis, f, ts, _apply_options(method, accuracy, warn_tol), store, overwrite)
     res = apply_kernel(basis, f, heat(ts), **_apply_options(method, accuracy, warn_tol))
     return dwt_of(f, ts, np.asarray(res.values), np.asarray(res.bound), res.method)
 
@@ -495,6 +525,33 @@ def dwt_of(f: np.ndarray, scales: np.ndarray, smooth: np.ndarray, heat_bound: np
     band_bound[1:] = heat_bound[:-1] + heat_bound[1:]
     return DWTResult(details=details, scales=ts, residual=smooth[-1], bound=band_bound,
                      residual_bound=heat_bound[-1], method=tuple(method))
+
+
+def _dwt_to_store(basis, f, ts, options, store, overwrite: bool) -> DWTResult:
+    """:func:`dwt` into a Zarr store, one group of scales at a time (each band needs the
+    smoothing of the scale before it: the last of a group is carried to the next)."""
+    heat_bounds, methods, before = [], [], f
+    with ScaleStore(store, overwrite=overwrite) as out:
+        details = out.array("details", (ts.size,) + f.shape)
+        for group in scale_groups(ts.size, f.size * 16.0):
+            res = apply_kernel(basis, f, heat(ts[group]), **options)
+            smooth = np.asarray(res.values)
+            bands = np.empty_like(smooth)
+            bands[0] = before - smooth[0]
+            bands[1:] = smooth[:-1] - smooth[1:]
+            details[group] = bands
+            before = smooth[-1].copy()
+            heat_bounds.append(np.asarray(res.bound))
+            methods += list(res.method)
+        heat_bound = np.concatenate(heat_bounds)
+        band_bound = np.array(heat_bound, copy=True)
+        band_bound[1:] = heat_bound[:-1] + heat_bound[1:]
+        for name, value in (("scales", ts), ("bound", band_bound), ("residual", before),
+                            ("residual_bound", heat_bound[-1])):
+            out.put(name, value)
+        out.group.attrs.update(transform="dwt", method=methods)
+    return DWTResult(details=out.open()["details"], scales=ts, residual=before, bound=band_bound,
+                     residual_bound=heat_bound[-1], method=tuple(methods))
 
 
 def idwt(result: DWTResult, gains=None) -> np.ndarray:

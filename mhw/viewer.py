@@ -82,6 +82,11 @@ def has_display() -> bool:
     return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
 
+#: The most faces the viewer draws; a larger mesh is shown decimated (see :class:`Viewer`).
+DISPLAY_FACES = 400_000
+
+
+
 class Viewer:
     """State and callbacks of the interactive viewer.
 
@@ -102,6 +107,14 @@ class Viewer:
         The camera (see :func:`mhw.plot.orient`): ``up="z", front="-y"`` for z-up scans.
     off_screen : bool
         Render without a window (for tests and screenshots).
+    display_faces : int
+        Above this many faces the surface is drawn decimated (VTK's quadric decimation)
+        so that the window stays responsive; every value is still computed on the full
+        mesh, a display vertex shows its nearest full vertex's value, and a click picks
+        the full mesh's vertex nearest the point clicked.
+
+    On a mesh whose eigenbasis would not fit or take too long (:func:`mhw.pipeline.basis_for`)
+    the viewer is eigen-free: ``basis`` is then the operator.
 
     The callbacks (``set_t``, ``set_kernel``, ``set_mode``, ``pick``,
     ``cycle_kernel``, ``cycle_mode``) are plain methods: the widgets, the
@@ -112,7 +125,8 @@ class Viewer:
                  t: float = 20.0, kernel: str = "mexican_hat", mode: str = "kernel",
                  center: int = 0, off_screen: bool | None = None, cache=True,
                  method: str = "cotan", up="y", front="+z",
-                 window_size=(900, 700), notebook: bool = False) -> None:
+                 window_size=(900, 700), notebook: bool = False,
+                 display_faces: int = DISPLAY_FACES) -> None:
         if not isinstance(mesh, Mesh):
             raise InputTypeError(f"Viewer expects an mhw.Mesh, got {type(mesh).__name__}")
         if old:  # Viewer(mesh, basis), the order of mhw 0.1
@@ -129,6 +143,7 @@ class Viewer:
         self.center = int(center)
         self.features = None
         self._listeners: list = []
+        self.display_faces = int(display_faces)
         self._check()
         self.plotter = new_plotter(off_screen=off_screen, window_size=window_size,
                                    notebook=notebook)
@@ -136,13 +151,18 @@ class Viewer:
         self.render()
 
     def __repr__(self) -> str:
-        return (f"Viewer({self.mesh.n_vertices} vertices, K={self.basis.k}: kernel={self.kernel!r}, "
+        how = f"K={self.basis.k}" if isinstance(self.basis, Eigenbasis) else "eigen-free"
+        return (f"Viewer({self.mesh.n_vertices} vertices, {how}: kernel={self.kernel!r}, "
                 f"mode={self.mode!r}, center={self.center}, t={self.t:.4g})")
 
     # -- what is shown ---------------------------------------------------------
     @property
     def t_range(self) -> tuple[float, float]:
-        """Scales the slider offers: from the smallest the basis resolves to λ_1·t = 10."""
+        """Scales the slider offers: from the smallest the basis resolves to λ_1·t = 10
+        (eigen-free: from t = 0.5, a vertex's ring, to Weyl's 10/λ_1 ≈ area)."""
+        if not isinstance(self.basis, Eigenbasis):
+            area = float(self.basis.mass.sum())
+            return 0.5, max(area / (4 * math.pi) * 10.0 / 3.0, 5.0)
         lam = self.basis.values
         positive = lam > lam[-1] * 1e-9
         lam1 = float(lam[positive][0]) if positive.any() else 1.0
@@ -179,8 +199,8 @@ class Viewer:
         import pyvista as pv
 
         p = self.plotter
-        self._poly = self.mesh.to_pyvista()
-        self._poly.point_data["values"] = np.zeros(self.mesh.n_vertices)
+        self._poly, self._shown = display_surface(self.mesh, self.display_faces)
+        self._poly.point_data["values"] = np.zeros(self._poly.n_points)
         smooth = self.mesh.dim == 2
         self._surface = p.add_mesh(
             self._poly, scalars="values", cmap=DIVERGING, clim=(-1.0, 1.0), name="surface",
@@ -223,7 +243,7 @@ class Viewer:
         mapper.scalar_visibility = not keypoints
         self._scalar_bar.SetVisibility(not keypoints)
         if not keypoints:
-            self._poly.point_data["values"][:] = values
+            self._poly.point_data["values"][:] = values if self._shown is None else values[self._shown]
             self._poly.point_data["values"].Modified()
             signed = bool(values.min() < 0 < values.max())
             if signed:
@@ -287,12 +307,19 @@ class Viewer:
         p = np.asarray(point_or_vertex)
         if p.ndim == 0:
             c = int(p)
-        else:
-            c = int(np.argmin(np.linalg.norm(self.mesh.vertices - p, axis=1)))
+        else:  # the full mesh's vertex, also when the surface is drawn decimated
+            c = int(self._tree().query(np.asarray(p, dtype=np.float64).reshape(-1)[:3])[1])
         if not 0 <= c < self.mesh.n_vertices:
             raise InputError(f"center must be a vertex index in 0..{self.mesh.n_vertices - 1}")
         self.center = c
         self.render()
+
+    def _tree(self):
+        if getattr(self, "_kdtree", None) is None:
+            from scipy.spatial import cKDTree
+
+            self._kdtree = cKDTree(self.mesh.vertices)
+        return self._kdtree
 
     def pick_at_pixel(self, x: int, y: int) -> bool:
         """Move the centre to the surface point under display pixel (x, y); False off the surface."""
@@ -419,6 +446,20 @@ class Viewer:
         self._listeners.append(sync)
         sync()
         return w.VBox([w.HBox([t_slider, center]), kernel, mode, status, view3d])
+
+
+def display_surface(mesh: Mesh, max_faces: int = DISPLAY_FACES):
+    """``(polydata, shown)``: the mesh as drawn, and for each drawn vertex the index of the
+    full mesh's vertex whose value it shows (None when the mesh is drawn whole)."""
+    poly = mesh.to_pyvista()
+    if mesh.dim != 2 or mesh.n_faces <= max_faces:
+        return poly, None
+    from scipy.spatial import cKDTree
+
+    reduced = poly.decimate(1.0 - max_faces / mesh.n_faces)
+    log.info("viewer: %d faces drawn decimated to %d", mesh.n_faces, reduced.n_cells)
+    shown = cKDTree(mesh.vertices).query(np.asarray(reduced.points, dtype=np.float64))[1]
+    return reduced, shown.astype(np.int64)
 
 
 def view(mesh: Mesh, *, basis: Eigenbasis | None = None, show: bool = True, **kw) -> Viewer:

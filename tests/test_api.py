@@ -27,7 +27,8 @@ RANK = {
     "kernel": 3, "scales": 3, "t": 3,
 }
 MODULES = [mhw, mhw.pipeline, mhw.processing, mhw.plot, mhw.signatures, mhw.features, mhw.transforms,
-           mhw.apply, mhw.curvature, mhw.viewer, mhw.repair, mhw.io, mhw.operator, mhw.eigen]
+           mhw.apply, mhw.curvature, mhw.viewer, mhw.repair, mhw.io, mhw.operator, mhw.eigen, mhw.budget,
+           mhw.factor, mhw.chunked, mhw.kernels]
 
 
 def _public_callables():

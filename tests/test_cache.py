@@ -255,3 +255,13 @@ def test_process_killed_while_writing_leaves_no_file_that_is_read(mesh, tmp_path
     basis = mhw.eigenbasis(mesh, 12, cache=tmp_path)  # no warning: nothing half-written is read
     assert "cache" not in basis.meta
     assert "cache" in mhw.eigenbasis(mesh, 12, cache=tmp_path).meta
+
+
+def test_a_cached_basis_is_memory_mapped_not_read_in(tmp_path):
+    op = mhw.laplace_beltrami(mhw.shapes.icosphere(3))
+    first = mhw.eigenbasis(op, 40, cache=tmp_path)
+    again = mhw.eigenbasis(op, 30, cache=tmp_path)
+    assert isinstance(again.vectors.base, np.memmap) or isinstance(again.vectors, np.memmap)
+    assert not again.vectors.flags.writeable  # the user's cache file cannot be changed through it
+    assert np.array_equal(np.asarray(again.vectors), first.vectors[:, :30])
+    assert mhw.SpectralCache(tmp_path).has(op.key, 40) and not mhw.SpectralCache(tmp_path).has(op.key, 41)

@@ -12,6 +12,7 @@ import pytest
 import pyvista as pv
 from conftest import mesh_path
 
+import mhw
 from mhw.viewer import MODES, Viewer
 
 pv.OFF_SCREEN = True
@@ -253,3 +254,40 @@ def test_the_positional_basis_of_0_1_warns_and_is_used(viewer):
         assert old.basis is viewer.basis
     finally:
         old.plotter.close()
+
+
+def test_a_large_mesh_is_drawn_decimated_with_the_full_data_under_the_picker(session_cache):
+    # a 20,480-face sphere drawn with 2,000 faces: values and picks stay on the full mesh
+    from mhw.viewer import display_surface
+
+    mesh = mhw.shapes.icosphere(5)
+    poly, shown = display_surface(mesh, 2000)
+    assert poly.n_cells <= 2200 and shown.shape == (poly.n_points,)
+    # each drawn vertex shows its nearest full vertex
+    d = np.linalg.norm(mesh.vertices[shown] - np.asarray(poly.points), axis=1)
+    assert d.max() < 0.05
+    v = Viewer(mesh, k=40, off_screen=True, cache=session_cache, window_size=(300, 200), display_faces=2000,
+               mode="curvature", t=0.5)
+    try:
+        assert v.values.shape == (mesh.n_vertices,)  # computed on the full mesh
+        assert np.array_equal(np.asarray(v._poly.point_data["values"]), v.values[shown])
+        target = 9876
+        v.pick(mesh.vertices[target] * 1.0001)  # a point on the surface near a full-mesh vertex
+        assert v.center == target
+    finally:
+        v.plotter.close()
+
+
+def test_the_viewer_runs_eigen_free_when_the_basis_would_not_fit(monkeypatch, tmp_path):
+    monkeypatch.setenv("MHW_MEMORY_LIMIT", "1K")
+    mesh = mhw.shapes.icosphere(3)
+    v = Viewer(mesh, off_screen=True, cache=tmp_path, window_size=(300, 200), t=1.0)
+    try:
+        assert isinstance(v.basis, mhw.LaplaceBeltrami) and "eigen-free" in repr(v)
+        for mode in MODES:
+            v.set_mode(mode)
+            assert np.isfinite(v.values).all()
+        lo, hi = v.t_range
+        assert 0 < lo < hi
+    finally:
+        v.plotter.close()

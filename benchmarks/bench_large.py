@@ -1,0 +1,203 @@
+"""Large meshes: the eigenbasis at 200K and 800K vertices, and the eigen-free analysis beside it.
+
+    python benchmarks/bench_large.py [--sizes 1 2] [--skip-eigen] [--skip-eigsh] [--blocks]
+
+The meshes are nefertiti.obj subdivided once (199,878 vertices) and twice (799,506), and the
+cleaned Stanford bunny subdivided twice (libigl's ``upsample``). Every measurement runs in a
+fresh child process, whose memory is sampled every 0.3 s: "peak" is the largest sum over the
+process and all its children (slicing workers) of their proportional set size (shared pages
+counted once). Printed per mesh:
+
+- ``mhw.eigenbasis(mesh, 300)`` in float64 and in float32: time, peak memory, and the
+  estimate ``mhw.budget`` made before it started;
+- at 200K, in the same run, scipy's ``eigsh(S, 300, M, sigma=-1e-8, which="LM")`` (one
+  shift-invert ARPACK solve on the generalized problem), time and peak;
+- ``mhw.analyze(mesh, scales, eigen_free=True)``: the MHW CWT at 5 scales, the DWT at the
+  same scales, keypoints and mean curvature from one Chebyshev recurrence, timed from
+  loading the mesh; at 200K its difference from the spectral route (K = 300 basis, with
+  the eigen-free tail where the basis misses the accuracy) against the sum of both bounds;
+- with ``--blocks``, one interior slice's Lanczos at block sizes 1 and 8 (columns, seconds).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import tempfile
+import textwrap
+from pathlib import Path
+
+SCALES = [1.0, 2.0, 4.0, 8.0, 16.0]
+
+CHILD_HEADER = textwrap.dedent('''
+    import json, sys, threading, time
+    import numpy as np, psutil
+    peak = [0]
+    stop = threading.Event()
+    def sample():
+        me = psutil.Process()
+        while not stop.is_set():
+            try:
+                peak[0] = max(peak[0], sum(p.memory_full_info().pss for p in [me] + me.children(recursive=True)))
+            except Exception:
+                pass
+            stop.wait(0.3)
+    threading.Thread(target=sample, daemon=True).start()
+    import mhw
+    t0 = time.perf_counter()
+    d = np.load(sys.argv[1])
+    mesh = mhw.Mesh(d["v"], d["f"])
+    del d
+    out = {}
+''')
+
+CHILD_TAIL = textwrap.dedent('''
+    stop.set()
+    out["peak_gb"] = peak[0] / 1e9
+    print("RESULT " + json.dumps(out))
+''')
+
+EIGEN = '''
+op = mhw.laplace_beltrami(mesh)
+est = mhw.budget.estimate_eigenbasis(op.n, 300, dtype=sys.argv[2], nnz=op.stiffness.nnz)
+t = time.perf_counter()
+basis = mhw.eigenbasis(op, 300, cache=False, dtype=sys.argv[2])
+out.update(seconds=time.perf_counter() - t, estimate_gb=est.peak_bytes / 1e9, estimate_s=est.seconds,
+           residual=float(basis.residuals(op).max()), solver=basis.meta.get("solver"))
+'''
+
+EIGSH = '''
+import scipy.sparse as sp, scipy.sparse.linalg as sla
+op = mhw.laplace_beltrami(mesh)
+t = time.perf_counter()
+w, v = sla.eigsh(op.stiffness.tocsc(), 300, M=sp.diags(op.mass).tocsc(), sigma=-1e-8, which="LM")
+out.update(seconds=time.perf_counter() - t)
+'''
+
+ANALYZE = '''
+scales = json.loads(sys.argv[2])
+res = mhw.analyze(mesh, scales, eigen_free=True)
+out.update(seconds=time.perf_counter() - t0, features=len(res.features))
+if len(sys.argv) > 3:  # compare with the spectral route
+    np.savez(sys.argv[3], cwt=res.cwt.coefficients, cwt_bound=res.cwt.bound, dwt=np.asarray(res.dwt.details),
+             dwt_bound=res.dwt.bound, mass=res.basis.mass)
+'''
+
+SPECTRAL = '''
+scales = json.loads(sys.argv[2])
+basis = mhw.eigenbasis(mesh, 300, cache=False)
+res = mhw.analyze(mesh, scales, eigen_free=False, k=300, cache=False)
+ref = np.load(sys.argv[3])
+m = ref["mass"]
+def err(a, b):
+    d = a - b
+    return np.sqrt(np.einsum("tnc,n,tnc->tc", d, m, d))
+e_cwt = err(res.cwt.coefficients, ref["cwt"]); b_cwt = np.asarray(res.cwt.bound) + ref["cwt_bound"]
+e_dwt = err(np.asarray(res.dwt.details), ref["dwt"]); b_dwt = np.asarray(res.dwt.bound) + ref["dwt_bound"]
+size = np.sqrt(np.einsum("tnc,n,tnc->tc", res.cwt.coefficients, m, res.cwt.coefficients))
+out.update(seconds=time.perf_counter() - t0, cwt_rel_err=float((e_cwt / size).max()),
+           cwt_within=bool(np.all(e_cwt <= b_cwt)), dwt_within=bool(np.all(e_dwt <= b_dwt)),
+           methods=list(res.cwt.method))
+'''
+
+BLOCKS = '''
+from mhw import slicing
+from mhw.factor import factorize
+from threadpoolctl import threadpool_limits
+threadpool_limits(1)
+a = mhw.laplace_beltrami(mesh).symmetric().tocsc()
+sigma = float(sys.argv[2])
+f = factorize(a, sigma)
+for b in (1, 8):
+    cols = [0]
+    def apply(x):
+        cols[0] += 1 if x.ndim == 1 else x.shape[1]
+        return f.solve(x)
+    t = time.perf_counter()
+    slicing.lanczos(apply, slicing.start_vector(a.shape[0], b), 60, 2000)
+    out[f"block{b}"] = [cols[0], time.perf_counter() - t]
+'''
+
+
+def run(body: str, *args: str, env: dict | None = None) -> dict:
+    import os
+
+    code = CHILD_HEADER + textwrap.dedent(body) + CHILD_TAIL
+    proc = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True,
+                          env={**os.environ, **(env or {})})
+    for line in proc.stdout.splitlines():
+        if line.startswith("RESULT "):
+            return json.loads(line[7:])
+    raise RuntimeError(f"child failed:\n{proc.stderr[-3000:]}")
+
+
+def make_meshes(folder: Path, sizes: list[int]) -> dict[str, Path]:
+    import igl
+    import numpy as np
+
+    import mhw
+
+    data = mhw.data.data_dir()
+    out = {}
+    nef = mhw.load_mesh(data / "nefertiti.obj")
+    v, f = np.asarray(nef.vertices), np.asarray(nef.faces)
+    for level in range(1, max(sizes) + 1):
+        v, f = igl.upsample(v, f, 1)
+        if level in sizes:
+            out[f"nefertiti x{level}"] = folder / f"nefertiti{level}.npz"
+            np.savez(out[f"nefertiti x{level}"], v=v, f=f)
+    bunny, _ = mhw.clean_mesh(mhw.load_mesh(data / "stanford-bunny.obj"))
+    bv, bf = igl.upsample(np.asarray(bunny.vertices), np.asarray(bunny.faces), 2)
+    out["bunny (cleaned) x2"] = folder / "bunny2.npz"
+    np.savez(out["bunny (cleaned) x2"], v=bv, f=bf)
+    return out
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--sizes", type=int, nargs="+", default=[1, 2], help="subdivision levels of nefertiti")
+    p.add_argument("--skip-eigen", action="store_true")
+    p.add_argument("--skip-eigsh", action="store_true")
+    p.add_argument("--blocks", action="store_true")
+    args = p.parse_args()
+    with tempfile.TemporaryDirectory() as tmp:
+        meshes = make_meshes(Path(tmp), args.sizes)
+        scales = json.dumps(SCALES)
+        print(f"eigen-free scales: {SCALES} (normalized units: mean vertex area 1)")
+        for name, path in meshes.items():
+            import numpy as np
+
+            n = int(np.load(path)["v"].shape[0])
+            print(f"\n== {name}: {n:,} vertices")
+            if not args.skip_eigen and name.startswith("nefertiti"):
+                for dtype in ("float64", "float32"):
+                    r = run(EIGEN, str(path), dtype)
+                    print(f"eigenbasis K=300 {dtype}: {r['seconds']:.1f} s, peak {r['peak_gb']:.2f} GB "
+                          f"(estimated beforehand: {r['estimate_s']:.0f} s, {r['estimate_gb']:.2f} GB); "
+                          f"max residual {r['residual']:.1e}, solver {r['solver']}")
+                    if dtype == "float64":
+                        mhw_s = r["seconds"]
+                if name.endswith("x1") and not args.skip_eigsh:
+                    r = run(EIGSH, str(path))
+                    print(f"scipy eigsh K=300 (one shift-invert ARPACK): {r['seconds']:.1f} s, peak "
+                          f"{r['peak_gb']:.2f} GB; ratio eigsh / mhw = {r['seconds'] / mhw_s:.2f}")
+            ref = str(Path(tmp) / f"{path.stem}-free.npz")
+            r = run(ANALYZE, str(path), scales, ref)
+            print(f"eigen-free analyze (CWT x5 + DWT x5 + keypoints + curvature) from loading: "
+                  f"{r['seconds']:.1f} s, peak {r['peak_gb']:.2f} GB, {r['features']} keypoints")
+            if name.endswith("x1"):
+                s = run(SPECTRAL, str(path), scales, ref)
+                print(f"spectral route (K=300 solve + analyze): {s['seconds']:.1f} s; methods {s['methods']}; "
+                      f"eigen-free vs spectral: CWT relative difference {s['cwt_rel_err']:.1e}, within the "
+                      f"sum of both bounds: CWT {s['cwt_within']}, DWT {s['dwt_within']}; ratio "
+                      f"spectral / eigen-free time = {s['seconds'] / r['seconds']:.2f}")
+            if args.blocks and name.startswith("nefertiti"):
+                r = run(BLOCKS, str(path), "0.0025" if n > 500000 else "0.0115")
+                print("one interior slice of 60 pairs, one thread: " + ", ".join(
+                    f"block {b}: {r[f'block{b}'][0]} columns in {r[f'block{b}'][1]:.1f} s" for b in (1, 8)))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,249 @@
+"""Sparse factorizations of A − σI that also count the eigenvalues below σ (Sylvester's inertia).
+
+Every shift-invert solve of mhw comes here (:mod:`mhw.slicing`, :mod:`mhw.solvers`,
+:func:`mhw.eigenvalue_count`). Two backends, chosen by :func:`factorize`:
+
+- ``"pardiso"``: Intel MKL PARDISO (the ``mkl`` wheel) on the symmetric indefinite
+  matrix (``mtype=-2``: METIS nested dissection, supernodal LDLᵀ with Bunch–Kaufman
+  pivots). It keeps only one triangle, so its factor takes about a quarter of SuperLU's
+  memory, and it solves a block of right-hand sides at a fraction of the cost per column
+  (which :func:`mhw.slicing.lanczos` exploits with a block Krylov space). Its inertia
+  (the counts of negative and positive pivots of D, ``iparm[22]`` and ``iparm[21]``) is
+  exact for the matrix it factored; when pivots had to be perturbed (``iparm[13] > 0``)
+  the count is withheld (``below = None``). MKL runs sequentially (its threading layer is
+  set before first use), so that forked slicing workers never inherit OpenMP threads.
+- ``"superlu"``: scipy's SuperLU with symmetric-mode diagonal pivots, whose U's diagonal
+  gives the inertia when no row was interchanged (see :func:`_superlu`).
+
+``MHW_FACTOR=superlu`` (or ``pardiso``) forces one; by default PARDISO where MKL loads.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import glob
+import logging
+import os
+import sys
+import weakref
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as sla
+
+from mhw.errors import InputError
+
+__all__ = ["ShiftedFactor", "factorize", "backend", "PARDISO_BLOCK"]
+
+log = logging.getLogger("mhw")
+
+_MKL: dict = {}
+
+
+def _mkl():
+    """MKL's runtime library with ``pardiso`` typed, or None when it cannot be loaded."""
+    if "lib" in _MKL:
+        return _MKL["lib"]
+    lib = None
+    names = sorted(glob.glob(os.path.join(sys.prefix, "lib", "libmkl_rt.so*")), key=len)
+    for name in names + ["libmkl_rt.so.2", "libmkl_rt.so"]:
+        try:
+            lib = ctypes.CDLL(name)
+            break
+        except OSError:
+            continue
+    if lib is not None:
+        try:
+            lib.MKL_Set_Threading_Layer(ctypes.c_int(1))  # MKL_THREADING_SEQUENTIAL: fork-safe
+            p = ctypes.POINTER
+            lib.pardiso.argtypes = [p(ctypes.c_int64), p(ctypes.c_int32), p(ctypes.c_int32), p(ctypes.c_int32),
+                                    p(ctypes.c_int32), p(ctypes.c_int32), ctypes.c_void_p, ctypes.c_void_p,
+                                    ctypes.c_void_p, ctypes.c_void_p, p(ctypes.c_int32), ctypes.c_void_p,
+                                    p(ctypes.c_int32), ctypes.c_void_p, ctypes.c_void_p, p(ctypes.c_int32)]
+            lib.pardiso.restype = None
+        except AttributeError:  # an MKL without PARDISO
+            lib = None
+    _MKL["lib"] = lib
+    return lib
+
+
+def backend() -> str:
+    """The backend :func:`factorize` uses: ``MHW_FACTOR`` if set, else PARDISO where MKL loads."""
+    env = os.environ.get("MHW_FACTOR", "").strip().lower()
+    if env not in ("", "pardiso", "superlu"):
+        raise InputError(f"MHW_FACTOR must be 'pardiso' or 'superlu', got {env!r}")
+    if env == "superlu":
+        return "superlu"
+    if _mkl() is not None:
+        return "pardiso"
+    if env == "pardiso":
+        raise InputError("MHW_FACTOR=pardiso but MKL cannot be loaded; pip install mkl")
+    return "superlu"
+
+
+class ShiftedFactor:
+    """A factorization of A − σI: ``solve(x)`` for x (n,) or (n, b), ``below`` (the number of
+    eigenvalues of A under σ, or None when the factorization cannot prove it), ``block``
+    (the block size worth solving at once), ``bytes`` (its memory) and ``backend``."""
+
+    def __init__(self, solve, below, block: int, nbytes: float, name: str, close=None) -> None:
+        self._solve, self.below, self.block, self.bytes, self.backend = solve, below, block, nbytes, name
+        self._close = close
+
+    def solve(self, x: np.ndarray) -> np.ndarray:
+        return self._solve(np.asarray(x, dtype=np.float64))
+
+    def close(self) -> None:
+        if self._close is not None:
+            self._close()
+            self._close = None
+
+
+def factorize(a: sp.spmatrix, sigma: float, *, using: str | None = None) -> ShiftedFactor:
+    """Factorize A − σI (A symmetric); RuntimeError if it is singular to working precision."""
+    using = backend() if using is None else using
+    if using == "pardiso":
+        return _pardiso(a, sigma)
+    return _superlu(a, sigma)
+
+
+def _superlu(a: sp.spmatrix, sigma: float) -> ShiftedFactor:
+    """SuperLU with symmetric-mode diagonal pivots; the inertia from U's diagonal.
+
+    Why the count is valid: with ``SymmetricMode`` SuperLU applies the column
+    ordering Pc to the rows as well, and ``diag_pivot_thresh=0`` makes it take the
+    diagonal entry as the pivot whenever that is non-zero. When the row permutation
+    it reports equals the column one (``perm_r == perm_c``), no row interchange
+    happened, so P (A − σI) Pᵀ = L U with L unit lower triangular; the symmetry and
+    the uniqueness of an LDU factorization give U = D Lᵀ with D = diag(U). Then
+    A − σI = (PᵀL) D (PᵀL)ᵀ is congruent to D, and Sylvester's law of inertia says
+    the number of negative entries of D is the number of eigenvalues below σ. When
+    the permutations differ (a zero pivot forced an interchange), U is not D Lᵀ and
+    its diagonal says nothing about the inertia: the count is None. Without pivoting
+    for size, D can be computed with a large element growth; a count that is then
+    wrong cannot go unnoticed, because every count is compared with the eigenvalues
+    actually found (:func:`mhw.slicing.complete_by_inertia`), and a mismatch leads to
+    another solve or an error, never to a result.
+    """
+    n = a.shape[0]
+    lu = sla.splu((a - sigma * sp.identity(n, format="csc")).tocsc(), permc_spec="MMD_AT_PLUS_A",
+                  diag_pivot_thresh=0.0, options={"SymmetricMode": True})
+    below = int(np.sum(lu.U.diagonal() < 0)) if np.array_equal(lu.perm_r, lu.perm_c) else None
+    return ShiftedFactor(lu.solve, below, 1, 12.0 * (lu.L.nnz + lu.U.nnz), "superlu")
+
+
+#: PARDISO's control parameters (0-based iparm) that mhw sets; the rest are MKL's defaults.
+_IPARM = {0: 1,    # not all defaults
+          1: 2,    # METIS nested dissection
+          7: 0,    # iterative refinement only after perturbed pivots (two steps)
+          9: 13,   # perturb pivots below 1e-13 ‖A‖ (and report them in iparm[13])
+          10: 0, 12: 0,  # no scaling or matching: they would change the inertia's meaning
+          17: -1,  # report the factor's non-zeros
+          20: 1,   # Bunch–Kaufman 1×1 and 2×2 pivots
+          34: 1}   # zero-based indices
+
+
+class _Analysis:
+    """One PARDISO handle with the symbolic analysis (METIS ordering, supernodes) of A's pattern.
+
+    The analysis (phase 11) is 5.3 s of a 6.8 s factorization at 800K vertices and depends
+    only on the pattern of the upper triangle of A − σI, the same for every σ: each new shift
+    is a numerical factorization (phase 22) on the handle. One factor at a time lives on it
+    (``busy``); a second one asked for meanwhile gets a handle of its own.
+    """
+
+    def __init__(self, a: sp.spmatrix) -> None:
+        n = a.shape[0]
+        upper = sp.triu(a + sp.identity(n, format="csr"), format="csr")  # the diagonal in the pattern
+        upper.sort_indices()
+        upper.data -= (upper.indices == np.repeat(np.arange(n), np.diff(upper.indptr)))  # A's own values
+        self.n = n
+        self.base = np.ascontiguousarray(upper.data, dtype=np.float64)
+        self.data = self.base.copy()
+        self.ia, self.ja = upper.indptr.astype(np.int32), upper.indices.astype(np.int32)
+        self.diagonal = self.ia[:-1].astype(np.int64)  # sorted rows of an upper triangle start with it
+        self.handle, self.iparm = np.zeros(64, dtype=np.int64), np.zeros(64, dtype=np.int32)
+        for i, v in _IPARM.items():
+            self.iparm[i] = v
+        self.busy = False
+        self.analysed = False
+        self._release = weakref.finalize(self, _release, self.handle, self.ia, self.ja, self.data, self.iparm, n)
+
+    def call(self, phase: int, b: np.ndarray, nrhs: int) -> np.ndarray:
+        x = np.zeros_like(b)
+        _call(self.handle, phase, self.n, self.data, self.ia, self.ja, nrhs, self.iparm, b, x)
+        return x
+
+    def factor(self, sigma: float) -> ShiftedFactor:
+        self.data[:] = self.base
+        self.data[self.diagonal] -= sigma
+        if not self.analysed:
+            self.call(11, np.zeros(self.n), 1)
+            self.analysed = True
+        self.call(22, np.zeros(self.n), 1)
+        perturbed = int(self.iparm[13])
+        below = int(self.iparm[22]) if perturbed == 0 else None
+        if perturbed:
+            log.info("PARDISO perturbed %d pivots at σ=%.6g; no inertia count from it", perturbed, sigma)
+        self.busy = True
+
+        def solve(x: np.ndarray) -> np.ndarray:
+            b = np.asfortranarray(x)
+            return self.call(33, b, 1 if b.ndim == 1 else b.shape[1])
+
+        def done() -> None:
+            self.busy = False
+
+        factor = ShiftedFactor(solve, below, PARDISO_BLOCK, 1e3 * float(self.iparm[15] + self.iparm[16]),
+                               "pardiso")
+        factor._close = weakref.finalize(factor, done)  # the handle is free again with the object
+        return factor
+
+
+def _call(handle, phase: int, n: int, data, ia, ja, nrhs: int, iparm, b, x) -> None:
+    lib = _mkl()
+    err = ctypes.c_int32(0)
+    one = ctypes.c_int32(1)
+    def ref(v: int):
+        return ctypes.byref(ctypes.c_int32(v))
+
+    lib.pardiso(handle.ctypes.data_as(ctypes.POINTER(ctypes.c_int64)), ctypes.byref(one), ctypes.byref(one),
+                ref(-2), ref(phase), ref(n), data.ctypes.data, ia.ctypes.data, ja.ctypes.data, None, ref(nrhs),
+                iparm.ctypes.data, ref(0), b.ctypes.data, x.ctypes.data, ctypes.byref(err))
+    if err.value != 0:
+        raise RuntimeError(f"PARDISO error {err.value} (phase {phase}; -4: a zero pivot, -2: out of memory)")
+
+
+def _release(handle, ia, ja, data, iparm, n: int) -> None:
+    """Free a handle's memory (phase −1)."""
+    try:
+        _call(handle, -1, n, data, ia, ja, 1, iparm, np.zeros(1), np.zeros(1))
+    except RuntimeError:  # nothing to release
+        pass
+
+
+#: The analyses of the matrices factorized in this process, by id of the (living) matrix:
+#: an entry goes with its matrix (sparse matrices are not hashable, so no WeakKeyDictionary).
+_ANALYSES: dict = {}
+
+
+def _pardiso(a: sp.spmatrix, sigma: float) -> ShiftedFactor:
+    """MKL PARDISO's LDLᵀ of the upper triangle of A − σI (mtype −2), on A's analysis."""
+    if a.shape[0] and np.any(np.diff(a.indptr) == 0):
+        raise RuntimeError("A has an empty row (a vertex without neighbours?)")
+    entry = _ANALYSES.get(id(a))
+    analysis = entry[1] if entry is not None and entry[0]() is a else None
+    if analysis is None or analysis.busy:
+        fresh = _Analysis(a)
+        if analysis is None:  # the first for this matrix: kept while the matrix lives
+            _ANALYSES[id(a)] = (weakref.ref(a), fresh)
+            weakref.finalize(a, _ANALYSES.pop, id(a), None)
+        analysis = fresh
+    return analysis.factor(sigma)
+
+
+#: The Krylov block size a PARDISO factor is solved with. A block of 8 costs a third per
+#: column of a single solve (0.072 s against 0.23 s at 800K vertices, one thread), but a
+#: slice then needs twice the Krylov vectors (288 against 135 for 60 pairs at 200K) and
+#: takes as long (8.5 s against 8.2 s): ``python benchmarks/bench_large.py --blocks``.
+PARDISO_BLOCK = 1
