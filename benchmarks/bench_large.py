@@ -12,10 +12,13 @@ counted once). Printed per mesh:
   estimate ``mhw.budget`` made before it started;
 - at 200K, in the same run, scipy's ``eigsh(S, 300, M, sigma=-1e-8, which="LM")`` (one
   shift-invert ARPACK solve on the generalized problem), time and peak;
-- ``mhw.analyze(mesh, scales, eigen_free=True)``: the MHW CWT at 5 scales, the DWT at the
-  same scales, keypoints and mean curvature from one Chebyshev recurrence, timed from
-  loading the mesh; at 200K its difference from the spectral route (K = 300 basis, with
-  the eigen-free tail where the basis misses the accuracy) against the sum of both bounds;
+- ``mhw.analyze(mesh, scales, eigen_free=True, method="intrinsic_delaunay")``: the MHW CWT
+  at 5 scales, the DWT at the same scales, keypoints and mean curvature from one Chebyshev
+  recurrence, timed from loading the mesh; at 200K its difference from the spectral route
+  (K = 300 basis of the same operator, with the eigen-free tail where the basis misses the
+  accuracy) against the sum of both bounds. The intrinsic Delaunay operator, because the
+  scan's cotan operator has λ_max ≤ 124,741 at 800K (a few slivers; 2,043 for iDT), and the
+  eigen-free cost grows as √λ_max (mhw warns about such operators);
 - with ``--blocks``, one interior slice's Lanczos at block sizes 1 and 8 (columns, seconds).
 """
 
@@ -78,7 +81,7 @@ out.update(seconds=time.perf_counter() - t)
 
 ANALYZE = '''
 scales = json.loads(sys.argv[2])
-res = mhw.analyze(mesh, scales, eigen_free=True)
+res = mhw.analyze(mesh, scales, eigen_free=True, method="intrinsic_delaunay")
 out.update(seconds=time.perf_counter() - t0, features=len(res.features))
 if len(sys.argv) > 3:  # compare with the spectral route
     np.savez(sys.argv[3], cwt=res.cwt.coefficients, cwt_bound=res.cwt.bound, dwt=np.asarray(res.dwt.details),
@@ -87,8 +90,7 @@ if len(sys.argv) > 3:  # compare with the spectral route
 
 SPECTRAL = '''
 scales = json.loads(sys.argv[2])
-basis = mhw.eigenbasis(mesh, 300, cache=False)
-res = mhw.analyze(mesh, scales, eigen_free=False, k=300, cache=False)
+res = mhw.analyze(mesh, scales, eigen_free=False, k=300, cache=False, method="intrinsic_delaunay")
 ref = np.load(sys.argv[3])
 m = ref["mass"]
 def err(a, b):
