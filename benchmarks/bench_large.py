@@ -68,7 +68,8 @@ est = mhw.budget.estimate_eigenbasis(op.n, 300, dtype=sys.argv[2], nnz=op.stiffn
 t = time.perf_counter()
 basis = mhw.eigenbasis(op, 300, cache=False, dtype=sys.argv[2])
 out.update(seconds=time.perf_counter() - t, estimate_gb=est.peak_bytes / 1e9, estimate_s=est.seconds,
-           residual=float(basis.residuals(op).max()), solver=basis.meta.get("solver"))
+           solver=basis.meta.get("solver"), solve_peak_gb=peak[0] / 1e9)  # before the check below
+out["residual"] = float(basis.residuals(op).max())
 '''
 
 EIGSH = '''
@@ -90,7 +91,13 @@ if len(sys.argv) > 3:  # compare with the spectral route
 
 SPECTRAL = '''
 scales = json.loads(sys.argv[2])
-res = mhw.analyze(mesh, scales, eigen_free=False, k=300, cache=False, method="intrinsic_delaunay")
+op = mhw.laplace_beltrami(mesh, method="intrinsic_delaunay")
+basis = mhw.eigenbasis(op, 300, cache=False)
+# the spectral result with what the 300 pairs leave out added eigen-free (method="hybrid"):
+# "auto" keeps t = 8 and 16 spectral at this size (HYBRID_BUDGET) and warns that they are off
+class res:
+    cwt = mhw.cwt(basis, mesh.vertices, scales, method="hybrid")
+    dwt = mhw.dwt(basis, mesh.vertices, scales, method="hybrid")
 ref = np.load(sys.argv[3])
 m = ref["mass"]
 def err(a, b):
@@ -176,7 +183,7 @@ def main() -> None:
             if not args.skip_eigen and name.startswith("nefertiti"):
                 for dtype in ("float64", "float32"):
                     r = run(EIGEN, str(path), dtype)
-                    print(f"eigenbasis K=300 {dtype}: {r['seconds']:.1f} s, peak {r['peak_gb']:.2f} GB "
+                    print(f"eigenbasis K=300 {dtype}: {r['seconds']:.1f} s, peak {r['solve_peak_gb']:.2f} GB "
                           f"(estimated beforehand: {r['estimate_s']:.0f} s, {r['estimate_gb']:.2f} GB); "
                           f"max residual {r['residual']:.1e}, solver {r['solver']}")
                     if dtype == "float64":
@@ -191,7 +198,8 @@ def main() -> None:
                   f"{r['seconds']:.1f} s, peak {r['peak_gb']:.2f} GB, {r['features']} keypoints")
             if name.endswith("x1"):
                 s = run(SPECTRAL, str(path), scales, ref)
-                print(f"spectral route (K=300 solve + analyze): {s['seconds']:.1f} s; methods {s['methods']}; "
+                print(f"spectral route (K=300 solve + CWT + DWT, hybrid): {s['seconds']:.1f} s; "
+                      f"methods {s['methods']}; "
                       f"eigen-free vs spectral: CWT relative difference {s['cwt_rel_err']:.1e}, within the "
                       f"sum of both bounds: CWT {s['cwt_within']}, DWT {s['dwt_within']}; ratio "
                       f"spectral / eigen-free time = {s['seconds'] / r['seconds']:.2f}")

@@ -18,8 +18,7 @@ The model counts the copies the solver really holds (see :mod:`mhw.slicing`):
 
 The factor sizes and speeds are power laws fitted to nefertiti subdivided once and twice
 (199,878 and 799,506 vertices) on the reference machine (2 cores, one thread per worker);
-the wall time divides the work by 1 + 0.2 per extra worker, the speed-up measured there
-(the solves are bound by memory bandwidth, which the workers share). ``python
+the wall time divides the work by 1 + 0.85 per extra worker, the speed-up measured there. ``python
 benchmarks/bench_large.py`` prints the estimate beside the measurement. The estimate is a
 planning figure, not a bound; it errs on the large side.
 """
@@ -39,18 +38,23 @@ __all__ = ["SolveEstimate", "MemoryBudgetError", "estimate_eigenbasis", "availab
 #: Bytes of one factorization per vertex at FIT_AT vertices, and their growth with n:
 #: PARDISO 680 (136 MB at 199,878; 597 MB at 799,506), SuperLU's L and U 1,090.
 FACTOR_BYTES = {"pardiso": (680.0, 0.068), "superlu": (1090.0, 0.2)}
-#: Seconds of one factorization and of one solve at FIT_AT vertices (one thread), and growth.
-FACTOR_SECONDS = {"pardiso": (2.5, 1.06), "superlu": (2.7, 1.41)}
+#: Seconds at FIT_AT vertices (one thread), and their growth with n: the symbolic analysis
+#: (PARDISO does it once per worker: 5.3 s at 800K; SuperLU has none apart), a numerical
+#: factorization (1.5 s at 800K; SuperLU's whole one), and one solve.
+ANALYSIS_SECONDS = {"pardiso": (1.3, 1.04), "superlu": (0.0, 1.0)}
+FACTOR_SECONDS = {"pardiso": (0.37, 1.0), "superlu": (2.7, 1.41)}
 SOLVE_SECONDS = {"pardiso": (0.063, 0.93), "superlu": (0.052, 1.22)}
 FIT_AT = 199_878
-#: Lanczos solves per pair found (measured: 2.25 for 60 pairs), and the time around them
-#: (orthogonalization, the Ritz vectors) as a fraction of the solves'.
-SOLVES_PER_PAIR = 2.25
-OVERHEAD = 0.4
+#: Lanczos solves per pair found: 2.0 + SOLVES_PER_SLICE / pairs per slice (measured 2.25 for
+#: 60 pairs, 2.67 for 30), and the time around them (orthogonalization, the Ritz vectors) as
+#: a fraction of the solves'.
+SOLVES_PER_PAIR, SOLVES_PER_SLICE = 2.0, 20.0
+OVERHEAD = 0.3
 #: Lanczos vectors a slice keeps per pair it is asked for, plus 16.
 LANCZOS_VECTORS_PER_PAIR = 2.3
-#: The wall-time speed-up of each worker beyond the first (memory-bound solves).
-WORKER_SPEEDUP = 0.2
+#: The wall-time speed-up of each worker beyond the first (1.85× measured with two at 200K
+#: and 800K vertices; the solves share the memory bandwidth).
+WORKER_SPEEDUP = 0.85
 #: What the solver may use of the memory available: the rest is the user's.
 MEMORY_SHARE = 0.85
 
@@ -153,8 +157,9 @@ def estimate_eigenbasis(n: int, k: int, *, dtype=np.float64, workers: int | None
     if workers == 1:  # the slices run in this process: it holds both parts, and a slice in float64
         main, worker = main + worker + ks * n * 8, 0.0
     slices = math.ceil((k + 3) / ((1 - OVERLAP) * ks)) + 1  # and the proving count
-    solves = SOLVES_PER_PAIR * k * (1 + OVERLAP)
-    work = slices * _law(FACTOR_SECONDS, using, n) + (1 + OVERHEAD) * solves * _law(SOLVE_SECONDS, using, n)
+    solves = (SOLVES_PER_PAIR + SOLVES_PER_SLICE / ks) * k * (1 + OVERLAP)
+    work = (workers * _law(ANALYSIS_SECONDS, using, n) + slices * _law(FACTOR_SECONDS, using, n)
+            + (1 + OVERHEAD) * solves * _law(SOLVE_SECONDS, using, n))
     seconds = work / (1 + WORKER_SPEEDUP * (workers - 1))
     return SolveEstimate(n=n, k=k, dtype=np.dtype(dtype).name, workers=workers, slice_pairs=ks, fill=factor,
                          main_bytes=float(main), worker_bytes=float(worker), seconds=float(seconds),

@@ -22,7 +22,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
-from mhw.budget import SOLVES_PER_PAIR, check_fits, estimate_eigenbasis
+from mhw.budget import SOLVES_PER_PAIR, SOLVES_PER_SLICE, check_fits, estimate_eigenbasis
 from mhw.cache import resolve_cache
 from mhw.errors import InputError, InputTypeError, MhwWarning, SolverError, warn
 from mhw.mesh import Mesh
@@ -194,7 +194,8 @@ def _progress(desc: str, estimate=None):
 
     total = None
     if estimate is not None:
-        total = int(SOLVES_PER_PAIR * estimate.k * 1.12)  # the slices' solves (with their overlap)
+        per_pair = SOLVES_PER_PAIR + SOLVES_PER_SLICE / estimate.slice_pairs
+        total = int(per_pair * estimate.k * 1.12)  # the slices' solves, with their overlap
         desc = f"{desc} (estimate: {estimate.peak_bytes / 1e9:.1f} GB, {estimate.seconds:.0f} s)"
     return tqdm(desc=desc, total=total, unit=" solves", delay=2.0, mininterval=0.5,
                 disable=not _progress_enabled(), leave=False)

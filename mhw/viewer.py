@@ -232,8 +232,16 @@ class Viewer:
             self._features_actor.SetVisibility(bool(visible))
 
     def render(self) -> None:
-        """Update the scene in place for the current state and redraw it."""
-        values, title = self.field()
+        """Update the scene in place for the current state and redraw it.
+
+        Only the kernel mode depends on the centre: in the others a click that moves the
+        centre reuses the field (on a large mesh eigen-free fields take seconds)."""
+        state = (self.mode, self.kernel, self.t, None if self.mode != "kernel" else self.center)
+        if getattr(self, "_field_state", None) == state:
+            values, title = self._field
+        else:
+            values, title = self.field()
+            self._field_state, self._field = state, (values, title)
         self.values = values
         keypoints = self.mode == "keypoints"
         self._show_features(keypoints)
