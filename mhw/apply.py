@@ -525,18 +525,15 @@ THREADED_MIN_N = 50_000
 
 def _threads(n: int) -> int:
     import multiprocessing as mp
-    import os
 
-    env = os.environ.get("MHW_THREADS")
-    if env is not None:
-        try:
-            return max(1, int(env))
-        except ValueError:
-            raise InputError(f"MHW_THREADS must be a whole number, got {env!r}") from None
+    from mhw._cores import available_cores, requested_count
+
+    wanted = requested_count("MHW_THREADS")
+    if wanted is not None:
+        return wanted
     if n < THREADED_MIN_N or mp.current_process().daemon:
         return 1
-    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
-    return int(min(4, cores))
+    return int(min(4, available_cores()))
 
 
 #: The largest degree of one eigen-free series (2¹⁴ + 1 Chebyshev points fit it).
@@ -637,7 +634,7 @@ def _with_basis(basis, op, a, lam_max, kernel, fc, fc_norm, peak, accuracy, meth
     if need.any():
         idx = np.flatnonzero(need)
         sub = kernel[idx] if kernel.scales is not None and not kernel.single else kernel
-        out, bnd, degs = _chebyshev(op, a, lam_max, sub, r, lam_k, fc_norm, peak[idx], accuracy,
+        out, bnd, degs = _chebyshev(op, a, lam_max, sub, r, lam_k, peak[idx],
                                     norms=norms, target=0.5 * target.reshape(n_scales, -1)[idx].min(axis=1))
         for j, i in enumerate(idx):
             values[i] += out[j]
@@ -686,15 +683,11 @@ def _spatial(basis: Eigenbasis, g: np.ndarray, f: np.ndarray) -> np.ndarray:
     return np.stack([((phi * gi) @ phi.T) @ mf for gi in g])
 
 
-def _chebyshev(op, a, lam_max, kernel, x, lo, fc_norm, peak, accuracy, norms=None, target=None):
-    """p(L) x per scale with p fitted on [0, λ_max] and its error measured on [lo, λ_max]."""
+def _chebyshev(op, a, lam_max, kernel, x, lo, peak, norms, target):
+    """The hybrid's tail: p(L) x per scale, p fitted on [0, λ_max] to ``target`` with its error
+    measured on [lo, λ_max] against ``norms`` (:func:`_norms` of x)."""
     g = lambda lam: np.atleast_2d(kernel(lam))  # noqa: E731
     n_scales = g(np.zeros(1)).shape[0]
-    if norms is None:  # eigen-free: x holds every frequency, only q = 1 is valid
-        n0 = mass_norm(op.mass, x)
-        norms = np.stack([n0, np.full_like(n0, np.inf), np.full_like(n0, np.inf)])
-    if target is None:
-        target = accuracy * peak * np.max(fc_norm) * 0.5
     coeffs, bounds, degs = [], [], []
     scales = kernel.scales if kernel.scales is not None else [None] * n_scales
     for i in range(n_scales):

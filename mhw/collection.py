@@ -49,6 +49,7 @@ from pathlib import Path
 
 import numpy as np
 
+from mhw._cores import available_cores
 from mhw.errors import InputError, MhwError
 
 __all__ = ["TASKS", "BatchParams", "BatchReport", "batch", "open_results", "validate", "estimate_memory",
@@ -647,8 +648,7 @@ def _local_cluster(workers: int | None, memory_limit, retries: int):
     import dask
     from distributed import LocalCluster
 
-    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
-    n = int(workers or cores)
+    n = int(workers or available_cores())
     if not log.isEnabledFor(logging.INFO):  # Dask's own INFO lines only with mhw -v
         for name in ("distributed", "bokeh", "tornado"):
             logging.getLogger(name).setLevel(logging.ERROR)

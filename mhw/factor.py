@@ -6,8 +6,8 @@ Every shift-invert solve of mhw comes here (:mod:`mhw.slicing`, :mod:`mhw.solver
 - ``"pardiso"``: Intel MKL PARDISO (the ``mkl`` wheel) on the symmetric indefinite
   matrix (``mtype=-2``: METIS nested dissection, supernodal LDLᵀ with Bunch–Kaufman
   pivots). It keeps only one triangle, so its factor takes about a quarter of SuperLU's
-  memory, and it solves a block of right-hand sides at a fraction of the cost per column
-  (which :func:`mhw.slicing.lanczos` exploits with a block Krylov space). Its inertia
+  memory; a block of right-hand sides costs a third per column of single solves, which
+  did not pay for the larger Krylov space a block needs (:data:`PARDISO_BLOCK`). Its inertia
   (the counts of negative and positive pivots of D, ``iparm[22]`` and ``iparm[21]``) is
   exact for the matrix it factored; when pivots had to be perturbed (``iparm[13] > 0``)
   the count is withheld (``below = None``). MKL runs sequentially (its threading layer is
@@ -156,12 +156,12 @@ class _Analysis:
         n = a.shape[0]
         upper = sp.triu(a + sp.identity(n, format="csr"), format="csr")  # the diagonal in the pattern
         upper.sort_indices()
-        upper.data -= (upper.indices == np.repeat(np.arange(n), np.diff(upper.indptr)))  # A's own values
+        self.diagonal = upper.indptr[:-1].astype(np.int64)  # sorted rows of an upper triangle start with it
+        upper.data[self.diagonal] -= 1.0  # A's own values back
         self.n = n
         self.base = np.ascontiguousarray(upper.data, dtype=np.float64)
         self.data = self.base.copy()
         self.ia, self.ja = upper.indptr.astype(np.int32), upper.indices.astype(np.int32)
-        self.diagonal = self.ia[:-1].astype(np.int64)  # sorted rows of an upper triangle start with it
         self.handle, self.iparm = np.zeros(64, dtype=np.int64), np.zeros(64, dtype=np.int32)
         for i, v in _IPARM.items():
             self.iparm[i] = v

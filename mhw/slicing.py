@@ -32,7 +32,6 @@ import contextvars
 import logging
 import math
 import mmap
-import os
 import warnings
 
 import numpy as np
@@ -40,7 +39,8 @@ import scipy.linalg as la
 import scipy.sparse as sp
 import scipy.sparse.linalg as sla
 
-from mhw.errors import InputError, SolverError
+from mhw._cores import available_cores, requested_count
+from mhw.errors import SolverError
 from mhw.factor import factorize
 
 log = logging.getLogger("mhw")
@@ -333,18 +333,12 @@ def slice_workers(n: int) -> int:
         # a daemonic process (a Dask or multiprocessing worker) may not have children:
         # the slices run one after the other in it
         return 1
-    env = os.environ.get("MHW_WORKERS")
-    if env is not None:
-        try:
-            wanted = max(1, int(env))
-        except ValueError:
-            raise InputError(f"MHW_WORKERS must be a whole number, got {env!r}") from None
-    else:
+    wanted = requested_count("MHW_WORKERS")
+    if wanted is None:
         wanted = 2 if n >= PARALLEL_MIN_N else 1
-    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
     if "fork" not in mp.get_all_start_methods():
         return 1
-    return int(max(1, min(wanted, cores)))
+    return int(max(1, min(wanted, available_cores())))
 
 
 class ForkedSlices:
@@ -535,16 +529,16 @@ class _Stitched:
     From the slices that reach down to what is covered, the one reaching highest
     contributes its values in [covered, σ + r − tol) (greedy interval cover; a slice
     that reaches neither down nor up adds nothing and is dropped). Its vectors are
-    copied into ``vectors`` (n, k + EXTRA_COLUMNS) of the requested dtype; values past
-    that width are kept without their vectors, and columns past it that the proof
-    needs (a cluster of equal values at λ_k) go to an overflow list.
+    copied into one (n, k + EXTRA_COLUMNS) array of the requested dtype; columns past
+    that width (the rest of the last slice, which the proof may need when λ_k's cluster
+    extends beyond it) go to an overflow list.
     """
 
     def __init__(self, n: int, k: int, dtype) -> None:
         self._array = np.empty((n, k + EXTRA_COLUMNS), order="F", dtype=dtype)
         self._values: list[np.ndarray] = []
         self._overflow: list[np.ndarray] = []
-        self.covered, self.total, self.k = 0.0, 0, k
+        self.covered, self.total = 0.0, 0
 
     @staticmethod
     def _span(sigma: float, w: np.ndarray) -> tuple[float, float]:

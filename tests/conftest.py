@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 import mhw
@@ -17,6 +18,13 @@ def data_dir() -> Path:
     if folder is None:
         raise FileNotFoundError("the shared meshes were not found; set MHW_DATA_DIR to their folder")
     return folder
+
+
+def bumpy_sphere(level: int, amplitude: float) -> mhw.Mesh:
+    """An icosphere with smooth bumps of relative height ``amplitude``: closed, curved, not symmetric."""
+    s = mhw.shapes.icosphere(level)
+    v = s.vertices * (1 + amplitude * np.sin(3 * s.vertices[:, [0]]) * np.cos(2 * s.vertices[:, [1]]))
+    return mhw.Mesh(v, s.faces)
 
 
 def mesh_path(name: str) -> Path:

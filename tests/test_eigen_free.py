@@ -9,6 +9,7 @@ import os
 import numpy as np
 import pytest
 import scipy.linalg as la
+from conftest import bumpy_sphere
 from numpy.polynomial import chebyshev as npcheb
 
 import mhw
@@ -17,9 +18,7 @@ from mhw.apply import chebyshev_series
 
 @pytest.fixture(scope="module")
 def bumpy():
-    s = mhw.shapes.icosphere(3)
-    v = s.vertices * (1 + 0.15 * np.sin(3 * s.vertices[:, [0]]) * np.cos(2 * s.vertices[:, [1]]))
-    mesh = mhw.Mesh(v, s.faces)
+    mesh = bumpy_sphere(3, 0.15)
     op = mhw.laplace_beltrami(mesh)
     w, y = la.eigh(op.symmetric().toarray())
     return mesh, op, w, y

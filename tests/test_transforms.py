@@ -9,6 +9,7 @@ import warnings
 import numpy as np
 import pytest
 import scipy.linalg as la
+from conftest import bumpy_sphere
 
 import mhw
 
@@ -16,9 +17,7 @@ import mhw
 @pytest.fixture(scope="module")
 def full_small():
     """A complete basis (K = n) of a small closed real-ish mesh: a bumpy sphere."""
-    s = mhw.shapes.icosphere(2)
-    v = s.vertices * (1 + 0.1 * np.sin(3 * s.vertices[:, [0]]) * np.cos(2 * s.vertices[:, [1]]))
-    mesh = mhw.Mesh(v, s.faces)
+    mesh = bumpy_sphere(2, 0.1)
     op = mhw.laplace_beltrami(mesh)
     return mesh, op, mhw.eigenbasis(op, mesh.n_vertices, cache=False)
 
