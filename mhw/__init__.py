@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import logging
 
-from mhw import budget, chebyshev, collection, data, pipeline, plot, shapes, viewer
+from mhw import budget, chebyshev, collection, correspondence, data, pipeline, plot, poses, shapes, viewer
 from mhw.apply import KernelResult, apply_kernel
 from mhw.cache import SpectralCache, default_cache_dir
 from mhw.collection import batch
@@ -29,7 +29,14 @@ from mhw.errors import (
     OutputExistsError,
     SolverError,
 )
-from mhw.features import Features, detect_features, features_of, repeatability
+from mhw.features import (
+    Features,
+    detect_features,
+    features_of,
+    heat_kernel_features,
+    repeatability,
+    signature_features,
+)
 from mhw.io import load_mesh, save_mesh
 from mhw.kernels import (
     Kernel,
@@ -40,6 +47,7 @@ from mhw.kernels import (
     mexican_hat,
     spectral_kernel,
     stack,
+    wave_kernel,
 )
 from mhw.mesh import Mesh, from_pyvista, to_pyvista
 from mhw.operator import LaplaceBeltrami, laplace_beltrami
@@ -55,7 +63,14 @@ from mhw.processing import (
     space_frequency_filter,
 )
 from mhw.repair import Diagnosis, clean_mesh, diagnose, to_input_vertices
-from mhw.signatures import heat_kernel_signature, mhw_signature
+from mhw.signatures import (
+    heat_kernel_signature,
+    mhw_signature,
+    multiscale_mhw,
+    scale_invariant_hks,
+    signature_scales,
+    wave_kernel_signature,
+)
 from mhw.transforms import (
     CWTResult,
     DWTResult,
@@ -107,6 +122,14 @@ __all__ = [
     "filter_shape",
     "filter_mesh",
     "heat_kernel_signature",
+    "multiscale_mhw",
+    "scale_invariant_hks",
+    "wave_kernel_signature",
+    "signature_scales",
+    "heat_kernel_features",
+    "signature_features",
+    "correspondence",
+    "poses",
     "keypoints",
     "mean_curvature",
     "mhw_signature",
@@ -142,6 +165,7 @@ __all__ = [
     "mexican_hat",
     "required_k",
     "spectral_kernel",
+    "wave_kernel",
     "truncation_bound",
     "truncation_curve",
     "CacheError",

@@ -821,20 +821,33 @@ def kernel_diagonal_bounded(basis, kernel: Kernel, *, method: str = "auto", accu
         rel = np.atleast_1d(result.relative_bound)
         bad = np.flatnonzero(rel > accuracy)
         if bad.size:
-            t = kernel.scales[bad[0]] if kernel.scales is not None else float("nan")
-            need_k = _k_needed(basis, kernel, bad[0], accuracy)
+            i = bad[0]
+            t = kernel.scales[i] if kernel.scales is not None else float("nan")
+            room = accuracy * scale[i] - float(floor[i].max())
+            if room <= 0:
+                advice = ("the pairs' own accuracy (their M-orthonormality) limits it, not their number: "
+                          "solve the eigenproblem more tightly")
+            else:  # the tail sup that would do, what the pairs leave out being at most as large as now
+                tail_tol = room / max(float(left.max()) * float(peak[i]), 1e-300)
+                need_k = _k_needed(basis, kernel, i, min(max(tail_tol, 1e-300), 0.5))
+                advice = f"about K={need_k} pairs would meet it"
             warn(f"{kernel.name}: θ(x, x) at t={t:.4g} is accurate only to {rel[bad].max():.2g} of "
-                 f"its largest value (a proven bound; asked: {accuracy:g}); about K={need_k} pairs "
-                 "would meet it", MhwWarning)
+                 f"its largest value (a proven bound; asked: {accuracy:g}); {advice}", MhwWarning)
     if kernel.single:
         return DiagonalResult(values[0], bound[0], tuple(methods), degrees[0])
     return result
 
 
 def _k_needed(basis: Eigenbasis, kernel: Kernel, i: int, accuracy: float) -> str:
-    """The K whose tail sup is below ``accuracy`` times the peak, by an inertia count."""
+    """The K whose tail sup is below ``accuracy`` times the kernel's peak, by an inertia count.
+
+    For a diagonal the caller passes the tail tolerance that makes the per-vertex bound
+    meet its accuracy (the bound's other factor can only shrink with more pairs).
+    """
     if basis.operator is None or kernel.scales is None:
         return "more"
+    if not kernel.name.startswith(("heat", "mexican_hat", "biharmonic")):
+        return "more"  # required_k counts for the heat kernel and the wavelets only
     t = float(kernel.scales[i])
     order = 0 if kernel.name.startswith("heat") else (2 if "biharmonic" in kernel.name else 1)
     try:

@@ -24,7 +24,8 @@ from mhw.operator import LaplaceBeltrami
 from mhw.repair import vertex_adjacency
 from mhw.transforms import _UNSET, CWTResult, check_mesh, cwt
 
-__all__ = ["Features", "detect_features", "default_feature_scales", "repeatability"]
+__all__ = ["Features", "detect_features", "default_feature_scales", "repeatability", "signature_features",
+           "heat_kernel_features"]
 
 
 @dataclass(frozen=True)
@@ -237,6 +238,68 @@ def features_of(transform: CWTResult, mesh: Mesh, *, threshold="mean", top: int 
         threshold=level,
         bound=np.asarray(res.bound),
     )
+
+
+def _ring_adjacency(mesh: Mesh, rings: int) -> sp.csr_matrix:
+    """Vertices within ``rings`` edges of each vertex, the vertex itself excluded: (n, n) CSR."""
+    if isinstance(rings, bool) or not isinstance(rings, (int, np.integer)) or rings < 1:
+        raise InputError(f"rings must be a positive integer, got {rings!r}")
+    adj = vertex_adjacency(mesh)
+    reach = adj.copy()
+    for _ in range(int(rings) - 1):
+        reach = reach + reach @ adj
+    reach = sp.csr_matrix(reach, dtype=np.float64)
+    reach.setdiag(0.0)
+    reach.eliminate_zeros()
+    reach.sort_indices()
+    return reach
+
+
+def signature_features(mesh: Mesh, values, scales, *, rings: int = 2, top: int | None = None,
+                       bound=None) -> Features:
+    """Local maxima of a signature over each vertex's ``rings``-ring, scale by scale (Sun et al. 2009).
+
+    ``values`` (T, n): a signature such as :func:`mhw.heat_kernel_signature` at
+    ``scales`` (T,). A vertex is a feature at scale t when its value exceeds every
+    value within ``rings`` edges (Sun et al. take the 2-ring of the HKS at a few
+    large t). ``strength`` is the value over the scale's mean (which ranks them,
+    strongest first); ``threshold`` is −∞: nothing is thresholded.
+    """
+    r = np.atleast_2d(np.asarray(values, dtype=np.float64))
+    ts = as_scales(scales)
+    if r.shape != (ts.size, mesh.n_vertices):
+        raise InputError(f"values must have shape (T, n) = ({ts.size}, {mesh.n_vertices}), got {r.shape}")
+    keep = r > _neighbour_max(_ring_adjacency(mesh, rings), r)
+    ti, vi = np.nonzero(keep)
+    mean = np.abs(r).mean(axis=1)
+    strength = r[ti, vi] / np.where(mean > 0, mean, 1.0)[ti]
+    order = np.lexsort((vi, ti, -strength))
+    if top is not None:
+        order = order[: int(top)]
+    ti, vi = ti[order], vi[order]
+    return Features(vertex=vi.astype(np.int64), t=ts[ti], scale_index=ti.astype(np.int64),
+                    response=r[ti, vi], strength=strength[order], position=np.array(mesh.vertices[vi]),
+                    scales=ts, threshold=np.full(ts.size, -np.inf),
+                    bound=np.zeros(0) if bound is None else np.asarray(bound))
+
+
+def heat_kernel_features(basis: Eigenbasis, mesh: Mesh, scales=None, *, rings: int = 2,
+                         top: int | None = None, accuracy: float = ACCURACY, method: str = "auto") -> Features:
+    """HKS keypoints (Sun et al. 2009): :func:`signature_features` of h_t(x, x).
+
+    ``scales`` default to five octaves from the smallest t at which the K pairs give
+    the HKS itself to ``accuracy`` (:func:`mhw.signature_scales`). That is about an
+    octave above :func:`default_feature_scales`: a diagonal h_t(x, x) needs more
+    pairs than a transform at the same t, because the pairs left out add to every
+    vertex' value at once. ``bound`` holds the HKS's largest bound per scale.
+    """
+    from mhw.signatures import heat_kernel_signature, signature_scales
+
+    check_mesh(basis, mesh)
+    ts = as_scales(scales, lambda: signature_scales(basis, 2, accuracy=accuracy)[0] * 2.0 ** np.arange(5),
+                   increasing=True)
+    h, b = heat_kernel_signature(basis, ts, accuracy=accuracy, method=method, return_bound=True)
+    return signature_features(mesh, h, ts, rings=rings, top=top, bound=b.max(axis=1))
 
 
 def repeatability(mesh: Mesh, reference, detected, radius: float) -> float:

@@ -37,6 +37,7 @@ __all__ = [
     "biharmonic",
     "laplace_beltrami_kernel",
     "dwt_band",
+    "wave_kernel",
     "spectral_kernel",
 ]
 
@@ -271,6 +272,29 @@ def dwt_band(t_prev, t) -> Kernel:
 
     return Kernel(lambda lam: np.exp(-lam * ca) - np.exp(-lam * cb), b, "dwt_band(t0, t)",
                   single_a and single_b, peaks=peaks)
+
+
+def wave_kernel(energies, sigma: float) -> Kernel:
+    """The wave kernel of Aubry et al. (2011): g_e(λ) = exp(−(e − log λ)² / (2σ²)), 0 at λ = 0.
+
+    A band-pass of width ``sigma`` in log λ around each energy e (a number or a
+    sequence; the energies play the role of the scales, and may be negative:
+    e = log λ with λ in the basis' units). Its peak, 1, is at λ = e^e.
+    """
+    es = np.atleast_1d(np.asarray(energies, dtype=np.float64))
+    if es.ndim != 1 or es.size == 0 or not np.isfinite(es).all():
+        raise InputError(f"energies must be a finite number or a non-empty 1-D sequence, got {energies!r}")
+    if not (np.isfinite(sigma) and sigma > 0):
+        raise InputError(f"sigma must be a positive number, got {sigma!r}")
+    col, s2 = es[:, None], 2.0 * float(sigma) ** 2
+
+    def g(lam):
+        with np.errstate(divide="ignore"):
+            log_lam = np.log(np.where(lam > 0, lam, 1.0))
+        return np.where(lam > 0, np.exp(-((col - log_lam) ** 2) / s2), 0.0)
+
+    return Kernel(g, es, f"wave(e, σ={float(sigma):.3g})", np.ndim(energies) == 0,
+                  peaks=lambda e: np.exp(e))
 
 
 def stack(*kernels: Kernel) -> Kernel:

@@ -21,6 +21,7 @@ from mhw.mesh import Mesh
 
 __all__ = [
     "new_plotter",
+    "correspondence_curves",
     "scalar_field",
     "kernel_at",
     "look_at",
@@ -389,6 +390,27 @@ def truncation_curves(percent, errors, labels, *, ax=None, title: str | None = N
         ax.semilogy(percent, np.maximum(row, 1e-17), marker="o", label=lab)
     ax.set_xlabel("eigenfunctions used (%)")
     ax.set_ylabel("relative error of ψ_t(x, x)")
+    ax.legend()
+    if title:
+        ax.set_title(title)
+    return ax
+
+
+def correspondence_curves(thresholds, curves, labels, *, ax=None, title: str | None = None):
+    """Kim et al.'s curves: the fraction of matches within each geodesic error (√area units).
+
+    ``curves`` (D, m) from :func:`mhw.correspondence.error_curve` at ``thresholds`` (m,).
+    """
+    import matplotlib.pyplot as plt
+
+    if ax is None:
+        _, ax = plt.subplots(figsize=(6, 3.5))
+    for row, lab in zip(np.atleast_2d(curves), labels, strict=True):
+        ax.plot(thresholds, row, label=lab)
+    ax.set_xlabel("geodesic error / √area")
+    ax.set_ylabel("fraction of correspondences")
+    ax.set_ylim(0, 1)
+    ax.grid(alpha=0.3)
     ax.legend()
     if title:
         ax.set_title(title)

@@ -13,58 +13,235 @@ eigenfunctions orthonormal for the mesh's own areas and the eigenvalues in
 1/length², like LaPy's HKS at the physical time), so that two meshes of one
 shape at different resolutions compare; ``units="normalized"`` returns them in
 the basis' units. ``normalize=True`` (Sun et al.) divides each scale by its
-trace and makes the values unit-free.
+trace ∫ θ(x, x) dμ: the values then integrate to 1 over the surface in the basis'
+normalized area (mean vertex area 1), whatever ``units``, so that they compare
+across shapes of any size; the WKS is normalized so too.
 
 **Accuracy.** At small t the K pairs hold only part of θ(x, x); there the
 diagonal is computed without them or a warning quotes the bound and the K
 needed (:func:`mhw.apply.kernel_diagonal_bounded`). ``return_bound=True``
 returns ``(values, bound)``, the bound per vertex in the same units.
+
+**Descriptors for matching** (Kim et al.'s protocol, :mod:`mhw.correspondence`)
+take the same arguments in the same order, ``(basis, scales, *, …)``:
+:func:`multiscale_mhw` and :func:`heat_kernel_signature` on the geometric
+scales of :func:`signature_scales`, :func:`scale_invariant_hks` (Bronstein and
+Kokkinos 2010) and :func:`wave_kernel_signature` (Aubry et al. 2011), whose
+"scales" are energies. Each returns (T, n), scales or energies first.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
 from mhw.apply import ACCURACY, kernel_diagonal_bounded
 from mhw.eigen import Eigenbasis
-from mhw.errors import InputError
-from mhw.kernels import heat, mexican_hat
+from mhw.errors import InputError, InputTypeError
+from mhw.kernels import as_scales, heat, mexican_hat, wave_kernel
 
-__all__ = ["mhw_signature", "heat_kernel_signature", "UNITS"]
+__all__ = ["mhw_signature", "heat_kernel_signature", "multiscale_mhw", "scale_invariant_hks",
+           "wave_kernel_signature", "signature_scales", "wks_energies", "UNITS"]
+
+#: Sun et al.'s scale range runs from 4 ln 10 / λ_K to 4 ln 10 / λ_2 (their 100 scales).
+SUN_FACTOR = 4.0 * math.log(10.0)
+#: The WKS's σ in steps of the energy grid, and its margin at both ends in σ (pyFM's choice).
+WKS_VARIANCE = 7.0
+WKS_MARGIN = 2.0
 
 UNITS = ("physical", "normalized")
 
 
 def _signature(basis: Eigenbasis, kernel, order: float, normalize: bool, units: str,
-               accuracy: float, return_bound: bool, method: str):
+               accuracy: float, return_bound: bool, method: str, warn: bool = True):
+    if not isinstance(basis, Eigenbasis):
+        raise InputTypeError(f"expected an mhw.Eigenbasis (mhw.eigenbasis(mesh, k)), got {type(basis).__name__}")
     if units not in UNITS:
         raise InputError(f"units must be one of {', '.join(UNITS)}, got {units!r}")
-    res = kernel_diagonal_bounded(basis, kernel, method=method, accuracy=accuracy)
+    res = kernel_diagonal_bounded(basis, kernel, method=method, accuracy=accuracy, warn_if_inaccurate=warn)
     d, bound = np.atleast_2d(res.values), np.atleast_2d(res.bound)  # (T, n)
     if normalize:  # ∫ θ(x, x) dμ of the diagonal computed (Σ_k g(λ_k) for a complete basis)
         trace = d @ basis.mass
-        d, bound = d / trace[:, None], bound / np.abs(trace)[:, None]
+        slack = bound @ basis.mass  # how far the complete operator's trace can be
+        norm = d / trace[:, None]
+        with np.errstate(divide="ignore", invalid="ignore"):  # |d*/T* − d/T| ≤ (ε + |d/T| τ)/(|T| − τ)
+            room = np.abs(trace) - slack
+            bound = np.where(room[:, None] > 0, (bound + np.abs(norm) * slack[:, None]) / room[:, None],
+                             np.inf)
+        d = norm
     elif units == "physical":  # φ² ∝ 1/area and λ^p ∝ 1/length^(2p)
         factor = 1.0 / (basis.area_unit * basis.length_unit ** (2 * order))
         d, bound = d * factor, bound * factor
     return (d, bound) if return_bound else d
 
 
-def mhw_signature(basis: Eigenbasis, scales, *, order: int | float = 1, normalize: bool = False,
+def mhw_signature(basis: Eigenbasis, scales=None, *, order: int | float = 1, normalize: bool = False,
                   units: str = "physical", accuracy: float = ACCURACY, method: str = "auto",
                   return_bound: bool = False):
     """ψ_t(x, x) at T scales: (T, n) (Fig. 4); units, accuracy and bound in the module doc.
 
     ``normalize=True`` divides each scale by the trace Σ_k λ_k e^{−λ_k t}, as
-    Sun et al. do for the HKS, so that every scale has unit integral.
+    Sun et al. do for the HKS, so that every scale has unit integral. ``scales``
+    default to :func:`signature_scales` (for this ``order``).
     """
-    return _signature(basis, mexican_hat(np.atleast_1d(scales), order), float(order), normalize,
+    ts = as_scales(scales, lambda: signature_scales(basis, order=order, accuracy=accuracy))
+    return _signature(basis, mexican_hat(ts, order), float(order), normalize,
                       units, accuracy, return_bound, method)
 
 
-def heat_kernel_signature(basis: Eigenbasis, scales, *, normalize: bool = False,
+def heat_kernel_signature(basis: Eigenbasis, scales=None, *, normalize: bool = False,
                           units: str = "physical", accuracy: float = ACCURACY, method: str = "auto",
                           return_bound: bool = False):
-    """The heat kernel signature h_t(x, x) at T scales: (T, n); options as in the module doc."""
-    return _signature(basis, heat(np.atleast_1d(scales)), 0.0, normalize, units, accuracy,
+    """The heat kernel signature h_t(x, x) at T scales: (T, n); options as in the module doc.
+
+    ``scales`` default to :func:`signature_scales`: with ``normalize=True`` this is
+    Sun et al.'s scaled HKS, the descriptor they match with.
+    """
+    ts = as_scales(scales, lambda: signature_scales(basis, accuracy=accuracy))
+    return _signature(basis, heat(ts), 0.0, normalize, units, accuracy,
                       return_bound, method)
+
+
+def _count(count, least: int = 1) -> int:
+    if isinstance(count, bool) or not isinstance(count, (int, np.integer)) or count < least:
+        raise InputError(f"count must be an integer of at least {least}, got {count!r}")
+    return int(count)
+
+
+def _nonzero_values(basis: Eigenbasis) -> np.ndarray:
+    """The basis' eigenvalues above the zero modes: (m,), at least two of them."""
+    if not isinstance(basis, Eigenbasis):
+        raise InputTypeError(f"expected an mhw.Eigenbasis (mhw.eigenbasis(mesh, k)), got {type(basis).__name__}")
+    lam = np.asarray(basis.values, dtype=np.float64)
+    nz = lam[lam > 1e-8 * max(float(lam[-1]), 1e-300)]
+    if nz.size < 2:
+        raise InputError(f"the basis has {nz.size} non-zero eigenvalue(s); descriptors need at least two: "
+                         "ask mhw.eigenbasis for more pairs")
+    return nz
+
+
+def signature_scales(basis: Eigenbasis, count: int = 100, *, order: int | float = 0,
+                     accuracy: float = ACCURACY) -> np.ndarray:
+    """Sun et al.'s geometric scales for a descriptor, where the K pairs meet ``accuracy``: (count,).
+
+    Sun et al. (2009) sample t from 4 ln 10 / λ_K to 4 ln 10 / λ_2 (λ_2 the first
+    non-zero eigenvalue; basis units). The ends are moved in, when needed, to where the
+    proven bound of the ``order``-th signature (0: the HKS, 1: the MHW) is within
+    ``accuracy`` of its largest value: at small t the pairs left out limit it, at large t
+    (for the MHW, whose values vanish there) the pairs' own accuracy. Every scale of the
+    descriptor is then what the complete operator gives.
+    """
+    count = _count(count)
+    nz = _nonzero_values(basis)
+    lo, hi = SUN_FACTOR / float(basis.values[-1]), SUN_FACTOR / float(nz[0])
+    trial = np.geomspace(lo, hi, 64)
+    kernel = heat(trial) if order == 0 else mexican_hat(trial, order)
+    res = kernel_diagonal_bounded(basis, kernel, method="spectral", accuracy=accuracy, warn_if_inaccurate=False)
+    ok = np.flatnonzero(np.atleast_1d(res.relative_bound) <= accuracy)
+    if ok.size == 0:
+        raise InputError(f"no scale from t={lo:.4g} to {hi:.4g} is resolved to {accuracy:g} by K={basis.k} "
+                         "pairs; ask mhw.eigenbasis for more pairs or a lower accuracy")
+    return np.geomspace(float(trial[ok[0]]), float(trial[ok[-1]]), count)
+
+
+def multiscale_mhw(basis: Eigenbasis, scales=None, *, count: int = 100, order: int | float = 1,
+                   normalize: bool = True, units: str = "physical", accuracy: float = ACCURACY,
+                   method: str = "auto", return_bound: bool = False):
+    """The multi-scale MHW descriptor: ψ_t(x, x) over a geometric set of scales, (T, n).
+
+    :func:`mhw_signature` on ``scales`` (default :func:`signature_scales` with
+    ``count`` scales), each scale divided by its trace when ``normalize`` (as Sun
+    et al. scale the HKS), so that no one scale dominates a Euclidean distance.
+    """
+    ts = as_scales(scales, lambda: signature_scales(basis, count, order=order, accuracy=accuracy))
+    return mhw_signature(basis, ts, order=order, normalize=normalize, units=units, accuracy=accuracy,
+                         method=method, return_bound=return_bound)
+
+
+def scale_invariant_hks(basis: Eigenbasis, scales=None, *, frequencies: int = 6, base: float = 2.0,
+                        steps: int = 16, accuracy: float = ACCURACY, method: str = "auto",
+                        return_bound: bool = False):
+    """The scale-invariant HKS of Bronstein and Kokkinos (2010): (frequencies, n), unit-free.
+
+    (The log-difference removes any unit factor of h, so ``units`` does not apply.)
+
+    On scales t_j = t_0 · base^{j/steps} (default: :func:`signature_scales`' range,
+    ``steps`` per factor ``base``), the HKS h_j(x) gives d_j = log h_{j+1} − log h_j
+    (a uniform scaling of the shape multiplies h by a constant and shifts j, which the
+    log-difference and then the modulus of the discrete Fourier transform remove);
+    the descriptor is |Σ_j d_j e^{−2πi ωj/(J−1)}| for ω = 0 … ``frequencies`` − 1.
+    Given ``scales`` must be geometric. The bound propagates the HKS's:
+    |Δ log h| ≤ b / (h − b), summed over j.
+    """
+    frequencies = _count(frequencies)
+    if not (np.isfinite(base) and base > 1) or _count(steps) < 1:
+        raise InputError(f"base must exceed 1 and steps be a positive integer, got {base!r}, {steps!r}")
+    if scales is None:
+        lo, hi = signature_scales(basis, 2, accuracy=accuracy)
+        ts = lo * base ** (np.arange(int(math.floor(steps * math.log(hi / lo, base))) + 1) / steps)
+    else:
+        ts = as_scales(scales, increasing=True)
+        ratio = np.diff(np.log(ts))
+        if ts.size < 3 or np.ptp(ratio) > 1e-6 * ratio.mean():
+            raise InputError("scale_invariant_hks needs at least 3 geometric scales (a constant ratio)")
+    if ts.size - 1 < frequencies:
+        raise InputError(f"{ts.size} scales give {ts.size - 1} differences, fewer than the "
+                         f"{frequencies} frequencies asked; use more scales or fewer frequencies")
+    h, b = heat_kernel_signature(basis, ts, units="normalized", accuracy=accuracy, method=method,
+                                 return_bound=True)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        log_err = np.where((h > b) & (h > 0), b / (h - b), np.inf)
+        d = np.diff(np.log(np.where(h > 0, h, np.nan)), axis=0)  # (J − 1, n)
+    values = np.abs(np.fft.fft(d, axis=0))[:frequencies]
+    bound = np.broadcast_to((log_err[1:] + log_err[:-1]).sum(axis=0), values.shape).copy()
+    return (values, bound) if return_bound else values
+
+
+def wks_energies(basis: Eigenbasis, count: int = 100, *, variance: float = WKS_VARIANCE):
+    """The WKS's energies and σ from the spectrum (Aubry et al. 2011; pyFM's constants).
+
+    With e_1 = log λ_2 and e_K = log λ_K (basis units), σ = ``variance`` · (e_K − e_1) / count
+    and the energies are ``count`` points from e_1 + 2σ to e_K − 2σ. Returns
+    ``(energies (count,), sigma)``.
+    """
+    count = _count(count)
+    nz = _nonzero_values(basis)
+    lo, hi = math.log(float(nz[0])), math.log(float(nz[-1]))
+    sigma = float(variance) * (hi - lo) / count
+    if not sigma > 0 or hi - lo <= 2 * WKS_MARGIN * sigma:
+        raise InputError(f"the basis' spectrum (log λ from {lo:.3g} to {hi:.3g}) is too narrow for "
+                         f"{count} WKS energies of variance {variance}: ask for more pairs")
+    return np.linspace(lo + WKS_MARGIN * sigma, hi - WKS_MARGIN * sigma, count), sigma
+
+
+def wave_kernel_signature(basis: Eigenbasis, energies=None, *, count: int = 100, sigma: float | None = None,
+                          accuracy: float = ACCURACY, method: str = "spectral", return_bound: bool = False):
+    """The wave kernel signature of Aubry et al. (2011): (E, n), normalized as in the module doc.
+
+    WKS(x, e) = Σ_k g_e(λ_k) φ_k(x)² / Σ_k g_e(λ_k) with the log-normal band
+    g_e(λ) = exp(−(e − log λ)² / 2σ²) (:func:`mhw.kernels.wave_kernel`); the energies e
+    and σ default to :func:`wks_energies` (``count`` of them), and given energies
+    without ``sigma`` get σ = 7 steps of their grid.
+
+    The WKS is defined by the basis' K pairs (its energies come from λ_2 … λ_K), and
+    ``method="spectral"`` computes exactly that, without a warning. ``return_bound``
+    still gives how far each value can be from the complete operator's wave kernel
+    diagonal: at the top energies, whose band reaches past λ_K, that bound is large
+    (on spot.obj with K = 200 it exceeds the values for the top tenth of the energies).
+    ``method="auto"`` asks for the complete operator's values instead, as the other
+    signatures do.
+    """
+    if energies is None:
+        es, default_sigma = wks_energies(basis, count)
+        sigma = default_sigma if sigma is None else sigma
+    else:
+        es = np.atleast_1d(np.asarray(energies, dtype=np.float64))
+        if sigma is None:
+            if es.size < 2:
+                raise InputError("one energy has no grid step: give sigma")
+            sigma = WKS_VARIANCE * float(np.abs(np.diff(es)).mean())
+    if not (isinstance(sigma, (int, float, np.floating)) and np.isfinite(sigma) and sigma > 0):
+        raise InputError(f"sigma must be a positive number, got {sigma!r}")
+    return _signature(basis, wave_kernel(es, float(sigma)), 0.0, True, "normalized", accuracy,
+                      return_bound, method, warn=method != "spectral")

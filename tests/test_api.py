@@ -28,7 +28,7 @@ RANK = {
 }
 MODULES = [mhw, mhw.pipeline, mhw.processing, mhw.plot, mhw.signatures, mhw.features, mhw.transforms,
            mhw.apply, mhw.curvature, mhw.viewer, mhw.repair, mhw.io, mhw.operator, mhw.eigen, mhw.budget,
-           mhw.factor, mhw.chunked, mhw.kernels]
+           mhw.factor, mhw.chunked, mhw.kernels, mhw.poses, mhw.correspondence]
 
 
 def _public_callables():

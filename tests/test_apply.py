@@ -137,3 +137,19 @@ def test_constants_are_exact_on_every_component():
         wave = mhw.apply_kernel(basis, f, mhw.mexican_hat(0.3))
     np.testing.assert_allclose(heat.values, f, rtol=1e-13)
     assert np.abs(wave.values).max() < 1e-12 and wave.bound < 1e-12
+
+
+def test_the_k_a_diagonal_warning_names_does_meet_the_accuracy(load):
+    """The warning's K is checked by computing with it: its proven bound is within the accuracy."""
+    import re
+    import warnings
+
+    mesh = load("spot.obj")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        mhw.heat_kernel_signature(mhw.eigenbasis(mesh, 100, cache=False), [30.0])
+    message = str(next(w.message for w in caught if issubclass(w.category, mhw.MhwWarning)))
+    k = int(re.search(r"K=(\d+) pairs", message).group(1))
+    assert k > 100
+    values, bound = mhw.heat_kernel_signature(mhw.eigenbasis(mesh, k, cache=False), [30.0], return_bound=True)
+    assert bound.max() <= 1e-3 * np.abs(values).max()

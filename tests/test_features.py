@@ -129,3 +129,34 @@ def test_to_csv_atomic(tmp_path, rocker):
     assert int(rows[1].split(",")[0]) == f.vertex[0]
     with pytest.raises(mhw.OutputExistsError):  # an MhwError, and a FileExistsError
         f.to_csv(path, overwrite=False)
+
+
+def _ring(adjacency, v, rings):
+    """The vertices within ``rings`` edges of v, by breadth-first search (v excluded)."""
+    seen, front = {v}, {v}
+    for _ in range(rings):
+        front = {w for u in front for w in adjacency[u]} - seen
+        seen |= front
+    return seen - {v}
+
+
+def test_signature_features_are_two_ring_maxima_as_sun_et_al(load):
+    import igl
+
+    mesh = load("spot.obj")
+    basis = mhw.eigenbasis(mesh, 100, cache=False)
+    ts = np.array([30.0, 120.0])
+    h = mhw.heat_kernel_signature(basis, ts)
+    found = mhw.heat_kernel_features(basis, mesh, ts)
+    adjacency = igl.adjacency_list(mesh.faces)
+    for i in range(ts.size):
+        ref = {v for v in range(mesh.n_vertices)
+               if all(h[i, v] > h[i, w] for w in _ring(adjacency, v, 2))}
+        assert set(found.vertex[found.scale_index == i].tolist()) == ref
+    assert np.all(np.diff(np.abs(found.strength)) <= 0)  # strongest first
+    one = mhw.signature_features(mesh, h, ts, rings=1)
+    assert len(one) >= len(found)  # a smaller ring keeps more maxima
+    with pytest.raises(mhw.InputError, match="rings"):
+        mhw.signature_features(mesh, h, ts, rings=0)
+    with pytest.raises(mhw.InputError, match="shape"):
+        mhw.signature_features(mesh, h[:, :10], ts)

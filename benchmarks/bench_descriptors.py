@@ -1,0 +1,156 @@
+"""Descriptors on deformable shapes: MHW, HKS, SI-HKS and WKS in Kim et al.'s protocol.
+
+For every pair of :func:`mhw.poses.shape_pairs` (each mesh × ``--poses`` ARAP poses ×
+the kinds same / other triangulation / noise / scale), every vertex of a seeded
+sample of shape A is matched to the vertex of B with the nearest descriptor, and the
+geodesic error to the true correspondent (libigl's heat geodesics on B, divided by
+√area B) is read at 0.05, 0.1 and 0.25. Keypoint repeatability at r = 2 mean edge
+lengths (exact geodesics on A) compares the paper's MHW keypoints
+(:func:`mhw.detect_features`), Sun et al.'s HKS keypoints
+(:func:`mhw.heat_kernel_features`) and the same 2-ring maxima of ψ_t(x, x).
+
+Every descriptor of B uses the scales (energies) chosen on A's basis, so that the two
+are compared on the same grid; all are in mhw's normalized units (mean vertex area
+1), so a uniform scaling changes none of them.
+
+    python benchmarks/bench_descriptors.py                 # the README table (about 10 min)
+    python benchmarks/bench_descriptors.py --meshes spot --poses 1
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+import warnings
+
+import numpy as np
+
+import mhw
+from mhw import correspondence, poses, signatures
+from mhw.features import default_feature_scales, signature_features
+
+MESHES = ("spot", "cow", "homer", "cheburashka", "woody")
+DESCRIPTORS = ("MHW", "HKS", "SI-HKS", "WKS")
+
+
+def descriptors(basis, grid):
+    """The four descriptors of a basis on ``grid`` (the scales and energies chosen on shape A)."""
+    return {
+        "MHW": signatures.multiscale_mhw(basis, grid["mhw"]),
+        "HKS": signatures.heat_kernel_signature(basis, grid["hks"], normalize=True),
+        "SI-HKS": signatures.scale_invariant_hks(basis, grid["si"]),
+        "WKS": signatures.wave_kernel_signature(basis, grid["wks"], sigma=grid["sigma"]),
+    }
+
+
+def grid_of(basis):
+    lo, hi = signatures.signature_scales(basis, 2)
+    si = lo * 2.0 ** (np.arange(int(np.floor(16 * np.log2(hi / lo))) + 1) / 16)
+    energies, sigma = signatures.wks_energies(basis)
+    return {"mhw": signatures.signature_scales(basis, order=1), "hks": signatures.signature_scales(basis),
+            "si": si, "wks": energies, "sigma": sigma}
+
+
+def keypoint_scales(basis):
+    """Five octaves from where each detector's values are accurate (chosen on shape A)."""
+    octaves = 2.0 ** np.arange(5)
+    return {"MHW": default_feature_scales(basis),
+            "HKS": signatures.signature_scales(basis, 2)[0] * octaves,
+            "ψ(x,x)": signatures.signature_scales(basis, 2, order=1)[0] * octaves}
+
+
+def keypoints(basis, mesh, scales):
+    mhw_k = mhw.detect_features(basis, mesh, scales["MHW"])
+    hks_k = mhw.heat_kernel_features(basis, mesh, scales["HKS"])
+    psi = mhw.mhw_signature(basis, scales["ψ(x,x)"])
+    sig_k = signature_features(mesh, psi, scales["ψ(x,x)"])
+    return {"MHW": np.unique(mhw_k.vertex), "HKS": np.unique(hks_k.vertex), "ψ(x,x)": np.unique(sig_k.vertex)}
+
+
+def chance(pair, counts, radius, rng):
+    """The repeatability of as many random vertices of B as a detector found there."""
+    random_a = rng.choice(pair.source.n_vertices, size=counts[0], replace=False)
+    random_b = rng.choice(pair.target.n_vertices, size=counts[1], replace=False)
+    return correspondence.keypoint_repeatability(pair, random_a, random_b, radius)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--meshes", nargs="+", default=list(MESHES))
+    ap.add_argument("--poses", type=int, default=3)
+    ap.add_argument("--k", type=int, default=200, help="eigenpairs per shape")
+    ap.add_argument("--samples", type=int, default=1000, help="vertices of A evaluated per pair (0: all)")
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args(argv)
+    caught = warnings.catch_warnings(record=True)
+    seen = caught.__enter__()
+    warnings.simplefilter("always", mhw.MhwWarning)
+    rng = np.random.default_rng(args.seed)
+    rows, start = [], time.perf_counter()
+    print(f"# K = {args.k}, {args.poses} poses per mesh, {args.samples or 'all'} sample vertices per pair, "
+          "heat geodesics on B; fractions of matches within 0.05 / 0.1 / 0.25 √area", flush=True)
+    head = ["pair", "n_B", "dist."] + [f"{d} {t}" for d in DESCRIPTORS for t in ("5%", "10%", "25%")] \
+        + ["rep MHW", "rep HKS", "rep ψ", "#kp MHW/HKS/ψ", "chance MHW/HKS"]
+    print(" | ".join(head), flush=True)
+    for name in args.meshes:
+        mesh = mhw.load_mesh(os.path.join(mhw.data.data_dir(), f"{name}.obj"))
+        basis_a = mhw.eigenbasis(mesh, args.k)
+        grid = grid_of(basis_a)
+        desc_a = descriptors(basis_a, grid)
+        scales = keypoint_scales(basis_a)
+        kp_a = keypoints(basis_a, mesh, scales)
+        radius = 2.0 * poses.mean_edge_length(mesh)
+        n = mesh.n_vertices
+        sample = np.sort(rng.choice(n, size=min(args.samples, n), replace=False)) if args.samples else np.arange(n)
+        for pair in poses.shape_pairs(mesh, poses=args.poses, seed=args.seed, name=name):
+            basis_b = mhw.eigenbasis(pair.target, args.k)
+            desc_b = descriptors(basis_b, grid)
+            matched = np.stack([correspondence.match(desc_a[d][:, sample], desc_b[d]) for d in DESCRIPTORS])
+            errors = correspondence.geodesic_errors(pair.target, pair.truth[sample], matched)
+            fr = {d: correspondence.fractions_within(errors[i]) for i, d in enumerate(DESCRIPTORS)}
+            kp_b = keypoints(basis_b, pair.target, scales)
+            rep = {k: correspondence.keypoint_repeatability(pair, kp_a[k], kp_b[k], radius) for k in kp_a}
+            for k in ("MHW", "HKS"):
+                rep[f"chance {k}"] = chance(pair, (len(kp_a[k]), len(kp_b[k])), radius, rng)
+            row = {"pair": pair.name, "kind": pair.kind, "mesh": name, "n_b": pair.target.n_vertices,
+                   "distortion": pair.distortion, "fractions": fr, "rep": rep,
+                   "counts": {k: (len(kp_a[k]), len(kp_b[k])) for k in kp_a}}
+            rows.append(row)
+            cells = [pair.name, str(row["n_b"]), f"{pair.distortion:.3f}"]
+            cells += [f"{fr[d][t]:.2f}" for d in DESCRIPTORS for t in correspondence.THRESHOLDS]
+            cells += [f"{rep[k]:.2f}" for k in ("MHW", "HKS", "ψ(x,x)")]
+            cells += ["/".join(str(len(kp_a[k])) for k in ("MHW", "HKS", "ψ(x,x)"))]
+            cells += [f"{rep['chance MHW']:.2f}/{rep['chance HKS']:.2f}"]
+            print(" | ".join(cells), flush=True)
+    print(f"\n# means over pairs ({time.perf_counter() - start:.0f} s in all)")
+    print("kind | pairs | " + " | ".join(f"{d} {t}" for d in DESCRIPTORS for t in ("5%", "10%", "25%"))
+          + " | rep MHW | rep HKS | rep ψ")
+    for kind in [*poses.KINDS, "all"]:
+        sel = [r for r in rows if kind in ("all", r["kind"])]
+        if not sel:
+            continue
+        cells = [kind, str(len(sel))]
+        cells += [f"{np.mean([r['fractions'][d][t] for r in sel]):.3f}" for d in DESCRIPTORS
+                  for t in correspondence.THRESHOLDS]
+        cells += [f"{np.mean([r['rep'][k] for r in sel]):.3f}" for k in ("MHW", "HKS", "ψ(x,x)")]
+        print(" | ".join(cells))
+    print("\n# keypoint repeatability at r = 2 mean edge lengths, ARAP poses of the same triangulation, per mesh")
+    print("mesh | MHW | HKS | ψ(x,x) | MHW ≥ HKS | keypoints A MHW/HKS/ψ | chance MHW/HKS")
+    for name in args.meshes:
+        sel = [r for r in rows if r["mesh"] == name and r["kind"] == "same"]
+        if sel:
+            m_, h_, s_, cm, ch = (np.mean([r["rep"][k] for r in sel])
+                                  for k in ("MHW", "HKS", "ψ(x,x)", "chance MHW", "chance HKS"))
+            counts = "/".join(str(sel[0]["counts"][k][0]) for k in ("MHW", "HKS", "ψ(x,x)"))
+            print(f"{name} | {m_:.3f} | {h_:.3f} | {s_:.3f} | {'yes' if m_ >= h_ else 'no'} | {counts} | "
+                  f"{cm:.3f}/{ch:.3f}")
+    caught.__exit__(None, None, None)
+    ours = [w for w in seen if issubclass(w.category, mhw.MhwWarning)]
+    print(f"\n# mhw warnings during the run: {len(ours)}" + (f"; the first: {ours[0].message}" if ours else ""))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
