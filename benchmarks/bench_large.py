@@ -93,11 +93,11 @@ SPECTRAL = '''
 scales = json.loads(sys.argv[2])
 op = mhw.laplace_beltrami(mesh, method="intrinsic_delaunay")
 basis = mhw.eigenbasis(op, 300, cache=False)
-# the spectral result with what the 300 pairs leave out added eigen-free (method="hybrid"):
-# "auto" keeps t = 8 and 16 spectral at this size (HYBRID_BUDGET) and warns that they are off
+# the spectral route as a user meets it ("auto"): where the 300 pairs leave too much out it adds
+# the rest eigen-free (the hybrid); the methods it chose are printed
 class res:
-    cwt = mhw.cwt(basis, mesh.vertices, scales, method="hybrid")
-    dwt = mhw.dwt(basis, mesh.vertices, scales, method="hybrid")
+    cwt = mhw.cwt(basis, mesh.vertices, scales)
+    dwt = mhw.dwt(basis, mesh.vertices, scales)
 ref = np.load(sys.argv[3])
 m = ref["mass"]
 def err(a, b):

@@ -51,8 +51,11 @@ METHODS = ("auto", "spectral", "hybrid", "chebyshev", "spatial")
 #: Default relative accuracy of every result mhw returns.
 ACCURACY = 1e-3
 #: ``auto`` starts a hybrid only when n × its natural degree (:func:`natural_degree`) is below
-#: this: at large t with few pairs the cure is more pairs, not a polynomial of degree 1000.
-HYBRID_BUDGET = 2e7
+#: this. The hybrid costs about that many sparse multiply-adds times the row length; 2e9 is a
+#: degree of 2,000 at a million vertices, some 30 s on two cores, well under the minutes the
+#: eigenbasis of such a mesh took. (It was 2e7 up to 0.2: at 200,000 vertices "auto" then left
+#: t = 8 spectral on K = 300 pairs, with a warning that it was 0.94 off.)
+HYBRID_BUDGET = 2e9
 #: Polynomial degrees tried, smallest first.
 DEGREES = (4, 8, 12, 16, 24, 32, 48, 64, 96, 128, 192, 256, 384, 512, 768, 1024, 1536, 2048)
 #: Floating-point allowance of a polynomial recurrence, relative to sup|g|·‖f‖_M per degree.

@@ -49,6 +49,8 @@ SUN_FACTOR = 4.0 * math.log(10.0)
 #: The WKS's σ in steps of the energy grid, and its margin at both ends in σ (pyFM's choice).
 WKS_VARIANCE = 7.0
 WKS_MARGIN = 2.0
+#: How far inside the accuracy the ends of :func:`signature_scales` are.
+SCALE_MARGIN = 2.0
 
 UNITS = ("physical", "normalized")
 
@@ -130,7 +132,8 @@ def signature_scales(basis: Eigenbasis, count: int = 100, *, order: int | float 
     proven bound of the ``order``-th signature (0: the HKS, 1: the MHW) is within
     ``accuracy`` of its largest value: at small t the pairs left out limit it, at large t
     (for the MHW, whose values vanish there) the pairs' own accuracy. Every scale of the
-    descriptor is then what the complete operator gives.
+    descriptor is then what the complete operator gives, with a factor :data:`SCALE_MARGIN` to
+    spare, so that the scales chosen on one shape also serve its poses (whose pairs differ a little).
     """
     count = _count(count)
     nz = _nonzero_values(basis)
@@ -138,7 +141,7 @@ def signature_scales(basis: Eigenbasis, count: int = 100, *, order: int | float 
     trial = np.geomspace(lo, hi, 64)
     kernel = heat(trial) if order == 0 else mexican_hat(trial, order)
     res = kernel_diagonal_bounded(basis, kernel, method="spectral", accuracy=accuracy, warn_if_inaccurate=False)
-    ok = np.flatnonzero(np.atleast_1d(res.relative_bound) <= accuracy)
+    ok = np.flatnonzero(np.atleast_1d(res.relative_bound) <= accuracy / SCALE_MARGIN)
     if ok.size == 0:
         raise InputError(f"no scale from t={lo:.4g} to {hi:.4g} is resolved to {accuracy:g} by K={basis.k} "
                          "pairs; ask mhw.eigenbasis for more pairs or a lower accuracy")
