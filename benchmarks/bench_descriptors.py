@@ -15,6 +15,7 @@ are compared on the same grid; all are in mhw's normalized units (mean vertex ar
 
     python benchmarks/bench_descriptors.py                 # the README table (about 10 min)
     python benchmarks/bench_descriptors.py --meshes spot --poses 1
+    python benchmarks/bench_descriptors.py --plot data/descriptor_curves.png   # and the curves
 """
 
 from __future__ import annotations
@@ -76,6 +77,29 @@ def chance(pair, counts, radius, rng):
     return correspondence.keypoint_repeatability(pair, random_a, random_b, radius)
 
 
+def plot_curves(rows, path) -> None:
+    """One panel per kind of pair: the fraction of matches within each error, per descriptor."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from mhw._files import atomic_path
+    from mhw.plot import correspondence_curves
+
+    kinds = [k for k in poses.KINDS if any(r["kind"] == k for r in rows)]
+    fig, axes = plt.subplots(1, len(kinds), figsize=(4.2 * len(kinds), 3.6), squeeze=False)
+    th = np.linspace(0.0, 0.25, 51)
+    for ax, kind in zip(axes[0], kinds, strict=True):
+        errors = np.concatenate([r["errors"] for r in rows if r["kind"] == kind], axis=1)  # (D, m)
+        curves = [correspondence.error_curve(e, th) for e in errors]
+        correspondence_curves(th, curves, DESCRIPTORS, ax=ax, title=f"{kind} ({errors.shape[1]:,} matches)")
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=90, format="png")
+    plt.close(fig)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--meshes", nargs="+", default=list(MESHES))
@@ -85,6 +109,7 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--scale-margin", type=float, default=signatures.SCALE_MARGIN,
                     help="how far inside the accuracy the descriptor and HKS-keypoint scales end")
+    ap.add_argument("--plot", help="also write the curves of each kind of pair to this PNG")
     args = ap.parse_args(argv)
     signatures.SCALE_MARGIN = args.scale_margin
     caught = warnings.catch_warnings(record=True)
@@ -119,6 +144,7 @@ def main(argv=None) -> int:
             for k in ("MHW", "HKS"):
                 rep[f"chance {k}"] = chance(pair, (len(kp_a[k]), len(kp_b[k])), radius, rng)
             row = {"pair": pair.name, "kind": pair.kind, "mesh": name, "n_b": pair.target.n_vertices,
+                   "errors": errors,
                    "distortion": pair.distortion, "fractions": fr, "rep": rep,
                    "counts": {k: (len(kp_a[k]), len(kp_b[k])) for k in kp_a}}
             rows.append(row)
@@ -151,6 +177,9 @@ def main(argv=None) -> int:
             print(f"{name} | {m_:.3f} | {h_:.3f} | {s_:.3f} | {'yes' if m_ >= h_ else 'no'} | {counts} | "
                   f"{cm:.3f}/{ch:.3f}")
     caught.__exit__(None, None, None)
+    if args.plot:
+        plot_curves(rows, args.plot)
+        print(f"\n# curves written to {args.plot}")
     ours = [w for w in seen if issubclass(w.category, mhw.MhwWarning)]
     print(f"\n# mhw warnings during the run: {len(ours)}" + (f"; the first: {ours[0].message}" if ours else ""))
     return 0
