@@ -62,7 +62,7 @@ from mhw.processing import (
     smooth_mesh,
     space_frequency_filter,
 )
-from mhw.repair import Diagnosis, clean_mesh, diagnose, to_input_vertices
+from mhw.repair import Diagnosis, clean_mesh, diagnose, largest_component, to_input_vertices
 from mhw.signatures import (
     heat_kernel_signature,
     mhw_signature,
@@ -183,6 +183,7 @@ __all__ = [
     "SolverError",
     "SpectralCache",
     "clean_mesh",
+    "largest_component",
     "default_cache_dir",
     "diagnose",
     "eigenbasis",

@@ -69,7 +69,7 @@ def _surface(mesh: Mesh) -> tuple[np.ndarray, np.ndarray]:
     n_comp, _ = vertex_components(mesh)
     if n_comp != 1:
         raise MeshError(f"poses need one connected component without unreferenced vertices, got {n_comp}; "
-                        "use mhw.clean_mesh(mesh) and keep its largest component")
+                        "use mhw.largest_component(mhw.clean_mesh(mesh)[0])[0]")
     return np.array(mesh.vertices, dtype=np.float64), np.array(mesh.faces, dtype=np.int64)
 
 

@@ -12,7 +12,7 @@ from scipy.sparse.csgraph import connected_components
 from mhw.errors import MeshError
 from mhw.mesh import Mesh
 
-__all__ = ["Diagnosis", "diagnose", "clean_mesh", "degenerate_faces", "vertex_components"]
+__all__ = ["Diagnosis", "diagnose", "clean_mesh", "largest_component", "degenerate_faces", "vertex_components"]
 
 
 def _edge_lengths_sq(mesh: Mesh) -> np.ndarray:
@@ -308,6 +308,24 @@ def clean_mesh(mesh: Mesh, *, split_nonmanifold: bool = False) -> tuple[Mesh, np
                         "nothing is left to clean; check the file, or use method='robust' on its points")
     v, f, _, kept = igl.remove_unreferenced(np.asarray(v, dtype=np.float64), f)
     return Mesh(v, f), origin[np.asarray(kept, dtype=np.int64)]
+
+
+def largest_component(mesh: Mesh) -> tuple[Mesh, np.ndarray]:
+    """The connected component with the most faces (ties: the one of the lowest vertex).
+
+    Returns ``(component, index_map)`` with ``index_map[i]`` the input vertex of
+    component vertex ``i``, as :func:`clean_mesh` does, so that the two compose:
+    ``part, keep = largest_component(clean); input_index = clean_map[keep]``.
+    """
+    if mesh.dim == 0 or mesh.n_faces == 0:
+        raise MeshError("a point cloud has no connected components; largest_component needs faces")
+    _, labels = vertex_components(mesh)
+    per_face = labels[mesh.faces[:, 0]]
+    counts = np.bincount(per_face)
+    best = int(np.flatnonzero(counts == counts.max()).min())
+    f = mesh.faces[per_face == best]
+    v, f, _, kept = igl.remove_unreferenced(np.asarray(mesh.vertices, dtype=np.float64), f)
+    return Mesh(v, f), np.asarray(kept, dtype=np.int64)
 
 
 def to_input_vertices(values, index_map: np.ndarray, n_input: int, fill=np.nan, *, axis: int = 0) -> np.ndarray:

@@ -169,3 +169,20 @@ def test_libigl_is_edge_manifold_flags_the_wrong_edges_so_mhw_counts_faces_per_e
     assert (0, 1) not in flagged and len(flagged) == 6  # every edge but the non-manifold one
     m = mhw.Mesh(np.random.default_rng(0).normal(size=(5, 3)), fan)
     assert mhw.diagnose(m).nonmanifold_edges.tolist() == [[0, 1]]
+
+
+def test_largest_component_keeps_the_biggest_piece_and_maps_back(load):
+    import igl
+
+    teapot = load("teapot.obj")  # four open patches
+    clean, clean_map = mhw.clean_mesh(teapot)
+    part, keep = mhw.largest_component(clean)
+    labels = np.asarray(igl.vertex_components(clean.faces))
+    faces_per = np.bincount(labels[clean.faces[:, 0]])
+    assert part.n_faces == faces_per.max()
+    assert mhw.repair.vertex_components(part)[0] == 1
+    np.testing.assert_array_equal(part.vertices, teapot.vertices[clean_map[keep]])
+    pair = mhw.poses.shape_pairs(part, poses=1, kinds=("same",))[0]  # the remedy the poses name works
+    assert pair.target.n_vertices == part.n_vertices
+    with pytest.raises(mhw.MeshError, match="largest_component"):
+        mhw.poses.arap_pose(teapot)

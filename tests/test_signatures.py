@@ -206,3 +206,18 @@ def test_descriptor_arguments_are_checked(small):
         mhw.multiscale_mhw(part.vectors)
     with pytest.raises(mhw.InputError, match="count"):
         mhw.signature_scales(part, 0)
+
+
+def test_wks_and_scaled_hks_agree_with_pyfm(small):
+    """pyFM (Magnet's functional-maps package) as an independent implementation, fed our pairs."""
+    from pyFM.signatures.HKS_functions import HKS
+    from pyFM.signatures.WKS_functions import auto_WKS
+
+    _, _, part = small
+    lam, phi = part.values, np.asarray(part.vectors)
+    # pyFM's automatic energies and σ are Aubry et al.'s as we read them (its WKS drops λ = 0)
+    np.testing.assert_allclose(mhw.wave_kernel_signature(part, count=30), auto_WKS(lam, phi, 30).T,
+                               rtol=1e-8, atol=1e-12)
+    ts = np.geomspace(3.0, 40.0, 7)
+    np.testing.assert_allclose(mhw.heat_kernel_signature(part, ts, normalize=True, method="spectral"),
+                               HKS(lam, phi, ts, scaled=True).T, rtol=1e-10)
