@@ -126,6 +126,9 @@ def test_every_command_on_every_raw_mesh_works_or_names_a_command_line_remedy(na
     cache = ["--cache-dir", str(session_cache.directory)]
     for command, argv in COMMANDS.items():
         for extra in ([], ["--clean"]):
+            plain = tmp_path / command
+            if extra and command != "cwt" and any(plain.iterdir()):
+                continue  # it worked as it is: --clean is tried where it is the remedy, and on cwt below
             out = tmp_path / f"{command}{'-clean' if extra else ''}"
             out.mkdir()
             status = main(argv(path, out) + cache + extra)
