@@ -30,7 +30,7 @@ import numpy as np
 
 import mhw
 from mhw import correspondence, poses, signatures
-from mhw.features import default_feature_scales, signature_features
+from mhw.features import default_feature_scales, heat_feature_scales, signature_features
 
 MESHES = ("spot", "cow", "homer", "cheburashka", "woody")
 DESCRIPTORS = ("MHW", "HKS", "SI-HKS", "WKS")
@@ -47,18 +47,15 @@ def descriptors(basis, grid):
 
 
 def grid_of(basis):
-    lo, hi = signatures.signature_scales(basis, 2)
-    si = lo * 2.0 ** (np.arange(int(np.floor(16 * np.log2(hi / lo))) + 1) / 16)
     energies, sigma = signatures.wks_energies(basis)
     return {"mhw": signatures.signature_scales(basis, order=1), "hks": signatures.signature_scales(basis),
-            "si": si, "wks": energies, "sigma": sigma}
+            "si": signatures.si_hks_scales(basis), "wks": energies, "sigma": sigma}
 
 
 def keypoint_scales(basis):
     """Five octaves from where each detector's values are accurate (chosen on shape A)."""
     octaves = 2.0 ** np.arange(5)
-    return {"MHW": default_feature_scales(basis),
-            "HKS": signatures.signature_scales(basis, 2)[0] * octaves,
+    return {"MHW": default_feature_scales(basis), "HKS": heat_feature_scales(basis),
             "ψ(x,x)": signatures.signature_scales(basis, 2, order=1)[0] * octaves}
 
 

@@ -25,7 +25,7 @@ from mhw.repair import vertex_adjacency
 from mhw.transforms import _UNSET, CWTResult, check_mesh, cwt
 
 __all__ = ["Features", "detect_features", "default_feature_scales", "repeatability", "signature_features",
-           "heat_kernel_features"]
+           "heat_kernel_features", "heat_feature_scales"]
 
 
 @dataclass(frozen=True)
@@ -283,21 +283,30 @@ def signature_features(mesh: Mesh, values, scales, *, rings: int = 2, top: int |
                     bound=np.zeros(0) if bound is None else np.asarray(bound))
 
 
+def heat_feature_scales(basis: Eigenbasis, levels: int = 5, ratio: float = 2.0,
+                        accuracy: float = ACCURACY) -> np.ndarray:
+    """Geometric scales from the smallest t at which the K pairs give the HKS itself to ``accuracy``.
+
+    The start is :func:`mhw.signature_scales`' lower end, about an octave above
+    :func:`default_feature_scales`: a diagonal h_t(x, x) needs more pairs than a
+    transform at the same t, because the pairs left out add to every vertex' value at once.
+    """
+    from mhw.signatures import signature_scales
+
+    return signature_scales(basis, 2, accuracy=accuracy)[0] * ratio ** np.arange(levels, dtype=np.float64)
+
+
 def heat_kernel_features(basis: Eigenbasis, mesh: Mesh, scales=None, *, rings: int = 2,
                          top: int | None = None, accuracy: float = ACCURACY, method: str = "auto") -> Features:
     """HKS keypoints (Sun et al. 2009): :func:`signature_features` of h_t(x, x).
 
-    ``scales`` default to five octaves from the smallest t at which the K pairs give
-    the HKS itself to ``accuracy`` (:func:`mhw.signature_scales`). That is about an
-    octave above :func:`default_feature_scales`: a diagonal h_t(x, x) needs more
-    pairs than a transform at the same t, because the pairs left out add to every
-    vertex' value at once. ``bound`` holds the HKS's largest bound per scale.
+    ``scales`` default to :func:`heat_feature_scales`. ``bound`` holds the HKS's
+    largest bound per scale.
     """
-    from mhw.signatures import heat_kernel_signature, signature_scales
+    from mhw.signatures import heat_kernel_signature
 
     check_mesh(basis, mesh)
-    ts = as_scales(scales, lambda: signature_scales(basis, 2, accuracy=accuracy)[0] * 2.0 ** np.arange(5),
-                   increasing=True)
+    ts = as_scales(scales, lambda: heat_feature_scales(basis, accuracy=accuracy), increasing=True)
     h, b = heat_kernel_signature(basis, ts, accuracy=accuracy, method=method, return_bound=True)
     return signature_features(mesh, h, ts, rings=rings, top=top, bound=b.max(axis=1))
 

@@ -73,34 +73,38 @@ def _surface(mesh: Mesh) -> tuple[np.ndarray, np.ndarray]:
     return np.array(mesh.vertices, dtype=np.float64), np.array(mesh.faces, dtype=np.int64)
 
 
+def _edge_lengths(mesh: Mesh, vertices=None) -> np.ndarray:
+    """The length of each edge of ``mesh.edges`` (each edge once), with ``vertices`` in place if given."""
+    v = mesh.vertices if vertices is None else vertices
+    e = mesh.edges
+    return np.linalg.norm(v[e[:, 0]] - v[e[:, 1]], axis=1)
+
+
 def mean_edge_length(mesh: Mesh) -> float:
     """The mean length of the mesh's edges (each edge once), in its units."""
-    e = mesh.edges
-    return float(np.linalg.norm(mesh.vertices[e[:, 0]] - mesh.vertices[e[:, 1]], axis=1).mean())
+    return float(_edge_lengths(mesh).mean())
 
 
 def edge_distortion(rest: Mesh, posed: Mesh) -> float:
     """mean over edges of |ℓ_posed / ℓ_rest − 1|: 0 for an isometry of the mesh (same connectivity)."""
     if rest.n_vertices != posed.n_vertices or not np.array_equal(rest.faces, posed.faces):
         raise InputError("edge_distortion compares two meshes of the same connectivity")
-    e = rest.edges
-    a = np.linalg.norm(rest.vertices[e[:, 0]] - rest.vertices[e[:, 1]], axis=1)
-    b = np.linalg.norm(posed.vertices[e[:, 0]] - posed.vertices[e[:, 1]], axis=1)
+    a, b = _edge_lengths(rest), _edge_lengths(rest, posed.vertices)
     keep = a > 0
     return float(np.abs(b[keep] / a[keep] - 1.0).mean())
 
 
-def _handle_regions(v: np.ndarray, f: np.ndarray, count: int, radius: float, rng) -> list[np.ndarray]:
+def _handle_regions(mesh: Mesh, count: int, radius: float, rng) -> list[np.ndarray]:
     """``count`` geodesic (edge-graph) balls of ``radius`` around far-apart vertices."""
+    v = mesh.vertices
     centres = [int(rng.integers(len(v)))]
     far = np.linalg.norm(v - v[centres[0]], axis=1)
     for _ in range(count):  # farthest-point sampling; the random start is dropped
         centres.append(int(far.argmax()))
         far = np.minimum(far, np.linalg.norm(v - v[centres[-1]], axis=1))
     centres = centres[1:]
-    e = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
-    w = np.linalg.norm(v[e[:, 0]] - v[e[:, 1]], axis=1)
-    graph = sp.coo_matrix((w, (e[:, 0], e[:, 1])), shape=(len(v), len(v))).tocsr()
+    e = mesh.edges  # each edge once: no length counted twice where faces disagree in orientation
+    graph = sp.coo_matrix((_edge_lengths(mesh), (e[:, 0], e[:, 1])), shape=(len(v), len(v))).tocsr()
     dist = dijkstra(graph, directed=False, indices=centres, limit=radius)
     taken = np.zeros(len(v), dtype=bool)
     regions = []
@@ -137,7 +141,7 @@ def arap_pose(mesh: Mesh, seed: int = 0, *, handles: int = 3, radius: float = 0.
         raise InputError(f"a pose needs at least 2 handle regions (one fixed), got {handles}")
     rng = np.random.default_rng(seed)
     diag = float(np.linalg.norm(v.max(axis=0) - v.min(axis=0)))
-    regions = _handle_regions(v, f, handles, radius * diag, rng)
+    regions = _handle_regions(mesh, handles, radius * diag, rng)
     targets = []
     for i, r in enumerate(regions):
         if i == 0:

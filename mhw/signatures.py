@@ -38,11 +38,12 @@ import numpy as np
 
 from mhw.apply import ACCURACY, kernel_diagonal_bounded
 from mhw.eigen import Eigenbasis
-from mhw.errors import InputError, InputTypeError
+from mhw.errors import InputError
 from mhw.kernels import as_scales, heat, mexican_hat, wave_kernel
+from mhw.transforms import _check_basis
 
 __all__ = ["mhw_signature", "heat_kernel_signature", "multiscale_mhw", "scale_invariant_hks",
-           "wave_kernel_signature", "signature_scales", "wks_energies", "UNITS"]
+           "wave_kernel_signature", "signature_scales", "si_hks_scales", "wks_energies", "UNITS"]
 
 #: Sun et al.'s scale range runs from 4 ln 10 / λ_K to 4 ln 10 / λ_2 (their 100 scales).
 SUN_FACTOR = 4.0 * math.log(10.0)
@@ -57,8 +58,6 @@ UNITS = ("physical", "normalized")
 
 def _signature(basis: Eigenbasis, kernel, order: float, normalize: bool, units: str,
                accuracy: float, return_bound: bool, method: str, warn: bool = True):
-    if not isinstance(basis, Eigenbasis):
-        raise InputTypeError(f"expected an mhw.Eigenbasis (mhw.eigenbasis(mesh, k)), got {type(basis).__name__}")
     if units not in UNITS:
         raise InputError(f"units must be one of {', '.join(UNITS)}, got {units!r}")
     res = kernel_diagonal_bounded(basis, kernel, method=method, accuracy=accuracy, warn_if_inaccurate=warn)
@@ -113,9 +112,7 @@ def _count(count, least: int = 1) -> int:
 
 def _nonzero_values(basis: Eigenbasis) -> np.ndarray:
     """The basis' eigenvalues above the zero modes: (m,), at least two of them."""
-    if not isinstance(basis, Eigenbasis):
-        raise InputTypeError(f"expected an mhw.Eigenbasis (mhw.eigenbasis(mesh, k)), got {type(basis).__name__}")
-    lam = np.asarray(basis.values, dtype=np.float64)
+    lam = np.asarray(_check_basis(basis).values, dtype=np.float64)
     nz = lam[lam > 1e-8 * max(float(lam[-1]), 1e-300)]
     if nz.size < 2:
         raise InputError(f"the basis has {nz.size} non-zero eigenvalue(s); descriptors need at least two: "
@@ -148,6 +145,22 @@ def signature_scales(basis: Eigenbasis, count: int = 100, *, order: int | float 
     return np.geomspace(float(trial[ok[0]]), float(trial[ok[-1]]), count)
 
 
+def _check_grid(base: float, steps: int) -> None:
+    if not (np.isfinite(base) and base > 1) or _count(steps) < 1:
+        raise InputError(f"base must exceed 1 and steps be a positive integer, got {base!r}, {steps!r}")
+
+
+def si_hks_scales(basis: Eigenbasis, *, base: float = 2.0, steps: int = 16,
+                  accuracy: float = ACCURACY) -> np.ndarray:
+    """The SI-HKS's scales t_0 · base^{j/steps} over :func:`signature_scales`' range: (J,).
+
+    Bronstein and Kokkinos take base 2 and 16 steps per factor 2.
+    """
+    _check_grid(base, steps)
+    lo, hi = signature_scales(basis, 2, accuracy=accuracy)
+    return lo * base ** (np.arange(int(math.floor(steps * math.log(hi / lo, base))) + 1) / steps)
+
+
 def multiscale_mhw(basis: Eigenbasis, scales=None, *, count: int = 100, order: int | float = 1,
                    normalize: bool = True, units: str = "physical", accuracy: float = ACCURACY,
                    method: str = "auto", return_bound: bool = False):
@@ -169,8 +182,8 @@ def scale_invariant_hks(basis: Eigenbasis, scales=None, *, frequencies: int = 6,
 
     (The log-difference removes any unit factor of h, so ``units`` does not apply.)
 
-    On scales t_j = t_0 · base^{j/steps} (default: :func:`signature_scales`' range,
-    ``steps`` per factor ``base``), the HKS h_j(x) gives d_j = log h_{j+1} − log h_j
+    On scales t_j = t_0 · base^{j/steps} (default: :func:`si_hks_scales`), the HKS h_j(x)
+    gives d_j = log h_{j+1} − log h_j
     (a uniform scaling of the shape multiplies h by a constant and shifts j, which the
     log-difference and then the modulus of the discrete Fourier transform remove);
     the descriptor is |Σ_j d_j e^{−2πi ωj/(J−1)}| for ω = 0 … ``frequencies`` − 1.
@@ -178,11 +191,9 @@ def scale_invariant_hks(basis: Eigenbasis, scales=None, *, frequencies: int = 6,
     |Δ log h| ≤ b / (h − b), summed over j.
     """
     frequencies = _count(frequencies)
-    if not (np.isfinite(base) and base > 1) or _count(steps) < 1:
-        raise InputError(f"base must exceed 1 and steps be a positive integer, got {base!r}, {steps!r}")
+    _check_grid(base, steps)
     if scales is None:
-        lo, hi = signature_scales(basis, 2, accuracy=accuracy)
-        ts = lo * base ** (np.arange(int(math.floor(steps * math.log(hi / lo, base))) + 1) / steps)
+        ts = si_hks_scales(basis, base=base, steps=steps, accuracy=accuracy)
     else:
         ts = as_scales(scales, increasing=True)
         ratio = np.diff(np.log(ts))
