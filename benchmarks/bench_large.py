@@ -1,12 +1,15 @@
 """Large meshes: the eigenbasis at 200K and 800K vertices, and the eigen-free analysis beside it.
 
     python benchmarks/bench_large.py [--sizes 1 2] [--skip-eigen] [--skip-eigsh] [--blocks]
+                                      [--slice-pairs 30 60]
 
 The meshes are nefertiti.obj subdivided once (199,878 vertices) and twice (799,506), and the
 cleaned Stanford bunny subdivided twice (libigl's ``upsample``). Every measurement runs in a
 fresh child process, whose memory is sampled every 0.3 s: "peak" is the largest sum over the
 process and all its children (slicing workers) of their proportional set size (shared pages
-counted once). Printed per mesh:
+counted once). Before each figure, the share of CPU time the host took from this virtual
+machine while it ran (``steal`` in /proc/stat): at 48 % a run takes about twice as long.
+Printed per mesh:
 
 - ``mhw.eigenbasis(mesh, 300)`` in float64 and in float32: time, peak memory, and the
   estimate ``mhw.budget`` made before it started;
@@ -19,7 +22,9 @@ counted once). Printed per mesh:
   accuracy) against the sum of both bounds. The intrinsic Delaunay operator, because the
   scan's cotan operator has λ_max ≤ 124,741 at 800K (a few slivers; 2,043 for iDT), and the
   eigen-free cost grows as √λ_max (mhw warns about such operators);
-- with ``--blocks``, one interior slice's Lanczos at block sizes 1 and 8 (columns, seconds).
+- with ``--slice-pairs 30 60``, the eigenbasis with those pairs per slice instead of mhw's choice;
+- with ``--blocks``, PARDISO's seconds per solved column with 1×1 and with Bunch–Kaufman pivots
+  (one right-hand side, a block of 8), and one interior slice's Lanczos at block sizes 1 and 8.
 """
 
 from __future__ import annotations
@@ -48,6 +53,7 @@ CHILD_HEADER = textwrap.dedent('''
                 pass
             stop.wait(0.3)
     threading.Thread(target=sample, daemon=True).start()
+    cpu0 = psutil.cpu_times()  # the host's steal time: this machine is a shared virtual one
     import mhw
     t0 = time.perf_counter()
     d = np.load(sys.argv[1])
@@ -59,16 +65,21 @@ CHILD_HEADER = textwrap.dedent('''
 CHILD_TAIL = textwrap.dedent('''
     stop.set()
     out["peak_gb"] = peak[0] / 1e9
+    cpu1 = psutil.cpu_times()
+    out["steal"] = (cpu1.steal - cpu0.steal) / max(sum(cpu1) - sum(cpu0), 1e-9)
     print("RESULT " + json.dumps(out))
 ''')
 
 EIGEN = '''
+if len(sys.argv) > 3:  # pairs per slice other than mhw's choice
+    mhw.slicing.KS = mhw.slicing.KS_LARGE = int(sys.argv[3])
 op = mhw.laplace_beltrami(mesh)
 est = mhw.budget.estimate_eigenbasis(op.n, 300, dtype=sys.argv[2], nnz=op.stiffness.nnz)
 t = time.perf_counter()
 basis = mhw.eigenbasis(op, 300, cache=False, dtype=sys.argv[2])
 out.update(seconds=time.perf_counter() - t, estimate_gb=est.peak_bytes / 1e9, estimate_s=est.seconds,
-           solver=basis.meta.get("solver"), solve_peak_gb=peak[0] / 1e9)  # before the check below
+           solver=basis.meta.get("solver"), solve_peak_gb=peak[0] / 1e9,  # before the check below
+           slices=basis.meta.get("slices"), slice_pairs=mhw.slicing.slice_pairs(op.n, sys.argv[2]))
 out["residual"] = float(basis.residuals(op).max())
 '''
 
@@ -112,14 +123,26 @@ out.update(seconds=time.perf_counter() - t0, cwt_rel_err=float((e_cwt / size).ma
 '''
 
 BLOCKS = '''
-from mhw import slicing
-from mhw.factor import factorize
+from mhw import factor, slicing
 from threadpoolctl import threadpool_limits
 threadpool_limits(1)
 a = mhw.laplace_beltrami(mesh).symmetric().tocsc()
 sigma = float(sys.argv[2])
-f = factorize(a, sigma)
-for b in (1, 8):
+rng = np.random.default_rng(0)
+# PARDISO's pivots: 1×1 (mhw's first choice) and Bunch–Kaufman's 2×2; one solve and a block of 8
+for name, pivots in (("1x1", 0), ("bunch-kaufman", 1)):
+    factor._IPARM[20] = pivots
+    f = factor.factorize(a, sigma)
+    for b in (1, 8):
+        x = rng.standard_normal((a.shape[0], b)) if b > 1 else rng.standard_normal(a.shape[0])
+        f.solve(x)
+        t = time.perf_counter()
+        for _ in range(5):
+            f.solve(x)
+        out[f"{name} solve{b}"] = (time.perf_counter() - t) / 5 / b
+    # one interior slice of 60 pairs: a single vector (1×1 pivots) and a block of 8 (Bunch–Kaufman,
+    # whose block solves are the faster ones)
+    b = 1 if pivots == 0 else 8
     cols = [0]
     def apply(x):
         cols[0] += 1 if x.ndim == 1 else x.shape[1]
@@ -127,6 +150,8 @@ for b in (1, 8):
     t = time.perf_counter()
     slicing.lanczos(apply, slicing.start_vector(a.shape[0], b), 60, 2000)
     out[f"block{b}"] = [cols[0], time.perf_counter() - t]
+    f.close()
+    factor._ANALYSES.clear()
 '''
 
 
@@ -138,7 +163,9 @@ def run(body: str, *args: str, env: dict | None = None) -> dict:
                           env={**os.environ, **(env or {})})
     for line in proc.stdout.splitlines():
         if line.startswith("RESULT "):
-            return json.loads(line[7:])
+            result = json.loads(line[7:])
+            print(f"  [the host took {result['steal']:.0%} of the CPU time during the next figure]")
+            return result
     raise RuntimeError(f"child failed:\n{proc.stderr[-3000:]}")
 
 
@@ -170,6 +197,8 @@ def main() -> None:
     p.add_argument("--skip-eigen", action="store_true")
     p.add_argument("--skip-eigsh", action="store_true")
     p.add_argument("--blocks", action="store_true")
+    p.add_argument("--slice-pairs", type=int, nargs="+", default=None,
+                   help="pairs per slice to compare (default: mhw's choice only)")
     args = p.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         meshes = make_meshes(Path(tmp), args.sizes)
@@ -181,13 +210,16 @@ def main() -> None:
             n = int(np.load(path)["v"].shape[0])
             print(f"\n== {name}: {n:,} vertices")
             if not args.skip_eigen and name.startswith("nefertiti"):
+                mhw_s = None
                 for dtype in ("float64", "float32"):
-                    r = run(EIGEN, str(path), dtype)
-                    print(f"eigenbasis K=300 {dtype}: {r['seconds']:.1f} s, peak {r['solve_peak_gb']:.2f} GB "
-                          f"(estimated beforehand: {r['estimate_s']:.0f} s, {r['estimate_gb']:.2f} GB); "
-                          f"max residual {r['residual']:.1e}, solver {r['solver']}")
-                    if dtype == "float64":
-                        mhw_s = r["seconds"]
+                    for ks in args.slice_pairs or [None]:
+                        r = run(EIGEN, str(path), dtype, *([str(ks)] if ks else []))
+                        print(f"eigenbasis K=300 {dtype}: {r['seconds']:.1f} s, peak {r['solve_peak_gb']:.2f} GB "
+                              f"(estimated beforehand: {r['estimate_s']:.0f} s, {r['estimate_gb']:.2f} GB); "
+                              f"max residual {r['residual']:.1e}, solver {r['solver']}, {r['slices']} slices "
+                              f"of {r['slice_pairs']} pairs" + ("" if ks else " (mhw's choice)"))
+                        if dtype == "float64" and (ks is None or mhw_s is None):
+                            mhw_s = r["seconds"]
                 if name.endswith("x1") and not args.skip_eigsh:
                     r = run(EIGSH, str(path))
                     print(f"scipy eigsh K=300 (one shift-invert ARPACK): {r['seconds']:.1f} s, peak "
@@ -205,6 +237,9 @@ def main() -> None:
                       f"spectral / eigen-free time = {s['seconds'] / r['seconds']:.2f}")
             if args.blocks and name.startswith("nefertiti"):
                 r = run(BLOCKS, str(path), "0.0025" if n > 500000 else "0.0115")
+                print("PARDISO, seconds per solved column, one thread: " + ", ".join(
+                    f"{p} pivots {r[f'{p} solve1']:.3f} (one), {r[f'{p} solve8']:.3f} (block of 8)"
+                    for p in ("1x1", "bunch-kaufman")))
                 print("one interior slice of 60 pairs, one thread: " + ", ".join(
                     f"block {b}: {r[f'block{b}'][0]} columns in {r[f'block{b}'][1]:.1f} s" for b in (1, 8)))
 

@@ -40,10 +40,11 @@ __all__ = ["SolveEstimate", "MemoryBudgetError", "estimate_eigenbasis", "availab
 FACTOR_BYTES = {"pardiso": (680.0, 0.068), "superlu": (1090.0, 0.2)}
 #: Seconds at FIT_AT vertices (one thread), and their growth with n: the symbolic analysis
 #: (PARDISO does it once per worker: 5.3 s at 800K; SuperLU has none apart), a numerical
-#: factorization (1.5 s at 800K; SuperLU's whole one), and one solve.
+#: factorization (1.5 s at 800K; SuperLU's whole one), and one solve (PARDISO with 1×1 pivots:
+#: 0.0325 s at 200K, 0.140 s at 800K).
 ANALYSIS_SECONDS = {"pardiso": (1.3, 1.04), "superlu": (0.0, 1.0)}
 FACTOR_SECONDS = {"pardiso": (0.37, 1.0), "superlu": (2.7, 1.41)}
-SOLVE_SECONDS = {"pardiso": (0.063, 0.93), "superlu": (0.052, 1.22)}
+SOLVE_SECONDS = {"pardiso": (0.0325, 1.05), "superlu": (0.052, 1.22)}
 FIT_AT = 199_878
 #: Lanczos solves per pair found: 2.0 + SOLVES_PER_SLICE / pairs per slice (measured 2.25 for
 #: 60 pairs, 2.67 for 30), and the time around them (orthogonalization, the Ritz vectors) as
@@ -52,9 +53,10 @@ SOLVES_PER_PAIR, SOLVES_PER_SLICE = 2.0, 20.0
 OVERHEAD = 0.3
 #: Lanczos vectors a slice keeps per pair it is asked for, plus 16.
 LANCZOS_VECTORS_PER_PAIR = 2.3
-#: The wall-time speed-up of each worker beyond the first (1.85× measured with two at 200K
-#: and 800K vertices; the solves share the memory bandwidth).
-WORKER_SPEEDUP = 0.85
+#: The wall-time speed-up of each worker beyond the first: the solves share the memory bus
+#: (at 800K vertices one solve takes 0.151 s alone and 0.197 s with another beside it: 1.53×
+#: for two; 1.85× was measured at 200K, whose factor is a quarter the size).
+WORKER_SPEEDUP = 0.55
 #: What the solver may use of the memory available: the rest is the user's.
 MEMORY_SHARE = 0.85
 
@@ -146,7 +148,7 @@ def estimate_eigenbasis(n: int, k: int, *, dtype=np.float64, workers: int | None
 
     n, k = int(n), int(min(k, n))
     workers = slice_workers(n) if workers is None else max(1, int(workers))
-    ks = int(min(slice_pairs(n) if pairs is None else pairs, max(2, n // 4)))
+    ks = int(min(slice_pairs(n, dtype) if pairs is None else pairs, max(2, n // 4)))
     nnz = 7 * n if nnz is None else int(nnz)
     itemsize = np.dtype(dtype).itemsize
     using = backend()

@@ -4,10 +4,12 @@ Every shift-invert solve of mhw comes here (:mod:`mhw.slicing`, :mod:`mhw.solver
 :func:`mhw.eigenvalue_count`). Two backends, chosen by :func:`factorize`:
 
 - ``"pardiso"``: Intel MKL PARDISO (the ``mkl`` wheel) on the symmetric indefinite
-  matrix (``mtype=-2``: METIS nested dissection, supernodal LDLᵀ with Bunch–Kaufman
-  pivots). It keeps only one triangle, so its factor takes about a quarter of SuperLU's
-  memory; a block of right-hand sides costs a third per column of single solves, which
-  did not pay for the larger Krylov space a block needs (:data:`PARDISO_BLOCK`). Its inertia
+  matrix (``mtype=-2``: METIS nested dissection, supernodal LDLᵀ). It keeps only one
+  triangle, so its factor takes about a quarter of SuperLU's memory. The pivots are 1×1
+  (diagonal) first: a single solve then takes 0.140–0.147 s at 800K vertices against
+  0.174–0.247 s with Bunch–Kaufman's 2×2 pivots (``python benchmarks/bench_large.py --blocks``);
+  a factorization that had to perturb a 1×1 pivot is redone with Bunch–Kaufman. Krylov blocks do not pay
+  (:data:`PARDISO_BLOCK`). Its inertia
   (the counts of negative and positive pivots of D, ``iparm[22]`` and ``iparm[21]``) is
   exact for the matrix it factored; when pivots had to be perturbed (``iparm[13] > 0``)
   the count is withheld (``below = None``). MKL runs sequentially (its threading layer is
@@ -84,11 +86,13 @@ def backend() -> str:
 class ShiftedFactor:
     """A factorization of A − σI: ``solve(x)`` for x (n,) or (n, b), ``below`` (the number of
     eigenvalues of A under σ, or None when the factorization cannot prove it), ``block``
-    (the block size worth solving at once), ``bytes`` (its memory) and ``backend``."""
+    (the block size worth solving at once), ``bytes`` (its memory), ``backend`` and ``pivots``
+    (PARDISO's: ``"1x1"``, or ``"bunch-kaufman"`` where a 1×1 pivot had to be perturbed)."""
 
     def __init__(self, solve, below, block: int, nbytes: float, name: str, close=None) -> None:
         self._solve, self.below, self.block, self.bytes, self.backend = solve, below, block, nbytes, name
         self._close = close
+        self.pivots: str | None = None
 
     def solve(self, x: np.ndarray) -> np.ndarray:
         return self._solve(np.asarray(x, dtype=np.float64))
@@ -139,7 +143,7 @@ _IPARM = {0: 1,    # not all defaults
           9: 13,   # perturb pivots below 1e-13 ‖A‖ (and report them in iparm[13])
           10: 0, 12: 0,  # no scaling or matching: they would change the inertia's meaning
           17: -1,  # report the factor's non-zeros
-          20: 1,   # Bunch–Kaufman 1×1 and 2×2 pivots
+          20: 0,   # 1×1 diagonal pivots (Bunch–Kaufman's 2×2 ones where a 1×1 is perturbed)
           34: 1}   # zero-based indices
 
 
@@ -180,7 +184,13 @@ class _Analysis:
         if not self.analysed:
             self.call(11, np.zeros(self.n), 1)
             self.analysed = True
+        self.iparm[20] = _IPARM[20]
         self.call(22, np.zeros(self.n), 1)
+        if self.iparm[13] > 0 and self.iparm[20] == 0:
+            # a 1×1 pivot was perturbed (A − σI has a small leading minor there): Bunch–Kaufman's
+            # 2×2 pivots factorize it exactly, on the same analysis
+            self.iparm[20] = 1
+            self.call(22, np.zeros(self.n), 1)
         perturbed = int(self.iparm[13])
         below = int(self.iparm[22]) if perturbed == 0 else None
         if perturbed:
@@ -196,6 +206,7 @@ class _Analysis:
 
         factor = ShiftedFactor(solve, below, PARDISO_BLOCK, 1e3 * float(self.iparm[15] + self.iparm[16]),
                                "pardiso")
+        factor.pivots = "1x1" if self.iparm[20] == 0 else "bunch-kaufman"
         factor._close = weakref.finalize(factor, done)  # the handle is free again with the object
         return factor
 
@@ -242,8 +253,10 @@ def _pardiso(a: sp.spmatrix, sigma: float) -> ShiftedFactor:
     return analysis.factor(sigma)
 
 
-#: The Krylov block size a PARDISO factor is solved with. A block of 8 costs a third per
-#: column of a single solve (0.072 s against 0.23 s at 800K vertices, one thread), but a
-#: slice then needs twice the Krylov vectors (288 against 135 for 60 pairs at 200K) and
-#: takes as long (8.5 s against 8.2 s): ``python benchmarks/bench_large.py --blocks``.
+#: The Krylov block size a PARDISO factor is solved with. At 800K vertices (one thread) a block
+#: of 8 with Bunch–Kaufman pivots, whose block solves are the fast ones, costs 0.105 s per
+#: column against 0.147 s for one column with 1×1 pivots (0.199 s per column for their blocks),
+#: but a slice of 60 pairs then needs twice the Krylov vectors (280 against 133) and takes
+#: longer (41.6 s against 27.6 s; at 200K 8.7 s against 6.5 s):
+#: ``python benchmarks/bench_large.py --blocks``.
 PARDISO_BLOCK = 1

@@ -56,9 +56,13 @@ __all__ = [
 #: the smallest last slice. Measured on a 50K-vertex mesh at k = 300
 #: (benchmarks/eigen_routes.py --sweep).
 KS = 60
-#: From this many vertices on, slices of KS_LARGE pairs: a slice's Lanczos vectors are most of a
-#: worker's memory (136 vectors, 0.87 GB at 800K vertices for 60 pairs), and at that size the
-#: extra factorizations cost about what the shorter orthogonalization saves.
+#: From this many vertices on, slices of KS_LARGE pairs for a float32 basis. A slice's Lanczos
+#: vectors (float64) are most of a worker's memory: 133 vectors, 0.85 GB at 800K vertices for 60
+#: pairs. float32 is asked for to save memory, and its slices of 30 keep the eigen-solve of 800K
+#: vertices at K = 300 within 4 GB (3.75 GB, against 4.45 GB with 60) for 147 s against 141 s;
+#: float64 keeps 60 at every size (5.5 GB, 110 s against 157 s with 30: two slices running at
+#: once share the memory bus, and 60 pairs take 2.2 solves each against 2.6 for 30).
+#: ``python benchmarks/bench_large.py --sizes 2 --slice-pairs 30 60``.
 LARGE_N, KS_LARGE = 400_000, 30
 OVERLAP = 0.12
 MIN_KS = 12
@@ -70,6 +74,14 @@ LANCZOS_TOL = 1e-12
 MAX_STEPS_FACTOR = 4
 #: A Lanczos vector is reorthogonalized when its overlap with an earlier one exceeds this.
 SEMI_ORTHOGONALITY = 1e-11
+#: After a reorthogonalization whose overlap was at most this, the next vector is not measured.
+#: Shift-invert Lanczos loses orthogonality about 10³-fold per step: overlaps measured at
+#: 200K vertices alternate between 1e-13–1e-11 on the step after a reorthogonalization and
+#: 1e-11–1e-8 on the one after that, which is reorthogonalized. Skipping the first saves a
+#: third of the passes over the basis (each as costly as a solve's pass over the factor when
+#: two slices share the memory bus); a skipped vector keeps an overlap near 1e-11, far below
+#: the √ε ≈ 1.5e-8 that semi-orthogonality needs (Simon 1984).
+SKIP_BELOW = 1e-8
 
 
 def factor_at(a: sp.csc_matrix, sigma: float):
@@ -164,7 +176,8 @@ def lanczos(apply, v0: np.ndarray, ks: int, max_steps: int, tol: float = LANCZOS
     which for a supernodal factor (PARDISO) costs a third per column. Semi-orthogonality
     keeps the Ritz values accurate to working precision; the Ritz vectors come out
     orthogonal to about ``semi``, and are made orthonormal here (:func:`orthonormalize`).
-    Every other block step the block tridiagonal is diagonalized; the ks values of largest
+    From step ks on, the block tridiagonal is diagonalized at every step (an m × m eigh, m ≤ a
+    few hundred: a millisecond against a solve's tenths of a second); the ks values of largest
     |θ| have converged when ‖B_{j+1} Z_{last, i}‖ <= tol·|θ_i| (for θ = 1/(λ − σ) this
     bounds ‖(A − λ)y‖ by about tol·‖A‖). ``max_steps`` counts applications to one vector.
 
@@ -182,7 +195,7 @@ def lanczos(apply, v0: np.ndarray, ks: int, max_steps: int, tol: float = LANCZOS
     q, _ = la.qr(v0, mode="economic")
     basis[:b] = q.T
     t = np.zeros((max_cols + b, max_cols + b))
-    r_prev, m, norm_op = None, 0, 0.0
+    r_prev, m, norm_op, skip = None, 0, 0.0, False
     while m + b <= max_cols:
         w = np.ascontiguousarray(np.asarray(apply(basis[m:m + b].T if b > 1 else basis[m]),
                                             dtype=np.float64).reshape(n, b).T)  # (b, n)
@@ -190,14 +203,22 @@ def lanczos(apply, v0: np.ndarray, ks: int, max_steps: int, tol: float = LANCZOS
             w -= r_prev @ basis[m - b:m]
         alpha = basis[m:m + b] @ w.T
         w -= alpha @ basis[m:m + b]
-        overlap = basis[:m + b] @ w.T  # (m + b, b)
-        size = np.linalg.norm(w, axis=1)
-        if np.abs(overlap).max() > semi * max(size.min(), 1e-300):
-            w -= overlap.T @ basis[:m + b]
-            alpha += overlap[m:m + b].T
+        if skip:
+            skip = False
+        else:
+            overlap = basis[:m + b] @ w.T  # (m + b, b): one pass over the basis
+            level = np.abs(overlap).max() / max(float(np.linalg.norm(w, axis=1).min()), 1e-300)
+            if level > semi:
+                w -= overlap.T @ basis[:m + b]
+                alpha += overlap[m:m + b].T
+                skip = level <= SKIP_BELOW
         alpha = 0.5 * (alpha + alpha.T)
         t[m:m + b, m:m + b] = alpha
-        q, r = la.qr(w.T, mode="economic", check_finite=False)
+        if b == 1:
+            r = np.array([[np.linalg.norm(w[0])]])
+            q = w.T / max(r[0, 0], 1e-300)
+        else:
+            q, r = la.qr(w.T, mode="economic", check_finite=False)
         norm_op = max(norm_op, float(np.abs(alpha).sum(axis=1).max() + np.abs(r).sum(axis=0).max()))
         broke = np.abs(np.diag(r)).min() <= n * eps * norm_op  # an invariant subspace
         m += b
@@ -206,7 +227,7 @@ def lanczos(apply, v0: np.ndarray, ks: int, max_steps: int, tol: float = LANCZOS
             t[m - b:m, m:m + b] = r.T
             basis[m:m + b] = q.T
         r_prev = r
-        if m >= ks and (broke or (m // b) % (2 if b > 1 else 5) == 0 or m + b > max_cols):
+        if m >= ks:
             theta, z = la.eigh(t[:m, :m])
             wanted = np.argsort(-np.abs(theta), kind="stable")[:ks]
             res = np.abs(z[m - b:m, wanted]) if broke else np.linalg.norm(r @ z[m - b:m, wanted], axis=0)
@@ -315,9 +336,10 @@ def _slice_task(args: tuple) -> tuple:
     return "ok", (w, None if v.shape[1] <= slot_cols else v, below)
 
 
-def slice_pairs(n: int) -> int:
-    """Pairs per slice for an n-vertex operator: :data:`KS`, :data:`KS_LARGE` from :data:`LARGE_N` on."""
-    return KS_LARGE if n >= LARGE_N else KS
+def slice_pairs(n: int, dtype=np.float64) -> int:
+    """Pairs per slice for an n-vertex operator: :data:`KS`; for float32 vectors
+    :data:`KS_LARGE` from :data:`LARGE_N` vertices on."""
+    return KS_LARGE if n >= LARGE_N and np.dtype(dtype) == np.float32 else KS
 
 
 def slice_workers(n: int) -> int:
@@ -433,7 +455,7 @@ def sliced_pairs(a: sp.csc_matrix, k: int, *, area: float | None = None, ks: int
     result cannot be proven complete.
     """
     n = a.shape[0]
-    ks = int(min(slice_pairs(n) if ks is None else ks, max(2, n // 4)))
+    ks = int(min(slice_pairs(n, dtype) if ks is None else ks, max(2, n // 4)))
     area = float(n if area is None else area)
     factory = _RUNNER.get() if workers is None else None
     pool = factory(a, ks) if factory is not None else None

@@ -32,6 +32,30 @@ def test_solves_and_inertia_match_dense_linear_algebra(spectrum, using):
         f.close()
 
 
+def test_a_zero_diagonal_pivot_is_factorized_with_two_by_two_pivots(spectrum):
+    """PARDISO starts with 1×1 pivots (a Laplacian's shifted form needs no others); where one
+    must be perturbed (a zero diagonal inside a symmetric 2×2 block), the factorization is
+    redone with Bunch–Kaufman's 2×2 pivots: the inertia is exact and the solve accurate,
+    against dense LAPACK."""
+    if backend() != "pardiso":
+        pytest.fail("MKL PARDISO does not load: `mkl` is a dependency of mhw on x86-64")
+    import scipy.sparse as sp
+
+    dense = np.diag([0.0, 0.0, 2.0, 3.0, 4.0, 5.0])
+    dense[0, 1] = dense[1, 0] = 1.0  # eigenvalues ±1: no usable 1×1 pivot at σ = 0
+    dense[2, 3] = dense[3, 2] = 0.5
+    f = factorize(sp.csc_matrix(dense), 0.0, using="pardiso")
+    assert f.pivots == "bunch-kaufman"
+    assert f.below == int(np.sum(la.eigvalsh(dense) < 0)) == 1
+    b = np.arange(1.0, 7.0)
+    np.testing.assert_allclose(f.solve(b), la.solve(dense, b), rtol=1e-12)
+    f.close()
+    a, w = spectrum  # the mesh operator keeps its 1×1 pivots, and its exact count
+    f = factorize(a, 0.5 * (w[10] + w[11]), using="pardiso")
+    assert f.pivots == "1x1" and f.below == 11
+    f.close()
+
+
 def test_a_singular_shift_is_an_error_or_a_withheld_count(spectrum):
     a, w = spectrum
     for using in ("pardiso", "superlu"):
