@@ -59,10 +59,12 @@ KS = 60
 #: From this many vertices on, slices of KS_LARGE pairs for a float32 basis. A slice's Lanczos
 #: vectors (float64) are most of a worker's memory: 133 vectors, 0.85 GB at 800K vertices for 60
 #: pairs. float32 is asked for to save memory, and its slices of 30 keep the eigen-solve of 800K
-#: vertices at K = 300 within 4 GB (3.75 GB, against 4.45 GB with 60) for 147 s against 141 s;
-#: float64 keeps 60 at every size (5.5 GB, 110 s against 157 s with 30: two slices running at
-#: once share the memory bus, and 60 pairs take 2.2 solves each against 2.6 for 30).
-#: ``python benchmarks/bench_large.py --sizes 2 --slice-pairs 30 60``.
+#: vertices at K = 300 within 4 GB (3.77 GB, against 4.41 GB with 60). float64 keeps 60 at every
+#: size (5.47 GB against 4.74 GB with 30), for less time: 60 pairs take 2.2 solves each against
+#: 2.6 for 30, and 6 factorizations against 12. 145.6 s with 20 % of the CPU taken by the host
+#: against 198.6 s with 31 %, in one run of
+#: ``python benchmarks/bench_large.py --sizes 2 --slice-pairs 30 60``; counting only the time
+#: left to this machine (116 s against 137 s), 15 % less.
 LARGE_N, KS_LARGE = 400_000, 30
 OVERLAP = 0.12
 MIN_KS = 12
