@@ -200,6 +200,8 @@ def main() -> None:
     p.add_argument("--slice-pairs", type=int, nargs="+", default=None,
                    help="pairs per slice to compare (default: mhw's choice only)")
     args = p.parse_args()
+    from mhw.slicing import slice_pairs
+
     with tempfile.TemporaryDirectory() as tmp:
         meshes = make_meshes(Path(tmp), args.sizes)
         scales = json.dumps(SCALES)
@@ -218,8 +220,8 @@ def main() -> None:
                               f"(estimated beforehand: {r['estimate_s']:.0f} s, {r['estimate_gb']:.2f} GB); "
                               f"max residual {r['residual']:.1e}, solver {r['solver']}, {r['slices']} slices "
                               f"of {r['slice_pairs']} pairs" + ("" if ks else " (mhw's choice)"))
-                        if dtype == "float64" and (ks is None or mhw_s is None):
-                            mhw_s = r["seconds"]
+                        if dtype == "float64" and (ks is None or ks == slice_pairs(n) or mhw_s is None):
+                            mhw_s = r["seconds"]  # the eigsh ratio is to mhw's own choice where it ran
                 if name.endswith("x1") and not args.skip_eigsh:
                     r = run(EIGSH, str(path))
                     print(f"scipy eigsh K=300 (one shift-invert ARPACK): {r['seconds']:.1f} s, peak "

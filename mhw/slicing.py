@@ -172,7 +172,8 @@ def lanczos(apply, v0: np.ndarray, ks: int, max_steps: int, tol: float = LANCZOS
     classical one), kept semi-orthogonal (Simon 1984): each new block's overlaps with
     all earlier vectors are measured (one product with the basis), and only when one
     exceeds ``semi`` is it reorthogonalized against them (one classical Gram–Schmidt
-    pass removes overlaps that small to round-off; the next step measures again).
+    pass removes overlaps that small to round-off). The block after a reorthogonalization
+    whose overlaps were at most :data:`SKIP_BELOW` is not measured; the one after it is.
     ARPACK orthogonalizes every vector and restarts. A block costs more Krylov vectors
     than one vector for the same pairs but its solves share one pass over the factor,
     which for a supernodal factor (PARDISO) costs a third per column. Semi-orthogonality
