@@ -40,8 +40,9 @@ __all__ = ["SolveEstimate", "MemoryBudgetError", "estimate_eigenbasis", "availab
 FACTOR_BYTES = {"pardiso": (680.0, 0.068), "superlu": (1090.0, 0.2)}
 #: Seconds at FIT_AT vertices (one thread), and their growth with n: the symbolic analysis
 #: (PARDISO does it once per worker: 5.3 s at 800K; SuperLU has none apart), a numerical
-#: factorization (1.5 s at 800K; SuperLU's whole one), and one solve (PARDISO with 1×1 pivots:
-#: 0.0325 s at 200K, 0.140 s at 800K).
+#: factorization (1.5 s at 800K; SuperLU's whole one), and one solve (PARDISO with 1×1 pivots,
+#: fitted to 0.0325 s at 200K and 0.140 s at 800K; ``python benchmarks/bench_large.py --blocks``
+#: measured 0.036 s and 0.147 s).
 ANALYSIS_SECONDS = {"pardiso": (1.3, 1.04), "superlu": (0.0, 1.0)}
 FACTOR_SECONDS = {"pardiso": (0.37, 1.0), "superlu": (2.7, 1.41)}
 SOLVE_SECONDS = {"pardiso": (0.0325, 1.05), "superlu": (0.052, 1.22)}
@@ -53,9 +54,10 @@ SOLVES_PER_PAIR, SOLVES_PER_SLICE = 2.0, 20.0
 OVERHEAD = 0.3
 #: Lanczos vectors a slice keeps per pair it is asked for, plus 16.
 LANCZOS_VECTORS_PER_PAIR = 2.3
-#: The wall-time speed-up of each worker beyond the first: the solves share the memory bus
-#: (at 800K vertices one solve takes 0.151 s alone and 0.197 s with another beside it: 1.53×
-#: for two; 1.85× was measured at 200K, whose factor is a quarter the size).
+#: The wall-time speed-up of each worker beyond the first: the solves share the memory bus.
+#: At 800K vertices one solve takes 0.152 s alone and 0.254 s with another beside it (1.2× for
+#: two, ``python benchmarks/bench_slicing.py`` with the host taking CPU); 1.85× at 200K in an
+#: earlier round. 0.55 is between.
 WORKER_SPEEDUP = 0.55
 #: What the solver may use of the memory available: the rest is the user's.
 MEMORY_SHARE = 0.85

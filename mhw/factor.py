@@ -6,8 +6,9 @@ Every shift-invert solve of mhw comes here (:mod:`mhw.slicing`, :mod:`mhw.solver
 - ``"pardiso"``: Intel MKL PARDISO (the ``mkl`` wheel) on the symmetric indefinite
   matrix (``mtype=-2``: METIS nested dissection, supernodal LDLᵀ). It keeps only one
   triangle, so its factor takes about a quarter of SuperLU's memory. The pivots are 1×1
-  (diagonal) first: a single solve then takes 0.140–0.147 s at 800K vertices against
-  0.174–0.247 s with Bunch–Kaufman's 2×2 pivots (``python benchmarks/bench_large.py --blocks``);
+  (diagonal) first: a single solve then takes 0.147 s at 800K vertices against 0.247 s with
+  Bunch–Kaufman's 2×2 pivots, 0.036 s against 0.045 s at 200K (``python
+  benchmarks/bench_large.py --blocks``, one run);
   a factorization that had to perturb a 1×1 pivot is redone with Bunch–Kaufman. Krylov blocks
   do not pay (:data:`PARDISO_BLOCK`). Its inertia
   (the counts of negative and positive pivots of D, ``iparm[22]`` and ``iparm[21]``) is
