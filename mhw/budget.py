@@ -16,6 +16,10 @@ The model counts the copies the solver really holds (see :mod:`mhw.slicing`):
   the slots (one slice's vectors per worker, in that dtype) the workers send them through.
   With one worker the slices run in the main process, which then holds both parts.
 
+It counts every part at once, which overstates the peak: a worker frees its factor's
+numerical part before it writes its vectors into its slot, and the slots are given back
+between rounds, so that the factors and the slots are not held at the same time.
+
 The factor sizes and speeds are power laws fitted to nefertiti subdivided once and twice
 (199,878 and 799,506 vertices) on the reference machine (2 cores, one thread per worker);
 the wall time divides the work by 1 + 0.85 per extra worker, the speed-up measured there. ``python

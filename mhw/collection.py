@@ -363,6 +363,10 @@ class _DaskSlices:
     def unpack(value: tuple, slot: int) -> tuple:
         return value
 
+    @staticmethod
+    def release(slot: int) -> None:  # the vectors came back as arrays of their own: nothing to free
+        pass
+
     def close(self) -> None:
         from distributed import rejoin
 

@@ -23,6 +23,7 @@ Every shift-invert solve of mhw comes here (:mod:`mhw.slicing`, :mod:`mhw.solver
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import glob
 import logging
@@ -154,7 +155,8 @@ class _Analysis:
     The analysis (phase 11) is 5.3 s of a 6.8 s factorization at 800K vertices and depends
     only on the pattern of the upper triangle of A − σI, the same for every σ: each new shift
     is a numerical factorization (phase 22) on the handle. One factor at a time lives on it
-    (``busy``); a second one asked for meanwhile gets a handle of its own.
+    (``busy``); a second one asked for meanwhile gets a handle of its own. Closing a factor
+    frees its numerical part (phase 0) and keeps the analysis.
     """
 
     def __init__(self, a: sp.spmatrix) -> None:
@@ -203,6 +205,10 @@ class _Analysis:
             return self.call(33, b, 1 if b.ndim == 1 else b.shape[1])
 
         def done() -> None:
+            # phase 0 frees the numerical factor (about half of the handle's memory: 0.28 of
+            # 0.58 GB at 800K vertices) and keeps the analysis for the next shift
+            with contextlib.suppress(RuntimeError):
+                self.call(0, np.zeros(1), 1)
             self.busy = False
 
         factor = ShiftedFactor(solve, below, PARDISO_BLOCK, 1e3 * float(self.iparm[15] + self.iparm[16]),

@@ -57,15 +57,14 @@ __all__ = [
 #: (benchmarks/eigen_routes.py --sweep).
 KS = 60
 #: From this many vertices on, slices of KS_LARGE pairs for a float32 basis. A slice's Lanczos
-#: vectors (float64) are most of a worker's memory: 133 vectors, 0.85 GB at 800K vertices for 60
-#: pairs. float32 is asked for to save memory, and its slices of 30 keep the eigen-solve of 800K
-#: vertices at K = 300 within 4 GB (3.77 GB, against 4.41 GB with 60). float64 keeps 60 at every
-#: size (5.47 GB against 4.74 GB with 30), for less time: 60 pairs take 2.2 solves each against
-#: 2.6 for 30, and 6 factorizations against 12. 145.6 s with 20 % of the CPU taken by the host
-#: against 198.6 s with 31 %, in one run of
-#: ``python benchmarks/bench_large.py --sizes 2 --slice-pairs 30 60``; counting only the time
-#: left to this machine (116 s against 137 s), 15 % less.
-LARGE_N, KS_LARGE = 400_000, 30
+#: vectors (float64) and its factor are most of a worker's memory: about 135 vectors (0.86 GB)
+#: and 0.58 GB at 800K vertices for 60 pairs. float32 is asked for to save memory, and its
+#: slices of 45 keep the eigen-solve of 800K vertices at K = 300 within 4 GB, where slices of 60
+#: just exceed it; float64 keeps 60 at every size. Fewer, larger slices take less time: 60
+#: pairs take 2.2 solves each against 2.6 for 30, and each slice costs a factorization and a
+#: round's wait for the slowest. Side by side: ``python benchmarks/bench_large.py --sizes 2
+#: --skip-eigsh --slice-pairs 30 45 60`` (figures in README).
+LARGE_N, KS_LARGE = 400_000, 45
 OVERLAP = 0.12
 MIN_KS = 12
 #: From this many vertices on the slices of a round run in parallel worker processes.
@@ -76,14 +75,24 @@ LANCZOS_TOL = 1e-12
 MAX_STEPS_FACTOR = 4
 #: A Lanczos vector is reorthogonalized when its overlap with an earlier one exceeds this.
 SEMI_ORTHOGONALITY = 1e-11
-#: After a reorthogonalization whose overlap was at most this, the next vector is not measured.
-#: Shift-invert Lanczos loses orthogonality about 10³-fold per step: overlaps measured at
-#: 200K vertices alternate between 1e-13–1e-11 on the step after a reorthogonalization and
-#: 1e-11–1e-8 on the one after that, which is reorthogonalized. Skipping the first saves a
-#: third of the passes over the basis (each as costly as a solve's pass over the factor when
-#: two slices share the memory bus); a skipped vector keeps an overlap near 1e-11, far below
-#: the √ε ≈ 1.5e-8 that semi-orthogonality needs (Simon 1984).
+#: After a reorthogonalization whose overlap was at most SKIP_BELOW, the next vector is not
+#: measured, unless the recurrence cancelled more than SKIP_CANCELLATION of the vector the
+#: operator returned (‖OP q‖ / ‖w‖ larger). Shift-invert Lanczos loses orthogonality about
+#: 10³-fold per step: overlaps measured at 200K vertices alternate between 1e-13–1e-11 on the
+#: step after a reorthogonalization and 1e-11–1e-8 on the one after that, which is
+#: reorthogonalized. Skipping the first saves a third of the passes over the basis (each as
+#: costly as a solve's pass over the factor when two slices share the memory bus). The Ritz
+#: vectors are only as orthogonal as the basis, and making them orthonormal moves them, and
+#: their residuals, by that much. Cancellation makes a vector lose more: the first slice of
+#: tests/test_slicing.py::test_slices_match_dense_lapack sits within 1e-5 of an eigenvalue of its
+#: icosphere, where a skipped vector with ‖OP q‖ / ‖w‖ = 455 reached an overlap of 1.8e-9 and the
+#: slice's residuals 2.6e-9 of ‖A‖₁. With the cancellation check, over four slices there (one at
+#: that shift) the skipped vectors' overlaps stayed at most 6.8e-11 (125 skipped, 28 measured
+#: instead; residuals at most 4.3e-13 of ‖A‖₁ against 8.6e-11 without), and at 200K vertices
+#: (three slices of 60) the ratio never exceeded 4: all 197 were skipped as before, overlaps at
+#: most 7.1e-11, residuals 2.4e-15.
 SKIP_BELOW = 1e-8
+SKIP_CANCELLATION = 4.0
 
 
 def factor_at(a: sp.csc_matrix, sigma: float):
@@ -143,7 +152,7 @@ def solve_slice(a: sp.csc_matrix, sigma: float, ks: int, progress=None,
     v0 = project(start_vector(n, block))
     try:
         got = lanczos(solve, v0, ks, max_steps=int(min(room, MAX_STEPS_FACTOR * ks + 20 + 2 * block)),
-                      out=out)
+                      out=out, converged=factor.close)
         if got is not None:
             theta, v = got
             order = np.argsort(sigma + 1.0 / theta)
@@ -165,7 +174,7 @@ def solve_slice(a: sp.csc_matrix, sigma: float, ks: int, progress=None,
 
 
 def lanczos(apply, v0: np.ndarray, ks: int, max_steps: int, tol: float = LANCZOS_TOL,
-            semi: float = SEMI_ORTHOGONALITY, out=None):
+            semi: float = SEMI_ORTHOGONALITY, out=None, converged=None):
     """The ks Ritz pairs of largest |θ| of the symmetric operator ``apply``, or None.
 
     Block Lanczos without restarts (block size b = the columns of ``v0``; b = 1 is the
@@ -173,7 +182,8 @@ def lanczos(apply, v0: np.ndarray, ks: int, max_steps: int, tol: float = LANCZOS
     all earlier vectors are measured (one product with the basis), and only when one
     exceeds ``semi`` is it reorthogonalized against them (one classical Gram–Schmidt
     pass removes overlaps that small to round-off). The block after a reorthogonalization
-    whose overlaps were at most :data:`SKIP_BELOW` is not measured; the one after it is.
+    whose overlaps were at most :data:`SKIP_BELOW` is not measured, unless its recurrence
+    cancelled most of it (:data:`SKIP_CANCELLATION`); the one after it is.
     ARPACK orthogonalizes every vector and restarts. A block costs more Krylov vectors
     than one vector for the same pairs but its solves share one pass over the factor,
     which for a supernodal factor (PARDISO) costs a third per column. Semi-orthogonality
@@ -183,6 +193,10 @@ def lanczos(apply, v0: np.ndarray, ks: int, max_steps: int, tol: float = LANCZOS
     few hundred: a millisecond against a solve's tenths of a second); the ks values of largest
     |θ| have converged when ‖B_{j+1} Z_{last, i}‖ <= tol·|θ_i| (for θ = 1/(λ − σ) this
     bounds ‖(A − λ)y‖ by about tol·‖A‖). ``max_steps`` counts applications to one vector.
+
+    ``converged()``, if given, is called once the pairs have converged and before their
+    vectors are formed: :func:`solve_slice` frees its factor there, so that a worker never
+    holds the factor, the whole Krylov basis and the Ritz vectors at once.
 
     Returns ``(theta, vectors (n, ks))`` sorted by decreasing |θ| (or, with ``out``, in
     increasing 1/θ order, written into ``out(ks)``), or None if not converged.
@@ -202,13 +216,15 @@ def lanczos(apply, v0: np.ndarray, ks: int, max_steps: int, tol: float = LANCZOS
     while m + b <= max_cols:
         w = np.ascontiguousarray(np.asarray(apply(basis[m:m + b].T if b > 1 else basis[m]),
                                             dtype=np.float64).reshape(n, b).T)  # (b, n)
+        if skip:  # how much of the applied vector the recurrence cancels (see SKIP_CANCELLATION)
+            applied = float(np.linalg.norm(w))
         if m:
             w -= r_prev @ basis[m - b:m]
         alpha = basis[m:m + b] @ w.T
         w -= alpha @ basis[m:m + b]
-        if skip:
-            skip = False
-        else:
+        measure = not skip or applied > SKIP_CANCELLATION * float(np.linalg.norm(w))
+        skip = False
+        if measure:
             overlap = basis[:m + b] @ w.T  # (m + b, b): one pass over the basis
             level = np.abs(overlap).max() / max(float(np.linalg.norm(w, axis=1).min()), 1e-300)
             if level > semi:
@@ -235,6 +251,8 @@ def lanczos(apply, v0: np.ndarray, ks: int, max_steps: int, tol: float = LANCZOS
             wanted = np.argsort(-np.abs(theta), kind="stable")[:ks]
             res = np.abs(z[m - b:m, wanted]) if broke else np.linalg.norm(r @ z[m - b:m, wanted], axis=0)
             if broke or np.all(res <= tol * np.abs(theta[wanted])):
+                if converged is not None:
+                    converged()
                 if out is not None:
                     wanted = wanted[np.argsort(1.0 / theta[wanted], kind="stable")]
                 return theta[wanted], _ritz_vectors(basis[:m], z[:, wanted], out)
@@ -372,7 +390,8 @@ class ForkedSlices:
     The runner interface of :func:`sliced_pairs` (another is ``mhw.collection``'s, which
     runs slices as Dask tasks): ``workers``, ``slice(sigma, size, slot)`` and
     ``count(cut)`` return futures, ``gather(futures)`` their results, ``unpack`` a
-    slice's result as (values, vectors, below), and ``close()``.
+    slice's result as (values, vectors, below), ``release(slot)`` once nothing reads a
+    slot's vectors any more, and ``close()``.
     """
 
     def __init__(self, a: sp.csc_matrix, workers: int, ks: int, dtype=np.float64) -> None:
@@ -395,6 +414,21 @@ class ForkedSlices:
 
     def count(self, cut: float):
         return self.pool.submit(_count_task, cut)
+
+    def release(self, slot: int) -> None:
+        """Give a slot's memory back to the system (its pages read as zeros until written again).
+
+        A slot is written once per round and copied out by the parent; held until the next
+        round writes it, the slots would be part of the peak, which comes at a round's last
+        solves (0.38 GB of float32 slices of 60 pairs at 800K vertices, two workers).
+        """
+        size = self.n * self.ks * self.dtype.itemsize
+        page = mmap.PAGESIZE
+        start = -(-slot * size // page) * page  # whole pages inside the slot
+        stop = (slot + 1) * size // page * page
+        if self.buffer is not None and stop > start and hasattr(mmap, "MADV_REMOVE"):
+            with contextlib.suppress(OSError):
+                self.buffer.madvise(mmap.MADV_REMOVE, start, stop - start)
 
     @staticmethod
     def gather(futures: list) -> list:
@@ -532,11 +566,17 @@ def _cover(a, k: int, ks: int, area: float, workers: int, pool, progress, dtype=
         if w.size > 1 and width > 1e-6 * float(np.abs(w).max()):
             density = (w.size - 1) / width
         before = kept.total
-        if kept.take(waiting, k):
+        done = kept.take(waiting, k)
+        if not done:
+            for sg, (w_, v_) in waiting.items():  # the slots are reused by the next round
+                if not v_.flags.owndata:
+                    waiting[sg] = (w_, np.array(v_, order="F"))
+        if pool is not None and len(plan) > 1:  # what the slots held is copied (_run_round)
+            solved.clear()
+            for slot in range(len(plan)):
+                pool.release(slot)
+        if done:
             return results, kept
-        for sg, (w_, v_) in waiting.items():  # the slots are reused by the next round
-            if not v_.flags.owndata:
-                waiting[sg] = (w_, np.array(v_, order="F"))
         # no progress above 0: the slices saw one cluster only (below 0 a definite slice helps)
         boost = 1 if kept.total > before or kept.covered <= 0 else min(2 * boost, 8)
         log.info("slices: covered up to λ=%.6g (%d pairs)", kept.covered, kept.total)

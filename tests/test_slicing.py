@@ -172,7 +172,9 @@ def test_semi_orthogonal_lanczos_matches_dense_lapack(sphere):
     nearest = w_ref[np.argsort(np.abs(w_ref - sigma))[:30]]
     assert np.abs(nearest[:, None] - values[None, :]).min(axis=1).max() < 1e-10
     y = slicing.orthonormalize(y)
-    assert np.abs(y.T @ y - np.eye(40)).max() < 1e-13
+    # to working precision: yᵀy itself is computed with errors up to about n·ε (5.7e-13 here);
+    # seen between 2.5e-14 and 1.1e-13 from run to run (BLAS's threads sum in varying order)
+    assert np.abs(y.T @ y - np.eye(40)).max() < 1e-12
 
 
 def test_lanczos_gives_up_after_its_steps():
