@@ -210,3 +210,26 @@ def test_worker_slices_come_back_through_their_slot_or_pickled(sphere):
         assert all(np.abs(near - x).min() <= 1e-10 * abs(x) for x in w)
         assert (np.linalg.norm(a @ v - v * w, axis=0) / one_norm(a)).max() < 1e-12
         assert below == int(np.sum(w_ref < sigma))
+
+
+def test_a_released_slot_gives_its_pages_back_and_keeps_the_others(sphere):
+    # the parent gives a slot back once it has copied what the slot held: its whole pages read
+    # zeros again (their memory is the system's), and the other slot is untouched
+    import mmap
+
+    a, _area, _w, _y = sphere
+    n, ks = a.shape[0], 30  # slots of 2,562 × 30 float64: 150 pages each
+    pool = slicing.ForkedSlices(a, 2, ks)
+    try:
+        for slot in (0, 1):
+            slicing._slot(pool.buffer, n, slot, ks, ks)[...] = 1.0 + slot
+        pool.release(0)
+        raw = np.frombuffer(pool.buffer, dtype=np.float64)
+        size = n * ks
+        page = mmap.PAGESIZE // 8
+        last = size // page * page  # the end of slot 0's last whole page
+        assert np.all(raw[:last] == 0.0) and last >= 100 * page
+        assert np.all(raw[last:size] == 1.0)  # the part of a page slot 0 shares with slot 1
+        assert np.all(raw[size:2 * size] == 2.0)
+    finally:
+        pool.close()
