@@ -63,3 +63,127 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes, *, overwrite: bool 
 def atomic_write_text(path: str | os.PathLike, text: str, *, overwrite: bool = True) -> None:
     """Write ``text`` (UTF-8) to ``path`` atomically."""
     atomic_write_bytes(path, text.encode("utf-8"), overwrite=overwrite)
+
+
+class Outputs:
+    """Every file one command writes: checked before any work, put in place all at once.
+
+    Each output is declared with the flag that named it (:meth:`add`), before any work:
+    its folder must exist and take a new file (a temporary file is created there at once,
+    the real test of writing), it must not be a folder, one of ``inputs`` (by resolved path
+    and by device and inode, so that symlinks and hard links are caught), another output,
+    or an existing file unless ``force``. The command writes each output to the temporary
+    path :meth:`temporary` gives; :meth:`commit` renames them all into place, and
+    :meth:`discard` (on any failure) removes them all: all outputs or none. Messages name the
+    user's path and the flag, never a temporary name (:meth:`user_text`).
+    """
+
+    def __init__(self, inputs=(), *, force: bool = False) -> None:
+        self.inputs = [Path(p) for p in inputs]
+        self.force = force
+        self._planned: list[tuple[str, Path, Path]] = []  # (flag, user path, temporary)
+        self._handed: set[Path] = set()
+
+    def _same(self, a: Path, b: Path) -> bool:
+        if a.resolve() == b.resolve():
+            return True
+        try:
+            return os.path.samefile(a, b)
+        except OSError:  # one of them does not exist: not the same file
+            return False
+
+    def add(self, path: str | os.PathLike, flag: str) -> Path:
+        """Declare the output ``path`` given with ``flag``; raise if it cannot be written as asked."""
+        from mhw.errors import InputError
+
+        target = Path(path)
+        what = f"{flag} {path}"
+        if str(path).strip() == "":
+            raise InputError(f"{flag} is empty; give a file name")
+        if str(path).endswith((os.sep, "/")):
+            raise InputError(f"{what} names a folder (it ends in /); give a file name, e.g. {target / 'out'}"
+                             f"{target.suffix}")
+        for source in self.inputs:
+            if self._same(target, source):
+                raise OutputExistsError(f"{what} is the input file (or a link to it); write the output "
+                                        "to another path (--force never replaces an input)")
+        for other_flag, other, _ in self._planned:
+            if self._same(target, other):
+                raise InputError(f"{what} is also the output of {other_flag}; give the two different paths")
+        if target.is_dir():
+            raise InputError(f"{what} is a folder; give a file name in it, e.g. {target / 'out'}{target.suffix}")
+        if os.path.lexists(target):
+            if not target.is_file():
+                raise InputError(f"{what} exists and is not a regular file; choose another path")
+            if not self.force:
+                raise OutputExistsError(f"{what} exists; pass --force to replace it, or choose another path")
+        folder = target.parent
+        if not folder.exists():
+            raise InputError(f"{what}: the folder {folder} does not exist; create it first "
+                             "(mkdir -p) or choose another path")
+        if not folder.is_dir():
+            raise InputError(f"{what}: {folder} is not a folder; choose another path")
+        try:
+            fd, name = tempfile.mkstemp(prefix=f".{target.stem}.", suffix=f".tmp{target.suffix}",
+                                        dir=folder)
+        except OSError as exc:
+            raise InputError(f"{what}: cannot create a file in {folder} ({exc.strerror or exc}); "
+                             "choose a folder you can write to") from None
+        os.close(fd)
+        self._planned.append((flag, target, Path(name)))
+        return target
+
+    def temporary(self, path: str | os.PathLike) -> Path:
+        """The temporary file to write the declared output ``path`` to (same folder and suffix)."""
+        for _, target, tmp in self._planned:
+            if target == Path(path):
+                self._handed.add(tmp)
+                return tmp
+        raise KeyError(f"{path} was not declared as an output")
+
+    def user_text(self, text: str) -> str:
+        """``text`` with every temporary path (and name) replaced by the user's path."""
+        for _, target, tmp in self._planned:
+            text = text.replace(str(tmp), str(target)).replace(tmp.name, target.name)
+        return text
+
+    def commit(self) -> None:
+        """Rename every written output into place (all of them, or none on a failure)."""
+        done: list[tuple[Path, Path | None, bool]] = []  # (target, the old file kept aside, existed)
+        try:
+            for _, target, tmp in self._planned:
+                if tmp not in self._handed:  # declared but not written: nothing to put in place
+                    continue
+                with open(tmp, "rb") as fh:
+                    os.fsync(fh.fileno())
+                os.chmod(tmp, _final_mode(target))
+                existed, backup = os.path.lexists(target), None
+                if existed:  # --force: keep the old file aside (a hard link) until all are in place
+                    backup = tmp.with_name(tmp.name + ".old")
+                    try:
+                        os.link(target, backup, follow_symlinks=False)
+                    except OSError:  # no hard links on this file system: replaced without a way back
+                        backup = None
+                os.replace(tmp, target)
+                done.append((target, backup, existed))
+        except BaseException:
+            for target, backup, existed in reversed(done):
+                with contextlib.suppress(OSError):
+                    if backup is not None:
+                        os.replace(backup, target)
+                    elif not existed:
+                        target.unlink()
+            self.discard()
+            raise
+        for _, backup, _ in done:
+            if backup is not None:
+                with contextlib.suppress(OSError):
+                    backup.unlink()
+        self._planned.clear()
+
+    def discard(self) -> None:
+        """Remove every temporary file; the user's files are left as they were."""
+        for _, _, tmp in self._planned:
+            with contextlib.suppress(OSError):
+                tmp.unlink()
+        self._planned.clear()

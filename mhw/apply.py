@@ -40,6 +40,7 @@ from numpy.polynomial import chebyshev as npcheb
 
 from mhw.eigen import Eigenbasis, eigenvalue_count, mass_norm
 from mhw.errors import InputError, InputTypeError, MhwWarning, warn
+from mhw.errors import remedy as _remedy
 from mhw.kernels import Kernel, mexican_hat
 from mhw.mesh import Mesh
 from mhw.operator import LaplaceBeltrami, laplace_beltrami, one_norm
@@ -191,7 +192,7 @@ def _warn_if_stiff(op: LaplaceBeltrami, a, lam_max: float) -> None:
     median = float(np.median(rows))
     if median > 0 and lam_max > STIFF_RATIO * median:
         share = float(np.mean(rows > 0.1 * lam_max))
-        hint = (" laplace_beltrami(mesh, method='intrinsic_delaunay') bounds it on scans"
+        hint = (f" {_remedy('intrinsic_delaunay')} bounds it on scans"
                 if op.method == "cotan" else "")
         warn(f"eigen-free: λ_max ≤ {lam_max:.4g} is {lam_max / median:.0f}× the median row of the operator "
              f"(set by {share:.2%} of the vertices: badly shaped triangles); the polynomial degree grows "
@@ -405,7 +406,7 @@ def _resolve(basis, kernel, method: str, accuracy: float):
     if method not in METHODS:
         raise InputError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
     if not isinstance(kernel, Kernel):
-        raise InputTypeError(f"expected an mhw kernel (mhw.heat(t), mhw.mexican_hat(t), ...), got "
+        raise InputTypeError(f"expected an mhw kernel ({_remedy('kernels')}), got "
                              f"{type(kernel).__name__}")
     if not (0 < accuracy < 1):
         raise InputError(f"accuracy must be in (0, 1), got {accuracy}")
@@ -413,12 +414,12 @@ def _resolve(basis, kernel, method: str, accuracy: float):
         method = "chebyshev" if method == "auto" else method
         if method != "chebyshev":
             raise InputError(f"method={method!r} needs an eigenbasis; with an operator alone "
-                             "use method='chebyshev' (or 'auto')")
+                             f"use {_remedy('method_chebyshev')} (or 'auto')")
         return None, basis, method
     if isinstance(basis, Eigenbasis):
         if method in ("hybrid", "chebyshev") and basis.operator is None:
             raise InputError(f"method={method!r} needs the basis' operator; compute the basis "
-                             "with mhw.eigenbasis(mesh, k), which keeps it")
+                             f"with {_remedy('keep_operator')}, which keeps it")
         return basis, basis.operator, method
     raise InputTypeError(f"expected an mhw.Eigenbasis or LaplaceBeltrami, got {type(basis).__name__}")
 
@@ -721,20 +722,20 @@ def _warn(result: KernelResult, kernel: Kernel, accuracy: float, basis, asked: s
     if basis is None:
         remedy = "the polynomial degree it would take is beyond the search; use an eigenbasis"
     elif basis.operator is None:
-        remedy = ("compute the basis with mhw.eigenbasis(mesh, k), which keeps the operator, "
-                  "so that the rest is applied without eigenpairs (method='auto')")
+        remedy = (f"compute the basis with {_remedy('keep_operator')}, which keeps the operator, "
+                  f"so that the rest is applied without eigenpairs ({_remedy('method_auto')})")
     elif how == "spectral" and asked == "spectral":
-        remedy = ("use method='auto', which adds what the basis leaves out eigen-free, or more "
-                  "pairs (mhw.required_k gives K for a t and an accuracy)")
+        remedy = (f"use {_remedy('method_auto')}, which adds what the basis leaves out eigen-free, or "
+                  f"{_remedy('more_pairs')}")
     elif how == "spectral" and floor_limited[i]:
         remedy = ("the eigen-solver's round-off sets this floor (the result is that small); a "
                   "smaller t or a dense basis gives more")
     elif how == "spectral":
         remedy = ("adding the rest eigen-free would take a polynomial of too high a degree at this "
-                  "t; more pairs reach it (mhw.required_k gives K for a t and an accuracy)")
+                  f"t; {_remedy('more_pairs')} reach it")
     else:
         remedy = (f"the eigen-free part stopped at degree {int(np.atleast_1d(result.degree)[i])}; "
-                  "more pairs (mhw.required_k gives K for a t and an accuracy) reach it")
+                  f"{_remedy('more_pairs')} reach it")
     warn(f"{kernel.name}: at t={t:.4g} the result is accurate only to {rel_t[bad].max():.2g} of "
          f"its size (a proven bound; asked: {accuracy:g}); {remedy}", MhwWarning)
 
@@ -808,7 +809,8 @@ def kernel_diagonal_bounded(basis, kernel: Kernel, *, method: str = "auto", accu
         need = (bound.max(axis=1) > accuracy * scale) if method == "auto" else np.ones(n_scales, bool)
     if need.any():
         if op is None:
-            raise InputError("method='chebyshev' needs the basis' operator (mhw.eigenbasis keeps it)")
+            raise InputError(f"{_remedy('method_chebyshev')} needs the basis' operator "
+                             f"({_remedy('keep_operator')} keeps it)")
         lam_max, a = _lambda_max(op)
         for i in np.flatnonzero(need):
             gi = lambda lam, i=i: np.atleast_2d(kernel(np.atleast_1d(lam)))[i]  # noqa: E731

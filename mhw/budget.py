@@ -29,15 +29,25 @@ planning figure, not a bound; it errs on the large side.
 
 from __future__ import annotations
 
+import contextlib
+import logging
 import math
 import os
+import sys
 from dataclasses import dataclass
 
 import numpy as np
 
-from mhw.errors import MhwError
+from mhw.errors import MhwError, remedy
 
-__all__ = ["SolveEstimate", "MemoryBudgetError", "estimate_eigenbasis", "available_memory", "check_fits"]
+__all__ = ["SolveEstimate", "MemoryBudgetError", "estimate_eigenbasis", "available_memory", "check_fits",
+           "speaks", "progress_lines", "SPEAK_SECONDS"]
+
+#: Progress of long work (the estimate of a long solve, then its progress where no bar is
+#: drawn) goes to this logger at INFO; the CLI shows it (:func:`progress_lines`).
+progress_log = logging.getLogger("mhw.progress")
+#: A solve predicted to take longer than this says so (an estimate line, then a bar or lines).
+SPEAK_SECONDS = 5.0
 
 #: Bytes of one factorization per vertex at FIT_AT vertices, and their growth with n:
 #: PARDISO 680 (136 MB at 199,878; 597 MB at 799,506), SuperLU's L and U 1,090.
@@ -98,10 +108,54 @@ class SolveEstimate:
     def fits(self) -> bool:
         return self.available_bytes is None or self.peak_bytes <= MEMORY_SHARE * self.available_bytes
 
+    def summary(self) -> str:
+        """``"2,000 eigenpairs of 25,000 vertices: about 2 min, 1.2 GB"``: what a user reads first."""
+        return (f"{self.k:,} eigenpairs of {self.n:,} vertices: about {_duration(self.seconds)}, "
+                f"{_bytes(self.peak_bytes)}")
+
     def __str__(self) -> str:
-        return (f"about {self.peak_bytes / 1e9:.1f} GB (all processes) and {_duration(self.seconds)} "
+        return (f"about {_bytes(self.peak_bytes)} (all processes) and {_duration(self.seconds)} "
                 f"for K={self.k} on n={self.n:,} vertices ({self.dtype}, {self.workers} "
                 f"worker{'s' if self.workers != 1 else ''})")
+
+
+def speaks(estimate: SolveEstimate) -> bool:
+    """Whether a solve is long enough to say so: its estimate is above :data:`SPEAK_SECONDS`."""
+    return estimate.seconds > SPEAK_SECONDS
+
+
+class _StderrHandler(logging.StreamHandler):
+    """Lines on whatever ``sys.stderr`` is when they are written."""
+
+    @property
+    def stream(self):
+        return sys.stderr
+
+    @stream.setter
+    def stream(self, value) -> None:
+        pass
+
+
+@contextlib.contextmanager
+def progress_lines():
+    """Within it, the ``mhw.progress`` lines show on stderr as ``mhw: ...`` (the CLI's commands)."""
+    handler = _StderrHandler()
+    handler.setFormatter(logging.Formatter("mhw: %(message)s"))
+    level, propagate = progress_log.level, progress_log.propagate
+    progress_log.addHandler(handler)
+    progress_log.setLevel(logging.INFO)
+    progress_log.propagate = False  # not twice under -v
+    try:
+        yield
+    finally:
+        progress_log.removeHandler(handler)
+        progress_log.setLevel(level)
+        progress_log.propagate = propagate
+
+
+def _bytes(n: float) -> str:
+    """``"2.4 GB"``, or ``"85 MB"`` below 1 GB (where one decimal of GB says nothing)."""
+    return f"{n / 1e9:.1f} GB" if n >= 1e9 else f"{n / 1e6:.0f} MB"
 
 
 def _duration(seconds: float) -> str:
@@ -178,18 +232,17 @@ def check_fits(estimate: SolveEstimate) -> None:
     """Raise :class:`MemoryBudgetError` (the estimate and the ways out) unless it fits."""
     if estimate.fits:
         return
-    ways = ["analyse without an eigenbasis: mhw.analyze, mhw.cwt, mhw.dwt, mhw.detect_features and "
-            "mhw.mean_curvature accept the operator (mhw.laplace_beltrami(mesh)) and are eigen-free"]
+    ways = [remedy("eigen_free")]
     smaller = [k for k in (estimate.k // 2, estimate.k // 4, estimate.k // 8, 20) if 1 <= k < estimate.k
                and estimate_eigenbasis(estimate.n, k, dtype=estimate.dtype, workers=estimate.workers).fits]
     if smaller:
-        ways.append(f"fewer pairs (k={smaller[0]} fits)")
+        ways.append(remedy("fewer_pairs", smaller[0]))
     if estimate.dtype == "float64":
-        ways.insert(1, "dtype='float32' (half the memory of the returned vectors)")
+        ways.insert(1, f"{remedy('float32')} (half the memory of the returned vectors)")
     if estimate.workers > 1 and estimate_eigenbasis(estimate.n, estimate.k, dtype=estimate.dtype,
                                                     workers=1).fits:
-        ways.append("MHW_WORKERS=1 (slices one after another: less memory, more time)")
-    ways.append("a bigger machine, for instance through `mhw batch --scheduler ADDRESS` on a cluster")
+        ways.append(f"{remedy('workers_1')} (slices one after another: less memory, more time)")
+    ways.append(remedy("cluster"))
     raise MemoryBudgetError(
-        f"this eigen-solve needs {estimate} but {estimate.available_bytes / 1e9:.1f} GB is available "
+        f"this eigen-solve needs {estimate} but {_bytes(estimate.available_bytes)} is available "
         f"(MHW_MEMORY_LIMIT overrides it). Ways out: " + "; ".join(ways) + ".")

@@ -10,6 +10,14 @@ version or inconsistent with the operator is reported with a
 A request for ``k`` pairs is served from any cached file with at least ``k``
 pairs (its prefix; the file keeps all of its pairs). A larger ``k`` is computed
 and replaces the file.
+
+The folder has a size cap (:func:`cache_cap`): ``MHW_CACHE_MAX`` (``"500MB"``, ``"2G"``,
+``"0"`` for a cache that keeps nothing, ``"none"`` for no cap), by default the smaller of
+:data:`DEFAULT_CAP` and a quarter of the disk space free. After a write the files used
+least recently (a hit touches its file) are deleted until the folder fits. Deleting is
+safe while another process reads the file: on POSIX an open or memory-mapped file stays
+valid after its name is removed; the temporary files of writes in progress are never
+deleted. A basis larger than the cap alone is not stored, with a :class:`~mhw.CacheWarning`.
 """
 
 from __future__ import annotations
@@ -27,13 +35,55 @@ from mhw._files import atomic_path
 from mhw.errors import CacheError, CacheWarning, InputTypeError, warn
 
 __all__ = ["SpectralCache", "CacheEntry", "CacheInfo", "StoredBasis", "default_cache_dir", "resolve_cache",
-           "FORMAT_VERSION"]
+           "FORMAT_VERSION", "DEFAULT_CAP", "cache_cap", "parse_size"]
 
 log = logging.getLogger("mhw")
 
 #: Bumped whenever the file layout or the meaning of a field changes.
 FORMAT_VERSION = 1
 _FIELDS = ("format_version", "key", "values", "vectors", "mass", "scalars", "meta", "checksum")
+#: The default cap of the cache folder, unless a quarter of the free disk space is less.
+DEFAULT_CAP = 4_000_000_000
+_UNITS = {"": 1, "K": 1e3, "M": 1e6, "G": 1e9, "T": 1e12, "KI": 2**10, "MI": 2**20, "GI": 2**30, "TI": 2**40}
+_NO_CAP = ("none", "unlimited", "inf", "off")
+
+
+def parse_size(text: str, name: str = "MHW_CACHE_MAX") -> float:
+    """Bytes from ``"500MB"``, ``"2G"``, ``"1.5GiB"``, ``"123456"``; ``inf`` for ``none``/``unlimited``.
+
+    A value that is none of these raises :class:`~mhw.CacheError` naming ``name`` and examples.
+    """
+    import re
+
+    t = str(text).strip()
+    if t.lower() in _NO_CAP:
+        return float("inf")
+    m = re.fullmatch(r"([0-9]*\.?[0-9]+(?:[eE][+-]?[0-9]+)?)\s*([kKmMgGtT][iI]?)?[bB]?", t)
+    if m is None:
+        raise CacheError(f"{name} must be a size such as 500MB, 2GB or 1.5GiB ('0': keep nothing, 'none': "
+                         f"no cap), got {text!r}")
+    return float(m.group(1)) * _UNITS[(m.group(2) or "").upper()]
+
+
+def cache_cap(directory: str | os.PathLike | None = None) -> float:
+    """The cap in bytes of the cache folder: ``MHW_CACHE_MAX``, else the smaller of
+    :data:`DEFAULT_CAP` and a quarter of the disk space free where the folder is."""
+    env = os.environ.get("MHW_CACHE_MAX")
+    if env is not None and env.strip():
+        return parse_size(env)
+    import shutil
+
+    where = Path(directory) if directory is not None else default_cache_dir()
+    while not where.exists() and where != where.parent:
+        where = where.parent
+    try:
+        return float(min(DEFAULT_CAP, shutil.disk_usage(where).free // 4))
+    except OSError:
+        return float(DEFAULT_CAP)
+
+
+def _size(nbytes: float) -> str:
+    return "no cap" if nbytes == float("inf") else f"{nbytes / 1e9:.2f} GB"
 
 
 def default_cache_dir() -> Path:
@@ -68,12 +118,15 @@ class CacheEntry:
 
 @dataclass(frozen=True)
 class CacheInfo:
-    """What :meth:`SpectralCache.info` reports: the folder, its files and their bytes."""
+    """What :meth:`SpectralCache.info` reports: the folder, its files and their bytes, and the
+    cap (bytes; ``inf``: none) with where it comes from."""
 
     directory: Path
     files: int
     bytes: int
     entries: tuple[CacheEntry, ...]
+    cap: float = float("inf")
+    cap_source: str = ""
 
 
 @dataclass(frozen=True, eq=False)
@@ -98,10 +151,22 @@ class SpectralCache:
     directory : path, optional
         Defaults to :func:`default_cache_dir` (``MHW_CACHE_DIR`` or the user
         cache folder).
+    max_bytes : float or str, optional
+        The folder's cap (``"2GB"``, bytes, ``0``: keep nothing, ``"none"``); default
+        :func:`cache_cap` (``MHW_CACHE_MAX`` or a default that suits the disk).
     """
 
-    def __init__(self, directory: str | os.PathLike | None = None) -> None:
+    def __init__(self, directory: str | os.PathLike | None = None, *, max_bytes=None) -> None:
         self.directory = Path(directory).expanduser() if directory is not None else default_cache_dir()
+        if max_bytes is None:
+            self.max_bytes = cache_cap(self.directory)
+            env = os.environ.get("MHW_CACHE_MAX", "").strip()
+            self.cap_source = "MHW_CACHE_MAX" if env else "default: the smaller of 4 GB and 1/4 of the free disk"
+        else:
+            self.max_bytes = parse_size(max_bytes, "max_bytes") if isinstance(max_bytes, str) else float(max_bytes)
+            if not self.max_bytes >= 0:
+                raise CacheError(f"max_bytes must be 0 or more bytes, got {max_bytes!r}")
+            self.cap_source = "max_bytes"
 
     def __repr__(self) -> str:
         return f"SpectralCache({str(self.directory)!r})"
@@ -172,6 +237,7 @@ class SpectralCache:
             log.info("spectral cache has k=%d < %d for %s; recomputing", cached_k, k, path.name)
             return None
         log.info("spectral cache hit: %s (k=%d of %d)", path.name, k, cached_k)
+        _touch(path)
         meta = json.loads(str(data["meta"]))
         meta["cache"] = str(path)
         vectors = data["vectors"][:, :k]  # a view of the memory map: the basis is not read in twice
@@ -204,6 +270,15 @@ class SpectralCache:
             "scalars": np.array([area_unit, dim], dtype=np.float64),
         }
         text = json.dumps({a: b for a, b in meta.items() if a != "cache"})
+        size = sum(a.nbytes for a in arrays.values()) + len(text) + 4096  # the file, nearly
+        if size > self.max_bytes:
+            if self.max_bytes > 0:
+                warn(f"the eigenbasis ({size / 1e9:.2f} GB) is larger than the spectral cache's cap "
+                     f"({_size(self.max_bytes)}, {self.cap_source}); it was not cached. Set MHW_CACHE_MAX "
+                     f"to more (e.g. {int(2 * size / 1e9) + 1}GB) to keep it", CacheWarning)
+            else:
+                log.info("spectral cache: cap 0 (MHW_CACHE_MAX), nothing stored")
+            return None
         try:
             self.directory.mkdir(parents=True, exist_ok=True)
             with atomic_path(path) as tmp:
@@ -220,7 +295,49 @@ class SpectralCache:
             )
             return None
         log.info("spectral cache stored: %s (k=%d)", path.name, k)
+        self.evict(keep=path)
         return path
+
+    def _files(self) -> list[tuple[float, int, Path]]:
+        """(last use, bytes, path) of the cached files; temporary files of writes are not listed."""
+        out = []
+        for p in self.directory.glob("*.npz"):
+            if p.name.startswith("."):
+                continue
+            try:
+                st = p.stat()
+            except OSError:  # deleted by another process meanwhile
+                continue
+            out.append((max(st.st_mtime, st.st_atime), st.st_size, p))
+        return out
+
+    def evict(self, keep: Path | None = None) -> list[Path]:
+        """Delete the files used least recently until the folder fits the cap; returns them.
+
+        ``keep`` (the file just written) is deleted last of all, and only if it alone
+        exceeds the cap. Files another process reads stay readable by it (POSIX).
+        """
+        if self.max_bytes == float("inf") or not self.directory.is_dir():
+            return []
+        files = sorted(self._files(), key=lambda f: (f[2] == keep, f[0]))
+        total = sum(f[1] for f in files)
+        removed = []
+        for _, nbytes, p in files:
+            if total <= self.max_bytes:
+                break
+            try:
+                p.unlink()
+                removed.append(p)
+            except FileNotFoundError:  # another process evicted it first
+                pass
+            except OSError as exc:
+                log.info("spectral cache: could not evict %s (%s)", p.name, exc)
+                continue
+            total -= nbytes
+        if removed:
+            log.info("spectral cache: evicted %d least recently used files to stay within %s",
+                     len(removed), _size(self.max_bytes))
+        return removed
 
     # -- housekeeping ----------------------------------------------------------
     def entries(self) -> list[CacheEntry]:
@@ -243,7 +360,8 @@ class SpectralCache:
     def info(self) -> CacheInfo:
         """The folder, the number of files and bytes used, and the entries."""
         entries = tuple(self.entries())
-        return CacheInfo(self.directory, len(entries), int(sum(e.bytes for e in entries)), entries)
+        return CacheInfo(self.directory, len(entries), int(sum(e.bytes for e in entries)), entries,
+                         cap=self.max_bytes, cap_source=self.cap_source)
 
     def clear(self) -> int:
         """Delete every cached eigenbasis (and leftover temporary files); returns the count."""
@@ -259,6 +377,15 @@ class SpectralCache:
             except OSError as exc:
                 raise CacheError(f"could not delete {p} ({exc}); check the folder's permissions") from None
         return removed
+
+
+def _touch(path: Path) -> None:
+    """Mark a file as used now (its times), for the least-recently-used eviction; relatime
+    mounts do not update the access time of every read."""
+    try:
+        os.utime(path)
+    except OSError:  # another user's file in a shared folder: its order stays
+        pass
 
 
 def _check_arrays(data: dict, key: str, mass: np.ndarray, dtype) -> None:

@@ -7,6 +7,10 @@ store before the next is computed, so memory holds one group. The store is writt
 hidden folder beside the target and renamed onto it when complete: a reader never sees a
 half-written store, and an existing one is not replaced unless ``overwrite=True``.
 
+Every array mhw writes into Zarr (these stores and the batch's ``results.zarr``) is
+chunked by :func:`chunk_shape`: chunks of megabytes (:data:`CHUNK_BYTES`), each a file on
+a file system, so that a store holds a few files per array, not one per vertex.
+
 Zarr is in the ``batch`` extra (``pip install "mhw[batch]"``).
 """
 
@@ -21,10 +25,36 @@ import numpy as np
 
 from mhw.errors import InputError, OutputExistsError
 
-__all__ = ["GROUP_BYTES", "scale_groups", "ScaleStore"]
+__all__ = ["CHUNK_BYTES", "GROUP_BYTES", "chunk_shape", "scale_groups", "ScaleStore"]
 
 #: The most bytes of results one group of scales holds in memory.
 GROUP_BYTES = 256 * 2**20
+#: The bytes a Zarr chunk holds at most (before compression): a file of megabytes.
+CHUNK_BYTES = 8 * 2**20
+
+
+def chunk_shape(shape, itemsize: int = 8, target: int = CHUNK_BYTES) -> tuple[int, ...]:
+    """The chunks of an array of ``shape``: blocks of whole rows of at most ``target`` bytes.
+
+    The array is cut along its first axis only as far as needed, in C order: a whole
+    (n, 3) array is one chunk when it fits (a million vertices, 24 MB: three chunks of
+    349,525 rows); a (T, n, 3) array of scales is cut into chunks of whole scales (as many
+    as fit), and a single scale into rows only when one scale is larger than ``target``.
+    A chunk's size is thus bounded by ``target``, and the count by the bytes, not the rows.
+    """
+    shape = tuple(int(s) for s in shape)
+    budget = max(1, int(target) // max(1, int(itemsize)))  # elements per chunk
+    chunks = []
+    for i, size in enumerate(shape):
+        inner = int(np.prod(shape[i + 1:], dtype=np.int64))
+        if size * inner <= budget:  # the rest fits whole
+            chunks += list(shape[i:])
+            break
+        if inner <= budget:  # a block of whole sub-arrays along this axis
+            chunks += [budget // inner] + list(shape[i + 1:])
+            break
+        chunks.append(1)  # one sub-array is too large by itself: cut it further
+    return tuple(max(1, c) for c in chunks)
 
 
 def scale_groups(n_scales: int, per_scale_bytes: float, budget: float = GROUP_BYTES) -> list[slice]:
@@ -57,15 +87,15 @@ class ScaleStore:
         self.group = self._zarr.open_group(str(self.tmp), mode="w")
         return self
 
-    def array(self, name: str, shape: tuple, chunk_rows: int = 2**18):
-        """An empty float64 array of ``shape`` (T, n, ...), chunked one scale × chunk_rows rows."""
-        chunks = (1, min(shape[1], chunk_rows)) + tuple(shape[2:])
-        return self.group.create_array(name, shape=shape, chunks=chunks, dtype="float64")
+    def array(self, name: str, shape: tuple):
+        """An empty float64 array of ``shape`` (T, n, ...), in chunks of whole scales (:func:`chunk_shape`)."""
+        return self.group.create_array(name, shape=shape, chunks=chunk_shape(shape, 8), dtype="float64")
 
     def put(self, name: str, value, attrs: dict | None = None) -> None:
-        """A small array stored whole (scales, bounds, a residual)."""
+        """A whole array (scales, bounds, a residual), in chunks of :func:`chunk_shape`."""
         arr = np.asarray(value)
-        self.group.create_array(name, shape=arr.shape, dtype=arr.dtype)[...] = arr
+        self.group.create_array(name, shape=arr.shape, dtype=arr.dtype,
+                                chunks=chunk_shape(arr.shape, arr.itemsize))[...] = arr
         if attrs:
             self.group[name].attrs.update(attrs)
 

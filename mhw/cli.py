@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import signal
 import sys
 import time
 import warnings
@@ -17,27 +18,176 @@ from mhw.errors import MhwError, MhwWarning
 __all__ = ["main"]
 
 
-#: Remedies the library names in Python, and what a command-line user types instead.
-_CLI_REMEDIES = (
-    ("mhw.clean_mesh(mesh)", "--clean"),
-    ("method='robust'", "--method robust"),
-    ('method="robust"', "--method robust"),
-    ("pass k=...", "pass -k N"),
-    ("mhw.required_k gives K for a t and a tolerance", "-k N sets K"),
-)
+def _cli_message(exc) -> str:
+    """An exception or warning as the command line shows it: its remedies spelled as flags
+    (:data:`mhw.errors.REMEDIES`, rendered by :func:`mhw.errors.render`)."""
+    from mhw.errors import render
 
-
-def _cli_message(exc: Exception) -> str:
-    text = str(exc)
-    for python, cli in _CLI_REMEDIES:
-        text = text.replace(python, cli)
-    return text
+    return render(exc, "cli")
 
 
 def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
     """A warning on the command line: one line, no Python source, command-line remedies."""
     kind = "warning" if issubclass(category, MhwWarning) else category.__name__
     print(f"mhw: {kind}: {_cli_message(message)}", file=sys.stderr)
+
+
+# -- arguments: every value checked when it is parsed, in its flag's own words ----------------
+# (argparse prefixes each message with "argument --flag:"; _Parser prints it as one line)
+
+
+def _number(text: str) -> float:
+    """A finite number, or ArgumentTypeError."""
+    try:
+        x = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not np.isfinite(x):
+        raise argparse.ArgumentTypeError(f"takes a finite number, got {text!r}")
+    return x
+
+
+def _numbers(text: str, what: str, example: str) -> tuple[float, ...]:
+    items = [x.strip() for x in text.split(",")]
+    if not text.strip() or any(not x for x in items):
+        raise argparse.ArgumentTypeError(f"takes {what}, e.g. {example}; got {text!r}"
+                                         + (" (an empty value)" if text.strip() else ""))
+    values = []
+    for x in items:
+        try:
+            values.append(_number(x))
+        except argparse.ArgumentTypeError:
+            raise argparse.ArgumentTypeError(f"takes {what}, e.g. {example}; got {text!r} "
+                                             f"({x!r} is not a finite number)") from None
+    return tuple(values)
+
+
+def _scales_type(text: str) -> tuple[float, ...]:
+    """--scales: comma-separated finite positive scales t (the same message for every command)."""
+    what = "comma-separated finite positive scales t (normalized units)"
+    values = _numbers(text, what, "10,40,160")
+    bad = [x for x in values if not x > 0]
+    if bad:
+        raise argparse.ArgumentTypeError(f"takes {what}, e.g. 10,40,160; got {text!r} "
+                                         f"({bad[0]:g} is not positive)")
+    return values
+
+
+def _gains_type(text: str) -> tuple[float, ...]:
+    return _numbers(text, "comma-separated finite numbers, one gain per band", "2,1,1,1")
+
+
+def _threshold_type(text: str):
+    if text.strip().lower() == "mean":
+        return "mean"
+    try:
+        return _number(text)
+    except argparse.ArgumentTypeError:
+        raise argparse.ArgumentTypeError(f"takes 'mean' (the paper's) or a finite number, got {text!r}") from None
+
+
+def _positive(text: str) -> float:
+    x = _number(text)
+    if not x > 0:
+        raise argparse.ArgumentTypeError(f"takes a finite number > 0, got {text!r}")
+    return x
+
+
+def _integer(text: str, low: int, what: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"takes {what}, got {text!r}") from None
+    if n < low:
+        raise argparse.ArgumentTypeError(f"takes {what}, got {text!r}")
+    return n
+
+
+def _positive_int(text: str) -> int:
+    return _integer(text, 1, "a positive integer (1, 2, ...)")
+
+
+def _count(text: str) -> int:
+    return _integer(text, 0, "an integer >= 0")
+
+
+def _subdivisions(text: str) -> int:
+    return _integer(text, 2, "an integer >= 2 (the demo's 49 eigenpairs need 162 vertices)")
+
+
+def _exaggerate_type(text: str) -> tuple[int, float]:
+    band, _, factor = text.partition(":")
+    try:
+        b = int(band)
+        f = _number(factor) if factor else 2.0
+    except (ValueError, argparse.ArgumentTypeError):
+        b = f = None
+    if b is None or b < 0:
+        raise argparse.ArgumentTypeError(f"takes BAND:FACTOR (band 0 is the finest, FACTOR a finite number), "
+                                         f"e.g. 1:3; got {text!r}")
+    return b, f
+
+
+def _axis_type(text: str) -> str:
+    axis = text.strip().lower()
+    if axis.lstrip("+-") not in ("x", "y", "z") or len(axis) - len(axis.lstrip("+-")) > 1:
+        raise argparse.ArgumentTypeError(f"takes an axis: x, y or z with an optional sign (-y, +z), got {text!r}")
+    return axis
+
+
+def _memory_type(text: str) -> str:
+    import re
+
+    m = re.fullmatch(r"\s*(\d+(?:\.\d*)?|\.\d+)\s*([kmgtp]i?b?|b)\s*", text, re.I)
+    if text.strip().lower() == "auto":
+        return "auto"
+    if not m:
+        raise argparse.ArgumentTypeError(f"takes a size with a unit, e.g. 4GB, 512MB or 2GiB; got {text!r}")
+    if not float(m.group(1)) > 0:
+        raise argparse.ArgumentTypeError(f"takes a size > 0, e.g. 4GB; got {text!r}")
+    return text.strip()
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors: ``mhw: error: ...`` and exit status 2."""
+
+    def error(self, message: str):
+        self.exit(2, f"mhw: error: {message} (see {self.prog} --help)\n")
+
+
+#: A value that argparse would take for an option: a negative number (-10,40 or -.5) or a signed axis.
+_LOOKS_LIKE_A_VALUE = r"-(?:\d|\.\d|inf|nan|[xyz]$)"
+
+
+def _join_option_values(argv: list[str], parser: argparse.ArgumentParser) -> list[str]:
+    """``--scales -10,40`` as ``--scales=-10,40``, ``--front -y`` as ``--front=-y``.
+
+    argparse reads a word that starts with '-' after an option as another option ("expected
+    one argument"), so a value written as README writes it would never reach its check.
+    """
+    import re
+
+    takes_value = set()
+    parsers = [parser]
+    while parsers:
+        p = parsers.pop()
+        for action in p._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                parsers.extend(action.choices.values())
+            elif action.option_strings and action.nargs is None and action.const is None:
+                takes_value.update(action.option_strings)
+    out = []
+    i = 0
+    while i < len(argv):
+        word = argv[i]
+        if (word in takes_value and i + 1 < len(argv)
+                and re.match(_LOOKS_LIKE_A_VALUE, argv[i + 1], re.I)):
+            out.append(f"{word}={argv[i + 1]}")
+            i += 2
+            continue
+        out.append(word)
+        i += 1
+    return out
 
 
 @dataclass
@@ -92,7 +242,7 @@ def _cmd_eigen(args) -> int:
           f"{' ...' if basis.k > 10 else ''}")
     print(f"area unit (mean vertex area): {basis.area_unit:.6g}")
     if args.out:
-        _save_npz(args.out, values=basis.values, vectors=inp.to_input(basis.vectors),
+        _save_npz(args.outputs.temporary(args.out), values=basis.values, vectors=inp.to_input(basis.vectors),
                   mass=inp.to_input(basis.mass), area_unit=np.array(basis.area_unit))
         print(f"wrote {args.out}")
     return 0
@@ -103,45 +253,88 @@ def _eigen_free(args):
     return getattr(args, "eigen_free", None)
 
 
+def _dtype(args):
+    """--float32: the eigenvectors' dtype."""
+    return np.float32 if getattr(args, "float32", False) else np.float64
+
+
 def _cache_arg(args):
     return False if getattr(args, "no_cache", False) else (getattr(args, "cache_dir", None) or True)
 
 
-def _save_npz(path, **arrays) -> None:
-    from mhw._files import atomic_path
-
-    with atomic_path(path, overwrite=True) as tmp, open(tmp, "wb") as fh:
+def _save_npz(tmp, **arrays) -> None:
+    """Write the arrays to the output's temporary file (the output contract renames it)."""
+    with open(tmp, "wb") as fh:
         np.savez(fh, **arrays)
 
 
-def _scales(text: str | None):
-    if text is None:
-        return None
-    try:
-        return np.array([float(x) for x in text.split(",") if x.strip()])
-    except ValueError:
-        raise ValueError(f"--scales takes comma-separated numbers, got {text!r}") from None
+def _scales(values):
+    """The parsed --scales (or --gains) as an array, None when not given."""
+    return None if values is None else np.array(values, dtype=np.float64)
 
 
-def _features_screenshot(mesh, feats, path, title: str) -> None:
+def _features_screenshot(mesh, feats, args, title: str) -> None:
     from mhw import plot
 
     p = plot.features(mesh, feats, off_screen=True, title=title)
-    plot.screenshot(p, path)
+    plot.screenshot(p, args.outputs.temporary(args.screenshot))
     p.close()
-    print(f"wrote {path}")
+    print(f"wrote {args.screenshot}")
+
+
+# -- the output contract: every output declared and checked before any work ------------------
+
+#: What each command writes: (the attribute of args, the flag it was given with, what it is).
+_OUTPUTS = {
+    "eigen": (("out", "-o/--out", "npz"),),
+    "cwt": (("out", "-o/--out", "npz"),),
+    "dwt": (("out", "-o/--out", "npz"),),
+    "features": (("out", "--out", "csv"), ("screenshot", "--screenshot", "image")),
+    "filter": (("output", "-o/--output", "mesh"),),
+    "view": (("screenshot", "--screenshot", "image"),),
+    "demo": (("screenshot", "--screenshot", "image"),),
+}
+
+_IMAGE_FORMATS = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
+
+
+def _declare_outputs(args):
+    """The command's :class:`mhw._files.Outputs`, every output checked (before any work)."""
+    from pathlib import Path
+
+    from mhw._files import Outputs
+
+    inputs = [args.file] if getattr(args, "file", None) else []
+    outputs = Outputs(inputs, force=getattr(args, "force", False))
+    declared = [(attr, flag, kind, getattr(args, attr, None))
+                for attr, flag, kind in _OUTPUTS.get(args.command, ())]
+    for _, flag, kind, path in declared:  # the names first: no temporary file is made for a bad one
+        suffix = Path(path or "").suffix.lower()
+        if path is not None and kind == "image" and suffix not in _IMAGE_FORMATS:
+            raise MhwError(f"{flag} {path}: a screenshot is a PNG, JPEG, BMP or TIFF file; give a name "
+                           f"ending in {', '.join(_IMAGE_FORMATS)}")
+        if path is not None and kind == "mesh" and suffix not in mhw.io.MESH_FORMATS:
+            raise MhwError(f"{flag} {path}: unsupported mesh format {suffix or '(none)'}; give a name "
+                           f"ending in one of {', '.join(mhw.io.MESH_FORMATS)}")
+    try:
+        for _, flag, _, path in declared:
+            if path is not None:
+                outputs.add(path, flag)
+    except BaseException:
+        outputs.discard()
+        raise
+    return outputs
 
 
 def _cmd_cwt(args) -> int:
     inp = _prepare(args)
     ts = _scales(args.scales)
-    if ts is None:
-        raise ValueError("cwt needs --scales, e.g. --scales 10,20,40")
     basis = mhw.pipeline.basis_for(inp.mesh, t_min=float(ts.min()), k=args.k, method=args.method,
-                                   cache=_cache_arg(args), eigen_free=_eigen_free(args))
+                                   cache=_cache_arg(args), eigen_free=_eigen_free(args),
+                                   dtype=_dtype(args))
     res = mhw.cwt(basis, inp.mesh.vertices, ts, order=args.order)
-    _save_npz(args.out, coefficients=inp.to_input(res.coefficients, axis=1), scales=res.scales,
-              residual=inp.to_input(res.residual), bound=res.bound, truncation_bound=res.bound,
+    _save_npz(args.outputs.temporary(args.out), coefficients=inp.to_input(res.coefficients, axis=1),
+              scales=res.scales, residual=inp.to_input(res.residual), bound=res.bound, truncation_bound=res.bound,
               eigenpairs=np.array(mhw.pipeline.pairs_used(basis)))
     print(f"CWT of the coordinates at {ts.size} scales ({mhw.pipeline.describe(basis)}) -> {args.out}")
     return 0
@@ -150,10 +343,10 @@ def _cmd_cwt(args) -> int:
 def _cmd_dwt(args) -> int:
     inp = _prepare(args)
     dec = mhw.decompose(inp.mesh, _scales(args.scales), k=args.k, method=args.method,
-                        cache=_cache_arg(args), eigen_free=_eigen_free(args))
+                        cache=_cache_arg(args), eigen_free=_eigen_free(args), dtype=_dtype(args))
     res, basis = dec.dwt, dec.basis
-    _save_npz(args.out, details=inp.to_input(res.details, axis=1), residual=inp.to_input(res.residual),
-              scales=res.scales, bound=res.bound, truncation_bound=res.bound,
+    _save_npz(args.outputs.temporary(args.out), details=inp.to_input(res.details, axis=1),
+              residual=inp.to_input(res.residual), scales=res.scales, bound=res.bound, truncation_bound=res.bound,
               eigenpairs=np.array(mhw.pipeline.pairs_used(basis)))
     print(f"DWT of the coordinates into {len(res)} bands ({mhw.pipeline.describe(basis)}) -> {args.out}")
     return 0
@@ -161,54 +354,53 @@ def _cmd_dwt(args) -> int:
 
 def _cmd_features(args) -> int:
     inp = _prepare(args)
-    threshold = "mean" if args.threshold == "mean" else float(args.threshold)
-    found = mhw.keypoints(inp.mesh, _scales(args.scales), k=args.k, threshold=threshold,
+    found = mhw.keypoints(inp.mesh, _scales(args.scales), k=args.k, threshold=args.threshold,
                           top=args.top, method=args.method, cache=_cache_arg(args),
-                          eigen_free=_eigen_free(args))
+                          eigen_free=_eigen_free(args), dtype=_dtype(args))
     feats, basis = found.features, found.basis
     print(f"{len(feats)} features on {args.file} ({mhw.pipeline.describe(basis)}, scales "
           f"{np.array2string(feats.scales, precision=3)})")
     if args.out:
         on_input = feats if inp.index_map is None else replace(feats, vertex=inp.index_map[feats.vertex])
-        on_input.to_csv(args.out)
+        on_input.to_csv(args.outputs.temporary(args.out))
         print(f"wrote {args.out}")
     if args.screenshot:
-        _features_screenshot(inp.mesh, feats, args.screenshot, f"{len(feats)} MHW keypoints")
+        _features_screenshot(inp.mesh, feats, args, f"{len(feats)} MHW keypoints")
     return 0
 
 
-def _cmd_filter(args) -> int:
-    from pathlib import Path
-
-    src, dst = Path(args.file).resolve(), Path(args.output).resolve()
-    if src == dst and not args.force:
-        raise ValueError(f"{args.output} is the input file; pass --force to overwrite it")
-    if dst.exists() and not (args.force or args.overwrite):
-        raise ValueError(f"{args.output} exists; pass --overwrite to replace it")
-    kw = {}
-    if args.smooth is not None:
-        kw["smooth"] = args.smooth
-    if args.enhance is not None:
-        kw["enhance"] = args.enhance
-    if args.exaggerate is not None:
-        band, factor = args.exaggerate.split(":") if ":" in args.exaggerate else (args.exaggerate, 2)
-        try:
-            kw["exaggerate"] = (int(band), float(factor))
-        except ValueError:
-            raise ValueError(f"--exaggerate takes BAND:FACTOR, e.g. 1:3, got {args.exaggerate!r}") from None
-    if args.gains is not None:
-        kw["gains"] = _scales(args.gains)
+def _filter_options(args) -> dict:
+    """The one filter asked for (--smooth, --enhance, --exaggerate or --gains), checked against the bands."""
+    kw = {name: getattr(args, name) for name in ("smooth", "enhance", "exaggerate", "gains")
+          if getattr(args, name) is not None}
     if not kw:
-        raise ValueError("choose a filter: --smooth A, --enhance A, --exaggerate BAND:FACTOR or --gains")
+        raise MhwError("choose a filter: --smooth A, --enhance A, --exaggerate BAND:FACTOR or --gains G1,G2,...")
+    bands = len(args.scales) if args.scales is not None else mhw.processing.filter_scales().size
+    where = (f"--scales {','.join(f'{t:g}' for t in args.scales)}" if args.scales
+             else "the default --scales 5,10,20,40")
+    if "exaggerate" in kw and kw["exaggerate"][0] >= bands:
+        raise MhwError(f"--exaggerate {kw['exaggerate'][0]}:...: there are {bands} bands ({where}), "
+                       f"numbered 0 (finest) to {bands - 1}")
+    if "gains" in kw:
+        if len(kw["gains"]) != bands:
+            raise MhwError(f"--gains gives {len(kw['gains'])} gains for {bands} bands ({where}); "
+                           "give one per band")
+        kw["gains"] = _scales(kw["gains"])
+    return kw
+
+
+def _cmd_filter(args) -> int:
+    kw = _filter_options(args)
     inp = _prepare(args)
     shaped = mhw.filter_shape(inp.mesh, _scales(args.scales), k=args.k, method=args.method,
-                              cache=_cache_arg(args), eigen_free=_eigen_free(args), **kw)
+                              cache=_cache_arg(args), eigen_free=_eigen_free(args), dtype=_dtype(args),
+                              **kw)
     out, basis = shaped.filtered, shaped.basis
     if inp.index_map is not None:  # the file's vertex numbering; removed vertices stay where they were
         v = np.array(inp.source.vertices)
         v[inp.index_map] = out.vertices
         out = mhw.Mesh(v, inp.index_map[out.faces])
-    mhw.save_mesh(args.output, out)
+    mhw.save_mesh(args.outputs.temporary(args.output), out)
     print(f"filtered {args.file} ({mhw.pipeline.describe(basis)}) -> {args.output}")
     return 0
 
@@ -219,7 +411,7 @@ def _cmd_view(args) -> int:
                 front=args.front, cache=_cache_arg(args))
     if args.screenshot:
         v = mhw.viewer.Viewer(inp.mesh, off_screen=True, **opts)
-        v.screenshot(args.screenshot)
+        v.screenshot(args.outputs.temporary(args.screenshot))
         v.plotter.close()
         print(f"wrote {args.screenshot}")
         return 0
@@ -232,7 +424,10 @@ def _cmd_cache(args) -> int:
     if args.action == "info":
         info = store.info()
         print(f"spectral cache: {info.directory}")
-        print(f"{info.files} eigenbases, {info.bytes / 1e6:.1f} MB")
+        cap = "no cap" if info.cap == float("inf") else f"{info.cap / 1e6:.1f} MB"
+        share = f" ({100 * info.bytes / info.cap:.0f} % of the cap)" if 0 < info.cap < float("inf") else ""
+        how = "" if info.cap_source == "MHW_CACHE_MAX" else "; MHW_CACHE_MAX sets it: 500MB, 0 keeps nothing, none"
+        print(f"{info.files} eigenbases, {info.bytes / 1e6:.1f} MB{share}; cap {cap} ({info.cap_source}{how})")
         for e in info.entries:
             print(f"  {e.key[:16]}…  n={e.n:<8d} k={e.k:<5d} {e.dtype:<8s} {e.bytes / 1e6:8.1f} MB")
     else:
@@ -278,7 +473,7 @@ def _cmd_demo(args) -> int:
     print(f"box: {len(feats)} MHW keypoints, the strongest at "
           f"{np.array2string(feats.position[0], precision=3)}")
     if args.screenshot:
-        _features_screenshot(box, feats, args.screenshot, f"{len(feats)} keypoints on a box")
+        _features_screenshot(box, feats, args, f"{len(feats)} keypoints on a box")
     return 0
 
 
@@ -299,15 +494,32 @@ def _analysis_options(s, scales_help: str = "comma-separated scales t (normalize
     """The options every analysis command shares: the file, the operator, the scales, K, the cache."""
     s.add_argument("file")
     _operator_options(s)
-    s.add_argument("--scales", help=scales_help)
-    s.add_argument("-k", type=int, default=None, help="eigenpairs (default: enough for the smallest scale)")
+    s.add_argument("--scales", type=_scales_type, help=scales_help)
+    s.add_argument("-k", type=_positive_int, default=None,
+                   help="eigenpairs (default: enough for the smallest scale)")
     route = s.add_mutually_exclusive_group()
     route.add_argument("--eigen-free", dest="eigen_free", action="store_const", const=True, default=None,
                        help="no eigenbasis: Chebyshev polynomials of the operator (large meshes); by "
                             "default chosen when the eigenbasis would not fit in memory or take long")
     route.add_argument("--eigenbasis", dest="eigen_free", action="store_const", const=False,
                        help="always compute the eigenbasis")
+    s.add_argument("--float32", action="store_true",
+                   help="keep the eigenvectors in float32 (half the memory; results stay float64)")
     _cache_options(s)
+
+
+def _force_option(s) -> None:
+    s.add_argument("--force", action="store_true",
+                   help="replace output files that exist (an input file is never replaced)")
+
+
+def _filter_choice(s) -> None:
+    g = s.add_argument_group("filters (choose one)").add_mutually_exclusive_group()
+    g.add_argument("--smooth", type=_positive, metavar="A", help="low-pass of strength A > 0 (1: strong)")
+    g.add_argument("--enhance", type=_positive, metavar="A", help="boost fine bands by up to 1+A (A > 0)")
+    g.add_argument("--exaggerate", type=_exaggerate_type, metavar="BAND:FACTOR",
+                   help="scale one band (0: the finest) by FACTOR")
+    g.add_argument("--gains", type=_gains_type, metavar="G1,G2,...", help="comma-separated gain per band")
 
 
 def _mesh_commands(sub) -> None:
@@ -317,11 +529,12 @@ def _mesh_commands(sub) -> None:
 
     s = sub.add_parser("eigen", help="compute the eigenbasis (fills the spectral cache)")
     s.add_argument("file")
-    s.add_argument("-k", type=int, default=100, help="number of eigenpairs (default 100)")
+    s.add_argument("-k", type=_positive_int, default=100, help="number of eigenpairs (default 100)")
     _operator_options(s)
     s.add_argument("--float32", action="store_true", help="store vectors in float32")
     _cache_options(s)
     s.add_argument("-o", "--out", help="also write values and vectors to this .npz")
+    _force_option(s)
     s.set_defaults(func=_cmd_eigen)
 
     s = sub.add_parser("cache", help="inspect or clear the spectral cache")
@@ -333,33 +546,32 @@ def _mesh_commands(sub) -> None:
 def _analysis_commands(sub) -> None:
     s = sub.add_parser("cwt", help="continuous MHW transform of the coordinates (.npz)")
     _analysis_options(s)
-    s.add_argument("--order", type=float, default=1, help="wavelet order p (2: biharmonic)")
-    s.add_argument("-o", "--out", default="cwt.npz")
+    s.add_argument("--order", type=_positive, default=1, help="wavelet order p > 0 (2: biharmonic)")
+    s.add_argument("-o", "--out", default="cwt.npz", help="the .npz to write (default cwt.npz)")
+    _force_option(s)
     s.set_defaults(func=_cmd_cwt)
 
     s = sub.add_parser("dwt", help="discrete MHW transform of the coordinates (.npz)")
     _analysis_options(s, "t_1,...,t_J (default 10,40,160,640)")
-    s.add_argument("-o", "--out", default="dwt.npz")
+    s.add_argument("-o", "--out", default="dwt.npz", help="the .npz to write (default dwt.npz)")
+    _force_option(s)
     s.set_defaults(func=_cmd_dwt)
 
     s = sub.add_parser("features", help="multi-scale MHW keypoints")
     _analysis_options(s)
-    s.add_argument("--threshold", default="mean", help="'mean' (the paper's) or a number")
-    s.add_argument("--top", type=int, help="keep the strongest N")
+    s.add_argument("--threshold", type=_threshold_type, default="mean",
+                   help="'mean' (the paper's) or a number")
+    s.add_argument("--top", type=_positive_int, help="keep the strongest N")
     s.add_argument("--out", help="write the features as CSV")
     s.add_argument("--screenshot", help="write a PNG of the mesh with its keypoints")
+    _force_option(s)
     s.set_defaults(func=_cmd_features)
 
     s = sub.add_parser("filter", help="filter the geometry band by band")
     _analysis_options(s, "t_1,...,t_J (default 5,10,20,40: detail bands that keep the shape's size)")
-    g = s.add_argument_group("filters (choose one)")
-    g.add_argument("--smooth", type=float, metavar="A", help="low-pass of strength A (1: strong)")
-    g.add_argument("--enhance", type=float, metavar="A", help="boost fine bands by up to 1+A")
-    g.add_argument("--exaggerate", metavar="BAND:FACTOR", help="scale one band")
-    g.add_argument("--gains", help="comma-separated gain per band")
+    _filter_choice(s)
     s.add_argument("-o", "--output", required=True, help="the filtered mesh file")
-    s.add_argument("--overwrite", action="store_true", help="replace an existing output file")
-    s.add_argument("--force", action="store_true", help="allow writing over the input file")
+    _force_option(s)
     s.set_defaults(func=_cmd_filter)
 
 
@@ -367,13 +579,11 @@ def _cmd_batch(args) -> int:
     from mhw.collection import batch
 
     params = dict(k=args.k, scales=_scales(args.scales), method=args.method, clean=args.clean,
-                  order=args.order, top=args.top,
-                  threshold="mean" if args.threshold == "mean" else float(args.threshold),
+                  order=args.order, top=args.top, threshold=args.threshold,
                   smooth=args.smooth, enhance=args.enhance, gains=_scales(args.gains),
                   dtype="float32" if args.float32 else "float64", cache=_cache_arg(args))
     if args.exaggerate is not None:
-        band, factor = args.exaggerate.split(":") if ":" in args.exaggerate else (args.exaggerate, 2)
-        params["exaggerate"] = (int(band), float(factor))
+        params["exaggerate"] = args.exaggerate
     report = batch(args.task, args.inputs, args.out, scheduler=args.scheduler, workers=args.workers,
                    memory_limit=args.memory_limit, retries=args.retries, retry_failed=args.retry_failed,
                    progress=not args.no_progress, **params)
@@ -394,23 +604,20 @@ def _batch_commands(sub) -> None:
     s.add_argument("inputs", nargs="+", help="mesh files, folders, globs, or text files listing paths")
     s.add_argument("-o", "--out", required=True, help="the output folder")
     _operator_options(s)
-    s.add_argument("--scales", help="comma-separated scales t (normalized units)")
-    s.add_argument("-k", type=int, default=None, help="eigenpairs (default: as the single-mesh command)")
+    s.add_argument("--scales", type=_scales_type, help="comma-separated scales t (normalized units)")
+    s.add_argument("-k", type=_positive_int, default=None, help="eigenpairs (default: as the single-mesh command)")
     _cache_options(s)
-    s.add_argument("--order", type=float, default=1, help="cwt: wavelet order p")
-    s.add_argument("--threshold", default="mean", help="features: 'mean' or a number")
-    s.add_argument("--top", type=int, help="features: keep the strongest N")
-    g = s.add_argument_group("filter (choose one)")
-    g.add_argument("--smooth", type=float, metavar="A")
-    g.add_argument("--enhance", type=float, metavar="A")
-    g.add_argument("--exaggerate", metavar="BAND:FACTOR")
-    g.add_argument("--gains", help="comma-separated gain per band")
+    s.add_argument("--order", type=_positive, default=1, help="cwt: wavelet order p > 0")
+    s.add_argument("--threshold", type=_threshold_type, default="mean", help="features: 'mean' or a number")
+    s.add_argument("--top", type=_positive_int, help="features: keep the strongest N")
+    _filter_choice(s)
     s.add_argument("--float32", action="store_true", help="eigen: store vectors in float32")
     d = s.add_argument_group("Dask")
-    d.add_argument("--workers", type=int, help="local worker processes (default: the cores)")
-    d.add_argument("--memory-limit", help="per local worker, e.g. 4GB (default: the memory shared out)")
+    d.add_argument("--workers", type=_positive_int, help="local worker processes (default: the cores)")
+    d.add_argument("--memory-limit", type=_memory_type,
+                   help="per local worker, e.g. 4GB (default: the memory shared out)")
     d.add_argument("--scheduler", metavar="ADDRESS", help="run on this Dask scheduler (tcp://host:8786)")
-    d.add_argument("--retries", type=int, default=2, help="tries again for a task whose worker died")
+    d.add_argument("--retries", type=_count, default=2, help="tries again for a task whose worker died")
     d.add_argument("--retry-failed", action="store_true", help="also run the meshes that failed before")
     s.add_argument("--no-progress", action="store_true", help="no progress bar")
     s.set_defaults(func=_cmd_batch)
@@ -420,25 +627,29 @@ def _interactive_commands(sub) -> None:
     s = sub.add_parser("view", help="the interactive viewer")
     s.add_argument("file")
     _operator_options(s)
-    s.add_argument("--up", default="y", help="the axis that points up on screen: x, y, z, -z, ... (default y)")
-    s.add_argument("--front", default="+z", help="the axis that faces the viewer (default +z)")
-    s.add_argument("-k", type=int, default=300)
-    s.add_argument("-t", type=float, default=20.0)
+    s.add_argument("--up", type=_axis_type, default="y",
+                   help="the axis that points up on screen: x, y, z, -z, ... (default y)")
+    s.add_argument("--front", type=_axis_type, default="+z",
+                   help="the axis that faces the viewer, not along --up (default +z)")
+    s.add_argument("-k", type=_positive_int, default=300, help="eigenpairs (default 300)")
+    s.add_argument("-t", type=_positive, default=20.0, help="the scale t > 0 (normalized units, default 20)")
     s.add_argument("--mode", default="kernel", choices=("kernel", "cwt", "curvature", "keypoints"))
     s.add_argument("--screenshot", help="render off-screen to this PNG instead of opening a window")
+    _force_option(s)
     _cache_options(s)
     s.set_defaults(func=_cmd_view)
 
     s = sub.add_parser("demo", help="the demo on generated shapes (no input needed)")
-    s.add_argument("--subdivisions", type=int, default=4)
+    s.add_argument("--subdivisions", type=_subdivisions, default=4, help="of the icosphere (default 4)")
     s.add_argument("--no-cache", action="store_true", help="do not use the spectral cache")
     s.add_argument("--screenshot", help="also write a PNG of the box's keypoints")
+    _force_option(s)
     s.set_defaults(func=_cmd_demo)
 
 
 def build_parser() -> argparse.ArgumentParser:
     """The ``mhw`` command line: one sub-command per task (``mhw --help`` lists them)."""
-    p = argparse.ArgumentParser(prog="mhw", description="Mexican hat wavelets on manifolds.")
+    p = _Parser(prog="mhw", description="Mexican hat wavelets on manifolds.")
     p.add_argument("-v", "--verbose", action="store_true", help="log what mhw does")
     p.add_argument("--version", action="version", version=f"mhw {mhw.__version__}")
     sub = p.add_subparsers(dest="command", required=True)
@@ -449,21 +660,72 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _check_args(args) -> None:
+    """What one flag's type cannot check alone: flags against each other, the batch's folder."""
+    if args.command == "filter":
+        _filter_options(args)
+    if args.command == "cwt" and args.scales is None:
+        raise MhwError("cwt needs --scales, e.g. --scales 10,20,40")
+    if args.command == "view":
+        from mhw.plot import _axis
+
+        up, front = _axis(args.up), _axis(args.front)
+        if abs(float(up @ front)) > 0.5:
+            raise MhwError(f"--front {args.front} is along --up {args.up}; the front must be another axis "
+                           "(e.g. --up z --front -y)")
+    if args.command == "batch":
+        from pathlib import Path
+
+        out = Path(args.out)
+        if out.exists() and not out.is_dir():
+            raise MhwError(f"-o/--out {args.out} is a file, not a folder; the batch writes a folder "
+                           "(results.zarr, manifest.parquet): give a new or existing folder")
+        if args.task == "filter" and all(getattr(args, n) is None for n in ("smooth", "enhance", "exaggerate",
+                                                                             "gains")):
+            raise MhwError("the filter task needs a filter: --smooth A, --enhance A, --exaggerate BAND:FACTOR "
+                           "or --gains G1,G2,...")
+        if args.task == "filter":
+            _filter_options(args)  # --exaggerate's band and the number of --gains, against the bands
+        if args.task in ("cwt", "signatures") and args.scales is None:
+            raise MhwError(f"the {args.task} task needs --scales, e.g. --scales 10,20,40")
+
+
 def main(argv: list[str] | None = None) -> int:
+    """Run the command line; every expected failure is one line ``mhw: error: ...`` and status 2."""
     parser = build_parser()
-    args = parser.parse_args(argv)
+    as_program = argv is None
+    argv = _join_option_values(list(sys.argv[1:] if argv is None else argv), parser)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # --help, --version, or a bad argument (its one line is printed)
+        return exc.code if isinstance(exc.code, int) else 2
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(levelname)s %(name)s: %(message)s")
+    outputs = None
     try:
-        with warnings.catch_warnings():
+        # remedies spelled as flags; a long solve's estimate and progress on stderr
+        with warnings.catch_warnings(), mhw.errors.surface("cli"), mhw.budget.progress_lines():
             warnings.showwarning = _show_warning
-            return args.func(args)
+            _check_args(args)
+            args.outputs = outputs = _declare_outputs(args)
+            status = args.func(args)
+            if status == 0:
+                outputs.commit()
+            return status
     except (MhwError, ValueError, OSError) as exc:
-        print(f"mhw: error: {_cli_message(exc)}", file=sys.stderr)
+        text = _cli_message(exc)
+        if outputs is not None:
+            text = outputs.user_text(text)
+        print(f"mhw: error: {' '.join(text.split())}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("mhw: interrupted", file=sys.stderr)
         return 130
+    finally:
+        if outputs is not None:
+            outputs.discard()
+        if as_program:  # the work is done: a Ctrl-C from now on (exit of Dask's threads) ends quietly
+            signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 if __name__ == "__main__":  # pragma: no cover

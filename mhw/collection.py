@@ -24,6 +24,13 @@ complete (and, unless ``retry_failed``, every mesh that failed before). One
 batch at a time writes a folder (a lock file; a second one is refused). Only
 the client writes: the workers compute and send their arrays back.
 
+**Checked first, interrupted cleanly.** Every parameter and the output folder are checked
+(:func:`validate_batch`) before a file is written or a cluster started. The workers block
+SIGINT, so a terminal's Ctrl-C (sent to the whole process group) reaches the client alone:
+it writes its tables, closes the cluster and raises KeyboardInterrupt (the CLI prints one
+line and exits 130). The arrays are stored in chunks of megabytes
+(:func:`mhw.chunked.chunk_shape`): a few files per mesh, not one per vertex.
+
 **Failures stay local.** A mesh that cannot be read or solved becomes a failed
 row with its :class:`~mhw.MhwError` message; a worker that dies (killed, out of
 memory) has its task retried up to ``retries`` times, then recorded as failed.
@@ -39,6 +46,7 @@ import json
 import logging
 import os
 import shutil
+import signal
 import sys
 import threading
 import time
@@ -52,8 +60,8 @@ import numpy as np
 from mhw._cores import available_cores
 from mhw.errors import InputError, MhwError
 
-__all__ = ["TASKS", "BatchParams", "BatchReport", "batch", "open_results", "validate", "estimate_memory",
-           "collect_inputs", "process_mesh"]
+__all__ = ["TASKS", "BatchParams", "BatchReport", "batch", "open_results", "validate", "validate_batch",
+           "estimate_memory", "collect_inputs", "process_mesh"]
 
 log = logging.getLogger("mhw")
 
@@ -96,21 +104,244 @@ class BatchParams:
     cache: str | bool = True  # True: MHW_CACHE_DIR on the worker; a folder; False: no cache
 
     def __post_init__(self) -> None:
+        """Every parameter checked here, in the client, before a cluster starts or a mesh is read."""
+        from mhw.operator import METHODS
+
         if self.task not in TASKS:
             raise InputError(f"unknown task {self.task!r}; choose one of {', '.join(TASKS)}")
         if self.task in ("signatures", "cwt") and self.scales is None:
-            raise InputError(f"the {self.task} task needs scales (--scales 5,10,20)")
-        if self.task == "filter" and sum(x is not None for x in (self.smooth, self.enhance, self.exaggerate,
-                                                                  self.gains)) != 1:
-            raise InputError("the filter task needs one of smooth=, enhance=, exaggerate=, gains=")
-        if self.k is not None and (isinstance(self.k, bool) or int(self.k) < 1):
-            raise InputError(f"k must be a positive integer, got {self.k!r}")
+            raise InputError(f"the {self.task} task needs scales (for example 5,10,20)")
+        for name in ("scales", "gains"):
+            values = getattr(self, name)
+            if values is not None and not len(values):
+                raise InputError(f"{name} is empty; give one number or more (for example 5,10,20)")
+        if self.scales is not None and not all(np.isfinite(t) and t > 0 for t in self.scales):
+            raise InputError(f"scales must be finite and positive, got {','.join(map(_number, self.scales))}")
+        if self.gains is not None and not all(np.isfinite(g) for g in self.gains):
+            raise InputError(f"gains must be finite numbers, got {','.join(map(_number, self.gains))}")
+        presets = [n for n in ("smooth", "enhance", "exaggerate", "gains") if getattr(self, n) is not None]
+        if self.task == "filter" and len(presets) != 1:
+            raise InputError("the filter task needs exactly one filter: smooth, enhance, exaggerate or gains"
+                             + (f" (got {', '.join(presets)})" if presets else ""))
+        _whole(self.k, "k", 1)
+        _whole(self.top, "top", 1)
+        for name in ("smooth", "enhance"):
+            value = getattr(self, name)
+            if value is not None and not (_real(value) and value > 0):
+                raise InputError(f"{name} must be a finite amount > 0, got {value!r}")
+        if self.exaggerate is not None:
+            band, factor = self.exaggerate
+            _whole(band, "the exaggerated band", 0)
+            if not _real(factor):
+                raise InputError(f"the exaggeration factor must be a finite number, got {factor!r}")
+        if not (_real(self.order) and self.order > 0):
+            raise InputError(f"order (the wavelet order p) must be a finite number > 0, got {self.order!r}")
+        if not (self.threshold is None or self.threshold == "mean" or _real(self.threshold)):
+            raise InputError(f"threshold must be 'mean' or a finite number, got {self.threshold!r}")
+        if self.method not in METHODS:
+            raise InputError(f"unknown method {self.method!r}; choose one of {', '.join(METHODS)}")
+        if self.dtype not in ("float32", "float64"):
+            raise InputError(f"dtype must be 'float32' or 'float64', got {self.dtype!r}")
+        if not isinstance(self.clean, bool):
+            raise InputError(f"clean must be True or False, got {self.clean!r}")
 
     def record(self) -> dict:
         """The parameters that decide the results (JSON), stored on the store and each group."""
         out = dataclasses.asdict(self)
         out.pop("cache")
         return json.loads(json.dumps(out))
+
+
+def _real(x) -> bool:
+    """A finite real number (not a bool, not a string)."""
+    return isinstance(x, (int, float, np.integer, np.floating)) and not isinstance(x, bool) and np.isfinite(x)
+
+
+def _number(x) -> str:
+    return f"{x:g}" if isinstance(x, float) else str(x)
+
+
+def _whole(value, name: str, least: int) -> None:
+    """``value`` is None or a whole number ≥ ``least`` (an InputError naming ``name`` otherwise)."""
+    if value is None:
+        return
+    if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < least:
+        what = "a positive whole number" if least == 1 else f"a whole number ≥ {least}"
+        raise InputError(f"{name} must be {what}, got {value!r}")
+
+
+#: The memory a worker process needs before it reads any mesh (Python, NumPy, SciPy, Dask, mhw).
+WORKER_BASE_MEMORY = 200e6
+
+
+def _memory_bytes(memory_limit) -> int | None:
+    """``memory_limit`` (None, "auto", bytes, or a size such as "4GB") in bytes; None for the default."""
+    if memory_limit is None or memory_limit == "auto":
+        return None
+    from dask.utils import parse_bytes
+
+    try:
+        value = parse_bytes(memory_limit) if isinstance(memory_limit, str) else memory_limit
+    except (ValueError, TypeError):
+        value = None
+    if not _real(value) or value <= 0:
+        raise InputError(f"the memory limit {memory_limit!r} is not a size; give one per worker such as 4GB "
+                         "or 500MB, or none to share out the machine's memory")
+    if value < WORKER_BASE_MEMORY:
+        raise InputError(f"a memory limit of {memory_limit} per worker is less than the "
+                         f"{WORKER_BASE_MEMORY / 1e6:.0f} MB a worker needs before it reads any mesh; give "
+                         "1GB or more per worker, or none to share out the machine's memory")
+    return int(value)
+
+
+def _output_folder(out) -> Path:
+    """The batch's folder ``out``, checked before any work: a folder (new or existing) one can write."""
+    try:
+        out = Path(out).expanduser()
+    except TypeError:
+        raise InputError(f"the output folder must be a path, got {type(out).__name__}") from None
+    if out.exists() and not out.is_dir():
+        raise InputError(f"the output folder {out} is a file; the batch writes a folder (results.zarr, "
+                         "manifest.parquet): name a new folder, or the folder of an earlier batch")
+    parent = out
+    while not parent.exists():  # the nearest part of the path that exists must be a folder
+        parent = parent.parent
+    if not parent.is_dir():
+        raise InputError(f"the output folder {out} would lie inside the file {parent}; name a folder "
+                         "outside it")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise InputError(f"cannot write in {parent} (no permission), so not {out} either; name a folder "
+                         "you can write")
+    return out
+
+
+def validate_batch(task: str, inputs, out, *, workers: int | None = None, memory_limit=None,
+                   retries: int = 2, client=None, scheduler: str | None = None,
+                   **params) -> tuple[BatchParams, list[Path], Path]:
+    """Check a batch's task, parameters, inputs and output folder before anything starts.
+
+    What :func:`batch` does first, before it writes a file or starts a cluster; the
+    command line calls it too. Raises an :class:`~mhw.InputError` naming the parameter
+    and what to give instead. Returns the parameters, the input files (those inside
+    ``out`` left out) and the output folder.
+    """
+    spec = BatchParams(task=task, **_normalized(params))
+    _whole(workers, "workers", 1)
+    _whole(retries, "retries", 0)
+    _memory_bytes(memory_limit)
+    if client is not None and scheduler is not None:
+        raise InputError("give either client= or scheduler=, not both")
+    if scheduler is not None and not isinstance(scheduler, str):
+        raise InputError(f"scheduler must be an address such as tcp://host:8786, got {scheduler!r}")
+    out = _output_folder(out)
+    # never the batch's own outputs (filtered meshes) as inputs, when OUT lies below an input folder
+    paths = [p for p in collect_inputs(inputs) if not p.resolve().is_relative_to(out.resolve())]
+    if not paths:
+        raise InputError(f"every input lies inside the output folder {out}; choose another output folder")
+    return spec, paths, out
+
+
+# -- messages: their remedies spelled for the surface the batch was started from ------
+
+
+def _marked(message) -> str:
+    """The text of an mhw error or warning with its remedy markers (mhw.errors.remedy) kept.
+
+    A worker sends this back; the client spells the remedies for the surface it runs on
+    (:func:`_shown`): flags when the batch was started from the command line.
+    """
+    if isinstance(message, BaseException):
+        return BaseException.__str__(message)
+    return str(message)
+
+
+def _shown(text: str | None) -> str | None:
+    """A stored message with its remedies spelled for the current surface (``python`` or ``cli``)."""
+    from mhw.errors import render
+
+    return text if not text else render(text)
+
+
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("mhw")
+    except PackageNotFoundError:
+        return "unknown"
+
+
+# -- a clean interrupt --------------------------------------------------------------
+
+
+@contextlib.contextmanager
+def _interrupt_deferred():
+    """Ctrl-C waits until the block is done: a group half written, a cluster half started.
+
+    In the main thread, SIGINT only notes itself inside the block; KeyboardInterrupt is
+    raised as the block ends (the files it writes are then whole, the cluster it starts
+    is then one that can be closed). A second Ctrl-C inside the block interrupts at once
+    (what a group left half written is in .partial/, which the next run clears).
+    Elsewhere (a thread) nothing changes.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    caught: list = []
+
+    def note(sig, frame) -> None:
+        if caught:
+            raise KeyboardInterrupt
+        caught.append(sig)
+
+    previous = signal.signal(signal.SIGINT, note)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    if caught:
+        if callable(previous):
+            previous(signal.SIGINT, None)
+        elif previous == signal.SIG_DFL:
+            raise KeyboardInterrupt
+
+
+@contextlib.contextmanager
+def _sigint_blocked():
+    """SIGINT blocked in this thread, and so in the threads and processes started inside the block.
+
+    A terminal's Ctrl-C goes to the whole process group, the workers too: a worker process
+    (or the thread of the cluster's event loop, which starts and restarts them) created
+    here inherits the blocked signal, so that it is the client alone that is interrupted,
+    and then closes the cluster: the workers print no traceback of their own.
+    """
+    if not hasattr(signal, "pthread_sigmask"):
+        yield
+        return
+    from multiprocessing import resource_tracker
+
+    # started now, unblocked: started later (by the first semaphore of a worker's queues) it
+    # would unblock SIGINT again in the thread that starts it (multiprocessing does so)
+    resource_tracker.ensure_running()
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+
+@contextlib.contextmanager
+def _quiet_logs(names=("distributed", "tornado", "bokeh")):
+    """Dask's loggers silent while a cluster is closed after an interrupt (its shutdown is not news)."""
+    loggers = [logging.getLogger(n) for n in names]
+    levels = [lg.level for lg in loggers]
+    for lg in loggers:
+        lg.setLevel(logging.CRITICAL + 1)
+    try:
+        yield
+    finally:
+        for lg, level in zip(loggers, levels, strict=True):
+            lg.setLevel(level)
 
 
 @dataclass(frozen=True)
@@ -261,55 +492,90 @@ def _on_input(values, index_map, n_input: int, axis: int = 0) -> np.ndarray:
 
 def _compute(mesh, source, index_map, params: BatchParams) -> tuple[dict, dict]:
     """The task's arrays and attributes for one mesh, from the single-mesh functions."""
-    import mhw
+    from mhw import pipeline
+    from mhw.eigen import eigenbasis
+    from mhw.kernels import as_scales
+    from mhw.operator import laplace_beltrami
+    from mhw.signatures import heat_kernel_signature, mhw_signature
+    from mhw.transforms import cwt
 
     p, scales, n_in = params, params.scales, source.n_vertices
     common = dict(k=p.k, method=p.method, cache=p.cache)
     if p.task == "eigen":
-        op = mhw.laplace_beltrami(mesh, method=p.method)
-        basis = mhw.eigenbasis(op, p.k or mhw.pipeline.DEFAULT_K, cache=p.cache, dtype=p.dtype)
+        op = laplace_beltrami(mesh, method=p.method)
+        basis = eigenbasis(op, p.k or pipeline.DEFAULT_K, cache=p.cache, dtype=p.dtype)
         return {"values": basis.values}, {"k": basis.k, "solver": str(basis.meta.get("solver")),
                                           "operator_key": op.key}
     if p.task == "features":
-        found = mhw.keypoints(mesh, scales, threshold=p.threshold, top=p.top, **common)
+        found = pipeline.keypoints(mesh, scales, threshold=p.threshold, top=p.top, **common)
         f = found.features
         vertex = f.vertex if index_map is None else index_map[f.vertex]
         return ({"vertex": vertex, "t": f.t, "scale_index": f.scale_index, "response": f.response,
                  "strength": f.strength, "position": f.position, "scales": f.scales, "bound": f.bound},
-                {"k": mhw.pipeline.pairs_used(found.basis)})
+                {"k": pipeline.pairs_used(found.basis)})
     if p.task == "filter":
-        shaped = mhw.filter_shape(mesh, scales, gains=p.gains, smooth=p.smooth, enhance=p.enhance,
+        shaped = pipeline.filter_shape(mesh, scales, gains=p.gains, smooth=p.smooth, enhance=p.enhance,
                                   exaggerate=p.exaggerate, **common)
         v = np.array(source.vertices)
         v[index_map if index_map is not None else slice(None)] = shaped.filtered.vertices
         return ({"vertices": v, "scales": shaped.scales, "gains": shaped.gains},
-                {"k": mhw.pipeline.pairs_used(shaped.basis)})
+                {"k": pipeline.pairs_used(shaped.basis)})
     if p.task == "dwt":
-        dec = mhw.decompose(mesh, scales, **common)
+        dec = pipeline.decompose(mesh, scales, **common)
         r = dec.dwt
         return ({"details": _on_input(r.details, index_map, n_in, 1),
                  "residual": _on_input(r.residual, index_map, n_in), "scales": r.scales, "bound": r.bound,
-                 "residual_bound": r.residual_bound}, {"k": mhw.pipeline.pairs_used(dec.basis)})
-    ts = mhw.kernels.as_scales(scales)
+                 "residual_bound": r.residual_bound}, {"k": pipeline.pairs_used(dec.basis)})
+    ts = as_scales(scales)
     # the signatures are diagonals of the kernels: they need the eigenbasis
-    basis = mhw.pipeline.basis_for(mesh, t_min=float(ts.min()), k=p.k, method=p.method, cache=p.cache,
+    basis = pipeline.basis_for(mesh, t_min=float(ts.min()), k=p.k, method=p.method, cache=p.cache,
                                    eigen_free=None if p.task == "cwt" else False)
     if p.task == "cwt":
-        r = mhw.cwt(basis, mesh.vertices, ts, order=p.order)
+        r = cwt(basis, mesh.vertices, ts, order=p.order)
         return ({"coefficients": _on_input(r.coefficients, index_map, n_in, 1),
                  "residual": _on_input(r.residual, index_map, n_in), "scales": r.scales, "bound": r.bound},
-                {"k": mhw.pipeline.pairs_used(basis)})
-    hks, hks_bound = mhw.heat_kernel_signature(basis, ts, return_bound=True)
-    msig, msig_bound = mhw.mhw_signature(basis, ts, return_bound=True)
+                {"k": pipeline.pairs_used(basis)})
+    hks, hks_bound = heat_kernel_signature(basis, ts, return_bound=True)
+    msig, msig_bound = mhw_signature(basis, ts, return_bound=True)
     return ({"hks": _on_input(hks, index_map, n_in, 1), "hks_bound": _on_input(hks_bound, index_map, n_in, 1),
              "mhw": _on_input(msig, index_map, n_in, 1), "mhw_bound": _on_input(msig_bound, index_map, n_in, 1),
              "scales": ts}, {"k": basis.k})
+
+
+def _in_a_worker() -> None:
+    """Once in each Dask worker process, before mhw runs there: tqdm's lock is a thread lock.
+
+    tqdm makes a multiprocessing RLock with its first bar (even a disabled one), and in a
+    worker process (Dask starts them by spawn) that is a named semaphore registered with
+    multiprocessing's resource tracker. A worker stopped before it exits normally (its
+    nanny terminates it while it computes, after Ctrl-C; a worker killed) never
+    unregisters it, and the tracker warns "There appear to be 1 leaked semaphore objects
+    to clean up at shutdown" as the batch ends. A worker's bars are off and its threads
+    its own: a lock of its threads is all tqdm needs there.
+    """
+    global _WORKER_READY
+    if _WORKER_READY:
+        return
+    try:
+        from distributed import get_worker
+
+        get_worker()
+    except (ImportError, ValueError):
+        return  # not in a Dask worker (a test calling process_mesh): leave tqdm as it is
+    from tqdm import tqdm
+
+    tqdm.set_lock(threading.RLock())
+    _WORKER_READY = True
+
+
+_WORKER_READY = False
 
 
 def _slice_task(a, sigma: float, size: int) -> tuple:
     """One slice of a large mesh's spectrum as a Dask task (:class:`_DaskSlices`)."""
     from mhw.slicing import solve_slice
 
+    _in_a_worker()
     try:
         return "ok", solve_slice(a, sigma, size)
     except Exception as exc:  # sent back as text, like the forked workers do
@@ -319,6 +585,7 @@ def _slice_task(a, sigma: float, size: int) -> tuple:
 def _count_task(a, cut: float):
     from mhw.slicing import inertia_below
 
+    _in_a_worker()
     return inertia_below(a, cut)
 
 
@@ -412,28 +679,31 @@ def process_mesh(path: str, params: BatchParams, spread_slices: bool = False) ->
     (:class:`_DaskSlices`); with more meshes than workers, spreading them measured slower
     (benchmarks/bench_batch.py: the slices' rounds wait for workers busy with other meshes).
     """
-    import mhw
+    from mhw.errors import MhwWarning
+    from mhw.io import load_mesh
+    from mhw.repair import clean_mesh
 
     os.environ.setdefault("MHW_WORKERS", "1")
     os.environ.setdefault("MHW_PROGRESS", "0")
+    _in_a_worker()
     start = time.perf_counter()
     out: dict = {"path": path, "vertices": None, "warnings": ""}
     with _PeakMemory() as mem, warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always", mhw.MhwWarning)
+        warnings.simplefilter("always", MhwWarning)
         try:
-            source = mhw.load_mesh(path)
+            source = load_mesh(path)
             out["vertices"] = source.n_vertices
-            mesh, index_map = (mhw.clean_mesh(source) if params.clean else (source, None))
+            mesh, index_map = (clean_mesh(source) if params.clean else (source, None))
             with _slices_on_the_cluster(spread_slices):
                 arrays, attrs = _compute(mesh, source, index_map, params)
             out.update(status="done", arrays=arrays, attrs=attrs, error="")
-        except MhwError as exc:
-            out.update(status="failed", error=f"{type(exc).__name__}: {exc}")
+        except MhwError as exc:  # its remedies are spelled when shown, for the batch's surface
+            out.update(status="failed", error=f"{type(exc).__name__}: {_marked(exc)}")
         except Exception as exc:  # not an mhw error: a bug, but it stays this mesh's failure
             log.exception("batch: %s failed unexpectedly", path)
             out.update(status="failed", error=f"unexpected {type(exc).__name__}: {exc}")
-    out["warnings"] = " | ".join(dict.fromkeys(str(w.message) for w in caught if
-                                               issubclass(w.category, mhw.MhwWarning)))
+    out["warnings"] = " | ".join(dict.fromkeys(_marked(w.message) for w in caught if
+                                               issubclass(w.category, MhwWarning)))
     out.update(seconds=time.perf_counter() - start, peak_memory=int(mem.peak))
     return out
 
@@ -441,19 +711,11 @@ def process_mesh(path: str, params: BatchParams, spread_slices: bool = False) ->
 # -- the store ---------------------------------------------------------------------
 
 
-def _chunks(a: np.ndarray) -> tuple[int, ...]:
-    """One scale (or the whole array) per chunk along the first axis of many-scale arrays, ≤ 64 MB."""
-    if a.ndim <= 1:
-        return (max(1, a.shape[0]),) if a.ndim == 1 else ()
-    rows = max(1, min(a.shape[1], int(64e6 // max(1, a.itemsize * int(np.prod(a.shape[2:], dtype=np.int64))))))
-    return (1, rows) + a.shape[2:]
-
-
 def _write_group(out: Path, digest: str, result: dict, params: BatchParams) -> None:
     """Write one mesh's group in .partial/ and rename it into the store, complete."""
     import zarr
 
-    import mhw
+    from mhw.chunked import chunk_shape
 
     tmp = out / PARTIAL / f"{digest}-{uuid.uuid4().hex[:8]}"
     group = zarr.open_group(str(tmp), mode="w")
@@ -461,10 +723,11 @@ def _write_group(out: Path, digest: str, result: dict, params: BatchParams) -> N
         a = np.asarray(value)
         if a.dtype == object:
             a = a.astype(np.float64)
-        group.create_array(name, data=np.ascontiguousarray(a), chunks=_chunks(a) if a.ndim else "auto")
+        # chunks of megabytes (a few files per array), not of rows: mhw.chunked.chunk_shape
+        group.create_array(name, data=np.ascontiguousarray(a), chunks=chunk_shape(a.shape, a.itemsize))
     attrs = dict(result["attrs"], source=result["path"], vertices=int(result["vertices"]),
-                 params=params.record(), mhw_version=mhw.__version__, seconds=float(result["seconds"]),
-                 peak_memory=int(result["peak_memory"]), warnings=result["warnings"], complete=True)
+                 params=params.record(), mhw_version=_version(), seconds=float(result["seconds"]),
+                 peak_memory=int(result["peak_memory"]), warnings=_shown(result["warnings"]), complete=True)
     group.attrs.update(attrs)  # the flag goes in with the rest, after every array is written
     target = out / STORE / digest
     try:
@@ -544,7 +807,8 @@ def _write_tables(out: Path, inputs: list[tuple[Path, str | None]], errors: dict
     for path, digest in inputs:
         if digest and (digest in fresh or _complete(out / STORE / digest)):
             a = fresh[digest] if digest in fresh else _read_summary(out / STORE / digest)
-            row = (str(path), digest, a["vertices"], "done", a["seconds"], a["peak_memory"], "", a["warnings"])
+            row = (str(path), digest, a["vertices"], "done", a["seconds"], a["peak_memory"], "",
+                   _shown(a["warnings"]))
             if "vertex" in a:
                 n_f = len(a["vertex"])
                 for name, col in (("path", [str(path)] * n_f), ("hash", [digest] * n_f), ("vertex", a["vertex"]),
@@ -554,7 +818,7 @@ def _write_tables(out: Path, inputs: list[tuple[Path, str | None]], errors: dict
                     feats[name].extend(np.asarray(col).tolist())
         else:
             record = _failure(out, digest)
-            error = errors.get(str(path)) or record.get("error") or "not computed (interrupted)"
+            error = _shown(errors.get(str(path)) or record.get("error")) or "not computed (interrupted)"
             row = (str(path), digest or "", record.get("vertices"), "failed", None, None, error, "")
         for c, v in zip(MANIFEST_COLUMNS, row, strict=True):
             rows[c].append(v)
@@ -663,7 +927,9 @@ def _local_cluster(workers: int | None, memory_limit, retries: int):
                           "distributed.worker.profile.enabled": False,
                           "distributed.nanny.pre-spawn-environ": {**single, "MHW_WORKERS": "1",
                                                                    "MHW_PROGRESS": "0"}}):
-        with warnings.catch_warnings():
+        # the workers (and the event loop's thread that starts and restarts them) block SIGINT:
+        # a terminal's Ctrl-C reaches the whole process group, and only the client should answer
+        with warnings.catch_warnings(), _sigint_blocked():
             warnings.simplefilter("ignore")  # "port 8787 is in use": another dashboard is fine
             return LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                 memory_limit=memory_limit or "auto", dashboard_address=":0",
@@ -716,13 +982,10 @@ def batch(task: str, inputs, out: str | os.PathLike, *, client=None, scheduler: 
     Returns a :class:`BatchReport`. An interrupted run (Ctrl-C) writes its tables and
     re-raises KeyboardInterrupt; the next run goes on where it stopped.
     """
+    # every parameter and the folder checked before a file is written or a cluster started
+    spec, paths, out = validate_batch(task, inputs, out, workers=workers, memory_limit=memory_limit,
+                                      retries=retries, client=client, scheduler=scheduler, **params)
     _need_dask()
-    spec = BatchParams(task=task, **_normalized(params))
-    out = Path(out).expanduser()
-    # never the batch's own outputs (filtered meshes) as inputs, when OUT lies below an input folder
-    paths = [p for p in collect_inputs(inputs) if not p.resolve().is_relative_to(out.resolve())]
-    if not paths:
-        raise InputError(f"every input lies inside the output folder {out}; choose another output folder")
     start = time.perf_counter()
     with _locked(out):
         _open_store(out, spec)
@@ -731,34 +994,63 @@ def batch(task: str, inputs, out: str | os.PathLike, *, client=None, scheduler: 
         listed = [(p, _file_digest(p)) for p in paths]
         errors = {str(p): "the file cannot be read (missing or no permission)" for p, d in listed if d is None}
         todo, skipped = _plan(out, listed, retry_failed)
-        own = None
         if not todo:
             _write_tables(out, listed, errors)
             return _report(out, listed, errors, 0, skipped, start, None)
-        if client is None:
-            from distributed import Client
-
-            own = Client(scheduler) if scheduler else Client(_local_cluster(workers, memory_limit, retries))
-        run = own or client
+        advice = _memory_advice(client is None and scheduler is None, workers, memory_limit)
         fresh: dict = {}
+        dashboard = None
         try:
-            computed = _run(run, out, todo, spec, errors, progress, fresh)
+            with _client(client, scheduler, workers, memory_limit, retries) as run:
+                dashboard = getattr(run, "dashboard_link", None)
+                computed = _run(run, out, todo, spec, errors, progress, fresh, advice)
         except KeyboardInterrupt:
-            _write_tables(out, listed, errors, fresh)
+            with _interrupt_deferred():
+                _write_tables(out, listed, errors, fresh)
             raise
-        finally:
-            dashboard = getattr(run, "dashboard_link", None)
-            if own is not None:
-                cluster = own.cluster
-                own.close()
-                if cluster is not None:
-                    cluster.close()
-        _write_tables(out, listed, errors, fresh)
+        with _interrupt_deferred():
+            _write_tables(out, listed, errors, fresh)
     return _report(out, listed, errors, computed, skipped, start, dashboard)
 
 
+@contextlib.contextmanager
+def _client(client, scheduler: str | None, workers: int | None, memory_limit, retries: int):
+    """The batch's Dask client: ``client``, one of ``scheduler``, or one of a new LocalCluster.
+
+    What it started it closes, also after Ctrl-C (then quietly: the shutdown of a cluster
+    whose tasks were cancelled is no news). Ctrl-C while the cluster starts takes effect
+    once it is up, so that it is never left half started for the interpreter to close.
+    """
+    if client is not None:
+        yield client
+        return
+    from distributed import Client
+
+    with _interrupt_deferred():
+        if scheduler:
+            own, cluster = Client(scheduler), None
+        else:
+            cluster = _local_cluster(workers, memory_limit, retries)
+            try:
+                own = Client(cluster)
+            except BaseException:
+                cluster.close()
+                raise
+    interrupted = False
+    try:
+        yield own
+    except KeyboardInterrupt:
+        interrupted = True
+        raise
+    finally:
+        with _interrupt_deferred(), (_quiet_logs() if interrupted else contextlib.nullcontext()):
+            own.close()
+            if cluster is not None:
+                cluster.close()
+
+
 def _report(out, listed, errors, computed, skipped, start, dashboard) -> BatchReport:
-    failed = tuple((str(p), errors.get(str(p)) or _failure_message(out, d) or "not computed")
+    failed = tuple((str(p), _shown(errors.get(str(p)) or _failure_message(out, d)) or "not computed")
                    for p, d in listed if not (d and _complete(out / STORE / d)))
     return BatchReport(out, computed, skipped, failed, time.perf_counter() - start, out / MANIFEST,
                        out / STORE, dashboard, len(listed))
@@ -769,10 +1061,30 @@ def _normalized(params: dict) -> dict:
     p = dict(params)
     for name in ("scales", "gains"):
         if p.get(name) is not None:
-            p[name] = tuple(float(x) for x in np.atleast_1d(np.asarray(p[name], dtype=float)))
+            try:
+                values = np.asarray(p[name], dtype=float)
+            except (ValueError, TypeError):
+                raise InputError(f"{name} must be numbers (for example 5,10,20), got {p[name]!r}") from None
+            if values.ndim > 1:
+                raise InputError(f"{name} must be one number per scale (a sequence), got an array of shape "
+                                 f"{values.shape}")
+            p[name] = tuple(float(x) for x in np.atleast_1d(values))
     if p.get("exaggerate") is not None:
-        band, factor = p["exaggerate"]
-        p["exaggerate"] = (int(band), float(factor))
+        try:
+            band, factor = p["exaggerate"]
+            if isinstance(band, (float, np.floating)) and float(band).is_integer():
+                band = int(band)
+            p["exaggerate"] = (band, float(factor))
+        except (ValueError, TypeError):
+            raise InputError(f"exaggerate must be (band, factor), for example (2, 3.0), got "
+                             f"{p['exaggerate']!r}") from None
+    # plain Python numbers: the parameters are stored as JSON and compared with a store's
+    for name in ("smooth", "enhance", "order", "threshold"):
+        if isinstance(p.get(name), (int, float, np.integer, np.floating)) and not isinstance(p[name], bool):
+            p[name] = float(p[name])
+    for name in ("k", "top"):
+        if isinstance(p.get(name), np.integer):
+            p[name] = int(p[name])
     if isinstance(p.get("cache"), os.PathLike):
         p["cache"] = str(p["cache"])
     unknown = set(p) - {f.name for f in dataclasses.fields(BatchParams)}
@@ -800,7 +1112,8 @@ def _plan(out: Path, listed, retry_failed: bool):
     return todo, skipped
 
 
-def _run(client, out: Path, todo: list, spec: BatchParams, errors: dict, progress: bool, fresh: dict) -> int:
+def _run(client, out: Path, todo: list, spec: BatchParams, errors: dict, progress: bool, fresh: dict,
+         advice: str | None = None) -> int:
     """Submit the tasks, largest first, and write each result as it arrives; the count computed.
 
     With fewer meshes than workers, a large mesh's spectrum slices are spread over the
@@ -815,7 +1128,8 @@ def _run(client, out: Path, todo: list, spec: BatchParams, errors: dict, progres
 
     workers = max(1, _n_workers(client))
     limit = _worker_memory(client)
-    todo = [item for item in todo if _fits(limit, out, item, spec, errors)]
+    advice = advice or _memory_advice(False, None, None)
+    todo = [item for item in todo if _fits(limit, out, item, spec, errors, advice)]
     by_memory = _memory_resources(client)
     futures: dict = {}
     for path, digest, n in todo:
@@ -834,17 +1148,21 @@ def _run(client, out: Path, todo: list, spec: BatchParams, errors: dict, progres
                mininterval=0.5)
     try:
         for fut in as_completed(list(futures)):
-            path, digest = futures.pop(fut)
-            result = _result_of(fut)
-            ok = _store(out, path, digest, result, spec, errors)
+            # a group is written whole or not at all; and the future is let go of here, where
+            # Ctrl-C waits (its release, in __del__, would swallow a KeyboardInterrupt)
+            with _interrupt_deferred():
+                path, digest = futures.pop(fut)
+                result = _result_of(fut)
+                ok = _store(out, path, digest, result, spec, errors)
+                fut = None
             if ok:
                 fresh[digest] = _summary(result)
             done, failed = done + ok, failed + (not ok)
             bar.update(1)
             bar.set_postfix(done=done, failed=failed, running=min(len(futures), workers))
     except BaseException:
-        for fut in futures:
-            fut.cancel()
+        with _interrupt_deferred(), contextlib.suppress(Exception):
+            client.cancel(list(futures))
         raise
     finally:
         bar.close()
@@ -860,15 +1178,31 @@ def _spreads(n: int, spec: BatchParams, workers: int) -> bool:
     return workers > 1 and n >= PARALLEL_MIN_N and (spec.k or DEFAULT_K) >= SLICES_MIN_K
 
 
-def _fits(limit: float | None, out: Path, item, spec: BatchParams, errors: dict) -> bool:
+def _memory_advice(local: bool, workers: int | None, memory_limit) -> str:
+    """What to do when a mesh needs more memory than a worker has (remedy markers, see mhw.errors).
+
+    Fewer workers helps only on a LocalCluster that shares out the memory among more than
+    one worker; a limit given by hand is raised; a smaller K and a larger machine always help.
+    """
+    from mhw.errors import remedy
+
+    ways = []
+    if local and memory_limit is not None:
+        ways.append(remedy("batch_memory_limit"))
+    elif local and (workers is None and available_cores() > 1 or (workers or 1) > 1):
+        ways.append(remedy("batch_workers"))
+    ways += [remedy("fewer_pairs"), remedy("batch_cluster")]
+    return ", ".join(ways[:-1]) + " or " + ways[-1]
+
+
+def _fits(limit: float | None, out: Path, item, spec: BatchParams, errors: dict, advice: str) -> bool:
     """False (and a failed row with the estimate) when the mesh would not fit in ``limit`` bytes."""
     path, digest, n = item
     need = estimate_memory(n, spec.k, len(spec.scales or ()) or 5)
     if limit is None or need <= limit:
         return True
     message = (f"needs about {need / 1e9:.1f} GB for about {n} vertices, more than a worker's "
-               f"{limit / 1e9:.1f} GB; use fewer workers (--workers 1), a smaller -k, or a "
-               "cluster with larger workers (--scheduler)")
+               f"{limit / 1e9:.1f} GB; use {advice}")
     errors[str(path)] = message
     _record_failure(out, digest, str(path), message)
     return False
@@ -907,9 +1241,9 @@ def _result_of(fut) -> dict:
 
 
 def _save_filtered(out: Path, path: Path, digest: str, result: dict) -> None:
-    import mhw
+    from mhw.io import load_mesh, save_mesh
 
-    source = mhw.load_mesh(path)
+    source = load_mesh(path)
     target = out / FILTERED / f"{path.stem}-{digest[:12]}{path.suffix.lower() if path.suffix else '.ply'}"
     target.parent.mkdir(parents=True, exist_ok=True)
-    mhw.save_mesh(target, source.with_vertices(result["arrays"]["vertices"]))
+    save_mesh(target, source.with_vertices(result["arrays"]["vertices"]))

@@ -4,8 +4,9 @@ We solve ``S φ = λ M φ`` for the ``k`` smallest pairs. With ``M = diag(m)`` t
 is the standard symmetric problem ``A y = λ y`` for ``A = M^{-1/2} S M^{-1/2}``
 and ``φ = M^{-1/2} y``, which we solve by shift-invert Lanczos (ARPACK) around a
 small negative shift, with one sparse LU factorization of ``A - σI`` reused for
-every solve. Many pairs on a large mesh go to spectrum slicing (:mod:`mhw.slicing`:
-several shifts, in parallel worker processes, proven complete by inertia counts);
+every solve. From 2,000 vertices and 5 pairs on, the pairs come from spectrum slicing
+(:mod:`mhw.slicing`: several shifts, in parallel worker processes on large meshes, proven
+complete by inertia counts) instead;
 small problems, and ``k`` close to ``n``, go to dense LAPACK.
 
 The eigenvectors are orthonormal in the **mass inner product**:
@@ -14,6 +15,7 @@ The eigenvectors are orthonormal in the **mass inner product**:
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import os
 from dataclasses import dataclass, field
@@ -23,12 +25,12 @@ import scipy.linalg as la
 import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
-from mhw.budget import SOLVES_PER_PAIR, SOLVES_PER_SLICE, check_fits, estimate_eigenbasis
+from mhw.budget import SOLVES_PER_PAIR, SOLVES_PER_SLICE, check_fits, estimate_eigenbasis, progress_log, speaks
 from mhw.cache import resolve_cache
-from mhw.errors import InputError, InputTypeError, MhwWarning, SolverError, warn
+from mhw.errors import InputError, InputTypeError, MhwWarning, SolverError, remedy, warn
 from mhw.mesh import Mesh
 from mhw.operator import LaplaceBeltrami, laplace_beltrami, length_unit, one_norm, symmetric_form
-from mhw.slicing import SlicingUnproven, inertia_below, sliced_pairs
+from mhw.slicing import SlicingUnproven, blas_threads, inertia_below, sliced_pairs
 from mhw.solvers import arpack_pairs, dense_pairs
 
 __all__ = ["Eigenbasis", "eigenbasis", "eigenvalue_count", "solve_eigenproblem"]
@@ -45,9 +47,13 @@ DENSE_K_FRACTION = 0.3
 DENSE_LIMIT_N = 12000
 #: Spectrum slicing (mhw.slicing) from this many vertices and pairs on: there one ARPACK
 #: solve spends most of its time orthogonalizing a 2k-vector Krylov space, and a slice's
-#: semi-orthogonal Lanczos half as much. Measured: benchmarks/eigen_routes.py --thresholds.
+#: semi-orthogonal Lanczos half as much. Since a slice's convergence checks and its BLAS
+#: calls cost what they save (mhw.slicing._lanczos_vector), slicing is the faster route from
+#: 5 pairs on: 0.81× ARPACK's CPU time on spot (2,930 vertices) at k = 5, 0.43–0.79× on
+#: cheburashka and rocker-arm at k = 5–40 (``python benchmarks/bench_sizes.py --routes
+#: --meshes spot cheburashka rocker-arm --k 5 10 20 40``; it was 50 pairs before).
 SLICES_MIN_N = 2000
-SLICES_MIN_K = 50
+SLICES_MIN_K = 5
 
 
 @dataclass(frozen=True, eq=False)
@@ -190,7 +196,14 @@ def _progress_enabled() -> bool:
 
 def _progress(desc: str, estimate=None):
     """A tqdm bar of solves; with an estimate, its total is the solves expected and its
-    description the predicted memory and time."""
+    description the predicted memory and time.
+
+    A solve the estimate predicts to be long (:func:`mhw.budget.speaks`) says so first on
+    the ``mhw.progress`` logger (the CLI shows it) and shows its bar at once, its clock
+    ticking every second even between updates (the slices of a round report together);
+    where no bar is shown (stderr is not a terminal) its progress goes to that logger, a
+    line every :data:`LOG_EVERY` seconds.
+    """
     from tqdm import tqdm  # the text bar: works in terminals and notebooks without ipywidgets
 
     total = None
@@ -198,8 +211,78 @@ def _progress(desc: str, estimate=None):
         per_pair = SOLVES_PER_PAIR + SOLVES_PER_SLICE / estimate.slice_pairs
         total = int(per_pair * estimate.k * 1.12)  # the slices' solves, with their overlap
         desc = f"{desc} (estimate: {estimate.peak_bytes / 1e9:.1f} GB, {estimate.seconds:.0f} s)"
-    return tqdm(desc=desc, total=total, unit=" solves", delay=2.0, mininterval=0.5,
-                disable=not _progress_enabled(), leave=False)
+        if speaks(estimate):
+            progress_log.info("computing %s", estimate.summary())
+    enabled, long = _progress_enabled(), estimate is not None and speaks(estimate)
+    if not enabled and long:
+        return _Ticking(_LoggedProgress(total, estimate), LOG_EVERY)
+    bar = tqdm(desc=desc, total=total, unit=" solves", delay=0.0 if long else 2.0, mininterval=0.5,
+               disable=not enabled, leave=False)
+    return _Ticking(bar, 1.0) if enabled and long else bar
+
+
+#: Seconds between the progress lines of a long solve when no bar is shown.
+LOG_EVERY = 15.0
+
+
+class _Ticking:
+    """A progress object whose clock moves between updates: ``refresh`` every ``interval`` s."""
+
+    def __init__(self, bar, interval: float) -> None:
+        import threading
+
+        self.bar, self.interval, self._stop = bar, interval, threading.Event()
+        self._thread = threading.Thread(target=self._run, name="mhw-progress", daemon=True)
+
+    def _run(self) -> None:
+        while not self._stop.wait(self.interval):
+            self.bar.refresh()
+
+    def update(self, n: int = 1) -> None:
+        self.bar.update(n)
+
+    def __enter__(self):
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self._stop.set()
+        self._thread.join()
+        self.bar.close()
+
+
+class _LoggedProgress:
+    """The progress of a long solve as log lines, where a bar cannot be drawn (a log file, a pipe)."""
+
+    def __init__(self, total: int | None, estimate) -> None:
+        import time
+
+        self.total, self.estimate, self.n = total, estimate, 0
+        self._clock = time.monotonic
+        self.start = self.last = self._clock()
+
+    def update(self, n: int = 1) -> None:
+        self.n += n
+        self.refresh()
+
+    def refresh(self) -> None:
+        now = self._clock()
+        if now - self.last >= LOG_EVERY:
+            self.last = now
+            done = (f"; {min(99, 100 * self.n // self.total)} % of the solves expected"
+                    if self.total and self.n else "")
+            progress_log.info("eigenbasis: %.0f s so far (estimate: %.0f s)%s", now - self.start,
+                              self.estimate.seconds, done)
+
+    def close(self) -> None:
+        if self._clock() - self.start >= LOG_EVERY:
+            progress_log.info("eigenbasis: done in %.0f s", self._clock() - self.start)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
 
 
 def _sign_fixes(y: np.ndarray) -> np.ndarray:
@@ -238,7 +321,10 @@ def _connected_pairs(a: sp.csc_matrix, k: int, solver: str, *, area: float, null
         solver = choose_solver(a.shape[0], k)
     if solver not in ("dense", "arpack", "slices"):
         raise InputError(f"unknown solver {solver!r}; use 'auto', 'dense', 'slices' or 'arpack'")
-    with _progress("eigenbasis", estimate) as bar:
+    # a sparse solve's products are small below slicing's parallel size: BLAS on one thread
+    # there (mhw.slicing.blas_threads); dense LAPACK keeps BLAS's threads
+    threads = contextlib.nullcontext() if solver == "dense" else blas_threads(a.shape[0])
+    with _progress("eigenbasis", estimate) as bar, threads:
         if solver == "slices":
             try:
                 w, y, report = sliced_pairs(a, k, area=area, progress=bar, dtype=dtype)
@@ -357,7 +443,7 @@ def solve_eigenproblem(
     else:
         w, y, report = _components_pairs(a, mass, k, labels, solver, **options)
     if not (np.isfinite(w).all() and np.isfinite(y).all()):
-        raise SolverError("the eigen-solver returned NaN; check the mesh with mhw.diagnose(mesh)")
+        raise SolverError(f"the eigen-solver returned NaN; check the mesh with {remedy('diagnose')}")
     # φ = M^{-1/2} y with the signs fixed, in place: y is a fresh array of the solver's
     signs = _sign_fixes(y)
     vectors = np.asfortranarray(y if y.dtype == np.dtype(dtype) else y.astype(dtype))
@@ -438,7 +524,8 @@ def eigenbasis(
     solver : {"auto", "arpack", "slices", "dense"}
         "auto" uses dense LAPACK for small ``n`` or ``k`` close to ``n``,
         spectrum slicing (:mod:`mhw.slicing`, proven complete by inertia
-        counts) for large ``n`` and ``k``, and one ARPACK solve otherwise
+        counts) from :data:`SLICES_MIN_N` vertices and :data:`SLICES_MIN_K` pairs on, and
+        one ARPACK solve otherwise
         (:func:`choose_solver`). Slicing runs its slices in worker processes on
         meshes of 20,000 vertices or more; ``MHW_WORKERS=1`` keeps it in this process.
     mass : str, optional

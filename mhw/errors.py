@@ -2,9 +2,20 @@
 
 Every error that mhw raises on purpose derives from :class:`MhwError`, and every
 message names the problem and what to do about it.
+
+The remedies have one vocabulary, :data:`REMEDIES`: each has one Python spelling (an
+argument or a function of the API) and one command-line spelling (a flag). A message
+writes a remedy as a marker, ``remedy("clean")``, resolved when it is shown: ``str(exc)``
+gives the Python spelling, :func:`render` ``(exc, "cli")`` the flags (the CLI and the
+batch's manifest). Inside ``with surface("cli"):`` ``str`` renders the flags too.
 """
 
 from __future__ import annotations
+
+import contextlib
+import contextvars
+import re
+from dataclasses import dataclass
 
 __all__ = [
     "MhwError",
@@ -20,11 +31,149 @@ __all__ = [
     "CacheWarning",
     "MeshWarning",
     "warn",
+    "Remedy",
+    "REMEDIES",
+    "SURFACES",
+    "remedy",
+    "render",
+    "surface",
+    "Message",
 ]
 
 
+@dataclass(frozen=True)
+class Remedy:
+    """One way out, spelled for each surface; ``{value}`` is the marker's value.
+
+    ``python_bare`` and ``cli_bare`` are the spellings of a marker without a value (by
+    default the same as with one). ``cli`` None: no command-line route reaches the messages
+    that name it, and the Python spelling stays.
+    """
+
+    python: str
+    cli: str | None
+    python_bare: str | None = None
+    cli_bare: str | None = None
+
+
+#: Every remedy a message of mhw names, by name: (Python spelling, command-line spelling).
+REMEDIES: dict[str, Remedy] = {
+    "clean": Remedy("mhw.clean_mesh(mesh)", "--clean"),
+    "clean_map": Remedy("mhw.clean_mesh(mesh), which removes them and returns the map back to your vertices",
+                        "--clean, which removes them and gives the results on the file's vertices"),
+    "robust": Remedy("method='robust'", "--method robust"),
+    "intrinsic_delaunay": Remedy("laplace_beltrami(mesh, method='intrinsic_delaunay')",
+                                 "--method intrinsic_delaunay"),
+    "k": Remedy("k={value}", "-k {value}", "k=...", "-k N"),
+    "more_pairs": Remedy("more pairs (k=...; mhw.required_k gives K for a t and an accuracy)",
+                         "more pairs (-k N)"),
+    "fewer_pairs": Remedy("fewer pairs (k={value} fits)", "fewer pairs (-k {value} fits)",
+                          "fewer pairs (a smaller k)", "fewer pairs (a smaller -k N)"),
+    "eigen_free": Remedy("the eigen-free route: mhw.analyze, mhw.cwt, mhw.dwt, mhw.detect_features and "
+                         "mhw.mean_curvature accept the operator (mhw.laplace_beltrami(mesh)) and need "
+                         "no eigenbasis",
+                         "the eigen-free route: --eigen-free (mhw cwt, dwt, features, filter; no eigenbasis)"),
+    "float32": Remedy("dtype='float32'", "--float32"),
+    "diagnose": Remedy("mhw.diagnose(mesh)", "mhw info FILE"),
+    "no_cache": Remedy("cache=False", "--no-cache"),
+    "workers_1": Remedy("MHW_WORKERS=1", "MHW_WORKERS=1"),
+    "cluster": Remedy("a bigger machine, for instance through `mhw batch --scheduler ADDRESS` on a cluster",
+                      "a bigger machine, for instance through `mhw batch --scheduler ADDRESS` on a cluster"),
+    # the batch's options (mhw.batch / mhw batch), for a mesh larger than a worker's memory
+    "batch_workers": Remedy("fewer workers (workers=1)", "fewer workers (--workers 1)"),
+    "batch_memory_limit": Remedy("a larger memory_limit per worker (memory_limit='8GB')",
+                                 "a larger --memory-limit per worker (--memory-limit 8GB)"),
+    "batch_cluster": Remedy("a cluster with larger workers (client= or scheduler='tcp://host:8786')",
+                            "a cluster with larger workers (--scheduler ADDRESS)"),
+    "largest_component": Remedy("mhw.largest_component(mhw.clean_mesh(mesh)[0])[0]", None),
+    # the Python API's own arguments: no command-line route reaches these messages
+    "solver_auto": Remedy(" (solver='auto')", ""),  # the command line always chooses the solver
+    "solver_dense": Remedy("solver='dense'", None),
+    "method_auto": Remedy("method='auto'", None),
+    "method_chebyshev": Remedy("method='chebyshev'", None),
+    "method_polyline": Remedy("method='polyline'", None),
+    "keep_operator": Remedy("mhw.eigenbasis(mesh, k)", None),
+    "kernels": Remedy("mhw.heat(t), mhw.mexican_hat(t), ...", None),
+    "kernels_ts": Remedy("mhw.heat(ts), mhw.mexican_hat(ts)", None),
+}
+
+#: The surfaces a message is rendered for.
+SURFACES = ("python", "cli")
+_MARKER = re.compile(r"\u27e6([a-z_0-9]+)(?:\|([^\u27e7]*))?\u27e7")
+_surface: contextvars.ContextVar[str] = contextvars.ContextVar("mhw_surface", default="python")
+
+
+def remedy(name: str, value=None) -> str:
+    """The marker of the remedy ``name`` of :data:`REMEDIES` (with its ``value``), for a message."""
+    if name not in REMEDIES:
+        raise KeyError(f"unknown remedy {name!r}; add it to mhw.errors.REMEDIES")
+    return f"\u27e6{name}\u27e7" if value is None else f"\u27e6{name}|{value}\u27e7"
+
+
+class Message(str):
+    """A message with remedy markers kept outside an exception (a diagnosis' findings): the
+    string is its Python rendering, :func:`render` gives it for another surface."""
+
+    marked: str
+
+    def __new__(cls, marked: str) -> Message:
+        self = super().__new__(cls, _resolve(marked, "python"))
+        self.marked = marked
+        return self
+
+
+def _resolve(text: str, where: str) -> str:
+    def one(m: re.Match) -> str:
+        r, value = REMEDIES[m.group(1)], m.group(2)
+        if where == "cli" and r.cli is not None:
+            spelling = r.cli if value is not None or r.cli_bare is None else r.cli_bare
+        else:
+            spelling = r.python if value is not None or r.python_bare is None else r.python_bare
+        return spelling if value is None else spelling.replace("{value}", value)
+
+    return _MARKER.sub(one, text)
+
+
+def render(message, where: str | None = None) -> str:
+    """The text of an exception, a warning or a message string for a surface.
+
+    ``where`` is ``"python"`` (the API's spellings) or ``"cli"`` (flags: the command line and
+    the batch's manifest); by default the current :func:`surface`. Anything that is not
+    mhw's is ``str(message)``.
+    """
+    where = _surface.get() if where is None else where
+    if where not in SURFACES:
+        raise ValueError(f"surface must be one of {SURFACES}, got {where!r}")
+    if isinstance(message, Message):
+        return _resolve(message.marked, where)
+    if isinstance(message, str):
+        return _resolve(message, where)
+    with surface(where):
+        return str(message)
+
+
+@contextlib.contextmanager
+def surface(where: str):
+    """Within it, ``str`` of an mhw error or warning spells its remedies for ``where``."""
+    if where not in SURFACES:
+        raise ValueError(f"surface must be one of {SURFACES}, got {where!r}")
+    token = _surface.set(where)
+    try:
+        yield
+    finally:
+        _surface.reset(token)
+
+
+def _rendered_str(self) -> str:
+    if len(self.args) == 1 and isinstance(self.args[0], str):
+        return _resolve(self.args[0], _surface.get())
+    return _resolve(Exception.__str__(self), _surface.get())
+
+
 class MhwError(Exception):
-    """Root of all errors raised by mhw."""
+    """Root of all errors raised by mhw; ``str`` spells its remedies for the current :func:`surface`."""
+
+    __str__ = _rendered_str
 
 
 class InputError(MhwError, ValueError):
@@ -66,7 +215,9 @@ class CacheError(MhwError, OSError):
 
 
 class MhwWarning(UserWarning):
-    """Root of all warnings issued by mhw."""
+    """Root of all warnings issued by mhw; ``str`` spells its remedies for the current :func:`surface`."""
+
+    __str__ = _rendered_str
 
 
 class MeshWarning(MhwWarning):
@@ -88,6 +239,8 @@ def warn(message: str, category: type[Warning] = MhwWarning) -> None:
     import sys
     import warnings
 
+    if not (isinstance(category, type) and issubclass(category, MhwWarning)):
+        message = _resolve(message, _surface.get())  # a DeprecationWarning... cannot render later
     package = os.path.dirname(os.path.abspath(__file__))
     frame, level = sys._getframe(1), 2  # stacklevel 1 would be this function itself
     while frame is not None and os.path.abspath(frame.f_code.co_filename).startswith(package + os.sep):

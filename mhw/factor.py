@@ -174,11 +174,31 @@ class _Analysis:
             self.iparm[i] = v
         self.busy = False
         self.analysed = False
+        self._solve_args = None
         self._release = weakref.finalize(self, _release, self.handle, self.ia, self.ja, self.data, self.iparm, n)
 
     def call(self, phase: int, b: np.ndarray, nrhs: int) -> np.ndarray:
-        x = np.zeros_like(b)
+        x = np.empty_like(b)
         _call(self.handle, phase, self.n, self.data, self.ia, self.ja, nrhs, self.iparm, b, x)
+        return x
+
+    def solve(self, b: np.ndarray) -> np.ndarray:
+        """Phase 33 on ``b`` (n,) or (n, nrhs) Fortran-ordered: the arguments' pointers are made
+        once per handle (a solve of a 3,000-vertex factor takes a few tenths of a millisecond,
+        of which building them anew took a tenth)."""
+        if self._solve_args is None:
+            self._solve_args = (self.handle.ctypes.data_as(ctypes.POINTER(ctypes.c_int64)), ctypes.byref(_ONE),
+                                ctypes.byref(_ONE), ctypes.byref(_MTYPE), ctypes.byref(_PHASE_SOLVE),
+                                ctypes.byref(ctypes.c_int32(self.n)), self.data.ctypes.data, self.ia.ctypes.data,
+                                self.ja.ctypes.data, None)
+            self._iparm_ptr = self.iparm.ctypes.data
+        x = np.empty_like(b)
+        err = ctypes.c_int32(0)
+        nrhs = ctypes.c_int32(1 if b.ndim == 1 else b.shape[1])
+        _mkl().pardiso(*self._solve_args, ctypes.byref(nrhs), self._iparm_ptr, ctypes.byref(_ZERO),
+                       b.ctypes.data, x.ctypes.data, ctypes.byref(err))
+        if err.value != 0:
+            raise RuntimeError(f"PARDISO error {err.value} (phase 33; -4: a zero pivot, -2: out of memory)")
         return x
 
     def factor(self, sigma: float) -> ShiftedFactor:
@@ -201,8 +221,7 @@ class _Analysis:
         self.busy = True
 
         def solve(x: np.ndarray) -> np.ndarray:
-            b = np.asfortranarray(x)
-            return self.call(33, b, 1 if b.ndim == 1 else b.shape[1])
+            return self.solve(np.asfortranarray(x))
 
         def done() -> None:
             # phase 0 frees the numerical factor (about half of the handle's memory: 0.28 of
@@ -216,6 +235,9 @@ class _Analysis:
         factor.pivots = "1x1" if self.iparm[20] == 0 else "bunch-kaufman"
         factor._close = weakref.finalize(factor, done)  # the handle is free again with the object
         return factor
+
+
+_ONE, _ZERO, _MTYPE, _PHASE_SOLVE = ctypes.c_int32(1), ctypes.c_int32(0), ctypes.c_int32(-2), ctypes.c_int32(33)
 
 
 def _call(handle, phase: int, n: int, data, ia, ja, nrhs: int, iparm, b, x) -> None:

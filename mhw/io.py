@@ -220,6 +220,30 @@ def _obj_polyline(path: Path, v: np.ndarray) -> Mesh | None:
     return Mesh(v, np.array(edges, dtype=np.int64).reshape(-1, 2))
 
 
+def _obj_check_finite(path: Path) -> None:
+    """Raise the mesh's own NaN/infinity error if an OBJ's ``v`` lines hold such coordinates.
+
+    libigl's OBJ reader fails on them with a message about the file's completeness; OFF and
+    PLY files with the same values reach :class:`Mesh`, whose message names the vertices.
+    """
+    rows = []
+    with open(path, "rb") as fh:
+        for raw in fh:
+            if raw.startswith(b"v ") or raw.startswith(b"v\t"):
+                try:
+                    rows.append([float(tok) for tok in raw.split()[1:4]])
+                except ValueError:
+                    return  # not a number at all: libigl's message stands
+                if len(rows[-1]) != 3:
+                    return
+    v = np.array(rows, dtype=np.float64).reshape(-1, 3)
+    if v.size and not np.isfinite(v).all():
+        try:
+            Mesh(v, np.zeros((0, 3), dtype=np.int64))
+        except MeshError as exc:
+            raise MeshError(f"{path}: {exc}") from None
+
+
 def load_mesh(path: str | os.PathLike) -> Mesh:
     """Read a mesh file into a :class:`Mesh`.
 
@@ -265,6 +289,8 @@ def load_mesh(path: str | os.PathLike) -> Mesh:
         with _c_stderr_to_log():
             v, f = igl.read_triangle_mesh(str(p))
     except Exception as exc:
+        if suffix == ".obj":  # libigl refuses "v NaN 0 1" and "v 1e999 0 1": say what is wrong
+            _obj_check_finite(p)
         raise MeshIOError(
             f"{p}: libigl could not read it as a {suffix[1:].upper()} mesh ({exc}); "
             "check that the file is complete and in that format"

@@ -26,7 +26,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from mhw.errors import InputError
+from mhw.errors import InputError, remedy
 
 __all__ = [
     "stack",
@@ -304,7 +304,7 @@ def stack(*kernels: Kernel) -> Kernel:
     with one Chebyshev recurrence (a CWT and a DWT of the same signal, say).
     """
     if not kernels or not all(isinstance(k, Kernel) and k.scales is not None for k in kernels):
-        raise InputError("stack takes one or more kernels with scales (mhw.heat(ts), mhw.mexican_hat(ts))")
+        raise InputError(f"stack takes one or more kernels with scales ({remedy('kernels_ts')})")
     sizes = [k.n_scales for k in kernels]
     fns = [k._function for k in kernels]
 

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from mhw.errors import InputError, InputTypeError, MeshWarning, OperatorError, warn
+from mhw.errors import InputError, InputTypeError, MeshWarning, OperatorError, remedy, warn
 from mhw.mesh import Mesh
 from mhw.repair import degenerate_faces, nonmanifold_edges
 
@@ -264,13 +264,13 @@ def _check_request(mesh, method: str, mass_type: str) -> str:
     if mesh.is_polyline and method != "robust":
         method = "polyline"
     if method == "polyline" and not mesh.is_polyline:
-        raise OperatorError("method='polyline' needs a mesh of edges, shape (m, 2)")
+        raise OperatorError(f"{remedy('method_polyline')} needs a mesh of edges, shape (m, 2)")
     if mesh.is_point_cloud and method != "robust":
         raise OperatorError(
-            "a point cloud has no faces; use method='robust' (robust-laplacian's point-cloud Laplacian)"
+            f"a point cloud has no faces; use {remedy('robust')} (robust-laplacian's point-cloud Laplacian)"
         )
     if mesh.is_polyline and method == "robust":
-        raise OperatorError("method='robust' works on triangles and point clouds, not polylines")
+        raise OperatorError(f"{remedy('robust')} works on triangles and point clouds, not polylines")
     if mesh.n_vertices < 2:
         raise OperatorError("the Laplace–Beltrami operator needs at least two vertices")
     return method
@@ -283,7 +283,7 @@ def _check_degenerate(mesh: Mesh, method: str) -> None:
         raise OperatorError(
             f"{degen.size} degenerate faces (zero area or a repeated vertex, first: face "
             f"{degen[0]}) make the {method} operator undefined; use "
-            "mhw.clean_mesh(mesh) to remove them, or method='robust'"
+            f"{remedy('clean')} to remove them, or {remedy('robust')}"
         )
 
 
@@ -299,7 +299,7 @@ def _check_unreferenced(mesh: Mesh, method: str) -> None:
             raise OperatorError(
                 f"{int((~used).sum())} vertices are used by no face (first: vertex {first}); the "
                 f"{method} operator would give each of them a zero eigenvalue of its own. Use "
-                "mhw.clean_mesh(mesh), which removes them and returns the map back to your vertices"
+                f"{remedy('clean_map')}"
             )
 
 
@@ -320,20 +320,19 @@ def _checked_matrices(mesh: Mesh, s, m, method: str) -> tuple[sp.csr_matrix, np.
     if zero.size:
         raise OperatorError(
             f"{zero.size} vertices have zero mass (first: vertex {zero[0]}); they are not used "
-            "by any face, so the operator is undefined there. Use mhw.clean_mesh(mesh), which "
-            "removes them and returns the map back to your vertices"
+            f"by any face, so the operator is undefined there. Use {remedy('clean_map')}"
         )
     if not (np.isfinite(s.data).all() and np.isfinite(m).all()):
         raise OperatorError(
             "the operator has NaN or infinite entries (near-degenerate faces); use "
-            "mhw.clean_mesh(mesh) or method='robust'"
+            f"{remedy('clean')} or {remedy('robust')}"
         )
     if method in ("cotan", "intrinsic_delaunay") and mesh.dim == 2:
         bad = nonmanifold_edges(mesh.faces)
         if bad.size:
             warn(
                 f"the mesh has {len(bad)} non-manifold edges; the {method} "
-                "operator is defined but method='robust' is made for such meshes",
+                f"operator is defined but {remedy('robust')} is made for such meshes",
                 MeshWarning,
             )
     return s, m

@@ -16,11 +16,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from mhw.apply import ACCURACY, apply_kernel
-from mhw.budget import estimate_eigenbasis
+from mhw.budget import estimate_eigenbasis, progress_log
 from mhw.cache import resolve_cache
 from mhw.curvature import curvature_of
 from mhw.eigen import Eigenbasis, eigenbasis
-from mhw.errors import InputError, InputTypeError, MhwWarning, warn
+from mhw.errors import InputError, InputTypeError, MhwWarning, remedy, warn
 from mhw.features import Features, default_feature_scales, detect_features, features_of
 from mhw.io import load_mesh
 from mhw.kernels import as_scales, heat, mexican_hat, stack
@@ -100,7 +100,7 @@ class FilteredShape(PipelineResult):
 
 def basis_for(mesh: Mesh, *, t_min: float | None = None, k: int | None = None,
               tol: float = WARN_TOL, method: str = "cotan", cache=True,
-              eigen_free: bool | None = None) -> Eigenbasis | LaplaceBeltrami:
+              eigen_free: bool | None = None, dtype=np.float64) -> Eigenbasis | LaplaceBeltrami:
     """The eigenbasis a pipeline uses: ``k`` pairs if given, else enough for ``t_min``;
     or the operator alone, for the eigen-free route.
 
@@ -111,30 +111,35 @@ def basis_for(mesh: Mesh, *, t_min: float | None = None, k: int | None = None,
 
     ``eigen_free``: True returns the operator (every transform then runs on sparse
     products, :func:`mhw.apply_kernel`), False always solves; None (default) goes
-    eigen-free when the basis is not cached and its eigen-solve would not fit in memory
-    or would take more than :data:`EIGEN_FREE_SECONDS` (:func:`mhw.budget.estimate_eigenbasis`).
+    eigen-free when the basis is not cached and the scales need more than :data:`MAX_K`
+    pairs (a basis capped there would need the eigen-free tail anyway, on top of the
+    solve and its n × K vectors), or its eigen-solve would not fit in memory or would take
+    more than :data:`EIGEN_FREE_SECONDS` (:func:`mhw.budget.estimate_eigenbasis`, asked
+    once). The route chosen, and why, goes to the ``mhw.progress`` log (the CLI shows it).
+    ``dtype`` (float64 or float32) stores the eigenvectors (:func:`mhw.eigenbasis`); every
+    pipeline passes it through.
     """
     op = laplace_beltrami(mesh, method=method)
-    if eigen_free is None:
-        guess = DEFAULT_K if k is None and t_min is None else (k or required_k(op.n, float(t_min), tol))
-        eigen_free = _eigen_free_is_better(op, int(min(guess, MAX_K, op.n)), cache)
+    if eigen_free is None:  # K from Weyl's law here: the exact count costs a factorization
+        guess = k if k is not None else (DEFAULT_K if t_min is None else required_k(op.n, float(t_min), tol))
+        why = _eigen_free_reason(op, int(min(guess, op.n)), cache, capped=k is None, dtype=dtype)
+        eigen_free = why is not None
+        if eigen_free:
+            progress_log.info("eigen-free route (no eigenbasis): %s", why)
     if eigen_free:
         log.info("pipeline: eigen-free (no eigenbasis) for n=%d", op.n)
         return op
     if k is None:
-        if t_min is None:
-            k = DEFAULT_K
-        else:
-            k = max(required_k(op, float(t_min), tol), min(50, op.n))
-            if k > MAX_K:
-                warn(
-                    f"t={t_min:g} would need K={k} eigenpairs for tolerance {tol:g}; using "
-                    f"K={MAX_K} (pass k=... to use more, or choose a larger smallest scale)",
-                    MhwWarning)
-                k = MAX_K
+        k = DEFAULT_K if t_min is None else max(required_k(op, float(t_min), tol), min(50, op.n))
+        if k > MAX_K:
+            warn(
+                f"t={t_min:g} would need K={k} eigenpairs for tolerance {tol:g}; using "
+                f"K={MAX_K} ({remedy('k')} uses more, or choose a larger smallest scale)",
+                MhwWarning)
+            k = MAX_K
     k = int(min(k, op.n))
     log.info("pipeline: K=%d eigenpairs for n=%d", k, op.n)
-    return eigenbasis(op, k, cache=cache)
+    return eigenbasis(op, k, cache=cache, dtype=dtype)
 
 
 def pairs_used(source: Eigenbasis | LaplaceBeltrami) -> int:
@@ -147,20 +152,28 @@ def describe(source: Eigenbasis | LaplaceBeltrami) -> str:
     return f"K={source.k}" if isinstance(source, Eigenbasis) else "eigen-free"
 
 
-def _eigen_free_is_better(op: LaplaceBeltrami, k: int, cache) -> bool:
-    """True when the K-pair basis is not cached and would not fit, or would take too long."""
+def _eigen_free_reason(op: LaplaceBeltrami, k: int, cache, capped: bool, dtype=np.float64) -> str | None:
+    """Why the eigen-free route is better for a K-pair basis (None: it is not).
+
+    ``capped``: K was chosen by the pipeline (and so is capped at :data:`MAX_K`).
+    """
     store = resolve_cache(cache)
-    if store is not None and store.has(op.key, k):
-        return False
-    est = estimate_eigenbasis(op.n, k, nnz=op.stiffness.nnz)
-    if not est.fits or est.seconds > EIGEN_FREE_SECONDS:
-        log.info("pipeline: the eigenbasis would take %s; eigen-free instead", est)
-        return True
-    return False
+    if store is not None and store.has(op.key, min(k, MAX_K) if capped else k, dtype):
+        return None
+    if capped and k > MAX_K:
+        return (f"the scales need K={k:,} eigenpairs, more than the {MAX_K:,} a pipeline computes by itself "
+                "(a capped basis would need the eigen-free part too)")
+    est = estimate_eigenbasis(op.n, k, dtype=dtype, nnz=op.stiffness.nnz)
+    if not est.fits:
+        return f"the eigenbasis would need {est.peak_bytes / 1e9:.1f} GB, more than the memory available"
+    if est.seconds > EIGEN_FREE_SECONDS:
+        return f"the eigenbasis would take {est.summary()}"
+    return None
 
 
 def decompose(mesh, scales=None, *, signal=None, k: int | None = None, tol: float = WARN_TOL,
-              method: str = "cotan", cache=True, eigen_free: bool | None = None) -> Decomposition:
+              method: str = "cotan", cache=True, eigen_free: bool | None = None,
+              dtype=np.float64) -> Decomposition:
     """The DWT of the coordinates (or ``signal``) at ``scales`` (default 10, 40, 160, 640).
 
     ``mesh`` is an :class:`mhw.Mesh` or a file path. Returns a :class:`Decomposition`:
@@ -170,7 +183,7 @@ def decompose(mesh, scales=None, *, signal=None, k: int | None = None, tol: floa
     m = _as_mesh(mesh)
     ts = as_scales(scales, geometric_scales)
     basis = basis_for(m, t_min=float(ts.min()), k=k, tol=tol, method=method, cache=cache,
-                      eigen_free=eigen_free)
+                      eigen_free=eigen_free, dtype=dtype)
     f = m.vertices if signal is None else signal
     return Decomposition(mesh=m, basis=basis, dwt=dwt(basis, f, ts))
 
@@ -178,7 +191,7 @@ def decompose(mesh, scales=None, *, signal=None, k: int | None = None, tol: floa
 def filter_shape(mesh, scales=None, gains=None, *, smooth: float | None = None,
                  enhance: float | None = None, exaggerate: tuple[int, float] | None = None,
                  k: int | None = None, tol: float = WARN_TOL, method: str = "cotan",
-                 cache=True, eigen_free: bool | None = None) -> FilteredShape:
+                 cache=True, eigen_free: bool | None = None, dtype=np.float64) -> FilteredShape:
     """Filter a mesh's geometry band by band (Eqs. 24, 26; Figs. 10–11).
 
     Give the gains directly (J numbers or a (J, n) array), or one preset:
@@ -203,7 +216,7 @@ def filter_shape(mesh, scales=None, gains=None, *, smooth: float | None = None,
     elif exaggerate is not None:
         gains = exaggerate_gains(j, int(exaggerate[0]), float(exaggerate[1]))
     basis = basis_for(m, t_min=float(ts.min()), k=k, tol=tol, method=method, cache=cache,
-                      eigen_free=eigen_free)
+                      eigen_free=eigen_free, dtype=dtype)
     res = dwt(basis, m.vertices, ts)
     gains = np.ones(j) if gains is None else np.asarray(gains, dtype=np.float64)
     return FilteredShape(mesh=m, basis=basis, filtered=m.with_vertices(idwt(res, gains)), scales=ts,
@@ -219,7 +232,7 @@ def filter(*args, **kw):  # noqa: A001 - the old name, kept one release
 
 def keypoints(mesh, scales=None, *, signal=None, k: int | None = None, threshold="mean",
               top: int | None = None, tol: float = WARN_TOL, method: str = "cotan",
-              cache=True, eigen_free: bool | None = None) -> Keypoints:
+              cache=True, eigen_free: bool | None = None, dtype=np.float64) -> Keypoints:
     """Multi-scale MHW keypoints (Section 6.2, Fig. 8). Returns :class:`Keypoints` (``.features``).
 
     Without ``scales``, K defaults to :data:`DEFAULT_K` and the scales to
@@ -228,12 +241,12 @@ def keypoints(mesh, scales=None, *, signal=None, k: int | None = None, threshold
     """
     m = _as_mesh(mesh)
     if scales is None:
-        basis = basis_for(m, k=k, tol=tol, method=method, cache=cache, eigen_free=eigen_free)
+        basis = basis_for(m, k=k, tol=tol, method=method, cache=cache, eigen_free=eigen_free, dtype=dtype)
         ts = default_feature_scales(basis, tol=tol)
     else:
         ts = as_scales(scales)
         basis = basis_for(m, t_min=float(ts.min()), k=k, tol=tol, method=method, cache=cache,
-                          eigen_free=eigen_free)
+                          eigen_free=eigen_free, dtype=dtype)
     feats = detect_features(basis, m, ts, signal=signal, threshold=threshold, top=top)
     return Keypoints(mesh=m, basis=basis, features=feats)
 
@@ -253,7 +266,7 @@ class Analysis(PipelineResult):
 
 def analyze(mesh, scales=None, *, dwt_scales=None, k: int | None = None, accuracy: float = ACCURACY,
             tol: float = WARN_TOL, method: str = "cotan", cache=True,
-            eigen_free: bool | None = None) -> Analysis:
+            eigen_free: bool | None = None, dtype=np.float64) -> Analysis:
     """The multi-scale analysis of a shape in one pass: CWT, DWT, keypoints and mean curvature.
 
     The MHW transform of the coordinates at ``scales`` (default
@@ -269,7 +282,8 @@ def analyze(mesh, scales=None, *, dwt_scales=None, k: int | None = None, accurac
         t_min = None
     else:
         t_min = min(float(np.min(as_scales(x))) for x in (scales, dwt_scales) if x is not None)
-    source = basis_for(m, t_min=t_min, k=k, tol=tol, method=method, cache=cache, eigen_free=eigen_free)
+    source = basis_for(m, t_min=t_min, k=k, tol=tol, method=method, cache=cache, eigen_free=eigen_free,
+                       dtype=dtype)
     ts = as_scales(scales, lambda: default_feature_scales(source), increasing=True)
     dts = as_scales(dwt_scales, lambda: ts, increasing=True)
     f = m.vertices

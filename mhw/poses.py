@@ -29,7 +29,7 @@ import scipy.sparse as sp
 from scipy.sparse.csgraph import dijkstra
 from scipy.spatial import cKDTree
 
-from mhw.errors import InputError, MeshError
+from mhw.errors import InputError, MeshError, remedy
 from mhw.mesh import Mesh
 from mhw.repair import vertex_components
 
@@ -69,7 +69,7 @@ def _surface(mesh: Mesh) -> tuple[np.ndarray, np.ndarray]:
     n_comp, _ = vertex_components(mesh)
     if n_comp != 1:
         raise MeshError(f"poses need one connected component without unreferenced vertices, got {n_comp}; "
-                        "use mhw.largest_component(mhw.clean_mesh(mesh)[0])[0]")
+                        f"use {remedy('largest_component')}")
     return np.array(mesh.vertices, dtype=np.float64), np.array(mesh.faces, dtype=np.int64)
 
 

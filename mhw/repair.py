@@ -9,7 +9,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
-from mhw.errors import MeshError
+from mhw.errors import MeshError, Message, remedy, render
 from mhw.mesh import Mesh
 
 __all__ = ["Diagnosis", "diagnose", "clean_mesh", "largest_component", "degenerate_faces", "vertex_components"]
@@ -156,8 +156,8 @@ class Diagnosis:
     def __str__(self) -> str:
         kind = {2: "triangles", 1: "polyline edges", 0: "points"}[self.dim]
         lines = [f"{self.n_vertices} vertices, {self.n_faces} {kind}"]
-        lines += [f"problem: {p}" for p in self.problems]
-        lines += [f"note: {n}" for n in self.notes]
+        lines += [f"problem: {render(p)}" for p in self.problems]
+        lines += [f"note: {render(n)}" for n in self.notes]
         if self.ok and not self.notes:
             lines.append("no problems found")
         return "\n".join(lines)
@@ -226,22 +226,22 @@ def _findings(dim: int, unref, degen, n_comp: int, facts: dict) -> tuple[list[st
     """The problems (what stops the cotangent operator) and notes (what is worth knowing)."""
     problems, notes = [], []
     if unref.size:
-        problems.append(
+        problems.append(Message(
             f"{unref.size} unreferenced vertices (no face uses them; they have no area): "
-            "use mhw.clean_mesh(mesh), which removes them and returns the index map"
-        )
+            f"use {remedy('clean_map')}"
+        ))
     if degen.size:
-        problems.append(
+        problems.append(Message(
             f"{degen.size} degenerate faces (zero area or a repeated vertex): "
-            "use mhw.clean_mesh(mesh), or method='robust'"
-        )
+            f"use {remedy('clean')}, or {remedy('robust')}"
+        ))
     if facts["duplicate_faces"].size:
         notes.append(f"{facts['duplicate_faces'].size} faces share their vertex set with another face")
     if facts["nonmanifold_edges"].size:
-        notes.append(
+        notes.append(Message(
             f"{len(facts['nonmanifold_edges'])} non-manifold edges (more than two faces); the cotangent "
-            "operator is still defined there, method='robust' is made for this case"
-        )
+            f"operator is still defined there, {remedy('robust')} is made for this case"
+        ))
     if facts["nonmanifold_vertices"].size:
         notes.append(f"{facts['nonmanifold_vertices'].size} non-manifold vertices")
     if n_comp > 1:
@@ -257,7 +257,7 @@ def _findings(dim: int, unref, degen, n_comp: int, facts: dict) -> tuple[list[st
         notes.append(f"{facts['inconsistently_oriented_edges']} edges are traversed twice in the same "
                      "direction (inconsistent orientation; normals may flip)")
     if dim == 0:
-        notes.append("point cloud: only method='robust' builds an operator")
+        notes.append(Message(f"point cloud: only {remedy('robust')} builds an operator"))
     return problems, notes
 
 
@@ -305,7 +305,7 @@ def clean_mesh(mesh: Mesh, *, split_nonmanifold: bool = False) -> tuple[Mesh, np
         origin = np.asarray(src, dtype=np.int64)
     if len(f) == 0:
         raise MeshError("every face of the mesh is degenerate (zero area or a repeated vertex): "
-                        "nothing is left to clean; check the file, or use method='robust' on its points")
+                        f"nothing is left to clean; check the file, or use {remedy('robust')} on its points")
     v, f, _, kept = igl.remove_unreferenced(np.asarray(v, dtype=np.float64), f)
     return Mesh(v, f), origin[np.asarray(kept, dtype=np.int64)]
 

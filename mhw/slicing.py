@@ -49,7 +49,7 @@ __all__ = [
     "complete_by_inertia", "inertia_below", "slice_workers", "sliced_pairs", "SlicingUnproven", "ForkedSlices",
     "slices_on",
     "solve_slice",
-    "lanczos", "orthonormalize", "rayleigh_ritz", "start_vector",
+    "lanczos", "orthonormalize", "rayleigh_ritz", "start_vector", "blas_threads",
 ]
 
 #: Pairs per slice; the fraction of a slice's width that overlaps the part already covered;
@@ -190,7 +190,8 @@ def lanczos(apply, v0: np.ndarray, ks: int, max_steps: int, tol: float = LANCZOS
     keeps the Ritz values accurate to working precision; the Ritz vectors come out
     orthogonal to about ``semi``, and are made orthonormal here (:func:`orthonormalize`).
     From step ks on, the block tridiagonal is diagonalized at every step (an m × m eigh, m ≤ a
-    few hundred: a millisecond against a solve's tenths of a second); the ks values of largest
+    few hundred; for b = 1, :func:`_lanczos_vector` checks the tridiagonal T_m only when its
+    cost model expects success); the ks values of largest
     |θ| have converged when ‖B_{j+1} Z_{last, i}‖ <= tol·|θ_i| (for θ = 1/(λ − σ) this
     bounds ‖(A − λ)y‖ by about tol·‖A‖). ``max_steps`` counts applications to one vector.
 
@@ -205,6 +206,9 @@ def lanczos(apply, v0: np.ndarray, ks: int, max_steps: int, tol: float = LANCZOS
     n = v0.shape[0]
     v0 = v0.reshape(n, -1)
     b = v0.shape[1]
+    if b == 1:
+        with _one_blas_thread():
+            return _lanczos_vector(apply, v0[:, 0], ks, max_steps, tol, semi, out, converged)
     eps = np.finfo(np.float64).eps
     max_cols = int(max(b, min(max_steps, n) // b * b))
     # rows: Lanczos vectors; np.empty reserves address space only, pages are touched as used
@@ -259,6 +263,130 @@ def lanczos(apply, v0: np.ndarray, ks: int, max_steps: int, tol: float = LANCZOS
         if broke:
             return None
     return None
+
+
+_CONTROLLER: list = []
+
+
+def _one_blas_thread():
+    """A context in which BLAS runs on one thread. A Lanczos step's products are a few
+    vectors long: a second BLAS thread saves nothing on them, and when the cores are busy
+    (other processes, or two slices at once) waking it costs more than the product: the
+    Gram matrix of spot's 100 pairs (2,930 × 100) took 0.15 s with two OpenBLAS threads on
+    a busy machine, against 2 ms alone."""
+    if not _CONTROLLER:
+        from threadpoolctl import ThreadpoolController
+
+        _CONTROLLER.append(ThreadpoolController())  # made once: listing the libraries takes ms
+    return _CONTROLLER[0].limit(limits=1, user_api="blas")
+
+
+def blas_threads(n: int):
+    """The BLAS threads of a sparse eigen-solve on n vertices, as a context: one below
+    :data:`PARALLEL_MIN_N` (all its products are small: see :func:`_one_blas_thread`),
+    BLAS's own choice from there on (the parent's Gram matrix and Ritz products of many
+    slices, while the workers run one thread each)."""
+    return _one_blas_thread() if n < PARALLEL_MIN_N else contextlib.nullcontext()
+
+
+def _lanczos_vector(apply, v0: np.ndarray, ks: int, max_steps: int, tol: float, semi: float,
+                    out, converged):
+    """:func:`lanczos` for one starting vector (b = 1), the case every factor of mhw takes.
+
+    The same recurrence, measurements and reorthogonalizations as the block one, on vectors
+    instead of (1, n) blocks, with two costs made proportional to what they decide:
+
+    - the convergence check diagonalizes the tridiagonal T_m by LAPACK's tridiagonal
+      divide and conquer (``stevd``: 1.2 ms against 5.5 ms for a dense ``eigh`` of T_m at
+      m = 200), and runs only when the cost model :func:`_steps_to_next_check` expects it
+      may succeed: about 7 checks in a slice of 60 pairs and 120–140 steps (rocker-arm,
+      K = 300), where every step from ks on was checked (437 dense ``eigh`` calls, 2.5 of
+      its 5.6 s). Each check is the same test as before, on every wanted pair;
+    - the products are BLAS calls (``daxpy``, ``ddot``, ``dnrm2``, ``dgemv`` on the basis in
+      place) on one thread (:func:`_one_blas_thread`), with no temporary n-vectors.
+
+    The overlaps are still measured as in the block version (one pass over the basis, every
+    vector but the skipped ones) and a vector is reorthogonalized against the whole basis
+    when they exceed ``semi``.
+    """
+    n = v0.shape[0]
+    eps = np.finfo(np.float64).eps
+    max_cols = int(max(1, min(max_steps, n)))
+    basis = np.empty((max_cols + 1, n))  # rows: Lanczos vectors (address space until touched)
+    basis[0] = v0 / max(float(np.linalg.norm(v0)), 1e-300)
+    alphas, betas = np.zeros(max_cols), np.zeros(max_cols)
+    beta, norm_op, skip, m, next_check, applied = 0.0, 0.0, False, 0, max(ks, 1), 0.0
+    last_check = None  # (step, the worst pair's residual over the tolerance) at the last check
+    axpy, dot, nrm2, gemv = la.blas.daxpy, la.blas.ddot, la.blas.dnrm2, la.blas.dgemv
+    while m < max_cols:
+        w = np.array(apply(basis[m]), dtype=np.float64, copy=True).reshape(n)  # ours to update in place
+        if skip:  # how much of the applied vector the recurrence cancels (see SKIP_CANCELLATION)
+            applied = nrm2(w)
+        if m:
+            w = axpy(basis[m - 1], w, a=-beta)
+        alpha = dot(basis[m], w)
+        w = axpy(basis[m], w, a=-alpha)
+        measure = not skip or applied > SKIP_CANCELLATION * nrm2(w)
+        skip = False
+        if measure:
+            earlier = basis[:m + 1].T  # (n, m + 1), Fortran-ordered: BLAS reads it in place
+            overlap = gemv(1.0, earlier, w, trans=1)  # one pass over the basis
+            level = float(np.abs(overlap).max()) / max(nrm2(w), 1e-300)
+            if level > semi:
+                w = gemv(-1.0, earlier, overlap, beta=1.0, y=w, overwrite_y=True)
+                alpha += float(overlap[m])
+                skip = level <= SKIP_BELOW
+        beta = nrm2(w)
+        alphas[m] = alpha
+        norm_op = max(norm_op, abs(alpha) + beta)
+        broke = beta <= n * eps * norm_op  # an invariant subspace
+        m += 1
+        if not broke and m <= max_cols:
+            betas[m - 1] = beta
+            np.multiply(w, 1.0 / max(beta, 1e-300), out=basis[m])
+        if m >= next_check or broke:
+            if m == 1:
+                theta, z = alphas[:1].copy(), np.ones((1, 1))
+            else:
+                theta, z = la.eigh_tridiagonal(alphas[:m], betas[:m - 1], lapack_driver="stevd",
+                                               check_finite=False)
+            wanted = np.argsort(-np.abs(theta), kind="stable")[:ks]
+            excess = np.abs(z[m - 1, wanted]) * (1.0 if broke else beta) / (tol * np.abs(theta[wanted]))
+            ok = excess <= 1.0
+            if broke or ok.all():
+                if converged is not None:
+                    converged()
+                if out is not None:
+                    wanted = wanted[np.argsort(1.0 / theta[wanted], kind="stable")]
+                return theta[wanted], _ritz_vectors(basis[:m], z[:, wanted], out)
+            unconverged, worst = int(np.count_nonzero(~ok)), float(excess.max())
+            log.debug("lanczos: step %d, %d of %d pairs not converged (worst %.3g× the tolerance)",
+                      m, unconverged, ks, worst)
+            next_check = m + _steps_to_next_check(m, unconverged, worst, last_check, ks)
+            last_check = (m, worst)
+        if broke:
+            return None
+    return None
+
+
+def _steps_to_next_check(m: int, unconverged: int, worst: float, last_check, ks: int) -> int:
+    """Steps from step m until the next convergence check of :func:`_lanczos_vector` (its cost
+    model).
+
+    A Ritz residual falls about geometrically with the steps: from the worst pair's residual
+    (over the tolerance) at this check and at the last one (``(step, worst)``), the steps it
+    still needs are extrapolated, and the next check comes after three quarters of them, so
+    that it overshoots by about a quarter of the steps still to go at most; and at most
+    ks // 4 steps later. Without a fall to extrapolate from, after a quarter as many steps as
+    pairs not converged (each converges in about one step once its neighbours have). A check
+    is a tridiagonal eigen-decomposition of T_m (O(m²)), a step a solve and a pass over the
+    basis (O(m n)).
+    """
+    cap = max(1, ks // 4)
+    if last_check is not None and last_check[1] > worst > 1.0 and m > last_check[0]:
+        rate = math.log(last_check[1] / worst) / (m - last_check[0])  # per step
+        return int(max(1, min(cap, math.floor(0.75 * math.log(worst) / rate))))
+    return int(max(1, min(cap, unconverged // 4)))
 
 
 def _ritz_vectors(basis: np.ndarray, z: np.ndarray, out) -> np.ndarray:
@@ -661,7 +789,7 @@ def _first_k(a, values: np.ndarray, vectors: np.ndarray, k: int):
     """The first k pairs, made orthonormal where two slices left them only nearly so.
 
     Two pairs found by two slices are orthogonal only to about residual/gap.
-    Those with an overlap above 3e-11 (float64; 1e-6 for float32 vectors, whose own
+    Those with an overlap above 1e-12 (float64; 1e-6 for float32 vectors, whose own
     rounding is 6e-8) are orthonormalized together (:func:`orthonormalize`, from the
     Gram matrix, computed in float64 in blocks of rows), in float64 and in place: each
     moves by about its overlap δ, so its residual grows by about δ·gap, the residual
@@ -672,7 +800,7 @@ def _first_k(a, values: np.ndarray, vectors: np.ndarray, k: int):
     if not vectors.flags.f_contiguous:
         vectors = np.asfortranarray(vectors)
     gram = _gram(vectors)
-    level = 3e-11 if vectors.dtype == np.float64 else 1e-6
+    level = 1e-12 if vectors.dtype == np.float64 else 1e-6
     off = np.abs(gram - np.eye(k)) > level
     if off.any():
         idx = np.flatnonzero(off.any(axis=0))
@@ -690,14 +818,17 @@ def _first_k(a, values: np.ndarray, vectors: np.ndarray, k: int):
 
 
 def _gram(y: np.ndarray, rows: int = 65536) -> np.ndarray:
-    """yᵀy in float64, in blocks of rows (float32 columns are not upcast all at once)."""
+    """yᵀy in float64 by BLAS syrk (one triangle: half the flops of a product), in blocks of
+    rows for float32 columns (they are not upcast all at once)."""
+    syrk = la.get_blas_funcs("syrk", dtype=np.float64)
     if y.dtype == np.float64:
-        return y.T @ y
-    g = np.zeros((y.shape[1], y.shape[1]))
-    for start in range(0, y.shape[0], rows):
-        block = np.asarray(y[start:start + rows], dtype=np.float64)
-        g += block.T @ block
-    return g
+        upper = syrk(1.0, np.asfortranarray(y), trans=1)
+    else:
+        upper = np.zeros((y.shape[1], y.shape[1]), order="F")
+        for start in range(0, y.shape[0], rows):
+            block = np.asfortranarray(y[start:start + rows], dtype=np.float64)
+            upper = syrk(1.0, block, trans=1, beta=1.0, c=upper, overwrite_c=True)
+    return np.triu(upper) + np.triu(upper, 1).T
 
 
 def _proof_point(results: dict, values: np.ndarray, k: int, covered: float):

@@ -23,7 +23,7 @@ import scipy.linalg as la
 import scipy.sparse as sp
 import scipy.sparse.linalg as sla
 
-from mhw.errors import SolverError
+from mhw.errors import SolverError, remedy
 from mhw.slicing import complete_by_inertia, rayleigh_ritz, start_vector
 
 __all__ = ["dense_pairs", "arpack_pairs", "DENSE_MAX_BYTES"]
@@ -43,7 +43,7 @@ def dense_pairs(a: sp.spmatrix, k: int, *, progress=None) -> tuple[np.ndarray, n
     if 8 * n * n > DENSE_MAX_BYTES:
         raise SolverError(
             f"a dense eigen-solve on n={n} vertices would need {8 * n * n / 1e9:.1f} GB; "
-            "use solver='auto' (or ask for fewer pairs) for a sparse solver"
+            f"ask for {remedy('fewer_pairs')}: k well below n is solved sparsely{remedy('solver_auto')}"
         )
     dense = a.toarray() if sp.issparse(a) else np.array(a, dtype=np.float64)
     w, y = la.eigh(dense, subset_by_index=[0, k - 1], check_finite=False, overwrite_a=True)
@@ -59,7 +59,7 @@ def _shifted_lu(a: sp.spmatrix, shift: float):
     except RuntimeError as exc:
         raise SolverError(
             f"the shifted operator could not be factorized ({exc}); the mesh is probably "
-            "degenerate: try mhw.clean_mesh(mesh) or method='robust'"
+            f"degenerate: try {remedy('clean')} or {remedy('robust')}"
         ) from None
 
 
@@ -78,7 +78,7 @@ def arpack_pairs(a: sp.spmatrix, k: int, *, tol: float = 0.0, maxiter: int | Non
     """
     n = a.shape[0]
     if k >= n - 1:
-        raise SolverError(f"ARPACK needs k < n - 1 (k={k}, n={n}); use solver='dense'")
+        raise SolverError(f"ARPACK needs k < n - 1 (k={k}, n={n}); use {remedy('solver_dense')}")
     diag_scale = float(np.mean(a.diagonal()))
     shift = 1e-8 * diag_scale if diag_scale > 0 else 1e-8
     lu = _shifted_lu(a, shift)
@@ -110,9 +110,9 @@ def arpack_pairs(a: sp.spmatrix, k: int, *, tol: float = 0.0, maxiter: int | Non
             break
     if w is None:
         raise SolverError(
-            f"the eigen-solver did not converge for k={k} on n={n} ({last_error}); ask for fewer "
-            "pairs, or check the mesh with mhw.diagnose(mesh) and follow its remedy "
-            "(mhw.clean_mesh, method='robust')"
+            f"the eigen-solver did not converge for k={k} on n={n} ({last_error}); ask for "
+            f"{remedy('fewer_pairs')}, or check the mesh with {remedy('diagnose')} and follow its remedy "
+            f"({remedy('clean')}, {remedy('robust')})"
         )
     if np.abs(y.T @ y - np.eye(k)).max() > 1e-12:
         w, y = rayleigh_ritz(a, y)
@@ -123,7 +123,7 @@ def arpack_pairs(a: sp.spmatrix, k: int, *, tol: float = 0.0, maxiter: int | Non
     if proven is None:
         raise SolverError(
             f"the {k} eigenpairs do not match Sylvester's count of the eigenvalues below "
-            f"{w.max():.6g} on n={n}; check the mesh with mhw.diagnose(mesh)"
+            f"{w.max():.6g} on n={n}; check the mesh with {remedy('diagnose')}"
         )
     w, y, missed = proven
     report = {"solver": "arpack", "solves": solves, "shift": -shift}

@@ -29,7 +29,7 @@ import numpy as np
 from mhw.apply import ACCURACY, _constants, apply_kernel, kernel_diagonal_bounded, required_k
 from mhw.chunked import ScaleStore, scale_groups
 from mhw.eigen import Eigenbasis, mass_norm
-from mhw.errors import InputError, InputTypeError, MeshError, warn
+from mhw.errors import InputError, InputTypeError, MeshError, remedy, warn
 from mhw.kernels import Kernel, as_scales, heat, mexican_hat
 from mhw.operator import LaplaceBeltrami
 
@@ -88,7 +88,7 @@ def constant_part(source: Eigenbasis | LaplaceBeltrami, f: np.ndarray) -> np.nda
 def _check_kernel(kernel) -> Kernel:
     if not isinstance(kernel, Kernel):
         raise InputTypeError(
-            f"expected an mhw kernel (mhw.heat(t), mhw.mexican_hat(t), ...), got {type(kernel).__name__}"
+            f"expected an mhw kernel ({remedy('kernels')}), got {type(kernel).__name__}"
         )
     return kernel
 

@@ -1,5 +1,6 @@
 """mhw.budget: an eigen-solve that would not fit is refused at once, with the ways out."""
 
+import re
 import time
 
 import numpy as np
@@ -61,3 +62,102 @@ def test_pipelines_go_eigen_free_when_the_basis_would_not_fit(monkeypatch, tmp_p
     assert isinstance(source, mhw.LaplaceBeltrami)
     res = mhw.keypoints(mesh, [2.0, 4.0, 8.0], cache=tmp_path)
     assert isinstance(res.basis, mhw.LaplaceBeltrami)
+
+
+def _refusal(monkeypatch) -> budget.MemoryBudgetError:
+    """2,000 pairs of 300,000 vertices with 4 GB: about 6.5 GB; 500 pairs would fit."""
+    monkeypatch.setenv("MHW_MEMORY_LIMIT", "4G")
+    with pytest.raises(budget.MemoryBudgetError) as err:
+        mhw.eigenbasis(mhw.Mesh(np.zeros((300_000, 3)), np.array([[0, 1, 2]])), 2000, cache=False)
+    return err.value
+
+
+def test_the_refusal_names_flags_on_the_command_line_and_arguments_in_python(monkeypatch):
+    from mhw.errors import render
+
+    exc = _refusal(monkeypatch)
+    cli, python = render(exc, "cli"), str(exc)
+    for flag in ("--eigen-free", "--float32", "fewer pairs (-k 500 fits)"):
+        assert flag in cli, cli
+    assert "dtype=" not in cli and "mhw." not in cli.replace("mhw cwt", "").replace("mhw batch", "")
+    assert "dtype='float32'" in python and "mhw.laplace_beltrami(mesh)" in python and "k=500" in python
+
+
+def test_a_long_solve_says_so_and_logs_its_progress_where_no_bar_is_drawn(monkeypatch, capsys):
+    from mhw import eigen
+
+    monkeypatch.setenv("MHW_PROGRESS", "0")  # as in a log file or a pipe
+    monkeypatch.setattr(budget, "SPEAK_SECONDS", 0.0)  # every solve is "long"
+    monkeypatch.setattr(eigen, "LOG_EVERY", 0.0)
+    mesh = mhw.shapes.icosphere(3)
+    with budget.progress_lines():
+        mhw.eigenbasis(mesh, 20, cache=False)
+    err = capsys.readouterr().err
+    assert f"mhw: computing 20 eigenpairs of {mesh.n_vertices:,} vertices: about " in err
+    assert re.search(r"vertices: about \d+ s, [\d.]+ [MG]B\n", err), err
+    assert "mhw: eigenbasis:" in err and "so far (estimate:" in err and "done in" in err
+    mhw.eigenbasis(mesh, 21, cache=False)  # outside it the lines are not shown
+    assert capsys.readouterr().err == ""
+
+
+def test_a_short_solve_is_quiet(monkeypatch, capsys):
+    monkeypatch.setenv("MHW_PROGRESS", "0")
+    est = budget.estimate_eigenbasis(642, 20)
+    assert not budget.speaks(est) and budget.speaks(budget.estimate_eigenbasis(500_000, 2000))
+    with budget.progress_lines():
+        mhw.eigenbasis(mhw.shapes.icosphere(3), 20, cache=False)
+    assert capsys.readouterr().err == ""
+
+
+def test_the_bar_of_a_long_solve_shows_at_once_and_its_clock_moves_between_updates(monkeypatch):
+    from mhw import eigen
+
+    monkeypatch.setenv("MHW_PROGRESS", "1")
+    est = budget.estimate_eigenbasis(500_000, 2000)
+    with eigen._progress("eigenbasis", est) as bar:
+        refreshed = []
+        monkeypatch.setattr(bar.bar, "refresh", lambda *a, **k: refreshed.append(1))
+        time.sleep(2.5)  # no update at all: the slices of a round report together
+    assert len(refreshed) >= 1 and bar.bar.delay == 0
+
+
+def test_the_cli_shows_the_estimate_of_a_long_solve(monkeypatch, capsys, tmp_path):
+    from conftest import mesh_path
+
+    from mhw.cli import main
+
+    monkeypatch.setenv("MHW_PROGRESS", "0")
+    monkeypatch.setattr(budget, "SPEAK_SECONDS", 0.0)
+    assert main(["eigen", str(mesh_path("cow.obj")), "-k", "30", "--no-cache"]) == 0
+    err = capsys.readouterr().err
+    assert "mhw: computing 30 eigenpairs of 2,903 vertices: about" in err, err
+
+
+def test_pipelines_go_eigen_free_when_the_scales_need_more_pairs_than_they_compute(monkeypatch, tmp_path,
+                                                                                   caplog):
+    import logging
+
+    mesh = mhw.shapes.icosphere(4)
+    monkeypatch.setattr(mhw.pipeline, "MAX_K", 60)
+    with caplog.at_level(logging.INFO, logger="mhw.progress"):
+        source = mhw.pipeline.basis_for(mesh, t_min=1.0, cache=tmp_path)
+    assert isinstance(source, mhw.LaplaceBeltrami) and mhw.pipeline.describe(source) == "eigen-free"
+    assert any("eigen-free route" in r.getMessage() and "more than the 60" in r.getMessage()
+               for r in caplog.records)
+    # asked for: K pairs are computed, whatever the scales
+    assert mhw.pipeline.basis_for(mesh, t_min=1.0, k=60, cache=tmp_path).k == 60
+    # a scale the cap serves keeps the eigenbasis
+    assert isinstance(mhw.pipeline.basis_for(mesh, t_min=200.0, cache=tmp_path), mhw.Eigenbasis)
+
+
+def test_the_cli_says_which_route_it_took(monkeypatch, capsys, tmp_path):
+    from conftest import mesh_path
+
+    from mhw.cli import main
+
+    monkeypatch.setattr(mhw.pipeline, "MAX_K", 20)
+    assert main(["dwt", str(mesh_path("cow.obj")), "--scales", "5,20", "--no-cache",
+                 "-o", str(tmp_path / "d.npz")]) == 0
+    out = capsys.readouterr()
+    assert "(eigen-free)" in out.out and "eigen-free route (no eigenbasis)" in out.err
+    assert int(np.load(tmp_path / "d.npz")["eigenpairs"]) == 0

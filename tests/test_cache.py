@@ -2,6 +2,9 @@
 
 import multiprocessing as mp
 import os
+import subprocess
+import sys
+import time
 import zipfile
 
 import numpy as np
@@ -265,3 +268,148 @@ def test_a_cached_basis_is_memory_mapped_not_read_in(tmp_path):
     assert not again.vectors.flags.writeable  # the user's cache file cannot be changed through it
     assert np.array_equal(np.asarray(again.vectors), first.vectors[:, :30])
     assert mhw.SpectralCache(tmp_path).has(op.key, 40) and not mhw.SpectralCache(tmp_path).has(op.key, 41)
+
+
+# -- the size cap ------------------------------------------------------------------------------
+
+def _store(cache, key: str, n: int = 1000, k: int = 10):
+    """A synthetic basis of n × k float64 under the operator key ``key``; returns its path."""
+    rng = np.random.default_rng(abs(hash(key)) % 2**32)
+    return cache.save(key, np.sort(rng.random(k)), rng.standard_normal((n, k)), np.ones(n), {"solver": "test"})
+
+
+def test_least_recently_used_files_are_evicted_first(tmp_path, monkeypatch):
+    monkeypatch.delenv("MHW_CACHE_MAX", raising=False)
+    free = mhw.SpectralCache(tmp_path, max_bytes="none")
+    paths = {key: _store(free, key) for key in "abc"}
+    now = time.time()
+    for age, key in zip((300, 200, 100), "abc", strict=True):  # a is the oldest write, c the newest
+        os.utime(paths[key], (now - age, now - age))
+    assert free.load("a", np.ones(1000), 10) is not None  # a is used now: the most recent
+    size = paths["a"].stat().st_size
+    capped = mhw.SpectralCache(tmp_path, max_bytes=2.5 * size)  # room for two files
+    d = _store(capped, "d")
+    assert sorted(_files(tmp_path)) == sorted([paths["a"].name, d.name])  # b then c went, the LRU
+    assert capped.info().bytes <= capped.max_bytes
+
+
+def test_eviction_order_is_by_use_not_by_write(tmp_path):
+    free = mhw.SpectralCache(tmp_path, max_bytes="none")
+    paths = {key: _store(free, key) for key in "abc"}
+    now = time.time()
+    for age, key in zip((300, 200, 100), "abc", strict=True):
+        os.utime(paths[key], (now - age, now - age))
+    free.load("b", np.ones(1000), 10)
+    free.load("a", np.ones(1000), 10)
+    capped = mhw.SpectralCache(tmp_path, max_bytes=1.5 * paths["a"].stat().st_size)
+    gone = capped.evict()
+    assert [p.name for p in gone] == [paths["c"].name, paths["b"].name]  # c unused, then b used before a
+
+
+def test_a_file_being_read_stays_valid_after_it_is_evicted(tmp_path):
+    mesh = mhw.shapes.icosphere(3)
+    ref = mhw.eigenbasis(mesh, 20, cache=tmp_path)
+    hit = mhw.eigenbasis(mesh, 20, cache=tmp_path)  # a memory map of the file
+    assert "cache" in hit.meta
+    assert len(mhw.SpectralCache(tmp_path, max_bytes=0).evict()) == 1 and _files(tmp_path) == []
+    assert np.array_equal(np.asarray(hit.vectors), ref.vectors)  # POSIX: the pages stay readable
+
+
+def test_temporary_files_of_writes_in_progress_are_never_evicted(tmp_path):
+    tmp = tmp_path / ".abc.x1y2z3.tmp.npz"
+    tmp.write_bytes(b"\0" * 200_000)  # a write in progress, bigger than the cap
+    capped = mhw.SpectralCache(tmp_path, max_bytes=150_000)
+    path = _store(capped, "a")
+    assert tmp.exists() and path.exists()  # the new file fits alone; the temporary one is not counted
+
+
+def test_a_basis_larger_than_the_cap_is_not_stored_and_says_so(tmp_path):
+    capped = mhw.SpectralCache(tmp_path, max_bytes="10KB")
+    with pytest.warns(mhw.CacheWarning, match="larger than the spectral cache's cap.*MHW_CACHE_MAX"):
+        assert _store(capped, "a") is None
+    assert _files(tmp_path) == []
+
+
+def test_a_cap_of_zero_keeps_nothing_silently(tmp_path, monkeypatch, recwarn):
+    monkeypatch.setenv("MHW_CACHE_MAX", "0")
+    b = mhw.eigenbasis(mhw.shapes.icosphere(2), 5, cache=tmp_path)
+    assert b.k == 5 and _files(tmp_path) == []
+    assert not [w for w in recwarn if issubclass(w.category, mhw.CacheWarning)]
+
+
+@pytest.mark.parametrize("text, expected", [
+    ("500MB", 500e6), ("500M", 500e6), ("2G", 2e9), ("2 GB", 2e9), ("1.5GiB", 1.5 * 2**30),
+    ("64KiB", 65536), ("123456", 123456), ("1e9", 1e9), ("0", 0), ("none", float("inf")),
+    ("unlimited", float("inf")), ("2gb", 2e9),
+])
+def test_mhw_cache_max_is_parsed(monkeypatch, tmp_path, text, expected):
+    monkeypatch.setenv("MHW_CACHE_MAX", text)
+    assert mhw.SpectralCache(tmp_path).max_bytes == expected
+    assert mhw.SpectralCache(tmp_path).info().cap == expected
+
+
+@pytest.mark.parametrize("text", ["abc", "-1", "5XB", "1.2.3G", "GB", "10 parsecs"])
+def test_a_bad_mhw_cache_max_is_named_with_examples(monkeypatch, tmp_path, text):
+    monkeypatch.setenv("MHW_CACHE_MAX", text)
+    with pytest.raises(mhw.CacheError, match=r"MHW_CACHE_MAX must be a size such as 500MB.*got"):
+        mhw.SpectralCache(tmp_path)
+
+
+def test_a_bad_mhw_cache_max_on_the_command_line_is_one_line(tmp_path):
+    env = {**os.environ, "MHW_CACHE_MAX": "lots", "MHW_CACHE_DIR": str(tmp_path)}
+    r = subprocess.run([sys.executable, "-m", "mhw", "cache", "info"], capture_output=True, text=True, env=env)
+    assert r.returncode == 2 and r.stderr.count("\n") == 1 and "MHW_CACHE_MAX" in r.stderr
+    assert "Traceback" not in r.stderr
+
+
+def test_the_default_cap_suits_the_disk(monkeypatch, tmp_path):
+    import shutil
+    from collections import namedtuple
+
+    monkeypatch.delenv("MHW_CACHE_MAX", raising=False)
+    usage = namedtuple("usage", "total used free")
+    monkeypatch.setattr(shutil, "disk_usage", lambda p: usage(10**13, 0, 10**12))  # 1 TB free
+    assert mhw.SpectralCache(tmp_path).max_bytes == mcache.DEFAULT_CAP
+    monkeypatch.setattr(shutil, "disk_usage", lambda p: usage(10**10, 0, 2 * 10**9))  # 2 GB free
+    assert mhw.SpectralCache(tmp_path).max_bytes == 5 * 10**8  # a quarter of it
+    assert mhw.SpectralCache(tmp_path / "not" / "yet").max_bytes == 5 * 10**8  # asked of its parent
+
+
+def test_cache_info_on_the_command_line_shows_the_cap_and_the_use(tmp_path):
+    mhw.eigenbasis(mhw.shapes.icosphere(2), 5, cache=tmp_path)
+    env = {**os.environ, "MHW_CACHE_MAX": "500MB", "MHW_CACHE_DIR": str(tmp_path)}
+    r = subprocess.run([sys.executable, "-m", "mhw", "cache", "info"], capture_output=True, text=True, env=env)
+    assert r.returncode == 0 and "cap 500.0 MB (MHW_CACHE_MAX)" in r.stdout and "1 eigenbases" in r.stdout
+
+
+def _fill_capped(folder: str, seed: int, queue) -> None:
+    os.environ["MHW_PROGRESS"] = "0"
+    os.environ["MHW_CACHE_MAX"] = "70KB"  # room for two of these bases (30 KB each), not more
+    out = []
+    for i in range(6):
+        level_mesh = mhw.shapes.icosphere(2)
+        mesh = level_mesh.with_vertices(level_mesh.vertices * (1 + 0.01 * ((i + seed) % 4)))
+        for _ in range(2):  # a miss, then (if not evicted by the other process) a hit
+            b = mhw.eigenbasis(mesh, 20, cache=folder)
+            out.append((i + seed) % 4), out.append(b.values)
+    queue.put(out)
+
+
+def test_two_processes_evicting_one_capped_folder_both_get_correct_bases(tmp_path):
+    ctx = mp.get_context("spawn")
+    queue = ctx.Queue()
+    procs = [ctx.Process(target=_fill_capped, args=(str(tmp_path), seed, queue)) for seed in (0, 1)]
+    for p in procs:
+        p.start()
+    results = [queue.get(timeout=240) for _ in procs]
+    for p in procs:
+        p.join(timeout=60)
+        assert p.exitcode == 0
+    base = mhw.shapes.icosphere(2)
+    refs = {j: mhw.eigenbasis(base.with_vertices(base.vertices * (1 + 0.01 * j)), 20, cache=False).values
+            for j in range(4)}
+    for out in results:
+        for j, values in zip(out[::2], out[1::2], strict=True):
+            assert np.allclose(values, refs[j], rtol=1e-9, atol=1e-12)
+    assert sum(p.stat().st_size for p in tmp_path.glob("*.npz")) <= 70_000
+    assert not list(tmp_path.glob(".*.tmp.npz"))  # no temporary file left behind

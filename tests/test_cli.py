@@ -76,7 +76,7 @@ def test_filter_writes_a_new_mesh_and_protects_the_input(tmp_path, capsys):
     assert main(["filter", str(src), "--smooth", "1", "-o", str(src)]) == 2
     assert "input file" in capsys.readouterr().err
     assert main(["filter", str(src), "--enhance", "1", "-o", str(out)]) == 2  # exists
-    assert main(["filter", str(src), "--exaggerate", "1:3", "-o", str(out), "--overwrite"]) == 0
+    assert main(["filter", str(src), "--exaggerate", "1:3", "-o", str(out), "--force"]) == 0
     assert src.read_bytes() == before
 
 
@@ -143,6 +143,39 @@ def test_every_command_on_every_raw_mesh_works_or_names_a_command_line_remedy(na
                 assert any(out.iterdir()), f"{command} on {name} wrote nothing"
     with np.load(tmp_path / "cwt-clean" / "cwt.npz") as z:  # mapped back to the file's vertices
         assert z["coefficients"].shape[1] == mhw.load_mesh(path).n_vertices
+
+
+@pytest.mark.parametrize("value", ["NaN", "nan", "1e999", "-inf"])
+def test_every_command_on_an_obj_with_a_nan_or_infinite_vertex_names_the_coordinates(value, tmp_path, capsys):
+    """OBJ like OFF and PLY: the non-finite coordinate is named, not the file's completeness."""
+    sphere = mhw.shapes.icosphere(1)
+    lines = [f"v {x!r} {y!r} {z!r}" for x, y, z in sphere.vertices.tolist()]
+    lines[3] = f"v {value} 0 1"
+    lines += [f"f {a + 1} {b + 1} {c + 1}" for a, b, c in sphere.faces.tolist()]
+    path = tmp_path / "bad.obj"
+    path.write_text("\n".join(lines) + "\n")
+    before = path.read_bytes()
+    for command, argv in COMMANDS.items():
+        out = tmp_path / command
+        out.mkdir()
+        status = main(argv(str(path), out) + ["--no-cache"])
+        err = capsys.readouterr().err
+        assert status == 2, (command, err)
+        assert err.startswith("mhw: error: ") and err.count("\n") == 1, err
+        assert "NaN or infinite coordinates" in err and "vertex 3" in err, err
+        assert "libigl" not in err and "complete" not in err, err
+        assert not any(out.iterdir()), f"{command} left {list(out.iterdir())}"
+    assert path.read_bytes() == before
+    off = mhw.save_mesh(tmp_path / "bad.off", sphere)  # the same vertex in an OFF: the same message
+    text = off.read_text().splitlines()
+    assert text[0] == "OFF" and len(text[1].split()) == 3  # the header, then one vertex a line
+    text[2 + 3] = f"{value} 0 1"
+    off.write_text("\n".join(text) + "\n")
+    with pytest.raises(mhw.MeshError) as from_off:
+        mhw.load_mesh(off)
+    with pytest.raises(mhw.MeshError) as from_obj:
+        mhw.load_mesh(path)
+    assert str(from_obj.value).replace("bad.obj", "bad.off") == str(from_off.value)
 
 
 def test_clean_maps_results_back_to_the_files_vertices(tmp_path, capsys):

@@ -222,7 +222,30 @@ def test_a_mesh_too_large_for_a_worker_is_refused_before_it_runs(cluster, folder
     report = mhw.batch("features", folder / "woody.obj", tmp_path / "out", client=cluster, k=20,
                        cache=False, progress=False)
     assert not report.ok and "needs about 10000.0 GB" in report.failed[0][1]
-    assert "--workers 1" in report.failed[0][1]
+    # on a cluster of the caller's, the batch cannot change its workers: larger ones, or a smaller K
+    assert "a cluster with larger workers (client=" in report.failed[0][1]
+    assert "a smaller k" in report.failed[0][1] and "workers=1" not in report.failed[0][1]
+    # its own LocalCluster of two workers shares out the memory: one worker would have it all;
+    # the command line's spelling of the remedies is that of its flags
+    with mhw.errors.surface("cli"):
+        report = mhw.batch("features", folder / "woody.obj", tmp_path / "two", workers=2, k=20, cache=False,
+                           progress=False)
+    assert not report.ok and "needs about 10000.0 GB" in report.failed[0][1]
+    assert "--workers 1" in report.failed[0][1] and "-k N" in report.failed[0][1]
+    manifest = pd.read_parquet(tmp_path / "two" / "manifest.parquet")
+    assert "--workers 1" in manifest.error[0] and "workers=1" not in manifest.error[0].replace("--workers 1", "")
+
+
+def test_the_memory_advice_never_says_fewer_workers_to_one_worker(folder, tmp_path, monkeypatch):
+    # one worker of a given limit: "use fewer workers (--workers 1)" would be wrong advice
+    monkeypatch.setattr(collection, "estimate_memory", lambda n, k, scales=5: 10**13)
+    with mhw.errors.surface("cli"):
+        report = mhw.batch("eigen", folder / "woody.obj", tmp_path / "one", workers=1, memory_limit="1GB",
+                           k=10, cache=False, progress=False)
+    why = report.failed[0][1]
+    assert "more than a worker's 1.0 GB" in why
+    assert "--workers" not in why and "fewer workers" not in why
+    assert "--memory-limit" in why and "-k N" in why and "--scheduler" in why
 
 
 def test_failed_meshes_are_skipped_on_rerun_unless_asked(cluster, folder, tmp_path):

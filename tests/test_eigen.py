@@ -95,8 +95,11 @@ def test_agrees_with_dense_generalized_lapack_on_a_real_mesh(load, solver):
 def test_arpack_path_matches_scipy_eigsh_on_a_large_mesh(load):
     m = load("cheburashka.obj")  # 6669 vertices
     op = mhw.laplace_beltrami(m)
-    basis = mhw.eigenbasis(op, 40, cache=False)  # below eigen.SLICES_MIN_K: one solve
+    # the one-solve route (auto takes it below eigen.SLICES_MIN_K pairs)
+    basis = mhw.eigenbasis(op, 40, cache=False, solver="arpack")
     assert basis.meta["solver"] == "arpack"
+    assert mhw.eigen.choose_solver(op.n, mhw.eigen.SLICES_MIN_K - 1) == "arpack"
+    assert mhw.eigenbasis(op, mhw.eigen.SLICES_MIN_K - 1, cache=False).meta["solver"] == "arpack"
     import scipy.sparse as sp
 
     w = sla.eigsh(op.stiffness.tocsc(), 40, sp.diags(op.mass).tocsc(), sigma=-1e-6,

@@ -130,7 +130,10 @@ def test_transforms_into_a_zarr_store_equal_the_in_memory_ones(bumpy, tmp_path, 
     import zarr
 
     g = zarr.open_group(str(tmp_path / "cwt.zarr"), mode="r")
-    assert g.attrs["complete"] is True and g["coefficients"].chunks[0] == 1
+    # chunks of whole scales, of megabytes at most (mhw.chunked.CHUNK_BYTES), not of rows
+    c = g["coefficients"]
+    assert g.attrs["complete"] is True and c.chunks[1:] == c.shape[1:]
+    assert np.prod(c.chunks) * 8 <= mhw.chunked.CHUNK_BYTES
     with pytest.raises(mhw.OutputExistsError):
         mhw.cwt(op, mesh.vertices, ts, store=tmp_path / "cwt.zarr")
     assert sorted(os.listdir(tmp_path)) == ["cwt.zarr", "dwt.zarr"]  # nothing half-written beside them

@@ -147,3 +147,31 @@ def test_ply_face_elements_mhw_cannot_decode_are_an_error(tmp_path):
                     "end_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n")
     with pytest.raises(mhw.MeshIOError, match="range_grid"):
         mhw.load_mesh(path)
+
+
+@pytest.mark.parametrize("value", ["NaN", "nan", "1e999", "-1e999", "inf"])
+@pytest.mark.parametrize("suffix", [".obj", ".off", ".ply"])
+def test_a_nan_or_infinite_coordinate_is_named_in_every_format(tmp_path, suffix, value):
+    """libigl's OBJ reader refuses such a vertex; the message must still say what is wrong (as OFF, PLY)."""
+    sphere = mhw.shapes.icosphere(1)
+    path = mhw.save_mesh(tmp_path / f"s{suffix}", sphere)
+    if suffix == ".obj":
+        lines = path.read_text().splitlines()
+        at = [i for i, line in enumerate(lines) if line.startswith("v ")][2]
+        lines[at] = f"v {value} 0 1"
+        path.write_text("\n".join(lines) + "\n")
+    elif suffix == ".off":
+        lines = path.read_text().splitlines()
+        lines[2 + 2] = f"{value} 0 1"
+        path.write_text("\n".join(lines) + "\n")
+    else:
+        v = sphere.vertices.copy()
+        header = (f"ply\nformat ascii 1.0\nelement vertex {len(v)}\nproperty double x\nproperty double y\n"
+                  f"property double z\nelement face {len(sphere.faces)}\nproperty list uchar int vertex_indices\n"
+                  "end_header\n")
+        rows = [f"{x!r} {y!r} {z!r}" for x, y, z in v.tolist()]
+        rows[2] = f"{value} 0 1"
+        path.write_text(header + "\n".join(rows) + "\n"
+                        + "\n".join(f"3 {a} {b} {c}" for a, b, c in sphere.faces.tolist()) + "\n")
+    with pytest.raises(mhw.MeshError, match=r"1 vertices have NaN or infinite coordinates \(first: vertex 2\)"):
+        mhw.load_mesh(path)

@@ -61,3 +61,12 @@ def test_the_old_spellings_still_work_and_warn():
     with pytest.warns(DeprecationWarning, match=r"\.dwt"):
         res, _ = mhw.decompose(mesh, [10.0, 40.0], k=40, cache=False)
     assert isinstance(res, mhw.DWTResult)
+
+
+def test_pipelines_pass_the_storage_type_through(tmp_path):
+    mesh = mhw.shapes.icosphere(3)
+    dec = mhw.decompose(mesh, [10.0, 40.0], k=60, cache=tmp_path, eigen_free=False, dtype="float32")
+    assert dec.basis.vectors.dtype == np.float32
+    ref = mhw.decompose(mesh, [10.0, 40.0], k=60, cache=tmp_path, eigen_free=False)
+    assert ref.basis.vectors.dtype == np.float64
+    assert np.allclose(dec.dwt.details, ref.dwt.details, atol=1e-5 * np.abs(ref.dwt.details).max())

@@ -233,3 +233,51 @@ def test_a_released_slot_gives_its_pages_back_and_keeps_the_others(sphere):
         assert np.all(raw[size:2 * size] == 2.0)
     finally:
         pool.close()
+
+
+def test_block_lanczos_matches_dense_lapack(sphere):
+    # blocks of two starting vectors take the general path of lanczos (one vector takes
+    # _lanczos_vector): the same values against the dense spectrum
+    a, _area, w_ref, _y = sphere
+    sigma = 0.5 * (w_ref[60] + w_ref[64])
+    solve, _below = slicing.factor_at(a, sigma)
+    theta, y = slicing.lanczos(solve, slicing.start_vector(a.shape[0], 2), 40, 240)
+    values = np.sort(sigma + 1.0 / theta)
+    assert np.abs(values[:, None] - w_ref[None, :]).min(axis=1).max() < 1e-10
+    y = slicing.orthonormalize(y)
+    assert np.abs(y.T @ y - np.eye(40)).max() < 1e-12
+
+
+def test_convergence_is_checked_on_a_fraction_of_the_steps(sphere, monkeypatch):
+    # the cost model checks T_m only where the check may succeed: far fewer checks than steps,
+    # and the result is still the dense spectrum's (each check is the full test)
+    a, _area, w_ref, _y = sphere
+    sigma = 0.5 * (w_ref[60] + w_ref[64])
+    solve, _below = slicing.factor_at(a, sigma)
+    steps, checks = [0], [0]
+
+    def counted(x):
+        steps[0] += 1
+        return solve(x)
+
+    tridiagonal = la.eigh_tridiagonal
+
+    def counted_check(*args, **kwargs):
+        checks[0] += 1
+        return tridiagonal(*args, **kwargs)
+
+    monkeypatch.setattr(la, "eigh_tridiagonal", counted_check)
+    theta, _ = slicing.lanczos(counted, slicing.start_vector(a.shape[0]), 40, 200)
+    values = np.sort(sigma + 1.0 / theta)
+    assert np.abs(values[:, None] - w_ref[None, :]).min(axis=1).max() < 1e-10
+    assert steps[0] > 40 and 1 <= checks[0] <= (steps[0] - 40) // 3 + 2
+
+
+@pytest.mark.parametrize("dtype", [np.float64, np.float32])
+def test_gram_of_the_stitched_vectors_matches_a_plain_product(dtype):
+    rng = np.random.default_rng(3)
+    y = np.asfortranarray(rng.standard_normal((1000, 37)).astype(dtype))
+    ref = y.astype(np.float64).T @ y.astype(np.float64)
+    got = slicing._gram(y, rows=300)  # several blocks of rows for float32
+    assert got.dtype == np.float64
+    np.testing.assert_allclose(got, ref, rtol=1e-12, atol=1e-10)
