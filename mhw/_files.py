@@ -92,8 +92,11 @@ class Outputs:
         except OSError:  # one of them does not exist: not the same file
             return False
 
-    def add(self, path: str | os.PathLike, flag: str) -> Path:
-        """Declare the output ``path`` given with ``flag``; raise if it cannot be written as asked."""
+    def add(self, path: str | os.PathLike, flag: str, example: str = "out") -> Path:
+        """Declare the output ``path`` given with ``flag``; raise if it cannot be written as asked.
+
+        ``example`` is the file name that a message about a folder suggests in it.
+        """
         from mhw.errors import InputError
 
         target = Path(path)
@@ -101,8 +104,7 @@ class Outputs:
         if str(path).strip() == "":
             raise InputError(f"{flag} is empty; give a file name")
         if str(path).endswith((os.sep, "/")):
-            raise InputError(f"{what} names a folder (it ends in /); give a file name, e.g. {target / 'out'}"
-                             f"{target.suffix}")
+            raise InputError(f"{what} names a folder (it ends in /); give a file name, e.g. {target / example}")
         for source in self.inputs:
             if self._same(target, source):
                 raise OutputExistsError(f"{what} is the input file (or a link to it); write the output "
@@ -111,7 +113,7 @@ class Outputs:
             if self._same(target, other):
                 raise InputError(f"{what} is also the output of {other_flag}; give the two different paths")
         if target.is_dir():
-            raise InputError(f"{what} is a folder; give a file name in it, e.g. {target / 'out'}{target.suffix}")
+            raise InputError(f"{what} is a folder; give a file name in it, e.g. {target / example}")
         if os.path.lexists(target):
             if not target.is_file():
                 raise InputError(f"{what} exists and is not a regular file; choose another path")

@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from mhw._files import atomic_path
-from mhw.errors import CacheError, CacheWarning, InputTypeError, warn
+from mhw.errors import CacheError, CacheWarning, InputTypeError, remedy, warn
 
 __all__ = ["SpectralCache", "CacheEntry", "CacheInfo", "StoredBasis", "default_cache_dir", "resolve_cache",
            "FORMAT_VERSION", "DEFAULT_CAP", "cache_cap", "parse_size"]
@@ -288,9 +288,9 @@ class SpectralCache:
                              **arrays)
         except OSError as exc:
             warn(
-                f"could not write to the spectral cache {self.directory} ({exc}); the "
-                "eigenbasis was computed but not cached. Set MHW_CACHE_DIR to a writable "
-                "folder, or pass cache=False",
+                f"could not write to the spectral cache {self.directory} ({exc.strerror or exc}); the "
+                f"eigenbasis was computed but not cached. Set {remedy('cache_dir')} to a writable "
+                f"folder, or pass {remedy('no_cache')}",
                 CacheWarning,
             )
             return None

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import logging
+import os
 import signal
 import sys
 import time
@@ -111,8 +113,17 @@ def _count(text: str) -> int:
     return _integer(text, 0, "an integer >= 0")
 
 
+#: The demo's finest icosphere: 163,842 vertices (each subdivision has 4x the vertices of the last).
+MAX_SUBDIVISIONS = 7
+
+
 def _subdivisions(text: str) -> int:
-    return _integer(text, 2, "an integer >= 2 (the demo's 49 eigenpairs need 162 vertices)")
+    what = (f"an integer >= 2 and <= {MAX_SUBDIVISIONS} (2: 162 vertices, the demo's 49 eigenpairs need them; "
+            f"{MAX_SUBDIVISIONS}: {10 * 4 ** MAX_SUBDIVISIONS + 2:,}; each step 4x as many)")
+    n = _integer(text, 2, what)
+    if n > MAX_SUBDIVISIONS:
+        raise argparse.ArgumentTypeError(f"takes {what}, got {text!r}")
+    return n
 
 
 def _exaggerate_type(text: str) -> tuple[int, float]:
@@ -214,8 +225,11 @@ def _prepare(args) -> _Input:
     clean, index_map = mhw.clean_mesh(source)
     dv, df = source.n_vertices - clean.n_vertices, source.n_faces - clean.n_faces
     if dv or df:
+        where = ("the filtered mesh keeps the file's vertex numbering (a removed vertex is left where it was, "
+                 "a removed face is left out)" if args.command == "filter"
+                 else "results are given on the file's vertices, NaN where one was removed")
         print(f"--clean: removed {dv} vertices and {df} faces (unused vertices, degenerate and "
-              "duplicate faces); results are given on the file's vertices, NaN where one was removed")
+              f"duplicate faces); {where}")
     else:
         print("--clean: nothing to remove")
     return _Input(clean, source, index_map)
@@ -289,13 +303,15 @@ _OUTPUTS = {
     "eigen": (("out", "-o/--out", "npz"),),
     "cwt": (("out", "-o/--out", "npz"),),
     "dwt": (("out", "-o/--out", "npz"),),
-    "features": (("out", "--out", "csv"), ("screenshot", "--screenshot", "image")),
+    "features": (("out", "-o/--out", "csv"), ("screenshot", "--screenshot", "image")),
     "filter": (("output", "-o/--output", "mesh"),),
     "view": (("screenshot", "--screenshot", "image"),),
     "demo": (("screenshot", "--screenshot", "image"),),
 }
 
 _IMAGE_FORMATS = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
+#: The suffix of the file name a message suggests for each kind of output.
+_EXAMPLE_SUFFIX = {"npz": ".npz", "csv": ".csv", "image": ".png", "mesh": ".obj"}
 
 
 def _declare_outputs(args):
@@ -317,9 +333,9 @@ def _declare_outputs(args):
             raise MhwError(f"{flag} {path}: unsupported mesh format {suffix or '(none)'}; give a name "
                            f"ending in one of {', '.join(mhw.io.MESH_FORMATS)}")
     try:
-        for _, flag, _, path in declared:
+        for _, flag, kind, path in declared:
             if path is not None:
-                outputs.add(path, flag)
+                outputs.add(path, flag, f"{args.command}{_EXAMPLE_SUFFIX[kind]}")
     except BaseException:
         outputs.discard()
         raise
@@ -348,7 +364,8 @@ def _cmd_dwt(args) -> int:
     _save_npz(args.outputs.temporary(args.out), details=inp.to_input(res.details, axis=1),
               residual=inp.to_input(res.residual), scales=res.scales, bound=res.bound, truncation_bound=res.bound,
               eigenpairs=np.array(mhw.pipeline.pairs_used(basis)))
-    print(f"DWT of the coordinates into {len(res)} bands ({mhw.pipeline.describe(basis)}) -> {args.out}")
+    bands = f"{len(res)} band" + ("s" if len(res) != 1 else "")
+    print(f"DWT of the coordinates into {bands} ({mhw.pipeline.describe(basis)}) -> {args.out}")
     return 0
 
 
@@ -428,6 +445,9 @@ def _cmd_cache(args) -> int:
         share = f" ({100 * info.bytes / info.cap:.0f} % of the cap)" if 0 < info.cap < float("inf") else ""
         how = "" if info.cap_source == "MHW_CACHE_MAX" else "; MHW_CACHE_MAX sets it: 500MB, 0 keeps nothing, none"
         print(f"{info.files} eigenbases, {info.bytes / 1e6:.1f} MB{share}; cap {cap} ({info.cap_source}{how})")
+        if info.bytes > info.cap:  # the cap is kept when the cache is written, not when it is read
+            print("over the cap: the least recently used eigenbases are removed when the next one is stored; "
+                  "`mhw cache clear` empties it now")
         for e in info.entries:
             print(f"  {e.key[:16]}…  n={e.n:<8d} k={e.k:<5d} {e.dtype:<8s} {e.bytes / 1e6:8.1f} MB")
     else:
@@ -562,7 +582,7 @@ def _analysis_commands(sub) -> None:
     s.add_argument("--threshold", type=_threshold_type, default="mean",
                    help="'mean' (the paper's) or a number")
     s.add_argument("--top", type=_positive_int, help="keep the strongest N")
-    s.add_argument("--out", help="write the features as CSV")
+    s.add_argument("-o", "--out", help="write the features as CSV")
     s.add_argument("--screenshot", help="write a PNG of the mesh with its keypoints")
     _force_option(s)
     s.set_defaults(func=_cmd_features)
@@ -629,8 +649,8 @@ def _interactive_commands(sub) -> None:
     _operator_options(s)
     s.add_argument("--up", type=_axis_type, default="y",
                    help="the axis that points up on screen: x, y, z, -z, ... (default y)")
-    s.add_argument("--front", type=_axis_type, default="+z",
-                   help="the axis that faces the viewer, not along --up (default +z)")
+    s.add_argument("--front", type=_axis_type, default=None,
+                   help="the axis that faces the viewer, not along --up (default +z; -y when --up is z or -z)")
     s.add_argument("-k", type=_positive_int, default=300, help="eigenpairs (default 300)")
     s.add_argument("-t", type=_positive, default=20.0, help="the scale t > 0 (normalized units, default 20)")
     s.add_argument("--mode", default="kernel", choices=("kernel", "cwt", "curvature", "keypoints"))
@@ -669,7 +689,10 @@ def _check_args(args) -> None:
     if args.command == "view":
         from mhw.plot import _axis
 
-        up, front = _axis(args.up), _axis(args.front)
+        up = _axis(args.up)
+        if args.front is None:  # the default faces the viewer whatever --up is (z up: the -y side)
+            args.front = "-y" if abs(float(up @ _axis("z"))) > 0.5 else "+z"
+        front = _axis(args.front)
         if abs(float(up @ front)) > 0.5:
             raise MhwError(f"--front {args.front} is along --up {args.up}; the front must be another axis "
                            "(e.g. --up z --front -y)")
@@ -696,9 +719,13 @@ def main(argv: list[str] | None = None) -> int:
     as_program = argv is None
     argv = _join_option_values(list(sys.argv[1:] if argv is None else argv), parser)
     try:
-        args = parser.parse_args(argv)
+        args, extra = parser.parse_known_args(argv)
     except SystemExit as exc:  # --help, --version, or a bad argument (its one line is printed)
         return exc.code if isinstance(exc.code, int) else 2
+    if extra:  # the sub-command's help lists what it takes (argparse would point at mhw --help)
+        print(f"mhw: error: unrecognized arguments: {' '.join(extra)} (see mhw {args.command} --help)",
+              file=sys.stderr)
+        return 2
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(levelname)s %(name)s: %(message)s")
     outputs = None
@@ -712,6 +739,10 @@ def main(argv: list[str] | None = None) -> int:
             if status == 0:
                 outputs.commit()
             return status
+    except BrokenPipeError:  # `mhw info FILE | head`: the reader has what it wanted; end quietly
+        with contextlib.suppress(OSError):
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no error at exit's flush
+        return 141
     except (MhwError, ValueError, OSError) as exc:
         text = _cli_message(exc)
         if outputs is not None:

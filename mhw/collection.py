@@ -58,7 +58,7 @@ from pathlib import Path
 import numpy as np
 
 from mhw._cores import available_cores
-from mhw.errors import InputError, MhwError
+from mhw.errors import InputError, MhwError, remedy
 
 __all__ = ["TASKS", "BatchParams", "BatchReport", "batch", "open_results", "validate", "validate_batch",
            "estimate_memory", "collect_inputs", "process_mesh"]
@@ -186,11 +186,11 @@ def _memory_bytes(memory_limit) -> int | None:
         value = None
     if not _real(value) or value <= 0:
         raise InputError(f"the memory limit {memory_limit!r} is not a size; give one per worker such as 4GB "
-                         "or 500MB, or none to share out the machine's memory")
+                         f"or 500MB, or {remedy('batch_no_memory_limit')}")
     if value < WORKER_BASE_MEMORY:
         raise InputError(f"a memory limit of {memory_limit} per worker is less than the "
                          f"{WORKER_BASE_MEMORY / 1e6:.0f} MB a worker needs before it reads any mesh; give "
-                         "1GB or more per worker, or none to share out the machine's memory")
+                         f"1GB or more per worker, or {remedy('batch_no_memory_limit')}")
     return int(value)
 
 
@@ -227,6 +227,11 @@ def validate_batch(task: str, inputs, out, *, workers: int | None = None, memory
     """
     spec = BatchParams(task=task, **_normalized(params))
     _whole(workers, "workers", 1)
+    cores = available_cores()
+    if workers is not None and client is None and scheduler is None and workers > cores:
+        raise InputError(f"{workers} local workers are more than this machine's {cores} cores (each runs one "
+                         f"mesh on one core; more would only compete for memory); give at most "
+                         f"{remedy('batch_workers_n', cores)}, or {remedy('batch_scheduler')} for a cluster")
     _whole(retries, "retries", 0)
     _memory_bytes(memory_limit)
     if client is not None and scheduler is not None:
@@ -895,6 +900,22 @@ def open_results(out: str | os.PathLike) -> dict:
 # -- the run ------------------------------------------------------------------------
 
 
+class _SchedulerUnreachable(InputError):
+    """The scheduler given could not be reached: nothing was computed."""
+
+
+@contextlib.contextmanager
+def _removed_if_unreached(out: Path):
+    """Remove the output folder this batch created when its scheduler could not be reached."""
+    created = not out.exists()
+    try:
+        yield
+    except _SchedulerUnreachable:
+        if created:
+            shutil.rmtree(out, ignore_errors=True)
+        raise
+
+
 @contextlib.contextmanager
 def _locked(out: Path):
     from filelock import FileLock, Timeout
@@ -987,7 +1008,7 @@ def batch(task: str, inputs, out: str | os.PathLike, *, client=None, scheduler: 
                                       retries=retries, client=client, scheduler=scheduler, **params)
     _need_dask()
     start = time.perf_counter()
-    with _locked(out):
+    with _removed_if_unreached(out), _locked(out):
         _open_store(out, spec)
         shutil.rmtree(out / PARTIAL, ignore_errors=True)  # what an interrupted run left unfinished
         (out / PARTIAL).mkdir(parents=True, exist_ok=True)
@@ -1028,7 +1049,13 @@ def _client(client, scheduler: str | None, workers: int | None, memory_limit, re
 
     with _interrupt_deferred():
         if scheduler:
-            own, cluster = Client(scheduler), None
+            try:
+                own, cluster = Client(scheduler), None
+            except (OSError, ValueError) as exc:  # no scheduler there (a timeout), or not an address
+                raise _SchedulerUnreachable(
+                    f"could not reach a Dask scheduler at {scheduler} ({exc}); check the address "
+                    f"({remedy('batch_scheduler')}) and that the scheduler runs, or leave it out to run "
+                    "local workers") from None
         else:
             cluster = _local_cluster(workers, memory_limit, retries)
             try:

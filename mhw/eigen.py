@@ -31,7 +31,7 @@ from mhw.errors import InputError, InputTypeError, MhwWarning, SolverError, reme
 from mhw.mesh import Mesh
 from mhw.operator import LaplaceBeltrami, laplace_beltrami, length_unit, one_norm, symmetric_form
 from mhw.slicing import SlicingUnproven, blas_threads, inertia_below, sliced_pairs
-from mhw.solvers import arpack_pairs, dense_pairs
+from mhw.solvers import arpack_pairs, check_dense_fits, dense_pairs
 
 __all__ = ["Eigenbasis", "eigenbasis", "eigenvalue_count", "solve_eigenproblem"]
 
@@ -163,10 +163,15 @@ class Eigenbasis:
         (unit length), the residual of pair i is ``‖A y_i − λ_i y_i‖₂ / ‖A‖₁``,
         with the 1-norm ``‖A‖₁`` (an upper bound of ``‖A‖₂``) as the scale.
         """
-        phi = np.asarray(self.vectors, dtype=np.float64)
         sq = np.sqrt(self.mass)[:, None]
-        r = (operator.stiffness @ phi) / sq - phi * sq * self.values[None, :]
-        return np.linalg.norm(r, axis=0) / one_norm(operator.symmetric())
+        out = np.empty(self.k)
+        # in blocks of columns: a few n × 32 temporaries, never copies of the whole basis
+        for start in range(0, self.k, 32):
+            cols = slice(start, min(start + 32, self.k))
+            phi = np.asarray(self.vectors[:, cols], dtype=np.float64)
+            r = (operator.stiffness @ phi) / sq - phi * sq * self.values[None, cols]
+            out[cols] = np.linalg.norm(r, axis=0)
+        return out / one_norm(operator.symmetric())
 
     def __repr__(self) -> str:
         return f"Eigenbasis(n={self.n}, k={self.k}, λ_max={self.values[-1]:.6g}, meta={self.meta})"
@@ -324,6 +329,8 @@ def _connected_pairs(a: sp.csc_matrix, k: int, solver: str, *, area: float, null
     # a sparse solve's products are small below slicing's parallel size: BLAS on one thread
     # there (mhw.slicing.blas_threads); dense LAPACK keeps BLAS's threads
     threads = contextlib.nullcontext() if solver == "dense" else blas_threads(a.shape[0])
+    if solver == "dense":
+        check_dense_fits(a.shape[0])  # refused before the estimate and the bar announce the solve
     with _progress("eigenbasis", estimate) as bar, threads:
         if solver == "slices":
             try:
@@ -486,7 +493,7 @@ def _pair_count(k, n: int) -> int:
     if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or k < 1:
         raise InputError(f"k must be a positive integer, got {k!r}")
     if k > n:
-        warn(f"k={k} is more than the {n} vertices; computing all {n} pairs", MhwWarning)
+        warn(f"{remedy('k', k)} is more than the {n} vertices; computing all {n} pairs", MhwWarning)
     return int(min(k, n))
 
 

@@ -4,7 +4,8 @@ Every shift-invert solve of mhw comes here (:mod:`mhw.slicing`, :mod:`mhw.solver
 :func:`mhw.eigenvalue_count`). Two backends, chosen by :func:`factorize`:
 
 - ``"pardiso"``: Intel MKL PARDISO (the ``mkl`` wheel) on the symmetric indefinite
-  matrix (``mtype=-2``: METIS nested dissection, supernodal LDLᵀ). It keeps only one
+  matrix (``mtype=-2``: METIS nested dissection, or minimum degree on small meshes
+  (:data:`NESTED_DISSECTION_MIN_N`), supernodal LDLᵀ). It keeps only one
   triangle, so its factor takes about a quarter of SuperLU's memory. The pivots are 1×1
   (diagonal) first: a single solve then takes 0.147 s at 800K vertices against 0.247 s with
   Bunch–Kaufman's 2×2 pivots, 0.036 s against 0.045 s at 200K (``python
@@ -140,13 +141,22 @@ def _superlu(a: sp.spmatrix, sigma: float) -> ShiftedFactor:
 
 #: PARDISO's control parameters (0-based iparm) that mhw sets; the rest are MKL's defaults.
 _IPARM = {0: 1,    # not all defaults
-          1: 2,    # METIS nested dissection
+          1: 2,    # METIS nested dissection (minimum degree below NESTED_DISSECTION_MIN_N)
           7: 0,    # iterative refinement only after perturbed pivots (two steps)
           9: 13,   # perturb pivots below 1e-13 ‖A‖ (and report them in iparm[13])
           10: 0, 12: 0,  # no scaling or matching: they would change the inertia's meaning
           17: -1,  # report the factor's non-zeros
           20: 0,   # 1×1 diagonal pivots (Bunch–Kaufman's 2×2 ones where a 1×1 is perturbed)
           34: 1}   # zero-based indices
+
+
+#: From this many vertices PARDISO orders by METIS nested dissection, below by minimum degree.
+#: Measured on mhw's operators (one factorization with its analysis, and a solve): minimum
+#: degree has 8 % less fill on spot (2,930 vertices), its analysis and factorization take half
+#: the time (6 ms against 17 ms) and a solve 0.149 ms against 0.168 (rocker-arm, 10,044: 19 ms
+#: against 37 ms, 0.47 ms against 0.59); on nefertiti (49,971) the solves are equal (3.7 ms)
+#: and the fill 2 % more; at 200K nested dissection has 20 % less fill and 4 % faster solves.
+NESTED_DISSECTION_MIN_N = 40_000
 
 
 class _Analysis:
@@ -172,6 +182,8 @@ class _Analysis:
         self.handle, self.iparm = np.zeros(64, dtype=np.int64), np.zeros(64, dtype=np.int32)
         for i, v in _IPARM.items():
             self.iparm[i] = v
+        if n < NESTED_DISSECTION_MIN_N:
+            self.iparm[1] = 0  # minimum degree: less fill and a faster analysis on small meshes
         self.busy = False
         self.analysed = False
         self._solve_args = None

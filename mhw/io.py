@@ -26,22 +26,40 @@ MESH_FORMATS = tuple(sorted(_IGL_FORMATS | _VTK_FORMATS))
 log = logging.getLogger("mhw")
 
 
+def _flush_c_streams() -> None:
+    """Flush C's stdio buffers (libigl's printf), so that what they hold goes where fd 1/2 point now."""
+    import ctypes
+
+    with contextlib.suppress(Exception):  # no C library to call (an unusual platform): nothing to flush
+        ctypes.CDLL(None).fflush(None)
+
+
 @contextlib.contextmanager
 def _c_stderr_to_log():
-    """Send what C++ code prints on the process's stderr (libigl's reader notes) to the log."""
-    try:
-        fd = sys.stderr.fileno()
-    except (AttributeError, OSError, ValueError):  # no real stderr (some notebook front ends)
-        fd = 2
+    """Send what C++ code prints on the process's stdout and stderr (libigl's reader notes, some
+    of them printf'd to stdout, e.g. readOFF's "first line should be OFF") to the log."""
+    fds = []
+    for stream, default in ((sys.stdout, 1), (sys.stderr, 2)):
+        try:
+            fd = stream.fileno()
+        except (AttributeError, OSError, ValueError):  # no real stream (some notebook front ends)
+            fd = default
+        if fd not in fds:
+            fds.append(fd)
+    sys.stdout.flush()
     sys.stderr.flush()
-    saved = os.dup(fd)
+    _flush_c_streams()
+    saved = [os.dup(fd) for fd in fds]
     with tempfile.TemporaryFile() as tmp:
-        os.dup2(tmp.fileno(), fd)
+        for fd in fds:
+            os.dup2(tmp.fileno(), fd)
         try:
             yield
         finally:
-            os.dup2(saved, fd)
-            os.close(saved)
+            _flush_c_streams()
+            for fd, old in zip(fds, saved, strict=True):
+                os.dup2(old, fd)
+                os.close(old)
             tmp.seek(0)
             text = tmp.read().decode(errors="replace").strip()
             if text:
@@ -139,6 +157,7 @@ def _read_ply(path: Path) -> Mesh:
                 "with MeshLab or pyvista"
             )
     f = np.vstack(blocks) if blocks else np.zeros((0, 3), dtype=np.int64)
+    _check_finite(path, v)
     try:
         return Mesh(v, f)
     except MeshError as exc:
@@ -236,12 +255,18 @@ def _obj_check_finite(path: Path) -> None:
                     return  # not a number at all: libigl's message stands
                 if len(rows[-1]) != 3:
                     return
-    v = np.array(rows, dtype=np.float64).reshape(-1, 3)
-    if v.size and not np.isfinite(v).all():
-        try:
-            Mesh(v, np.zeros((0, 3), dtype=np.int64))
-        except MeshError as exc:
-            raise MeshError(f"{path}: {exc}") from None
+    _check_finite(path, np.array(rows, dtype=np.float64).reshape(-1, 3))
+
+
+def _check_finite(path: Path, v) -> None:
+    """Refuse a file's NaN or infinite coordinates with a remedy for the file (not for an array)."""
+    v = np.asarray(v, dtype=np.float64)
+    bad = ~np.isfinite(v.reshape(len(v), -1)).all(axis=1) if v.size else np.zeros(0, dtype=bool)
+    if bad.any():
+        idx = np.flatnonzero(bad)
+        raise MeshError(f"{path}: {idx.size} vertices have NaN or infinite coordinates (first: vertex "
+                        f"{idx[0]}); fix or delete them in the file (for example in "
+                        "MeshLab or Blender)")
 
 
 def load_mesh(path: str | os.PathLike) -> Mesh:
@@ -265,6 +290,9 @@ def load_mesh(path: str | os.PathLike) -> Mesh:
         indices out of range, ...).
     """
     p = Path(path)
+    if p.is_dir():
+        raise MeshIOError(f"{p} is a folder, not a mesh file; give one of its mesh files (the batch "
+                          "reads whole folders)")
     suffix = _suffix(p)
     if not p.is_file():
         raise MeshIOError(f"{p}: no such file")
@@ -313,6 +341,7 @@ def load_mesh(path: str | os.PathLike) -> Mesh:
                 return curve
     if suffix == ".stl" and f.size:
         v, _, _, f = igl.remove_duplicate_vertices(v, f, 0.0)
+    _check_finite(p, v)
     try:
         return Mesh(v, f)
     except MeshError as exc:

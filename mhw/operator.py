@@ -264,7 +264,8 @@ def _check_request(mesh, method: str, mass_type: str) -> str:
     if mesh.is_polyline and method != "robust":
         method = "polyline"
     if method == "polyline" and not mesh.is_polyline:
-        raise OperatorError(f"{remedy('method_polyline')} needs a mesh of edges, shape (m, 2)")
+        raise OperatorError(f"{remedy('method_polyline')} needs a mesh of edges, shape (m, 2) (a polyline); "
+                            "for a triangle mesh choose cotan, intrinsic_delaunay or robust")
     if mesh.is_point_cloud and method != "robust":
         raise OperatorError(
             f"a point cloud has no faces; use {remedy('robust')} (robust-laplacian's point-cloud Laplacian)"

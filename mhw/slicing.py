@@ -713,6 +713,11 @@ def _cover(a, k: int, ks: int, area: float, workers: int, pool, progress, dtype=
 
 #: Columns beyond k that :class:`_Stitched` keeps (copies of λ_k's cluster, for the proof).
 EXTRA_COLUMNS = 8
+#: Float64 pairs whose overlap exceeds this are orthonormalized together by :func:`_first_k`.
+#: It was 3e-11: homer's K = 150 bases then had M-orthonormality floors of 1e-11 to 1e-10 from
+#: run to run, and notebook 06's MHW signature at its coarsest scale fell just short of 1e-3
+#: there; at 1e-12 the floors are 7e-12 to 1.2e-11.
+STITCH_OVERLAP = 1e-12
 
 
 class _Stitched:
@@ -800,7 +805,7 @@ def _first_k(a, values: np.ndarray, vectors: np.ndarray, k: int):
     if not vectors.flags.f_contiguous:
         vectors = np.asfortranarray(vectors)
     gram = _gram(vectors)
-    level = 1e-12 if vectors.dtype == np.float64 else 1e-6
+    level = STITCH_OVERLAP if vectors.dtype == np.float64 else 1e-6
     off = np.abs(gram - np.eye(k)) > level
     if off.any():
         idx = np.flatnonzero(off.any(axis=0))

@@ -26,7 +26,7 @@ import scipy.sparse.linalg as sla
 from mhw.errors import SolverError, remedy
 from mhw.slicing import complete_by_inertia, rayleigh_ritz, start_vector
 
-__all__ = ["dense_pairs", "arpack_pairs", "DENSE_MAX_BYTES"]
+__all__ = ["check_dense_fits", "dense_pairs", "arpack_pairs", "DENSE_MAX_BYTES"]
 
 log = logging.getLogger("mhw")
 
@@ -34,17 +34,21 @@ log = logging.getLogger("mhw")
 DENSE_MAX_BYTES = 8 * 24000**2
 
 
-def dense_pairs(a: sp.spmatrix, k: int, *, progress=None) -> tuple[np.ndarray, np.ndarray, dict]:
-    """The ``k`` smallest pairs of ``a`` by dense LAPACK (``eigh`` on an index subset).
-
-    Exact to round-off and complete by construction; costs O(n³) time and n² floats.
-    """
-    n = a.shape[0]
+def check_dense_fits(n: int) -> None:
+    """SolverError naming the remedy when a dense solve of n vertices would not fit."""
     if 8 * n * n > DENSE_MAX_BYTES:
         raise SolverError(
             f"a dense eigen-solve on n={n} vertices would need {8 * n * n / 1e9:.1f} GB; "
             f"ask for {remedy('fewer_pairs')}: k well below n is solved sparsely{remedy('solver_auto')}"
         )
+
+
+def dense_pairs(a: sp.spmatrix, k: int, *, progress=None) -> tuple[np.ndarray, np.ndarray, dict]:
+    """The ``k`` smallest pairs of ``a`` by dense LAPACK (``eigh`` on an index subset).
+
+    Exact to round-off and complete by construction; costs O(n³) time and n² floats.
+    """
+    check_dense_fits(a.shape[0])
     dense = a.toarray() if sp.issparse(a) else np.array(a, dtype=np.float64)
     w, y = la.eigh(dense, subset_by_index=[0, k - 1], check_finite=False, overwrite_a=True)
     return w, y, {"solver": "dense"}

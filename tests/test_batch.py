@@ -124,6 +124,29 @@ def test_the_command_line_refuses_a_memory_limit_too_small_for_one_worker(five, 
     assert len(lines) == 1 and lines[0].startswith("mhw: error:"), run.stderr
     assert "1MB" in lines[0] and "--workers 1" not in lines[0] and "Traceback" not in run.stderr
     assert not out.exists(), f"{took:.1f} s"
+    assert "none to share" not in lines[0] and "no --memory-limit" in lines[0], lines[0]
+
+
+def test_more_local_workers_than_cores_are_refused_before_a_cluster_starts(five, tmp_path, monkeypatch):
+    monkeypatch.setattr(collection, "_client", lambda *a, **k: pytest.fail("a cluster was started"))
+    cores = collection.available_cores()
+    with pytest.raises(mhw.InputError, match=rf"more than this machine's {cores} cores.*workers={cores}"):
+        mhw.batch("eigen", five, tmp_path / "out", k=10, workers=cores + 1, progress=False)
+    run = _run(["batch", "eigen", five, "-o", tmp_path / "out", "-k", "10", "--workers", str(cores + 97)])
+    lines = run.stderr.strip().splitlines()
+    assert run.returncode == 2 and len(lines) == 1 and f"--workers {cores}" in lines[0], run.stderr
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_scheduler_that_cannot_be_reached_is_named_and_leaves_no_folder(five, tmp_path):
+    out = tmp_path / "out"
+    run = _run(["batch", "eigen", five, "-o", out, "-k", "10", "--scheduler", "not an address"])
+    assert run.returncode == 2, run.stderr
+    lines = run.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("mhw: error:"), run.stderr
+    assert "not an address" in lines[0] and "--scheduler tcp://HOST:8786" in lines[0], lines[0]
+    assert "Traceback" not in run.stderr and "scheduler=" not in lines[0]
+    assert not out.exists()
 
 
 # -- chunks of megabytes -------------------------------------------------------------

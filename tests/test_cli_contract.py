@@ -338,7 +338,7 @@ def test_an_unwritable_folder_is_named_before_any_work(small_mesh, shared_cache,
 
 def test_two_outputs_on_one_file_are_refused(small_mesh, shared_cache, tmp_path):
     r = run("features", small_mesh, "--out", "x.png", "--screenshot", "./x.png", cwd=tmp_path, cache=shared_cache)
-    assert "also the output of --out" in one_error_line(r)
+    assert "also the output of -o/--out" in one_error_line(r)
     assert list(tmp_path.iterdir()) == []
 
 
@@ -419,6 +419,8 @@ def test_outputs_commit_puts_back_what_it_replaced_when_a_rename_fails(tmp_path,
     (["view", "{mesh}", "--up", "w", "--screenshot", "v.png"], "--up", "x, y or z"),
     (["view", "{mesh}", "--up", "y", "--front", "-y", "--screenshot", "v.png"], "--front", "along --up"),
     (["demo", "--subdivisions", "1"], "--subdivisions", ">= 2"),
+    (["demo", "--subdivisions", "99"], "--subdivisions", "<= 7"),  # was an icosphere of 10*4^99 vertices
+    (["dwt", "{mesh}", "--method", "polyline"], "--method", "--method polyline needs a mesh of edges"),
     (["batch", "features", "{mesh}", "-o", "b", "--workers", "0"], "--workers", "positive integer"),
     (["batch", "features", "{mesh}", "-o", "b", "--retries", "-1"], "--retries", ">= 0"),
     (["batch", "features", "{mesh}", "-o", "b", "--memory-limit", "lots"], "--memory-limit", "4GB"),
@@ -460,3 +462,113 @@ def test_negative_values_after_a_flag_work_as_readme_writes_them(small_mesh, sha
     assert is_complete(tmp_path / "v.png", "image")
     r = run("cwt", small_mesh, "--scales", "-.5,1", cwd=tmp_path, cache=shared_cache)
     assert "--scales" in one_error_line(r)
+
+
+# -- found by trying the command line as a new user (issue 24, second pass) --------------------
+
+def test_a_folder_or_a_file_with_nan_as_input_gets_a_remedy_for_the_file(tmp_path):
+    (tmp_path / "meshes").mkdir()
+    r = run("dwt", "meshes", cwd=tmp_path, cache=tmp_path / "c")
+    line = one_error_line(r)
+    assert "meshes is a folder, not a mesh file" in line and "unsupported mesh format" not in line, line
+    for text in ("v NaN 0 1\nv 0 1 0\nv 1 0 0\nf 1 2 3\n", "v 1e999 0 1\nv 0 1 0\nv 1 0 0\nf 1 2 3\n"):
+        (tmp_path / "bad.obj").write_text(text)
+        line = one_error_line(run("info", "bad.obj", cwd=tmp_path, cache=tmp_path / "c"))
+        assert "bad.obj" in line and "NaN or infinite" in line and "in the file" in line, line
+        assert "building a Mesh" not in line and "libigl" not in line, line  # no Python, no reader
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.obj", "meshes"]
+
+
+def test_view_up_z_or_minus_z_alone_takes_a_front_that_is_not_along_it(small_mesh, shared_cache, tmp_path):
+    """The default --front (+z) must follow --up: `--up -z` alone used to fail on a default."""
+    for up in ("z", "-z"):
+        r = run("view", small_mesh, "--up", up, "-k", "20", "--screenshot", f"v{up}.png",
+                cwd=tmp_path, cache=shared_cache)
+        assert r.returncode == 0, r.stderr
+        assert is_complete(tmp_path / f"v{up}.png", "image")
+    r = run("view", small_mesh, "--up", "x", "--front", "x", "--screenshot", "v.png", cwd=tmp_path,
+            cache=shared_cache)
+    assert "--front x is along --up x" in one_error_line(r)
+
+
+def test_an_unknown_flag_points_at_the_commands_own_help(small_mesh, tmp_path):
+    line = one_error_line(run("features", small_mesh, "--bogus", "3", cwd=tmp_path, cache=tmp_path / "c"))
+    assert "--bogus 3" in line and "(see mhw features --help)" in line, line
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_features_takes_dash_o_as_every_other_writer(small_mesh, shared_cache, tmp_path):
+    r = run("features", small_mesh, "-o", "f.csv", cwd=tmp_path, cache=shared_cache)
+    assert r.returncode == 0, r.stderr
+    assert is_complete(tmp_path / "f.csv", "csv")
+
+
+def test_a_folder_as_output_suggests_a_file_name_of_the_commands_kind(small_mesh, tmp_path):
+    (tmp_path / "sub").mkdir()
+    line = one_error_line(run("dwt", small_mesh, "-o", "sub/", cwd=tmp_path, cache=tmp_path / "c"))
+    assert "e.g. sub/dwt.npz" in line, line
+    line = one_error_line(run("features", small_mesh, "-o", "sub", cwd=tmp_path, cache=tmp_path / "c"))
+    assert "e.g. sub/features.csv" in line, line
+
+
+def test_a_too_small_memory_limit_names_the_flag_to_leave_out(small_mesh, tmp_path):
+    line = one_error_line(run("batch", "features", small_mesh, "-o", "b", "--memory-limit", "1MB",
+                              cwd=tmp_path, cache=tmp_path / "c"))
+    assert "no --memory-limit" in line and "or none" not in line, line
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_file_libigl_refuses_prints_only_the_one_error_line(tmp_path):
+    """libigl printf's some reader errors to stdout ("readOFF() first line should be OFF"): not shown."""
+    (tmp_path / "junk.off").write_text("garbage\n")
+    r = run("info", "junk.off", cwd=tmp_path, cache=tmp_path / "c")
+    assert "junk.off" in one_error_line(r)
+    assert r.stdout == "", r.stdout
+
+
+def test_a_closed_pipe_ends_the_command_quietly(small_mesh, tmp_path):
+    """`mhw info FILE | head -1`: the reader has what it wanted; no 'error: [Errno 32] Broken pipe'."""
+    env = dict(os.environ, MHW_PROGRESS="0", MHW_CACHE_DIR=str(tmp_path / "c"))
+    p = subprocess.Popen([str(MHW), "info", str(small_mesh)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                         env=env, cwd=tmp_path)
+    p.stdout.close()  # like `| true`: nobody reads
+    err = p.stderr.read().decode()
+    p.wait(timeout=TIMEOUT)
+    assert "error" not in err and "Traceback" not in err and "Exception ignored" not in err, err
+
+
+def test_cache_messages_speak_in_flags(small_mesh, tmp_path):
+    env = dict(os.environ, MHW_PROGRESS="0")
+    env.pop("MHW_CACHE_MAX", None)
+    (tmp_path / "a-file").write_text("x\n")
+    r = subprocess.run([str(MHW), "eigen", str(small_mesh), "-k", "10", "--cache-dir", "a-file"],
+                       capture_output=True, text=True, cwd=tmp_path, env=env, timeout=TIMEOUT)
+    assert r.returncode == 0, r.stderr
+    assert "--cache-dir" in r.stderr and "--no-cache" in r.stderr, r.stderr
+    for python in ("cache=False", "Errno"):
+        assert python not in r.stderr, r.stderr
+    cache = tmp_path / "cache"
+    r = subprocess.run([str(MHW), "eigen", str(small_mesh), "-k", "10", "--cache-dir", cache],
+                       capture_output=True, text=True, cwd=tmp_path, env=env, timeout=TIMEOUT)
+    assert r.returncode == 0, r.stderr
+    stored = sum(p.stat().st_size for p in cache.iterdir())
+    assert stored > 1000  # more than the cap set below
+    r = subprocess.run([str(MHW), "cache", "info", "--cache-dir", cache], capture_output=True, text=True,
+                       cwd=tmp_path, env=dict(env, MHW_CACHE_MAX="1KB"), timeout=TIMEOUT)
+    assert r.returncode == 0, r.stderr
+    assert "over the cap" in r.stdout and "mhw cache clear" in r.stdout, r.stdout
+
+
+def test_filter_clean_says_what_the_filtered_file_holds(shared_cache, tmp_path):
+    """--clean on filter: the file's numbering, a removed vertex unmoved (no NaN, as its note said)."""
+    sphere = mhw.shapes.icosphere(2)
+    lines = ["v 5 5 5"] + [f"v {x!r} {y!r} {z!r}" for x, y, z in sphere.vertices.tolist()]
+    lines += [f"f {a + 2} {b + 2} {c + 2}" for a, b, c in sphere.faces.tolist()]  # vertex 1 of the file: unused
+    (tmp_path / "in.obj").write_text("\n".join(lines) + "\n")
+    r = run("filter", "in.obj", "--clean", "--smooth", "1", "-o", "out.obj", cwd=tmp_path, cache=shared_cache)
+    assert r.returncode == 0, r.stderr
+    assert "left where it was" in r.stdout and "NaN" not in r.stdout, r.stdout
+    out = mhw.load_mesh(tmp_path / "out.obj")
+    assert out.n_vertices == sphere.n_vertices + 1
+    np.testing.assert_array_equal(out.vertices[0], [5.0, 5.0, 5.0])
+    assert np.isfinite(out.vertices).all()
