@@ -58,6 +58,7 @@ from pathlib import Path
 import numpy as np
 
 from mhw._cores import available_cores
+from mhw._periodic import Periodic
 from mhw.errors import InputError, MhwError, remedy
 
 __all__ = ["TASKS", "BatchParams", "BatchReport", "batch", "open_results", "validate", "validate_batch",
@@ -461,7 +462,7 @@ def estimate_memory(n: int, k: int | None, scales: int = 5) -> int:
 # -- the task on one mesh (runs in a worker) ------------------------------------------
 
 
-class _PeakMemory:
+class _PeakMemory(Periodic):
     """The peak resident memory of this process while the block runs (sampled every 50 ms)."""
 
     def __init__(self) -> None:
@@ -469,20 +470,9 @@ class _PeakMemory:
 
         self._proc = psutil.Process()
         self.peak = self._proc.memory_info().rss
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, daemon=True)
+        super().__init__(self._sample, 0.05, final=True, name="mhw-peak-memory")
 
-    def _run(self) -> None:
-        while not self._stop.wait(0.05):
-            self.peak = max(self.peak, self._proc.memory_info().rss)
-
-    def __enter__(self):
-        self._thread.start()
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self._stop.set()
-        self._thread.join()
+    def _sample(self) -> None:
         self.peak = max(self.peak, self._proc.memory_info().rss)
 
 

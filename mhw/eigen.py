@@ -25,6 +25,7 @@ import scipy.linalg as la
 import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
+from mhw._periodic import Periodic
 from mhw.budget import SOLVES_PER_PAIR, SOLVES_PER_SLICE, check_fits, estimate_eigenbasis, progress_log, speaks
 from mhw.cache import resolve_cache
 from mhw.errors import InputError, InputTypeError, MhwWarning, SolverError, remedy, warn
@@ -234,25 +235,18 @@ class _Ticking:
     """A progress object whose clock moves between updates: ``refresh`` every ``interval`` s."""
 
     def __init__(self, bar, interval: float) -> None:
-        import threading
-
-        self.bar, self.interval, self._stop = bar, interval, threading.Event()
-        self._thread = threading.Thread(target=self._run, name="mhw-progress", daemon=True)
-
-    def _run(self) -> None:
-        while not self._stop.wait(self.interval):
-            self.bar.refresh()
+        self.bar, self.interval = bar, interval
+        self._clock = Periodic(lambda: self.bar.refresh(), interval, name="mhw-progress")
 
     def update(self, n: int = 1) -> None:
         self.bar.update(n)
 
     def __enter__(self):
-        self._thread.start()
+        self._clock.__enter__()
         return self
 
     def __exit__(self, *exc) -> None:
-        self._stop.set()
-        self._thread.join()
+        self._clock.__exit__(*exc)
         self.bar.close()
 
 
