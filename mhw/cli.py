@@ -696,13 +696,7 @@ def _check_args(args) -> None:
         if abs(float(up @ front)) > 0.5:
             raise MhwError(f"--front {args.front} is along --up {args.up}; the front must be another axis "
                            "(e.g. --up z --front -y)")
-    if args.command == "batch":
-        from pathlib import Path
-
-        out = Path(args.out)
-        if out.exists() and not out.is_dir():
-            raise MhwError(f"-o/--out {args.out} is a file, not a folder; the batch writes a folder "
-                           "(results.zarr, manifest.parquet): give a new or existing folder")
+    if args.command == "batch":  # its folder, workers and memory: mhw.collection.validate_batch
         if args.task == "filter" and all(getattr(args, n) is None for n in ("smooth", "enhance", "exaggerate",
                                                                              "gains")):
             raise MhwError("the filter task needs a filter: --smooth A, --enhance A, --exaggerate BAND:FACTOR "

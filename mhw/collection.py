@@ -202,13 +202,13 @@ def _output_folder(out) -> Path:
     except TypeError:
         raise InputError(f"the output folder must be a path, got {type(out).__name__}") from None
     if out.exists() and not out.is_dir():
-        raise InputError(f"the output folder {out} is a file; the batch writes a folder (results.zarr, "
-                         "manifest.parquet): name a new folder, or the folder of an earlier batch")
+        raise InputError(f"{remedy('batch_out')} {out} is a file, not a folder; the batch writes a folder "
+                         "(results.zarr, manifest.parquet): name a new folder, or the folder of an earlier batch")
     parent = out
     while not parent.exists():  # the nearest part of the path that exists must be a folder
         parent = parent.parent
     if not parent.is_dir():
-        raise InputError(f"the output folder {out} would lie inside the file {parent}; name a folder "
+        raise InputError(f"{remedy('batch_out')} {out} would lie inside the file {parent}; name a folder "
                          "outside it")
     if not os.access(parent, os.W_OK | os.X_OK):
         raise InputError(f"cannot write in {parent} (no permission), so not {out} either; name a folder "

@@ -81,6 +81,7 @@ REMEDIES: dict[str, Remedy] = {
     "cluster": Remedy("a bigger machine, for instance through `mhw batch --scheduler ADDRESS` on a cluster",
                       "a bigger machine, for instance through `mhw batch --scheduler ADDRESS` on a cluster"),
     # the batch's options (mhw.batch / mhw batch), for a mesh larger than a worker's memory
+    "batch_out": Remedy("the output folder", "-o/--out"),  # the batch's folder, as each surface names it
     "batch_workers_n": Remedy("workers={value}", "--workers {value}"),
     "batch_workers": Remedy("fewer workers (workers=1)", "fewer workers (--workers 1)"),
     "batch_memory_limit": Remedy("a larger memory_limit per worker (memory_limit='8GB')",

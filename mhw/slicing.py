@@ -218,8 +218,7 @@ def lanczos(apply, v0: np.ndarray, ks: int, max_steps: int, tol: float = LANCZOS
     t = np.zeros((max_cols + b, max_cols + b))
     r_prev, m, norm_op, skip = None, 0, 0.0, False
     while m + b <= max_cols:
-        w = np.ascontiguousarray(np.asarray(apply(basis[m:m + b].T if b > 1 else basis[m]),
-                                            dtype=np.float64).reshape(n, b).T)  # (b, n)
+        w = np.ascontiguousarray(np.asarray(apply(basis[m:m + b].T), dtype=np.float64).reshape(n, b).T)  # (b, n)
         if skip:  # how much of the applied vector the recurrence cancels (see SKIP_CANCELLATION)
             applied = float(np.linalg.norm(w))
         if m:
@@ -237,11 +236,7 @@ def lanczos(apply, v0: np.ndarray, ks: int, max_steps: int, tol: float = LANCZOS
                 skip = level <= SKIP_BELOW
         alpha = 0.5 * (alpha + alpha.T)
         t[m:m + b, m:m + b] = alpha
-        if b == 1:
-            r = np.array([[np.linalg.norm(w[0])]])
-            q = w.T / max(r[0, 0], 1e-300)
-        else:
-            q, r = la.qr(w.T, mode="economic", check_finite=False)
+        q, r = la.qr(w.T, mode="economic", check_finite=False)
         norm_op = max(norm_op, float(np.abs(alpha).sum(axis=1).max() + np.abs(r).sum(axis=0).max()))
         broke = np.abs(np.diag(r)).min() <= n * eps * norm_op  # an invariant subspace
         m += b
