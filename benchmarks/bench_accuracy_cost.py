@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import time
+import warnings
 
 import numpy as np
 
@@ -23,10 +24,12 @@ def main() -> None:
     ap.add_argument("--t", type=float, default=0.5)
     ap.add_argument("--repeat", type=int, default=3)
     args = ap.parse_args()
+    # K pairs stay K pairs, as measured before mhw.Spectrum could grow: method="auto" adds what
+    # they leave out eigen-free instead of growing the spectrum (mhw.Spectrum.growth_pays)
     mesh = mhw.data.load(args.mesh)
-    basis = mhw.eigenbasis(mesh, args.k)  # through the cache
+    basis = mhw.spectrum(mesh, args.k, grow=False)  # through the cache
     t0 = time.perf_counter()
-    mhw.apply.solver_floor(basis)  # once per basis (orthogonality and backward error)
+    basis.solver_floor()  # once per spectrum (orthogonality and backward error)
     print(f"{args.mesh}: n = {mesh.n_vertices}, K = {basis.k}; solver floor computed once in "
           f"{time.perf_counter() - t0:.2f} s")
     for name, kernel in (("mexican_hat", mhw.mexican_hat(args.t)), ("heat", mhw.heat(args.t))):
@@ -34,7 +37,9 @@ def main() -> None:
             times = []
             for _ in range(args.repeat):
                 t1 = time.perf_counter()
-                res = mhw.apply_kernel(basis, mesh.vertices, kernel, method=method, warn_if_inaccurate=False)
+                with warnings.catch_warnings():  # the bound is printed: no warning quoting it
+                    warnings.simplefilter("ignore", mhw.MhwWarning)
+                    res = mhw.apply_kernel(basis, mesh.vertices, kernel, method=method)
                 times.append(time.perf_counter() - t1)
             print(f"{name:12s} t = {args.t:g} {method:8s}: median {np.median(times):.3f} s "
                   f"(runs {', '.join(f'{x:.3f}' for x in times)}), method {res.method[0]}, degree "

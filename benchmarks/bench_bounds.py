@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import time
+import warnings
 
 import numpy as np
 
@@ -31,6 +32,8 @@ def main() -> None:
     ap.add_argument("--meshes", default="spot,rocker-arm,fandisk")
     ap.add_argument("--ks", default="50,100,200,300")
     args = ap.parse_args()
+    # K pairs stay K pairs, as measured before mhw.Spectrum could grow: method="auto" adds what
+    # they leave out eigen-free instead of growing the spectrum (mhw.Spectrum.growth_pays)
     print(f"{'mesh':<11} {'method':<9} {'ratios':>6} {'bound>=err':>10} {'median':>8} {'min':>7} {'max':>9} "
           f"{'translation: max change of error, of bound':>44}")
     print("(ratios: bound / error per result and channel; bound>=err: results whose bound holds in every "
@@ -38,7 +41,7 @@ def main() -> None:
     for name in args.meshes.split(","):
         mesh = mhw.data.load(name)
         t0 = time.perf_counter()
-        full = mhw.eigenbasis(mesh, mesh.n_vertices)
+        full = mhw.spectrum(mesh, mesh.n_vertices, grow=False)
         rng = np.random.default_rng(0)
         shift = np.array([10.0, -3.0, 5.0]) * np.abs(mesh.vertices).max()
         signals = {"coordinates": mesh.vertices, "translated": mesh.vertices + shift,
@@ -51,11 +54,13 @@ def main() -> None:
         for method in ("auto", "spectral"):
             ratios, held, worst_e, worst_b = [], 0, 0.0, 0.0
             for k in map(int, args.ks.split(",")):
-                basis = mhw.eigenbasis(mesh, k, cache=False)
+                basis = mhw.spectrum(mesh, k, cache=False, grow=False)
                 for kname, make in KERNELS.items():
                     out = {}
                     for s, f in signals.items():
-                        res = mhw.apply_kernel(basis, f, make(TIMES), method=method, warn_if_inaccurate=False)
+                        with warnings.catch_warnings():  # the bounds are what is measured
+                            warnings.simplefilter("ignore", mhw.MhwWarning)
+                            res = mhw.apply_kernel(basis, f, make(TIMES), method=method)
                         for i in range(len(TIMES)):
                             err = mnorm(full.mass, res.values[i] - refs[kname, s][i])
                             bound = np.atleast_1d(res.bound[i])

@@ -1,13 +1,13 @@
 """Descriptors on deformable shapes: MHW, HKS, SI-HKS and WKS in Kim et al.'s protocol.
 
-For every pair of :func:`mhw.poses.shape_pairs` (each mesh × ``--poses`` ARAP poses ×
+For every pair of :func:`mhw.apps.poses.shape_pairs` (each mesh × ``--poses`` ARAP poses ×
 the kinds same / other triangulation / noise / scale), every vertex of a seeded
 sample of shape A is matched to the vertex of B with the nearest descriptor, and the
 geodesic error to the true correspondent (libigl's heat geodesics on B, divided by
 √area B) is read at 0.05, 0.1 and 0.25. Keypoint repeatability at r = 2 mean edge
 lengths (exact geodesics on A) compares the paper's MHW keypoints
 (:func:`mhw.detect_features`), Sun et al.'s HKS keypoints
-(:func:`mhw.heat_kernel_features`) and the same 2-ring maxima of ψ_t(x, x).
+(:func:`mhw.apps.heat_kernel_features`) and the same 2-ring maxima of ψ_t(x, x).
 
 Every descriptor of B uses the scales (energies) chosen on A's basis, so that the two
 are compared on the same grid; all are in mhw's normalized units (mean vertex area
@@ -29,8 +29,8 @@ import warnings
 import numpy as np
 
 import mhw
-from mhw import correspondence, poses, signatures
-from mhw.features import default_feature_scales, heat_feature_scales, signature_features
+from mhw.apps import correspondence, poses, signatures
+from mhw.apps.features import default_feature_scales, heat_feature_scales, signature_features
 
 MESHES = ("spot", "cow", "homer", "cheburashka", "woody")
 DESCRIPTORS = ("MHW", "HKS", "SI-HKS", "WKS")
@@ -61,7 +61,7 @@ def keypoint_scales(basis):
 
 def keypoints(basis, mesh, scales):
     mhw_k = mhw.detect_features(basis, mesh, scales["MHW"])
-    hks_k = mhw.heat_kernel_features(basis, mesh, scales["HKS"])
+    hks_k = mhw.apps.heat_kernel_features(basis, mesh, scales["HKS"])
     psi = mhw.mhw_signature(basis, scales["ψ(x,x)"])
     sig_k = signature_features(mesh, psi, scales["ψ(x,x)"])
     return {"MHW": np.unique(mhw_k.vertex), "HKS": np.unique(hks_k.vertex), "ψ(x,x)": np.unique(sig_k.vertex)}
@@ -82,7 +82,7 @@ def plot_curves(rows, path) -> None:
     import matplotlib.pyplot as plt
 
     from mhw._files import atomic_path
-    from mhw.plot import correspondence_curves
+    from mhw.ui.plot import correspondence_curves
 
     kinds = [k for k in poses.KINDS if any(r["kind"] == k for r in rows)]
     fig, axes = plt.subplots(1, len(kinds), figsize=(4.2 * len(kinds), 3.6), squeeze=False)
@@ -108,6 +108,8 @@ def main(argv=None) -> int:
                     help="how far inside the accuracy the descriptor and HKS-keypoint scales end")
     ap.add_argument("--plot", help="also write the curves of each kind of pair to this PNG")
     args = ap.parse_args(argv)
+    # K pairs stay K pairs, as measured before mhw.Spectrum could grow: method="auto" adds what
+    # they leave out eigen-free instead of growing the spectrum (mhw.Spectrum.growth_pays)
     signatures.SCALE_MARGIN = args.scale_margin
     caught = warnings.catch_warnings(record=True)
     seen = caught.__enter__()
@@ -122,7 +124,7 @@ def main(argv=None) -> int:
     print(" | ".join(head), flush=True)
     for name in args.meshes:
         mesh = mhw.load_mesh(os.path.join(mhw.data.data_dir(), f"{name}.obj"))
-        basis_a = mhw.eigenbasis(mesh, args.k)
+        basis_a = mhw.spectrum(mesh, args.k, grow=False)
         grid = grid_of(basis_a)
         desc_a = descriptors(basis_a, grid)
         scales = keypoint_scales(basis_a)
@@ -131,7 +133,7 @@ def main(argv=None) -> int:
         n = mesh.n_vertices
         sample = np.sort(rng.choice(n, size=min(args.samples, n), replace=False)) if args.samples else np.arange(n)
         for pair in poses.shape_pairs(mesh, poses=args.poses, seed=args.seed, name=name):
-            basis_b = mhw.eigenbasis(pair.target, args.k)
+            basis_b = mhw.spectrum(pair.target, args.k, grow=False)
             desc_b = descriptors(basis_b, grid)
             matched = np.stack([correspondence.match(desc_a[d][:, sample], desc_b[d]) for d in DESCRIPTORS])
             errors = correspondence.geodesic_errors(pair.target, pair.truth[sample], matched)

@@ -2,7 +2,7 @@
 
     python benchmarks/bench_dwt_bands.py [--mesh spot.obj] [--k 300]
 
-The band W(·, t_j) of Eq. 22 is the kernel h_{t_{j−1}} − h_{t_j} (mhw.dwt_band). mhw.dwt
+The band W(·, t_j) of Eq. 22 is the kernel h_{t_{j−1}} − h_{t_j} (mhw.wavelets.dwt_band). mhw.dwt
 applies it as h_{t_{j−1}} * f − h_{t_j} * f from one set of smoothed signals, so that
 idwt (the sum of the bands and the residual) returns f to round-off. Applied band by band
 through mhw.apply_kernel, each band is within its own (tighter) bound, but their sum is
@@ -24,12 +24,14 @@ def main() -> None:
     p.add_argument("--mesh", default="spot.obj")
     p.add_argument("--k", type=int, default=300)
     args = p.parse_args()
+    # K pairs stay K pairs, as measured before mhw.Spectrum could grow: method="auto" adds what
+    # they leave out eigen-free instead of growing the spectrum (mhw.Spectrum.growth_pays)
     mesh = mhw.load_mesh(mhw.data.data_dir() / args.mesh)
-    basis = mhw.eigenbasis(mesh, args.k, cache=False)
+    basis = mhw.spectrum(mesh, args.k, cache=False, grow=False)
     ts = np.array([1.0, 4.0, 16.0, 64.0])
     f = mesh.vertices
     res = mhw.dwt(basis, f, ts)
-    bands = mhw.apply_kernel(basis, f, mhw.dwt_band(np.r_[0.0, ts[:-1]], ts))
+    bands = mhw.apply_kernel(basis, f, mhw.wavelets.dwt_band(np.r_[0.0, ts[:-1]], ts))
     residual = mhw.apply_kernel(basis, f, mhw.heat(ts[-1:]))
     m = basis.mass[:, None]
 

@@ -1,4 +1,4 @@
-"""Eigenbasis time against scipy's eigsh, and cache hit against compute, in one run.
+"""mhw.spectrum's time against scipy's eigsh, and cache hit against compute, in one run.
 
     python benchmarks/bench_eigen_cache.py [--mesh nefertiti.obj] [--k 300] [--repeat 1]
 
@@ -42,7 +42,7 @@ def main() -> None:
                           return_eigenvectors=True)[0]
         t_scipy = time.perf_counter() - t
         t = time.perf_counter()
-        basis = mhw.eigenbasis(op, k, cache=False)
+        basis = mhw.spectrum(op, k, cache=False)
         t_mhw = time.perf_counter() - t
         rows.append((t_scipy, t_mhw))
         if args.repeat > 1:
@@ -51,16 +51,16 @@ def main() -> None:
     w_ref = np.sort(w_ref)
     rel = np.abs(basis.values - w_ref) / np.maximum(np.abs(w_ref), 1e-12 * w_ref.max())
     print(f"scipy eigsh(S, k, M, sigma) : {t_scipy:8.2f} s")
-    print(f"mhw.eigenbasis              : {t_mhw:8.2f} s   ratio scipy/mhw = {t_scipy / t_mhw:.2f}")
+    print(f"mhw.spectrum                : {t_mhw:8.2f} s   ratio scipy/mhw = {t_scipy / t_mhw:.2f}")
     print(f"max relative eigenvalue difference (λ > 0): {rel[w_ref > 1e-10].max():.2e}")
-    print(f"max backward error of mhw's pairs: {basis.residuals(op).max():.2e}")
+    print(f"max backward error of mhw's pairs: {basis.residuals().max():.2e}")
 
     with tempfile.TemporaryDirectory() as folder:
         t = time.perf_counter()
-        mhw.eigenbasis(mesh, k, cache=folder)
+        mhw.spectrum(mesh, k, cache=folder)
         t_fill = time.perf_counter() - t
         t = time.perf_counter()
-        hit = mhw.eigenbasis(mesh, k, cache=folder)
+        hit = mhw.spectrum(mesh, k, cache=folder)
         t_hit = time.perf_counter() - t
         assert "cache" in hit.meta
     print(f"compute + store in cache    : {t_fill:8.2f} s")

@@ -10,6 +10,7 @@ ratio, and the largest difference between the two results (they agree to round-o
 from __future__ import annotations
 
 import time
+import warnings
 
 import numpy as np
 
@@ -21,15 +22,17 @@ def main() -> None:
     for s in (3, 4, 5):
         mesh = mhw.shapes.icosphere(s)
         k = mesh.n_vertices // 10
-        basis = mhw.eigenbasis(mesh, k, cache=False)
+        basis = mhw.spectrum(mesh, k, cache=False)
         kernel = mhw.mexican_hat(20.0)
         f = mesh.vertices
-        t = time.perf_counter()
-        a = mhw.convolve(basis, f, kernel, method="spatial", warn_tol=None)
-        t_conv = time.perf_counter() - t
-        t = time.perf_counter()
-        b = mhw.convolve(basis, f, kernel, method="spectral", warn_tol=None)
-        t_four = time.perf_counter() - t
+        with warnings.catch_warnings():  # both routes use the 10 % of pairs alone, as the paper's figure
+            warnings.simplefilter("ignore", mhw.MhwWarning)
+            t = time.perf_counter()
+            a = mhw.convolve(basis, f, kernel, method="spatial")
+            t_conv = time.perf_counter() - t
+            t = time.perf_counter()
+            b = mhw.convolve(basis, f, kernel, method="spectral")
+            t_four = time.perf_counter() - t
         diff = np.abs(a - b).max() / np.abs(b).max()
         print(f"{mesh.n_vertices:>7}{k:>6}{t_conv:>15.3f}{t_four:>11.4f}{t_conv / t_four:>9.0f}{diff:>14.1e}")
 

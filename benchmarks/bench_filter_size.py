@@ -14,7 +14,7 @@ import argparse
 import numpy as np
 
 import mhw
-from mhw.processing import enhance_gains, filter_scales, smooth_gains
+from mhw.apps.processing import enhance_gains, filter_scales, smooth_gains
 
 
 def best_fit_scale(a, b, w):
@@ -27,12 +27,15 @@ def main() -> None:
     ap.add_argument("--mesh", default="rocker-arm")
     ap.add_argument("--amount", type=float, default=1.0)
     args = ap.parse_args()
+    # K pairs stay K pairs, as measured before mhw.Spectrum could grow: method="auto" adds what
+    # they leave out eigen-free instead of growing the spectrum (mhw.Spectrum.growth_pays)
     mesh = mhw.data.load(args.mesh)
     j = np.arange(4)
     old = {"enhance": 1 + args.amount * (1 - j / 4), "smooth": np.clip(1 - args.amount * (1 - j / 4), 0, None)}
     new = {"enhance": enhance_gains(4, args.amount), "smooth": smooth_gains(4, args.amount)}
-    for label, scales in (("10 … 640", mhw.geometric_scales()), ("5 … 40", filter_scales())):
-        basis = mhw.pipeline.basis_for(mesh, t_min=float(scales.min()))
+    for label, scales in (("10 … 640", mhw.wavelets.geometric_scales()), ("5 … 40", filter_scales())):
+        basis = mhw.apps.pipeline.spectrum_for(mesh, t_min=float(scales.min()))
+        basis.grows = False  # K as the pipeline chose it
         res = mhw.dwt(basis, mesh.vertices, scales)
         for gains_name, gains in (("mhw 0.1", old), ("today", new)):
             sizes = {k: best_fit_scale(mesh.vertices, mhw.idwt(res, g), basis.mass) for k, g in gains.items()}

@@ -15,6 +15,7 @@ lengths, and the number of features, under
 from __future__ import annotations
 
 import argparse
+import warnings
 
 import numpy as np
 
@@ -26,9 +27,16 @@ def mean_edge(mesh):
     return float(np.linalg.norm(mesh.vertices[e[:, 0]] - mesh.vertices[e[:, 1]], axis=1).mean())
 
 
+def features(basis, mesh, scales=None):
+    """The keypoints with no warning about the transform's accuracy (repeatability is what is measured)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", mhw.MhwWarning)
+        return mhw.detect_features(basis, mesh, scales)
+
+
 def detect(mesh, k, scales):
-    basis = mhw.eigenbasis(mesh, k)
-    return mhw.detect_features(basis, mesh, scales, warn_tol=None)
+    basis = mhw.spectrum(mesh, k, grow=False)
+    return features(basis, mesh, scales)
 
 
 def main() -> None:
@@ -37,6 +45,8 @@ def main() -> None:
                                                      "homer.obj", "cheburashka.obj"])
     p.add_argument("--k", type=int, default=300)
     args = p.parse_args()
+    # K pairs stay K pairs, as measured before mhw.Spectrum could grow: method="auto" adds what
+    # they leave out eigen-free instead of growing the spectrum (mhw.Spectrum.growth_pays)
     data = mhw.data.data_dir()
     radii = (1.0, 2.0, 4.0)
     print(f"{'mesh':<18}{'transformation':<28}{'features':>9}" + "".join(f"   r={r:g}h" for r in radii))
@@ -45,12 +55,12 @@ def main() -> None:
 
         mesh = mhw.load_mesh(data / name)
         h = mean_edge(mesh)
-        basis = mhw.eigenbasis(mesh, args.k)
-        ref = mhw.detect_features(basis, mesh, warn_tol=None)
+        basis = mhw.spectrum(mesh, args.k, grow=False)
+        ref = features(basis, mesh)
         scales = ref.scales
 
         def row(label, count, mapped, mesh=mesh, ref=ref, h=h, name=name):
-            reps = [mhw.repeatability(mesh, ref.vertex, mapped, r * h) for r in radii]
+            reps = [mhw.apps.repeatability(mesh, ref.vertex, mapped, r * h) for r in radii]
             print(f"{name:<18}{label:<28}{count:>9d}" + "".join(f"{x:9.3f}" for x in reps))
 
         print(f"{name:<18}{'reference':<28}{len(ref):>9d}")

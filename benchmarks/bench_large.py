@@ -11,11 +11,11 @@ counted once). Before each figure, the share of CPU time the host took from this
 machine while it ran (``steal`` in /proc/stat): at 48 % a run takes about twice as long.
 Printed per mesh:
 
-- ``mhw.eigenbasis(mesh, 300)`` in float64 and in float32: time, peak memory, and the
-  estimate ``mhw.budget`` made before it started;
+- ``mhw.spectrum(mesh, 300)`` in float64 and in float32: time, peak memory, and the
+  estimate ``mhw.spectral.budget`` made before it started;
 - at 200K, in the same run, scipy's ``eigsh(S, 300, M, sigma=-1e-8, which="LM")`` (one
   shift-invert ARPACK solve on the generalized problem), time and peak;
-- ``mhw.analyze(mesh, scales, eigen_free=True, method="intrinsic_delaunay")``: the MHW CWT
+- ``mhw.analyze(mesh, scales, eigen_free=True, laplacian="intrinsic_delaunay")``: the MHW CWT
   at 5 scales, the DWT at the same scales, keypoints and mean curvature from one Chebyshev
   recurrence, timed from loading the mesh; at 200K its difference from the spectral route
   (K = 300 basis of the same operator, with the eigen-free tail where the basis misses the
@@ -72,15 +72,15 @@ CHILD_TAIL = textwrap.dedent('''
 
 EIGEN = '''
 if len(sys.argv) > 3:  # pairs per slice other than mhw's choice
-    mhw.slicing.KS = mhw.slicing.KS_LARGE = int(sys.argv[3])
+    mhw.spectral.slicing.KS = mhw.spectral.slicing.KS_LARGE = int(sys.argv[3])
 op = mhw.laplace_beltrami(mesh)
-est = mhw.budget.estimate_eigenbasis(op.n, 300, dtype=sys.argv[2], nnz=op.stiffness.nnz)
+est = mhw.spectral.budget.estimate_eigenbasis(op.n, 300, dtype=sys.argv[2], nnz=op.stiffness.nnz)
 t = time.perf_counter()
-basis = mhw.eigenbasis(op, 300, cache=False, dtype=sys.argv[2])
+basis = mhw.spectrum(op, 300, cache=False, dtype=sys.argv[2])
 out.update(seconds=time.perf_counter() - t, estimate_gb=est.peak_bytes / 1e9, estimate_s=est.seconds,
            solver=basis.meta.get("solver"), solve_peak_gb=peak[0] / 1e9,  # before the check below
-           slices=basis.meta.get("slices"), slice_pairs=mhw.slicing.slice_pairs(op.n, sys.argv[2]))
-out["residual"] = float(basis.residuals(op).max())
+           slices=basis.meta.get("slices"), slice_pairs=mhw.spectral.slicing.slice_pairs(op.n, sys.argv[2]))
+out["residual"] = float(basis.residuals().max())
 '''
 
 EIGSH = '''
@@ -93,17 +93,17 @@ out.update(seconds=time.perf_counter() - t)
 
 ANALYZE = '''
 scales = json.loads(sys.argv[2])
-res = mhw.analyze(mesh, scales, eigen_free=True, method="intrinsic_delaunay")
+res = mhw.analyze(mesh, scales, eigen_free=True, laplacian="intrinsic_delaunay")
 out.update(seconds=time.perf_counter() - t0, features=len(res.features))
 if len(sys.argv) > 3:  # compare with the spectral route
     np.savez(sys.argv[3], cwt=res.cwt.coefficients, cwt_bound=res.cwt.bound, dwt=np.asarray(res.dwt.details),
-             dwt_bound=res.dwt.bound, mass=res.basis.mass)
+             dwt_bound=res.dwt.bound, mass=res.spectrum.mass)
 '''
 
 SPECTRAL = '''
 scales = json.loads(sys.argv[2])
-op = mhw.laplace_beltrami(mesh, method="intrinsic_delaunay")
-basis = mhw.eigenbasis(op, 300, cache=False)
+op = mhw.laplace_beltrami(mesh, laplacian="intrinsic_delaunay")
+basis = mhw.spectrum(op, 300, cache=False, grow=False)  # auto adds the rest eigen-free
 # the spectral route as a user meets it ("auto"): where the 300 pairs leave too much out it adds
 # the rest eigen-free (the hybrid); the methods it chose are printed
 class res:
@@ -123,7 +123,8 @@ out.update(seconds=time.perf_counter() - t0, cwt_rel_err=float((e_cwt / size).ma
 '''
 
 BLOCKS = '''
-from mhw import factor, slicing
+from mhw.spectral import factor
+from mhw.spectral import slicing
 from threadpoolctl import threadpool_limits
 threadpool_limits(1)
 a = mhw.laplace_beltrami(mesh).symmetric().tocsc()
@@ -200,7 +201,7 @@ def main() -> None:
     p.add_argument("--slice-pairs", type=int, nargs="+", default=None,
                    help="pairs per slice to compare (default: mhw's choice only)")
     args = p.parse_args()
-    from mhw.slicing import slice_pairs
+    from mhw.spectral.slicing import slice_pairs
 
     with tempfile.TemporaryDirectory() as tmp:
         meshes = make_meshes(Path(tmp), args.sizes)

@@ -28,7 +28,7 @@ bunny, _ = mhw.clean_mesh(mhw.load_mesh(os.path.join(data, "stanford-bunny.obj")
 v, f = igl.upsample(np.array(bunny.vertices), np.array(bunny.faces), 1)
 mesh = mhw.Mesh(v, f)
 t = time.perf_counter()
-basis = mhw.eigenbasis(mesh, k, cache=False, dtype=dtype)
+basis = mhw.spectrum(mesh, k, cache=False, dtype=dtype)
 dt = time.perf_counter() - t
 peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024 / 1024
 child = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024 / 1024

@@ -9,7 +9,7 @@ For each mesh and K, three calls run in turn, ``--repeats`` times (alternating, 
 what the other processes of the machine take falls on all three alike), and the medians
 are printed with their ratios:
 
-- mhw: ``mhw.eigenbasis(mesh, K, cache=False)``, from the mesh (the operator is built
+- mhw: ``mhw.spectrum(mesh, K, cache=False)``, from the mesh (the operator is built
   inside the timing);
 - scipy: ``scipy.sparse.linalg.eigsh(S, K, M, sigma=-1e-3)`` on mhw's own operator
   (S its stiffness, M its lumped mass; the operator's construction is not timed);
@@ -25,10 +25,10 @@ prints the largest relative difference of mhw's eigenvalues from scipy's.
 ``--routes`` instead times mhw's two sparse routes on the same operator, ``solver="slices"``
 against ``solver="arpack"`` (one shift-invert ARPACK solve), in CPU seconds of this process
 with BLAS on one thread (medians of ``--repeats``): the measurements behind
-``mhw.eigen.SLICES_MIN_K``.
+``mhw.spectral.eigen.SLICES_MIN_K``.
 
 ``--floor`` prints, in CPU seconds with BLAS on one thread (medians of ``--repeats``), mhw's
-eigenbasis and the part of it no overhead can remove: its factorizations (mhw.factor) and
+eigenbasis and the part of it no overhead can remove: its factorizations (mhw.spectral.factor) and
 its solves, counted by wrapping them (sequential slicing only: below 20,000 vertices).
 
 ``--threads 1`` runs all three with BLAS on one thread (threadpoolctl). On a machine whose
@@ -65,7 +65,7 @@ def load(name: str) -> mhw.Mesh:
 
 def run_mhw(mesh: mhw.Mesh, k: int, _op) -> tuple[float, np.ndarray]:
     t = time.perf_counter()
-    basis = mhw.eigenbasis(mesh, k, cache=False)
+    basis = mhw.spectrum(mesh, k, cache=False)
     return time.perf_counter() - t, basis.values
 
 
@@ -95,12 +95,12 @@ def routes(args) -> None:
         for k in args.k:
             cpu = {}
             for solver in ("slices", "arpack"):
-                mhw.eigenbasis(op, k, cache=False, solver=solver)  # warm: the factor's analysis, imports
+                mhw.spectrum(op, k, cache=False, solver=solver)  # warm: the factor's analysis, imports
                 runs = []
                 with threadpool_limits(1):
                     for _ in range(args.repeats):
                         t = time.process_time()
-                        mhw.eigenbasis(op, k, cache=False, solver=solver)
+                        mhw.spectrum(op, k, cache=False, solver=solver)
                         runs.append(time.process_time() - t)
                 cpu[solver] = statistics.median(runs)
             print(f"| {name} | {op.n:,} | {k} | {cpu['slices']:.3f} | {cpu['arpack']:.3f} | "
@@ -110,7 +110,7 @@ def routes(args) -> None:
 def floor(args) -> None:
     from threadpoolctl import threadpool_limits
 
-    from mhw import factor, slicing
+    from mhw.spectral import factor, slicing
 
     spent = {"factor": 0.0, "solve": 0.0, "factors": 0, "solves": 0}
     solve, factorize = factor.ShiftedFactor.solve, slicing.factorize
@@ -136,13 +136,13 @@ def floor(args) -> None:
         for name in args.meshes:
             mesh = load(name)
             for k in args.k:
-                mhw.eigenbasis(mesh, k, cache=False)
+                mhw.spectrum(mesh, k, cache=False)
                 runs = []
                 with threadpool_limits(1):
                     for _ in range(args.repeats):
                         spent.update(factor=0.0, solve=0.0, factors=0, solves=0)
                         t = time.process_time()
-                        mhw.eigenbasis(mesh, k, cache=False)
+                        mhw.spectrum(mesh, k, cache=False)
                         runs.append((time.process_time() - t, dict(spent)))
                 total, part = sorted(runs, key=lambda r: r[0])[len(runs) // 2]
                 share = (part["factor"] + part["solve"]) / total

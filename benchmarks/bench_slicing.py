@@ -5,12 +5,12 @@
 On nefertiti.obj subdivided ``--size`` times (1: 199,878 vertices, 2: 799,506), one thread per
 process, at one interior shift:
 
-- one slice of 60 pairs by :func:`mhw.slicing.lanczos`, measuring the overlaps of every vector
+- one slice of 60 pairs by :func:`mhw.spectral.slicing.lanczos`, measuring the overlaps of every vector
   (``SKIP_BELOW = 0``) against mhw's way (the vector after a reorthogonalization is not
   measured): seconds, solves, and the largest relative residual ‖A y − λ y‖ / ‖A‖₁;
 - one solve, and one pass over 60 basis vectors, in one process alone and in each of two
   processes running at once (they share the memory bus: how slicing's two workers run);
-- the projection that makes the constants exact (:func:`mhw.eigen._exact_constants`, one BLAS
+- the projection that makes the constants exact (:func:`mhw.spectral.eigen._exact_constants`, one BLAS
   rank-1 update in place) against the blocks of ``np.outer`` it replaced, on (n, 300).
 """
 
@@ -24,9 +24,9 @@ from pathlib import Path
 
 import numpy as np
 
-from mhw import slicing
-from mhw.factor import factorize
-from mhw.operator import one_norm
+from mhw.spectral import slicing
+from mhw.spectral.factor import factorize
+from mhw.spectral.operator import one_norm
 
 
 def _operator(path: Path):
@@ -107,7 +107,7 @@ class _Counted:
 
 
 def constants(n: int) -> tuple[float, float]:
-    from mhw.eigen import _exact_constants
+    from mhw.spectral.eigen import _exact_constants
 
     rng = np.random.default_rng(2)
     y = np.asfortranarray(rng.standard_normal((n, 300)))

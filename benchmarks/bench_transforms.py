@@ -1,14 +1,24 @@
 """CWT and DWT of the coordinates against the two-GEMM floor, measured side by side.
 
-    python benchmarks/bench_transforms.py [--mesh nefertiti.obj] [--k 300]
+    python benchmarks/bench_transforms.py [--mesh nefertiti.obj] [--k 300] [--scales 10 640]
 
-With a cached basis a multi-scale transform is two dense products, Φᵀ(M f) and
-Φ·(g(λ) ⊙ f̂) for all T scales at once. Printed: the time of those two products
-alone (the floor); of mhw.cwt with method="spectral" (the same products plus the proven
-bound: the part of f outside the basis and two sparse products with it); of mhw.cwt and
-mhw.dwt by default (method="auto", which adds the rest eigen-free at scales the basis
-cannot give to 1e-3), and the ratios, for T = 5 and T = 50 (median of 7 runs each), and
-the paper's Table 2 WT column for comparison.
+With cached pairs a multi-scale transform is two dense products, Φᵀ(M f) and
+Φ·(g(λ) ⊙ f̂) for all T scales at once. Printed, for T = 5 and T = 50 scales log-spaced over
+``--scales`` (the paper's 10…640 by default; median of 7 runs each):
+
+- the time of those two products alone (the floor);
+- mhw.cwt with method="spectral": the same products plus the proven bound (the part of f
+  outside the pairs and two sparse products with it), and its ratio to the floor;
+- mhw.cwt and mhw.dwt by default (method="auto": the cheapest way to 1e-3 per scale, adding
+  the rest eigen-free where the pairs cannot give it, or growing the pairs where that costs less
+  than the eigen-free rest would over mhw.spectral.harmonics.GROW_CALLS calls): the first call
+  and the repeated call, the scales that took the hybrid, the largest polynomial degree, and
+  whether the spectrum grew (and to how many pairs);
+- the paper's Table 2 WT column for comparison.
+
+The default call's floor: its eigen-free part runs one Chebyshev recurrence to the largest
+degree any scale needs, one sparse product of the operator with the n × 3 coordinates per
+degree; that time is printed too ("recurrence floor": the degree × one product).
 """
 
 from __future__ import annotations
@@ -35,34 +45,44 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--mesh", default="nefertiti.obj")
     p.add_argument("--k", type=int, default=300)
+    p.add_argument("--scales", type=float, nargs=2, default=(10.0, 640.0), metavar=("FIRST", "LAST"))
     args = p.parse_args()
     data = mhw.data.data_dir()
     mesh = mhw.load_mesh(data / args.mesh)
-    basis = mhw.eigenbasis(mesh, args.k)
     f = np.asarray(mesh.vertices)
-    phi = np.asarray(basis.vectors)
-    print(f"{args.mesh}: n={mesh.n_vertices}, K={basis.k}")
+    print(f"{args.mesh}: n={mesh.n_vertices}, K={args.k} (cached), scales {args.scales[0]:g}…{args.scales[1]:g}")
+    a = mhw.spectrum(mesh, 0).operator.symmetric().tocsr()
+    y = np.ascontiguousarray(f)
+    t_product = median_time(lambda: a @ y, 21)
     for t_count in (5, 50):
-        scales = np.geomspace(20.0, 2000.0, t_count)
+        basis = mhw.spectrum(mesh, args.k)  # a fresh spectrum of the cached pairs for each T
+        phi = np.asarray(basis.vectors)
+        scales = np.geomspace(args.scales[0], args.scales[1], t_count)
         g = mhw.mexican_hat(scales)(basis.values)
 
-        def floor(g=g):
+        def floor(g=g, phi=phi, basis=basis):
             f_hat = phi.T @ (basis.mass[:, None] * f)
             coeff = (g[:, :, None] * f_hat[None]).transpose(1, 0, 2).reshape(basis.k, -1)
             return phi @ coeff
 
         t_floor = median_time(floor)
-        t_spectral = median_time(lambda s=scales: mhw.cwt(basis, f, s, method="spectral", warn_tol=None))
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", mhw.MhwWarning)
-            res = mhw.cwt(basis, f, scales)
-            t_cwt = median_time(lambda s=scales: mhw.cwt(basis, f, s))
-            t_dwt = median_time(lambda s=scales: mhw.dwt(basis, f, s))
+            t_spectral = median_time(lambda s=scales, b=basis: mhw.cwt(b, f, s, method="spectral"))
+            start = time.perf_counter()
+            res = mhw.apply_kernel(basis, f, mhw.mexican_hat(scales))
+            t_first = time.perf_counter() - start
+            t_cwt = median_time(lambda s=scales, b=basis: mhw.cwt(b, f, s))
+            t_dwt = median_time(lambda s=scales, b=basis: mhw.dwt(b, f, s))
         hybrid = sum(m == "hybrid" for m in res.method)
+        degree = int(np.max(res.degree)) if hybrid else 0
+        grew = f"grew to K={basis.k}" if basis.k > args.k else "did not grow"
         print(f"T={t_count:>3}: two GEMMs {t_floor * 1e3:7.1f} ms | cwt spectral with its bound "
-              f"{t_spectral * 1e3:7.1f} ms ({t_spectral / t_floor:4.2f}x) | cwt default {t_cwt * 1e3:7.1f} ms "
-              f"({t_cwt / t_floor:4.2f}x; {hybrid} of {t_count} scales hybrid) | dwt default "
-              f"{t_dwt * 1e3:7.1f} ms ({t_dwt / t_floor:4.2f}x)")
+              f"{t_spectral * 1e3:7.1f} ms ({t_spectral / t_floor:4.2f}x) | cwt default first call "
+              f"{t_first:6.2f} s, repeated {t_cwt:6.2f} s ({t_cwt / t_floor:5.1f}x; {hybrid} of {t_count} "
+              f"scales hybrid, degree ≤ {degree}, recurrence floor {degree * t_product:5.2f} s; spectrum {grew}) "
+              f"| dwt default {t_dwt:6.2f} s ({t_dwt / t_floor:5.1f}x)")
+    print(f"one sparse product A·f (n × 3): {t_product * 1e3:.2f} ms")
     print("paper, Table 2: 1.09 s for a 5-level WT at V = 50,000, K = 300 (2012 hardware)")
 
 

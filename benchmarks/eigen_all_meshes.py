@@ -1,4 +1,4 @@
-"""mhw.eigenbasis on every shared mesh against scipy's eigsh, at k = 100 and 300.
+"""mhw.spectrum on every shared mesh against scipy's eigsh, at k = 100 and 300.
 
     python benchmarks/eigen_all_meshes.py [--k 100 300]
 
@@ -42,14 +42,14 @@ def main() -> None:
             if k >= op.n // 3:
                 continue
             t = time.perf_counter()
-            basis = mhw.eigenbasis(op, k, cache=False)
+            basis = mhw.spectrum(op, k, cache=False)
             elapsed = time.perf_counter() - t
             ref = np.sort(sla.eigsh(op.stiffness.tocsc(), k, sp.diags(op.mass).tocsc(), sigma=-1e-8)[0])
             nonzero = ref > 1e-10
             rel = np.abs(basis.values - ref)[nonzero] / ref[nonzero]
             print(f"{name:<28} n={op.n:<6} k={k:<4} {basis.meta.get('solver'):<13} {elapsed:6.2f} s   "
                   f"eigenvalues {rel.max() if rel.size else 0.0:.1e}   zeros {int(np.sum(basis.values == 0))}"
-                  f"/{int(np.sum(~nonzero))}   backward error {basis.residuals(op).max():.1e}", flush=True)
+                  f"/{int(np.sum(~nonzero))}   backward error {basis.residuals().max():.1e}", flush=True)
 
 
 if __name__ == "__main__":

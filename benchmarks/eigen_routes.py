@@ -5,14 +5,14 @@
     python benchmarks/eigen_routes.py --thresholds   # where slicing beats one ARPACK solve
 
 How much faster than scipy's eigsh(S, k, M, sigma) can an eigenbasis be here? This
-script is the evidence behind the route mhw takes (spectrum slicing, mhw.slicing)
+script is the evidence behind the route mhw takes (spectrum slicing, mhw.spectral.slicing)
 and behind the limit README reports. It times, side by side:
 
 - scipy's eigsh with its default settings (the reference);
-- mhw.eigenbasis (no cache), with its slices in parallel worker processes and,
+- mhw.spectrum (no cache), with its slices in parallel worker processes and,
   with MHW_WORKERS=1, one after the other;
 - one slice (the 60 pairs nearest one shift, on one factorization, one BLAS
-  thread) by ARPACK, as scipy runs it, and by mhw.slicing.lanczos, the
+  thread) by ARPACK, as scipy runs it, and by mhw.spectral.slicing.lanczos, the
   semi-orthogonal Lanczos without restarts that mhw's slices use;
 - a shift-invert *block* Lanczos with full reorthogonalization, the textbook
   BLAS-3 alternative to ARPACK: blocks of b vectors, classical Gram-Schmidt
@@ -28,10 +28,10 @@ With --pardiso the shifted matrix is factorized by MKL PARDISO (pip install
 pypardiso; not a dependency of mhw) instead of SuperLU, to show how much a
 faster sparse factorization changes.
 
---sweep times mhw.eigenbasis over mhw.slicing's KS (pairs per slice) and
+--sweep times mhw.spectrum over mhw.spectral.slicing's KS (pairs per slice) and
 OVERLAP (the part of a slice's width that overlaps the one below), twice each;
 --thresholds times one ARPACK solve against slicing for several meshes and k,
-the measurements behind mhw.eigen's SLICES_MIN_N and SLICES_MIN_K.
+the measurements behind mhw.spectral.eigen's SLICES_MIN_N and SLICES_MIN_K.
 """
 
 from __future__ import annotations
@@ -47,8 +47,8 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as sla
 
 import mhw
-from mhw import slicing
-from mhw.operator import one_norm
+from mhw.spectral import slicing
+from mhw.spectral.operator import one_norm
 
 
 def _cholqr2(w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -143,7 +143,7 @@ def _sweep(op) -> None:
             times = []
             for _ in range(2):
                 t = time.perf_counter()
-                basis = mhw.eigenbasis(op, 300, cache=False, solver="slices")
+                basis = mhw.spectrum(op, 300, cache=False, solver="slices")
                 times.append(time.perf_counter() - t)
             print(f"{ks:>4} {overlap:>8.2f}   {times[0]:6.2f} {times[1]:6.2f}        {basis.meta['slices']}")
     slicing.KS, slicing.OVERLAP = defaults
@@ -193,7 +193,7 @@ def _thresholds(data: Path) -> None:
             row = {}
             for solver in ("arpack", "slices"):
                 t = time.perf_counter()
-                basis = mhw.eigenbasis(op, k, cache=False, solver=solver)
+                basis = mhw.spectrum(op, k, cache=False, solver=solver)
                 row[solver] = time.perf_counter() - t
             print(f"{name:<16} n={op.n:<6} k={k:<4} one ARPACK solve {row['arpack']:6.2f} s   "
                   f"slices {row['slices']:6.2f} s ({basis.meta['workers']} worker(s))")
@@ -230,10 +230,10 @@ def main() -> None:
         if workers:
             os.environ["MHW_WORKERS"] = workers
         t = time.perf_counter()
-        basis = mhw.eigenbasis(op, k, cache=False)
+        basis = mhw.spectrum(op, k, cache=False)
         t_mhw = time.perf_counter() - t
         os.environ.pop("MHW_WORKERS", None)
-        label = f"mhw.eigenbasis, {basis.meta.get('workers', 1)} worker(s)"
+        label = f"mhw.spectrum, {basis.meta.get('workers', 1)} worker(s)"
         print(f"{label:<32}{t_mhw:7.2f} s   scipy/mhw = {t_scipy / t_mhw:.2f}   "
               f"{basis.meta.get('slices')} slices")
 

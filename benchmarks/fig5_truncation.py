@@ -24,8 +24,8 @@ def main() -> None:
     p.add_argument("--out", help="write the table as CSV here")
     args = p.parse_args()
     circle = mhw.shapes.circle(400)
-    full = mhw.eigenbasis(circle, 400, cache=False)
-    curves = mhw.truncation_curve(full, mhw.mexican_hat(list(SCALES)), [q / 100 for q in PERCENT])
+    full = mhw.spectrum(circle, 400, cache=False)
+    curves = mhw.wavelets.truncation_curve(full, mhw.mexican_hat(list(SCALES)), [q / 100 for q in PERCENT])
     print("relative error of ψ_t(x, x), 400-point circle (normalized units)")
     print("t \\ %    " + " ".join(f"{q:>8d}" for q in PERCENT))
     for t, row in zip(SCALES, curves, strict=True):

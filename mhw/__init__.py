@@ -1,200 +1,88 @@
 """mhw: Mexican hat wavelets on manifolds (Hou & Qin, 2012).
 
-The spectral core (meshes, the Laplace–Beltrami operator, its eigenbasis and
-the on-disk spectral cache), the spectral kernels of Table 1 and the wavelet
-transforms of Sections 3–5. See README.md for a tour.
+The names a first session uses are here; the rest is in the subpackage that holds it:
+
+- :mod:`mhw.mesh`: meshes, files, repair, generated shapes and sample data;
+- :mod:`mhw.spectral`: the Laplace–Beltrami operator and its eigenpairs, one :class:`Spectrum`
+  (with the spectral cache and the eigen-solvers);
+- :mod:`mhw.wavelets`: the kernels of Table 1, the one way they are applied (with a proven
+  bound), the continuous and discrete transforms (Eqs. 19–25);
+- :mod:`mhw.apps`: curvature, keypoints, signatures, processing, correspondence, pipelines;
+- :mod:`mhw.ui`: figures, the viewer, the command line;
+- :mod:`mhw.batch`: collections of meshes on Dask.
+
+Each subpackage imports only those above it in this list (the top level imports them all).
+
+The paper, piece by piece:
+
+- Eq. 3 and Section 6.1 (units of mean vertex area): ``laplace_beltrami``, ``spectrum(mesh, k)``;
+  Eq. 4: ``Spectrum.forward(f)`` = Φᵀ M f and ``Spectrum.inverse``.
+- Table 1, Eqs. 10–12: ``heat``, ``mexican_hat(t, order)``, ``biharmonic``, ``wave_kernel``
+  (more in :mod:`mhw.wavelets.kernels`; compose with ``*``, ``+``, ``-``).
+- Eq. 6, Figs. 1–4: ``kernel_rows``, ``kernel_diagonal``; Eq. 5, Theorem 1, Fig. 6: ``convolve``,
+  and ``apply_kernel``, which returns the bound too.
+- Theorem 5, Fig. 5 (truncation): ``mhw.wavelets.required_k``, ``truncation_bound`` and
+  ``truncation_curve`` in :mod:`mhw.wavelets.transforms`; every result carries a proven bound.
+- Theorems 6–7, Eqs. 19–25: ``cwt``, ``icwt`` (quadrature in ln t), ``dwt``, ``idwt(result, gains)``
+  (lossless to round-off); ``cwt_scales``, ``icwt_error``, ``geometric_scales`` in
+  :mod:`mhw.wavelets.transforms`.
+- Section 6.2, Figs. 7–8: ``mean_curvature(spectrum, mesh, t)``, ``detect_features``
+  (``mhw.apps.features.repeatability``, SHREC'10/'11).
+- Section 6.3, Figs. 9–11, Eqs. 26–27: :mod:`mhw.apps.processing`; the pipeline ``filter_shape``.
+- Fig. 4, Theorem 4, signatures: ``mhw_signature``, ``heat_kernel_signature``, and the descriptors
+  of Sun et al., Bronstein–Kokkinos and Aubry et al. in :mod:`mhw.apps.signatures`; on deformed
+  poses (Kim et al.'s protocol) :mod:`mhw.apps.poses` and :mod:`mhw.apps.correspondence`.
+- Small t without (enough) eigenpairs, Hammond et al. [10]: ``apply_kernel(mhw.spectrum(mesh, 0),
+  f, kernel)`` (eigen-free Chebyshev) or ``method="hybrid"``; ``method="auto"``, the default
+  everywhere, chooses per scale.
+
+The notebooks in notebooks/ reproduce Figs. 1–11 and Table 2 on our data.
 """
 
-from __future__ import annotations
+import logging as _logging
 
-import logging
+# the subpackages, reached as mhw.<name> (not in __all__: ``from mhw import *`` gives the names below)
+from mhw import apps as apps
+from mhw import batch as batch
+from mhw import errors as errors
+from mhw import mesh as mesh
+from mhw import spectral as spectral
+from mhw import ui as ui
+from mhw import wavelets as wavelets
+from mhw._version import __version__
+from mhw.apps.curvature import mean_curvature
+from mhw.apps.features import detect_features
+from mhw.apps.pipeline import analyze, decompose, filter_shape, keypoints
+from mhw.apps.signatures import heat_kernel_signature, mhw_signature
+from mhw.errors import InputError, MhwError, MhwWarning
+from mhw.mesh import data, shapes
+from mhw.mesh.io import load_mesh, save_mesh
+from mhw.mesh.mesh import Mesh
+from mhw.mesh.repair import clean_mesh, diagnose
+from mhw.spectral.harmonics import Spectrum, spectrum
+from mhw.spectral.operator import laplace_beltrami
+from mhw.ui import plot
+from mhw.ui.viewer import view
+from mhw.wavelets.apply import apply_kernel, kernel_diagonal
+from mhw.wavelets.kernels import Kernel, biharmonic, heat, mexican_hat, wave_kernel
+from mhw.wavelets.transforms import convolve, cwt, dwt, icwt, idwt, kernel_rows
 
-from mhw import budget, chebyshev, collection, correspondence, data, pipeline, plot, poses, shapes, viewer
-from mhw.apply import KernelResult, apply_kernel
-from mhw.cache import SpectralCache, default_cache_dir
-from mhw.collection import batch
-from mhw.curvature import curvature_of, mean_curvature, vertex_normals
-from mhw.eigen import Eigenbasis, eigenbasis, eigenvalue_count, solve_eigenproblem
-from mhw.errors import (
-    CacheError,
-    CacheWarning,
-    InputError,
-    InputTypeError,
-    MeshError,
-    MeshIOError,
-    MeshWarning,
-    MhwError,
-    MhwWarning,
-    OperatorError,
-    OutputExistsError,
-    SolverError,
-)
-from mhw.features import (
-    Features,
-    detect_features,
-    features_of,
-    heat_kernel_features,
-    repeatability,
-    signature_features,
-)
-from mhw.io import load_mesh, save_mesh
-from mhw.kernels import (
-    Kernel,
-    biharmonic,
-    dwt_band,
-    heat,
-    laplace_beltrami_kernel,
-    mexican_hat,
-    spectral_kernel,
-    stack,
-    wave_kernel,
-)
-from mhw.mesh import Mesh, from_pyvista, to_pyvista
-from mhw.operator import LaplaceBeltrami, laplace_beltrami
-from mhw.pipeline import Analysis, analyze, decompose, filter, filter_shape, keypoints
-from mhw.processing import (
-    band_magnitudes,
-    eigenfunction_ramp,
-    enhance_mesh,
-    exaggerate_band,
-    filter_mesh,
-    residual_shapes,
-    smooth_mesh,
-    space_frequency_filter,
-)
-from mhw.repair import Diagnosis, clean_mesh, diagnose, largest_component, to_input_vertices
-from mhw.signatures import (
-    heat_kernel_signature,
-    mhw_signature,
-    multiscale_mhw,
-    scale_invariant_hks,
-    signature_scales,
-    wave_kernel_signature,
-)
-from mhw.transforms import (
-    CWTResult,
-    DWTResult,
-    convolve,
-    cwt,
-    cwt_scales,
-    dwt,
-    dwt_of,
-    geometric_scales,
-    icwt,
-    icwt_error,
-    idwt,
-    kernel_diagonal,
-    kernel_matrix,
-    kernel_rows,
-    required_k,
-    truncation_bound,
-    truncation_curve,
-)
-from mhw.viewer import view
-
-__version__ = "0.1.0"
-
-logging.getLogger("mhw").addHandler(logging.NullHandler())
+_logging.getLogger("mhw").addHandler(_logging.NullHandler())
 
 __all__ = [
-    "batch",
-    "collection",
-    "budget",
-    "Analysis",
-    "analyze",
-    "stack",
-    "features_of",
-    "curvature_of",
-    "dwt_of",
-    "KernelResult",
-    "apply_kernel",
-    "Features",
-    "InputError",
-    "InputTypeError",
-    "OutputExistsError",
-    "band_magnitudes",
-    "decompose",
-    "detect_features",
-    "eigenfunction_ramp",
-    "enhance_mesh",
-    "exaggerate_band",
-    "filter",
-    "filter_shape",
-    "filter_mesh",
-    "heat_kernel_signature",
-    "multiscale_mhw",
-    "scale_invariant_hks",
-    "wave_kernel_signature",
-    "signature_scales",
-    "heat_kernel_features",
-    "signature_features",
-    "correspondence",
-    "poses",
-    "keypoints",
-    "mean_curvature",
-    "mhw_signature",
-    "chebyshev",
-    "data",
-    "pipeline",
-    "plot",
-    "view",
-    "viewer",
-    "repeatability",
-    "residual_shapes",
-    "smooth_mesh",
-    "space_frequency_filter",
-    "vertex_normals",
-    "CWTResult",
-    "DWTResult",
-    "Kernel",
-    "biharmonic",
-    "convolve",
-    "cwt",
-    "cwt_scales",
-    "dwt",
-    "dwt_band",
-    "geometric_scales",
-    "heat",
-    "icwt",
-    "icwt_error",
-    "idwt",
-    "kernel_diagonal",
-    "kernel_matrix",
-    "kernel_rows",
-    "laplace_beltrami_kernel",
-    "mexican_hat",
-    "required_k",
-    "spectral_kernel",
-    "wave_kernel",
-    "truncation_bound",
-    "truncation_curve",
-    "CacheError",
-    "CacheWarning",
-    "Diagnosis",
-    "Eigenbasis",
-    "LaplaceBeltrami",
-    "Mesh",
-    "MeshError",
-    "MeshIOError",
-    "MeshWarning",
-    "MhwError",
-    "MhwWarning",
-    "OperatorError",
-    "SolverError",
-    "SpectralCache",
-    "clean_mesh",
-    "largest_component",
-    "default_cache_dir",
-    "diagnose",
-    "eigenbasis",
-    "eigenvalue_count",
-    "from_pyvista",
-    "laplace_beltrami",
-    "load_mesh",
-    "save_mesh",
-    "shapes",
-    "solve_eigenproblem",
-    "to_input_vertices",
-    "to_pyvista",
+    # meshes
+    "Mesh", "load_mesh", "save_mesh", "shapes", "data", "clean_mesh", "diagnose",
+    # the spectrum
+    "laplace_beltrami", "Spectrum", "spectrum",
+    # kernels and transforms
+    "Kernel", "heat", "mexican_hat", "biharmonic", "wave_kernel", "apply_kernel", "kernel_diagonal",
+    "convolve", "kernel_rows", "cwt", "icwt", "dwt", "idwt",
+    # applications
+    "mean_curvature", "detect_features", "heat_kernel_signature", "mhw_signature",
+    "decompose", "filter_shape", "keypoints", "analyze",
+    # seeing it
+    "plot", "view",
+    # errors
+    "MhwError", "MhwWarning", "InputError",
     "__version__",
 ]

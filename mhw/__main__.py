@@ -1,5 +1,5 @@
 import sys
 
-from mhw.cli import main
+from mhw.ui.cli import main
 
 sys.exit(main())

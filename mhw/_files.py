@@ -12,7 +12,7 @@ import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
-from mhw.errors import OutputExistsError
+from mhw.errors import InputError, OutputExistsError
 
 
 def _final_mode(target: Path) -> int:
@@ -97,7 +97,6 @@ class Outputs:
 
         ``example`` is the file name that a message about a folder suggests in it.
         """
-        from mhw.errors import InputError
 
         target = Path(path)
         what = f"{flag} {path}"

@@ -8,6 +8,45 @@ argument or a function of the API) and one command-line spelling (a flag). A mes
 writes a remedy as a marker, ``remedy("clean")``, resolved when it is shown: ``str(exc)``
 gives the Python spelling, :func:`render` ``(exc, "cli")`` the flags (the CLI and the
 batch's manifest). Inside ``with surface("cli"):`` ``str`` renders the flags too.
+
+The errors are :class:`InputError`, :class:`MeshError`, :class:`MeshIOError`, :class:`OperatorError`,
+:class:`SolverError`, :class:`CacheError` and :class:`OutputExistsError`. A bad argument is an
+InputError, which is a ValueError (almost every bad argument is a bad value: a shape, a range, a
+NaN); a wrong type is its subclass :class:`InputTypeError`, also a TypeError, so ``except
+mhw.InputError`` catches both. Warnings are :class:`MhwWarning` (:class:`MeshWarning`,
+:class:`CacheWarning`). Every file mhw writes (meshes, CSV, npz, screenshots, cache files) is
+written atomically (a temporary file, fsync, rename): a writer failing half-way leaves the old file.
+
+What mhw does with hostile input, and the tests that check it:
+
+- Files (tests/test_hostile.py, tests/mesh/test_io.py): empty, truncated or garbage OBJ / OFF / PLY /
+  STL, a wrong suffix, random bytes and random OBJ text give a Mesh or a MeshIOError naming the file
+  and the problem, in a child process with a time limit (so memory corruption would crash it). An
+  OFF header declaring 1e9 elements is refused before libigl allocates; PLY is read with plyfile,
+  which checks the data against the header (libigl's and VTK's readers corrupt the heap on a
+  truncated PLY). PLY tristrips are decoded; a PLY face element mhw cannot decode is an error, never
+  a silent point cloud. OBJ negative indices, polygons, ``l`` polylines and duplicate faces load.
+- Mesh arrays (tests/mesh/test_mesh.py): NaN / Inf coordinates, bad or out-of-range indices, wrong
+  shapes or dtypes: a MeshError (a ValueError) naming the first bad entry.
+- The operator (tests/mesh/test_repair.py, tests/spectral/test_operator.py, tests/test_hostile.py):
+  unreferenced vertices, zero-area faces or a repeated vertex in a face give an OperatorError naming
+  clean_mesh (``--clean``) or ``laplacian="robust"`` (robust too refuses unreferenced vertices);
+  needles and inconsistent orientation give a correct result, non-manifold meshes a MeshWarning
+  and a correct result. Every command on every raw shared mesh exits 0, or 2 naming ``--clean`` or
+  ``--laplacian robust`` (tests/ui/test_cli.py).
+- The eigen-solve (tests/test_hostile.py, tests/spectral/test_eigen.py): a single triangle, two
+  vertices or k >= n get a dense solve (k lowered to n with a warning); coordinates scaled by 1e-6
+  or 1e6 an identical normalized spectrum; hundreds of tiny components every zero eigenvalue;
+  symmetric shapes exact multiplicities; a solver not converging one retry with a larger Krylov
+  space, then a SolverError naming the remedies.
+- The cache (tests/spectral/test_cache.py): a file truncated, bit-flipped, of another version,
+  shape or key, pickled or garbage gives a CacheWarning and is recomputed, never returned; an
+  unwritable or read-only folder or a full disk a CacheWarning and an uncached result, no partial
+  file; a process killed while writing leaves only its temporary file, never read; two processes
+  filling one key both get correct eigenpairs.
+- Outputs (tests/mesh/test_io.py, tests/ui/test_cli_contract.py): writing over an existing file is
+  refused unless asked (``overwrite=False``; ``--force`` on the CLI), and the CLI never writes over
+  an input, symlinks and hard links included.
 """
 
 from __future__ import annotations
@@ -61,17 +100,16 @@ REMEDIES: dict[str, Remedy] = {
     "clean": Remedy("mhw.clean_mesh(mesh)", "--clean"),
     "clean_map": Remedy("mhw.clean_mesh(mesh), which removes them and returns the map back to your vertices",
                         "--clean, which removes them and gives the results on the file's vertices"),
-    "robust": Remedy("method='robust'", "--method robust"),
-    "intrinsic_delaunay": Remedy("laplace_beltrami(mesh, method='intrinsic_delaunay')",
-                                 "--method intrinsic_delaunay"),
+    "robust": Remedy("laplacian='robust'", "--laplacian robust"),
+    "intrinsic_delaunay": Remedy("laplacian='intrinsic_delaunay'", "--laplacian intrinsic_delaunay"),
     "k": Remedy("k={value}", "-k {value}", "k=...", "-k N"),
-    "more_pairs": Remedy("more pairs (k=...; mhw.required_k gives K for a t and an accuracy)",
+    "more_pairs": Remedy("more pairs (spectrum.grow(k); mhw.wavelets.required_k gives K for a t and an "
+                         "accuracy)",
                          "more pairs (-k N)"),
     "fewer_pairs": Remedy("fewer pairs (k={value} fits)", "fewer pairs (-k {value} fits)",
                           "fewer pairs (a smaller k)", "fewer pairs (a smaller -k N)"),
-    "eigen_free": Remedy("the eigen-free route: mhw.analyze, mhw.cwt, mhw.dwt, mhw.detect_features and "
-                         "mhw.mean_curvature accept the operator (mhw.laplace_beltrami(mesh)) and need "
-                         "no eigenbasis",
+    "eigen_free": Remedy("the eigen-free spectrum mhw.spectrum(mesh, 0), which every kernel, transform and "
+                         "application accepts and which needs no eigenpairs",
                          "the eigen-free route: --eigen-free (mhw cwt, dwt, features, filter; no eigenbasis)"),
     "float32": Remedy("dtype='float32'", "--float32"),
     "diagnose": Remedy("mhw.diagnose(mesh)", "mhw info FILE"),
@@ -80,7 +118,7 @@ REMEDIES: dict[str, Remedy] = {
     "workers_1": Remedy("MHW_WORKERS=1", "MHW_WORKERS=1"),
     "cluster": Remedy("a bigger machine, for instance through `mhw batch --scheduler ADDRESS` on a cluster",
                       "a bigger machine, for instance through `mhw batch --scheduler ADDRESS` on a cluster"),
-    # the batch's options (mhw.batch / mhw batch), for a mesh larger than a worker's memory
+    # the batch's options (mhw.batch.run / mhw batch), for a mesh larger than a worker's memory
     "batch_out": Remedy("the output folder", "-o/--out"),  # the batch's folder, as each surface names it
     "batch_workers_n": Remedy("workers={value}", "--workers {value}"),
     "batch_workers": Remedy("fewer workers (workers=1)", "fewer workers (--workers 1)"),
@@ -91,15 +129,16 @@ REMEDIES: dict[str, Remedy] = {
     "batch_scheduler": Remedy("scheduler='tcp://HOST:8786'", "--scheduler tcp://HOST:8786"),
     "batch_cluster": Remedy("a cluster with larger workers (client= or scheduler='tcp://host:8786')",
                             "a cluster with larger workers (--scheduler ADDRESS)"),
-    "largest_component": Remedy("mhw.largest_component(mhw.clean_mesh(mesh)[0])[0]", None),
+    "largest_component": Remedy("mhw.mesh.largest_component(mhw.clean_mesh(mesh)[0])[0]", None),
     # the Python API's own arguments: no command-line route reaches these messages
     "solver_auto": Remedy(" (solver='auto')", ""),  # the command line always chooses the solver
     "solver_dense": Remedy("solver='dense'", None),
     "method_auto": Remedy("method='auto'", None),
     "method_chebyshev": Remedy("method='chebyshev'", None),
-    "method_polyline": Remedy("method='polyline'", "--method polyline"),
-    "keep_operator": Remedy("mhw.eigenbasis(mesh, k)", None),
+    "method_polyline": Remedy("laplacian='polyline'", "--laplacian polyline"),
     "kernels": Remedy("mhw.heat(t), mhw.mexican_hat(t), ...", None),
+    "spectrum": Remedy("mhw.spectrum(mesh, k); k=0 for eigen-free", None),
+    "load_mesh": Remedy("mhw.load_mesh(path)", None),
     "kernels_ts": Remedy("mhw.heat(ts), mhw.mexican_hat(ts)", None),
 }
 

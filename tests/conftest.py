@@ -61,4 +61,4 @@ def load():
 @pytest.fixture(scope="session")
 def session_cache(tmp_path_factory):
     """A spectral cache shared by the tests of one session (for bases several tests use)."""
-    return mhw.SpectralCache(tmp_path_factory.mktemp("session-cache"))
+    return mhw.spectral.SpectralCache(tmp_path_factory.mktemp("session-cache"))

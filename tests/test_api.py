@@ -1,7 +1,7 @@
-"""The shape of the API and of the package: argument order, imports, function size, names.
+"""The shape of the API and of the package: argument order, layers, imports, function size, names.
 
 These walk the package itself, so that a rule written in README holds for
-every public function, including the ones added later.
+every public function and module, including the ones added later.
 """
 
 from __future__ import annotations
@@ -9,31 +9,45 @@ from __future__ import annotations
 import ast
 import builtins
 import dataclasses
+import importlib
 import inspect
+import pkgutil
+import re
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 import mhw
 
 PACKAGE = Path(mhw.__file__).resolve().parent
 
-#: The argument order of the functional core: the basis, the mesh, the signal, then the
+#: The argument order of the functional core: the spectrum, the mesh, the signal, then the
 #: kernel or the scales. Each name is given its rank in that order.
 RANK = {
-    "basis": 0,
+    "spectrum": 0,
     "mesh": 1, "mesh_or_operator": 1, "mesh_or_path": 1, "operator": 1,
     "f": 2, "signal": 2, "values": 2,
     "kernel": 3, "scales": 3, "t": 3,
 }
-MODULES = [mhw, mhw.pipeline, mhw.processing, mhw.plot, mhw.signatures, mhw.features, mhw.transforms,
-           mhw.apply, mhw.curvature, mhw.viewer, mhw.repair, mhw.io, mhw.operator, mhw.eigen, mhw.budget,
-           mhw.factor, mhw.chunked, mhw.kernels, mhw.poses, mhw.correspondence]
+#: The layers, lowest first: a subpackage imports only from the layers before it (and the
+#: shared infrastructure at the top level); ui and batch are side by side.
+LAYERS = [("mesh",), ("spectral",), ("wavelets",), ("apps",), ("ui", "batch")]
+SHARED = {"errors", "_files", "_cores", "_periodic", "_version", "_sizes"}
+#: The one import beside a layer: the command line runs batches.
+BESIDE = {("mhw.ui.cli", "batch")}
+
+
+def _modules() -> list[str]:
+    return sorted(m.name for m in pkgutil.walk_packages([str(PACKAGE)], "mhw."))
+
+
+MODULES = [importlib.import_module(name) for name in _modules() if name != "mhw.__main__"]
 
 
 def _public_callables():
     seen = {}
-    for module in MODULES:
+    for module in [mhw, *MODULES]:
         for name in getattr(module, "__all__", []):
             obj = getattr(module, name, None)
             if inspect.isfunction(obj) and obj.__module__.startswith("mhw"):
@@ -49,8 +63,8 @@ PUBLIC = _public_callables()
 
 def test_the_walk_sees_the_public_api():
     names = {name.rsplit(".", 1)[-1] for name, _ in PUBLIC}
-    assert {"cwt", "dwt", "convolve", "apply_kernel", "mean_curvature", "detect_features",
-            "filter_mesh", "decompose", "keypoints", "filter_shape", "Viewer"} <= names
+    assert {"cwt", "dwt", "convolve", "apply_kernel", "kernel_diagonal", "mean_curvature", "detect_features",
+            "filter_mesh", "decompose", "keypoints", "filter_shape", "Viewer", "spectrum", "run"} <= names
     assert len(PUBLIC) > 60
 
 
@@ -61,42 +75,101 @@ def test_positional_arguments_come_in_one_order(name, fn):
     ranks = [RANK[p.name] for p in params if p.name in RANK]
     assert ranks == sorted(ranks), (
         f"{name}{inspect.signature(fn)}: positional arguments out of the order "
-        "(basis, mesh, signal, kernel or scales)")
-    if "basis" in [p.name for p in params]:
-        assert params[0].name == "basis", f"{name}: the basis comes first"
+        "(spectrum, mesh, signal, kernel or scales)")
+    if "spectrum" in [p.name for p in params]:
+        assert params[0].name == "spectrum", f"{name}: the spectrum comes first"
 
 
-def test_no_public_name_shadows_a_builtin_except_the_deprecated_filter():
-    shadowing = {n for n in mhw.__all__ if hasattr(builtins, n)}
-    assert shadowing == {"filter"}
-    with pytest.warns(DeprecationWarning):
-        mhw.filter(mhw.shapes.icosphere(1), gains=[1.0], scales=[10.0], k=10, cache=False)
+def test_one_accuracy_knob_and_method_means_the_route():
+    """No ``tol``, ``warn_tol`` or ``warn_if_inaccurate`` in a public signature; ``method``, where
+    a function takes it, is the route of :func:`mhw.apply_kernel` (never the discretisation). The
+    eigen-solvers' own convergence tolerances (slicing, ARPACK) are not accuracy knobs of a result."""
+    solvers = ("mhw.spectral.slicing.", "mhw.spectral.eigen.", "mhw.spectral.factor.")
+    for name, fn in PUBLIC:
+        if name.startswith(solvers):
+            continue
+        params = inspect.signature(fn).parameters
+        assert not {"tol", "warn_tol", "warn_if_inaccurate"} & set(params), name
+        assert not {"basis", "source"} & set(params), f"{name}: a spectrum is called spectrum"
+        if "method" in params and params["method"].default is not inspect.Parameter.empty:
+            assert params["method"].default in mhw.wavelets.METHODS, name
+
+
+def test_the_top_level_is_small_and_shadows_no_builtin():
+    assert len(mhw.__all__) <= 40, len(mhw.__all__)
+    assert all(hasattr(mhw, n) for n in mhw.__all__)
+    for module in [mhw, *MODULES]:
+        shadowing = {n for n in getattr(module, "__all__", []) if hasattr(builtins, n)}
+        assert not shadowing, (module.__name__, shadowing)
+
+
+def test_every_subpackage_says_what_it_holds_and_what_it_may_import():
+    for sub in ("mesh", "spectral", "wavelets", "apps", "ui", "batch"):
+        doc = importlib.import_module(f"mhw.{sub}").__doc__ or ""
+        assert "Holds" in doc and "May import" in doc, sub
+
+
+def test_no_shim_for_a_release_that_never_happened():
+    """Nothing was released: no deprecated spelling, sentinel or old-order varargs in mhw."""
+    for path in sorted(PACKAGE.rglob("*.py")):
+        text = path.read_text()
+        assert not re.search(r",\s*DeprecationWarning\)", text), path  # a warn(..., DeprecationWarning)
+        assert "warn_tol" not in text and "_UNSET" not in text, path
+        for node in ast.walk(ast.parse(text)):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)) and node.args.vararg is not None:
+                assert node.args.vararg.arg not in ("old", "legacy"), f"{path}:{node.lineno}"
 
 
 def _imports(path: Path) -> set[str]:
-    """The mhw modules a module imports, at any depth of its code."""
+    """The mhw modules a module imports, at any depth of its code (in functions too), dotted;
+    ``mhw`` itself where it imports the top package or a name of its __init__."""
+    name = ".".join(path.relative_to(PACKAGE.parent).with_suffix("").parts).removesuffix(".__init__")
     out = set()
     for node in ast.walk(ast.parse(path.read_text())):
-        if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("mhw"):
-            parts = node.module.split(".")
-            if len(parts) > 1:
-                out.add(parts[1])
-            else:
-                out.update(a.name for a in node.names if (PACKAGE / f"{a.name}.py").exists())
+        if isinstance(node, ast.ImportFrom) and node.module and node.module.split(".")[0] == "mhw" \
+                and not node.level:
+            for a in node.names:  # `from mhw.x import y` imports the module mhw.x.y when y is one
+                full = f"{node.module}.{a.name}"
+                out.add(full if _is_module(full) else node.module)
         elif isinstance(node, ast.Import):
-            out.update(a.name.split(".")[1] for a in node.names if a.name.startswith("mhw."))
-    return out - {path.stem}
+            out.update(a.name for a in node.names if a.name == "mhw" or a.name.startswith("mhw."))
+    return out - {name}
+
+
+def _is_module(name: str) -> bool:
+    parts = name.split(".")
+    path = PACKAGE.parent.joinpath(*parts)
+    return path.with_suffix(".py").exists() or (path / "__init__.py").exists()
+
+
+def _graph() -> dict[str, set[str]]:
+    graph = {}
+    for path in PACKAGE.rglob("*.py"):
+        if path.stem == "__main__":
+            continue
+        name = ".".join(path.relative_to(PACKAGE.parent).with_suffix("").parts).removesuffix(".__init__")
+        graph[name] = _imports(path)
+    return graph
+
+
+def test_no_module_of_mhw_imports_the_top_package():
+    """``import mhw`` (or ``from mhw import ...`` of a name of its __init__) inside mhw would be a
+    cycle through __init__ that the module graph cannot see; subpackages are imported by name."""
+    for name, deps in _graph().items():
+        if name == "mhw":
+            continue
+        assert "mhw" not in deps, f"{name} imports the top package mhw"
 
 
 def test_no_import_cycle_in_the_package():
-    graph = {p.stem: _imports(p) for p in PACKAGE.glob("*.py") if p.stem not in ("__init__", "__main__")}
+    graph = _graph()
     state: dict[str, int] = {}
 
     def visit(node, path):
         state[node] = 1
         for dep in sorted(graph.get(node, ())):
-            if dep == "__init__":
-                continue
+            if dep in ("mhw",) or (dep.count(".") == 1 and dep in graph and node.startswith(dep + ".")):
+                continue  # the package a module lives in: its __init__ runs first
             assert state.get(dep) != 1, "import cycle: " + " -> ".join(path + [dep])
             if dep not in state:
                 visit(dep, path + [dep])
@@ -106,7 +179,21 @@ def test_no_import_cycle_in_the_package():
         if module not in state:
             visit(module, [module])
     # and the walk did find the imports it should
-    assert "cache" in graph["eigen"] and "eigen" not in graph["cache"]
+    assert "mhw.spectral.cache" in graph["mhw.spectral.harmonics"]
+    assert "mhw.spectral.harmonics" not in graph["mhw.spectral.cache"]
+
+
+def test_each_layer_imports_only_the_layers_below_it():
+    rank = {sub: i for i, layer in enumerate(LAYERS) for sub in layer}
+    for name, deps in _graph().items():
+        parts = name.split(".")
+        if len(parts) < 2 or parts[1] not in rank:
+            continue
+        for dep in deps:
+            target = dep.split(".")
+            if len(target) < 2 or target[1] in SHARED or target[1] == parts[1] or (name, target[1]) in BESIDE:
+                continue
+            assert rank[target[1]] < rank[parts[1]], f"{name} imports {dep}: a layer above or beside it"
 
 
 def _functions(path: Path):
@@ -118,23 +205,54 @@ def _functions(path: Path):
 
 def test_no_function_over_80_lines_without_a_reason_in_its_docstring():
     long = []
-    for path in sorted(PACKAGE.glob("*.py")):
+    for path in sorted(PACKAGE.rglob("*.py")):
         for node in _functions(path):
             doc = ast.get_docstring(node) or ""
             first = node.body[1] if doc and len(node.body) > 1 else node.body[0]
             lines = node.end_lineno - first.lineno + 1  # the code, without the docstring
             if lines > 80 and "long because" not in doc:
-                long.append(f"{path.name}:{node.lineno} {node.name} ({lines} lines)")
+                long.append(f"{path.relative_to(PACKAGE)}:{node.lineno} {node.name} ({lines} lines)")
     assert not long, long
 
 
 def test_a_wrong_argument_type_is_an_input_error_everywhere():
     sphere = mhw.shapes.icosphere(1)
-    basis = mhw.eigenbasis(sphere, 10, cache=False)
-    for call in (lambda: mhw.laplace_beltrami("sphere.obj"), lambda: mhw.eigenbasis([1, 2, 3], 5),
+    spectrum = mhw.spectrum(sphere, 10, cache=False)
+    for call in (lambda: mhw.laplace_beltrami("sphere.obj"), lambda: mhw.spectrum([1, 2, 3], 5),
                  lambda: mhw.cwt("basis", sphere.vertices, [1.0]),
-                 lambda: mhw.convolve(basis, sphere.vertices, "heat"),
-                 lambda: mhw.keypoints(3.5), lambda: mhw.eigenbasis(sphere, 5, cache=2.5)):
+                 lambda: mhw.cwt(mhw.laplace_beltrami(sphere), sphere.vertices, [1.0]),
+                 lambda: mhw.convolve(spectrum, sphere.vertices, "heat"),
+                 lambda: mhw.keypoints(3.5), lambda: mhw.spectrum(sphere, 5, cache=2.5),
+                 lambda: mhw.spectrum("sphere.obj", 5), lambda: mhw.save_mesh(sphere, "out.obj")):
         with pytest.raises(mhw.InputError) as err:
             call()
         assert isinstance(err.value, TypeError)  # InputTypeError: both an mhw error and a TypeError
+
+
+def test_a_wrong_value_is_an_input_error_naming_it():
+    """What the command line refuses, Python refuses too, in the argument's words."""
+    sphere = mhw.shapes.icosphere(2)
+    spectrum = mhw.spectrum(sphere, 20, cache=False)
+    f = sphere.vertices
+    bands = mhw.dwt(spectrum, f, [1.0, 4.0])
+    for call, words in (
+            (lambda: mhw.cwt(spectrum, sphere, [1.0]), "mesh.vertices"),
+            (lambda: mhw.mean_curvature(sphere, spectrum, 1.0), "expected an mhw.Spectrum"),
+            (lambda: mhw.mean_curvature(spectrum, f, 1.0), "expected an mhw.Mesh"),
+            (lambda: mhw.idwt(mhw.cwt(spectrum, f, [1.0])), "mhw.icwt"),
+            (lambda: mhw.icwt(bands), "mhw.idwt"),
+            (lambda: mhw.heat("a"), "scales must be numbers"),
+            (lambda: mhw.mexican_hat(1.0, order="a"), "order must be"),
+            (lambda: mhw.cwt(spectrum, f, [1.0], accuracy="1e-3"), "accuracy must be a number"),
+            (lambda: mhw.cwt(spectrum, f + 1j, [1.0]), "complex"),
+            (lambda: mhw.idwt(bands, gains=[np.nan, 1.0]), "NaN"),
+            (lambda: mhw.idwt(bands, gains="smooth"), "gains must be numbers"),
+            (lambda: mhw.kernel_rows(spectrum, mhw.heat(1.0), [1.5]), "whole numbers"),
+            (lambda: mhw.kernel_rows(spectrum, mhw.heat(1.0), [-1]), "whole numbers in 0"),
+            (lambda: mhw.filter_shape(sphere, smooth=-1.0, k=20, cache=False), "≥ 0"),
+            (lambda: mhw.filter_shape(sphere, exaggerate="1:3", k=20, cache=False), "(band, factor)"),
+            (lambda: mhw.detect_features(spectrum, sphere, top=-1), "top must be"),
+            (lambda: mhw.kernel_diagonal(mhw.spectrum(mhw.shapes.icosphere(4), 0), mhw.heat(2000.0)),
+             "make the spectrum with pairs")):
+        with pytest.raises(mhw.InputError, match=re.escape(words)):
+            call()

@@ -19,7 +19,8 @@ from mhw.errors import REMEDIES, remedy, render
 
 PACKAGE = Path(mhw.__file__).resolve().parent
 #: What a remedy spelled in Python looks like: a call of mhw, a keyword argument with a value.
-PYTHON_LOOKING = re.compile(r"mhw\.[a-z_]+\(|\b\w+=['\"]|solver=|mhw\.required_k|\bk=\.\.\.|\bdtype=")
+PYTHON_LOOKING = re.compile(r"mhw\.[a-z_.]+\(|\b\w+=['\"]|solver=|mhw\.(wavelets\.)?required_k|\bk=\.\.\."
+                            r"|\bdtype=")
 
 
 def _message_strings(path: Path):
@@ -47,10 +48,10 @@ def test_no_message_in_mhw_spells_a_remedy_in_python_by_hand():
 
 
 def test_the_check_finds_what_it_is_meant_to_find():
-    for text in ("use mhw.clean_mesh(mesh)", "or method='robust'", "use solver='auto'", "pass k=...",
-                 "mhw.required_k gives K", "dtype='float32'"):
+    for text in ("use mhw.clean_mesh(mesh)", "or laplacian='robust'", "use solver='auto'", "pass k=...",
+                 "mhw.wavelets.required_k gives K", "dtype='float32'"):
         assert PYTHON_LOOKING.search(text), text
-    for text in ("use --clean", "--method robust", "-k N", "K=300 eigenpairs", "t=10"):
+    for text in ("use --clean", "--laplacian robust", "-k N", "K=300 eigenpairs", "t=10"):
         assert not PYTHON_LOOKING.search(text), text
 
 
@@ -65,7 +66,7 @@ def test_every_remedy_has_a_spelling_per_surface_and_the_cli_one_has_no_python()
 
 @pytest.mark.parametrize("name, python, cli", [
     ("clean", "mhw.clean_mesh(mesh)", "--clean"),
-    ("robust", "method='robust'", "--method robust"),
+    ("robust", "laplacian='robust'", "--laplacian robust"),
     ("float32", "dtype='float32'", "--float32"),
 ])
 def test_the_named_pairs(name, python, cli):
@@ -79,13 +80,13 @@ def test_values_are_spelled_per_surface():
 
 
 def test_an_exception_renders_python_by_default_and_flags_for_the_cli_also_after_pickling():
-    exc = mhw.OperatorError(f"degenerate faces; use {remedy('clean')} or {remedy('robust')}")
-    assert str(exc) == "degenerate faces; use mhw.clean_mesh(mesh) or method='robust'"
-    assert render(exc, "cli") == "degenerate faces; use --clean or --method robust"
+    exc = mhw.errors.OperatorError(f"degenerate faces; use {remedy('clean')} or {remedy('robust')}")
+    assert str(exc) == "degenerate faces; use mhw.clean_mesh(mesh) or laplacian='robust'"
+    assert render(exc, "cli") == "degenerate faces; use --clean or --laplacian robust"
     back = pickle.loads(pickle.dumps(exc))  # what a batch worker sends back
-    assert render(back, "cli") == "degenerate faces; use --clean or --method robust"
+    assert render(back, "cli") == "degenerate faces; use --clean or --laplacian robust"
     with errors.surface("cli"):
-        assert str(exc) == "degenerate faces; use --clean or --method robust"
+        assert str(exc) == "degenerate faces; use --clean or --laplacian robust"
         assert f"{exc}" == str(exc)
     assert render(ValueError("plain"), "cli") == "plain"
     with pytest.raises(ValueError, match="surface"):
@@ -97,7 +98,7 @@ def test_an_exception_renders_python_by_default_and_flags_for_the_cli_also_after
 def test_a_warning_renders_for_its_surface():
     with warnings.catch_warnings(record=True) as seen:
         warnings.simplefilter("always")
-        errors.warn(f"try {remedy('clean')}", mhw.MeshWarning)
+        errors.warn(f"try {remedy('clean')}", mhw.errors.MeshWarning)
         errors.warn(f"try {remedy('clean')}", DeprecationWarning)  # not mhw's: rendered at once
     assert str(seen[0].message) == "try mhw.clean_mesh(mesh)"
     assert render(seen[0].message, "cli") == "try --clean"
@@ -126,7 +127,8 @@ def _assert_speaks_flags(r, *flags):
     text = r.stdout + r.stderr
     assert "Traceback" not in text
     assert not PYTHON_LOOKING.search(text), text
-    assert "mhw.clean_mesh" not in text and "mhw.required_k" not in text and "mhw.analyze" not in text, text
+    for python in ("mhw.clean_mesh", "mhw.wavelets.required_k", "mhw.analyze"):
+        assert python not in text, text
     for flag in flags:
         assert flag in text, (flag, text)
 
@@ -167,7 +169,7 @@ def test_the_cli_names_flags_on_a_degenerate_mesh(degenerate, tmp_path, command)
         assert r.returncode == 0
     else:
         assert r.returncode == 2, r.stderr
-    _assert_speaks_flags(r, "--clean", "--method robust")
+    _assert_speaks_flags(r, "--clean", "--laplacian robust")
 
 
 def test_the_budget_refusal_on_the_cli_lists_eigen_free_float32_and_k():
@@ -186,9 +188,9 @@ def test_too_many_pairs_for_a_dense_solve_names_k_not_a_solver_argument(tmp_path
 
 
 def test_the_pipelines_cap_warning_names_k_on_the_cli(monkeypatch, capsys, tmp_path):
-    from mhw.cli import main
+    from mhw.ui.cli import main
 
-    monkeypatch.setattr(mhw.pipeline, "MAX_K", 20)
+    monkeypatch.setattr(mhw.apps.pipeline, "MAX_K", 20)
     status = main(["dwt", str(mesh_path("cow.obj")), "--scales", "5,20", "--eigenbasis", "--no-cache",
                            "-o", str(tmp_path / "d.npz")])
     err = capsys.readouterr().err
@@ -197,23 +199,26 @@ def test_the_pipelines_cap_warning_names_k_on_the_cli(monkeypatch, capsys, tmp_p
 
 
 def test_the_python_api_keeps_python_spellings(degenerate):
-    with pytest.raises(mhw.OperatorError) as info:
-        mhw.eigenbasis(mhw.load_mesh(degenerate), 5, cache=False)
-    assert "mhw.clean_mesh(mesh)" in str(info.value) and "method='robust'" in str(info.value)
+    with pytest.raises(mhw.errors.OperatorError) as info:
+        mhw.spectrum(mhw.load_mesh(degenerate), 5, cache=False)
+    assert "mhw.clean_mesh(mesh)" in str(info.value) and "laplacian='robust'" in str(info.value)
 
 
 def test_every_python_spelling_names_a_real_function_and_argument():
     import inspect
 
     takes = {name: inspect.signature(f).parameters for name, f in
-             (("eigenbasis", mhw.eigenbasis), ("laplace_beltrami", mhw.laplace_beltrami),
-              ("apply_kernel", mhw.apply_kernel), ("batch", mhw.collection.batch))}
-    choices = {"method": set(mhw.operator.METHODS) | set(mhw.apply.METHODS),
+             (("spectrum", mhw.spectrum), ("laplace_beltrami", mhw.laplace_beltrami),
+              ("apply_kernel", mhw.apply_kernel), ("batch", mhw.batch.run))}
+    choices = {"laplacian": set(mhw.spectral.LAPLACIANS), "method": set(mhw.wavelets.apply.METHODS),
                "solver": {"auto", "dense", "slices", "arpack"}, "dtype": {"float32", "float64"}}
     for name, r in REMEDIES.items():
         for spelling in filter(None, (r.python, r.python_bare)):
-            for function in re.findall(r"mhw\.([a-z_]+)", spelling):
-                assert hasattr(mhw, function), (name, function)
+            for function in re.findall(r"mhw\.([a-z_.]+[a-z_])", spelling):
+                obj = mhw
+                for part in function.split("."):
+                    assert hasattr(obj, part), (name, function)
+                    obj = getattr(obj, part)
             for arg, value in re.findall(r"(\w+)='([^']*)'", spelling):
                 assert any(arg in params for params in takes.values()), (name, arg)
                 assert arg not in choices or value in choices[arg], (name, arg, value)

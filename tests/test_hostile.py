@@ -172,7 +172,7 @@ def test_readers_on_random_obj_text(tmp_path_factory, texts):
 
 def _basis_or_error(mesh, **kw):
     try:
-        return mhw.eigenbasis(mesh, kw.pop("k", 10), cache=False, **kw)
+        return mhw.spectrum(mesh, kw.pop("k", 10), cache=False, **kw)
     except mhw.MhwError as exc:
         assert len(str(exc)) > 30
         return exc
@@ -181,30 +181,30 @@ def _basis_or_error(mesh, **kw):
 def test_single_triangle_and_two_vertices():
     tri = mhw.Mesh([[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 1, 2]])
     with pytest.warns(mhw.MhwWarning):
-        b = mhw.eigenbasis(tri, 5, cache=False)
+        b = mhw.spectrum(tri, 5, cache=False)
     assert b.k == 3 and b.values[0] == 0 and (b.values[1:] > 0).all()
     seg = mhw.Mesh([[0, 0, 0], [2, 0, 0]], [[0, 1]])
-    b = mhw.eigenbasis(seg, 2, cache=False)
+    b = mhw.spectrum(seg, 2, cache=False)
     # one linear element of length 2: S = [[1, -1], [-1, 1]] / 2, M = diag(1, 1) → λ = 0, 1
     assert np.allclose(b.physical_values, [0, 1.0])
-    err = _basis_or_error(mhw.Mesh([[0, 0, 0], [1, 0, 0]]), method="robust", k=2)
-    assert isinstance(err, mhw.OperatorError) and "three points" in str(err)
+    err = _basis_or_error(mhw.Mesh([[0, 0, 0], [1, 0, 0]]), laplacian="robust", k=2)
+    assert isinstance(err, mhw.errors.OperatorError) and "three points" in str(err)
 
 
 def test_isolated_vertices_zero_area_and_needles():
     v = [[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0], [5, 5, 5]]
     err = _basis_or_error(mhw.Mesh(v, [[0, 1, 2], [1, 3, 2]]))
-    assert isinstance(err, mhw.OperatorError) and "clean_mesh" in str(err)
+    assert isinstance(err, mhw.errors.OperatorError) and "clean_mesh" in str(err)
     flat = mhw.Mesh([[0, 0, 0], [1, 0, 0], [2, 0, 0], [0, 1, 0]], [[0, 1, 2], [0, 1, 3]])
     err = _basis_or_error(flat)
-    assert isinstance(err, mhw.OperatorError) and "degenerate" in str(err)
-    assert isinstance(_basis_or_error(flat, method="robust", k=3), mhw.Eigenbasis)
+    assert isinstance(err, mhw.errors.OperatorError) and "degenerate" in str(err)
+    assert isinstance(_basis_or_error(flat, laplacian="robust", k=3), mhw.Spectrum)
     # needles: valid triangles with tiny angles; the cotangent operator stays PSD
     rng = np.random.default_rng(0)
     grid = mhw.shapes.rectangle(1, 1, 15, 15)
     vv = grid.vertices.copy()
     vv[:, 1] += rng.uniform(-0.0349, 0.0349, len(vv)) * (vv[:, 0] % 0.2 < 0.05)
-    b = mhw.eigenbasis(mhw.Mesh(vv, grid.faces), 10, cache=False)
+    b = mhw.spectrum(mhw.Mesh(vv, grid.faces), 10, cache=False)
     assert b.values[0] == 0 and (np.diff(b.values) >= -1e-12).all()
 
 
@@ -212,24 +212,24 @@ def test_nonmanifold_and_inconsistent_orientation_give_correct_spectra():
     s = mhw.shapes.icosphere(2)
     f = s.faces.copy()
     f[::7] = f[::7, ::-1]  # flip every 7th face: the cotangent operator ignores orientation
-    a = mhw.eigenbasis(s, 12, cache=False)
-    b = mhw.eigenbasis(mhw.Mesh(s.vertices, f), 12, cache=False)
+    a = mhw.spectrum(s, 12, cache=False)
+    b = mhw.spectrum(mhw.Mesh(s.vertices, f), 12, cache=False)
     assert np.allclose(a.values, b.values, rtol=1e-10, atol=1e-12)
     fin = mhw.Mesh([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1]],
                    [[0, 1, 2], [1, 0, 3], [0, 1, 4]])
-    with pytest.warns(mhw.MeshWarning, match="non-manifold"):
-        basis = mhw.eigenbasis(fin, 5, cache=False)
+    with pytest.warns(mhw.errors.MeshWarning, match="non-manifold"):
+        basis = mhw.spectrum(fin, 5, cache=False)
     assert basis.values[0] == 0 and np.isfinite(basis.vectors).all()
 
 
 @pytest.mark.parametrize("scale", [1e-6, 1e6])
 def test_extreme_coordinate_scales(scale):
     s = mhw.shapes.icosphere(3)
-    ref = mhw.eigenbasis(s, 16, cache=False)
+    ref = mhw.spectrum(s, 16, cache=False)
     big = mhw.Mesh(s.vertices * scale, s.faces)
-    b = mhw.eigenbasis(big, 16, cache=False)
+    b = mhw.spectrum(big, 16, cache=False)
     assert np.allclose(b.values, ref.values, rtol=1e-8, atol=1e-12)  # normalized units
-    raw = mhw.eigenbasis(big, 16, cache=False, normalize=False)
+    raw = mhw.spectrum(big, 16, cache=False, normalize=False)
     assert np.allclose(raw.values * scale**2, ref.physical_values, rtol=1e-6, atol=1e-9)
 
 
@@ -242,17 +242,17 @@ def test_many_tiny_components_each_get_their_zero():
         faces.append(np.array([[0, 1, 2]]) + off)
         off += 3
     mesh = mhw.Mesh(np.vstack(verts), np.vstack(faces))
-    b = mhw.eigenbasis(mesh, 210, cache=False)
+    b = mhw.spectrum(mesh, 210, cache=False)
     assert np.sum(b.values == 0) == 201
     assert np.abs(b.vectors.T @ (b.mass[:, None] * b.vectors) - np.eye(210)).max() < 1e-10
     # the sphere's spectrum is among the union's (physical units: the normalization differs)
-    sphere_only = mhw.eigenbasis(s, 9, cache=False).physical_values
+    sphere_only = mhw.spectrum(s, 9, cache=False).physical_values
     for lam in sphere_only[1:5]:
         assert np.abs(b.physical_values - lam).min() < 1e-9 * lam
 
 
 def test_repeated_eigenvalues_of_a_symmetric_shape():
-    b = mhw.eigenbasis(mhw.shapes.box(n=9), 20, cache=False)
+    b = mhw.spectrum(mhw.shapes.box(n=9), 20, cache=False)
     gram = b.vectors.T @ (b.mass[:, None] * b.vectors)
     assert np.abs(gram - np.eye(20)).max() < 1e-10
     # the cube's first non-zero eigenvalue has multiplicity 3
@@ -262,7 +262,7 @@ def test_repeated_eigenvalues_of_a_symmetric_shape():
 def test_input_file_is_not_overwritten(tmp_path):
     p = mhw.save_mesh(tmp_path / "a.obj", mhw.shapes.icosphere(1))
     before = p.read_bytes()
-    with pytest.raises(mhw.MeshIOError):
+    with pytest.raises(mhw.errors.MeshIOError):
         mhw.save_mesh(p, mhw.shapes.icosphere(2), overwrite=False)
     assert p.read_bytes() == before
     assert os.listdir(tmp_path) == ["a.obj"]

@@ -1,0 +1,254 @@
+"""One call from a mesh (or a file) to a result: decomposition, filtering, keypoints.
+
+Each function takes a mesh or a file path, makes its spectrum (:func:`spectrum_for`: K chosen
+from the scales with the truncation control of :func:`mhw.wavelets.required_k` unless ``k`` is
+given, or K = 0 where the eigen-free route is better), and returns one object carrying its
+result, the mesh and the spectrum it used (:class:`PipelineResult`). The CLI,
+the viewer and ``mhw batch`` call these.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+from dataclasses import dataclass
+
+import numpy as np
+
+from mhw.apps.curvature import curvature_of
+from mhw.apps.features import Features, default_feature_scales, detect_features, features_of
+from mhw.apps.processing import enhance_gains, exaggerate_gains, filter_scales, smooth_gains
+from mhw.errors import InputError, InputTypeError, MhwWarning, remedy, warn
+from mhw.mesh.io import load_mesh
+from mhw.mesh.mesh import Mesh
+from mhw.spectral.budget import check_fits, estimate_eigenbasis, progress_log
+from mhw.spectral.cache import resolve_cache
+from mhw.spectral.harmonics import Spectrum, constant_part
+from mhw.spectral.operator import laplace_beltrami
+from mhw.wavelets.apply import ACCURACY, apply_kernel, required_k
+from mhw.wavelets.kernels import as_scales, heat, mexican_hat, stack
+from mhw.wavelets.transforms import CWTResult, DWTResult, dwt, dwt_of, geometric_scales, idwt
+
+__all__ = ["spectrum_for", "decompose", "filter_shape", "keypoints", "analyze", "PipelineResult", "Decomposition",
+           "Keypoints", "FilteredShape", "Analysis", "DEFAULT_K", "MAX_K", "TRUNCATION"]
+
+log = logging.getLogger("mhw")
+
+#: K when no scale fixes it (the paper uses K = 300 in all its experiments).
+DEFAULT_K = 300
+#: K is chosen so that what the dropped pairs can add at the smallest scale is below this; the
+#: rest is added eigen-free (or the spectrum grows) where the accuracy asks for it (mhw.apply_kernel).
+TRUNCATION = 1e-2
+#: The most eigenpairs a pipeline picks by itself; pass ``k`` to go beyond.
+MAX_K = 2000
+#: A pipeline goes eigen-free (``eigen_free=None``) when the eigen-solve is estimated above this.
+EIGEN_FREE_SECONDS = 120.0
+
+
+def _as_mesh(mesh_or_path) -> Mesh:
+    if isinstance(mesh_or_path, Mesh):
+        return mesh_or_path
+    if isinstance(mesh_or_path, (str, os.PathLike)):
+        return load_mesh(mesh_or_path)
+    raise InputTypeError(f"expected an mhw.Mesh or a file path, got {type(mesh_or_path).__name__}")
+
+
+@dataclass(frozen=True, eq=False)
+class PipelineResult:
+    """What every pipeline returns: the spectrum it used (K = 0 on the eigen-free route) and the
+    mesh it ran on, beside its result."""
+
+    spectrum: Spectrum
+    mesh: Mesh
+
+
+@dataclass(frozen=True, eq=False)
+class Decomposition(PipelineResult):
+    """:func:`decompose`'s result: ``dwt``, the :class:`mhw.wavelets.DWTResult` of the coordinates (or signal)."""
+
+    dwt: DWTResult
+
+
+@dataclass(frozen=True, eq=False)
+class Keypoints(PipelineResult):
+    """:func:`keypoints`' result: ``features``, the :class:`mhw.apps.Features` found on ``mesh``."""
+
+    features: Features
+
+
+@dataclass(frozen=True, eq=False)
+class FilteredShape(PipelineResult):
+    """:func:`filter_shape`'s result: the ``filtered`` mesh, the ``scales`` and the ``gains`` used."""
+
+    filtered: Mesh
+    scales: np.ndarray
+    gains: np.ndarray
+
+
+def spectrum_for(mesh: Mesh, *, t_min: float | None = None, k: int | None = None, laplacian: str = "cotan",
+                 cache=True, eigen_free: bool | None = None, dtype=np.float64) -> Spectrum:
+    """The spectrum a pipeline uses: ``k`` pairs if given, else enough for ``t_min``, else
+    :data:`DEFAULT_K`; or none (K = 0), the eigen-free route.
+
+    With ``t_min``, K = :func:`mhw.wavelets.required_k` (an exact eigenvalue count) for a
+    truncation level :data:`TRUNCATION` at the smallest scale, capped at :data:`MAX_K` (with a
+    warning). ``eigen_free``: True gives K = 0 (every transform then runs on sparse products),
+    False always solves; None (default) goes eigen-free when the pairs are not cached and the
+    scales need more than :data:`MAX_K` pairs (by Weyl's law: a capped basis would need the
+    eigen-free tail anyway, on top of the solve), or the eigen-solve would not fit in memory or
+    take more than :data:`EIGEN_FREE_SECONDS`. The solve is estimated once
+    (:func:`mhw.spectral.budget.estimate_eigenbasis`), and the spectrum keeps that estimate for
+    its progress bar. The route chosen, and why, goes to the ``mhw.progress`` log (the CLI shows it).
+    """
+    op = laplace_beltrami(mesh, laplacian=laplacian)
+    store = resolve_cache(cache)
+    capped = k is None
+    if k is None:
+        k = DEFAULT_K if t_min is None else required_k(op.n, float(t_min), TRUNCATION)  # Weyl: no factorization
+    k = int(min(k, op.n))
+    cached = store is not None and store.has(op.key, min(k, MAX_K) if capped else k, dtype)
+    why = None
+    if eigen_free is None and not cached and capped and k > MAX_K:
+        why = (f"the scales need K={k:,} eigenpairs, more than the {MAX_K:,} a pipeline computes by itself "
+               "(a capped basis would need the eigen-free part too)")
+    if why is None and eigen_free is not True:
+        if capped and t_min is not None:
+            k = max(required_k(Spectrum(op), float(t_min), TRUNCATION), min(50, op.n))
+            if k > MAX_K:
+                warn(f"t={t_min:g} would need K={k} eigenpairs for a truncation of {TRUNCATION:g}; using "
+                     f"K={MAX_K} ({remedy('k')} uses more, or choose a larger smallest scale)", MhwWarning)
+                k = MAX_K
+        estimate = estimate_eigenbasis(op.n, k, dtype=dtype, nnz=op.stiffness.nnz)
+        if eigen_free is None and not (store is not None and store.has(op.key, k, dtype)):
+            if not estimate.fits:
+                why = (f"the eigenbasis would need {estimate.peak_bytes / 1e9:.1f} GB, more than the memory "
+                       "available")
+            elif estimate.seconds > EIGEN_FREE_SECONDS:
+                why = f"the eigenbasis would take {estimate.summary()}"
+        if why is None:
+            check_fits(estimate)
+            log.info("pipeline: K=%d eigenpairs for n=%d", k, op.n)
+            return Spectrum(op, k, cache=store, dtype=dtype, estimate=estimate)
+    if why is not None:
+        progress_log.info("eigen-free route (no eigenbasis): %s", why)
+    log.info("pipeline: eigen-free (no eigenbasis) for n=%d", op.n)
+    return Spectrum(op, 0, cache=store, dtype=dtype)
+
+
+def decompose(mesh, scales=None, *, signal=None, k: int | None = None, accuracy: float = ACCURACY,
+              laplacian: str = "cotan", cache=True, eigen_free: bool | None = None,
+              dtype=np.float64) -> Decomposition:
+    """The DWT of the coordinates (or ``signal``) at ``scales`` (default 10, 40, 160, 640).
+
+    ``mesh`` is an :class:`mhw.Mesh` or a file path. Returns a :class:`Decomposition`:
+    ``.dwt.residual`` is the residual shape R_{t_J} and ``.dwt.details[j]`` the band
+    W(·, t_{j+1}) (Fig. 9), ``.spectrum`` the spectrum used (:func:`spectrum_for`).
+    """
+    m = _as_mesh(mesh)
+    ts = as_scales(scales, geometric_scales)
+    spectrum = spectrum_for(m, t_min=float(ts.min()), k=k, laplacian=laplacian, cache=cache,
+                            eigen_free=eigen_free, dtype=dtype)
+    f = m.vertices if signal is None else signal
+    return Decomposition(mesh=m, spectrum=spectrum, dwt=dwt(spectrum, f, ts, accuracy=accuracy))
+
+
+def filter_shape(mesh, scales=None, gains=None, *, smooth: float | None = None,
+                 enhance: float | None = None, exaggerate: tuple[int, float] | None = None,
+                 k: int | None = None, accuracy: float = ACCURACY, laplacian: str = "cotan",
+                 cache=True, eigen_free: bool | None = None, dtype=np.float64) -> FilteredShape:
+    """Filter a mesh's geometry band by band (Eqs. 24, 26; Figs. 10–11).
+
+    Give the gains directly (J numbers or a (J, n) array), or one preset:
+    ``smooth=amount``, ``enhance=amount``, ``exaggerate=(band, factor)``.
+    ``scales`` default to :func:`mhw.apps.processing.filter_scales`. Returns a
+    :class:`FilteredShape` (``.filtered``, ``.spectrum``, ``.scales``, ``.gains``).
+    """
+    m = _as_mesh(mesh)
+    ts = as_scales(scales, filter_scales)
+    presets = [p for p in (smooth, enhance, exaggerate) if p is not None]
+    if len(presets) + (gains is not None) > 1:
+        raise InputError("give either gains or one of smooth=, enhance=, exaggerate=")
+    if not presets and gains is None:
+        raise InputError("give gains= or one of smooth=, enhance=, exaggerate= (the second positional "
+                         "argument of filter_shape is the scales)")
+    j = ts.size
+    if smooth is not None:
+        gains = smooth_gains(j, smooth)
+    elif enhance is not None:
+        gains = enhance_gains(j, enhance)
+    elif exaggerate is not None:
+        if isinstance(exaggerate, (str, bytes)) or np.ndim(exaggerate) != 1 or len(exaggerate) != 2:
+            raise InputError(f"exaggerate= takes (band, factor), e.g. (1, 3.0), got {exaggerate!r}")
+        gains = exaggerate_gains(j, exaggerate[0], exaggerate[1])
+    spectrum = spectrum_for(m, t_min=float(ts.min()), k=k, laplacian=laplacian, cache=cache,
+                            eigen_free=eigen_free, dtype=dtype)
+    res = dwt(spectrum, m.vertices, ts, accuracy=accuracy)
+    gains = np.ones(j) if gains is None else np.asarray(gains, dtype=np.float64)
+    return FilteredShape(mesh=m, spectrum=spectrum, filtered=m.with_vertices(idwt(res, gains)), scales=ts,
+                         gains=gains)
+
+
+def keypoints(mesh, scales=None, *, signal=None, k: int | None = None, threshold="mean",
+              top: int | None = None, accuracy: float = ACCURACY, laplacian: str = "cotan",
+              cache=True, eigen_free: bool | None = None, dtype=np.float64) -> Keypoints:
+    """Multi-scale MHW keypoints (Section 6.2, Fig. 8). Returns :class:`Keypoints` (``.features``).
+
+    Without ``scales``, K defaults to :data:`DEFAULT_K` and the scales to
+    :func:`mhw.apps.features.default_feature_scales` of that basis; with scales, K
+    comes from the smallest one.
+    """
+    m = _as_mesh(mesh)
+    if scales is None:
+        spectrum = spectrum_for(m, k=k, laplacian=laplacian, cache=cache, eigen_free=eigen_free, dtype=dtype)
+        ts = default_feature_scales(spectrum, accuracy=TRUNCATION)
+    else:
+        ts = as_scales(scales)
+        spectrum = spectrum_for(m, t_min=float(ts.min()), k=k, laplacian=laplacian, cache=cache,
+                                eigen_free=eigen_free, dtype=dtype)
+    feats = detect_features(spectrum, m, ts, signal=signal, threshold=threshold, top=top, accuracy=accuracy)
+    return Keypoints(mesh=m, spectrum=spectrum, features=feats)
+
+
+@dataclass(frozen=True, eq=False)
+class Analysis(PipelineResult):
+    """:func:`analyze`'s result: the ``cwt``, the ``dwt``, the ``features`` found in that CWT, and
+    the mean ``curvature`` (T, n) at the CWT's scales with its ``curvature_bound`` (T,)."""
+
+    cwt: CWTResult
+    dwt: DWTResult
+    features: Features
+    curvature: np.ndarray
+    curvature_bound: np.ndarray
+
+
+def analyze(mesh, scales=None, *, dwt_scales=None, k: int | None = None, accuracy: float = ACCURACY,
+            laplacian: str = "cotan", cache=True, eigen_free: bool | None = None,
+            dtype=np.float64) -> Analysis:
+    """The multi-scale analysis of a shape in one pass: CWT, DWT, keypoints and mean curvature.
+
+    The MHW transform of the coordinates at ``scales`` (default
+    :func:`mhw.apps.features.default_feature_scales`) and the heat smoothings of the DWT at
+    ``dwt_scales`` (default: the same scales) are applied as one stacked kernel
+    (:func:`mhw.wavelets.kernels.stack`), so that on the eigen-free route (large meshes, see
+    :func:`spectrum_for`) one Chebyshev recurrence serves all of them. The keypoints
+    (:func:`mhw.apps.features.features_of`) and the curvature (:func:`mhw.apps.curvature.curvature_of`)
+    are read off that CWT. Every part carries its proven bound.
+    """
+    m = _as_mesh(mesh)
+    if scales is None and dwt_scales is None:
+        t_min = None
+    else:
+        t_min = min(float(np.min(as_scales(x))) for x in (scales, dwt_scales) if x is not None)
+    source = spectrum_for(m, t_min=t_min, k=k, laplacian=laplacian, cache=cache, eigen_free=eigen_free,
+                          dtype=dtype)
+    ts = as_scales(scales, lambda: default_feature_scales(source), increasing=True)
+    dts = as_scales(dwt_scales, lambda: ts, increasing=True)
+    f = m.vertices
+    res = apply_kernel(source, f, stack(mexican_hat(ts), heat(dts)), accuracy=accuracy)
+    values, bound, n_cwt = np.asarray(res.values), np.asarray(res.bound), ts.size
+    transform = CWTResult(coefficients=values[:n_cwt], scales=ts, residual=constant_part(source, f),
+                          bound=bound[:n_cwt], method=res.method[:n_cwt], order=1.0)
+    bands = dwt_of(f, dts, values[n_cwt:], bound[n_cwt:], res.method[n_cwt:])
+    h, h_bound = curvature_of(transform, m, source.length_unit)
+    return Analysis(mesh=m, spectrum=source, cwt=transform, dwt=bands, features=features_of(transform, m),
+                    curvature=h, curvature_bound=h_bound)

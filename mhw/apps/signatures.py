@@ -1,0 +1,267 @@
+"""Per-vertex multi-scale shape signatures (paper Fig. 4; Sun et al. 2009).
+
+The MHW signature is the diagonal ψ_t(x, x) = Σ_k λ_k e^{−λ_k t} φ_k(x)² at
+several scales; the heat kernel signature (HKS) is h_t(x, x). Both depend
+only on the intrinsic geometry: invariant to rigid motion and renumbering,
+to uniform scale when the spectrum is normalized, and stable under
+near-isometric bending (Theorem 4, informativeness).
+
+**Units.** The scales t are in the spectrum's units, normalized (mean vertex area
+1) as everywhere in mhw: the physical time is ``t · spectrum.area_unit`` for a
+surface. The values are physical by default (``units="physical"``: the
+eigenfunctions orthonormal for the mesh's own areas and the eigenvalues in
+1/length², like LaPy's HKS at the physical time), so that two meshes of one
+shape at different resolutions compare; ``units="normalized"`` returns them in
+the spectrum's units. ``normalize=True`` (Sun et al.) divides each scale by its
+trace ∫ θ(x, x) dμ: the values then integrate to 1 over the surface in the spectrum's
+normalized area (mean vertex area 1), whatever ``units``, so that they compare
+across shapes of any size; the WKS is normalized so too.
+
+**Accuracy.** At small t the K pairs hold only part of θ(x, x); there the
+diagonal is computed without them or a warning quotes the bound and the K
+needed (:func:`mhw.kernel_diagonal`). ``return_bound=True``
+returns ``(values, bound)``, the bound per vertex in the same units.
+
+**Descriptors for matching** (Kim et al.'s protocol, :mod:`mhw.apps.correspondence`)
+take the same arguments in the same order, ``(spectrum, scales, *, …)``:
+:func:`multiscale_mhw` and :func:`heat_kernel_signature` on the geometric
+scales of :func:`signature_scales`, :func:`scale_invariant_hks` (Bronstein and
+Kokkinos 2010) and :func:`wave_kernel_signature` (Aubry et al. 2011), whose
+"scales" are energies. Each returns (T, n), scales or energies first.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import numpy as np
+
+from mhw.errors import InputError, InputTypeError, MhwWarning
+from mhw.spectral.harmonics import Spectrum
+from mhw.wavelets.apply import ACCURACY, kernel_diagonal
+from mhw.wavelets.kernels import as_scales, heat, mexican_hat, wave_kernel
+
+__all__ = ["mhw_signature", "heat_kernel_signature", "multiscale_mhw", "scale_invariant_hks",
+           "wave_kernel_signature", "signature_scales", "si_hks_scales", "wks_energies", "UNITS"]
+
+#: Sun et al.'s scale range runs from 4 ln 10 / λ_K to 4 ln 10 / λ_2 (their 100 scales).
+SUN_FACTOR = 4.0 * math.log(10.0)
+#: The WKS's σ in steps of the energy grid, and its margin at both ends in σ (pyFM's choice).
+WKS_VARIANCE = 7.0
+WKS_MARGIN = 2.0
+#: How far inside the accuracy the ends of :func:`signature_scales` are.
+SCALE_MARGIN = 2.0
+
+UNITS = ("physical", "normalized")
+
+
+def _signature(spectrum: Spectrum, kernel, order: float, normalize: bool, units: str,
+               accuracy: float, return_bound: bool, method: str, warn: bool = True):
+    if units not in UNITS:
+        raise InputError(f"units must be one of {', '.join(UNITS)}, got {units!r}")
+    with warnings.catch_warnings():
+        if not warn:
+            warnings.simplefilter("ignore", MhwWarning)
+        res = kernel_diagonal(spectrum, kernel, method=method, accuracy=accuracy)
+    d, bound = np.atleast_2d(res.values), np.atleast_2d(res.bound)  # (T, n)
+    if normalize:  # ∫ θ(x, x) dμ of the diagonal computed (Σ_k g(λ_k) for a complete spectrum)
+        trace = d @ spectrum.mass
+        slack = bound @ spectrum.mass  # how far the complete operator's trace can be
+        norm = d / trace[:, None]
+        with np.errstate(divide="ignore", invalid="ignore"):  # |d*/T* − d/T| ≤ (ε + |d/T| τ)/(|T| − τ)
+            room = np.abs(trace) - slack
+            bound = np.where(room[:, None] > 0, (bound + np.abs(norm) * slack[:, None]) / room[:, None],
+                             np.inf)
+        d = norm
+    elif units == "physical":  # φ² ∝ 1/area and λ^p ∝ 1/length^(2p)
+        factor = 1.0 / (spectrum.area_unit * spectrum.length_unit ** (2 * order))
+        d, bound = d * factor, bound * factor
+    return (d, bound) if return_bound else d
+
+
+def mhw_signature(spectrum: Spectrum, scales=None, *, order: int | float = 1, normalize: bool = False,
+                  units: str = "physical", accuracy: float = ACCURACY, method: str = "auto",
+                  return_bound: bool = False):
+    """ψ_t(x, x) at T scales: (T, n) (Fig. 4); units, accuracy and bound in the module doc.
+
+    ``normalize=True`` divides each scale by the trace Σ_k λ_k e^{−λ_k t}, as
+    Sun et al. do for the HKS, so that every scale has unit integral. ``scales``
+    default to :func:`signature_scales` (for this ``order``).
+    """
+    ts = as_scales(scales, lambda: signature_scales(spectrum, order=order, accuracy=accuracy))
+    return _signature(spectrum, mexican_hat(ts, order), float(order), normalize,
+                      units, accuracy, return_bound, method)
+
+
+def heat_kernel_signature(spectrum: Spectrum, scales=None, *, normalize: bool = False,
+                          units: str = "physical", accuracy: float = ACCURACY, method: str = "auto",
+                          return_bound: bool = False):
+    """The heat kernel signature h_t(x, x) at T scales: (T, n); options as in the module doc.
+
+    ``scales`` default to :func:`signature_scales`: with ``normalize=True`` this is
+    Sun et al.'s scaled HKS, the descriptor they match with.
+    """
+    ts = as_scales(scales, lambda: signature_scales(spectrum, accuracy=accuracy))
+    return _signature(spectrum, heat(ts), 0.0, normalize, units, accuracy,
+                      return_bound, method)
+
+
+def _count(count, least: int = 1) -> int:
+    if isinstance(count, bool) or not isinstance(count, (int, np.integer)) or count < least:
+        raise InputError(f"count must be an integer of at least {least}, got {count!r}")
+    return int(count)
+
+
+def _nonzero_values(spectrum: Spectrum) -> np.ndarray:
+    """The spectrum's eigenvalues above the zero modes: (m,), at least two of them."""
+    if not isinstance(spectrum, Spectrum):
+        raise InputTypeError(f"expected an mhw.Spectrum, got {type(spectrum).__name__}")
+    nz = np.asarray(spectrum.values, dtype=np.float64)[spectrum.zero_count:]
+    if nz.size < 2:
+        raise InputError(f"the spectrum has {nz.size} non-zero eigenvalue(s); descriptors need at least two: "
+                         "make the spectrum with more pairs")
+    return nz
+
+
+def signature_scales(spectrum: Spectrum, count: int = 100, *, order: int | float = 0,
+                     accuracy: float = ACCURACY) -> np.ndarray:
+    """Sun et al.'s geometric scales for a descriptor, where the K pairs meet ``accuracy``: (count,).
+
+    Sun et al. (2009) sample t from 4 ln 10 / λ_K to 4 ln 10 / λ_2 (λ_2 the first
+    non-zero eigenvalue; spectrum units). The ends are moved in, when needed, to where the
+    proven bound of the ``order``-th signature (0: the HKS, 1: the MHW) is within
+    ``accuracy`` of its largest value: at small t the pairs left out limit it, at large t
+    (for the MHW, whose values vanish there) the pairs' own accuracy. Every scale of the
+    descriptor is then what the complete operator gives, with a factor :data:`SCALE_MARGIN` to
+    spare, so that the scales chosen on one shape also serve its poses (whose pairs differ a little).
+    """
+    count = _count(count)
+    nz = _nonzero_values(spectrum)
+    lo, hi = SUN_FACTOR / float(spectrum.values[-1]), SUN_FACTOR / float(nz[0])
+    trial = np.geomspace(lo, hi, 64)
+    kernel = heat(trial) if order == 0 else mexican_hat(trial, order)
+    with warnings.catch_warnings():  # trial scales: the warning is the caller's to give
+        warnings.simplefilter("ignore", MhwWarning)
+        res = kernel_diagonal(spectrum, kernel, method="spectral", accuracy=accuracy)
+    ok = np.flatnonzero(np.atleast_1d(res.relative_bound) <= accuracy / SCALE_MARGIN)
+    if ok.size == 0:
+        raise InputError(f"no scale from t={lo:.4g} to {hi:.4g} is resolved to {accuracy:g} by K={spectrum.k} "
+                         "pairs; make the spectrum with more pairs or a lower accuracy")
+    return np.geomspace(float(trial[ok[0]]), float(trial[ok[-1]]), count)
+
+
+def _check_grid(base: float, steps: int) -> None:
+    if not (np.isfinite(base) and base > 1) or _count(steps) < 1:
+        raise InputError(f"base must exceed 1 and steps be a positive integer, got {base!r}, {steps!r}")
+
+
+def si_hks_scales(spectrum: Spectrum, *, base: float = 2.0, steps: int = 16,
+                  accuracy: float = ACCURACY) -> np.ndarray:
+    """The SI-HKS's scales t_0 · base^{j/steps} over :func:`signature_scales`' range: (J,).
+
+    Bronstein and Kokkinos take base 2 and 16 steps per factor 2.
+    """
+    _check_grid(base, steps)
+    lo, hi = signature_scales(spectrum, 2, accuracy=accuracy)
+    return lo * base ** (np.arange(int(math.floor(steps * math.log(hi / lo, base))) + 1) / steps)
+
+
+def multiscale_mhw(spectrum: Spectrum, scales=None, *, count: int = 100, order: int | float = 1,
+                   normalize: bool = True, units: str = "physical", accuracy: float = ACCURACY,
+                   method: str = "auto", return_bound: bool = False):
+    """The multi-scale MHW descriptor: ψ_t(x, x) over a geometric set of scales, (T, n).
+
+    :func:`mhw_signature` on ``scales`` (default :func:`signature_scales` with
+    ``count`` scales), each scale divided by its trace when ``normalize`` (as Sun
+    et al. scale the HKS), so that no one scale dominates a Euclidean distance.
+    """
+    ts = as_scales(scales, lambda: signature_scales(spectrum, count, order=order, accuracy=accuracy))
+    return mhw_signature(spectrum, ts, order=order, normalize=normalize, units=units, accuracy=accuracy,
+                         method=method, return_bound=return_bound)
+
+
+def scale_invariant_hks(spectrum: Spectrum, scales=None, *, frequencies: int = 6, base: float = 2.0,
+                        steps: int = 16, accuracy: float = ACCURACY, method: str = "auto",
+                        return_bound: bool = False):
+    """The scale-invariant HKS of Bronstein and Kokkinos (2010): (frequencies, n), unit-free.
+
+    (The log-difference removes any unit factor of h, so ``units`` does not apply.)
+
+    On scales t_j = t_0 · base^{j/steps} (default: :func:`si_hks_scales`), the HKS h_j(x)
+    gives d_j = log h_{j+1} − log h_j
+    (a uniform scaling of the shape multiplies h by a constant and shifts j, which the
+    log-difference and then the modulus of the discrete Fourier transform remove);
+    the descriptor is |Σ_j d_j e^{−2πi ωj/(J−1)}| for ω = 0 … ``frequencies`` − 1.
+    Given ``scales`` must be geometric. The bound propagates the HKS's:
+    |Δ log h| ≤ b / (h − b), summed over j.
+    """
+    frequencies = _count(frequencies)
+    _check_grid(base, steps)
+    if scales is None:
+        ts = si_hks_scales(spectrum, base=base, steps=steps, accuracy=accuracy)
+    else:
+        ts = as_scales(scales, increasing=True)
+        ratio = np.diff(np.log(ts))
+        if ts.size < 3 or np.ptp(ratio) > 1e-6 * ratio.mean():
+            raise InputError("scale_invariant_hks needs at least 3 geometric scales (a constant ratio)")
+    if ts.size - 1 < frequencies:
+        raise InputError(f"{ts.size} scales give {ts.size - 1} differences, fewer than the "
+                         f"{frequencies} frequencies asked; use more scales or fewer frequencies")
+    h, b = heat_kernel_signature(spectrum, ts, units="normalized", accuracy=accuracy, method=method,
+                                 return_bound=True)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        log_err = np.where((h > b) & (h > 0), b / (h - b), np.inf)
+        d = np.diff(np.log(np.where(h > 0, h, np.nan)), axis=0)  # (J − 1, n)
+    values = np.abs(np.fft.fft(d, axis=0))[:frequencies]
+    bound = np.broadcast_to((log_err[1:] + log_err[:-1]).sum(axis=0), values.shape).copy()
+    return (values, bound) if return_bound else values
+
+
+def wks_energies(spectrum: Spectrum, count: int = 100, *, variance: float = WKS_VARIANCE):
+    """The WKS's energies and σ from the spectrum (Aubry et al. 2011; pyFM's constants).
+
+    With e_1 = log λ_2 and e_K = log λ_K (spectrum units), σ = ``variance`` · (e_K − e_1) / count
+    and the energies are ``count`` points from e_1 + 2σ to e_K − 2σ. Returns
+    ``(energies (count,), sigma)``.
+    """
+    count = _count(count)
+    nz = _nonzero_values(spectrum)
+    lo, hi = math.log(float(nz[0])), math.log(float(nz[-1]))
+    sigma = float(variance) * (hi - lo) / count
+    if not sigma > 0 or hi - lo <= 2 * WKS_MARGIN * sigma:
+        raise InputError(f"the spectrum's spectrum (log λ from {lo:.3g} to {hi:.3g}) is too narrow for "
+                         f"{count} WKS energies of variance {variance}: ask for more pairs")
+    return np.linspace(lo + WKS_MARGIN * sigma, hi - WKS_MARGIN * sigma, count), sigma
+
+
+def wave_kernel_signature(spectrum: Spectrum, energies=None, *, count: int = 100, sigma: float | None = None,
+                          accuracy: float = ACCURACY, method: str = "spectral", return_bound: bool = False):
+    """The wave kernel signature of Aubry et al. (2011): (E, n), normalized as in the module doc.
+
+    WKS(x, e) = Σ_k g_e(λ_k) φ_k(x)² / Σ_k g_e(λ_k) with the log-normal band
+    g_e(λ) = exp(−(e − log λ)² / 2σ²) (:func:`mhw.wavelets.kernels.wave_kernel`); the energies e
+    and σ default to :func:`wks_energies` (``count`` of them), and given energies
+    without ``sigma`` get σ = 7 steps of their grid.
+
+    The WKS is defined by the spectrum's K pairs (its energies come from λ_2 … λ_K), and
+    ``method="spectral"`` computes exactly that, without a warning. ``return_bound``
+    still gives how far each value can be from the complete operator's wave kernel
+    diagonal: at the top energies, whose band reaches past λ_K, that bound is large
+    (on spot.obj with K = 200 it exceeds the values for the top tenth of the energies).
+    ``method="auto"`` asks for the complete operator's values instead, as the other
+    signatures do.
+    """
+    if energies is None:
+        es, default_sigma = wks_energies(spectrum, count)
+        sigma = default_sigma if sigma is None else sigma
+    else:
+        es = np.atleast_1d(np.asarray(energies, dtype=np.float64))
+        if sigma is None:
+            if es.size < 2:
+                raise InputError("one energy has no grid step: give sigma")
+            sigma = WKS_VARIANCE * float(np.abs(np.diff(es)).mean())
+    if not (isinstance(sigma, (int, float, np.floating)) and np.isfinite(sigma) and sigma > 0):
+        raise InputError(f"sigma must be a positive number, got {sigma!r}")
+    return _signature(spectrum, wave_kernel(es, float(sigma)), 0.0, True, "normalized", accuracy,
+                      return_bound, method, warn=method != "spectral")

@@ -1,0 +1,17 @@
+"""Meshes: the :class:`Mesh` type, reading and writing files, repair, generated shapes, sample data.
+
+Holds ``mesh`` (the Mesh of vertices and faces or edges), ``io`` (``load_mesh``, ``save_mesh``
+through libigl, plyfile and pyvista), ``repair`` (``diagnose``, ``clean_mesh``: what makes a mesh
+unfit for an operator, and the map back to the file's vertices), ``shapes`` (icosphere, torus,
+box, circle, ...) and ``data`` (the samples and the shared meshes).
+
+May import: numpy, scipy, libigl, mhw.errors and mhw._files; nothing else of mhw.
+"""
+
+from mhw.mesh import data, io, repair, shapes
+from mhw.mesh.io import load_mesh, save_mesh
+from mhw.mesh.mesh import Mesh, from_pyvista, to_pyvista
+from mhw.mesh.repair import Diagnosis, clean_mesh, diagnose, largest_component, to_input_vertices
+
+__all__ = ["Mesh", "from_pyvista", "to_pyvista", "load_mesh", "save_mesh", "Diagnosis", "diagnose", "clean_mesh",
+           "largest_component", "to_input_vertices", "data", "io", "repair", "shapes"]

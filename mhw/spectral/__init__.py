@@ -1,0 +1,22 @@
+"""The spectral side: the Laplace–Beltrami operator and its eigenpairs (Eq. 3), as one :class:`Spectrum`.
+
+Holds ``operator`` (the cotangent, intrinsic-Delaunay, robust or polyline operator ``(S, M)``),
+``harmonics`` (:class:`Spectrum`, made by :func:`spectrum`: the operator with its first K pairs,
+K = 0 eigen-free, computed lazily and grown when that pays), ``eigen`` (the eigen-solvers: dense
+LAPACK, one ARPACK solve, and the choice among them and spectrum slicing, one component at a
+time), ``slicing`` (spectrum slicing in worker processes, proven complete by inertia counts),
+``factor`` (the sparse LDLᵀ factorizations), ``cache`` (the on-disk spectral cache) and
+``budget`` (what a solve or a recurrence will cost, known before it starts).
+
+May import: numpy, scipy, libigl, mhw.errors, mhw._files, mhw._cores, mhw._periodic, mhw.mesh.
+"""
+
+from mhw.spectral.budget import MemoryBudgetError, SolveEstimate, estimate_eigenbasis
+from mhw.spectral.cache import SpectralCache, default_cache_dir
+from mhw.spectral.eigen import eigenvalue_count, solve_eigenproblem
+from mhw.spectral.harmonics import Spectrum, constant_part, mass_norm, spectrum
+from mhw.spectral.operator import LAPLACIANS, LaplaceBeltrami, laplace_beltrami
+
+__all__ = ["Spectrum", "spectrum", "LaplaceBeltrami", "laplace_beltrami", "LAPLACIANS", "SpectralCache",
+           "default_cache_dir", "eigenvalue_count", "solve_eigenproblem", "constant_part", "mass_norm",
+           "MemoryBudgetError", "SolveEstimate", "estimate_eigenbasis"]

@@ -1,0 +1,486 @@
+"""The eigen-system {λ_k, φ_k} of the Laplace–Beltrami operator (paper Eq. 3–4).
+
+We solve ``S φ = λ M φ`` for the ``k`` smallest pairs. With ``M = diag(m)`` this
+is the standard symmetric problem ``A y = λ y`` for ``A = M^{-1/2} S M^{-1/2}``
+and ``φ = M^{-1/2} y``, which we solve by shift-invert Lanczos (ARPACK) around a
+small negative shift, with one sparse LU factorization of ``A - σI`` reused for
+every solve. From 2,000 vertices and 5 pairs on, the pairs come from spectrum slicing
+(:mod:`mhw.spectral.slicing`: several shifts, in parallel worker processes on large meshes, proven
+complete by inertia counts) instead;
+small problems, and ``k`` close to ``n``, go to dense LAPACK.
+
+The eigenvectors are orthonormal in the **mass inner product**:
+``vectors.T @ diag(mass) @ vectors = I`` — *not* in the Euclidean one.
+
+**The two solvers of one component** (beside spectrum slicing, :mod:`mhw.spectral.slicing`).
+
+Each is a function of the same shape, ``(a, k) -> (values, vectors, report)``:
+the ``k`` smallest eigenvalues of the symmetric positive semi-definite ``a``
+(ascending), their orthonormal eigenvectors as columns (n, k), and a small
+JSON-able dict saying how they were found. The third of the kind, spectrum
+slicing, is :func:`mhw.spectral.slicing.sliced_pairs`; :func:`mhw.spectral.eigen.solve_eigenproblem`
+chooses among them.
+
+- :func:`dense_pairs`: LAPACK on the dense matrix (small n, or k close to n).
+- :func:`arpack_pairs`: one shift-invert Lanczos (ARPACK) around a small
+  negative shift, with one sparse LU in a symmetric ordering reused for every solve: the
+  route below 2,000 vertices or 5 pairs (``mhw.spectral.eigen.SLICES_MIN_K``), and the fallback
+  of slicing wherever slicing cannot prove its result.
+
+The ARPACK solve is proven complete as the slices are (:func:`mhw.spectral.slicing.complete_by_inertia`):
+one Sylvester inertia count just above λ_k (one more sparse factorization, like the one the solve
+itself makes) must equal k. ARPACK can return the next eigenvalue in place of a copy of a repeated
+one, with perfect residuals; when the count is larger, the pairs it missed are found by a solve with
+the found pairs deflated. Every solve starts from the same vector, so the pairs are the same from run
+to run. Whichever solver ran, :mod:`mhw.spectral.eigen` makes the zero eigenvalue's vector exactly the
+constants and the others exactly orthogonal to them (mass-weighted mean 0 to round-off).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import os
+
+import numpy as np
+import scipy.linalg as la
+import scipy.sparse as sp
+import scipy.sparse.linalg as sla
+from scipy.sparse.csgraph import connected_components
+
+from mhw._periodic import Periodic
+from mhw.errors import InputError, SolverError, remedy
+from mhw.spectral.budget import (
+    SOLVES_PER_PAIR,
+    SOLVES_PER_SLICE,
+    progress_log,
+    speaks,
+)
+from mhw.spectral.operator import LaplaceBeltrami, one_norm, symmetric_form
+from mhw.spectral.slicing import (
+    SlicingUnproven,
+    blas_threads,
+    complete_by_inertia,
+    inertia_below,
+    rayleigh_ritz,
+    sliced_pairs,
+    start_vector,
+)
+
+__all__ = ["solve_eigenproblem", "eigenvalue_count", "choose_solver", "dense_pairs", "arpack_pairs",
+           "check_dense_fits", "DENSE_MAX_BYTES"]
+
+log = logging.getLogger("mhw")
+
+#: Below this many vertices ``solver="auto"`` is dense whatever k is.
+DENSE_MAX_N = 1000
+#: ``solver="auto"`` is dense for k above this fraction of n, while n ≤ DENSE_LIMIT_N.
+DENSE_K_FRACTION = 0.3
+#: The largest n for which ``solver="auto"`` goes dense because k is a large fraction of n
+#: (a 12,000² matrix is 1.2 GB); beyond it only k ≥ n − 1 goes dense, up to the memory limit
+#: of :func:`mhw.spectral.eigen.dense_pairs`.
+DENSE_LIMIT_N = 12000
+#: Spectrum slicing (mhw.spectral.slicing) from this many vertices and pairs on: there one ARPACK
+#: solve spends most of its time orthogonalizing a 2k-vector Krylov space, and a slice's
+#: semi-orthogonal Lanczos half as much. Since a slice's convergence checks and its BLAS
+#: calls cost what they save (mhw.spectral.slicing._lanczos_vector), slicing is the faster route from
+#: 5 pairs on: 0.81× ARPACK's CPU time on spot (2,930 vertices) at k = 5, 0.43–0.79× on
+#: cheburashka and rocker-arm at k = 5–40 (``python benchmarks/bench_sizes.py --routes
+#: --meshes spot cheburashka rocker-arm --k 5 10 20 40``; it was 50 pairs before).
+SLICES_MIN_N = 2000
+SLICES_MIN_K = 5
+
+
+# -- dense LAPACK and one ARPACK solve ---------------------------------------------
+
+
+#: The largest dense matrix :func:`dense_pairs` forms (n = 24,000 in float64: 4.6 GB).
+DENSE_MAX_BYTES = 8 * 24000**2
+
+
+def check_dense_fits(n: int) -> None:
+    """SolverError naming the remedy when a dense solve of n vertices would not fit."""
+    if 8 * n * n > DENSE_MAX_BYTES:
+        raise SolverError(
+            f"a dense eigen-solve on n={n} vertices would need {8 * n * n / 1e9:.1f} GB; "
+            f"ask for {remedy('fewer_pairs')}: k well below n is solved sparsely{remedy('solver_auto')}"
+        )
+
+
+def dense_pairs(a: sp.spmatrix, k: int, *, progress=None) -> tuple[np.ndarray, np.ndarray, dict]:
+    """The ``k`` smallest pairs of ``a`` by dense LAPACK (``eigh`` on an index subset).
+
+    Exact to round-off and complete by construction; costs O(n³) time and n² floats.
+    """
+    check_dense_fits(a.shape[0])
+    dense = a.toarray() if sp.issparse(a) else np.array(a, dtype=np.float64)
+    w, y = la.eigh(dense, subset_by_index=[0, k - 1], check_finite=False, overwrite_a=True)
+    return w, y, {"solver": "dense"}
+
+
+def _shifted_lu(a: sp.spmatrix, shift: float):
+    """SuperLU of ``a + shift·I`` (definite for shift > 0), or a SolverError naming the remedy."""
+    n = a.shape[0]
+    try:
+        return sla.splu((a + shift * sp.identity(n, format="csc")).tocsc(),
+                        permc_spec="MMD_AT_PLUS_A", options={"SymmetricMode": True})
+    except RuntimeError as exc:
+        raise SolverError(
+            f"the shifted operator could not be factorized ({exc}); the mesh is probably "
+            f"degenerate: try {remedy('clean')} or {remedy('robust')}"
+        ) from None
+
+
+def arpack_pairs(a: sp.spmatrix, k: int, *, tol: float = 0.0, maxiter: int | None = None,
+                 progress=None) -> tuple[np.ndarray, np.ndarray, dict]:
+    """The ``k`` smallest pairs of ``a`` by one shift-invert Lanczos solve (ARPACK).
+
+    The shift is −1e-8 × the mean diagonal, below 0, so that ``a − σI`` is
+    definite and one LU serves every solve. ARPACK gets a fixed starting vector
+    (results repeat) and, should it not converge, a second attempt with a larger
+    Krylov space. Its Ritz vectors are made orthonormal by Rayleigh–Ritz when they
+    are not to 1e-12, and one inertia count proves that they are the ``k``
+    smallest, or finds the copies of a repeated eigenvalue that a single-vector
+    Krylov space missed. ``report`` holds the shift, the solves and the pairs
+    recovered.
+    """
+    n = a.shape[0]
+    if k >= n - 1:
+        raise SolverError(f"ARPACK needs k < n - 1 (k={k}, n={n}); use {remedy('solver_dense')}")
+    diag_scale = float(np.mean(a.diagonal()))
+    shift = 1e-8 * diag_scale if diag_scale > 0 else 1e-8
+    lu = _shifted_lu(a, shift)
+    solves = 0
+
+    def solve(x):
+        nonlocal solves  # counted here: a disabled progress bar does not count
+        solves += 1
+        if progress is not None:
+            progress.update(1)
+        return lu.solve(np.asarray(x, dtype=np.float64))
+
+    op = sla.LinearOperator((n, n), matvec=solve, dtype=np.float64)
+    attempts = [
+        dict(ncv=None, maxiter=maxiter or max(1000, 10 * k)),
+        dict(ncv=min(n - 1, max(4 * k + 1, 40)), maxiter=(maxiter or 1000) * 5),
+    ]
+    w = y = last_error = None
+    for i, opts in enumerate(attempts):
+        try:
+            w, y = sla.eigsh(a, k, sigma=-shift, which="LM", OPinv=op, tol=tol, v0=start_vector(n), **opts)
+            break
+        except sla.ArpackNoConvergence as exc:
+            last_error = exc
+            log.warning("ARPACK did not converge (attempt %d); retrying with ncv=%s", i + 1,
+                        attempts[-1]["ncv"])
+        except sla.ArpackError as exc:
+            last_error = exc
+            break
+    if w is None:
+        raise SolverError(
+            f"the eigen-solver did not converge for k={k} on n={n} ({last_error}); ask for "
+            f"{remedy('fewer_pairs')}, or check the mesh with {remedy('diagnose')} and follow its remedy "
+            f"({remedy('clean')}, {remedy('robust')})"
+        )
+    if np.abs(y.T @ y - np.eye(k)).max() > 1e-12:
+        w, y = rayleigh_ritz(a, y)
+    order = np.argsort(w, kind="stable")
+    # Lanczos can miss a copy of a repeated eigenvalue without a trace in the residuals:
+    # one inertia count proves the k pairs are the k smallest, or finds the missed ones
+    proven = complete_by_inertia(a, w[order], y[:, order], progress)
+    if proven is None:
+        raise SolverError(
+            f"the {k} eigenpairs do not match Sylvester's count of the eigenvalues below "
+            f"{w.max():.6g} on n={n}; check the mesh with {remedy('diagnose')}"
+        )
+    w, y, missed = proven
+    report = {"solver": "arpack", "solves": solves, "shift": -shift}
+    if missed:
+        report["recovered"] = missed
+    return w, y, report
+
+
+# -- solver ------------------------------------------------------------------
+
+
+def _progress_enabled() -> bool:
+    """MHW_PROGRESS=0/1 decides; by default on in a terminal and in Jupyter, off in logs."""
+    env = os.environ.get("MHW_PROGRESS")
+    if env is not None:
+        return env != "0"
+    import sys
+
+    if "ipykernel" in sys.modules:
+        return True
+    return bool(getattr(sys.stderr, "isatty", lambda: False)())
+
+
+def _progress(desc: str, estimate=None):
+    """A tqdm bar of solves; with an estimate, its total is the solves expected and its
+    description the predicted memory and time.
+
+    A solve the estimate predicts to be long (:func:`mhw.spectral.budget.speaks`) says so first on
+    the ``mhw.progress`` logger (the CLI shows it) and shows its bar at once, its clock
+    ticking every second even between updates (the slices of a round report together);
+    where no bar is shown (stderr is not a terminal) its progress goes to that logger, a
+    line every :data:`LOG_EVERY` seconds.
+    """
+    from tqdm import tqdm  # the text bar: works in terminals and notebooks without ipywidgets
+
+    total = None
+    if estimate is not None:
+        per_pair = SOLVES_PER_PAIR + SOLVES_PER_SLICE / estimate.slice_pairs
+        total = int(per_pair * estimate.k * 1.12)  # the slices' solves, with their overlap
+        desc = f"{desc} (estimate: {estimate.peak_bytes / 1e9:.1f} GB, {estimate.seconds:.0f} s)"
+        if speaks(estimate):
+            progress_log.info("computing %s", estimate.summary())
+    enabled, long = _progress_enabled(), estimate is not None and speaks(estimate)
+    if not enabled and long:
+        return _Ticking(_LoggedProgress(total, estimate), LOG_EVERY)
+    bar = tqdm(desc=desc, total=total, unit=" solves", delay=0.0 if long else 2.0, mininterval=0.5,
+               disable=not enabled, leave=False)
+    return _Ticking(bar, 1.0) if enabled and long else bar
+
+
+#: Seconds between the progress lines of a long solve when no bar is shown.
+LOG_EVERY = 15.0
+
+
+class _Ticking:
+    """A progress object whose clock moves between updates: ``refresh`` every ``interval`` s."""
+
+    def __init__(self, bar, interval: float) -> None:
+        self.bar, self.interval = bar, interval
+        self._clock = Periodic(lambda: self.bar.refresh(), interval, name="mhw-progress")
+
+    def update(self, n: int = 1) -> None:
+        self.bar.update(n)
+
+    def __enter__(self):
+        self._clock.__enter__()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self._clock.__exit__(*exc)
+        self.bar.close()
+
+
+class _LoggedProgress:
+    """The progress of a long solve as log lines, where a bar cannot be drawn (a log file, a pipe)."""
+
+    def __init__(self, total: int | None, estimate) -> None:
+        import time
+
+        self.total, self.estimate, self.n = total, estimate, 0
+        self._clock = time.monotonic
+        self.start = self.last = self._clock()
+
+    def update(self, n: int = 1) -> None:
+        self.n += n
+        self.refresh()
+
+    def refresh(self) -> None:
+        now = self._clock()
+        if now - self.last >= LOG_EVERY:
+            self.last = now
+            done = (f"; {min(99, 100 * self.n // self.total)} % of the solves expected"
+                    if self.total and self.n else "")
+            progress_log.info("eigenbasis: %.0f s so far (estimate: %.0f s)%s", now - self.start,
+                              self.estimate.seconds, done)
+
+    def close(self) -> None:
+        if self._clock() - self.start >= LOG_EVERY:
+            progress_log.info("eigenbasis: done in %.0f s", self._clock() - self.start)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def _sign_fixes(y: np.ndarray) -> np.ndarray:
+    """±1 per column making its largest-magnitude entry positive (reproducible output)."""
+    s = np.ones(y.shape[1])
+    for start in range(0, y.shape[1], 32):  # in blocks of columns: |y| is not formed whole
+        block = y[:, start:start + 32]
+        idx = np.argmax(np.abs(block), axis=0)
+        s[start:start + block.shape[1]] = np.sign(block[idx, np.arange(block.shape[1])])
+    s[s == 0] = 1.0
+    return s
+
+
+def choose_solver(n: int, k: int) -> str:
+    """The solver ``solver="auto"`` uses for ``k`` pairs of a connected ``n``-vertex operator.
+
+    Dense LAPACK for small n, for k close to n, and for k above
+    :data:`DENSE_K_FRACTION` of n while n ≤ :data:`DENSE_LIMIT_N`; spectrum slicing
+    from :data:`SLICES_MIN_N` vertices and :data:`SLICES_MIN_K` pairs on; one
+    ARPACK solve otherwise.
+    """
+    if n <= DENSE_MAX_N or k >= n - 1 or (k > DENSE_K_FRACTION * n and n <= DENSE_LIMIT_N):
+        return "dense"
+    return "slices" if n >= SLICES_MIN_N and k >= SLICES_MIN_K else "arpack"
+
+
+def _connected_pairs(a: sp.csc_matrix, k: int, solver: str, *, area: float, null: np.ndarray,
+                     estimate=None, dtype=np.float64, **options) -> tuple[np.ndarray, np.ndarray, dict]:
+    """The k smallest pairs of one connected component's symmetric form ``a``.
+
+    Runs the chosen solver (slicing that cannot prove its result falls back to
+    ARPACK), sorts the pairs, and makes the zero eigenvalue and its vector, the
+    null vector ``null`` = M^{1/2}·1, exact (:func:`_exact_constants`).
+    """
+    if solver == "auto":
+        solver = choose_solver(a.shape[0], k)
+    if solver not in ("dense", "arpack", "slices"):
+        raise InputError(f"unknown solver {solver!r}; use 'auto', 'dense', 'slices' or 'arpack'")
+    # a sparse solve's products are small below slicing's parallel size: BLAS on one thread
+    # there (mhw.spectral.slicing.blas_threads); dense LAPACK keeps BLAS's threads
+    threads = contextlib.nullcontext() if solver == "dense" else blas_threads(a.shape[0])
+    if solver == "dense":
+        check_dense_fits(a.shape[0])  # refused before the estimate and the bar announce the solve
+    with _progress("eigenbasis", estimate) as bar, threads:
+        if solver == "slices":
+            try:
+                w, y, report = sliced_pairs(a, k, area=area, progress=bar, dtype=dtype)
+            except SlicingUnproven as exc:
+                log.info("spectrum slicing could not prove its result complete (%s); using one "
+                         "ARPACK solve", exc)
+                solver = "arpack"
+        if solver == "arpack":
+            w, y, report = arpack_pairs(a, k, progress=bar, **options)
+        elif solver == "dense":
+            w, y, report = dense_pairs(a, k)
+    order = np.argsort(w, kind="stable")
+    w = np.maximum(w[order], 0.0)
+    if np.any(order != np.arange(order.size)):
+        y = y[:, order]
+    # a connected component has exactly one zero eigenvalue (the constants): snap its
+    # round-off (~1e-16) so that ψ̂(0) = 0 holds exactly, as in Section 4.2.2
+    if w[0] <= 1e-10 * one_norm(a):
+        w[0] = 0.0
+        _exact_constants(y, null)
+    return w, y, report
+
+
+def _exact_constants(y: np.ndarray, null: np.ndarray) -> None:
+    """Make column 0 of ``y`` the exact null vector and the others exactly orthogonal to it.
+
+    In the symmetric form the constants are M^{1/2}·1: a solver finds them to
+    round-off of its own (about 1e-12 from a semi-orthogonal Lanczos). Exact,
+    they give φ_0 = 1/√area everywhere, the heat kernel's limit 1/area
+    (Eq. 16), and every other φ_i a mass-weighted mean of 0, so that ψ̂_t(0) = 0
+    holds for the wavelets (Section 4.2.2). In place, in blocks of columns.
+    """
+    u = null / np.linalg.norm(null)
+    y[:, 0] = u if u @ y[:, 0] >= 0 else -u
+    if y.shape[1] < 2:
+        return
+    u = u.astype(y.dtype)
+    rest = y[:, 1:]
+    # one rank-1 update in place (BLAS ger on the Fortran-ordered columns): 0.26 s against
+    # 2.7 s for blocks of np.outer at 800K vertices × 300 pairs
+    ger = la.get_blas_funcs("ger", (rest,))
+    fixed = ger(-1.0, u, u @ rest, a=rest if rest.flags.f_contiguous else np.asfortranarray(rest),
+                overwrite_a=True)
+    if not np.shares_memory(fixed, rest):
+        rest[...] = fixed
+
+
+def _components_pairs(a: sp.csc_matrix, mass: np.ndarray, k: int, labels: np.ndarray, solver: str,
+                      **options) -> tuple[np.ndarray, np.ndarray, dict]:
+    """The k smallest pairs of a block-diagonal ``a``, one connected component at a time.
+
+    Each component is solved on its own (its k smallest pairs, or all of a small
+    one) and the k smallest of the union are kept, so that a thousand tiny pieces
+    cost a thousand tiny dense solves and every zero eigenvalue is found.
+    """
+    n, n_comp = a.shape[0], int(labels.max()) + 1
+    order = np.argsort(labels, kind="stable")
+    bounds = np.searchsorted(labels[order], np.arange(n_comp + 1))
+    values, columns, rows, solvers = [], [], [], set()
+    options.pop("estimate", None)
+    with _progress("eigenbasis (components)") as bar:
+        for c in range(n_comp):
+            idx = order[bounds[c]: bounds[c + 1]]
+            if idx.size == 1:
+                wc, yc, rc = np.zeros(1), np.ones((1, 1)), {"solver": "dense"}
+            else:
+                wc, yc, rc = _connected_pairs(a[idx][:, idx].tocsc(), min(k, idx.size), solver,
+                                              area=float(mass[idx].sum()), null=np.sqrt(mass[idx]),
+                                              **options)
+            solvers.add(rc["solver"])
+            values.append(wc)
+            columns.append(yc)
+            rows.append(idx)
+            bar.update(1)
+    w_all = np.concatenate(values)
+    pick = np.argsort(w_all, kind="stable")[:k]
+    owner = np.concatenate([np.full(len(v), i) for i, v in enumerate(values)])
+    local = np.concatenate([np.arange(len(v)) for v in values])
+    y = np.zeros((n, k))
+    for j, p in enumerate(pick):
+        y[rows[owner[p]], j] = columns[owner[p]][:, local[p]]
+    return w_all[pick], y, {"solver": "+".join(sorted(solvers)), "components": n_comp}
+
+
+def solve_eigenproblem(
+    stiffness: sp.spmatrix,
+    mass: np.ndarray,
+    k: int,
+    *,
+    solver: str = "auto",
+    estimate=None,
+    dtype=np.float64,
+) -> tuple[np.ndarray, np.ndarray, dict]:
+    """The ``k`` smallest pairs of ``S φ = λ diag(mass) φ``.
+
+    Returns ``(values (k,), vectors (n, k) M-orthonormal, report)``; ``report``
+    names the solver used. ``solver`` is "auto" (:func:`choose_solver`),
+    "dense" (:func:`mhw.spectral.eigen.dense_pairs`), "slices"
+    (:func:`mhw.spectral.slicing.sliced_pairs`) or "arpack"
+    (:func:`mhw.spectral.eigen.arpack_pairs`, to machine precision).
+    Several connected components are solved one by one. ``estimate`` (a
+    :class:`mhw.spectral.budget.SolveEstimate`) is shown on the progress bar. ``dtype`` is the
+    vectors' storage (spectrum slicing stitches them straight into it).
+    """
+    n = mass.shape[0]
+    if not 1 <= k <= n:
+        raise InputError(f"k must be in 1..{n}, got {k}")
+    a = symmetric_form(stiffness, mass)
+    n_comp, labels = connected_components(a, directed=False)
+    options = {"tol": 0.0, "maxiter": None, "estimate": estimate}
+    if n_comp == 1:
+        w, y, report = _connected_pairs(a, k, solver, area=float(mass.sum()), null=np.sqrt(mass),
+                                        dtype=dtype, **options)
+    else:
+        w, y, report = _components_pairs(a, mass, k, labels, solver, **options)
+    if not (np.isfinite(w).all() and np.isfinite(y).all()):
+        raise SolverError(f"the eigen-solver returned NaN; check the mesh with {remedy('diagnose')}")
+    # φ = M^{-1/2} y with the signs fixed, in place: y is a fresh array of the solver's
+    signs = _sign_fixes(y)
+    vectors = np.asfortranarray(y if y.dtype == np.dtype(dtype) else y.astype(dtype))
+    vectors *= (1.0 / np.sqrt(mass))[:, None]
+    vectors *= signs[None, :]
+    return w, vectors, report
+
+
+def eigenvalue_count(operator: LaplaceBeltrami, lam: float) -> int:
+    """How many eigenvalues of ``S φ = λ M φ`` lie below ``lam`` (no eigen-solve).
+
+    Sylvester's law of inertia: the count equals the number of negative
+    pivots of an LDLᵀ factorization of A − lam·I (A the symmetric form, which
+    is congruent to S − lam·M), read off a sparse LU with symmetric ordering
+    and diagonal pivots (:func:`mhw.spectral.slicing.inertia_below`).
+    """
+    if lam <= 0:
+        return 0
+    a = operator.symmetric()
+    count = inertia_below(a, lam)
+    if count is None:  # lam is (numerically) an eigenvalue: nudge it
+        count = inertia_below(a, lam * (1 + 1e-9))
+    if count is None:
+        raise SolverError(f"could not count the eigenvalues below {lam}: the factorization "
+                          "needed off-diagonal pivots")
+    return count

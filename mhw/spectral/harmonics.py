@@ -1,0 +1,456 @@
+"""The spectrum of a mesh: its Laplace–Beltrami operator with its first K eigenpairs (Eqs. 3–4).
+
+A :class:`Spectrum` is the one thing every kernel, transform and application of mhw is applied
+with. It holds the operator ``(S, M)`` and the first K pairs {λ_k, φ_k} of ``S φ = λ M φ``;
+K = 0 is the eigen-free case, where kernels are applied by sparse products alone. The pairs are
+computed (or read from the spectral cache) by :func:`spectrum`, or, for a ``Spectrum(operator, k)``
+made directly (the pipelines' way), when they are first used; and the spectrum can grow them
+(:meth:`Spectrum.grow`): the cache serves any prefix of what it holds, so a grown spectrum is read
+back at once next time. The kernels'
+dispatcher (:mod:`mhw.wavelets.apply`) asks the spectrum whether growing is the cheaper way to
+an accuracy (:meth:`Spectrum.growth_pays`).
+
+The eigenvectors are orthonormal in the **mass inner product**: ``Φᵀ M Φ = I``, not in the
+Euclidean one. With ``normalize=True`` (the default) the mass is divided by the mean vertex
+area, so eigenvalues and scales are in normalized units (see :mod:`mhw.spectral.operator`).
+
+The numbers that say how far the pairs can be trusted live here too, each computed once per
+spectrum: the solver's floor (:meth:`Spectrum.solver_floor`), each vector's error angle
+(:meth:`Spectrum.vector_errors`), and which pairs are the constants (:attr:`Spectrum.zero_count`:
+one zero eigenvalue per connected component, counted from the operator, never by a threshold
+on λ).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import os
+
+import numpy as np
+
+from mhw.errors import InputError, InputTypeError, MhwWarning, remedy, warn
+from mhw.mesh.mesh import Mesh
+from mhw.spectral.budget import SolveEstimate, check_fits, estimate_eigenbasis
+from mhw.spectral.cache import resolve_cache
+from mhw.spectral.eigen import DENSE_K_FRACTION, solve_eigenproblem
+from mhw.spectral.operator import LaplaceBeltrami, laplace_beltrami, length_unit
+
+__all__ = ["Spectrum", "spectrum", "mass_norm", "constant_part", "GROW_CALLS", "MAX_GROW_K"]
+
+log = logging.getLogger("mhw")
+
+EPS = np.finfo(np.float64).eps
+#: Growing the pairs pays when it costs less than adding the rest eigen-free this many times.
+GROW_CALLS = 10
+#: A spectrum grows by itself to at most this many pairs (``grow(k)`` goes further when asked).
+MAX_GROW_K = 2000
+
+
+def mass_norm(mass: np.ndarray, f: np.ndarray) -> np.ndarray:
+    """‖f‖_M = sqrt(Σ m_i f_i²) per channel: () for f of shape (n,), (c,) for (n, c)."""
+    f = np.asarray(f, dtype=np.float64)
+    m = mass if f.ndim == 1 else mass[:, None]
+    return np.sqrt(np.sum(m * f * f, axis=0))
+
+
+class Spectrum:
+    """A Laplace–Beltrami operator with its first ``k`` eigenpairs (Eq. 3); ``k = 0``: eigen-free.
+
+    Made by :func:`spectrum`. The pairs are computed, or read from the spectral cache, when
+    first used (:attr:`values`, :attr:`vectors`, :meth:`forward`, ...), and can be grown
+    (:meth:`grow`).
+
+    Attributes
+    ----------
+    operator : LaplaceBeltrami
+        ``(S, M)``; kernels are applied to what the pairs leave out with it.
+    k, n : int
+        Pairs and vertices.
+    values : ndarray, (k,)
+        λ_0 ≤ λ_1 ≤ …, in normalized units when the operator was normalized.
+    vectors : ndarray, (n, k)
+        φ_k as columns, M-orthonormal: ``vectors.T @ (mass[:, None] * vectors) = I``.
+    mass : ndarray, (n,)
+        The lumped mass of the inner product ⟨f, g⟩ = Σ m_i f_i g_i.
+    meta : dict
+        The operator's parameters and the solver's report.
+    grows : bool
+        Whether ``method="auto"`` may grow the pairs where that is the cheaper way to the
+        accuracy (:meth:`growth_pays`); False keeps K as it is (a study at a fixed K, or arrays
+        taken from :attr:`vectors` that must stay valid).
+    estimate : SolveEstimate or None
+        The memory and time of the eigen-solve (:func:`mhw.spectral.budget.estimate_eigenbasis`),
+        made once, when the spectrum was made or last grown.
+    """
+
+    def __init__(self, operator: LaplaceBeltrami, k: int = 0, *, values=None, vectors=None,
+                 meta: dict | None = None, cache=None, dtype=np.float64, solver: str = "auto",
+                 estimate: SolveEstimate | None = None, grow: bool = True) -> None:
+        if not isinstance(operator, LaplaceBeltrami):
+            raise InputTypeError(f"a Spectrum is made of an mhw.spectral.LaplaceBeltrami operator, got "
+                                 f"{type(operator).__name__}; use {remedy('spectrum')}")
+        self.operator = operator
+        self.grows = bool(grow)
+        self.dtype = np.dtype(dtype)
+        self.solver = solver
+        self._store = None if cache is None else resolve_cache(cache)
+        self.estimate = estimate
+        self._derived: dict = {}
+        self._meta = {"laplacian": operator.laplacian, "mass": operator.mass_type,
+                      "normalize": operator.normalize, **(meta or {})}
+        if values is not None:
+            values = np.asarray(values, dtype=np.float64)
+            vectors = np.asarray(vectors)
+            if vectors.shape != (operator.n, values.shape[0]):
+                raise InputError(f"vectors must have shape ({operator.n}, {values.shape[0]}), got {vectors.shape}")
+            self._k, self._values, self._vectors = int(values.shape[0]), values, vectors
+        else:
+            self._k, self._values, self._vectors = _pair_count(k, operator.n), None, None
+            if self._k == 0:
+                self._values, self._vectors = np.zeros(0), np.zeros((operator.n, 0), dtype=self.dtype)
+
+    # -- what it is ----------------------------------------------------------------
+    @property
+    def k(self) -> int:
+        return self._k
+
+    @property
+    def n(self) -> int:
+        return self.operator.n
+
+    @property
+    def mass(self) -> np.ndarray:
+        return self.operator.mass
+
+    @property
+    def key(self) -> str:
+        """The operator's content hash (what the spectral cache is keyed on)."""
+        return self.operator.key
+
+    @property
+    def area_unit(self) -> float:
+        return self.operator.area_unit
+
+    @property
+    def dim(self) -> int:
+        return self.operator.dim
+
+    @property
+    def length_unit(self) -> float:
+        """See :func:`mhw.spectral.operator.length_unit`."""
+        return length_unit(self.area_unit, self.dim)
+
+    @property
+    def values(self) -> np.ndarray:
+        return self._pairs()[0]
+
+    @property
+    def vectors(self) -> np.ndarray:
+        return self._pairs()[1]
+
+    @property
+    def meta(self) -> dict:
+        self._pairs()
+        return self._meta
+
+    @property
+    def physical_values(self) -> np.ndarray:
+        """Eigenvalues in the mesh's own units (1/length²)."""
+        return self.values / self.length_unit**2
+
+    @property
+    def complete(self) -> bool:
+        """Whether the pairs are all n of them (nothing is left out)."""
+        return self.k >= self.n
+
+    @property
+    def zero_count(self) -> int:
+        """How many of the pairs are the constants (zero eigenvalues): one per connected
+        component, as many as the pairs hold."""
+        return min(self.k, self.operator.components[0])
+
+    @property
+    def lambda_tail(self) -> float:
+        """A lower bound of every eigenvalue the pairs leave out: λ_{K−1} (0 when K = 0)."""
+        return float(self.values[-1]) if self.k else 0.0
+
+    def describe(self) -> str:
+        """``"K=300"``, or ``"eigen-free"`` for K = 0 (for messages)."""
+        return f"K={self.k}" if self.k else "eigen-free"
+
+    def __repr__(self) -> str:
+        if self._values is None:
+            return f"Spectrum(n={self.n}, k={self.k}, not computed yet)"
+        top = f", λ_max={self._values[-1]:.6g}" if self.k else ""
+        return f"Spectrum(n={self.n}, k={self.k}{top}, meta={self._meta})"
+
+    # -- the pairs, lazily ---------------------------------------------------------
+    def _pairs(self) -> tuple[np.ndarray, np.ndarray]:
+        if self._values is None:
+            self._values, self._vectors = self._compute(self._k)
+        return self._values, self._vectors
+
+    def _compute(self, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """The first k pairs: from the cache, else solved (and stored)."""
+        op = self.operator
+        stored = self._store.load(op.key, op.mass, k, self.dtype) if self._store is not None else None
+        if stored is not None:
+            meta = dict(stored.meta)
+            if "method" in meta:  # files written before the discretisation was called laplacian
+                meta["laplacian"] = meta.pop("method")
+            self._meta.update(meta)
+            return stored.values, stored.vectors
+        if self.estimate is None or self.estimate.k != k:
+            self.estimate = estimate_eigenbasis(op.n, k, dtype=self.dtype, nnz=op.stiffness.nnz)
+        check_fits(self.estimate)  # before any large allocation: the MemoryBudgetError has the ways out
+        log.info("eigenbasis: %s", self.estimate)
+        values, vectors, report = solve_eigenproblem(op.stiffness, op.mass, k, solver=self.solver,
+                                                     estimate=self.estimate, dtype=self.dtype)
+        self._meta.update(report)
+        self._meta.pop("cache", None)
+        vectors = np.asfortranarray(vectors.astype(self.dtype, copy=False))
+        if self._store is not None:  # meta["cache"] says where pairs were read from, not written to
+            self._store.save(op.key, values, vectors, op.mass, self._meta, area_unit=op.area_unit, dim=op.dim)
+        return values, vectors
+
+    def compute(self) -> Spectrum:
+        """Compute (or read) the pairs now rather than at their first use; returns the spectrum."""
+        self._pairs()
+        return self
+
+    def grow(self, k: int) -> Spectrum:
+        """Hold the first ``k`` pairs from now on (more than now: computed or read from the cache).
+
+        The spectrum changes in place (what was derived from its pairs is recomputed when next
+        needed) and is returned. A smaller ``k`` changes nothing; see :meth:`truncate`.
+        """
+        k = _pair_count(k, self.n)
+        if k <= self.k and self._values is not None:
+            return self
+        self._values, self._vectors = self._compute(k)  # with the estimate growth_pays made, if for k
+        self._k = k
+        self._derived.clear()
+        return self
+
+    def truncate(self, k: int) -> Spectrum:
+        """A spectrum of the first ``k`` pairs (a new object, sharing the operator; this one is unchanged)."""
+        if not 0 <= k <= self.k:
+            raise InputError(f"k must be in 0..{self.k}, got {k}")
+        out = Spectrum(self.operator, values=self.values[:k], vectors=self.vectors[:, :k], meta=self.meta,
+                       cache=self._store, dtype=self.dtype, solver=self.solver, grow=self.grows)
+        if "vector_errors" in self._derived:  # the same pairs: their error angles carry over
+            angles, residuals = self._derived["vector_errors"]
+            out._derived["vector_errors"] = (angles[:k], residuals[:k])
+        return out
+
+    # -- the manifold harmonic transform (Eq. 4) -----------------------------------
+    def _check_signal(self, f: np.ndarray, name: str = "f") -> np.ndarray:
+        f = np.asarray(f)
+        if f.ndim not in (1, 2) or f.shape[0] != self.n:
+            raise InputError(
+                f"{name} must have shape ({self.n},) or ({self.n}, c) to match the spectrum's "
+                f"{self.n} vertices, got {f.shape}"
+            )
+        return f
+
+    def forward(self, f: np.ndarray) -> np.ndarray:
+        """The manifold harmonic transform f̂(k) = ⟨f, φ_k⟩ = Φᵀ M f (Eq. 4): (k,) or (k, c)."""
+        f = self._check_signal(f)
+        mf = f * (self.mass if f.ndim == 1 else self.mass[:, None])
+        return self.vectors.T @ mf
+
+    def inverse(self, f_hat: np.ndarray) -> np.ndarray:
+        """Synthesis f = Σ_k f̂(k) φ_k (Eq. 4), the exact inverse of :meth:`forward` on the span: (n[, c])."""
+        f_hat = np.asarray(f_hat)
+        if f_hat.shape[0] != self.k:
+            raise InputError(f"f_hat must have {self.k} rows (one per eigenpair), got {f_hat.shape}")
+        return self.vectors @ f_hat
+
+    def project(self, f: np.ndarray) -> np.ndarray:
+        """The M-orthogonal projection of ``f`` onto the span of the pairs."""
+        return self.inverse(self.forward(f))
+
+    # -- how far the pairs can be trusted ------------------------------------------
+    def residuals(self) -> np.ndarray:
+        """Backward errors of the pairs, (k,): ‖A y_i − λ_i y_i‖₂ / ‖A‖₁ for the symmetric form
+        A = M^{-1/2} S M^{-1/2} and y = M^{1/2} φ (unit length); ‖A‖₁ bounds ‖A‖₂."""
+        sq = np.sqrt(self.mass)[:, None]
+        out = np.empty(self.k)
+        # in blocks of columns: a few n × 32 temporaries, never copies of the whole basis
+        for start in range(0, self.k, 32):
+            cols = slice(start, min(start + 32, self.k))
+            phi = np.asarray(self.vectors[:, cols], dtype=np.float64)
+            r = (self.operator.stiffness @ phi) / sq - phi * sq * self.values[None, cols]
+            out[cols] = np.linalg.norm(r, axis=0)
+        return out / self.operator.lambda_max
+
+    def solver_floor(self) -> float:
+        """How M-orthonormal the pairs are: ‖ΦᵀMΦ − I‖_max · √K (computed once)."""
+        if "floor" not in self._derived:
+            phi = np.asarray(self.vectors, dtype=np.float64)
+            gram = phi.T @ (self.mass[:, None] * phi)
+            gram[np.diag_indices_from(gram)] -= 1.0
+            worst = float(np.abs(gram).max()) if self.k else 0.0
+            self._derived["floor"] = max(worst, EPS) * math.sqrt(max(self.k, 1))
+        return float(self._derived["floor"])
+
+    def vector_errors(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(angles, residuals)``, (k,) each: a bound of each eigenvector's error angle, its
+        residual over its gap (Davis–Kahan), and the absolute residuals.
+
+        ``sin θ_i ≤ ‖A y_i − λ_i y_i‖ / gap_i``, with the gap to the nearest eigenvalue of another
+        cluster (vectors inside a cluster of equal eigenvalues may mix: every kernel is equal on
+        them). The last pair's gap is taken to the one below it. The constants are exact (the
+        solver sets them so).
+        """
+        if "vector_errors" in self._derived:
+            return self._derived["vector_errors"]
+        lam = np.asarray(self.values, dtype=np.float64)
+        a_norm = self.operator.lambda_max
+        res = self.residuals() * a_norm  # absolute residuals
+        cluster = 1e-9 * a_norm + 10 * (res.max() if res.size else 0.0)
+        gaps = np.full(lam.size, np.inf)
+        for i in range(lam.size):
+            d = np.abs(lam - lam[i])
+            d = d[d > cluster]
+            if d.size:
+                gaps[i] = d.min()
+        err = np.minimum(1.0, res / np.maximum(gaps, 1e-300))
+        z = self.zero_count
+        err[:z] = 0.0
+        res[:z] = 0.0
+        self._derived["vector_errors"] = (err, res)
+        return err, res
+
+    # -- the cheaper way to an accuracy --------------------------------------------
+    def pairs_below(self, lam: float) -> int:
+        """About how many pairs have λ < ``lam``: Weyl's law from the pairs held (N(λ) grows
+        like λ on a surface, like √λ on a curve), with a 10 % margin; no factorization."""
+        if self.k < 2 or self.lambda_tail <= 0:
+            return int(min(self.n, math.ceil(1.25 * self.n * lam / (4 * math.pi)) + 1))
+        power = 1.0 if self.dim == 2 else 0.5
+        return int(min(self.n, math.ceil(1.1 * self.k * (lam / self.lambda_tail) ** power) + 1))
+
+    def growth_pays(self, k: int, tail_seconds: float) -> bool:
+        """Whether growing to ``k`` pairs costs less than :data:`GROW_CALLS` times ``tail_seconds``
+        (what adding the rest eigen-free costs one call), fits in memory and stays within
+        :data:`MAX_GROW_K` pairs and below :data:`mhw.spectral.eigen.DENSE_K_FRACTION` of the n
+        (beyond, the solve is a dense one of the whole operator). A cached prefix of ``k`` pairs
+        within those limits always pays."""
+        if not (self.grows and self.k < k <= min(MAX_GROW_K, DENSE_K_FRACTION * self.n)):
+            return False  # a third of all pairs is a dense solve: the pairs are then not the way
+        if self._store is not None and self._store.has(self.key, k, self.dtype):
+            return True
+        est = estimate_eigenbasis(self.n, k, dtype=self.dtype, nnz=self.operator.stiffness.nnz)
+        pays = est.fits and est.seconds < GROW_CALLS * tail_seconds
+        log.info("spectrum: growing to K=%d would take %s; the eigen-free rest %.3g s a call: %s", k,
+                 est.summary(), tail_seconds, "grow" if pays else "keep K")
+        if pays:
+            self.estimate = est
+        return pays
+
+
+def constant_part(spectrum: Spectrum, f: np.ndarray) -> np.ndarray:
+    """R_f, the projection of f on the constants (the null space of L, Eq. 20): its
+    mass-weighted mean on each connected component, (n,) or (n, c)."""
+    count, labels = spectrum.operator.components
+    mass = spectrum.mass
+    f = np.asarray(f, dtype=np.float64)
+    area = np.bincount(labels, weights=mass, minlength=count)
+    if f.ndim == 1:
+        mean = np.bincount(labels, weights=mass * f, minlength=count) / area
+    else:
+        mean = np.stack([np.bincount(labels, weights=mass * f[:, j], minlength=count)
+                         for j in range(f.shape[1])], axis=1) / area[:, None]
+    return mean[labels]
+
+
+def _pair_count(k, n: int) -> int:
+    if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or k < 0:
+        raise InputError(f"k must be a whole number ≥ 0 (0: eigen-free), got {k!r}")
+    if k > n:
+        warn(f"{remedy('k', k)} is more than the {n} vertices; computing all {n} pairs", MhwWarning)
+    return int(min(k, n))
+
+
+def spectrum(
+    mesh_or_operator: Mesh | LaplaceBeltrami,
+    k: int,
+    *,
+    laplacian: str = "cotan",
+    mass_type: str = "voronoi",
+    normalize: bool = True,
+    cache=True,
+    dtype=np.float64,
+    solver: str = "auto",
+    grow: bool = True,
+) -> Spectrum:
+    """The spectrum of a mesh: its Laplace–Beltrami operator and its ``k`` smallest eigenpairs (Eq. 3).
+
+    The one place where operator, cache and solver meet. The pairs are computed here: read from
+    the spectral cache when it holds at least ``k`` of them, else solved by
+    :func:`mhw.spectral.eigen.solve_eigenproblem` and stored. (A :class:`Spectrum` made directly
+    of an operator, as the pipelines make theirs, computes them at their first use instead.) The
+    memory and time of that solve are estimated once, here, and a solve that would not fit is refused here, before
+    anything large is built (:class:`mhw.spectral.budget.MemoryBudgetError`, with the ways out).
+
+    Parameters
+    ----------
+    mesh_or_operator : Mesh or LaplaceBeltrami
+        A mesh (the operator is built with ``laplacian``, ``mass_type`` and ``normalize``, see
+        :func:`mhw.laplace_beltrami`) or a ready operator.
+    k : int
+        Number of pairs; 0 for the eigen-free spectrum (sparse products only). Above ``n`` it
+        is lowered to ``n`` with a warning.
+    cache : bool, path or SpectralCache
+        ``True``: the default spectral cache (``MHW_CACHE_DIR`` or the user cache folder); a
+        path or a :class:`mhw.spectral.SpectralCache`: that folder; ``False``: none.
+    dtype : float64 or float32
+        Storage of the eigenvectors (computed in float64 either way).
+    solver : {"auto", "arpack", "slices", "dense"}
+        See :func:`mhw.spectral.eigen.choose_solver`: dense LAPACK for small n or k close to
+        n, spectrum slicing (:mod:`mhw.spectral.slicing`, proven complete by inertia counts)
+        from 2,000 vertices and 5 pairs on, one ARPACK solve otherwise. Slicing runs its
+        slices in worker processes from 20,000 vertices on; ``MHW_WORKERS=1`` keeps it here.
+    grow : bool
+        Whether ``method="auto"`` may grow the pairs later where that is the cheaper way to an
+        accuracy (see :attr:`Spectrum.grows`).
+
+    Returns
+    -------
+    Spectrum
+        ``values`` (k,) ascending, ``vectors`` (n, k) M-orthonormal. Boundaries get the free
+        (Neumann) condition; each connected component contributes one zero eigenvalue.
+
+    Examples
+    --------
+    >>> import numpy as np, mhw
+    >>> s = mhw.spectrum(mhw.shapes.icosphere(2), 9, cache=False)
+    >>> s.values.shape, s.vectors.shape
+    ((9,), (162, 9))
+    >>> bool(np.allclose(s.vectors.T @ (s.mass[:, None] * s.vectors), np.eye(9)))
+    True
+    >>> mhw.spectrum(mhw.shapes.icosphere(2), 0).describe()
+    'eigen-free'
+    """
+    dtype = np.dtype(dtype)
+    if dtype not in (np.dtype(np.float64), np.dtype(np.float32)):
+        raise InputError(f"dtype must be float64 or float32, got {dtype}")
+    if isinstance(mesh_or_operator, Mesh):
+        n, nnz = mesh_or_operator.n_vertices, None
+    elif isinstance(mesh_or_operator, LaplaceBeltrami):
+        n, nnz = mesh_or_operator.n, mesh_or_operator.stiffness.nnz
+    else:
+        hint = (f"; read the file with {remedy('load_mesh')} first (the pipelines, such as mhw.decompose, "
+                "take paths)" if isinstance(mesh_or_operator, (str, os.PathLike)) else "")
+        raise InputTypeError(f"mhw.spectrum expects an mhw.Mesh or mhw.spectral.LaplaceBeltrami, got "
+                             f"{type(mesh_or_operator).__name__}{hint}")
+    k = _pair_count(k, n)
+    estimate = estimate_eigenbasis(n, k, dtype=dtype, nnz=nnz) if k else None
+    if estimate is not None and isinstance(mesh_or_operator, Mesh):
+        check_fits(estimate)  # refused from n alone, in well under a second, before the operator is built
+    op = mesh_or_operator if isinstance(mesh_or_operator, LaplaceBeltrami) else \
+        laplace_beltrami(mesh_or_operator, laplacian=laplacian, mass_type=mass_type, normalize=normalize)
+    return Spectrum(op, k, cache=resolve_cache(cache), dtype=dtype, solver=solver, estimate=estimate,
+                    grow=grow).compute()

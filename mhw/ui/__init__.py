@@ -1,0 +1,14 @@
+"""What a person sees and types: figures, the interactive viewer, the command line.
+
+Holds ``plot`` (pyvista figures of every result: scalar fields, wavelets, keypoints, DWT bands,
+off-screen or in Jupyter), ``viewer`` (``mhw.view``: the interactive viewer on the desktop and in
+Jupyter) and ``cli`` (the ``mhw`` command; imported by the entry point only).
+
+May import everything below it: mhw.mesh, mhw.spectral, mhw.wavelets, mhw.apps (and, for the
+command line alone, mhw.batch).
+"""
+
+from mhw.ui import plot, viewer
+from mhw.ui.viewer import Viewer, view
+
+__all__ = ["plot", "viewer", "Viewer", "view"]

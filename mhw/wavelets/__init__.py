@@ -1,0 +1,46 @@
+"""Kernels and wavelets on a spectrum: Table 1's kernels, the one way they are applied, the transforms.
+
+Holds ``kernels`` (the heat kernel, the MHW of any order, the biharmonic one, DWT bands, the wave
+kernel: functions g(λ) of one or many scales, Eqs. 10–12), ``apply`` (:func:`apply_kernel` and
+:func:`kernel_diagonal`: the one dispatcher, every result with its proven bound), ``transforms``
+(convolution, kernel rows, the CWT and DWT and their inverses, Eqs. 19–25) and ``chunked``
+(transforms written into Zarr a group of scales at a time).
+
+May import: numpy, scipy, mhw.errors, mhw.mesh, mhw.spectral.
+"""
+
+from mhw.wavelets.apply import ACCURACY, METHODS, KernelResult, apply_kernel, kernel_diagonal, required_k
+from mhw.wavelets.kernels import (
+    Kernel,
+    biharmonic,
+    dwt_band,
+    heat,
+    laplace_beltrami_kernel,
+    mexican_hat,
+    spectral_kernel,
+    stack,
+    wave_kernel,
+)
+from mhw.wavelets.transforms import (
+    CWTResult,
+    DWTResult,
+    convolve,
+    cwt,
+    cwt_scales,
+    dwt,
+    dwt_of,
+    geometric_scales,
+    icwt,
+    icwt_error,
+    idwt,
+    kernel_matrix,
+    kernel_rows,
+    truncation_bound,
+    truncation_curve,
+)
+
+__all__ = ["ACCURACY", "METHODS", "KernelResult", "apply_kernel", "kernel_diagonal", "required_k", "Kernel",
+           "biharmonic", "dwt_band", "heat", "laplace_beltrami_kernel", "mexican_hat", "spectral_kernel", "stack",
+           "wave_kernel", "CWTResult", "DWTResult", "convolve", "cwt", "cwt_scales", "dwt", "dwt_of",
+           "geometric_scales", "icwt", "icwt_error", "idwt", "kernel_matrix", "kernel_rows", "truncation_bound",
+           "truncation_curve"]

@@ -1,0 +1,178 @@
+"""Reading and writing meshes: round trips, bad files, atomic writes."""
+
+import os
+
+import numpy as np
+import pytest
+
+import mhw
+from mhw.mesh import io as mio
+
+
+@pytest.mark.parametrize("suffix", [".obj", ".off", ".ply", ".stl", ".vtp", ".vtk"])
+def test_round_trip(tmp_path, suffix):
+    m = mhw.shapes.icosphere(1)
+    path = mhw.save_mesh(tmp_path / f"s{suffix}", m)
+    back = mhw.load_mesh(path)
+    assert back.n_vertices == m.n_vertices and back.n_faces == m.n_faces
+    # same surface: every loaded vertex is one of the written ones (STL may reorder)
+    d = np.linalg.norm(back.vertices[:, None] - m.vertices[None], axis=2).min(axis=1)
+    assert d.max() < 1e-5
+    assert not list(tmp_path.glob(".*tmp*")), "no temporary file is left behind"
+
+
+@pytest.mark.parametrize("suffix", [".vtp", ".obj"])
+def test_polyline_round_trip(tmp_path, suffix):
+    c = mhw.shapes.circle(30)
+    back = mhw.load_mesh(mhw.save_mesh(tmp_path / f"c{suffix}", c))
+    assert back.is_polyline and back.n_faces == 30
+    assert np.allclose(back.vertices, c.vertices) and np.array_equal(back.faces, c.faces)
+
+
+def test_polylines_and_point_clouds_refused_where_the_format_cannot_hold_them(tmp_path):
+    with pytest.raises(mhw.errors.MeshIOError, match="vtp"):
+        mhw.save_mesh(tmp_path / "c.off", mhw.shapes.circle(30))
+    with pytest.raises(mhw.errors.MeshIOError, match="vtp"):
+        mhw.save_mesh(tmp_path / "p.obj", mhw.Mesh(np.eye(3)))
+
+
+def test_obj_polygons_are_triangulated(tmp_path):
+    p = tmp_path / "quad.obj"
+    p.write_text("v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 2 0 0\nv 2 1 0\nf 1 2 3 4\nf 2 5 6 3\n")
+    m = mhw.load_mesh(p)
+    assert m.n_faces == 4 and m.dim == 2
+
+
+@pytest.mark.parametrize(
+    "name, content, words",
+    [
+        ("empty.obj", b"", "empty"),
+        ("garbage.obj", bytes(range(256)) * 8, "no vertices"),
+        ("truncated.off", b"OFF\n10 5 0\n0 0 0\n1 0 0\n", "truncated"),
+        ("text.ply", b"hello world\n", "not a readable PLY"),
+        ("mesh.xyz", b"1 2 3\n", "unsupported"),
+    ],
+)
+def test_bad_files_give_mesh_io_error(tmp_path, name, content, words):
+    p = tmp_path / name
+    p.write_bytes(content)
+    with pytest.raises(mhw.errors.MeshIOError, match=words):
+        mhw.load_mesh(p)
+
+
+def test_missing_file(tmp_path):
+    with pytest.raises(mhw.errors.MeshIOError, match="no such file"):
+        mhw.load_mesh(tmp_path / "nothing.obj")
+
+
+def test_face_index_past_the_vertices_is_a_mesh_error(tmp_path):
+    p = tmp_path / "bad.obj"
+    p.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n")
+    with pytest.raises(mhw.MhwError):
+        mhw.load_mesh(p)
+
+
+def test_save_is_atomic_when_the_writer_fails(tmp_path, monkeypatch):
+    target = tmp_path / "keep.obj"
+    target.write_text("precious")
+
+    def broken_writer(path, v, f):
+        with open(path, "w") as fh:
+            fh.write("v 0 0")  # half a file, then the crash
+        raise RuntimeError("disk went away")
+
+    import igl
+
+    monkeypatch.setattr(igl, "write_triangle_mesh", broken_writer)
+    with pytest.raises(mhw.errors.MeshIOError):
+        mhw.save_mesh(target, mhw.shapes.icosphere(0))
+    assert target.read_text() == "precious"
+    assert sorted(os.listdir(tmp_path)) == ["keep.obj"]
+
+
+def test_overwrite_false_protects_existing_files(tmp_path):
+    target = tmp_path / "a.off"
+    target.write_text("precious")
+    with pytest.raises(mhw.errors.MeshIOError, match="exists"):
+        mhw.save_mesh(target, mhw.shapes.icosphere(0), overwrite=False)
+    assert target.read_text() == "precious"
+
+
+def test_formats_listed():
+    assert {".obj", ".off", ".ply", ".stl"} <= set(mio.MESH_FORMATS)
+
+
+def _canonical(faces):
+    """Each triangle rotated to start at its smallest index (keeps orientation), rows sorted."""
+    f = np.asarray(faces)
+    r = np.argmin(f, axis=1)
+    rolled = np.stack([np.roll(row, -k) for row, k in zip(f, r, strict=True)])
+    return rolled[np.lexsort(rolled.T[::-1])]
+
+
+@pytest.mark.parametrize("text", [True, False], ids=["ascii", "binary"])
+def test_ply_triangle_strips_load_with_their_triangles(tmp_path, text):
+    """A range-scan style PLY: a grid stored as one strip per row, rows joined by -1."""
+    from plyfile import PlyData, PlyElement
+
+    rows, cols = 5, 7
+    idx = np.arange(rows * cols).reshape(rows, cols)
+    xy = np.stack(np.meshgrid(np.arange(cols), np.arange(rows)), axis=-1).reshape(-1, 2)
+    expected = []  # written out by hand, with the orientation of the strip's first triangle
+    strip = []
+    for r in range(rows - 1):
+        for j in range(cols - 1):
+            expected += [(idx[r, j], idx[r + 1, j], idx[r, j + 1]),
+                         (idx[r, j + 1], idx[r + 1, j], idx[r + 1, j + 1])]
+        strip += [int(i) for pair in zip(idx[r], idx[r + 1], strict=True) for i in pair] + [-1]
+    vertex = np.array([(x, y, 0.0) for x, y in xy], dtype=[("x", "f4"), ("y", "f4"), ("z", "f4")])
+    strips = np.empty(1, dtype=[("vertex_indices", "O")])
+    strips["vertex_indices"][0] = np.array(strip[:-1], dtype=np.int32)
+    path = tmp_path / "scan.ply"
+    PlyData([PlyElement.describe(vertex, "vertex"),
+             PlyElement.describe(strips, "tristrips", len_types={"vertex_indices": "i4"},
+                                 val_types={"vertex_indices": "i4"})], text=text).write(str(path))
+    mesh = mhw.load_mesh(path)
+    assert mesh.dim == 2 and mesh.n_faces == 2 * (rows - 1) * (cols - 1)
+    np.testing.assert_array_equal(_canonical(mesh.faces), _canonical(expected))
+    normals = np.cross(*(mesh.vertices[mesh.faces[:, i]] - mesh.vertices[mesh.faces[:, 0]] for i in (1, 2)))
+    assert (normals[:, 2] < 0).all() or (normals[:, 2] > 0).all()  # one orientation throughout
+    assert mhw.diagnose(mesh).n_components == 1
+
+
+def test_ply_face_elements_mhw_cannot_decode_are_an_error(tmp_path):
+    path = tmp_path / "grid.ply"
+    path.write_text("ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
+                    "property float z\nelement range_grid 1\nproperty list uchar int vertex_indices\n"
+                    "end_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n")
+    with pytest.raises(mhw.errors.MeshIOError, match="range_grid"):
+        mhw.load_mesh(path)
+
+
+@pytest.mark.parametrize("value", ["NaN", "nan", "1e999", "-1e999", "inf"])
+@pytest.mark.parametrize("suffix", [".obj", ".off", ".ply"])
+def test_a_nan_or_infinite_coordinate_is_named_in_every_format(tmp_path, suffix, value):
+    """libigl's OBJ reader refuses such a vertex; the message must still say what is wrong (as OFF, PLY)."""
+    sphere = mhw.shapes.icosphere(1)
+    path = mhw.save_mesh(tmp_path / f"s{suffix}", sphere)
+    if suffix == ".obj":
+        lines = path.read_text().splitlines()
+        at = [i for i, line in enumerate(lines) if line.startswith("v ")][2]
+        lines[at] = f"v {value} 0 1"
+        path.write_text("\n".join(lines) + "\n")
+    elif suffix == ".off":
+        lines = path.read_text().splitlines()
+        lines[2 + 2] = f"{value} 0 1"
+        path.write_text("\n".join(lines) + "\n")
+    else:
+        v = sphere.vertices.copy()
+        header = (f"ply\nformat ascii 1.0\nelement vertex {len(v)}\nproperty double x\nproperty double y\n"
+                  f"property double z\nelement face {len(sphere.faces)}\nproperty list uchar int vertex_indices\n"
+                  "end_header\n")
+        rows = [f"{x!r} {y!r} {z!r}" for x, y, z in v.tolist()]
+        rows[2] = f"{value} 0 1"
+        path.write_text(header + "\n".join(rows) + "\n"
+                        + "\n".join(f"3 {a} {b} {c}" for a, b, c in sphere.faces.tolist()) + "\n")
+    with pytest.raises(mhw.errors.MeshError,
+                       match=r"1 vertices have NaN or infinite coordinates \(first: vertex 2\)"):
+        mhw.load_mesh(path)
