@@ -18,7 +18,10 @@ With cached pairs a multi-scale transform is two dense products, Φᵀ(M f) and
 
 The default call's floor: its eigen-free part runs one Chebyshev recurrence to the largest
 degree any scale needs, one sparse product of the operator with the n × 3 coordinates per
-degree; that time is printed too ("recurrence floor": the degree × one product).
+degree; that time is printed too ("recurrence floor": the degree × one product). And the other
+way to the accuracy, growing the pairs: how many the finest scales need (an exact inertia count,
+``mhw.wavelets.required_k``) and what the two GEMMs cost with that many (random arrays of that
+size, T = 50).
 """
 
 from __future__ import annotations
@@ -83,6 +86,16 @@ def main() -> None:
               f"scales hybrid, degree ≤ {degree}, recurrence floor {degree * t_product:5.2f} s; spectrum {grew}) "
               f"| dwt default {t_dwt:6.2f} s ({t_dwt / t_floor:5.1f}x)")
     print(f"one sparse product A·f (n × 3): {t_product * 1e3:.2f} ms")
+    free = mhw.spectrum(mesh, 0)
+    need = {t: mhw.wavelets.required_k(free, t, 1e-3, order=1) for t in (args.scales[0], 2 * args.scales[0],
+                                                                          4 * args.scales[0])}
+    print("pairs the MHW needs for a tail below 1e-3 of its peak: "
+          + ", ".join(f"K={k:,} at t={t:g}" for t, k in need.items()))
+    k = need[args.scales[0]]
+    rng = np.random.default_rng(0)
+    phi, coeff = np.asfortranarray(rng.normal(size=(mesh.n_vertices, k))), rng.normal(size=(k, 50 * 3))
+    t_big = median_time(lambda: (phi.T @ f, phi @ coeff), 3)
+    print(f"two GEMMs with K={k:,} pairs, T = 50: {t_big:.2f} s")
     print("paper, Table 2: 1.09 s for a 5-level WT at V = 50,000, K = 300 (2012 hardware)")
 
 

@@ -54,6 +54,7 @@ from __future__ import annotations
 import contextlib
 import contextvars
 import re
+import warnings
 from dataclasses import dataclass
 
 __all__ = [
@@ -69,6 +70,8 @@ __all__ = [
     "MhwWarning",
     "CacheWarning",
     "MeshWarning",
+    "AccuracyWarning",
+    "accuracy_warnings_ignored",
     "warn",
     "Remedy",
     "REMEDIES",
@@ -271,6 +274,19 @@ class MeshWarning(MhwWarning):
 
 class CacheWarning(MhwWarning):
     """A cache file was damaged or the cache folder is unusable; work goes on."""
+
+
+class AccuracyWarning(MhwWarning):
+    """A result's proven bound exceeds the accuracy asked for; the message quotes it and says what to do."""
+
+
+@contextlib.contextmanager
+def accuracy_warnings_ignored():
+    """No :class:`AccuracyWarning` in the block, every other warning as before: for callers that
+    compute many results the user sees at once (the viewer's fields, the demo's comparisons)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", AccuracyWarning)
+        yield
 
 
 def warn(message: str, category: type[Warning] = MhwWarning) -> None:

@@ -36,6 +36,16 @@ def mesh_path(name: str) -> Path:
     return path
 
 
+def copy_meshes(folder: Path, names) -> Path:
+    """A new folder of byte copies of the named shared meshes (the batch's inputs)."""
+    import shutil
+
+    folder.mkdir()
+    for name in names:
+        shutil.copy(mesh_path(name), folder / name)
+    return folder
+
+
 @pytest.fixture(autouse=True)
 def private_cache(tmp_path_factory, monkeypatch):
     """Every test uses its own spectral cache folder, never the user's."""

@@ -19,7 +19,7 @@ from mhw.apps.signatures import heat_kernel_signature, signature_scales
 from mhw.errors import InputError, InputTypeError
 from mhw.mesh.mesh import Mesh
 from mhw.mesh.repair import vertex_adjacency
-from mhw.spectral.harmonics import Spectrum
+from mhw.spectral.harmonics import Spectrum, check_spectrum
 from mhw.wavelets.apply import ACCURACY
 from mhw.wavelets.kernels import as_scales
 from mhw.wavelets.transforms import CWTResult, check_mesh, cwt
@@ -99,12 +99,12 @@ def default_feature_scales(spectrum: Spectrum, levels: int = 5, ratio: float = 2
     with the given ``ratio``. For an eigen-free spectrum λ_K is Weyl's estimate 4πK / area
     of a K = :data:`WEYL_K` spectrum, so that both routes look at about the same scales by default.
     """
-    tol = accuracy
+    spectrum = check_spectrum(spectrum)
     if spectrum.k == 0:
         lam_k = 4 * math.pi * WEYL_K / float(spectrum.mass.sum())
-        t_min = math.log(1.0 / tol) / lam_k if WEYL_K < spectrum.n else 1.0
+        t_min = math.log(1.0 / accuracy) / lam_k if WEYL_K < spectrum.n else 1.0
     else:
-        t_min = math.log(1.0 / tol) / float(spectrum.values[-1]) if spectrum.k < spectrum.n else 1.0
+        t_min = math.log(1.0 / accuracy) / float(spectrum.values[-1]) if spectrum.k < spectrum.n else 1.0
     return t_min * ratio ** np.arange(levels, dtype=np.float64)
 
 

@@ -106,7 +106,8 @@ def spectrum_for(mesh: Mesh, *, t_min: float | None = None, k: int | None = None
     if k is None:
         k = DEFAULT_K if t_min is None else required_k(op.n, float(t_min), TRUNCATION)  # Weyl: no factorization
     k = int(min(k, op.n))
-    cached = store is not None and store.has(op.key, min(k, MAX_K) if capped else k, dtype)
+    held = store.pairs(op.key, dtype) if store is not None else 0  # the file's header, read once
+    cached = held >= (min(k, MAX_K) if capped else k)
     why = None
     if eigen_free is None and not cached and capped and k > MAX_K:
         why = (f"the scales need K={k:,} eigenpairs, more than the {MAX_K:,} a pipeline computes by itself "
@@ -119,7 +120,7 @@ def spectrum_for(mesh: Mesh, *, t_min: float | None = None, k: int | None = None
                      f"K={MAX_K} ({remedy('k')} uses more, or choose a larger smallest scale)", MhwWarning)
                 k = MAX_K
         estimate = estimate_eigenbasis(op.n, k, dtype=dtype, nnz=op.stiffness.nnz)
-        if eigen_free is None and not (store is not None and store.has(op.key, k, dtype)):
+        if eigen_free is None and held < k:
             if not estimate.fits:
                 why = (f"the eigenbasis would need {estimate.peak_bytes / 1e9:.1f} GB, more than the memory "
                        "available")

@@ -37,8 +37,8 @@ import warnings
 
 import numpy as np
 
-from mhw.errors import InputError, InputTypeError, MhwWarning
-from mhw.spectral.harmonics import Spectrum
+from mhw.errors import AccuracyWarning, InputError
+from mhw.spectral.harmonics import Spectrum, check_spectrum
 from mhw.wavelets.apply import ACCURACY, kernel_diagonal
 from mhw.wavelets.kernels import as_scales, heat, mexican_hat, wave_kernel
 
@@ -62,7 +62,7 @@ def _signature(spectrum: Spectrum, kernel, order: float, normalize: bool, units:
         raise InputError(f"units must be one of {', '.join(UNITS)}, got {units!r}")
     with warnings.catch_warnings():
         if not warn:
-            warnings.simplefilter("ignore", MhwWarning)
+            warnings.simplefilter("ignore", AccuracyWarning)
         res = kernel_diagonal(spectrum, kernel, method=method, accuracy=accuracy)
     d, bound = np.atleast_2d(res.values), np.atleast_2d(res.bound)  # (T, n)
     if normalize:  # ∫ θ(x, x) dμ of the diagonal computed (Σ_k g(λ_k) for a complete spectrum)
@@ -115,9 +115,7 @@ def _count(count, least: int = 1) -> int:
 
 def _nonzero_values(spectrum: Spectrum) -> np.ndarray:
     """The spectrum's eigenvalues above the zero modes: (m,), at least two of them."""
-    if not isinstance(spectrum, Spectrum):
-        raise InputTypeError(f"expected an mhw.Spectrum, got {type(spectrum).__name__}")
-    nz = np.asarray(spectrum.values, dtype=np.float64)[spectrum.zero_count:]
+    nz = np.asarray(check_spectrum(spectrum).values, dtype=np.float64)[spectrum.zero_count:]
     if nz.size < 2:
         raise InputError(f"the spectrum has {nz.size} non-zero eigenvalue(s); descriptors need at least two: "
                          "make the spectrum with more pairs")
@@ -142,7 +140,7 @@ def signature_scales(spectrum: Spectrum, count: int = 100, *, order: int | float
     trial = np.geomspace(lo, hi, 64)
     kernel = heat(trial) if order == 0 else mexican_hat(trial, order)
     with warnings.catch_warnings():  # trial scales: the warning is the caller's to give
-        warnings.simplefilter("ignore", MhwWarning)
+        warnings.simplefilter("ignore", AccuracyWarning)
         res = kernel_diagonal(spectrum, kernel, method="spectral", accuracy=accuracy)
     ok = np.flatnonzero(np.atleast_1d(res.relative_bound) <= accuracy / SCALE_MARGIN)
     if ok.size == 0:

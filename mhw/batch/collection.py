@@ -525,7 +525,7 @@ def _compute(mesh, source, index_map, params: BatchParams) -> tuple[dict, dict]:
     common = dict(k=p.k, laplacian=p.laplacian, cache=p.cache)
     if p.task == "eigen":
         op = laplace_beltrami(mesh, laplacian=p.laplacian)
-        pairs = spectrum(op, p.k or pipeline.DEFAULT_K, cache=p.cache, dtype=p.dtype).compute()
+        pairs = spectrum(op, p.k or pipeline.DEFAULT_K, cache=p.cache, dtype=p.dtype)
         return {"values": pairs.values}, {"k": pairs.k, "solver": str(pairs.meta.get("solver")),
                                           "operator_key": op.key}
     if p.task == "features":

@@ -35,6 +35,7 @@ import hashlib
 import json
 import logging
 import os
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -49,8 +50,10 @@ __all__ = ["SpectralCache", "CacheEntry", "CacheInfo", "StoredBasis", "default_c
 
 log = logging.getLogger("mhw")
 
-#: Bumped whenever the file layout or the meaning of a field changes.
-FORMAT_VERSION = 1
+#: Bumped whenever the file layout or the meaning of a field changes (it is part of the file key,
+#: so the files of another version are not found: they are recomputed, and evicted in time).
+#: 2: the meta names the discretisation ``laplacian`` (1 called it ``method``).
+FORMAT_VERSION = 2
 _FIELDS = ("format_version", "key", "values", "vectors", "mass", "scalars", "meta", "checksum")
 #: The default cap of the cache folder, unless a quarter of the free disk space is less.
 DEFAULT_CAP = 4_000_000_000
@@ -201,14 +204,18 @@ class SpectralCache:
             CacheWarning,
         )
 
-    def has(self, operator_key: str, k: int, dtype=np.float64) -> bool:
-        """Whether a file with at least ``k`` pairs of this operator is cached (from its header only)."""
+    def pairs(self, operator_key: str, dtype=np.float64) -> int:
+        """How many pairs of this operator are cached (from the file's header only; 0 for none)."""
         path = self.directory / f"{self.key_for(operator_key, dtype)}.npz"
         try:
             with np.load(path, allow_pickle=False) as z:
-                return _npz_member_header(z, "vectors")[0][1] >= k
+                return int(_npz_member_header(z, "vectors")[0][1])
         except Exception:  # missing or unreadable: not usable as it is
-            return False
+            return 0
+
+    def has(self, operator_key: str, k: int, dtype=np.float64) -> bool:
+        """Whether a file with at least ``k`` pairs of this operator is cached (from its header only)."""
+        return self.pairs(operator_key, dtype) >= k
 
     def load(self, operator_key: str, mass: np.ndarray, k: int, dtype=np.float64) -> StoredBasis | None:
         """The first ``k`` cached pairs of the operator ``operator_key`` (mass ``mass``), or None.
@@ -300,7 +307,7 @@ class SpectralCache:
                 st = p.stat()
             except OSError:  # deleted by another process meanwhile
                 continue
-            out.append((max(st.st_mtime, st.st_atime), st.st_size, p))
+            out.append((max(st.st_mtime_ns, st.st_atime_ns) / 1e9, st.st_size, p))
         return out
 
     def evict(self, keep: Path | None = None) -> list[Path]:
@@ -374,8 +381,9 @@ class SpectralCache:
 def _touch(path: Path) -> None:
     """Mark a file as used now (its times), for the least-recently-used eviction; relatime
     mounts do not update the access time of every read."""
-    try:
-        os.utime(path)
+    now = time.time_ns()  # given explicitly: the kernel's own "now" is one clock tick coarse, and
+    try:  # two uses within a tick would tie and be evicted in the folder's order, not by use
+        os.utime(path, ns=(now, now))
     except OSError:  # another user's file in a shared folder: its order stays
         pass
 

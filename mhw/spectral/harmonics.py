@@ -36,7 +36,7 @@ from mhw.spectral.cache import resolve_cache
 from mhw.spectral.eigen import DENSE_K_FRACTION, solve_eigenproblem
 from mhw.spectral.operator import LaplaceBeltrami, laplace_beltrami, length_unit
 
-__all__ = ["Spectrum", "spectrum", "mass_norm", "constant_part", "GROW_CALLS", "MAX_GROW_K"]
+__all__ = ["Spectrum", "spectrum", "check_spectrum", "mass_norm", "constant_part", "GROW_CALLS", "MAX_GROW_K"]
 
 log = logging.getLogger("mhw")
 
@@ -196,10 +196,7 @@ class Spectrum:
         op = self.operator
         stored = self._store.load(op.key, op.mass, k, self.dtype) if self._store is not None else None
         if stored is not None:
-            meta = dict(stored.meta)
-            if "method" in meta:  # files written before the discretisation was called laplacian
-                meta["laplacian"] = meta.pop("method")
-            self._meta.update(meta)
+            self._meta.update(stored.meta)
             return stored.values, stored.vectors
         if self.estimate is None or self.estimate.k != k:
             self.estimate = estimate_eigenbasis(op.n, k, dtype=self.dtype, nnz=op.stiffness.nnz)
@@ -332,14 +329,27 @@ class Spectrum:
         power = 1.0 if self.dim == 2 else 0.5
         return int(min(self.n, math.ceil(1.1 * self.k * (lam / self.lambda_tail) ** power) + 1))
 
+    @property
+    def growth_limit(self) -> int:
+        """The most pairs the spectrum grows to by itself: :data:`MAX_GROW_K`, and at most
+        :data:`mhw.spectral.eigen.DENSE_K_FRACTION` of the n (beyond, the solve is a dense one of
+        the whole operator: the pairs are then not the way)."""
+        return int(min(MAX_GROW_K, DENSE_K_FRACTION * self.n))
+
+    def lambda_reach(self) -> float:
+        """The λ the pairs would reach grown to :attr:`growth_limit` (:meth:`pairs_below` inverted)."""
+        k = self.growth_limit
+        if self.k < 2 or self.lambda_tail <= 0:
+            return max(k - 1, 0) * 4 * math.pi / (1.25 * self.n)
+        power = 1.0 if self.dim == 2 else 0.5
+        return self.lambda_tail * (k / (1.1 * self.k)) ** (1 / power)
+
     def growth_pays(self, k: int, tail_seconds: float) -> bool:
         """Whether growing to ``k`` pairs costs less than :data:`GROW_CALLS` times ``tail_seconds``
         (what adding the rest eigen-free costs one call), fits in memory and stays within
-        :data:`MAX_GROW_K` pairs and below :data:`mhw.spectral.eigen.DENSE_K_FRACTION` of the n
-        (beyond, the solve is a dense one of the whole operator). A cached prefix of ``k`` pairs
-        within those limits always pays."""
-        if not (self.grows and self.k < k <= min(MAX_GROW_K, DENSE_K_FRACTION * self.n)):
-            return False  # a third of all pairs is a dense solve: the pairs are then not the way
+        :attr:`growth_limit`. A cached prefix of ``k`` pairs within that limit always pays."""
+        if not (self.grows and self.k < k <= self.growth_limit):
+            return False
         if self._store is not None and self._store.has(self.key, k, self.dtype):
             return True
         est = estimate_eigenbasis(self.n, k, dtype=self.dtype, nnz=self.operator.stiffness.nnz)
@@ -349,6 +359,16 @@ class Spectrum:
         if pays:
             self.estimate = est
         return pays
+
+
+def check_spectrum(spectrum, *, pairs: bool = False) -> Spectrum:
+    """``spectrum`` itself, or the InputTypeError (an mhw.Spectrum is expected) or, with ``pairs``,
+    the InputError (eigenpairs are needed) that names the fix."""
+    if not isinstance(spectrum, Spectrum):
+        raise InputTypeError(f"expected an mhw.Spectrum ({remedy('spectrum')}), got {type(spectrum).__name__}")
+    if pairs and spectrum.k == 0:
+        raise InputError("this needs eigenpairs; the spectrum is eigen-free (K = 0): make it with k > 0")
+    return spectrum
 
 
 def constant_part(spectrum: Spectrum, f: np.ndarray) -> np.ndarray:

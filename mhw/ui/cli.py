@@ -45,7 +45,7 @@ from mhw._version import __version__
 from mhw.apps import pipeline, processing
 from mhw.apps.curvature import mean_curvature
 from mhw.batch import collection
-from mhw.errors import MhwError, MhwWarning, render, surface
+from mhw.errors import MhwError, MhwWarning, accuracy_warnings_ignored, render, surface
 from mhw.mesh import shapes
 from mhw.mesh.io import MESH_FORMATS, load_mesh, save_mesh
 from mhw.mesh.mesh import Mesh
@@ -286,7 +286,7 @@ def _cmd_eigen(args) -> int:
     inp = _prepare(args)
     t0 = time.perf_counter()
     basis = spectrum(inp.mesh, args.k, laplacian=args.laplacian, cache=_cache_arg(args),
-                     dtype=np.float32 if args.float32 else np.float64).compute()
+                     dtype=np.float32 if args.float32 else np.float64)
     dt = time.perf_counter() - t0
     where = basis.meta.get("cache", "computed")
     print(f"{basis.k} eigenpairs of {args.file} in {dt:.2f} s ({where})")
@@ -494,7 +494,7 @@ def _cmd_demo(args) -> int:
     mesh = shapes.icosphere(args.subdivisions)
     print(f"unit sphere: {mesh!r}")
     t0 = time.perf_counter()
-    basis = spectrum(mesh, 49, cache=_cache_arg(args)).compute()
+    basis = spectrum(mesh, 49, cache=_cache_arg(args))
     dt = time.perf_counter() - t0
     lam = basis.physical_values
     print(f"49 Laplace–Beltrami eigenpairs in {dt:.2f} s ({basis.meta.get('cache', 'computed')})")
@@ -512,14 +512,14 @@ def _cmd_demo(args) -> int:
 
     torus = shapes.torus(2.0, 1.0, 96, 48)
     tb = spectrum(torus, 300, cache=_cache_arg(args))
-    with _quiet_accuracy():  # the demo compares against the exact values itself
+    with accuracy_warnings_ignored():  # the demo compares against the exact values itself
         h = mean_curvature(tb, torus, 1.0)
     v = torus.vertices
     cos_v = np.hypot(v[:, 0], v[:, 1]) - 2.0
     exact = (2.0 + 2 * cos_v) / (2 * (2.0 + cos_v))
     print(f"torus (R=2, r=1): mean curvature from the MHW at t=1 vs analytic H: "
           f"correlation {np.corrcoef(h, exact)[0, 1]:.4f}, max error {np.abs(h - exact).max():.3f}")
-    with _quiet_accuracy():
+    with accuracy_warnings_ignored():
         res = dwt(tb, v, [10.0, 40.0, 160.0])
     err = np.abs(idwt(res) - v).max() / np.abs(v).max()
     print(f"DWT into 3 bands and back: relative error {err:.1e}")
@@ -530,14 +530,6 @@ def _cmd_demo(args) -> int:
     if args.screenshot:
         _features_screenshot(box, feats, args, f"{len(feats)} keypoints on a box")
     return 0
-
-
-@contextlib.contextmanager
-def _quiet_accuracy():
-    """No accuracy warnings in the block (the demo prints its own errors against the exact values)."""
-    with warnings.catch_warnings():
-        warnings.filterwarnings("ignore", message=r".*is accurate only to", category=MhwWarning)
-        yield
 
 
 def _operator_options(s) -> None:

@@ -46,14 +46,13 @@ import logging
 import math
 import os
 import sys
-import warnings
 
 import numpy as np
 
 from mhw.apps.curvature import mean_curvature
 from mhw.apps.features import detect_features
 from mhw.apps.pipeline import spectrum_for
-from mhw.errors import InputError, InputTypeError, MhwError, MhwWarning, remedy
+from mhw.errors import InputError, InputTypeError, MhwError, accuracy_warnings_ignored, remedy
 from mhw.mesh.mesh import Mesh
 from mhw.spectral.harmonics import Spectrum
 from mhw.ui.plot import (
@@ -102,15 +101,6 @@ def has_display() -> bool:
 
 #: The most faces the viewer draws; a larger mesh is shown decimated (see :class:`Viewer`).
 DISPLAY_FACES = 400_000
-
-
-@contextlib.contextmanager
-def _quiet_accuracy():
-    """No accuracy warnings while the viewer computes a field: every move of the slider would
-    repeat them; the field is drawn as computed (the bound is the dispatcher's, as always)."""
-    with warnings.catch_warnings():
-        warnings.filterwarnings("ignore", message=r".*is accurate only to", category=MhwWarning)
-        yield
 
 
 class Viewer:
@@ -205,7 +195,7 @@ class Viewer:
     def field(self) -> tuple[np.ndarray, str]:
         """The scalars of the current state (n,) and a title."""
         s, m, t = self.spectrum, self.mesh, self.t
-        with _quiet_accuracy():
+        with accuracy_warnings_ignored():
             if self.mode == "kernel":
                 values = kernel_rows(s, KERNELS[self.kernel](t), self.center)
                 return values, f"{self.kernel} at vertex {self.center}, t = {t:.4g}"
@@ -247,7 +237,7 @@ class Viewer:
 
     def _show_features(self, visible: bool) -> None:
         if visible and self._features_actor is None:
-            with _quiet_accuracy():
+            with accuracy_warnings_ignored():
                 self.features = detect_features(self.spectrum, self.mesh)
             glyphs = feature_glyphs(self.mesh, self.features)
             if glyphs is not None:

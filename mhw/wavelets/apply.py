@@ -60,11 +60,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from mhw._cores import available_cores, requested_count
-from mhw.errors import InputError, InputTypeError, MhwWarning, remedy, warn
+from mhw.errors import AccuracyWarning, InputError, InputTypeError, MhwWarning, remedy, warn
 from mhw.spectral.budget import polynomial_seconds
 from mhw.spectral.eigen import eigenvalue_count
-from mhw.spectral.harmonics import MAX_GROW_K, Spectrum, constant_part, mass_norm
-from mhw.wavelets.kernels import Kernel, mexican_hat
+from mhw.spectral.harmonics import Spectrum, check_spectrum, constant_part, mass_norm
+from mhw.wavelets.kernels import Kernel, check_kernel, mexican_hat
 
 __all__ = ["KernelResult", "apply_kernel", "kernel_diagonal", "choose_route", "chebyshev_series",
            "required_k", "METHODS", "ACCURACY"]
@@ -136,12 +136,10 @@ class KernelResult:
 
 def _check(spectrum, kernel, method: str, accuracy: float) -> None:
     """The InputError (or InputTypeError) that names the fix, for any request of either kind."""
-    if not isinstance(spectrum, Spectrum):
-        raise InputTypeError(f"expected an mhw.Spectrum ({remedy('spectrum')}), got {type(spectrum).__name__}")
+    check_spectrum(spectrum)
     if method not in METHODS:
         raise InputError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
-    if not isinstance(kernel, Kernel):
-        raise InputTypeError(f"expected an mhw kernel ({remedy('kernels')}), got {type(kernel).__name__}")
+    check_kernel(kernel)
     if isinstance(accuracy, bool) or not isinstance(accuracy, (int, float, np.floating, np.integer)) \
             or not (0 < accuracy < 1):
         raise InputError(f"accuracy must be a number in (0, 1), such as 1e-3; got {accuracy!r}")
@@ -159,8 +157,7 @@ def _signal(spectrum: Spectrum, f) -> np.ndarray:
         hint = "; for a mesh's coordinates pass mesh.vertices" if hasattr(f, "vertices") else ""
         raise InputTypeError(f"f must be an array of numbers, (n,) or (n, c), got {type(f).__name__}{hint}") \
             from None
-    if f.ndim not in (1, 2) or f.shape[0] != spectrum.n:
-        raise InputError(f"f must have shape ({spectrum.n},) or ({spectrum.n}, c), got {f.shape}")
+    spectrum._check_signal(f)
     if not np.isfinite(f).all():
         raise InputError("f has NaN or infinite values")
     return f
@@ -168,6 +165,11 @@ def _signal(spectrum: Spectrum, f) -> np.ndarray:
 
 def _scales(kernel: Kernel, n_scales: int) -> list:
     return list(kernel.scales) if kernel.scales is not None else [None] * n_scales
+
+
+def _at(kernel: Kernel, idx) -> Kernel:
+    """The kernel at the scales ``idx`` (itself when it has one scale or none)."""
+    return kernel if kernel.single else kernel[idx]
 
 
 def _row(kernel: Kernel, i: int):
@@ -314,27 +316,12 @@ def _tail_fit(kernel: Kernel, lam_max: float, lo: float, norms: np.ndarray, targ
             degrees)
 
 
-def _sup_fit(gi, lam_max: float, lo: float, target: float, peak: float, natural: int):
-    """The lowest degree d at which the series S_d of g has sup_{[lo, λ_max]} |g − S_d| ≤ target:
-    ``(coefficients up to d, that sup, d)``; on [0, λ_max] the series' own tail bound serves."""
+def _uniform_fit(gi, lam_max: float, target: float, peak: float, natural: int):
+    """The lowest degree d at which the series S_d of g has sup_{[0, λ_max]} |g − S_d| ≤ target, by the
+    series' own tail bound (:func:`chebyshev_series`) and the recurrence's round-off:
+    ``(coefficients up to d, that bound, d)``; the degree of the smallest bound if none does."""
     c, tails = chebyshev_series(gi, lam_max, natural)
-    rounding = 4 * np.arange(c.size) * EPS * peak
-    if lo <= 0:
-        err = tails + rounding
-    else:  # the tail only: measured on a grid of it, plus what the grid can miss
-        lam = _grid(lo, lam_max)
-        x = 2 * lam / lam_max - 1
-        exact = gi(lam)
-        err = np.full(c.size, np.inf)
-        partial, t_prev, t_cur = c[0] * np.ones_like(lam), np.ones_like(lam), x.copy()
-        for d in range(c.size):
-            if d:
-                partial = partial + c[d] * t_cur
-                t_prev, t_cur = t_cur, 2 * x * t_cur - t_prev
-            if d % BLOCK_STEPS == 0 or d == c.size - 1:
-                err[d] = float(np.abs(exact - partial).max()) * GRID_MARGIN + tails[d] + rounding[d]
-                if err[d] <= target:
-                    break
+    err = tails + 4 * np.arange(c.size) * EPS * peak
     ok = np.flatnonzero(err <= target)
     d = int(ok[0]) if ok.size else int(np.argmin(err))
     return c[: d + 1], float(err[d]), d
@@ -398,7 +385,6 @@ THREADED_MIN_N = 50_000
 
 def _threads(n: int) -> int:
     import multiprocessing as mp
-
 
     wanted = requested_count("MHW_THREADS")
     if wanted is not None:
@@ -465,30 +451,12 @@ def _series(op, x: np.ndarray, coeffs: list, done,
     return values, degrees
 
 
-def _recurrence(a, coeffs: list, y: np.ndarray, lam_max: float) -> list:
-    """Σ_k c_k T_k(2A/λ_max − I) y for every coefficient vector, on one shared recurrence."""
-    m = max(len(c) for c in coeffs)
-    out = [c[0] * y for c in coeffs]
-    if m == 1:
-        return out
-    s = 2.0 / lam_max
-    t_prev, t_cur = y, s * (a @ y) - y
-    for i, c in enumerate(coeffs):
-        if len(c) > 1:
-            out[i] = out[i] + c[1] * t_cur
-    for k in range(2, m):
-        t_prev, t_cur = t_cur, 2.0 * (s * (a @ t_cur) - t_cur) - t_prev
-        for i, c in enumerate(coeffs):
-            if len(c) > k:
-                out[i] = out[i] + c[k] * t_cur
-    return out
-
-
 def _polynomial_diagonal(op, c: np.ndarray, y=None, block: int = 256) -> np.ndarray:
-    """diag p(A), exactly, by p(A) applied to blocks of unit columns (local Chebyshev columns);
-    with ``y`` (n, K) orthonormal, diag p(A)(I − y yᵀ): p on what the columns y leave out."""
-    a, lam_max = op.symmetric().tocsr(), op.lambda_max
-    n = a.shape[0]
+    """diag p(A), exactly, by p(A) applied to blocks of unit columns (local Chebyshev columns, on
+    the recurrence of :func:`_series`: p(L) M^{-1/2} e = M^{-1/2} p(A) e); with ``y`` (n, K)
+    orthonormal, diag p(A)(I − y yᵀ): p on what the columns y leave out."""
+    sq = np.sqrt(op.mass)
+    n = op.n
     out = np.empty(n)
     for start in range(0, n, block):
         idx = np.arange(start, min(n, start + block))
@@ -496,8 +464,8 @@ def _polynomial_diagonal(op, c: np.ndarray, y=None, block: int = 256) -> np.ndar
         e[idx, np.arange(idx.size)] = 1.0
         if y is not None:
             e -= y @ y[idx].T
-        col = _recurrence(a, [c], e, lam_max)[0]
-        out[idx] = col[idx, np.arange(idx.size)]
+        cols, _ = _series(op, e / sq[:, None], [c], lambda i, k, o: False, block_steps=2)
+        out[idx] = cols[0][idx, np.arange(idx.size)] * sq[idx]
     return out
 
 
@@ -526,13 +494,6 @@ def choose_route(spectrum: Spectrum, method: str, short: np.ndarray, lam_needed,
                 spectrum.grow(k)
                 return None
     return short
-
-
-def _lam_reach(spectrum: Spectrum) -> float:
-    """The λ a spectrum grown to its limit would reach (by Weyl's law from its pairs)."""
-
-    power = 1.0 if spectrum.dim == 2 else 0.5
-    return spectrum.lambda_tail * (MAX_GROW_K / (1.1 * max(spectrum.k, 1))) ** (1 / power)
 
 
 def _bisect_lambda(meets, lo: float, hi: float) -> float | None:
@@ -720,13 +681,13 @@ def _with_pairs(spectrum: Spectrum, kernel: Kernel, fc, fc_norm, peak, accuracy:
                                for t in _scales(kernel, n_scales)])
 
         def lam_needed(sel, norms=norms, target=target):
-            sub = kernel[np.flatnonzero(sel)] if not kernel.single else kernel
+            sub = _at(kernel, np.flatnonzero(sel))
             goal = 0.5 * target.reshape(n_scales, -1)[sel].min(axis=1)
 
             def meets(lam):
                 return bool(np.all(_combine(_tail_sups(sub, lam, op.lambda_max), norms)
                                    .reshape(goal.size, -1).max(axis=1) <= goal))
-            return _bisect_lambda(meets, spectrum.lambda_tail, min(_lam_reach(spectrum), op.lambda_max))
+            return _bisect_lambda(meets, spectrum.lambda_tail, min(spectrum.lambda_reach(), op.lambda_max))
 
         def tail_seconds(sel):
             degree = max(natural_degree(t, op.lambda_max) for t, s in zip(_scales(kernel, n_scales), sel,
@@ -743,7 +704,7 @@ def _with_pairs(spectrum: Spectrum, kernel: Kernel, fc, fc_norm, peak, accuracy:
     degrees = np.zeros(n_scales, dtype=int)
     if need.any() and not spectrum.complete:
         idx = np.flatnonzero(need)
-        sub = kernel[idx] if not kernel.single else kernel
+        sub = _at(kernel, idx)
         # a quarter of the accuracy: the series converges geometrically, so this costs a few
         # degrees and leaves the bound well inside the accuracy for the round-off and the floor
         goal = 0.25 * target.reshape(n_scales, -1)[idx].min(axis=1)
@@ -826,12 +787,12 @@ def kernel_diagonal(spectrum: Spectrum, kernel: Kernel, *, method: str = "auto",
         short = bound.max(axis=1) > accuracy * scale
 
         def lam_needed(sel, left=left, scale=scale):
-            sub = kernel[np.flatnonzero(sel)] if not kernel.single else kernel
+            sub = _at(kernel, np.flatnonzero(sel))
             goal = 0.5 * accuracy * scale[sel]
 
             def meets(lam):
                 return bool(np.all(np.atleast_1d(sub.sup(lam)) * left.max() <= goal))
-            return _bisect_lambda(meets, spectrum.lambda_tail, min(_lam_reach(spectrum), op.lambda_max))
+            return _bisect_lambda(meets, spectrum.lambda_tail, min(spectrum.lambda_reach(), op.lambda_max))
 
         def tail_seconds(sel):
             degree = max(natural_degree(t, op.lambda_max) for t, s in zip(scales, sel, strict=True) if s)
@@ -847,13 +808,12 @@ def kernel_diagonal(spectrum: Spectrum, kernel: Kernel, *, method: str = "auto",
     degrees = np.zeros(n_scales, dtype=int)
     y = None
     for i in np.flatnonzero(need):
-        lo = spectrum.lambda_tail if hybrid else 0.0
         size = float(peak[i]) / float(spectrum.mass.min()) if scale is None else float(scale[i])
         for _ in range(2):  # K = 0: the size of the result is known only once it is computed
             target = 0.5 * accuracy * size * (1.0 / max(float(left.max()), 1e-300) if hybrid
                                                else float(spectrum.mass.min()))
-            c, err, d = _sup_fit(_row(kernel, i), op.lambda_max, lo, target, float(peak[i]),
-                                 natural_degree(scales[i], op.lambda_max))
+            c, err, d = _diagonal_fit(kernel, i, op.lambda_max, spectrum.lambda_tail if hybrid else None,
+                                      target, peak)
             if method == "auto" and spectrum.n * d > DIAGONAL_BUDGET:
                 if spectrum.k == 0:  # no pairs to fall back on: refuse rather than return nothing
                     raise InputError(
@@ -882,6 +842,18 @@ def kernel_diagonal(spectrum: Spectrum, kernel: Kernel, *, method: str = "auto",
     if kernel.single:
         return KernelResult(values[0], bound[0], reference[0], tuple(methods), degrees[0])
     return result
+
+
+def _diagonal_fit(kernel: Kernel, i: int, lam_max: float, lo: float | None, target: float, peak: np.ndarray):
+    """The polynomial of scale i for a diagonal: ``(coefficients, sup |g − p|, degree)``. For the hybrid
+    (``lo`` = λ_K) on the tail [λ_K, λ_max] only, as for a signal (:func:`_tail_fit`, weighed by q = 1:
+    the mass left out); eigen-free (``lo`` None) on all of [0, λ_max] (:func:`_uniform_fit`)."""
+    if lo is not None:
+        cs, errs, ds = _tail_fit(_at(kernel, [i]), lam_max, lo, np.array([1.0, np.inf, np.inf]),
+                                 np.array([target]), peak[[i]])
+        return cs[0], float(errs[0]), int(ds[0])
+    return _uniform_fit(_row(kernel, i), lam_max, target, float(peak[i]),
+                        natural_degree(_scales(kernel, peak.size)[i], lam_max))
 
 
 # -- the warning (one for signals and diagonals) ----------------------------------------------
@@ -922,7 +894,7 @@ def _warn(spectrum: Spectrum, kernel: Kernel, accuracy: float, rel: np.ndarray, 
         advice = (f"the eigen-free part stopped at degree {int(np.atleast_1d(result.degree)[i])}; "
                   f"{remedy('more_pairs')} reach it")
     warn(f"{kernel.name}: {what} at t={t:.4g} is accurate only to {rel_t[bad].max():.2g} of {of} "
-         f"(a proven bound; asked: {accuracy:g}); {advice}", MhwWarning)
+         f"(a proven bound; asked: {accuracy:g}); {advice}", AccuracyWarning)
 
 
 def _k_needed(spectrum: Spectrum, kernel: Kernel, i: int, accuracy: float) -> str:

@@ -26,7 +26,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from mhw.errors import InputError, remedy
+from mhw.errors import InputError, InputTypeError, remedy
 
 __all__ = [
     "stack",
@@ -205,6 +205,13 @@ class Kernel:
         if self.scales is None:
             return f"Kernel({self.name})"
         return f"Kernel({self.name}, scales={np.array2string(self.scales, precision=4)})"
+
+
+def check_kernel(kernel) -> Kernel:
+    """``kernel`` itself, or the InputTypeError naming the kernels there are."""
+    if not isinstance(kernel, Kernel):
+        raise InputTypeError(f"expected an mhw kernel ({remedy('kernels')}), got {type(kernel).__name__}")
+    return kernel
 
 
 def heat(t) -> Kernel:

@@ -26,12 +26,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from mhw.errors import InputError, InputTypeError, MeshError, remedy
+from mhw.errors import InputError, InputTypeError, MeshError
 from mhw.mesh.mesh import Mesh
-from mhw.spectral.harmonics import Spectrum, constant_part
+from mhw.spectral.harmonics import Spectrum, check_spectrum, constant_part
 from mhw.wavelets.apply import ACCURACY, _signal, apply_kernel
 from mhw.wavelets.chunked import ScaleStore, scale_groups
-from mhw.wavelets.kernels import Kernel, as_scales, heat, mexican_hat
+from mhw.wavelets.kernels import Kernel, as_scales, check_kernel, heat, mexican_hat
 
 __all__ = [
     "kernel_rows",
@@ -56,26 +56,10 @@ __all__ = [
 # -- helpers -------------------------------------------------------------------
 
 
-def _check_spectrum(spectrum, pairs: bool = False) -> Spectrum:
-    if not isinstance(spectrum, Spectrum):
-        raise InputTypeError(f"expected an mhw.Spectrum ({remedy('spectrum')}), got {type(spectrum).__name__}")
-    if pairs and spectrum.k == 0:
-        raise InputError("this needs eigenpairs; the spectrum is eigen-free (K = 0): make it with k > 0")
-    return spectrum
-
-
-def _check_kernel(kernel) -> Kernel:
-    if not isinstance(kernel, Kernel):
-        raise InputTypeError(
-            f"expected an mhw kernel ({remedy('kernels')}), got {type(kernel).__name__}"
-        )
-    return kernel
-
-
 def check_mesh(spectrum: Spectrum, mesh) -> None:
     """Raise an InputTypeError unless the arguments are a spectrum and a mesh (in that order), and
     a MeshError unless ``mesh`` has the spectrum's vertices."""
-    _check_spectrum(spectrum)
+    check_spectrum(spectrum)
     if not isinstance(mesh, Mesh):
         raise InputTypeError(f"expected an mhw.Mesh after the spectrum, got {type(mesh).__name__} "
                              "(the order is: spectrum, mesh, then the signal or the scales)")
@@ -92,7 +76,8 @@ def truncation_bound(spectrum: Spectrum, kernel: Kernel, *, f=None) -> np.ndarra
     Without ``f``, the factor ‖f − P_K f‖_M is left out (a bound per unit of
     out-of-basis energy). Zero for a complete spectrum.
     """
-    spectrum, kernel = _check_spectrum(spectrum, pairs=True), _check_kernel(kernel)
+    check_spectrum(spectrum, pairs=True)
+    check_kernel(kernel)
     tail = np.atleast_1d(np.asarray(kernel.sup(spectrum.lambda_tail), dtype=np.float64))
     if spectrum.complete:
         tail = np.zeros_like(tail)
@@ -130,16 +115,17 @@ def kernel_rows(spectrum: Spectrum, kernel: Kernel, centers, *, method: str = "a
     ``(rows, bound)``, the bound of each row's M-norm error: (C,) or (T, C). An eigen-free
     spectrum (K = 0) gives them eigen-free.
     """
-    basis, kernel = _check_spectrum(spectrum), _check_kernel(kernel)
+    check_spectrum(spectrum)
+    check_kernel(kernel)
     c = np.asarray(centers)
     scalar = c.ndim == 0
     c = np.atleast_1d(c)
-    if c.dtype.kind not in "iu" or c.ndim != 1 or (c.size and (c.min() < 0 or c.max() >= basis.n)):
-        raise InputError(f"centre vertices must be whole numbers in 0..{basis.n - 1}, got {centers!r}")
+    if c.dtype.kind not in "iu" or c.ndim != 1 or (c.size and (c.min() < 0 or c.max() >= spectrum.n)):
+        raise InputError(f"centre vertices must be whole numbers in 0..{spectrum.n - 1}, got {centers!r}")
     c = c.astype(np.int64, copy=False)
-    delta = np.zeros((basis.n, c.size))
-    delta[c, np.arange(c.size)] = 1.0 / basis.mass[c]
-    res = apply_kernel(basis, delta, kernel, method=method, accuracy=accuracy)
+    delta = np.zeros((spectrum.n, c.size))
+    delta[c, np.arange(c.size)] = 1.0 / spectrum.mass[c]
+    res = apply_kernel(spectrum, delta, kernel, method=method, accuracy=accuracy)
     out = np.moveaxis(np.asarray(res.values), -1, -2)  # (C, n) or (T, C, n)
     bound = np.asarray(res.bound)
     if scalar:
@@ -150,11 +136,12 @@ def kernel_rows(spectrum: Spectrum, kernel: Kernel, centers, *, method: str = "a
 def kernel_matrix(spectrum: Spectrum, kernel: Kernel) -> np.ndarray:
     """The truncated θ(x, y) = Σ_{k<K} g(λ_k) φ_k(x) φ_k(y) as an (n, n) matrix (Eq. 6; single-scale
     kernels; O(K n²) memory and time): the spatial reference, exact for a complete spectrum."""
-    basis, kernel = _check_spectrum(spectrum, pairs=True), _check_kernel(kernel)
-    g = kernel(basis.values)
+    check_spectrum(spectrum, pairs=True)
+    check_kernel(kernel)
+    g = kernel(spectrum.values)
     if g.ndim != 1:
         raise InputError("kernel_matrix takes a single-scale kernel; index it: kernel[i]")
-    phi = np.asarray(basis.vectors, dtype=np.float64)
+    phi = np.asarray(spectrum.vectors, dtype=np.float64)
     return (phi * g) @ phi.T
 
 
@@ -175,7 +162,8 @@ def convolve(spectrum: Spectrum, f, kernel: Kernel, *, method: str = "auto", acc
     the bound an upper bound of the M-norm error per scale and channel. Warns when
     the bound exceeds ``accuracy`` times the result.
     """
-    spectrum, kernel = _check_spectrum(spectrum), _check_kernel(kernel)
+    check_spectrum(spectrum)
+    check_kernel(kernel)
     res = apply_kernel(spectrum, _signal(spectrum, f), kernel, method=method, accuracy=accuracy)
     return (res.values, res.bound) if return_bound else res.values
 
@@ -186,21 +174,22 @@ def convolve(spectrum: Spectrum, f, kernel: Kernel, *, method: str = "auto", acc
 def truncation_curve(spectrum: Spectrum, kernel: Kernel, fractions) -> np.ndarray:
     """Relative error of θ(x, x) with a fraction of the eigenfunctions (the paper's Fig. 5).
 
-    ``basis`` should be complete (or as large as the reference you trust).
+    ``spectrum`` should be complete (or as large as the reference you trust).
     For each fraction q, the diagonal from the first ⌈q·K⌉ pairs is compared
     with the one from all K pairs: ``‖d_q − d‖∞ / ‖d‖∞``. Returns
     (len(fractions),) for a single-scale kernel, (T, len(fractions)) else.
     """
-    basis, kernel = _check_spectrum(spectrum, pairs=True), _check_kernel(kernel)
+    check_spectrum(spectrum, pairs=True)
+    check_kernel(kernel)
 
     def diagonal(s):  # Σ_{k<K} g(λ_k) φ_k(x)²: what the curve measures (no bound, no warning)
         return np.atleast_2d(kernel(s.values)) @ (np.asarray(s.vectors, dtype=np.float64) ** 2).T
 
-    ref = diagonal(basis)
+    ref = diagonal(spectrum)
     errs = []
     for q in np.atleast_1d(fractions):
-        kq = max(1, min(basis.k, int(math.ceil(float(q) * basis.k - 1e-9))))
-        d = diagonal(basis.truncate(kq))
+        kq = max(1, min(spectrum.k, int(math.ceil(float(q) * spectrum.k - 1e-9))))
+        d = diagonal(spectrum.truncate(kq))
         errs.append(np.abs(d - ref).max(axis=-1) / np.abs(ref).max(axis=-1))
     out = np.stack(errs, axis=-1)
     return out[0] if kernel.single else out
@@ -262,25 +251,25 @@ def cwt(spectrum: Spectrum, f, scales, *, order: int | float = 1, method: str = 
 
     Returns a :class:`CWTResult` with ``coefficients`` (T, n[, c]) and ``bound``.
     """
-    basis = _check_spectrum(spectrum)
-    f = _signal(basis, f)
+    check_spectrum(spectrum)
+    f = _signal(spectrum, f)
     ts = as_scales(scales)
     if store is not None:
-        return _cwt_to_store(basis, f, ts, order, method, accuracy, store, overwrite)
-    res = apply_kernel(basis, f, mexican_hat(ts, order), method=method, accuracy=accuracy)
-    residual = constant_part(basis, f)
+        return _cwt_to_store(spectrum, f, ts, order, method, accuracy, store, overwrite)
+    res = apply_kernel(spectrum, f, mexican_hat(ts, order), method=method, accuracy=accuracy)
+    residual = constant_part(spectrum, f)
     return CWTResult(coefficients=np.asarray(res.values), scales=ts, residual=residual,
                      bound=np.asarray(res.bound), method=res.method, order=float(order))
 
 
-def _cwt_to_store(basis, f, ts, order, method: str, accuracy: float, store, overwrite: bool) -> CWTResult:
+def _cwt_to_store(spectrum, f, ts, order, method: str, accuracy: float, store, overwrite: bool) -> CWTResult:
     """:func:`cwt` into a Zarr store, one group of scales at a time."""
     bounds, methods = [], []
-    residual = constant_part(basis, f)
+    residual = constant_part(spectrum, f)
     with ScaleStore(store, overwrite=overwrite) as out:
         coefficients = out.array("coefficients", (ts.size,) + f.shape)
         for group in scale_groups(ts.size, f.size * 8.0):
-            res = apply_kernel(basis, f, mexican_hat(ts[group], order), method=method, accuracy=accuracy)
+            res = apply_kernel(spectrum, f, mexican_hat(ts[group], order), method=method, accuracy=accuracy)
             coefficients[group] = res.values
             bounds.append(np.asarray(res.bound))
             methods += list(res.method)
@@ -347,19 +336,18 @@ def cwt_scales(spectrum: Spectrum, accuracy: float = ACCURACY, *, per_octave: in
     every non-zero eigenvalue of the pairs (see :func:`icwt_error`), i.e. the
     relative M-norm error of icwt(cwt(f)) on the span is at most ``accuracy``.
     """
-    basis = _check_spectrum(spectrum, pairs=True)
-    tol = accuracy
-    lam = basis.values[basis.zero_count:]
+    check_spectrum(spectrum, pairs=True)
+    lam = spectrum.values[spectrum.zero_count:]
     if lam.size == 0:
-        raise InputError("the basis has no non-zero eigenvalue")
+        raise InputError("the spectrum has no non-zero eigenvalue")
     lo, hi = float(lam[0]), float(lam[-1])
-    t_min = tol / (4 * hi)
-    t_max = math.log(4.0 / tol) / lo
+    t_min = accuracy / (4 * hi)
+    t_max = math.log(4.0 / accuracy) / lo
     octaves = math.log2(t_max / t_min)
     steps = [per_octave] if per_octave else [2, 3, 4, 6, 8, 12, 16, 24, 32]
     for s in steps:
         ts = np.geomspace(t_min, t_max, int(math.ceil(octaves * s)) + 1)
-        if icwt_error(ts, lam).max() <= tol:
+        if icwt_error(ts, lam).max() <= accuracy:
             return ts
     return ts
 
@@ -420,12 +408,12 @@ def dwt(spectrum: Spectrum, f, scales=None, *, method: str = "auto", accuracy: f
     spectrum makes it eigen-free (see :func:`cwt`). ``store``: the bands go
     into a Zarr store a group of scales at a time, as for :func:`cwt`.
     """
-    basis = _check_spectrum(spectrum)
-    f = _signal(basis, f)
+    check_spectrum(spectrum)
+    f = _signal(spectrum, f)
     ts = as_scales(scales, geometric_scales, increasing=True)
     if store is not None:
-        return _dwt_to_store(basis, f, ts, method, accuracy, store, overwrite)
-    res = apply_kernel(basis, f, heat(ts), method=method, accuracy=accuracy)
+        return _dwt_to_store(spectrum, f, ts, method, accuracy, store, overwrite)
+    res = apply_kernel(spectrum, f, heat(ts), method=method, accuracy=accuracy)
     return dwt_of(f, ts, np.asarray(res.values), np.asarray(res.bound), res.method)
 
 
@@ -445,14 +433,14 @@ def dwt_of(f: np.ndarray, scales: np.ndarray, smooth: np.ndarray, heat_bound: np
                      residual_bound=heat_bound[-1], method=tuple(methods))
 
 
-def _dwt_to_store(basis, f, ts, method: str, accuracy: float, store, overwrite: bool) -> DWTResult:
+def _dwt_to_store(spectrum, f, ts, method: str, accuracy: float, store, overwrite: bool) -> DWTResult:
     """:func:`dwt` into a Zarr store, one group of scales at a time (each band needs the
     smoothing of the scale before it: the last of a group is carried to the next)."""
     heat_bounds, methods, before = [], [], f
     with ScaleStore(store, overwrite=overwrite) as out:
         details = out.array("details", (ts.size,) + f.shape)
         for group in scale_groups(ts.size, f.size * 16.0):
-            res = apply_kernel(basis, f, heat(ts[group]), method=method, accuracy=accuracy)
+            res = apply_kernel(spectrum, f, heat(ts[group]), method=method, accuracy=accuracy)
             smooth = np.asarray(res.values)
             bands = np.empty_like(smooth)
             bands[0] = before - smooth[0]

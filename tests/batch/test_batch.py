@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import math
 import os
-import shutil
 import signal
 import subprocess
 import time
@@ -42,13 +41,9 @@ def _run(args, **kw):
 
 @pytest.fixture()
 def five(tmp_path):
-    from conftest import mesh_path
+    from conftest import copy_meshes
 
-    src = tmp_path / "meshes"
-    src.mkdir()
-    for name in FIVE:
-        shutil.copy(mesh_path(name), src / name)
-    return src
+    return copy_meshes(tmp_path / "meshes", FIVE)
 
 
 def _files(folder: Path) -> list[Path]:
@@ -247,14 +242,11 @@ def _clean_interrupt(run: subprocess.CompletedProcess) -> None:
 
 
 def test_ctrl_c_prints_one_line_and_the_rerun_completes_the_store(tmp_path):
-    from conftest import mesh_path
+    from conftest import copy_meshes
 
-    folder = tmp_path / "many"
-    folder.mkdir()
     # the largest go first: once one is complete, three of seconds each and the small ones remain
     names = FIVE + ["rocker-arm.obj", "cheburashka.obj", "fandisk.obj", "homer.obj"]
-    for name in names:
-        shutil.copy(mesh_path(name), folder / name)
+    folder = copy_meshes(tmp_path / "many", names)
     out = tmp_path / "out"
     args = ["batch", "features", folder, "-o", out, "-k", "300", "--no-cache", "--workers", "2"]
     # while the cluster starts (the store is there, the workers are being spawned) ...
@@ -304,13 +296,10 @@ def test_a_worker_killed_mid_task_leaks_no_semaphore(tmp_path):
     # before it could unregister it left "resource_tracker: There appear to be 1 leaked
     # semaphore objects to clean up at shutdown" at the end of the batch
     import psutil
-    from conftest import mesh_path
+    from conftest import copy_meshes
 
-    folder = tmp_path / "many"
-    folder.mkdir()
     names = ["rocker-arm.obj", "cheburashka.obj", "fandisk.obj", "homer.obj", "cow.obj", "spot.obj"]
-    for name in names:
-        shutil.copy(mesh_path(name), folder / name)
+    folder = copy_meshes(tmp_path / "many", names)
     out = tmp_path / "out"
     proc = subprocess.Popen(_mhw() + ["batch", "features", str(folder), "-o", str(out), "-k", "300", "--no-cache",
                                       "--workers", "2", "--no-progress"],

@@ -41,12 +41,9 @@ def cluster():
 @pytest.fixture()
 def folder(tmp_path, load):
     """The good shared meshes, a byte copy of one, and hostile files."""
-    from conftest import mesh_path
+    from conftest import copy_meshes, mesh_path
 
-    src = tmp_path / "meshes"
-    src.mkdir()
-    for name in GOOD:
-        shutil.copy(mesh_path(name), src / name)
+    src = copy_meshes(tmp_path / "meshes", GOOD)
     shutil.copy(mesh_path("spot.obj"), src / "spot-again.obj")  # the same content
     (src / "empty.obj").write_text("")
     (src / "garbage.ply").write_bytes(np.random.default_rng(0).bytes(4000))
@@ -178,13 +175,10 @@ def _interrupted_run(folder: Path, out: Path, sig, after: int) -> int:
 
 
 def test_an_interrupted_client_leaves_a_valid_store_and_the_rerun_does_only_the_rest(tmp_path):
-    from conftest import mesh_path
+    from conftest import copy_meshes
 
-    folder = tmp_path / "many"
-    folder.mkdir()
     names = ["alligator.obj", "cow.obj", "spot.obj", "woody.obj", "homer.obj", "fandisk.obj"]
-    for name in names:
-        shutil.copy(mesh_path(name), folder / name)
+    folder = copy_meshes(tmp_path / "many", names)
     out = tmp_path / "out"
     after_ctrl_c = _interrupted_run(folder, out, signal.SIGINT, 2)  # Ctrl-C
     assert 2 <= after_ctrl_c < len(names) and collection.validate(out) == []
