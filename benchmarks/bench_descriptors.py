@@ -104,19 +104,16 @@ def main(argv=None) -> int:
     ap.add_argument("--k", type=int, default=200, help="eigenpairs per shape")
     ap.add_argument("--samples", type=int, default=1000, help="vertices of A evaluated per pair (0: all)")
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--scale-margin", type=float, default=signatures.SCALE_MARGIN,
-                    help="how far inside the accuracy the descriptor and HKS-keypoint scales end")
     ap.add_argument("--plot", help="also write the curves of each kind of pair to this PNG")
     args = ap.parse_args(argv)
     # K pairs stay K pairs, as measured before mhw.Spectrum could grow: method="auto" adds what
     # they leave out eigen-free instead of growing the spectrum (mhw.Spectrum.growth_pays)
-    signatures.SCALE_MARGIN = args.scale_margin
     caught = warnings.catch_warnings(record=True)
     seen = caught.__enter__()
     warnings.simplefilter("always", mhw.MhwWarning)
     rng = np.random.default_rng(args.seed)
     rows, start = [], time.perf_counter()
-    print(f"# K = {args.k}, scale margin {args.scale_margin:g}, "
+    print(f"# K = {args.k}, Sun et al.'s full range of scales (signature_scales), "
           f"{args.poses} poses per mesh, {args.samples or 'all'} sample vertices per pair, "
           "heat geodesics on B; fractions of matches within 0.05 / 0.1 / 0.25 √area", flush=True)
     head = ["pair", "n_B", "dist."] + [f"{d} {t}" for d in DESCRIPTORS for t in ("5%", "10%", "25%")] \

@@ -35,6 +35,7 @@ from mhw.apps.processing import (
     space_frequency_filter,
 )
 from mhw.apps.signatures import (
+    finest_scale,
     heat_kernel_signature,
     mhw_signature,
     multiscale_mhw,
@@ -49,5 +50,6 @@ __all__ = ["curvature_of", "mean_curvature", "vertex_normals", "Features", "defa
            "band_magnitudes", "eigenfunction_ramp", "enhance_mesh", "exaggerate_band", "filter_mesh",
            "residual_shapes", "smooth_mesh",
            "space_frequency_filter", "heat_kernel_signature", "mhw_signature", "multiscale_mhw",
-           "scale_invariant_hks", "signature_scales", "wave_kernel_signature", "correspondence", "curvature",
+           "scale_invariant_hks", "signature_scales", "finest_scale", "wave_kernel_signature", "correspondence",
+           "curvature",
            "features", "pipeline", "poses", "processing", "signatures"]

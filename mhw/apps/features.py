@@ -278,15 +278,11 @@ def signature_features(mesh: Mesh, values, scales, *, rings: int = 2, top: int |
                     bound=np.zeros(0) if bound is None else np.asarray(bound))
 
 
-def heat_feature_scales(spectrum: Spectrum, levels: int = 5, ratio: float = 2.0,
-                        accuracy: float = ACCURACY) -> np.ndarray:
-    """Geometric scales from the smallest t at which the K pairs give the HKS itself to ``accuracy``.
-
-    The start is :func:`mhw.apps.signature_scales`' lower end, about an octave above
-    :func:`default_feature_scales`: a diagonal h_t(x, x) needs more pairs than a
-    transform at the same t, because the pairs left out add to every vertex' value at once.
-    """
-    return signature_scales(spectrum, 2, accuracy=accuracy)[0] * ratio ** np.arange(levels, dtype=np.float64)
+def heat_feature_scales(spectrum: Spectrum, levels: int = 5, ratio: float = 2.0) -> np.ndarray:
+    """Geometric scales from Sun et al.'s finest, 4 ln 10 / λ_K (:func:`mhw.apps.signature_scales`'
+    lower end), where what the pairs leave out of h_t(x, x) is about 10⁻⁴ of its peak: the HKS's
+    tail bound proves the pairs meet 1e-3 there (:meth:`mhw.Spectrum.tail_weights`)."""
+    return signature_scales(spectrum, 2)[0] * ratio ** np.arange(levels, dtype=np.float64)
 
 
 def heat_kernel_features(spectrum: Spectrum, mesh: Mesh, scales=None, *, rings: int = 2,
@@ -297,7 +293,7 @@ def heat_kernel_features(spectrum: Spectrum, mesh: Mesh, scales=None, *, rings: 
     largest bound per scale.
     """
     check_mesh(spectrum, mesh)
-    ts = as_scales(scales, lambda: heat_feature_scales(spectrum, accuracy=accuracy), increasing=True)
+    ts = as_scales(scales, lambda: heat_feature_scales(spectrum), increasing=True)
     h, b = heat_kernel_signature(spectrum, ts, accuracy=accuracy, method=method, return_bound=True)
     return signature_features(mesh, h, ts, rings=rings, top=top, bound=b.max(axis=1))
 

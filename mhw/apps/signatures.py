@@ -17,9 +17,11 @@ trace ∫ θ(x, x) dμ: the values then integrate to 1 over the surface in the s
 normalized area (mean vertex area 1), whatever ``units``, so that they compare
 across shapes of any size; the WKS is normalized so too.
 
-**Accuracy.** At small t the K pairs hold only part of θ(x, x); there the
-diagonal is computed without them or a warning quotes the bound and the K
-needed (:func:`mhw.kernel_diagonal`). ``return_bound=True``
+**Accuracy.** At small t the K pairs hold only part of θ(x, x); the default
+scales start where what they leave out is about 10⁻⁴ of the kernel's peak
+(:func:`finest_scale`), which the diagonal's tight tail bound proves within 1e-3 or
+:func:`mhw.kernel_diagonal` completes (by growing the pairs or eigen-free); otherwise
+a warning quotes the bound and the K needed. ``return_bound=True``
 returns ``(values, bound)``, the bound per vertex in the same units.
 
 **Descriptors for matching** (Kim et al.'s protocol, :mod:`mhw.apps.correspondence`)
@@ -43,15 +45,13 @@ from mhw.wavelets.apply import ACCURACY, kernel_diagonal
 from mhw.wavelets.kernels import as_scales, heat, mexican_hat, wave_kernel
 
 __all__ = ["mhw_signature", "heat_kernel_signature", "multiscale_mhw", "scale_invariant_hks",
-           "wave_kernel_signature", "signature_scales", "si_hks_scales", "wks_energies", "UNITS"]
+           "wave_kernel_signature", "signature_scales", "finest_scale", "si_hks_scales", "wks_energies", "UNITS"]
 
 #: Sun et al.'s scale range runs from 4 ln 10 / λ_K to 4 ln 10 / λ_2 (their 100 scales).
 SUN_FACTOR = 4.0 * math.log(10.0)
 #: The WKS's σ in steps of the energy grid, and its margin at both ends in σ (pyFM's choice).
 WKS_VARIANCE = 7.0
 WKS_MARGIN = 2.0
-#: How far inside the accuracy the ends of :func:`signature_scales` are.
-SCALE_MARGIN = 2.0
 
 UNITS = ("physical", "normalized")
 
@@ -89,7 +89,7 @@ def mhw_signature(spectrum: Spectrum, scales=None, *, order: int | float = 1, no
     Sun et al. do for the HKS, so that every scale has unit integral. ``scales``
     default to :func:`signature_scales` (for this ``order``).
     """
-    ts = as_scales(scales, lambda: signature_scales(spectrum, order=order, accuracy=accuracy))
+    ts = as_scales(scales, lambda: signature_scales(spectrum, order=order))
     return _signature(spectrum, mexican_hat(ts, order), float(order), normalize,
                       units, accuracy, return_bound, method)
 
@@ -102,7 +102,7 @@ def heat_kernel_signature(spectrum: Spectrum, scales=None, *, normalize: bool = 
     ``scales`` default to :func:`signature_scales`: with ``normalize=True`` this is
     Sun et al.'s scaled HKS, the descriptor they match with.
     """
-    ts = as_scales(scales, lambda: signature_scales(spectrum, accuracy=accuracy))
+    ts = as_scales(scales, lambda: signature_scales(spectrum))
     return _signature(spectrum, heat(ts), 0.0, normalize, units, accuracy,
                       return_bound, method)
 
@@ -122,31 +122,42 @@ def _nonzero_values(spectrum: Spectrum) -> np.ndarray:
     return nz
 
 
-def signature_scales(spectrum: Spectrum, count: int = 100, *, order: int | float = 0,
-                     accuracy: float = ACCURACY) -> np.ndarray:
-    """Sun et al.'s geometric scales for a descriptor, where the K pairs meet ``accuracy``: (count,).
+def finest_scale(lam_k: float, order: int | float = 0) -> float:
+    """Sun et al.'s finest scale for the ``order``-th signature (0: the HKS, p: the p-th MHW): the t
+    at which the kernel at λ_K has fallen to 10⁻⁴ of its peak, as e^{−λ_K t} does at Sun et al.'s
+    t = 4 ln 10 / λ_K. For the MHW (tλ)^p e^{−tλ}, whose peak p^p e^{−p} is at tλ = p, that is the
+    root x > p of x^p e^{−x} = 10⁻⁴ p^p e^{−p} (x = tλ_K: 12.76 for p = 1, 15.28 for p = 2)."""
+    if not (np.isfinite(lam_k) and lam_k > 0):
+        raise InputError(f"λ_K must be positive, got {lam_k!r}")
+    if order == 0:
+        return SUN_FACTOR / lam_k
+    p = float(order)
+    goal = -SUN_FACTOR + p * math.log(p) - p  # log of 10⁻⁴ p^p e^{−p}
+    lo, hi = p, p + SUN_FACTOR + 10 * p + 10
+    for _ in range(100):  # p log x − x falls past x = p
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if p * math.log(mid) - mid > goal else (lo, mid)
+    return hi / lam_k
 
-    Sun et al. (2009) sample t from 4 ln 10 / λ_K to 4 ln 10 / λ_2 (λ_2 the first
-    non-zero eigenvalue; spectrum units). The ends are moved in, when needed, to where the
-    proven bound of the ``order``-th signature (0: the HKS, 1: the MHW) is within
-    ``accuracy`` of its largest value: at small t the pairs left out limit it, at large t
-    (for the MHW, whose values vanish there) the pairs' own accuracy. Every scale of the
-    descriptor is then what the complete operator gives, with a factor :data:`SCALE_MARGIN` to
-    spare, so that the scales chosen on one shape also serve its poses (whose pairs differ a little).
+
+def signature_scales(spectrum: Spectrum, count: int = 100, *, order: int | float = 0) -> np.ndarray:
+    """Sun et al.'s geometric scales for a descriptor: (count,), from :func:`finest_scale` to
+    4 ln 10 / λ_2 (λ_2 the first non-zero eigenvalue, λ_K the last held; spectrum units).
+
+    Sun et al. (2009) sample t from 4 ln 10 / λ_K to 4 ln 10 / λ_2; the MHW's own finest scale is
+    where its kernel at λ_K has fallen as far, a little coarser. At the finest scales what the pairs
+    leave out is about 10⁻⁴ of the kernel's peak: the diagonal's tail bound
+    (:meth:`mhw.Spectrum.tail_weights`) proves the pairs meet 1e-3 there, and where they do not
+    (the MHW on a few meshes) :func:`mhw.kernel_diagonal` grows them or adds the rest eigen-free, so
+    every value is the complete operator's to its ``accuracy``, or a warning says otherwise.
     """
     count = _count(count)
     nz = _nonzero_values(spectrum)
-    lo, hi = SUN_FACTOR / float(spectrum.values[-1]), SUN_FACTOR / float(nz[0])
-    trial = np.geomspace(lo, hi, 64)
-    kernel = heat(trial) if order == 0 else mexican_hat(trial, order)
-    with warnings.catch_warnings():  # trial scales: the warning is the caller's to give
-        warnings.simplefilter("ignore", AccuracyWarning)
-        res = kernel_diagonal(spectrum, kernel, method="spectral", accuracy=accuracy)
-    ok = np.flatnonzero(np.atleast_1d(res.relative_bound) <= accuracy / SCALE_MARGIN)
-    if ok.size == 0:
-        raise InputError(f"no scale from t={lo:.4g} to {hi:.4g} is resolved to {accuracy:g} by K={spectrum.k} "
-                         "pairs; make the spectrum with more pairs or a lower accuracy")
-    return np.geomspace(float(trial[ok[0]]), float(trial[ok[-1]]), count)
+    lo, hi = finest_scale(float(spectrum.values[-1]), order), SUN_FACTOR / float(nz[0])
+    if not lo < hi:
+        raise InputError(f"the pairs span too little of the spectrum for a range of scales (finest t={lo:.4g}, "
+                         f"coarsest {hi:.4g}); make the spectrum with more pairs")
+    return np.geomspace(lo, hi, count)
 
 
 def _check_grid(base: float, steps: int) -> None:
@@ -154,14 +165,13 @@ def _check_grid(base: float, steps: int) -> None:
         raise InputError(f"base must exceed 1 and steps be a positive integer, got {base!r}, {steps!r}")
 
 
-def si_hks_scales(spectrum: Spectrum, *, base: float = 2.0, steps: int = 16,
-                  accuracy: float = ACCURACY) -> np.ndarray:
+def si_hks_scales(spectrum: Spectrum, *, base: float = 2.0, steps: int = 16) -> np.ndarray:
     """The SI-HKS's scales t_0 · base^{j/steps} over :func:`signature_scales`' range: (J,).
 
     Bronstein and Kokkinos take base 2 and 16 steps per factor 2.
     """
     _check_grid(base, steps)
-    lo, hi = signature_scales(spectrum, 2, accuracy=accuracy)
+    lo, hi = signature_scales(spectrum, 2)
     return lo * base ** (np.arange(int(math.floor(steps * math.log(hi / lo, base))) + 1) / steps)
 
 
@@ -174,7 +184,7 @@ def multiscale_mhw(spectrum: Spectrum, scales=None, *, count: int = 100, order: 
     ``count`` scales), each scale divided by its trace when ``normalize`` (as Sun
     et al. scale the HKS), so that no one scale dominates a Euclidean distance.
     """
-    ts = as_scales(scales, lambda: signature_scales(spectrum, count, order=order, accuracy=accuracy))
+    ts = as_scales(scales, lambda: signature_scales(spectrum, count, order=order))
     return mhw_signature(spectrum, ts, order=order, normalize=normalize, units=units, accuracy=accuracy,
                          method=method, return_bound=return_bound)
 
@@ -197,7 +207,7 @@ def scale_invariant_hks(spectrum: Spectrum, scales=None, *, frequencies: int = 6
     frequencies = _count(frequencies)
     _check_grid(base, steps)
     if scales is None:
-        ts = si_hks_scales(spectrum, base=base, steps=steps, accuracy=accuracy)
+        ts = si_hks_scales(spectrum, base=base, steps=steps)
     else:
         ts = as_scales(scales, increasing=True)
         ratio = np.diff(np.log(ts))
@@ -245,8 +255,12 @@ def wave_kernel_signature(spectrum: Spectrum, energies=None, *, count: int = 100
     The WKS is defined by the spectrum's K pairs (its energies come from λ_2 … λ_K), and
     ``method="spectral"`` computes exactly that, without a warning. ``return_bound``
     still gives how far each value can be from the complete operator's wave kernel
-    diagonal: at the top energies, whose band reaches past λ_K, that bound is large
-    (on spot.obj with K = 200 it exceeds the values for the top tenth of the energies).
+    diagonal: at the top energies, whose band reaches past λ_K, by the same tail bound as
+    every diagonal (:meth:`mhw.Spectrum.tail_weights`). On spot.obj with K = 200 it is
+    0.52 of the largest value at the top energy and 0.04 a tenth below it, where the true
+    difference is 0.05 and 0.0045 (``python benchmarks/bench_signatures.py --wks``); it is at
+    most 1.4 times a value over the top tenth of the energies (with the mass weighed at λ_K
+    it exceeded the values there).
     ``method="auto"`` asks for the complete operator's values instead, as the other
     signatures do.
     """

@@ -20,6 +20,9 @@ Every shift-invert solve of mhw comes here (:mod:`mhw.spectral.slicing`, :mod:`m
   gives the inertia when no row was interchanged (see :func:`_superlu`).
 
 ``MHW_FACTOR=superlu`` (or ``pardiso``) forces one; by default PARDISO where MKL loads.
+
+:func:`inverse_diagonal` gives the diagonal of (A − σI)⁻¹ without its columns, by the
+Takahashi recurrences on SuperLU's LDLᵀ (the diagonal bounds of :mod:`mhw.wavelets.apply`).
 """
 
 from __future__ import annotations
@@ -33,12 +36,13 @@ import sys
 import weakref
 
 import numpy as np
+import scipy.linalg as la
 import scipy.sparse as sp
 import scipy.sparse.linalg as sla
 
 from mhw.errors import InputError
 
-__all__ = ["ShiftedFactor", "factorize", "backend", "PARDISO_BLOCK"]
+__all__ = ["ShiftedFactor", "factorize", "backend", "inverse_diagonal", "PARDISO_BLOCK"]
 
 log = logging.getLogger("mhw")
 
@@ -301,3 +305,107 @@ def _pardiso(a: sp.spmatrix, sigma: float) -> ShiftedFactor:
 #: longer (41.6 s against 27.6 s; at 200K 8.7 s against 6.5 s):
 #: ``python benchmarks/bench_large.py --blocks``.
 PARDISO_BLOCK = 1
+
+
+# -- the diagonal of the inverse ---------------------------------------------------------------
+
+
+def _supernodes(ip: np.ndarray, ix: np.ndarray, n: int) -> np.ndarray:
+    """The first column of each supernode of a chordal L (column j + 1 continues j's supernode
+    when its pattern is j's without j), and n at the end."""
+    count = np.diff(ip)
+    below = np.full(n, -1)
+    has = count > 1
+    below[has] = ix[ip[:-1][has] + 1]
+    joined = np.zeros(n, dtype=bool)
+    joined[1:] = (below[:-1] == np.arange(1, n)) & (count[:-1] == count[1:] + 1)
+    return np.append(np.flatnonzero(~joined), n)
+
+
+def _selected_inverse(ip, ix, data, d, first) -> np.ndarray:
+    """diag Z for Z = (L D Lᵀ)⁻¹ by supernodes, last to first (Takahashi's recurrences):
+    with L̂ = L_RJ L_JJ⁻¹, Z_RJ = −Z_RR L̂ and Z_JJ = (L_JJ D_J L_JJᵀ)⁻¹ − L̂ᵀ Z_RJ, where R
+    is the supernode's rows below it, which lie in later supernodes (the pattern is chordal)."""
+    n = d.size
+    count = first.size - 1
+    owner = np.repeat(np.arange(count), np.diff(first))
+    blocks: list = [None] * count
+    patterns: list = [None] * count
+    out = np.empty(n)
+    for j in range(count - 1, -1, -1):
+        c0, c1 = int(first[j]), int(first[j + 1])
+        w = c1 - c0
+        pattern = ix[ip[c0]:ip[c0 + 1]]
+        r = pattern.size - w
+        if w == 1:
+            lower = data[ip[c0]:ip[c0 + 1]][:, None]
+            inv = np.ones((1, 1))
+        else:
+            lower = np.zeros((pattern.size, w))
+            for i in range(w):
+                lower[i:, i] = data[ip[c0 + i]:ip[c0 + i + 1]]
+            inv, info = la.lapack.dtrtri(lower[:w], lower=1, unitdiag=1)  # L_JJ⁻¹, in w³/3 flops
+        zjj = inv.T @ (inv / d[c0:c1, None])
+        if r:
+            rows = pattern[w:]
+            lhat = lower[w:] @ inv
+            zrr = np.empty((r, r))
+            groups = owner[rows]
+            cuts = (np.flatnonzero(groups[1:] != groups[:-1]) + 1).tolist()
+            for a0, a1 in zip([0, *cuts], [*cuts, r], strict=True):
+                k = groups[a0]
+                sub = blocks[k][patterns[k].searchsorted(rows[a0:])][:, rows[a0:a1] - first[k]]
+                zrr[a0:, a0:a1] = sub
+                zrr[a0:a1, a1:] = sub[a1 - a0:].T
+            block = np.empty((w + r, w))
+            block[w:] = -zrr @ lhat
+            block[:w] = zjj - lhat.T @ block[w:]
+            blocks[j] = block
+            zjj = block[:w]
+        else:
+            blocks[j] = zjj
+        patterns[j] = pattern
+        out[c0:c1] = np.diag(zjj)
+    return out
+
+
+def inverse_diagonal(a: sp.spmatrix, sigma: float, *, checks: int = 6) -> tuple[np.ndarray, float]:
+    """diag (A − σI)⁻¹ for a symmetric A and any σ that is not an eigenvalue: ``(diagonal (n,),
+    relative error)``; the error is measured on ``checks`` columns solved independently (with a
+    step of refinement). RuntimeError when the factorization needs row interchanges or its error
+    exceeds 1e-4 (σ too close to an eigenvalue).
+
+    The factor is SuperLU's in symmetric mode with a minimum-degree ordering of A + Aᵀ and
+    diagonal pivots (see :func:`_superlu`): P(A − σI)Pᵀ = L D Lᵀ. Its inverse is needed only on
+    L's pattern, where the Takahashi recurrences give it from the last column back
+    (:func:`_selected_inverse`), in about the factorization's flops: on nefertiti (49,971
+    vertices) a few seconds, where the n columns would take 220 s.
+    """
+    n = a.shape[0]
+    shifted = (sp.csc_matrix(a) - sigma * sp.identity(n, format="csc")).tocsc()
+    try:
+        lu = sla.splu(shifted, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                      options={"SymmetricMode": True})
+    except RuntimeError as exc:
+        raise RuntimeError(f"A − σI is singular at σ = {sigma:.6g}: {exc}") from None
+    d = lu.U.diagonal()
+    if not np.array_equal(lu.perm_r, lu.perm_c) or not np.all(np.isfinite(d)) or np.any(d == 0):
+        raise RuntimeError(f"A − σI at σ = {sigma:.6g} needed row interchanges; no LDLᵀ to invert")
+    lower = lu.L.tocsc()
+    lower.sort_indices()
+    first = _supernodes(lower.indptr, lower.indices, n)
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=1, user_api="blas"):  # thousands of small blocks: threads only wait
+        diag = _selected_inverse(lower.indptr, lower.indices, lower.data, d, first)[lu.perm_c]
+    rng = np.random.default_rng(0)
+    cols = rng.choice(n, size=min(checks, n), replace=False)
+    e = np.zeros((n, cols.size))
+    e[cols, np.arange(cols.size)] = 1.0
+    y = lu.solve(e)
+    y += lu.solve(e - shifted @ y)
+    exact = y[cols, np.arange(cols.size)]
+    error = float(np.max(np.abs(diag[cols] - exact) / np.maximum(np.abs(exact), 1e-300)))
+    if not error <= 1e-4:
+        raise RuntimeError(f"diag (A − σI)⁻¹ at σ = {sigma:.6g} is accurate only to {error:.2g}")
+    return diag, error

@@ -110,6 +110,26 @@ class LaplaceBeltrami:
         count, labels = connected_components(self.stiffness, directed=False)
         return int(count), labels
 
+    @cached_property
+    def _inverse_diagonals(self) -> dict:
+        return {}
+
+    def inverse_diagonal(self, sigma: float) -> tuple[np.ndarray, float]:
+        """``(diag (A − σI)⁻¹, its relative error)`` of the symmetric form A, by selected inversion
+        (:func:`mhw.spectral.factor.inverse_diagonal`); kept for the last few σ asked."""
+        held = self._inverse_diagonals
+        if sigma not in held:
+            from mhw.spectral.factor import inverse_diagonal
+
+            while len(held) >= 3:
+                held.pop(next(iter(held)))
+            held[sigma] = inverse_diagonal(self.symmetric(), sigma)
+        return held[sigma]
+
+    def inverse_diagonals(self) -> list[float]:
+        """The σ whose diag (A − σI)⁻¹ is held (:meth:`inverse_diagonal`)."""
+        return list(self._inverse_diagonals)
+
     def apply(self, f: np.ndarray) -> np.ndarray:
         """``M⁻¹ S f``, the discrete ``-Δ f``; ``f`` is (n,) or (n, c)."""
         f = np.asarray(f, dtype=np.float64)

@@ -30,8 +30,14 @@ eigen-solver: the pairs are exact only to their backward error and orthogonality
 (:meth:`mhw.Spectrum.solver_floor`, :meth:`mhw.Spectrum.vector_errors`). ``bound`` is
 absolute (units of f, M-norm), per scale and channel.
 
-**The bound of a diagonal.** Σ_{k≥K} g(λ_k) φ_k(x)² ≤ sup_{λ≥λ_K} |g| · (1/m_x − Σ_{k<K} φ_k(x)²),
-because Σ over all pairs of φ_k(x)² is 1/m_x; the eigen-free diagonal p(A)_xx / m_x is exact
+**The bound of a diagonal.** What the pairs leave out of θ(x, x) is Σ_{k≥K} g(λ_k) φ_k(x)², a
+sum of positive weights φ_k(x)² times g. Two bounds of it, the smaller taken per vertex: all the
+weight at λ_K, sup_{λ≥λ_K} |g| · (1/m_x − Σ_{k<K} φ_k(x)²) (Σ over all pairs of φ_k(x)² is 1/m_x);
+and the weights' own spread, sup_{λ≥λ_K} |g(λ)| (λ − σ) · Σ_{k≥K} φ_k(x)² / (λ_k − σ) with σ just
+below λ_K, whose last factor is the diagonal of (S − σM)⁻¹ less the pairs' part, by selected
+inversion (:meth:`mhw.Spectrum.tail_weights`). The second falls past λ_K as the kernels do and is
+within a few times the true tail (``python benchmarks/diagonal_bounds.py``); the first is
+hundreds of times too large at fine scales. The eigen-free diagonal p(A)_xx / m_x is exact
 for p, column by column, with the error sup_{[0, λ_max]} |g − p| / m_x. ``bound`` is per vertex.
 
 Either way ``relative_bound`` divides the bound by the size of the result (:class:`KernelResult`),
@@ -187,6 +193,12 @@ def _tail_sups(kernel: Kernel, lo: float, hi: float) -> np.ndarray:
     lam = _grid(lo, hi)
     a = np.abs(np.atleast_2d(kernel(lam)))
     return np.stack([(a / lam**j).max(axis=1) for j in range(3)]) * GRID_MARGIN
+
+
+def _shifted_sups(kernel: Kernel, lo: float, hi: float, sigma: float) -> np.ndarray:
+    """sup over [lo, hi] of |g(λ)| (λ − σ) per scale, σ < lo: (T,) (the tail weights' factor)."""
+    lam = _grid(lo, hi)
+    return (np.abs(np.atleast_2d(kernel(lam))) * (lam - sigma)[None, :]).max(axis=1) * GRID_MARGIN
 
 
 def _lipschitz(kernel: Kernel, lo: float, hi: float) -> np.ndarray:
@@ -773,25 +785,22 @@ def kernel_diagonal(spectrum: Spectrum, kernel: Kernel, *, method: str = "auto",
     floor, left, scale = np.zeros_like(values), None, None
     need = np.ones(n_scales, dtype=bool)  # K = 0: every scale eigen-free
     while spectrum.k:
-        phi2 = np.asarray(spectrum.vectors, dtype=np.float64) ** 2  # (n, K)
-        values = np.atleast_2d(kernel(spectrum.values)) @ phi2.T  # (T, n)
-        left = np.maximum(1.0 / spectrum.mass - phi2.sum(axis=1), 0.0)  # Σ_{k ≥ K} φ_k(x)²
-        if spectrum.complete:
-            left[:] = 0.0
-        tail_sup = np.atleast_1d(np.asarray(kernel.sup(spectrum.lambda_tail), dtype=np.float64))
-        floor = spectrum.solver_floor() * peak[:, None] / spectrum.mass[None, :]
-        bound = tail_sup[:, None] * left[None, :] + floor
+        values, left, floor, bound, weights = _diagonal_of_pairs(spectrum, kernel, tight=method != "chebyshev")
         scale = np.abs(values).max(axis=1)
         if method == "chebyshev":
             break
         short = bound.max(axis=1) > accuracy * scale
 
-        def lam_needed(sel, left=left, scale=scale):
+        def lam_needed(sel, left=left, scale=scale, weights=weights):
             sub = _at(kernel, np.flatnonzero(sel))
             goal = 0.5 * accuracy * scale[sel]
 
             def meets(lam):
-                return bool(np.all(np.atleast_1d(sub.sup(lam)) * left.max() <= goal))
+                crude = np.atleast_1d(sub.sup(lam)) * left.max()
+                for sigma, w in weights:  # the grown tail is within the weights' of this one
+                    crude = np.minimum(crude, _shifted_sups(sub, max(lam, spectrum.lambda_next()), op.lambda_max,
+                                                            sigma) * w.max())
+                return bool(np.all(crude <= goal))
             return _bisect_lambda(meets, spectrum.lambda_tail, min(spectrum.lambda_reach(), op.lambda_max))
 
         def tail_seconds(sel):
@@ -842,6 +851,64 @@ def kernel_diagonal(spectrum: Spectrum, kernel: Kernel, *, method: str = "auto",
     if kernel.single:
         return KernelResult(values[0], bound[0], reference[0], tuple(methods), degrees[0])
     return result
+
+
+def _diagonal_of_pairs(spectrum: Spectrum, kernel: Kernel, *, tight: bool):
+    """The pairs' θ(x, x) and its bound: ``(values, left, floor, bound, weights)``, (T, n) but
+    ``left`` (n,), the mass the pairs leave out, and ``weights``, :meth:`mhw.Spectrum.tail_weights`
+    where they were used (``tight`` and the tail above the floor somewhere), else []."""
+    phi2 = np.asarray(spectrum.vectors, dtype=np.float64) ** 2  # (n, K)
+    values = np.atleast_2d(kernel(spectrum.values)) @ phi2.T  # (T, n)
+    left = np.maximum(1.0 / spectrum.mass - phi2.sum(axis=1), 0.0)  # Σ_{k ≥ K} φ_k(x)²
+    if spectrum.complete:
+        left[:] = 0.0
+    floor = _diagonal_floor(spectrum, kernel, phi2)
+    lo = spectrum.lambda_tail
+    tail = np.atleast_1d(np.asarray(kernel.sup(lo), dtype=np.float64))[:, None] * left[None, :]
+    weights = spectrum.tail_weights() if tight and bool((tail > floor).any()) else []
+    if weights:  # the tight tails, where they are smaller, from the proven λ_K on
+        lo = spectrum.lambda_next()
+        tail = np.minimum(tail, np.atleast_1d(np.asarray(kernel.sup(lo), dtype=np.float64))[:, None] * left)
+    for sigma, w in weights:
+        shifted = _shifted_sups(kernel, lo, spectrum.operator.lambda_max, sigma)
+        tail = np.minimum(tail, shifted[:, None] * w[None, :])
+    return values, left, floor, tail + floor, weights
+
+
+def _diagonal_floor(spectrum: Spectrum, kernel: Kernel, phi2: np.ndarray) -> np.ndarray:
+    """What the pairs' own errors can add to the spectral θ(x, x), per vertex: (T, n).
+
+    A computed y_i = M^{1/2} φ̃_i errs in two ways (:meth:`mhw.Spectrum.mixing`). It may turn
+    towards another pair y_j by θ_ij: that moves g_i φ_i² + g_j φ_j² by 2 θ_ij |g_i − g_j| |φ_i φ_j|
+    ≤ θ_ij |g_i − g_j| (φ_i² + φ_j²); the round-off part of θ_ij, δ_j / |λ_i − λ_j| with
+    Σ_j δ_j² ≤ δ², sums to at most δ (Σ_j (|g_i − g_j| / |λ_i − λ_j|)²)^{1/2} (Cauchy–Schwarz).
+    And it may leave the span by an angle a_i: φ_i(x) then errs by at most e_i / √m_x with
+    e_i = √2 a_i (the M-norm bounds the value at x), its square by 2|φ̃_i(x)| e_i / √m_x + e_i² / m_x.
+    Its norm is off by δ_i = |‖φ̃_i‖²_M − 1|, and λ̃_i is within
+    ε_i of λ_i (:meth:`mhw.Spectrum.value_errors`), which moves g(λ_i) by at most ε_i times |g'|
+    near λ_i (twice the difference quotient over a step of at least 2 ε_i: the kernels are smooth
+    there). Summed over the pairs, plus the round-off of the sum itself.
+    """
+    m = spectrum.mass
+    phi = np.sqrt(phi2)
+    g = np.atleast_2d(kernel(spectrum.values))  # (T, K)
+    gk = np.abs(g)
+    theta, inverse_gap, rounding, away = spectrum.mixing()
+    e = math.sqrt(2.0) * away
+    res = spectrum.value_errors()
+    lam = np.asarray(spectrum.values, dtype=np.float64)
+    step = 1e-6 * np.maximum(lam, 1e-6 * spectrum.operator.lambda_max) + 2 * res
+    slope = np.maximum(np.abs(np.atleast_2d(kernel(lam + step)) - g),
+                       np.abs(np.atleast_2d(kernel(np.maximum(lam - step, 0.0))) - g)) / step  # |g'| near λ_k
+    turns = []
+    for row in g:  # Σ_j θ_ij |g_i − g_j|, the round-off's part by Cauchy–Schwarz over j
+        diff = np.abs(row[None, :] - row[:, None])
+        turns.append((theta * diff).sum(axis=0) + rounding * np.sqrt(((inverse_gap * diff) ** 2).sum(axis=0)))
+    turns = np.stack(turns)  # (T, K)
+    norm_err = np.abs(m @ phi2 - 1.0)
+    out = 2.0 * ((gk * e[None, :]) @ phi.T) / np.sqrt(m)[None, :] + (gk @ e**2)[:, None] / m[None, :]
+    out += (2 * turns + gk * norm_err[None, :] + 2 * slope * res[None, :] + 8 * EPS * gk) @ phi2.T
+    return out
 
 
 def _diagonal_fit(kernel: Kernel, i: int, lam_max: float, lo: float | None, target: float, peak: np.ndarray):

@@ -1,5 +1,7 @@
 """Shape signatures: ψ_t(x, x) and the HKS, invariances and stability under bending."""
 
+import warnings
+
 import numpy as np
 import pytest
 
@@ -180,18 +182,32 @@ def test_scale_invariant_hks_turns_a_uniform_scaling_into_a_shift(load):
     np.testing.assert_allclose(si_b, si_a, rtol=1e-5, atol=1e-8)
 
 
-def test_signature_scales_start_where_the_pairs_meet_the_accuracy(small):
-    _, _, part = small
-    ts = mhw.apps.signature_scales(part, 30, accuracy=1e-3)
+def test_signature_scales_span_suns_range_and_every_value_is_the_complete_operators(small):
+    """Sun et al.'s range, 4 ln 10 / λ_K to 4 ln 10 / λ_2, for the HKS; the MHW's from where its
+    kernel at λ_K is 1e-4 of its peak; and the default signatures at every scale of it within
+    1e-3 of the complete basis's largest value (here 40 of 162 pairs), and within their bound."""
+    _, full, part = small
     lam = part.values
-    assert ts[-1] <= 4 * np.log(10) / lam[lam > 1e-9][0] * (1 + 1e-12)
+    lam_2 = lam[lam > 1e-9][0]
+    ts = mhw.apps.signature_scales(part, 30)
+    np.testing.assert_allclose([ts[0], ts[-1]], [4 * np.log(10) / lam[-1], 4 * np.log(10) / lam_2], rtol=1e-12)
     assert np.allclose(np.diff(np.log(ts)), np.log(ts[1] / ts[0]))  # geometric
-    _, bound = mhw.heat_kernel_signature(part, ts[:1], units="normalized", return_bound=True)
-    values = mhw.heat_kernel_signature(part, ts[:1], units="normalized")
-    assert bound.max() <= 1e-3 * values.max()
-    below = ts[0] * 0.8
-    b2 = mhw.heat_kernel_signature(part, [below], units="normalized", return_bound=True, method="spectral")
-    assert b2[1].max() > 1e-3 * b2[0].max() or below < 4 * np.log(10) / lam[-1]
+    for order in (1, 2):
+        t0 = mhw.apps.signature_scales(part, 5, order=order)[0]
+        kern = mhw.mexican_hat(t0, order)
+        assert float(kern(lam[-1:])[0]) == pytest.approx(1e-4 * float(kern.sup(0.0)), rel=1e-6)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", mhw.MhwWarning)
+        for order in (0, 1):
+            scales = mhw.apps.signature_scales(part, 8, order=order)
+            sig = mhw.heat_kernel_signature if order == 0 else mhw.mhw_signature
+            got, bound = sig(mhw.spectrum(part.operator, 40, cache=False), scales, units="normalized",
+                             return_bound=True)
+            ref = sig(full, scales, units="normalized", method="spectral")
+            err = np.abs(got - ref)
+            dense = 1e-13 * np.abs(ref).max(axis=1, keepdims=True)  # the dense reference's own round-off
+            assert (err <= bound + dense).all()
+            assert (err.max(axis=1) <= 1e-3 * np.abs(ref).max(axis=1)).all()
 
 
 def test_descriptor_arguments_are_checked(small):

@@ -70,3 +70,25 @@ def test_unknown_backend_is_named(monkeypatch):
     monkeypatch.setenv("MHW_FACTOR", "cholmod")
     with pytest.raises(mhw.InputError, match="MHW_FACTOR"):
         backend()
+
+
+def test_inverse_diagonal_is_dense_linear_algebras(spectrum):
+    """Selected inversion against numpy's dense inverse, below, inside and far inside the spectrum
+    (an indefinite A − σI), on a torus whose factor has supernodes of many widths."""
+    from mhw.spectral.factor import inverse_diagonal
+
+    a, w = spectrum
+    dense = a.toarray()
+    for sigma in (-0.5, 0.5 * (w[40] + w[41]), 0.5 * (w[200] + w[201])):
+        diag, err = inverse_diagonal(a, sigma)
+        exact = np.diag(np.linalg.inv(dense - sigma * np.eye(a.shape[0])))
+        assert np.abs(diag - exact).max() <= 1e-8 * np.abs(exact).max()
+        assert 0 <= err <= 1e-8
+
+
+def test_inverse_diagonal_at_an_eigenvalue_is_an_error():
+    from mhw.spectral.factor import inverse_diagonal
+
+    op = mhw.laplace_beltrami(mhw.shapes.icosphere(2))
+    with pytest.raises(RuntimeError, match="σ"):
+        inverse_diagonal(op.symmetric(), 0.0)  # the constants: A itself is singular

@@ -146,30 +146,30 @@ def test_the_k_a_diagonal_warning_names_does_meet_the_accuracy(load):
     mesh = load("spot.obj")
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        mhw.heat_kernel_signature(mhw.spectrum(mesh, 100, cache=False), [30.0], method="spectral")
+        mhw.heat_kernel_signature(mhw.spectrum(mesh, 100, cache=False), [12.0], method="spectral")
     message = str(next(w.message for w in caught if issubclass(w.category, mhw.MhwWarning)))
     k = int(re.search(r"K=(\d+) pairs", message).group(1))
     assert k > 100
-    values, bound = mhw.heat_kernel_signature(mhw.spectrum(mesh, k, cache=False), [30.0], return_bound=True)
+    values, bound = mhw.heat_kernel_signature(mhw.spectrum(mesh, k, cache=False), [12.0], return_bound=True)
     assert bound.max() <= 1e-3 * np.abs(values).max()
 
 
 def test_auto_grows_the_pairs_where_that_is_cheaper_and_meets_the_accuracy(load):
-    """K = 100 cannot give the HKS of spot at t = 30 to 1e-3; adding the rest eigen-free would take
+    """K = 100 cannot give the HKS of spot at t = 12 to 1e-3; adding the rest eigen-free would take
     n columns of a polynomial, growing the pairs a fraction of a second: the spectrum grows, once,
     and the result is within its bound of the complete basis and within the accuracy."""
     mesh = load("spot.obj")
     spectrum = mhw.spectrum(mesh, 100, cache=False)
     with warnings.catch_warnings():
         warnings.simplefilter("error", mhw.MhwWarning)
-        values, bound = mhw.heat_kernel_signature(spectrum, [30.0], return_bound=True, units="normalized")
+        values, bound = mhw.heat_kernel_signature(spectrum, [12.0], return_bound=True, units="normalized")
     assert spectrum.k > 100
     assert bound.max() <= 1e-3 * np.abs(values).max()
     full = mhw.spectrum(mesh, mesh.n_vertices, cache=False)
-    ref = mhw.heat_kernel_signature(full, [30.0], units="normalized", method="spectral")
+    ref = mhw.heat_kernel_signature(full, [12.0], units="normalized", method="spectral")
     assert (np.abs(values - ref) <= bound).all()
     grown = spectrum.k
-    mhw.heat_kernel_signature(spectrum, [30.0])  # a repeated call: the grown pairs serve it
+    mhw.heat_kernel_signature(spectrum, [12.0])  # a repeated call: the grown pairs serve it
     assert spectrum.k == grown
 
 
@@ -197,3 +197,43 @@ def test_every_method_of_the_diagonal_is_within_its_bound(bumpy_full, method):
         assert res.method == (method, method)
         assert (res.relative_bound <= 1e-3).all(), res.relative_bound
         assert (np.abs(res.values - ref).max(axis=1) <= 1e-3 * np.abs(ref).max(axis=1)).all()
+
+
+def test_kernel_diagonal_and_kernel_rows_agree_at_the_rows_centres(load):
+    """Issue 27's example: rocker-arm, K = 100, the MHW at t = 40. The default diagonal and the default
+    rows are two routes to θ(x, x) at a row's centre; they agree within their bounds (the row's
+    M-norm bound gives |θ(x, x) − row(x)| ≤ bound / √m_x), both are within 1e-3 of the largest
+    value, and the diagonal's bound is no larger than a tenth of the value at these vertices."""
+    mesh = load("rocker-arm.obj")
+    centres = [0, 2500, 5000, 7500]
+    kern = mhw.mexican_hat(40.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", mhw.MhwWarning)
+        diag = mhw.kernel_diagonal(mhw.spectrum(mesh, 100), kern)
+        rows, row_bound = mhw.kernel_rows(mhw.spectrum(mesh, 100), kern, centres, return_bound=True)
+    s = mhw.spectrum(mesh, 100)
+    at_centre = rows[np.arange(len(centres)), centres]
+    gap = np.abs(diag.values[centres] - at_centre)
+    assert (gap <= diag.bound[centres] + row_bound / np.sqrt(s.mass[centres])).all()
+    assert diag.bound.max() <= 1e-3 * diag.reference
+    assert (diag.bound[centres] <= 0.1 * np.abs(diag.values[centres])).all()
+
+
+@pytest.mark.parametrize("order", [0, 1, 2])
+def test_the_diagonal_bound_is_within_ten_times_the_true_error(bumpy_full, order):
+    """Issue 27's criterion on a mesh whose complete basis is cheap: K = 100 of 642 pairs, t from a
+    quarter of Sun et al.'s lower end to twice it (where what the pairs leave out sets the bound):
+    the bound is at least the true error at every vertex and at most 10× it in the median."""
+    mesh, full = bumpy_full
+    part = mhw.spectrum(mesh, 100, cache=False)
+    sun = 4 * np.log(10) / part.values[-1]
+    for factor in (0.25, 0.5, 1.0, 2.0):
+        t = factor * sun
+        kern = mhw.heat(t) if order == 0 else mhw.mexican_hat(t, order)
+        exact = mhw.kernel_diagonal(full, kern, method="spectral").values
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", mhw.MhwWarning)
+            res = mhw.kernel_diagonal(part, kern, method="spectral")
+        err = np.abs(res.values - exact)
+        assert (res.bound >= err).all()
+        assert np.median(res.bound / err) <= 10.0, (factor, np.median(res.bound / err))
