@@ -51,6 +51,7 @@ def main() -> None:
     mesh = mhw.data.load(ARGS.mesh)
     mhw.spectrum(mesh, ARGS.k)  # into the cache
     print(f"{ARGS.mesh}: n = {mesh.n_vertices:,}, K = {ARGS.k} (cached), {ARGS.count} scales each")
+    inverse_diagonal_cost(mesh)
     for label, method in (("default, cold", "auto"), ("default, warm", "auto"), ("spectral", "spectral")):
         if label != "default, warm":
             spec = mhw.spectrum(mesh, ARGS.k)
@@ -72,6 +73,26 @@ def main() -> None:
               f"of the largest value, bound ≤ {np.max(res.relative_bound):.1e}, within bound: "
               f"{bool((np.abs(res.values - exact) <= res.bound + 1e-13 * np.abs(exact).max()).all())}")
     print(f"  {ARGS.small}: {sec:.2f} s, warnings {warned}")
+
+
+def inverse_diagonal_cost(mesh) -> None:
+    """diag (A − σI)⁻¹ by selected inversion, against n columns solved by the shift-invert factor."""
+    from mhw.spectral.factor import factorize, inverse_diagonal
+
+    spec = mhw.spectrum(mesh, ARGS.k)
+    a, sigma = spec.operator.symmetric(), 0.97 * float(spec.values[-1])
+    t0 = time.perf_counter()
+    inverse_diagonal(a, sigma)
+    selected = time.perf_counter() - t0
+    factor = factorize(a, sigma)
+    cols = np.zeros((a.shape[0], 64))
+    cols[np.arange(64), np.arange(64)] = 1.0
+    t0 = time.perf_counter()
+    factor.solve(cols)
+    per_column = (time.perf_counter() - t0) / 64
+    factor.close()
+    print(f"  diag (A − σI)⁻¹: selected inversion {selected:.2f} s; n columns by {factor.backend}'s solves "
+          f"{per_column * 1e3:.2f} ms each, {per_column * a.shape[0]:.0f} s for all {a.shape[0]:,}")
 
 
 def wks() -> None:

@@ -101,6 +101,7 @@ class Remedy:
 #: Every remedy a message of mhw names, by name: (Python spelling, command-line spelling).
 REMEDIES: dict[str, Remedy] = {
     "clean": Remedy("mhw.clean_mesh(mesh)", "--clean"),
+    "screenshot": Remedy("mhw.plot.screenshot(plotter, 'figure.png')", "--screenshot FILE"),
     "clean_map": Remedy("mhw.clean_mesh(mesh), which removes them and returns the map back to your vertices",
                         "--clean, which removes them and gives the results on the file's vertices"),
     "robust": Remedy("laplacian='robust'", "--laplacian robust"),

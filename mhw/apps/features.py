@@ -75,8 +75,9 @@ class Features:
         """{(vertex, scale_index)}: what two detections must share to be identical."""
         return set(zip(self.vertex.tolist(), self.scale_index.tolist(), strict=True))
 
-    def to_csv(self, path: str | os.PathLike, *, overwrite: bool = True) -> None:
-        """Write ``vertex, t, response, strength, x, y, z`` rows atomically."""
+    def to_csv(self, path: str | os.PathLike, *, overwrite: bool = False) -> None:
+        """Write ``vertex, t, response, strength, x, y, z`` rows atomically; an existing file only
+        with ``overwrite=True``."""
         lines = ["vertex,t,response,strength,x,y,z"]
         for v, t, r, g, p in zip(self.vertex, self.t, self.response, self.strength,
                                  self.position, strict=True):

@@ -97,6 +97,7 @@ from mhw.spectral.eigen import SLICES_MIN_K
 from mhw.spectral.harmonics import spectrum
 from mhw.spectral.operator import LAPLACIANS, laplace_beltrami
 from mhw.spectral.slicing import PARALLEL_MIN_N, inertia_below, slices_on, solve_slice
+from mhw.wavelets.apply import ACCURACY
 from mhw.wavelets.chunked import chunk_shape
 from mhw.wavelets.kernels import as_scales
 from mhw.wavelets.transforms import cwt
@@ -143,6 +144,7 @@ class BatchParams:
     gains: tuple[float, ...] | None = None
     dtype: str = "float64"  # eigen: the stored vectors
     cache: str | bool = True  # True: MHW_CACHE_DIR on the worker; a folder; False: no cache
+    accuracy: float = ACCURACY  # every task but eigen: the relative accuracy its results meet
 
     def __post_init__(self) -> None:
         """Every parameter checked here, in the client, before a cluster starts or a mesh is read."""
@@ -164,6 +166,8 @@ class BatchParams:
                              + (f" (got {', '.join(presets)})" if presets else ""))
         _whole(self.k, "k", 1)
         _whole(self.top, "top", 1)
+        if not (_real(self.accuracy) and 0 < self.accuracy < 1):
+            raise InputError(f"accuracy must be a number in (0, 1), such as 1e-3; got {self.accuracy!r}")
         for name in ("smooth", "enhance"):
             value = getattr(self, name)
             if value is not None and not (_real(value) and value > 0):
@@ -522,7 +526,7 @@ def _on_input(values, index_map, n_input: int, axis: int = 0) -> np.ndarray:
 def _compute(mesh, source, index_map, params: BatchParams) -> tuple[dict, dict]:
     """The task's arrays and attributes for one mesh, from the single-mesh functions."""
     p, scales, n_in = params, params.scales, source.n_vertices
-    common = dict(k=p.k, laplacian=p.laplacian, cache=p.cache)
+    common = dict(k=p.k, laplacian=p.laplacian, cache=p.cache, accuracy=p.accuracy)
     if p.task == "eigen":
         op = laplace_beltrami(mesh, laplacian=p.laplacian)
         pairs = spectrum(op, p.k or pipeline.DEFAULT_K, cache=p.cache, dtype=p.dtype)
@@ -553,12 +557,12 @@ def _compute(mesh, source, index_map, params: BatchParams) -> tuple[dict, dict]:
     used = pipeline.spectrum_for(mesh, t_min=float(ts.min()), k=p.k, laplacian=p.laplacian, cache=p.cache,
                                  eigen_free=None if p.task == "cwt" else False)
     if p.task == "cwt":
-        r = cwt(used, mesh.vertices, ts, order=p.order)
+        r = cwt(used, mesh.vertices, ts, order=p.order, accuracy=p.accuracy)
         return ({"coefficients": _on_input(r.coefficients, index_map, n_in, 1),
                  "residual": _on_input(r.residual, index_map, n_in), "scales": r.scales, "bound": r.bound},
                 {"k": used.k})
-    hks, hks_bound = heat_kernel_signature(used, ts, return_bound=True)
-    msig, msig_bound = mhw_signature(used, ts, return_bound=True)
+    hks, hks_bound = heat_kernel_signature(used, ts, accuracy=p.accuracy, return_bound=True)
+    msig, msig_bound = mhw_signature(used, ts, accuracy=p.accuracy, return_bound=True)
     return ({"hks": _on_input(hks, index_map, n_in, 1), "hks_bound": _on_input(hks_bound, index_map, n_in, 1),
              "mhw": _on_input(msig, index_map, n_in, 1), "mhw_bound": _on_input(msig_bound, index_map, n_in, 1),
              "scales": ts}, {"k": used.k})
@@ -1266,4 +1270,4 @@ def _save_filtered(out: Path, path: Path, digest: str, result: dict) -> None:
     source = load_mesh(path)
     target = out / FILTERED / f"{path.stem}-{digest[:12]}{path.suffix.lower() if path.suffix else '.ply'}"
     target.parent.mkdir(parents=True, exist_ok=True)
-    save_mesh(target, source.with_vertices(result["arrays"]["vertices"]))
+    save_mesh(target, source.with_vertices(result["arrays"]["vertices"]), overwrite=True)  # the batch's own folder

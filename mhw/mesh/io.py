@@ -349,12 +349,12 @@ def load_mesh(path: str | os.PathLike) -> Mesh:
         raise MeshError(f"{p}: {exc}{hint}") from None
 
 
-def save_mesh(path: str | os.PathLike, mesh: Mesh, *, overwrite: bool = True) -> Path:
+def save_mesh(path: str | os.PathLike, mesh: Mesh, *, overwrite: bool = False) -> Path:
     """Write ``mesh`` to ``path`` atomically (temporary file, then rename).
 
     Triangle meshes go through libigl (OBJ, OFF, PLY, STL, WRL, MESH) or pyvista
-    (VTK, VTP); polylines go to OBJ (``l`` lines), VTK or VTP, point clouds to VTK or VTP. With
-    ``overwrite=False`` an existing file is never replaced.
+    (VTK, VTP); polylines go to OBJ (``l`` lines), VTK or VTP, point clouds to VTK or VTP. An
+    existing file is replaced only with ``overwrite=True``, as by every writer of mhw.
     """
     if isinstance(path, Mesh) and isinstance(mesh, (str, os.PathLike)):
         raise InputTypeError("save_mesh takes the path first: save_mesh(path, mesh)")

@@ -225,6 +225,8 @@ def _progress(desc: str, estimate=None):
     where no bar is shown (stderr is not a terminal) its progress goes to that logger, a
     line every :data:`LOG_EVERY` seconds.
     """
+    import sys
+
     from tqdm import tqdm  # the text bar: works in terminals and notebooks without ipywidgets
 
     total = None
@@ -237,8 +239,26 @@ def _progress(desc: str, estimate=None):
     enabled, long = _progress_enabled(), estimate is not None and speaks(estimate)
     if not enabled and long:
         return _Ticking(_LoggedProgress(total, estimate), LOG_EVERY)
-    bar = tqdm(desc=desc, total=total, unit=" solves", delay=0.0 if long else 2.0, mininterval=0.5,
-               disable=not enabled, leave=False)
+    options = dict(desc=desc, total=total, unit=" solves", delay=0.0 if long else 2.0, mininterval=0.5,
+                   disable=not enabled, leave=False)
+    bar = None
+    if enabled and "ipykernel" in sys.modules:
+        # a text bar in a notebook is a stderr stream: clearing it leaves a line of spaces, an
+        # empty pink box; the widget bar (ipywidgets) hides itself when done
+        try:
+            from tqdm.notebook import tqdm as widget_bar
+
+            class _WidgetBar(widget_bar):
+                def close(self):  # the total is an estimate: fewer solves is no failure (no red bar)
+                    if self.total and self.n < self.total:
+                        self.total = self.n
+                    super().close()
+
+            bar = _WidgetBar(**options)
+        except ImportError:  # no ipywidgets: a text bar that stays, one full line, never a blank box
+            options["leave"] = True
+    if bar is None:
+        bar = tqdm(**options)
     return _Ticking(bar, 1.0) if enabled and long else bar
 
 

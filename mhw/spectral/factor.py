@@ -379,7 +379,7 @@ def inverse_diagonal(a: sp.spmatrix, sigma: float, *, checks: int = 6) -> tuple[
     diagonal pivots (see :func:`_superlu`): P(A − σI)Pᵀ = L D Lᵀ. Its inverse is needed only on
     L's pattern, where the Takahashi recurrences give it from the last column back
     (:func:`_selected_inverse`), in about the factorization's flops: on nefertiti (49,971
-    vertices) a few seconds, where the n columns would take 220 s.
+    vertices) 2.4 s, where the n columns would take 233 s (``python benchmarks/bench_signatures.py``).
     """
     n = a.shape[0]
     shifted = (sp.csc_matrix(a) - sigma * sp.identity(n, format="csc")).tocsc()

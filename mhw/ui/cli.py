@@ -23,6 +23,12 @@ more pairs than a pipeline computes by itself (``mhw.apps.pipeline.MAX_K``), or 
 fit in memory or take more than 2 minutes; ``--eigen-free`` / ``--eigenbasis`` decide it, and the
 command says which route it took and why. A solve estimated above 5 s first says so
 ("mhw: computing 2,000 eigenpairs of 25,000 vertices: about 2 min, 1.2 GB").
+
+``--accuracy`` (every command that computes a transform: cwt, dwt, features, filter, view) is the one
+knob of how exact a result must be: the relative bound each result meets (``accuracy=`` of the
+library, default 1e-3). ``-k`` larger than the mesh's vertices is refused in -k's words. The
+commands that render (view, ``features --screenshot``, ``demo --screenshot``) take ``--up`` and
+``--front``; without them the camera is :func:`mhw.ui.plot.orient`'s default view.
 """
 
 from __future__ import annotations
@@ -133,6 +139,14 @@ def _positive(text: str) -> float:
     return x
 
 
+def _accuracy_type(text: str) -> float:
+    """--accuracy: a relative accuracy in (0, 1), e.g. 1e-3."""
+    x = _number(text)
+    if not 0 < x < 1:
+        raise argparse.ArgumentTypeError(f"takes a relative accuracy between 0 and 1, e.g. 1e-3; got {text!r}")
+    return x
+
+
 def _integer(text: str, low: int, what: str) -> int:
     try:
         n = int(text)
@@ -150,6 +164,9 @@ def _positive_int(text: str) -> int:
 def _count(text: str) -> int:
     return _integer(text, 0, "an integer >= 0")
 
+
+#: The pairs ``mhw eigen`` computes without -k.
+DEFAULT_EIGEN_K = 100
 
 #: The demo's finest icosphere: 163,842 vertices (each subdivision has 4x the vertices of the last).
 MAX_SUBDIVISIONS = 7
@@ -255,12 +272,24 @@ class _Input:
                                      self.source.n_vertices, axis=axis)
 
 
+def _check_k(args, mesh: Mesh) -> None:
+    """-k: at most one pair per vertex (a mesh of n vertices has n)."""
+    k = getattr(args, "k", None)
+    if k is not None and k > mesh.n_vertices:
+        cleaned = " after --clean" if args.clean else ""
+        n = mesh.n_vertices
+        raise MhwError(f"-k {k}: {args.file} has {n:,} vertices{cleaned}, so at most {n:,} pairs; "
+                       f"give -k {min(300, n)} or another number up to {n:,}")
+
+
 def _prepare(args) -> _Input:
-    """Read the file; with --clean repair it and say what was removed."""
+    """Read the file; with --clean repair it and say what was removed; check -k against it."""
     source = load_mesh(args.file)
     if not getattr(args, "clean", False):
+        _check_k(args, source)
         return _Input(source, source)
     clean, index_map = clean_mesh(source)
+    _check_k(args, clean)
     dv, df = source.n_vertices - clean.n_vertices, source.n_faces - clean.n_faces
     if dv or df:
         where = ("the filtered mesh keeps the file's vertex numbering (a removed vertex is left where it was, "
@@ -271,6 +300,16 @@ def _prepare(args) -> _Input:
     else:
         print("--clean: nothing to remove")
     return _Input(clean, source, index_map)
+
+
+def _accuracy(args) -> dict:
+    """--accuracy as the library's accuracy= (nothing when not given: the library's default)."""
+    return {} if getattr(args, "accuracy", None) is None else {"accuracy": args.accuracy}
+
+
+def _camera(args) -> dict:
+    """--up and --front as the plotting functions take them (None: the default view)."""
+    return {"up": getattr(args, "up", None), "front": getattr(args, "front", None)}
 
 
 def _cmd_info(args) -> int:
@@ -285,7 +324,8 @@ def _cmd_info(args) -> int:
 def _cmd_eigen(args) -> int:
     inp = _prepare(args)
     t0 = time.perf_counter()
-    basis = spectrum(inp.mesh, args.k, laplacian=args.laplacian, cache=_cache_arg(args),
+    basis = spectrum(inp.mesh, args.k or min(DEFAULT_EIGEN_K, inp.mesh.n_vertices), laplacian=args.laplacian,
+                     cache=_cache_arg(args),
                      dtype=np.float32 if args.float32 else np.float64)
     dt = time.perf_counter() - t0
     where = basis.meta.get("cache", "computed")
@@ -326,8 +366,8 @@ def _scales(values):
 
 
 def _features_screenshot(mesh, feats, args, title: str) -> None:
-    p = plot.features(mesh, feats, off_screen=True, title=title)
-    plot.screenshot(p, args.outputs.temporary(args.screenshot))
+    p = plot.features(mesh, feats, off_screen=True, title=title, **_camera(args))
+    plot.screenshot(p, args.outputs.temporary(args.screenshot), overwrite=True)  # our own temporary
     p.close()
     print(f"wrote {args.screenshot}")
 
@@ -381,7 +421,7 @@ def _cmd_cwt(args) -> int:
     ts = _scales(args.scales)
     used = pipeline.spectrum_for(inp.mesh, t_min=float(ts.min()), k=args.k, laplacian=args.laplacian,
                                  cache=_cache_arg(args), eigen_free=_eigen_free(args), dtype=_dtype(args))
-    res = cwt(used, inp.mesh.vertices, ts, order=args.order)
+    res = cwt(used, inp.mesh.vertices, ts, order=args.order, **_accuracy(args))
     _save_npz(args.outputs.temporary(args.out), coefficients=inp.to_input(res.coefficients, axis=1),
               scales=res.scales, residual=inp.to_input(res.residual), bound=res.bound, truncation_bound=res.bound,
               eigenpairs=np.array(used.k))
@@ -392,7 +432,8 @@ def _cmd_cwt(args) -> int:
 def _cmd_dwt(args) -> int:
     inp = _prepare(args)
     dec = pipeline.decompose(inp.mesh, _scales(args.scales), k=args.k, laplacian=args.laplacian,
-                             cache=_cache_arg(args), eigen_free=_eigen_free(args), dtype=_dtype(args))
+                             cache=_cache_arg(args), eigen_free=_eigen_free(args), dtype=_dtype(args),
+                             **_accuracy(args))
     res = dec.dwt
     _save_npz(args.outputs.temporary(args.out), details=inp.to_input(res.details, axis=1),
               residual=inp.to_input(res.residual), scales=res.scales, bound=res.bound, truncation_bound=res.bound,
@@ -406,13 +447,13 @@ def _cmd_features(args) -> int:
     inp = _prepare(args)
     found = pipeline.keypoints(inp.mesh, _scales(args.scales), k=args.k, threshold=args.threshold,
                                top=args.top, laplacian=args.laplacian, cache=_cache_arg(args),
-                               eigen_free=_eigen_free(args), dtype=_dtype(args))
+                               eigen_free=_eigen_free(args), dtype=_dtype(args), **_accuracy(args))
     feats = found.features
     print(f"{len(feats)} features on {args.file} ({found.spectrum.describe()}, scales "
           f"{np.array2string(feats.scales, precision=3)})")
     if args.out:
         on_input = feats if inp.index_map is None else replace(feats, vertex=inp.index_map[feats.vertex])
-        on_input.to_csv(args.outputs.temporary(args.out))
+        on_input.to_csv(args.outputs.temporary(args.out), overwrite=True)
         print(f"wrote {args.out}")
     if args.screenshot:
         _features_screenshot(inp.mesh, feats, args, f"{len(feats)} MHW keypoints")
@@ -444,24 +485,25 @@ def _cmd_filter(args) -> int:
     inp = _prepare(args)
     shaped = pipeline.filter_shape(inp.mesh, _scales(args.scales), k=args.k, laplacian=args.laplacian,
                                    cache=_cache_arg(args), eigen_free=_eigen_free(args), dtype=_dtype(args),
-                                   **kw)
+                                   **_accuracy(args), **kw)
     out = shaped.filtered
     if inp.index_map is not None:  # the file's vertex numbering; removed vertices stay where they were
         v = np.array(inp.source.vertices)
         v[inp.index_map] = out.vertices
         out = Mesh(v, inp.index_map[out.faces])
-    save_mesh(args.outputs.temporary(args.output), out)
+    save_mesh(args.outputs.temporary(args.output), out, overwrite=True)
     print(f"filtered {args.file} ({shaped.spectrum.describe()}) -> {args.output}")
     return 0
 
 
 def _cmd_view(args) -> int:
     inp = _prepare(args)
-    opts = dict(k=args.k, t=args.t, mode=args.mode, laplacian=args.laplacian, up=args.up,
-                front=args.front, cache=_cache_arg(args))
+    opts = dict(k=args.k or min(viewer.DEFAULT_K, inp.mesh.n_vertices), t=args.t, mode=args.mode,
+                kernel=args.kernel, laplacian=args.laplacian, cache=_cache_arg(args),
+                vertex_numbers=inp.index_map, **_camera(args), **_accuracy(args))
     if args.screenshot:
         v = viewer.Viewer(inp.mesh, off_screen=True, **opts)
-        v.screenshot(args.outputs.temporary(args.screenshot))
+        v.screenshot(args.outputs.temporary(args.screenshot), overwrite=True)
         v.plotter.close()
         print(f"wrote {args.screenshot}")
         return 0
@@ -551,16 +593,32 @@ def _analysis_options(s, scales_help: str = "comma-separated scales t (normalize
     _operator_options(s)
     s.add_argument("--scales", type=_scales_type, help=scales_help)
     s.add_argument("-k", type=_positive_int, default=None,
-                   help="eigenpairs (default: enough for the smallest scale)")
+                   help="how many eigenpairs of the spectrum (at most one per vertex; default: enough for "
+                        "the smallest scale)")
+    _accuracy_option(s)
     route = s.add_mutually_exclusive_group()
     route.add_argument("--eigen-free", dest="eigen_free", action="store_const", const=True, default=None,
-                       help="no eigenbasis: Chebyshev polynomials of the operator (large meshes); by "
-                            "default chosen when the eigenbasis would not fit in memory or take long")
+                       help="no pairs: Chebyshev polynomials of the operator (large meshes); by "
+                            "default chosen when the pairs would not fit in memory or take long")
     route.add_argument("--eigenbasis", dest="eigen_free", action="store_const", const=False,
-                       help="always compute the eigenbasis")
+                       help="always compute the pairs of the spectrum")
     s.add_argument("--float32", action="store_true",
                    help="keep the eigenvectors in float32 (half the memory; results stay float64)")
     _cache_options(s)
+
+
+def _accuracy_option(s) -> None:
+    s.add_argument("--accuracy", type=_accuracy_type, default=None, metavar="EPS",
+                   help="the relative accuracy every result meets (a proven bound; default 1e-3)")
+
+
+def _camera_options(s) -> None:
+    s.add_argument("--up", type=_axis_type, default=None,
+                   help="the axis that points up on screen: x, y, z, -z, ... (default: y, or z when "
+                        "--front is along y)")
+    s.add_argument("--front", type=_axis_type, default=None,
+                   help="the axis that faces the viewer, not along --up (default: the side across --up "
+                        "that shows the most of the shape)")
 
 
 def _force_option(s) -> None:
@@ -582,9 +640,10 @@ def _mesh_commands(sub) -> None:
     s.add_argument("file")
     s.set_defaults(func=_cmd_info)
 
-    s = sub.add_parser("eigen", help="compute the eigenbasis (fills the spectral cache)")
+    s = sub.add_parser("eigen", help="compute the pairs of the spectrum (fills the spectral cache)")
     s.add_argument("file")
-    s.add_argument("-k", type=_positive_int, default=100, help="number of eigenpairs (default 100)")
+    s.add_argument("-k", type=_positive_int, default=None,
+                   help=f"how many eigenpairs (default {DEFAULT_EIGEN_K}, or every vertex's on a smaller mesh)")
     _operator_options(s)
     s.add_argument("--float32", action="store_true", help="store vectors in float32")
     _cache_options(s)
@@ -619,6 +678,7 @@ def _analysis_commands(sub) -> None:
     s.add_argument("--top", type=_positive_int, help="keep the strongest N")
     s.add_argument("-o", "--out", help="write the features as CSV")
     s.add_argument("--screenshot", help="write a PNG of the mesh with its keypoints")
+    _camera_options(s)
     _force_option(s)
     s.set_defaults(func=_cmd_features)
 
@@ -635,6 +695,8 @@ def _cmd_batch(args) -> int:
                   order=args.order, top=args.top, threshold=args.threshold,
                   smooth=args.smooth, enhance=args.enhance, gains=_scales(args.gains),
                   dtype="float32" if args.float32 else "float64", cache=_cache_arg(args))
+    if args.accuracy is not None:
+        params["accuracy"] = args.accuracy
     if args.exaggerate is not None:
         params["exaggerate"] = args.exaggerate
     report = collection.run(args.task, args.inputs, args.out, scheduler=args.scheduler, workers=args.workers,
@@ -656,13 +718,15 @@ def _batch_commands(sub) -> None:
     s.add_argument("-o", "--out", required=True, help="the output folder")
     _operator_options(s)
     s.add_argument("--scales", type=_scales_type, help="comma-separated scales t (normalized units)")
-    s.add_argument("-k", type=_positive_int, default=None, help="eigenpairs (default: as the single-mesh command)")
+    s.add_argument("-k", type=_positive_int, default=None,
+                   help="how many eigenpairs of the spectrum (default: as the single-mesh command)")
     _cache_options(s)
     s.add_argument("--order", type=_positive, default=1, help="cwt: wavelet order p > 0")
     s.add_argument("--threshold", type=_threshold_type, default="mean", help="features: 'mean' or a number")
     s.add_argument("--top", type=_positive_int, help="features: keep the strongest N")
     _filter_choice(s)
     s.add_argument("--float32", action="store_true", help="eigen: store vectors in float32")
+    _accuracy_option(s)
     d = s.add_argument_group("Dask")
     d.add_argument("--workers", type=_positive_int, help="local worker processes (default: the cores)")
     d.add_argument("--memory-limit", type=_memory_type,
@@ -675,16 +739,27 @@ def _batch_commands(sub) -> None:
 
 
 def _interactive_commands(sub) -> None:
-    s = sub.add_parser("view", help="the interactive viewer")
+    s = sub.add_parser(
+        "view", help="the interactive viewer",
+        description="The interactive viewer: a kernel, a transform or the keypoints on the mesh. In the "
+                    "window: drag the t slider; k cycles the kernel, m what is shown; a click or p moves "
+                    "the kernel's centre; u and f (or the buttons) turn up and front; q quits.")
     s.add_argument("file")
     _operator_options(s)
-    s.add_argument("--up", type=_axis_type, default="y",
-                   help="the axis that points up on screen: x, y, z, -z, ... (default y)")
-    s.add_argument("--front", type=_axis_type, default=None,
-                   help="the axis that faces the viewer, not along --up (default +z; -y when --up is z or -z)")
-    s.add_argument("-k", type=_positive_int, default=300, help="eigenpairs (default 300)")
-    s.add_argument("-t", type=_positive, default=20.0, help="the scale t > 0 (normalized units, default 20)")
-    s.add_argument("--mode", default="kernel", choices=("kernel", "cwt", "curvature", "keypoints"))
+    _camera_options(s)
+    s.add_argument("-k", type=_positive_int, default=None,
+                   help=f"how many eigenpairs of the spectrum are computed (default {viewer.DEFAULT_K}; at most "
+                        "one per vertex): more pairs show finer scales at once, fewer start faster")
+    s.add_argument("-t", type=_positive, default=20.0,
+                   help="the scale t > 0 shown first (normalized units: mean vertex area 1; the slider offers "
+                        "the paper's 10 to 640; default 20)")
+    s.add_argument("--mode", default="kernel", choices=viewer.MODES,
+                   help="what is shown first: kernel, the kernel at the centre vertex; cwt, the magnitude of "
+                        "the transform of the coordinates; curvature, the mean curvature at t; keypoints, the "
+                        "multi-scale keypoints (default kernel; m cycles)")
+    s.add_argument("--kernel", default="mexican_hat", choices=tuple(viewer.KERNELS),
+                   help="the kernel shown first (default mexican_hat; k cycles)")
+    _accuracy_option(s)
     s.add_argument("--screenshot", help="render off-screen to this PNG instead of opening a window")
     _force_option(s)
     _cache_options(s)
@@ -694,6 +769,7 @@ def _interactive_commands(sub) -> None:
     s.add_argument("--subdivisions", type=_subdivisions, default=4, help="of the icosphere (default 4)")
     s.add_argument("--no-cache", action="store_true", help="do not use the spectral cache")
     s.add_argument("--screenshot", help="also write a PNG of the box's keypoints")
+    _camera_options(s)
     _force_option(s)
     s.set_defaults(func=_cmd_demo)
 
@@ -717,14 +793,10 @@ def _check_args(args) -> None:
         _filter_options(args)
     if args.command == "cwt" and args.scales is None:
         raise MhwError("cwt needs --scales, e.g. --scales 10,20,40")
-    if args.command == "view":
-        up = plot._axis(args.up)
-        if args.front is None:  # the default faces the viewer whatever --up is (z up: the -y side)
-            args.front = "-y" if abs(float(up @ plot._axis("z"))) > 0.5 else "+z"
-        front = plot._axis(args.front)
-        if abs(float(up @ front)) > 0.5:
-            raise MhwError(f"--front {args.front} is along --up {args.up}; the front must be another axis "
-                           "(e.g. --up z --front -y)")
+    up, front = getattr(args, "up", None), getattr(args, "front", None)
+    if up is not None and front is not None and up.lstrip("+-") == front.lstrip("+-"):
+        raise MhwError(f"--front {front} is along --up {up}; the front must be another axis "
+                       "(e.g. --up z --front -y)")
     if args.command == "batch":  # its folder, workers and memory: mhw.batch.collection.validate_batch
         if args.task == "filter" and all(getattr(args, n) is None for n in ("smooth", "enhance", "exaggerate",
                                                                              "gains")):

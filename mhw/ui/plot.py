@@ -12,11 +12,12 @@ from __future__ import annotations
 import contextlib
 import os
 import sys
+import tempfile
 
 import numpy as np
 
 from mhw._files import atomic_path
-from mhw.errors import InputError
+from mhw.errors import InputError, MhwWarning, remedy, warn
 from mhw.mesh.mesh import Mesh
 
 __all__ = [
@@ -25,6 +26,11 @@ __all__ = [
     "scalar_field",
     "kernel_at",
     "look_at",
+    "orient",
+    "default_front",
+    "default_up",
+    "colour_bar_labels",
+    "label_colour_bar",
     "features",
     "feature_glyphs",
     "symmetric_range",
@@ -57,6 +63,10 @@ def _headless_rendering():
         os.environ.pop(key, None)
 
 
+#: The empty folder mhw points trame-vtklocal at (see :func:`_no_wasm_download`).
+_NO_WASM_DIR = os.path.join(tempfile.gettempdir(), "mhw-no-vtk-wasm")
+
+
 def _no_wasm_download() -> None:
     """Keep pyvista's Jupyter backend from downloading VTK's WebAssembly build at run time.
 
@@ -68,14 +78,41 @@ def _no_wasm_download() -> None:
     """
     if "VTK_WASM_DIR_OVERRIDE" in os.environ:
         return
-    import tempfile
-
-    folder = os.path.join(tempfile.gettempdir(), "mhw-no-vtk-wasm")
+    folder = _NO_WASM_DIR
     try:
         os.makedirs(folder, exist_ok=True)
     except OSError:
         return
     os.environ["VTK_WASM_DIR_OVERRIDE"] = folder
+
+
+def _quiet_wasm_setup() -> None:
+    """Keep trame-vtklocal's "Using wasm_dir: <mhw's empty folder>" line out of the notebook.
+
+    trame-vtklocal prints that line (twice: wasm32 and wasm64) when the first figure of a
+    kernel starts the trame server. The folder is mhw's own empty one, so the line tells
+    the user nothing; its set-up runs with standard output captured. Only in a Jupyter
+    kernel (where trame-pyvista enables the module), and only if trame-vtklocal is installed;
+    :func:`new_plotter` calls it, so that ``import mhw`` does not import trame (1 s).
+    """
+    if "ipykernel" not in sys.modules or os.environ.get("VTK_WASM_DIR_OVERRIDE") != _NO_WASM_DIR:
+        return
+    try:
+        from trame_vtklocal import module
+    except Exception:  # not installed (or broken): nothing prints the line
+        return
+    register = module.register_wasm
+    if getattr(register, "_mhw_quiet", False):
+        return
+
+    def quiet_register(*args, **kwargs):
+        import io
+
+        with contextlib.redirect_stdout(io.StringIO()):
+            return register(*args, **kwargs)
+
+    quiet_register._mhw_quiet = True
+    module.register_wasm = quiet_register
 
 
 _no_wasm_download()
@@ -85,27 +122,62 @@ DIVERGING = "RdBu_r"
 SEQUENTIAL = "viridis"
 
 
+def in_jupyter() -> bool:
+    """True inside a Jupyter (IPython) kernel."""
+    shell = sys.modules.get("IPython")
+    if shell is None:
+        return False
+    ip = shell.get_ipython()
+    return ip is not None and hasattr(ip, "kernel")
+
+
+def has_display() -> bool:
+    """Whether a desktop window can open (an X or Wayland display on Linux)."""
+    if not sys.platform.startswith("linux"):
+        return True
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
 def new_plotter(*, off_screen: bool | None = None, window_size=(800, 600), shape=(1, 1), **kw):
-    """A ``pyvista.Plotter`` with mhw's defaults (white background)."""
+    """A ``pyvista.Plotter`` with mhw's defaults (white background).
+
+    ``off_screen`` defaults to pyvista's setting, and to True where no window can open (no display,
+    outside Jupyter): there ``.show()`` draws the figure off-screen and warns, in mhw's words, how
+    to keep it (:func:`screenshot`), instead of VTK's "cannot start event loop"."""
     import pyvista as pv
 
+    headless = off_screen is None and not pv.OFF_SCREEN and not has_display() and not in_jupyter()
     if off_screen is None:
-        off_screen = bool(pv.OFF_SCREEN)
+        off_screen = bool(pv.OFF_SCREEN) or headless
+    _quiet_wasm_setup()
     with _headless_rendering():
         p = pv.Plotter(off_screen=off_screen, window_size=list(window_size), shape=shape, **kw)
     p.set_background("white")
+    if headless:
+        p.show = _told_headless(p.show)
     return p
+
+
+def _told_headless(show):
+    """``show`` that first says that nothing can be shown here, and what to do instead."""
+    def headless_show(*args, **kwargs):
+        warn("no display here (no DISPLAY, not in Jupyter): the figure is drawn off-screen and not shown; "
+             f"save it with {remedy('screenshot')}, or run under xvfb-run", MhwWarning)
+        return show(*args, **kwargs)
+    return headless_show
 
 
 def scalar_field(mesh: Mesh, values=None, *, plotter=None, diverging: bool | None = None,
                  cmap: str | None = None, clim=None, title: str | None = None,
                  show_edges: bool = False, scalar_bar: bool = True, bar_title: str = "",
-                 name: str = "field", up="y", front="+z",
-                 off_screen: bool | None = None, **mesh_kw):
+                 name: str = "field", up=None, front=None, camera: bool = True,
+                 bar_labels: int = 5, off_screen: bool | None = None, **mesh_kw):
     """A scalar field (n,) on the mesh; signed fields get a diverging colormap centred on 0.
 
-    ``diverging`` defaults to True when the values take both signs. The camera is set by
-    :func:`orient` (``up``, ``front``; ``up=None`` leaves it alone).
+    ``diverging`` defaults to True when the values take both signs. The colour bar's labels
+    come from :func:`colour_bar_labels` (distinct, with a shared power of ten, "≥"/"≤" at a
+    clipped end). With ``camera`` the view is set by :func:`orient` (``up``, ``front``; None
+    chooses, see there).
     """
     p = plotter if plotter is not None else new_plotter(off_screen=off_screen)
     poly = mesh.to_pyvista()
@@ -126,18 +198,114 @@ def scalar_field(mesh: Mesh, values=None, *, plotter=None, diverging: bool | Non
             else:
                 clim = (float(v.min()), float(v.max()) if v.max() > v.min() else float(v.min()) + 1)
         poly.point_data["values"] = v
-        bar_args = {"title": bar_title, "color": "black", **mesh_kw.pop("scalar_bar_args", {})}
+        bar_args = {"title": bar_title, "color": "black", "vertical": False, "position_x": 0.15,
+                    "position_y": 0.09, "width": 0.7, "height": 0.05,
+                    **mesh_kw.pop("scalar_bar_args", {})}
         bar_args["title"] = vtk_text(bar_args["title"])
         p.add_mesh(poly, scalars="values", cmap=cmap or (DIVERGING if diverging else SEQUENTIAL),
                    clim=clim, show_scalar_bar=scalar_bar, scalar_bar_args=bar_args, **kw, **mesh_kw)
         if scalar_bar:
-            bar = p.scalar_bars[bar_args["title"]]
-            use_font(bar.GetTitleTextProperty(), bar.GetLabelTextProperty())
+            label_colour_bar(p.scalar_bars[bar_args["title"]], clim, v, n_labels=bar_labels)
     if title:
         add_title(p, title, name=f"{name}-title")
-    if up is not None:  # after the actors: the clipping range is set from them
-        orient(p, mesh, up, front)
+    if camera:  # after the actors: the clipping range is set from them; room for the bar
+        barred = values is not None and scalar_bar
+        orient(p, mesh, up, front, fill=0.66 if barred else 0.85, lift=0.07 if barred else 0.0)
     return p
+
+
+def colour_bar_labels(lo: float, hi: float, *, below: bool = False, above: bool = False,
+                      n: int = 5) -> tuple[np.ndarray, list[str], int]:
+    """Where a colour bar of the range [lo, hi] is labelled, the labels, and their power of ten.
+
+    Returns ``(positions, labels, exponent)``: the ends and round values between them (at most
+    ``n`` in all, in data units), each label written as value / 10**exponent with as many
+    decimals as make the labels distinct; ``exponent`` is 0 for ranges between 0.01 and 10⁴,
+    else the power of ten of the larger end (the caller writes "×10ᵉ" once, in the title).
+    ``below`` / ``above`` say that values lie beyond an end (a clipped range): that end's
+    label gets "≤" / "≥". Minus signs are U+2212.
+    """
+    from matplotlib.ticker import MaxNLocator
+
+    lo, hi = float(lo), float(hi)
+    if not (np.isfinite(lo) and np.isfinite(hi) and hi > lo):
+        raise InputError(f"a colour range needs finite lo < hi, got ({lo}, {hi})")
+    big = max(abs(lo), abs(hi))
+    exponent = int(np.floor(np.log10(big)))
+    exponent = 0 if -2 <= exponent <= 3 else exponent
+    scale = 10.0 ** exponent
+    a, b = lo / scale, hi / scale
+    width = b - a
+    margin = min(0.35, 0.7 / max(n - 1, 1)) * width  # a round value near an end would collide with it
+    inner = [t for t in MaxNLocator(nbins=max(n - 1, 1), steps=[1, 2, 2.5, 5, 10]).tick_values(a, b)
+             if a + margin < t < b - margin][: max(n - 2, 0)]
+    ticks = np.array([a, *inner, b])
+    step = np.diff(ticks).min()
+    decimals = max(0, -int(np.floor(np.log10(step))))
+    while decimals < 15:
+        labels = [_signed(f"{t:.{decimals}f}") for t in ticks]
+        exact = all(abs(round(t, decimals) - t) <= 1e-9 * width for t in inner) and \
+            all(abs(round(t, decimals) - t) <= 0.02 * width for t in (a, b))
+        if len(set(labels)) == len(labels) and exact:
+            break
+        decimals += 1
+    if below:
+        labels[0] = "≤ " + labels[0]
+    if above:
+        labels[-1] = "≥ " + labels[-1]
+    return np.array([lo, *(np.asarray(inner) * scale), hi]), labels, exponent  # the ends exactly
+
+
+def _signed(text: str) -> str:
+    """A number as printed, with a typographic minus and without "-0"."""
+    if text.startswith("-") and not text.strip("-0."):
+        text = text[1:]
+    return text.replace("-", "\u2212")
+
+
+_SUPERSCRIPT = str.maketrans("-0123456789", "\u207b\u2070\u00b9\u00b2\u00b3\u2074\u2075\u2076\u2077\u2078\u2079")
+
+
+def power_of_ten(exponent: int) -> str:
+    """"×10⁻⁹" for -9; "" for 0."""
+    return "" if exponent == 0 else "\u00d710" + str(exponent).translate(_SUPERSCRIPT)
+
+
+def label_colour_bar(bar, clim, values=None, *, n_labels: int = 5, title: str | None = None) -> list[str]:
+    """Label a ``vtkScalarBarActor`` of range ``clim`` by :func:`colour_bar_labels`; returns the labels.
+
+    The labels are the lookup table's annotations (VTK's own tick labels, printed with one C
+    format, repeat "0.000341" on a nearly flat field and run past the panel's edge); the power
+    of ten joins the title, and "nearly constant" where the range is below 0.1 % of its
+    values (a heat kernel at a large t). ``values`` (n,) mark a clipped end with "≥"/"≤".
+    ``title`` defaults to the bar's title before an earlier labelling's additions.
+    """
+    lo, hi = float(clim[0]), float(clim[1])
+    if not hi > lo:
+        hi = lo + 1.0
+    below = above = False
+    if values is not None and np.size(values):
+        v = np.asarray(values, dtype=np.float64)
+        tol = 1e-6 * (hi - lo)
+        below, above = bool(v.min() < lo - tol), bool(v.max() > hi + tol)
+    ticks, labels, exponent = colour_bar_labels(lo, hi, below=below, above=above, n=n_labels)
+    lut = bar.GetLookupTable()
+    lut.ResetAnnotations()
+    for t, text in zip(ticks, labels, strict=True):
+        lut.SetAnnotation(float(t), text)
+    bar.SetDrawTickLabels(False)
+    bar.SetDrawAnnotations(True)
+    bar.SetAnnotationTextScaling(False)
+    if title is None:
+        title = bar.GetTitle().split("  ")[0]
+    flat = "nearly constant" if hi - lo < 1e-3 * max(abs(lo), abs(hi)) else ""
+    bar.SetTitle("  ".join(s for s in (title.strip(), power_of_ten(exponent), flat) if s))
+    for prop in (bar.GetAnnotationTextProperty(), bar.GetTitleTextProperty()):
+        prop.SetColor(0.0, 0.0, 0.0)
+        prop.SetBold(False)
+        prop.SetShadow(False)
+    use_font(bar.GetTitleTextProperty(), bar.GetAnnotationTextProperty())
+    return labels
 
 
 def vtk_text(text: str) -> str:
@@ -179,18 +347,23 @@ def add_title(plotter, text: str, *, name: str = "title", font_size: int = 10, *
     return actor
 
 
-def symmetric_range(values, balance: float = 1.5) -> tuple[float, float]:
+def symmetric_range(values, balance: float = 1.5, keep: float = 0.95) -> tuple[float, float]:
     """A colour range (-m, m) centred on 0 for a signed field, in which both signs show.
 
     m is max |values|, but at most ``balance`` times the extreme of the weaker sign:
     a Mexican hat's negative lobe is several times weaker than its peak, and with
-    m = peak it would be drawn nearly white. Values beyond ±m take the end colours.
+    m = peak it would be drawn nearly white. Values beyond ±m take the end colours (the
+    colour bar marks that end "≥"/"≤"). m is never below the ``keep`` quantile of |values|,
+    so at most 1 − ``keep`` of the vertices are clipped: a weaker sign that is only a faint
+    ripple (a broad wavelet's at large t) would otherwise draw the whole field in one dark colour.
     """
     v = np.asarray(values, dtype=np.float64)
-    m = float(np.abs(v).max()) or 1.0
+    a = np.abs(v)
+    peak = float(a.max()) or 1.0
     weaker = min(float(v.max()), float(-v.min()))
+    m = peak
     if weaker > 0:
-        m = min(m, balance * weaker)
+        m = min(peak, max(balance * weaker, float(np.quantile(a, keep))))
     return -m, m
 
 
@@ -220,67 +393,218 @@ _AXES = {"x": 0, "y": 1, "z": 2}
 
 
 def _axis(name) -> np.ndarray:
-    """"x", "+y", "-z" (or a 3-vector) as a unit vector."""
+    """"x", "+y", "-z" (a typographic minus "−z" too) or a 3-vector, as a unit vector."""
     if isinstance(name, str):
-        text = name.strip().lower()
-        sign = -1.0 if text.startswith("-") else 1.0
-        axis = text.lstrip("+-")
-        if axis not in _AXES:
-            raise InputError(f"an axis is 'x', 'y' or 'z' with an optional sign, got {name!r}")
+        text = name.strip().lower().replace("\u2212", "-")
+        sign, axis = text[:-1].strip(), text[-1:]
+        if axis not in _AXES or sign not in ("", "+", "-"):
+            raise InputError(f"an axis is 'x', 'y' or 'z' with an optional sign ('-y', '+z'), got {name!r}")
         v = np.zeros(3)
-        v[_AXES[axis]] = sign
+        v[_AXES[axis]] = -1.0 if sign == "-" else 1.0
         return v
-    v = np.asarray(name, dtype=np.float64).reshape(3)
+    try:
+        v = np.asarray(name, dtype=np.float64).reshape(3)
+    except (TypeError, ValueError):
+        raise InputError(f"an axis is 'x', 'y' or 'z' with an optional sign, or a 3-vector; got {name!r}") \
+            from None
     if not np.linalg.norm(v) > 0:
-        raise InputError("an axis vector must not be zero")
+        raise InputError("an axis vector must not be zero; give e.g. (0, 0, 1) or 'z'")
     return v / np.linalg.norm(v)
 
 
-def orient(plotter, mesh: Mesh, up="y", front="+z") -> None:
+def _points3(mesh: Mesh) -> np.ndarray:
+    """The vertices (n, 3): planar meshes at z = 0."""
+    v = np.asarray(mesh.vertices, dtype=np.float64)
+    return v if v.shape[1] == 3 else np.column_stack([v, np.zeros(len(v))])
+
+
+def _view_direction(front: np.ndarray, up: np.ndarray) -> np.ndarray:
+    """From the front, a little from the right and from above (a three-quarter view)."""
+    d = front + 0.35 * np.cross(up, front) + 0.25 * up
+    return d / np.linalg.norm(d)
+
+
+def _surface_samples(mesh: Mesh, count: int = 20000):
+    """Points spread over the surface by area (fixed seed), with their faces' unit normals and areas."""
+    v, f = _points3(mesh), np.asarray(mesh.faces)
+    if mesh.dim != 2 or not len(f):
+        return v, np.zeros_like(v), np.ones(len(v))
+    cross = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+    area = 0.5 * np.linalg.norm(cross, axis=1)
+    normal = cross / np.maximum(2 * area, 1e-300)[:, None]
+    rng = np.random.default_rng(0)
+    total = float(area.sum())
+    pick = rng.choice(len(f), size=count, p=area / total) if total > 0 else rng.integers(0, len(f), count)
+    r1, r2 = np.sqrt(rng.random(count)), rng.random(count)
+    w = np.column_stack([1 - r1, r1 * (1 - r2), r1 * r2])
+    points = np.einsum("sk,skd->sd", w, v[f[pick]])
+    return np.vstack([points, v]), np.vstack([normal[pick], np.zeros_like(v)]), area
+
+
+def silhouette_cells(points: np.ndarray, direction, up, *, cells: int = 64) -> int:
+    """How many cells of a ``cells``² grid over the bounding diagonal the points cover, seen along ``direction``.
+
+    An estimate of the silhouette's area (orthographic) that needs no rendering.
+    """
+    d = np.asarray(direction, dtype=np.float64)
+    d = d / np.linalg.norm(d)
+    u = np.asarray(up, dtype=np.float64) - (np.asarray(up, dtype=np.float64) @ d) * d
+    u /= np.linalg.norm(u)
+    r = np.cross(u, d)
+    diag = float(np.linalg.norm(np.ptp(points, axis=0))) or 1.0
+    xy = np.floor((points @ np.column_stack([r, u])) / (diag / cells)).astype(np.int64)
+    return len(np.unique(xy[:, 0] * (8 * cells + 1) + xy[:, 1]))
+
+
+#: The fronts tried first on a tie, for y-up and z-up files: the usual fronts of OBJ files and scans.
+_USUAL_FRONTS = ("+z", "-y", "+x", "-x", "-z", "+y")
+
+
+def default_front(mesh: Mesh, up="y", centre: int | None = None) -> np.ndarray:
+    """The front :func:`orient` chooses: of the four axes across ``up``, the one whose view shows most.
+
+    Each candidate is scored by the area of the shape's silhouette in the three-quarter view
+    :func:`orient` takes from it (:func:`silhouette_cells` on points spread over the surface
+    by area), so the view never looks along the shape's longest extent (nefertiti from its
+    base, a rod end-on). The two sides of an axis have mirror silhouettes; among views within
+    3 % of the best, the one facing the vertex ``centre`` (its surface normal towards the
+    camera) wins, then the one facing more of the surface (a relief from its open side), then
+    the usual order +z, −y, +x, −x, −z, +y. Flat meshes are therefore seen face on.
+    """
+    u = _axis(up)
+    points, normals, _ = _surface_samples(mesh)
+    centre_normal = None if centre is None else _vertex_normal(mesh, int(centre))
+    scored = []
+    for rank, name in enumerate(_USUAL_FRONTS):
+        f = _axis(name)
+        if abs(float(f @ u)) > 1e-6:
+            continue
+        d = _view_direction(f, u)
+        along = normals @ d  # a closed surface faces both sides equally: round-off must not decide
+        faces_us = round(float(along.sum() / max(np.abs(along).sum(), 1e-300)), 1)
+        facing = 0.0 if centre_normal is None else float(centre_normal @ d > 0)
+        scored.append((silhouette_cells(points, d, u), facing, faces_us, -rank, f))
+    if not scored:  # up is no coordinate axis: the candidates are the usual fronts made square to it
+        return _axis("+z") if abs(u[2]) < 0.9 else _axis("-y")
+    best = max(s[0] for s in scored)
+    near = [s for s in scored if s[0] >= 0.97 * best]
+    return max(near, key=lambda s: s[1:4])[4]
+
+
+def _vertex_normal(mesh: Mesh, vertex: int) -> np.ndarray | None:
+    """The area-weighted normal at one vertex (None off a surface or at a vertex of no face)."""
+    if not 0 <= vertex < mesh.n_vertices:
+        raise InputError(f"centre {vertex} is not a vertex (the mesh has {mesh.n_vertices})")
+    f = np.asarray(mesh.faces)
+    if mesh.dim != 2 or not len(f):
+        return None
+    around = f[(f == vertex).any(axis=1)]
+    if not len(around):
+        return None
+    v = _points3(mesh)
+    return np.cross(v[around[:, 1]] - v[around[:, 0]], v[around[:, 2]] - v[around[:, 0]]).sum(axis=0)
+
+
+def default_up(mesh: Mesh, front=None) -> str:
+    """The up :func:`orient` chooses: "y" (OBJ files are y-up), or "z" for a shape on a flat base.
+
+    "z" when ``front`` is along y, when the mesh is flat across y, or when it stands on a flat
+    cut facing −z (a scan's base): the faces within 11° of facing −z make at least 4 % of the
+    area, three times those facing +z and more than those facing −y (a y-up shape's own base).
+    """
+    if front is not None:
+        return "z" if abs(float(_axis(front)[1])) > 0.9 else "y"
+    v = _points3(mesh)
+    extent = np.ptp(v, axis=0)
+    if extent[1] <= 1e-9 * max(float(extent.max()), 1e-300):  # flat across y: y up would show its edge
+        return "z"
+    f = np.asarray(mesh.faces)
+    if mesh.dim != 2 or not len(f):
+        return "y"
+    cross = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+    area = np.linalg.norm(cross, axis=1)
+    total = float(area.sum())
+    if not total > 0:
+        return "y"
+    normal = cross / np.maximum(area, 1e-300)[:, None]
+
+    def flat(axis: int, sign: float) -> float:
+        return float(area[sign * normal[:, axis] > 0.98].sum()) / total
+
+    base = flat(2, -1.0)
+    return "z" if base >= 0.04 and base >= 3 * flat(2, 1.0) and base > flat(1, -1.0) else "y"
+
+
+def orient(plotter, mesh: Mesh, up=None, front=None, *, centre: int | None = None,
+           fill: float = 0.8, lift: float = 0.0) -> None:
     """Stand the mesh upright: axis ``up`` points up the screen, its ``front`` side faces us.
 
-    The camera looks from the front, a little from the right and from above, at the
-    whole shape. OBJ files are usually y-up (the default); scans are often z-up
-    (``up="z", front="-y"``).
+    The camera looks from the front, a little from the right and from above, and is placed
+    so that the shape fills ``fill`` of the panel's height or width, its centre ``lift`` of
+    the height above the panel's (room for a colour bar below). Either axis may be None:
+    ``up`` defaults to y (OBJ files are y-up; z when ``front`` is along y); ``front``
+    defaults to :func:`default_front`, the side across ``up`` whose three-quarter view has
+    the largest silhouette, facing vertex ``centre`` if one is given. Axes are "x", "-y",
+    "+z" or 3-vectors; scans are often z-up (``up="z"``).
     """
-    u, f = _axis(up), _axis(front)
+    u = _axis(up if up is not None else default_up(mesh, front))
+    f = _axis(front) if front is not None else default_front(mesh, u, centre)
     f = f - (f @ u) * u
     if np.linalg.norm(f) < 1e-9:
-        raise InputError(f"front {front!r} must not be along up {up!r}")
+        raise InputError(f"front {front!r} must not be along up {up!r}; choose another axis for one of them")
     f /= np.linalg.norm(f)
-    right = np.cross(u, f)
-    d = f + 0.35 * right + 0.25 * u
-    d /= np.linalg.norm(d)
-    lo, hi = mesh.vertices.min(axis=0), mesh.vertices.max(axis=0)
-    centre = (lo + hi) / 2
-    diag = float(np.linalg.norm(hi - lo)) or 1.0
-    plotter.camera_position = [tuple(centre + 2.2 * diag * d), tuple(centre), tuple(u)]
+    _fit_camera(plotter, _points3(mesh), _view_direction(f, u), u, fill, lift)
+
+
+def _fit_camera(plotter, points: np.ndarray, d: np.ndarray, up: np.ndarray, fill: float,
+                lift: float = 0.0) -> None:
+    """Look along -d at the points' projected centre from the distance at which they fill ``fill``,
+    the camera moved down by ``lift`` of the visible height (the shape moves up)."""
+    u = up - (up @ d) * d
+    u /= np.linalg.norm(u)
+    r = np.cross(u, d)
+    x, y, z = points @ r, points @ u, points @ d
+    centre = r * (x.max() + x.min()) / 2 + u * (y.max() + y.min()) / 2 + d * (z.max() + z.min()) / 2
+    half_w, half_h = max(np.ptp(x) / 2, 1e-12), max(np.ptp(y) / 2, 1e-12)
+    x0, y0, x1, y1 = plotter.renderer.GetViewport()
+    width, height = plotter.window_size
+    aspect = ((x1 - x0) * width) / max((y1 - y0) * height, 1)
+    tan = np.tan(np.radians(plotter.camera.view_angle) / 2)
+    dist = max(half_h, half_w / aspect) / (fill * tan) + np.ptp(z) / 2
+    centre = centre - u * (lift * 2 * tan * (dist - np.ptp(z) / 2))
+    plotter.camera_position = [tuple(centre + dist * d), tuple(centre), tuple(u)]
     plotter.renderer.ResetCameraClippingRange()
 
 
-def look_at(plotter, mesh: Mesh, point) -> None:
-    """Place the camera outside the shape on the ray from its centroid through ``point``."""
-    centroid = mesh.vertices.mean(axis=0)
+def look_at(plotter, mesh: Mesh, point, *, fill: float = 0.66, lift: float = 0.07) -> None:
+    """Place the camera outside the shape on the ray from its centroid through ``point``.
+
+    The shape fills ``fill`` of the panel's height or width, ``lift`` above its centre (see
+    :func:`orient`): room for a colour bar.
+    """
+    v = _points3(mesh)
+    centroid = v.mean(axis=0)
     d = np.asarray(point, dtype=np.float64) - centroid
     if np.linalg.norm(d) < 1e-12:
         d = np.array([1.0, 1.0, 1.0])
     d = d / np.linalg.norm(d)
-    diag = float(np.linalg.norm(np.ptp(mesh.vertices, axis=0)))
     up = np.array([0.0, 0.0, 1.0]) if abs(d[2]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    plotter.camera_position = [tuple(centroid + 2.2 * diag * d), tuple(centroid), tuple(up)]
+    _fit_camera(plotter, v, d, up, fill, lift)
 
 
 def feature_glyphs(mesh: Mesh, feats, *, size: float = 0.01):
     """Balls at the keypoints whose radius grows with the scale, as one ``pyvista.PolyData``.
 
-    The radius is ``size · diag · (1 + log2(t / t_min))``; None when there are no keypoints.
+    The radius is ``size · diag · (1 + log2(t / t_min) / 2)``: half a size more per octave,
+    so that the coarsest scales' balls (4 octaves up: 3 sizes) do not hide hands and feet.
+    None when there are no keypoints.
     """
     import pyvista as pv
 
     if not len(feats):
         return None
     t = np.asarray(feats.t, dtype=np.float64)
-    radii = _ball_radius(mesh, size) * (1 + np.log2(t / t.min()))
+    radii = _ball_radius(mesh, size) * (1 + np.log2(t / t.min()) / 2)
     cloud = pv.PolyData(np.asarray(feats.position, dtype=np.float64))
     cloud.point_data["radius"] = radii
     return cloud.glyph(scale="radius", orient=False,
@@ -289,7 +613,15 @@ def feature_glyphs(mesh: Mesh, feats, *, size: float = 0.01):
 
 def features(mesh: Mesh, feats, *, plotter=None, values=None, color: str = "limegreen",
              size: float = 0.01, title: str | None = None, off_screen: bool | None = None, **kw):
-    """Keypoints as balls whose radius grows with the scale (Fig. 8; see :func:`feature_glyphs`)."""
+    """Keypoints as balls whose radius grows with the scale (Fig. 8; see :func:`feature_glyphs`).
+
+    The title defaults to the count and the scales, e.g. "34 features, t = 5 … 80".
+    """
+    if title is None:
+        title = f"{len(feats)} features"
+        if len(feats):
+            t = np.asarray(feats.t, dtype=np.float64)
+            title += f", t = {t.min():.3g}" + (f" \u2026 {t.max():.3g}" if t.max() > t.min() else "")
     p = scalar_field(mesh, values, plotter=plotter, title=title, off_screen=off_screen, **kw)
     glyphs = feature_glyphs(mesh, feats, size=size)
     if glyphs is not None:
@@ -297,14 +629,22 @@ def features(mesh: Mesh, feats, *, plotter=None, values=None, color: str = "lime
     return p
 
 
+def grid_shape(n: int) -> tuple[int, int]:
+    """Rows and columns of :func:`mesh_row`'s panels: one row up to 3, else 2 rows (3 for more than 8)."""
+    rows = 1 if n <= 3 else 2 if n <= 8 else 3
+    return rows, -(-n // rows)
+
+
 def mesh_row(meshes, titles=None, scalars=None, *, off_screen: bool | None = None,
              window_size=None, link_views: bool = True, shared_range: bool = False,
-             up="y", front="+z", **kw):
-    """A row of meshes (residual shapes, filtered shapes, bands: Figs. 2–4, 7, 9–11).
+             up=None, front=None, **kw):
+    """Panels of meshes (residual shapes, filtered shapes, bands: Figs. 2–4, 7, 9–11).
 
-    Every panel with scalars gets its own colour bar under it, titled like the panel
-    (``shared_range=True`` gives all panels the colour range of the whole row, so
-    that their colours compare). Signed fields use a diverging map centred on 0.
+    Up to 3 panels in a row, more in a grid (:func:`grid_shape`), each 320 × 400
+    pixels. Each panel's title is at its top; every panel with scalars gets its own colour
+    bar under the shape, on its own range (``shared_range=True`` gives all panels the range
+    of the whole set, so that their colours compare). Signed fields use a diverging map
+    centred on 0. The camera is :func:`orient`'s, the same for all panels.
     """
     meshes = list(meshes)
     n = len(meshes)
@@ -317,26 +657,33 @@ def mesh_row(meshes, titles=None, scalars=None, *, off_screen: bool | None = Non
         allv = np.concatenate([np.ravel(s) for s in scalars])
         signed = bool(allv.min() < 0 < allv.max())
         clim = symmetric_range(allv) if signed else (float(allv.min()), float(allv.max()))
-    p = new_plotter(off_screen=off_screen, shape=(1, n),
-                    window_size=window_size or (320 * n, 400))
+    rows, cols = grid_shape(n)
+    p = new_plotter(off_screen=off_screen, shape=(rows, cols),
+                    window_size=window_size or (320 * cols, 400 * rows))
+    if up is None and n:  # one camera for all panels, chosen on the first
+        up = default_up(meshes[0], front)
+    if front is None and n:
+        front = default_front(meshes[0], up)
     for i, m in enumerate(meshes):
-        p.subplot(0, i)
+        p.subplot(i // cols, i % cols)
         s = None if scalars is None else scalars[i]
         title = None if titles is None else str(titles[i])
-        # a colour bar is keyed by its title in pyvista: each panel's must be its own
-        bar = {"title": title or f"panel {i + 1}", "color": "black", "vertical": False,
-               "position_x": 0.1, "position_y": 0.03, "width": 0.8, "height": 0.08,
-               "fmt": "%.2g", "n_labels": 3, "title_font_size": 12, "label_font_size": 10}
-        scalar_field(m, s, plotter=p, title=title if s is None else None, name=f"mesh{i}",
-                     clim=clim, scalar_bar=s is not None, up=up, front=front,
-                     scalar_bar_args=bar, **kw)
+        # pyvista keys a colour bar by its title: each panel's key is its own (blank) title
+        bar = {"title": " " * (i + 1), "color": "black", "vertical": False,
+               "position_x": 0.12, "position_y": 0.07, "width": 0.76, "height": 0.08}
+        scalar_field(m, s, plotter=p, name=f"mesh{i}", clim=clim, scalar_bar=s is not None,
+                     up=up, front=front, scalar_bar_args=bar, bar_labels=3, **kw)
+        if title:
+            add_title(p, title, name=f"mesh{i}-title", position="upper_edge")
     if link_views:
         p.link_views()
     return p
 
 
-def screenshot(plotter, path: str | os.PathLike, *, overwrite: bool = True) -> str:
-    """Save the plotter's picture to ``path`` (PNG) atomically; returns the path."""
+def screenshot(plotter, path: str | os.PathLike, *, overwrite: bool = False) -> str:
+    """Save the plotter's picture to ``path`` (PNG) atomically; returns the path. An existing file
+    is replaced only with ``overwrite=True`` (as every writer of mhw: :func:`mhw.save_mesh`,
+    :meth:`mhw.Features.to_csv`, the transforms' stores, the command line's ``--force``)."""
     with atomic_path(path, overwrite=overwrite) as tmp:
         plotter.screenshot(str(tmp))
     return str(path)

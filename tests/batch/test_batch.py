@@ -68,6 +68,8 @@ def _files(folder: Path) -> list[Path]:
     ("eigen", {"dtype": "float16"}, "dtype must be 'float32' or 'float64'"),
     ("eigen", {"colour": "red"}, "unknown batch parameters: colour"),
     ("features", {"top": -1}, "top must be a positive whole number, got -1"),
+    ("features", {"accuracy": 0}, "accuracy must be a number in (0, 1)"),
+    ("signatures", {"scales": [5], "accuracy": "high"}, "accuracy must be a number in (0, 1)"),
     ("features", {"threshold": "abc"}, "threshold must be 'mean' or a finite number"),
     ("filter", {}, "the filter task needs exactly one filter"),
     ("filter", {"smooth": 1.0, "enhance": 1.0}, "(got smooth, enhance)"),

@@ -84,8 +84,8 @@ def test_save_is_atomic_when_the_writer_fails(tmp_path, monkeypatch):
     import igl
 
     monkeypatch.setattr(igl, "write_triangle_mesh", broken_writer)
-    with pytest.raises(mhw.errors.MeshIOError):
-        mhw.save_mesh(target, mhw.shapes.icosphere(0))
+    with pytest.raises(mhw.errors.MeshIOError, match="disk went away"):
+        mhw.save_mesh(target, mhw.shapes.icosphere(0), overwrite=True)
     assert target.read_text() == "precious"
     assert sorted(os.listdir(tmp_path)) == ["keep.obj"]
 
@@ -96,6 +96,28 @@ def test_overwrite_false_protects_existing_files(tmp_path):
     with pytest.raises(mhw.errors.MeshIOError, match="exists"):
         mhw.save_mesh(target, mhw.shapes.icosphere(0), overwrite=False)
     assert target.read_text() == "precious"
+
+
+def test_every_writer_keeps_an_existing_file_unless_told(tmp_path):
+    """One rule for mhw's writers, as for the command line's --force: an existing file is replaced
+    only with overwrite=True."""
+    import pyvista as pv
+
+    mesh = mhw.shapes.icosphere(1)
+    feats = mhw.detect_features(mhw.spectrum(mesh, 20, cache=False), mesh, [2.0, 4.0])
+    p = pv.Plotter(off_screen=True)
+    p.add_mesh(pv.Sphere())
+    writers = {"a.obj": lambda path, **kw: mhw.save_mesh(path, mesh, **kw),
+               "f.csv": lambda path, **kw: feats.to_csv(path, **kw),
+               "s.png": lambda path, **kw: mhw.plot.screenshot(p, path, **kw)}
+    for name, write in writers.items():
+        target = tmp_path / name
+        target.write_text("precious")
+        with pytest.raises(mhw.MhwError, match="exists"):
+            write(target)
+        assert target.read_text() == "precious"
+        write(target, overwrite=True)
+        assert target.read_bytes() != b"precious"
 
 
 def test_formats_listed():

@@ -1,5 +1,6 @@
 """The mhw command line."""
 
+import os
 import subprocess
 import sys
 
@@ -212,3 +213,69 @@ def test_robust_never_returns_an_all_zero_spectrum(tmp_path, capsys):
     lam = mhw.spectrum(mhw.clean_mesh(raw)[0], 4, laplacian="robust", cache=False).values
     assert np.count_nonzero(lam > 1e-8) == 3  # one component: one zero, then l = 1 (physical ≈ 2)
     assert "4 eigenpairs" in out
+
+
+# -- what a newcomer met (issue 28) ---------------------------------------------------------------
+
+
+def test_view_help_describes_k_t_mode_and_the_keys(capsys):
+    assert main(["view", "--help"]) == 0
+    out = " ".join(capsys.readouterr().out.split())
+    for words in ("-k K how many eigenpairs", "-t T the scale t > 0 shown first", "what is shown first",
+                  "--accuracy", "--up", "--front", "u and f"):
+        assert words in out, words
+    for command in ("cwt", "dwt", "features", "filter", "eigen", "view"):
+        assert main([command, "--help"]) == 0
+        assert "eigenbasis" not in capsys.readouterr().out.replace("--eigenbasis", ""), command
+
+
+@pytest.mark.parametrize("command", ["eigen", "cwt", "features", "view"])
+def test_more_pairs_than_vertices_is_refused_in_k_words(command, tmp_path, capsys):
+    src = mhw.save_mesh(tmp_path / "s.ply", mhw.shapes.icosphere(2))  # 162 vertices
+    extra = {"cwt": ["--scales", "10"], "view": ["--screenshot", str(tmp_path / "v.png")]}.get(command, [])
+    assert main([command, str(src), "-k", "99999", *extra]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("mhw: error: -k 99999:") and "162 vertices" in err[0], err
+    assert not (tmp_path / "v.png").exists()
+
+
+def test_accuracy_is_the_one_knob_of_the_transforms(tmp_path):
+    src = mhw.save_mesh(tmp_path / "s.ply", mhw.shapes.icosphere(3))
+    bounds = {}
+    for acc in ("1e-1", "1e-6"):
+        out = tmp_path / f"cwt{acc}.npz"
+        assert main(["cwt", str(src), "-k", "30", "--scales", "2,20", "--accuracy", acc, "-o", str(out)]) == 0
+        with np.load(out) as z:
+            bounds[acc] = (z["bound"], np.linalg.norm(z["coefficients"], axis=1))
+    tight, loose = bounds["1e-6"][0], bounds["1e-1"][0]
+    assert np.all(tight <= loose) and np.any(tight < 0.1 * loose)
+    assert main(["dwt", str(src), "--accuracy", "0"]) == 2
+
+
+def test_view_with_clean_logs_the_files_vertex_numbers(tmp_path):
+    """Two unused vertices in front of a sphere: the viewer's centre 0 is the file's vertex 2."""
+    sphere = mhw.shapes.icosphere(2)
+    raw = mhw.Mesh(np.vstack([[[5.0, 5, 5], [6.0, 6, 6]], sphere.vertices]), sphere.faces + 2)
+    path = mhw.save_mesh(tmp_path / "raw.off", raw)
+    r = subprocess.run([sys.executable, "-m", "mhw", "-v", "view", str(path), "--clean", "-k", "30",
+                        "--screenshot", str(tmp_path / "v.png")], capture_output=True, text=True,
+                       env={**os.environ, "MHW_PROGRESS": "0"})
+    assert r.returncode == 0, r.stderr
+    states = [line for line in r.stderr.splitlines() if "viewer: kernel=" in line]
+    assert states == ["INFO mhw.ui.viewer: viewer: kernel=mexican_hat mode=kernel center=2 t=20"], r.stderr
+    assert "required_k" not in r.stderr and "Warning" not in r.stderr
+
+
+def test_front_minus_y_works_on_every_command_that_renders(tmp_path, capsys):
+    src = mhw.save_mesh(tmp_path / "s.ply", mhw.shapes.icosphere(3))
+    for command, extra in (("view", ["-k", "30"]), ("features", ["-k", "60"])):
+        shots = {}
+        for front in ("-y", "+x"):
+            png = tmp_path / f"{command}{front}.png"
+            assert main([command, str(src), "--front", front, "--up", "z", "--screenshot", str(png), *extra]) == 0
+            shots[front] = png.read_bytes()
+        assert shots["-y"] != shots["+x"]
+    assert main(["demo", "--subdivisions", "2", "--no-cache", "--front", "-y", "--screenshot",
+                 str(tmp_path / "demo.png")]) == 0
+    assert main(["view", str(src), "--up", "y", "--front", "-y", "--screenshot", str(tmp_path / "x.png")]) == 2
+    assert "--front -y is along --up y" in capsys.readouterr().err

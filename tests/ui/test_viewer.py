@@ -1,5 +1,6 @@
 """The viewer's callbacks, driven off-screen; each state renders a sensible picture."""
 
+import contextlib
 import os
 import re
 import subprocess
@@ -75,6 +76,21 @@ def _states(log_path):
     return [(k, m, int(c), float(t)) for k, m, c, t in STATE.findall(log_path.read_text())]
 
 
+def _wait_for(log_path, check, what: str, seconds: float = 20):
+    """The last state once ``check`` holds for it (a refinement may hold the window a moment)."""
+    end = time.monotonic() + seconds
+    while not (_states(log_path) and check(_states(log_path)[-1])):
+        if time.monotonic() > end:
+            raise AssertionError(f"{what}: the last state is {_states(log_path)[-1:]}")
+        time.sleep(0.2)
+    return _states(log_path)[-1]
+
+
+def during_last(log_path) -> str:
+    """The t of the last state line, as logged."""
+    return re.findall(r"viewer: kernel=\w+ mode=\w+ center=\d+ t=([0-9.e+-]+)", log_path.read_text())[-1]
+
+
 def test_a_person_clicks_drags_and_types_in_the_desktop_viewer(request, tmp_path):
     """``mhw view`` in a real window: clicks, drags, the slider and the keys k, m, p."""
     shots = person.shots_dir(request.node.name)
@@ -106,19 +122,21 @@ def test_a_person_clicks_drags_and_types_in_the_desktop_viewer(request, tmp_path
             assert person.changed(after_click, after_drag) > 2000, "a drag did not rotate the view"
 
             desk.key(cx, cy, "k")
-            assert _states(log_path)[-1][0] == "biharmonic"
+            _wait_for(log_path, lambda s: s[0] == "biharmonic", "k did not change the kernel")
             desk.key(cx, cy, "m")
-            assert _states(log_path)[-1][1] == "cwt"
+            _wait_for(log_path, lambda s: s[1] == "cwt", "m did not show the CWT")
             desk.key(cx, cy, "m")
-            assert _states(log_path)[-1][1] == "curvature"
+            _wait_for(log_path, lambda s: s[1] == "curvature", "m did not show the curvature")
             shown = desk.screenshot("3-keys")
             assert person.changed(after_drag, shown) > 200
 
             desk.key(cx, cy, "m")
+            _wait_for(log_path, lambda s: s[1] == "keypoints", "m did not show the keypoints")
             desk.key(cx, cy, "m")  # back to the kernel
+            _wait_for(log_path, lambda s: s[1] == "kernel", "m did not come back to the kernel")
             desk.key(cx + 30, cy - 50, "p")  # p under the mouse moves the centre too
-            moved = _states(log_path)[-1]
-            assert moved[1] == "kernel" and moved[2] not in (0, clicked[2])
+            moved = _wait_for(log_path, lambda s: s[2] not in (0, clicked[2]), "p did not move the centre")
+            assert moved[1] == "kernel"
 
             t_before = moved[3]
             sy = y0 + h * 0.9  # the slider, from 10% to 60% of the width, 10% above the bottom
@@ -133,6 +151,26 @@ def test_a_person_clicks_drags_and_types_in_the_desktop_viewer(request, tmp_path
             assert t_after > t_before * 1.5, (t_before, t_after)
             slid = desk.screenshot("5-slid")
             assert person.changed(img, slid) > 200
+
+            # a slow drag back: the picture follows the hand (a redraw per move), then is refined
+            seen = len(_states(log_path))
+            moves = []
+            for x in np.linspace(knob + w * 0.2, knob - w * 0.05, 21)[1:]:  # a hand's pace: 20 moves in 2 s
+                moves += ["mousemove", int(x), int(sy), "sleep", "0.1"]
+            desk.xdotool("mousemove", int(knob + w * 0.2), int(sy), "mousedown", "1", *moves, "mouseup", "1")
+            during = {s[3] for s in _states(log_path)[seen:]}
+            assert _states(log_path)[-1][3] < 15  # a fine scale, which 120 pairs do not resolve
+            assert len(during) >= 8, f"a 20-step drag of the slider drew {len(during)} values of t"
+            time.sleep(3)
+            after = log_path.read_text().split(f"t={during_last(log_path)}")[-1]
+            assert "viewer: refined in" in after, "the fast view was not refined when the hand stopped"
+            assert "status: refined" in after
+
+            desk.key(cx, cy, "u")  # turns which axis is up
+            assert "viewer: up=" in log_path.read_text()
+            assert person.changed(desk.screenshot("6-up"), desk.screenshot("6-up-again")) == 0
+            desk.key(cx, cy, "f")
+            assert person.changed(slid, desk.screenshot("7-front")) > 2000
             assert proc.poll() is None, f"the viewer died (status {proc.returncode})"
             desk.key(cx, cy, "q")
             assert proc.wait(30) == 0
@@ -140,12 +178,15 @@ def test_a_person_clicks_drags_and_types_in_the_desktop_viewer(request, tmp_path
             person.stop(proc)
     log = log_path.read_text()
     assert "Traceback" not in log and "ERROR" not in log, log
+    assert "required_k" not in log and "AccuracyWarning" not in log, "a warning in the terminal at a drag"
+    first = "viewer: kernel=mexican_hat mode=kernel center=0 t=20"
+    assert sum(first in line for line in log.splitlines()) == 1, "the state line is logged twice at start-up"
 
 
 # -- Jupyter in a real browser (JupyterLab on 127.0.0.1, headless Chromium, Selenium) ---------
 
 NOTEBOOK_CELLS = [
-    "import mhw\nmesh = mhw.load_mesh(MESH)\nv = mhw.view(mesh, k=60, front='+x')",
+    "import mhw\nmesh = mhw.load_mesh(MESH)\nv = mhw.view(mesh, k=60, front='+x')\nv",  # v: no repr under it
     "mhw.plot.scalar_field(mesh, mesh.vertices[:, 1], title='height', front='+x').show()",
 ]
 
@@ -242,6 +283,7 @@ def test_a_person_uses_the_viewer_and_a_figure_in_jupyterlab(request, tmp_path):
             assert "Kernel Restarting" not in page, f"the kernel restarted; see {shots}/page.txt"
             assert "Traceback" not in page, f"a traceback on the page; see {shots}/page.txt"
             assert "wasm_dir" not in page, "trame-vtklocal's set-up line reached the notebook"
+            assert "Viewer(" not in page, "the viewer's repr is printed under its widget"
         finally:
             driver.save_screenshot(str(shots / "last.png"))
             driver.quit()
@@ -288,5 +330,146 @@ def test_the_viewer_runs_eigen_free_when_the_basis_would_not_fit(monkeypatch, tm
             assert np.isfinite(v.values).all()
         lo, hi = v.t_range
         assert 0 < lo < hi
+    finally:
+        v.plotter.close()
+
+
+# -- a viewer that keeps up (issue 28) -----------------------------------------------------------
+
+
+def test_the_fast_fields_are_the_spectral_route_of_the_library(viewer):
+    """What a slider move shows at once is apply_kernel's method="spectral" result, from tables made once."""
+    from mhw.ui.viewer import SpectralFields
+
+    s, mesh = viewer.spectrum, viewer.mesh
+    fast = SpectralFields(s, mesh)
+    with _no_accuracy_warnings():
+        for t in (12.0, 150.0):
+            np.testing.assert_allclose(fast.field("kernel", "biharmonic", t, 77),
+                                       mhw.kernel_rows(s, mhw.biharmonic(t), 77, method="spectral"),
+                                       rtol=1e-9, atol=1e-12 * np.abs(fast.row("biharmonic", t, 77)).max())
+            w = mhw.cwt(s, mesh.vertices, [t], method="spectral").coefficients[0]
+            np.testing.assert_allclose(fast.field("cwt", "mexican_hat", t, 0), np.linalg.norm(w, axis=1),
+                                       rtol=1e-8, atol=1e-12)
+            h = mhw.convolve(s, mesh.vertices, mhw.heat(t), method="spectral") - mesh.vertices
+            np.testing.assert_allclose(fast.field("cwt", "heat", t, 0), np.linalg.norm(h, axis=1),
+                                       rtol=1e-8, atol=1e-12)
+            np.testing.assert_allclose(fast.field("curvature", "heat", t, 0),
+                                       mhw.mean_curvature(s, mesh, t, method="spectral"), rtol=1e-8, atol=1e-10)
+
+
+@contextlib.contextmanager
+def _no_accuracy_warnings():
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", mhw.errors.AccuracyWarning)
+        yield
+
+
+def test_a_slider_move_shows_the_fast_view_and_refines_when_the_hand_stops(viewer):
+    calls = []
+    viewer.set_mode("kernel")
+    viewer.set_kernel("mexican_hat")
+    viewer.refine_delay, viewer._scheduler = 0.3, calls.append  # the window's timer, recorded
+    try:
+        lo, _ = viewer.t_range
+        viewer.set_t(lo)  # the pairs leave out much of a fine wavelet
+        assert viewer.pending and calls[-1] == 0.3
+        assert "refining" in viewer.status and "refining" not in viewer.title
+        fast = viewer.values.copy()
+        viewer.refine()
+        assert not viewer.pending and "refining" not in viewer.status
+        with _no_accuracy_warnings():
+            reference = mhw.kernel_rows(viewer.spectrum, mhw.mexican_hat(lo), viewer.center, method="hybrid")
+        np.testing.assert_allclose(viewer.values, reference, rtol=1e-10, atol=1e-14)
+        assert not np.allclose(fast, reference)  # the refinement changed the picture
+        n = len(calls)
+        viewer.pick(viewer.center)  # same state: the refined field is kept, nothing scheduled
+        assert not viewer.pending and len(calls) == n
+    finally:
+        viewer.refine_delay, viewer._scheduler = None, None
+
+
+def test_the_slider_offers_the_scales_where_the_field_changes(session_cache):
+    """The paper's 10 … 640, cut at Sun et al.'s 4 ln 10 / λ_2; on the unit sphere λ_2 = 2 (l = 1)."""
+    sphere = mhw.shapes.icosphere(3)
+    v = Viewer(sphere, k=60, off_screen=True, cache=session_cache, window_size=(300, 200))
+    try:
+        lo, hi = v.t_range
+        mean_area = 4 * np.pi / sphere.n_vertices  # normalized units: λ_norm = λ · mean vertex area
+        assert lo == 10.0
+        assert hi == pytest.approx(4 * np.log(10) / (2 * mean_area), rel=0.02)
+    finally:
+        v.plotter.close()
+
+
+def test_keypoints_mode_the_slider_and_a_click_change_what_is_shown(viewer, tmp_path):
+    viewer.set_mode("keypoints")
+    lo, hi = viewer.t_range
+    viewer.set_t(lo)
+    everything = viewer._shown_features
+    assert everything == len(viewer.features) > 0 and "every scale" in viewer.title
+    coarse = float(np.sort(np.unique(viewer.features.t))[-1])
+    viewer.set_t(coarse)
+    assert viewer._shown_features == int((viewer.features.t >= coarse * (1 - 1e-9)).sum()) < everything
+    a = viewer.screenshot(tmp_path / "coarse.png")
+    viewer.set_t(lo)
+    b = viewer.screenshot(tmp_path / "all.png")
+    from PIL import Image
+
+    assert person.changed(np.asarray(Image.open(a).convert("RGB"), dtype=np.int16),
+                          np.asarray(Image.open(b).convert("RGB"), dtype=np.int16)) > 50
+    target = int(viewer.features.vertex[0])
+    viewer.pick(target)
+    assert f"nearest keypoint to vertex {target}: vertex {target}," in viewer.title
+    viewer.set_mode("kernel")
+
+
+def test_the_state_is_logged_once_at_start_up_and_the_vertex_numbers_are_the_files(session_cache, caplog):
+    import logging
+
+    mesh = mhw.shapes.icosphere(2)
+    numbers = np.arange(mesh.n_vertices) + 7  # as if --clean had removed seven vertices in front
+    with caplog.at_level(logging.INFO, logger="mhw.ui.viewer"):
+        v = Viewer(mesh, k=30, off_screen=True, cache=session_cache, window_size=(300, 200), center=3,
+                   vertex_numbers=numbers)
+        v.add_widgets()
+    try:
+        lines = [r.getMessage() for r in caplog.records if r.getMessage().startswith("viewer: kernel=")]
+        assert lines == ["viewer: kernel=mexican_hat mode=kernel center=10 t=20"], lines
+        assert "at vertex 10," in v.title and "center=10" in repr(v)
+    finally:
+        v.plotter.close()
+
+
+def test_u_and_f_turn_the_camera(viewer):
+    up0, front0 = viewer._camera_axes()
+    viewer.cycle_up()
+    up1, front1 = viewer._camera_axes()
+    assert up1 != up0 and up1[1] != front1[1]
+    viewer.cycle_front()
+    up2, front2 = viewer._camera_axes()
+    assert up2 == up1 and front2 != front1 and front2[1] != up2[1]
+    cam = viewer.plotter.camera
+    toward = np.asarray(cam.position) - np.asarray(cam.focal_point)
+    axis = "xyz".index(front2[1])
+    assert np.sign(toward[axis]) == (1 if front2[0] == "+" else -1)  # that side faces the camera
+
+
+def test_an_accuracy_the_pairs_cannot_give_is_a_status_in_the_viewers_words(recwarn):
+    """Not a warning naming mhw.required_k in the terminal: a line on screen, with the flag on the command line."""
+    from mhw.errors import surface
+
+    v = Viewer(mhw.shapes.icosphere(2), k=20, accuracy=1e-14, t=10, off_screen=True, cache=False,
+               window_size=(200, 150))
+    try:
+        assert v.status.startswith("fine scales need more pairs: start with k="), v.status
+        with surface("cli"):
+            v.set_t(11.0)
+        assert v.status.startswith("fine scales need more pairs: start with -k "), v.status
+        assert not [w for w in recwarn if issubclass(w.category, mhw.errors.AccuracyWarning)]
+        v.set_t(400.0)  # the pairs resolve it: no such line
+        assert "more pairs" not in v.status
     finally:
         v.plotter.close()
