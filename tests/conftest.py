@@ -2,12 +2,22 @@
 
 from __future__ import annotations
 
+import signal
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 import mhw
+
+
+def pytest_configure(config):
+    """A run started in the background of a non-interactive shell (``cmd &``, nohup) inherits SIGINT
+    ignored, and so would every process it starts: Python then installs no KeyboardInterrupt, and the
+    tests of Ctrl-C (tests/batch) would test nothing. Give this process, and so its children, the
+    default handling back."""
+    if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
 
 REPO = Path(__file__).resolve().parents[1]
 
