@@ -34,9 +34,13 @@ def atomic_path(path: str | os.PathLike, *, overwrite: bool = True) -> Iterator[
     the temporary file is removed and ``path`` is untouched.
     """
     target = Path(path)
+    folder = target.parent if str(target.parent) else Path(".")
+    if target.is_dir():
+        raise InputError(f"{target} is a folder; give the path of a file in it")
+    if not folder.is_dir():
+        raise InputError(f"the folder {folder} does not exist; create it first or choose another path")
     if not overwrite and target.exists():
         raise OutputExistsError(f"{target} exists; pass overwrite=True to replace it")
-    folder = target.parent if str(target.parent) else Path(".")
     fd, tmp_name = tempfile.mkstemp(
         prefix=f".{target.stem}.", suffix=f".tmp{target.suffix}", dir=folder
     )

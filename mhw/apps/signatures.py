@@ -127,8 +127,12 @@ def finest_scale(lam_k: float, order: int | float = 0) -> float:
     at which the kernel at λ_K has fallen to 10⁻⁴ of its peak, as e^{−λ_K t} does at Sun et al.'s
     t = 4 ln 10 / λ_K. For the MHW (tλ)^p e^{−tλ}, whose peak p^p e^{−p} is at tλ = p, that is the
     root x > p of x^p e^{−x} = 10⁻⁴ p^p e^{−p} (x = tλ_K: 12.76 for p = 1, 15.28 for p = 2)."""
-    if not (np.isfinite(lam_k) and lam_k > 0):
-        raise InputError(f"λ_K must be positive, got {lam_k!r}")
+    if isinstance(lam_k, bool) or not isinstance(lam_k, (int, float, np.floating, np.integer)) \
+            or not (np.isfinite(lam_k) and lam_k > 0):
+        raise InputError(f"λ_K must be a finite positive number, got {lam_k!r}")
+    if isinstance(order, bool) or not isinstance(order, (int, float, np.floating, np.integer)) \
+            or not (np.isfinite(order) and order >= 0):
+        raise InputError(f"order must be a finite number ≥ 0 (0: the HKS, p: the p-th MHW), got {order!r}")
     if order == 0:
         return SUN_FACTOR / lam_k
     p = float(order)
@@ -161,8 +165,11 @@ def signature_scales(spectrum: Spectrum, count: int = 100, *, order: int | float
 
 
 def _check_grid(base: float, steps: int) -> None:
-    if not (np.isfinite(base) and base > 1) or _count(steps) < 1:
-        raise InputError(f"base must exceed 1 and steps be a positive integer, got {base!r}, {steps!r}")
+    if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 1:
+        raise InputError(f"steps must be a positive integer (scales per factor of base), got {steps!r}")
+    if isinstance(base, bool) or not isinstance(base, (int, float, np.floating, np.integer)) \
+            or not (np.isfinite(base) and base > 1):
+        raise InputError(f"base must be a finite number above 1, got {base!r}")
 
 
 def si_hks_scales(spectrum: Spectrum, *, base: float = 2.0, steps: int = 16) -> np.ndarray:
@@ -238,8 +245,10 @@ def wks_energies(spectrum: Spectrum, count: int = 100, *, variance: float = WKS_
     lo, hi = math.log(float(nz[0])), math.log(float(nz[-1]))
     sigma = float(variance) * (hi - lo) / count
     if not sigma > 0 or hi - lo <= 2 * WKS_MARGIN * sigma:
-        raise InputError(f"the spectrum's spectrum (log λ from {lo:.3g} to {hi:.3g}) is too narrow for "
-                         f"{count} WKS energies of variance {variance}: ask for more pairs")
+        least = int(2 * WKS_MARGIN * float(variance)) + 1
+        raise InputError(f"{count} WKS energies of variance {variance} leave no room between the margins of "
+                         f"{WKS_MARGIN:g} σ (σ = variance × log-range / count): ask for at least {least} "
+                         "energies, a smaller variance, or give energies= and sigma=")
     return np.linspace(lo + WKS_MARGIN * sigma, hi - WKS_MARGIN * sigma, count), sigma
 
 
@@ -269,6 +278,8 @@ def wave_kernel_signature(spectrum: Spectrum, energies=None, *, count: int = 100
         sigma = default_sigma if sigma is None else sigma
     else:
         es = np.atleast_1d(np.asarray(energies, dtype=np.float64))
+        if es.ndim != 1 or not es.size or not np.isfinite(es).all():
+            raise InputError(f"energies must be finite numbers (log λ), one or more, got {energies!r}")
         if sigma is None:
             if es.size < 2:
                 raise InputError("one energy has no grid step: give sigma")

@@ -21,7 +21,7 @@ import os
 from collections.abc import Callable
 from pathlib import Path
 
-from mhw.errors import InputError, MeshIOError, remedy
+from mhw.errors import InputError, InputTypeError, MeshIOError, remedy
 from mhw.mesh import shapes
 from mhw.mesh.io import load_mesh, save_mesh
 from mhw.mesh.mesh import Mesh
@@ -104,6 +104,9 @@ def load(name: str) -> Mesh:
     collection into :func:`download_dir` and checked against its SHA-256 (:data:`MESHES`).
     Raises InputError for a name that is neither, MeshIOError when the download fails.
     """
+    if not isinstance(name, str):
+        raise InputTypeError(f"the mesh's name must be a string such as 'spot', got {type(name).__name__}; "
+                             f"for a file use {remedy('load_mesh')}")
     if name in SAMPLES:
         return sample(name)
     stem = name[:-4] if name.endswith(".obj") else name

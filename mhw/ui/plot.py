@@ -17,7 +17,7 @@ import tempfile
 import numpy as np
 
 from mhw._files import atomic_path
-from mhw.errors import InputError, MhwWarning, remedy, warn
+from mhw.errors import InputError, InputTypeError, MhwWarning, remedy, warn
 from mhw.mesh.mesh import Mesh
 
 __all__ = [
@@ -680,10 +680,22 @@ def mesh_row(meshes, titles=None, scalars=None, *, off_screen: bool | None = Non
     return p
 
 
+#: What :func:`screenshot` writes (what VTK's image writers take).
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
+
+
 def screenshot(plotter, path: str | os.PathLike, *, overwrite: bool = False) -> str:
     """Save the plotter's picture to ``path`` (PNG) atomically; returns the path. An existing file
     is replaced only with ``overwrite=True`` (as every writer of mhw: :func:`mhw.save_mesh`,
     :meth:`mhw.Features.to_csv`, the transforms' stores, the command line's ``--force``)."""
+    if isinstance(plotter, (str, os.PathLike)):
+        raise InputTypeError("screenshot takes the plotter first: screenshot(plotter, path)")
+    if not isinstance(path, (str, os.PathLike)):
+        raise InputTypeError(f"screenshot's path must be a file path, got {type(path).__name__}")
+    suffix = os.path.splitext(str(path))[1].lower()
+    if suffix not in IMAGE_SUFFIXES:
+        raise InputError(f"{path}: a screenshot is written as {', '.join(IMAGE_SUFFIXES)}; give a path "
+                         "ending in one of them (for example figure.png)")
     with atomic_path(path, overwrite=overwrite) as tmp:
         plotter.screenshot(str(tmp))
     return str(path)

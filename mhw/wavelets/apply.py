@@ -945,7 +945,7 @@ def _warn(spectrum: Spectrum, kernel: Kernel, accuracy: float, rel: np.ndarray, 
         else:
             tail_tol = room / max(float(left.max()) * float(np.atleast_1d(kernel.sup(0.0))[i]), 1e-300)
             need = _k_needed(spectrum, kernel, i, min(max(tail_tol, 1e-300), 0.5))
-            advice = f"about K={need} pairs would meet it"
+            advice = f"about K={need} pairs would meet it" if need != "more" else "more pairs would meet it"
     elif spectrum.k == 0:
         advice = f"the polynomial degree it would take is beyond the search; {remedy('more_pairs')}"
     elif how in ("spectral", "spatial") and asked in ("spectral", "spatial"):
@@ -960,7 +960,8 @@ def _warn(spectrum: Spectrum, kernel: Kernel, accuracy: float, rel: np.ndarray, 
     else:
         advice = (f"the eigen-free part stopped at degree {int(np.atleast_1d(result.degree)[i])}; "
                   f"{remedy('more_pairs')} reach it")
-    warn(f"{kernel.name}: {what} at t={t:.4g} is accurate only to {rel_t[bad].max():.2g} of {of} "
+    at = "e" if kernel.name.startswith("wave") else "t"  # the WKS's scales are energies
+    warn(f"{kernel.name}: {what} at {at}={t:.4g} is accurate only to {rel_t[bad].max():.2g} of {of} "
          f"(a proven bound; asked: {accuracy:g}); {advice}", AccuracyWarning)
 
 

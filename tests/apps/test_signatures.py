@@ -237,3 +237,23 @@ def test_wks_and_scaled_hks_agree_with_pyfm(small):
     ts = np.geomspace(3.0, 40.0, 7)
     np.testing.assert_allclose(mhw.heat_kernel_signature(part, ts, normalize=True, method="spectral"),
                                HKS(lam, phi, ts, scaled=True).T, rtol=1e-10)
+
+
+def test_wrong_scale_arguments_are_named(small):
+    """Found by a newcomer: each wrong argument of the scale functions is answered in its own words."""
+    _, _, part = small
+    with pytest.raises(mhw.InputError, match="order must be a finite number ≥ 0"):
+        mhw.apps.finest_scale(10.0, order=-1)
+    with pytest.raises(mhw.InputError, match="order must be a finite number"):
+        mhw.apps.finest_scale(10.0, order=float("nan"))
+    with pytest.raises(mhw.InputError, match="finite positive"):
+        mhw.apps.finest_scale(float("inf"))
+    with pytest.raises(mhw.InputError, match="order must be"):
+        mhw.apps.signature_scales(part, 5, order=-2)
+    with pytest.raises(mhw.InputError, match="steps must be a positive integer"):
+        mhw.apps.scale_invariant_hks(part, steps=0)
+    with pytest.raises(mhw.InputError, match="energies must be finite"):
+        mhw.apps.wave_kernel_signature(part, [float("nan"), 1.0])
+    with pytest.raises(mhw.InputError, match="at least 29 energies"):  # 2 margins of 2σ, σ = 7 steps
+        mhw.apps.wave_kernel_signature(part, count=10)
+    assert mhw.apps.wave_kernel_signature(part, count=29).shape == (29, part.n)

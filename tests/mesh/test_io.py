@@ -198,3 +198,26 @@ def test_a_nan_or_infinite_coordinate_is_named_in_every_format(tmp_path, suffix,
     with pytest.raises(mhw.errors.MeshError,
                        match=r"1 vertices have NaN or infinite coordinates \(first: vertex 2\)"):
         mhw.load_mesh(path)
+
+
+def test_writers_name_a_missing_folder_a_folder_and_a_wrong_suffix(tmp_path):
+    """Found by a newcomer: raw FileNotFoundError / IsADirectoryError naming a temporary file, before."""
+    import pyvista as pv
+
+    mesh = mhw.shapes.icosphere(1)
+    p = pv.Plotter(off_screen=True)
+    p.add_mesh(pv.Sphere())
+    for suffix, write in ((".obj", lambda path, **kw: mhw.save_mesh(path, mesh, **kw)),
+                          (".png", lambda path, **kw: mhw.plot.screenshot(p, path, **kw))):
+        (tmp_path / f"adir{suffix}").mkdir()
+        with pytest.raises(mhw.InputError, match="does not exist; create it"):
+            write(tmp_path / "nope" / f"x{suffix}")
+        with pytest.raises(mhw.InputError, match="is a folder"):
+            write(tmp_path / f"adir{suffix}", overwrite=True)
+    with pytest.raises(mhw.InputError, match="ending in one of them"):
+        mhw.plot.screenshot(p, tmp_path / "s.txt")
+    with pytest.raises(mhw.errors.InputTypeError, match="plotter first"):
+        mhw.plot.screenshot(str(tmp_path / "s.png"), p)
+    with pytest.raises(mhw.errors.InputTypeError, match="string such as 'spot'"):
+        mhw.data.load(None)
+    assert sorted(os.listdir(tmp_path)) == ["adir.obj", "adir.png"]  # nothing left behind
