@@ -256,6 +256,8 @@ class Spectrum:
             out._derived["value_errors"] = self._derived["value_errors"][:k]
             theta, inverse_gap, rounding, away = self._derived["mixing"]
             out._derived["mixing"] = (theta[:k, :k], inverse_gap[:k, :k], rounding[:k], away[:k])
+            res, rounding, inside = self._derived["residual_parts"]
+            out._derived["residual_parts"] = (res[:k], rounding[:k], inside[:k, :k])
         return out
 
     # -- the manifold harmonic transform (Eq. 4) -----------------------------------
@@ -289,15 +291,34 @@ class Spectrum:
     def residuals(self) -> np.ndarray:
         """Backward errors of the pairs, (k,): ‖A y_i − λ_i y_i‖₂ / ‖A‖₁ for the symmetric form
         A = M^{-1/2} S M^{-1/2} and y = M^{1/2} φ (unit length); ‖A‖₁ bounds ‖A‖₂."""
+        return self._residual_parts()[0] / self.operator.lambda_max
+
+    def _residual_parts(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(‖r_i‖, rounding_i, Yᵀ R)`` for r_i = A y_i − λ_i y_i (computed once): the residuals, what
+        round-off leaves uncertain in each (γ ‖ |A| |y_i| + |λ_i y_i| ‖, with |fl(Σ a x) − Σ a x| ≤
+        γ Σ |a x| over a row's terms) and their parts inside the span. In blocks of columns and rows:
+        a few n × 64 temporaries, never a copy of the whole basis."""
+        if "residual_parts" in self._derived:
+            return self._derived["residual_parts"]
+        lam = np.asarray(self.values, dtype=np.float64)
         sq = np.sqrt(self.mass)[:, None]
-        out = np.empty(self.k)
-        # in blocks of columns: a few n × 32 temporaries, never copies of the whole basis
-        for start in range(0, self.k, 32):
-            cols = slice(start, min(start + 32, self.k))
+        stiffness = self.operator.stiffness
+        magnitude = abs(stiffness)
+        gamma = 1.01 * ((int(np.diff(stiffness.indptr).max()) if stiffness.nnz else 0) + 3) * EPS
+        res, rounding, inside = np.empty(self.k), np.empty(self.k), np.empty((self.k, self.k))
+        rows = 65536
+        for start in range(0, self.k, 64):
+            cols = slice(start, min(start + 64, self.k))
             phi = np.asarray(self.vectors[:, cols], dtype=np.float64)
-            r = (self.operator.stiffness @ phi) / sq - phi * sq * self.values[None, cols]
-            out[cols] = np.linalg.norm(r, axis=0)
-        return out / self.operator.lambda_max
+            r = (stiffness @ phi) / sq - phi * sq * lam[None, cols]
+            res[cols] = np.linalg.norm(r, axis=0)
+            size = (magnitude @ np.abs(phi)) / sq + np.abs(phi * sq * lam[None, cols])
+            rounding[cols] = gamma * np.linalg.norm(size, axis=0)
+            r *= sq  # Yᵀ r = Φᵀ (M^{1/2} r), by rows of the basis
+            inside[:, cols] = sum(np.asarray(self.vectors[i:i + rows], dtype=np.float64).T @ r[i:i + rows]
+                                  for i in range(0, self.n, rows))
+        self._derived["residual_parts"] = (res, rounding, inside)
+        return self._derived["residual_parts"]
 
     def solver_floor(self) -> float:
         """How M-orthonormal the pairs are: ‖ΦᵀMΦ − I‖_max · √K (computed once)."""
@@ -317,8 +338,8 @@ class Spectrum:
         to the nearest eigenvalue of another cluster (vectors inside a cluster of equal eigenvalues
         may mix: every kernel is equal on them; the last pair's gap is to the one below it). And,
         splitting r_i into its part Yᵀ r_i inside the span of the pairs and r_i⊥ outside it: the
-        part inside mixes y_i with y_j by (|y_jᵀ r_i| + 4ε‖A‖) / |λ_i − λ_j| (the round-off of a computed
-        residual counted in); the part outside by
+        part inside mixes y_i with y_j by |y_jᵀ r_i| / |λ_i − λ_j|, plus the computed residual's
+        round-off (:meth:`_residual_parts`) over the same gaps; the part outside by
         ‖r_i⊥‖ / (λ_K − λ_i) to first order (λ_K ≥ the last λ held: the eigenvalues outside the
         span lie above it), plus the second-order ‖R⊥‖² / ((λ_K − λ_i) gap_i). The second is far
         smaller for Ritz vectors, whose residuals are nearly orthogonal to the span: on spot with
@@ -328,22 +349,7 @@ class Spectrum:
             return self._derived["vector_errors"]
         lam = np.asarray(self.values, dtype=np.float64)
         a_norm = self.operator.lambda_max
-        sq = np.sqrt(self.mass)[:, None]
-        res = np.empty(self.k)
-        rounding = np.empty(self.k)  # what round-off leaves uncertain in each computed residual
-        inside = np.empty((self.k, self.k))
-        y = np.asarray(self.vectors, dtype=np.float64) * sq
-        stiffness = self.operator.stiffness
-        magnitude = abs(stiffness)
-        terms = int(np.diff(stiffness.indptr).max()) + 3 if stiffness.nnz else 3
-        gamma = 1.01 * terms * EPS  # |fl(Σ a x) − Σ a x| ≤ γ Σ |a x| over the row's terms
-        for start in range(0, self.k, 64):  # residuals in blocks of columns: n × 64 temporaries
-            cols = slice(start, min(start + 64, self.k))
-            r = (stiffness @ (y[:, cols] / sq)) / sq - y[:, cols] * lam[None, cols]
-            res[cols] = np.linalg.norm(r, axis=0)
-            inside[:, cols] = y.T @ r
-            size = (magnitude @ np.abs(y[:, cols] / sq)) / sq + np.abs(y[:, cols] * lam[None, cols])
-            rounding[cols] = gamma * np.linalg.norm(size, axis=0)
+        res, rounding, inside = (np.array(x) for x in self._residual_parts())
         outside2 = np.maximum(res**2 - (inside**2).sum(axis=0), rounding**2)
         cluster = 1e-9 * a_norm + 10 * (res.max() if res.size else 0.0)
         gaps = np.full(lam.size, np.inf)
