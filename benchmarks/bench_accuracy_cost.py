@@ -27,7 +27,7 @@ def main() -> None:
     # K pairs stay K pairs, as measured before mhw.Spectrum could grow: method="auto" adds what
     # they leave out eigen-free instead of growing the spectrum (mhw.Spectrum.growth_pays)
     mesh = mhw.data.load(args.mesh)
-    basis = mhw.spectrum(mesh, args.k, grow=False)  # through the cache
+    basis = mhw.spectrum(mesh, args.k, extend=False)  # through the cache
     t0 = time.perf_counter()
     basis.solver_floor()  # once per spectrum (orthogonality and backward error)
     print(f"{args.mesh}: n = {mesh.n_vertices}, K = {basis.k}; solver floor computed once in "

@@ -41,7 +41,7 @@ def main() -> None:
     for name in args.meshes.split(","):
         mesh = mhw.data.load(name)
         t0 = time.perf_counter()
-        full = mhw.spectrum(mesh, mesh.n_vertices, grow=False)
+        full = mhw.spectrum(mesh, mesh.n_vertices, extend=False)
         rng = np.random.default_rng(0)
         shift = np.array([10.0, -3.0, 5.0]) * np.abs(mesh.vertices).max()
         signals = {"coordinates": mesh.vertices, "translated": mesh.vertices + shift,
@@ -54,7 +54,7 @@ def main() -> None:
         for method in ("auto", "spectral"):
             ratios, held, worst_e, worst_b = [], 0, 0.0, 0.0
             for k in map(int, args.ks.split(",")):
-                basis = mhw.spectrum(mesh, k, cache=False, grow=False)
+                basis = mhw.spectrum(mesh, k, cache=False, extend=False)
                 for kname, make in KERNELS.items():
                     out = {}
                     for s, f in signals.items():

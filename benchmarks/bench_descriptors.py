@@ -106,8 +106,8 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--plot", help="also write the curves of each kind of pair to this PNG")
     args = ap.parse_args(argv)
-    # K pairs stay K pairs, as measured before mhw.Spectrum could grow: method="auto" adds what
-    # they leave out eigen-free instead of growing the spectrum (mhw.Spectrum.growth_pays)
+    # every function is called as a user calls it (one spectrum per shape, reused by every descriptor):
+    # the pairs a call uses depend on its arguments alone (tests/test_same_answer.py)
     caught = warnings.catch_warnings(record=True)
     seen = caught.__enter__()
     warnings.simplefilter("always", mhw.MhwWarning)
@@ -121,7 +121,7 @@ def main(argv=None) -> int:
     print(" | ".join(head), flush=True)
     for name in args.meshes:
         mesh = mhw.load_mesh(os.path.join(mhw.data.data_dir(), f"{name}.obj"))
-        basis_a = mhw.spectrum(mesh, args.k, grow=False)
+        basis_a = mhw.spectrum(mesh, args.k)
         grid = grid_of(basis_a)
         desc_a = descriptors(basis_a, grid)
         scales = keypoint_scales(basis_a)
@@ -130,7 +130,7 @@ def main(argv=None) -> int:
         n = mesh.n_vertices
         sample = np.sort(rng.choice(n, size=min(args.samples, n), replace=False)) if args.samples else np.arange(n)
         for pair in poses.shape_pairs(mesh, poses=args.poses, seed=args.seed, name=name):
-            basis_b = mhw.spectrum(pair.target, args.k, grow=False)
+            basis_b = mhw.spectrum(pair.target, args.k)
             desc_b = descriptors(basis_b, grid)
             matched = np.stack([correspondence.match(desc_a[d][:, sample], desc_b[d]) for d in DESCRIPTORS])
             errors = correspondence.geodesic_errors(pair.target, pair.truth[sample], matched)

@@ -27,7 +27,7 @@ def main() -> None:
     # K pairs stay K pairs, as measured before mhw.Spectrum could grow: method="auto" adds what
     # they leave out eigen-free instead of growing the spectrum (mhw.Spectrum.growth_pays)
     mesh = mhw.load_mesh(mhw.data.data_dir() / args.mesh)
-    basis = mhw.spectrum(mesh, args.k, cache=False, grow=False)
+    basis = mhw.spectrum(mesh, args.k, cache=False, extend=False)
     ts = np.array([1.0, 4.0, 16.0, 64.0])
     f = mesh.vertices
     res = mhw.dwt(basis, f, ts)

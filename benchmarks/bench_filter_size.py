@@ -35,7 +35,7 @@ def main() -> None:
     new = {"enhance": enhance_gains(4, args.amount), "smooth": smooth_gains(4, args.amount)}
     for label, scales in (("10 … 640", mhw.wavelets.geometric_scales()), ("5 … 40", filter_scales())):
         basis = mhw.apps.pipeline.spectrum_for(mesh, t_min=float(scales.min()))
-        basis.grows = False  # K as the pipeline chose it
+        basis.extends = False  # K as the pipeline chose it
         res = mhw.dwt(basis, mesh.vertices, scales)
         for gains_name, gains in (("mhw 0.1", old), ("today", new)):
             sizes = {k: best_fit_scale(mesh.vertices, mhw.idwt(res, g), basis.mass) for k, g in gains.items()}

@@ -35,7 +35,7 @@ def features(basis, mesh, scales=None):
 
 
 def detect(mesh, k, scales):
-    basis = mhw.spectrum(mesh, k, grow=False)
+    basis = mhw.spectrum(mesh, k)
     return features(basis, mesh, scales)
 
 
@@ -45,8 +45,8 @@ def main() -> None:
                                                      "homer.obj", "cheburashka.obj"])
     p.add_argument("--k", type=int, default=300)
     args = p.parse_args()
-    # K pairs stay K pairs, as measured before mhw.Spectrum could grow: method="auto" adds what
-    # they leave out eigen-free instead of growing the spectrum (mhw.Spectrum.growth_pays)
+    # every function is called as a user calls it (one spectrum per shape, reused by every descriptor):
+    # the pairs a call uses depend on its arguments alone (tests/test_same_answer.py)
     data = mhw.data.data_dir()
     radii = (1.0, 2.0, 4.0)
     print(f"{'mesh':<18}{'transformation':<28}{'features':>9}" + "".join(f"   r={r:g}h" for r in radii))
@@ -55,7 +55,7 @@ def main() -> None:
 
         mesh = mhw.load_mesh(data / name)
         h = mean_edge(mesh)
-        basis = mhw.spectrum(mesh, args.k, grow=False)
+        basis = mhw.spectrum(mesh, args.k)
         ref = features(basis, mesh)
         scales = ref.scales
 

@@ -103,7 +103,7 @@ if len(sys.argv) > 3:  # compare with the spectral route
 SPECTRAL = '''
 scales = json.loads(sys.argv[2])
 op = mhw.laplace_beltrami(mesh, laplacian="intrinsic_delaunay")
-basis = mhw.spectrum(op, 300, cache=False, grow=False)  # auto adds the rest eigen-free
+basis = mhw.spectrum(op, 300, cache=False, extend=False)  # auto adds the rest eigen-free
 # the spectral route as a user meets it ("auto"): where the 300 pairs leave too much out it adds
 # the rest eigen-free (the hybrid); the methods it chose are printed
 class res:

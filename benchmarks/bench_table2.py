@@ -48,7 +48,7 @@ def main() -> None:
         sla.eigsh(op.stiffness.tocsc(), args.k, sp.diags(op.mass).tocsc(), sigma=-1e-8)
         t_scipy = time.perf_counter() - t
         t = time.perf_counter()
-        basis = mhw.spectrum(op, args.k, cache=False, grow=False)
+        basis = mhw.spectrum(op, args.k, cache=False, extend=False)
         t_mhw = time.perf_counter() - t
         scales = mhw.wavelets.geometric_scales(10.0, 4.0, levels)
         with warnings.catch_warnings():  # times only

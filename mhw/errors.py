@@ -107,8 +107,8 @@ REMEDIES: dict[str, Remedy] = {
     "robust": Remedy("laplacian='robust'", "--laplacian robust"),
     "intrinsic_delaunay": Remedy("laplacian='intrinsic_delaunay'", "--laplacian intrinsic_delaunay"),
     "k": Remedy("k={value}", "-k {value}", "k=...", "-k N"),
-    "more_pairs": Remedy("more pairs (spectrum.grow(k); mhw.wavelets.required_k gives K for a t and an "
-                         "accuracy)",
+    "more_pairs": Remedy("more pairs (spectrum.grow(k), a new spectrum of k pairs; mhw.wavelets.required_k "
+                         "gives K for a t and an accuracy)",
                          "more pairs (-k N)"),
     "fewer_pairs": Remedy("fewer pairs (k={value} fits)", "fewer pairs (-k {value} fits)",
                           "fewer pairs (a smaller k)", "fewer pairs (a smaller -k N)"),

@@ -37,7 +37,7 @@ log = logging.getLogger("mhw")
 #: K when no scale fixes it (the paper uses K = 300 in all its experiments).
 DEFAULT_K = 300
 #: K is chosen so that what the dropped pairs can add at the smallest scale is below this; the
-#: rest is added eigen-free (or the spectrum grows) where the accuracy asks for it (mhw.apply_kernel).
+#: rest is added eigen-free (or more pairs are used) where the accuracy asks for it (mhw.apply_kernel).
 TRUNCATION = 1e-2
 #: The most eigenpairs a pipeline picks by itself; pass ``k`` to go beyond.
 MAX_K = 2000

@@ -20,7 +20,7 @@ across shapes of any size; the WKS is normalized so too.
 **Accuracy.** At small t the K pairs hold only part of θ(x, x); the default
 scales start where what they leave out is about 10⁻⁴ of the kernel's peak
 (:func:`finest_scale`), which the diagonal's tight tail bound proves within 1e-3 or
-:func:`mhw.kernel_diagonal` completes (by growing the pairs or eigen-free); otherwise
+:func:`mhw.kernel_diagonal` completes (with more pairs or eigen-free); otherwise
 a warning quotes the bound and the K needed. ``return_bound=True``
 returns ``(values, bound)``, the bound per vertex in the same units.
 
@@ -152,7 +152,7 @@ def signature_scales(spectrum: Spectrum, count: int = 100, *, order: int | float
     where its kernel at λ_K has fallen as far, a little coarser. At the finest scales what the pairs
     leave out is about 10⁻⁴ of the kernel's peak: the diagonal's tail bound
     (:meth:`mhw.Spectrum.tail_weights`) proves the pairs meet 1e-3 there, and where they do not
-    (the MHW on a few meshes) :func:`mhw.kernel_diagonal` grows them or adds the rest eigen-free, so
+    (the MHW on a few meshes) :func:`mhw.kernel_diagonal` takes more pairs or adds the rest eigen-free, so
     every value is the complete operator's to its ``accuracy``, or a warning says otherwise.
     """
     count = _count(count)

@@ -2,7 +2,7 @@
 
 Holds ``operator`` (the cotangent, intrinsic-Delaunay, robust or polyline operator ``(S, M)``),
 ``harmonics`` (:class:`Spectrum`, made by :func:`spectrum`: the operator with its first K pairs,
-K = 0 eigen-free, computed lazily and grown when that pays), ``eigen`` (the eigen-solvers: dense
+K = 0 eigen-free, computed lazily and never changed once made), ``eigen`` (the eigen-solvers: dense
 LAPACK, one ARPACK solve, and the choice among them and spectrum slicing, one component at a
 time), ``slicing`` (spectrum slicing in worker processes, proven complete by inertia counts),
 ``factor`` (the sparse LDLᵀ factorizations), ``cache`` (the on-disk spectral cache) and

@@ -4,11 +4,16 @@ A :class:`Spectrum` is the one thing every kernel, transform and application of 
 with. It holds the operator ``(S, M)`` and the first K pairs {λ_k, φ_k} of ``S φ = λ M φ``;
 K = 0 is the eigen-free case, where kernels are applied by sparse products alone. The pairs are
 computed (or read from the spectral cache) by :func:`spectrum`, or, for a ``Spectrum(operator, k)``
-made directly (the pipelines' way), when they are first used; and the spectrum can grow them
-(:meth:`Spectrum.grow`): the cache serves any prefix of what it holds, so a grown spectrum is read
-back at once next time. The kernels'
-dispatcher (:mod:`mhw.wavelets.apply`) asks the spectrum whether growing is the cheaper way to
-an accuracy (:meth:`Spectrum.growth_pays`).
+made directly (the pipelines' way), when they are first used.
+
+**A spectrum is what its maker asked for.** Its ``k``, ``values`` and ``vectors`` (read-only arrays)
+and everything derived from them stay as made; no call changes them. :meth:`Spectrum.grow` and
+:meth:`Spectrum.truncate` return new spectra. Where the kernels' dispatcher
+(:mod:`mhw.wavelets.apply`) finds more pairs the cheaper way to an accuracy
+(:meth:`Spectrum.growth_pays`), it asks for :meth:`Spectrum.extended`: every pair below a λ that the
+call's own arguments fix, counted by Sylvester's inertia, computed once into the spectrum's private
+memo (and the spectral cache) and served as that prefix ever after. So the pairs a call uses depend
+on its arguments alone, and a call gives the same answer whatever ran before it.
 
 The eigenvectors are orthonormal in the **mass inner product**: ``Φᵀ M Φ = I``, not in the
 Euclidean one. With ``normalize=True`` (the default) the mass is divided by the mean vertex
@@ -45,7 +50,8 @@ log = logging.getLogger("mhw")
 EPS = np.finfo(np.float64).eps
 #: Growing the pairs pays when it costs less than adding the rest eigen-free this many times.
 GROW_CALLS = 10
-#: A spectrum grows by itself to at most this many pairs (``grow(k)`` goes further when asked).
+#: ``method="auto"`` uses at most this many pairs of a spectrum's memo (:meth:`Spectrum.extended`);
+#: ``grow(k)`` goes further when asked.
 MAX_GROW_K = 2000
 #: The shifts σ of :meth:`Spectrum.tail_weights`, each in its window [(1 − a) λ_K, (1 − b) λ_K) below
 #: the proven λ_K (:meth:`Spectrum.lambda_next`): the first best near Sun et al.'s finest scale, the
@@ -72,8 +78,8 @@ class Spectrum:
     """A Laplace–Beltrami operator with its first ``k`` eigenpairs (Eq. 3); ``k = 0``: eigen-free.
 
     Made by :func:`spectrum`. The pairs are computed, or read from the spectral cache, when
-    first used (:attr:`values`, :attr:`vectors`, :meth:`forward`, ...), and can be grown
-    (:meth:`grow`).
+    first used (:attr:`values`, :attr:`vectors`, :meth:`forward`, ...), and stay as made: no call
+    changes ``k``, ``values`` or ``vectors`` (:meth:`grow` and :meth:`truncate` return new spectra).
 
     Attributes
     ----------
@@ -89,28 +95,30 @@ class Spectrum:
         The lumped mass of the inner product ⟨f, g⟩ = Σ m_i f_i g_i.
     meta : dict
         The operator's parameters and the solver's report.
-    grows : bool
-        Whether ``method="auto"`` may grow the pairs where that is the cheaper way to the
-        accuracy (:meth:`growth_pays`); False keeps K as it is (a study at a fixed K, or arrays
-        taken from :attr:`vectors` that must stay valid).
+    extends : bool
+        Whether ``method="auto"`` may use more pairs than K, from the spectrum's memo
+        (:meth:`extended`), where that is the cheaper way to the accuracy (:meth:`growth_pays`);
+        False keeps every route at these K pairs (a study at a fixed K).
     estimate : SolveEstimate or None
         The memory and time of the eigen-solve (:func:`mhw.spectral.budget.estimate_eigenbasis`),
-        made once, when the spectrum was made or last grown.
+        made once, when the spectrum was made.
     """
 
     def __init__(self, operator: LaplaceBeltrami, k: int = 0, *, values=None, vectors=None,
                  meta: dict | None = None, cache=None, dtype=np.float64, solver: str = "auto",
-                 estimate: SolveEstimate | None = None, grow: bool = True) -> None:
+                 estimate: SolveEstimate | None = None, extend: bool = True) -> None:
         if not isinstance(operator, LaplaceBeltrami):
             raise InputTypeError(f"a Spectrum is made of an mhw.spectral.LaplaceBeltrami operator, got "
                                  f"{type(operator).__name__}; use {remedy('spectrum')}")
         self.operator = operator
-        self.grows = bool(grow)
+        self.extends = bool(extend)
         self.dtype = np.dtype(dtype)
         self.solver = solver
         self._store = None if cache is None else resolve_cache(cache)
         self.estimate = estimate
         self._derived: dict = {}
+        self._memo = _Memo()
+        self._cut = 0.0  # a proven lower bound of λ_K known when made (extended: the λ counted below)
         self._meta = {"laplacian": operator.laplacian, "mass": operator.mass_type,
                       "normalize": operator.normalize, **(meta or {})}
         if values is not None:
@@ -118,11 +126,12 @@ class Spectrum:
             vectors = np.asarray(vectors)
             if vectors.shape != (operator.n, values.shape[0]):
                 raise InputError(f"vectors must have shape ({operator.n}, {values.shape[0]}), got {vectors.shape}")
-            self._k, self._values, self._vectors = int(values.shape[0]), values, vectors
+            self._k, self._values, self._vectors = int(values.shape[0]), _frozen(values), _frozen(vectors)
         else:
             self._k, self._values, self._vectors = _pair_count(k, operator.n), None, None
             if self._k == 0:
-                self._values, self._vectors = np.zeros(0), np.zeros((operator.n, 0), dtype=self.dtype)
+                self._values = _frozen(np.zeros(0))
+                self._vectors = _frozen(np.zeros((operator.n, 0), dtype=self.dtype))
 
     # -- what it is ----------------------------------------------------------------
     @property
@@ -186,8 +195,9 @@ class Spectrum:
 
     @property
     def lambda_tail(self) -> float:
-        """A lower bound of every eigenvalue the pairs leave out: λ_{K−1} (0 when K = 0)."""
-        return float(self.values[-1]) if self.k else 0.0
+        """A lower bound of every eigenvalue the pairs leave out: λ_{K−1} (0 when K = 0), or, for a
+        spectrum of every pair below a λ (:meth:`extended`), that λ."""
+        return max(float(self.values[-1]), self._cut) if self.k else 0.0
 
     def describe(self) -> str:
         """``"K=300"``, or ``"eigen-free"`` for K = 0 (for messages)."""
@@ -202,54 +212,81 @@ class Spectrum:
     # -- the pairs, lazily ---------------------------------------------------------
     def _pairs(self) -> tuple[np.ndarray, np.ndarray]:
         if self._values is None:
-            self._values, self._vectors = self._compute(self._k)
+            values, vectors, meta = self._compute(self._k, self.estimate)
+            self._meta.update(meta)
+            self._values, self._vectors = _frozen(values), _frozen(vectors)
         return self._values, self._vectors
 
-    def _compute(self, k: int) -> tuple[np.ndarray, np.ndarray]:
-        """The first k pairs: from the cache, else solved (and stored)."""
+    def _compute(self, k: int, estimate: SolveEstimate | None = None) -> tuple[np.ndarray, np.ndarray, dict]:
+        """The first k pairs and their report: from the memo or the cache, else solved (and stored)."""
         op = self.operator
+        if self._memo.values is not None and self._memo.values.shape[0] >= k:
+            return self._memo.values[:k], self._memo.vectors[:, :k], dict(self._memo.meta)
         stored = self._store.load(op.key, op.mass, k, self.dtype) if self._store is not None else None
         if stored is not None:
-            self._meta.update(stored.meta)
-            return stored.values, stored.vectors
-        if self.estimate is None or self.estimate.k != k:
-            self.estimate = estimate_eigenbasis(op.n, k, dtype=self.dtype, nnz=op.stiffness.nnz)
-        check_fits(self.estimate)  # before any large allocation: the MemoryBudgetError has the ways out
-        log.info("eigenbasis: %s", self.estimate)
+            return stored.values, stored.vectors, dict(stored.meta)
+        if estimate is None or estimate.k != k:
+            estimate = estimate_eigenbasis(op.n, k, dtype=self.dtype, nnz=op.stiffness.nnz)
+        check_fits(estimate)  # before any large allocation: the MemoryBudgetError has the ways out
+        log.info("eigenbasis: %s", estimate)
         values, vectors, report = solve_eigenproblem(op.stiffness, op.mass, k, solver=self.solver,
-                                                     estimate=self.estimate, dtype=self.dtype)
-        self._meta.update(report)
-        self._meta.pop("cache", None)
+                                                     estimate=estimate, dtype=self.dtype)
+        meta = {**self._meta, **report}
+        meta.pop("cache", None)
         vectors = np.asfortranarray(vectors.astype(self.dtype, copy=False))
         if self._store is not None:  # meta["cache"] says where pairs were read from, not written to
-            self._store.save(op.key, values, vectors, op.mass, self._meta, area_unit=op.area_unit, dim=op.dim)
-        return values, vectors
+            self._store.save(op.key, values, vectors, op.mass, meta, area_unit=op.area_unit, dim=op.dim)
+        return values, vectors, meta
 
     def compute(self) -> Spectrum:
         """Compute (or read) the pairs now rather than at their first use; returns the spectrum."""
         self._pairs()
         return self
 
-    def grow(self, k: int) -> Spectrum:
-        """Hold the first ``k`` pairs from now on (more than now: computed or read from the cache).
+    def _sibling(self, values, vectors, meta, *, extend: bool) -> Spectrum:
+        """A spectrum of the same operator, cache, dtype, solver and memo, with these pairs."""
+        out = Spectrum(self.operator, values=values, vectors=vectors, meta=meta, cache=self._store,
+                       dtype=self.dtype, solver=self.solver, extend=extend)
+        out._memo = self._memo
+        return out
 
-        The spectrum changes in place (what was derived from its pairs is recomputed when next
-        needed) and is returned. A smaller ``k`` changes nothing; see :meth:`truncate`.
-        """
+    def grow(self, k: int) -> Spectrum:
+        """A spectrum of the first ``k`` pairs, more than this one holds: read from the memo or the
+        cache, else solved (a new object; this one is unchanged). For fewer, see :meth:`truncate`."""
         k = _pair_count(k, self.n)
-        if k <= self.k and self._values is not None:
-            return self
-        self._values, self._vectors = self._compute(k)  # with the estimate growth_pays made, if for k
-        self._k = k
-        self._derived.clear()
-        return self
+        if k <= self.k:
+            raise InputError(f"grow(k) gives more pairs than the {self.k} held; for {k} use truncate({k})")
+        values, vectors, meta = self._compute(k)
+        self._memo.keep(values, vectors, meta)
+        return self._sibling(values, vectors, meta, extend=self.extends)
+
+    def extended(self, lam: float) -> Spectrum | None:
+        """The spectrum of every pair with λ < ``lam``, for the routes: None where that is no more than
+        K pairs or beyond :attr:`growth_limit`.
+
+        The count is exact (Sylvester's inertia, :func:`mhw.spectral.eigen.eigenvalue_count`), so the
+        pairs are those of an eigenspace that ``lam`` alone fixes, whichever larger solve they are a
+        prefix of; ``lam`` is then a proven lower bound of what they leave out (:attr:`lambda_tail`).
+        Computed once into the spectrum's memo (and the spectral cache); this spectrum is unchanged,
+        and the one returned does not extend further (``extends`` False)."""
+        k = self._memo.counts.get(lam)
+        if k is None:
+            k = self._memo.counts[lam] = int(eigenvalue_count(self.operator, lam))
+        if not self.k < k <= self.growth_limit:
+            return None
+        if k not in self._memo.spectra:
+            values, vectors, meta = self._compute(k)
+            self._memo.keep(values, vectors, meta)
+            more = self._sibling(values[:k], vectors[:, :k], meta, extend=False)
+            more._cut = float(lam)
+            self._memo.spectra[k] = more
+        return self._memo.spectra[k]
 
     def truncate(self, k: int) -> Spectrum:
         """A spectrum of the first ``k`` pairs (a new object, sharing the operator; this one is unchanged)."""
         if not 0 <= k <= self.k:
             raise InputError(f"k must be in 0..{self.k}, got {k}")
-        out = Spectrum(self.operator, values=self.values[:k], vectors=self.vectors[:, :k], meta=self.meta,
-                       cache=self._store, dtype=self.dtype, solver=self.solver, grow=self.grows)
+        out = self._sibling(self.values[:k], self.vectors[:, :k], self.meta, extend=self.extends)
         if "vector_errors" in self._derived:  # the same pairs: their error angles carry over
             angles, residuals = self._derived["vector_errors"]
             out._derived["vector_errors"] = (angles[:k], residuals[:k])
@@ -530,18 +567,42 @@ class Spectrum:
     def growth_pays(self, k: int, tail_seconds: float) -> bool:
         """Whether growing to ``k`` pairs costs less than :data:`GROW_CALLS` times ``tail_seconds``
         (what adding the rest eigen-free costs one call), fits in memory and stays within
-        :attr:`growth_limit`. A cached prefix of ``k`` pairs within that limit always pays."""
-        if not (self.grows and self.k < k <= self.growth_limit):
+        :attr:`growth_limit`. A function of the arguments alone, by the estimate of the solve
+        (whether the cache or the memo happens to hold the pairs does not enter: the same call
+        takes the same route whatever ran before)."""
+        if not (self.extends and self.k < k <= self.growth_limit):
             return False
-        if self._store is not None and self._store.has(self.key, k, self.dtype):
-            return True
         est = estimate_eigenbasis(self.n, k, dtype=self.dtype, nnz=self.operator.stiffness.nnz)
         pays = est.fits and est.seconds < GROW_CALLS * tail_seconds
-        log.info("spectrum: growing to K=%d would take %s; the eigen-free rest %.3g s a call: %s", k,
-                 est.summary(), tail_seconds, "grow" if pays else "keep K")
-        if pays:
-            self.estimate = est
+        log.info("spectrum: %d pairs would take %s; the eigen-free rest %.3g s a call: %s", k,
+                 est.summary(), tail_seconds, "more pairs" if pays else "keep K")
         return pays
+
+
+class _Memo:
+    """The pairs beyond K that the routes computed for a spectrum: the library's own, never the
+    caller's ``values`` or ``vectors``. ``values``/``vectors``/``meta``: the most pairs computed so
+    far; ``spectra``: the spectra of :meth:`Spectrum.extended`, by their K; ``counts``: the inertia
+    counts by λ."""
+
+    def __init__(self) -> None:
+        self.values: np.ndarray | None = None
+        self.vectors: np.ndarray | None = None
+        self.meta: dict = {}
+        self.spectra: dict[int, Spectrum] = {}
+        self.counts: dict[float, int] = {}
+
+    def keep(self, values: np.ndarray, vectors: np.ndarray, meta: dict) -> None:
+        if self.values is None or values.shape[0] > self.values.shape[0]:
+            self.values, self.vectors, self.meta = _frozen(values), _frozen(vectors), dict(meta)
+
+
+def _frozen(a: np.ndarray) -> np.ndarray:
+    """A read-only view of ``a`` (``a`` itself keeps its flags): what a spectrum hands out cannot be
+    changed under the code that holds it."""
+    view = np.asanyarray(a).view()
+    view.setflags(write=False)
+    return view
 
 
 def check_spectrum(spectrum, *, pairs: bool = False) -> Spectrum:
@@ -587,7 +648,7 @@ def spectrum(
     cache=True,
     dtype=np.float64,
     solver: str = "auto",
-    grow: bool = True,
+    extend: bool = True,
 ) -> Spectrum:
     """The spectrum of a mesh: its Laplace–Beltrami operator and its ``k`` smallest eigenpairs (Eq. 3).
 
@@ -616,9 +677,10 @@ def spectrum(
         n, spectrum slicing (:mod:`mhw.spectral.slicing`, proven complete by inertia counts)
         from 2,000 vertices and 5 pairs on, one ARPACK solve otherwise. Slicing runs its
         slices in worker processes from 20,000 vertices on; ``MHW_WORKERS=1`` keeps it here.
-    grow : bool
-        Whether ``method="auto"`` may grow the pairs later where that is the cheaper way to an
-        accuracy (see :attr:`Spectrum.grows`).
+    extend : bool
+        Whether ``method="auto"`` may use more pairs than ``k``, computed inside the spectrum and
+        never shown as its own, where that is the cheaper way to an accuracy (see
+        :attr:`Spectrum.extends`).
 
     Returns
     -------
@@ -656,4 +718,4 @@ def spectrum(
     op = mesh_or_operator if isinstance(mesh_or_operator, LaplaceBeltrami) else \
         laplace_beltrami(mesh_or_operator, laplacian=laplacian, mass_type=mass_type, normalize=normalize)
     return Spectrum(op, k, cache=resolve_cache(cache), dtype=dtype, solver=solver, estimate=estimate,
-                    grow=grow).compute()
+                    extend=extend).compute()

@@ -12,9 +12,11 @@ signal, :func:`kernel_diagonal` for the diagonal θ(x, x). Both take the same ``
   (Hammond et al. 2011), by sparse products only; what a spectrum of K = 0 pairs always does;
 - ``"hybrid"``: the low band from the pairs, exactly, and p(L) for what they leave out;
 - ``"auto"`` (default): per scale, the cheapest way to ``accuracy`` (:func:`choose_route`):
-  spectral where its bound meets it; otherwise the spectrum grows its pairs where that costs
-  less than adding the rest eigen-free :data:`mhw.spectral.harmonics.GROW_CALLS` times
-  (:meth:`mhw.Spectrum.growth_pays`), and the rest is added eigen-free where it does not.
+  spectral where its bound meets it; otherwise more pairs, every one below a λ the call's
+  arguments fix (:meth:`mhw.Spectrum.extended`, kept in the spectrum's memo, never the caller's
+  K), where that costs less than adding the rest eigen-free
+  :data:`mhw.spectral.harmonics.GROW_CALLS` times (:meth:`mhw.Spectrum.growth_pays`), and the
+  rest added eigen-free where it does not. The pairs a call uses depend on its arguments alone.
 
 **The bound of a signal.** Constants (one per connected component) are applied exactly,
 g(0)·f̄ (:func:`mhw.spectral.harmonics.constant_part`), so nothing below depends on where the
@@ -51,7 +53,7 @@ about 2 √(t · λ_max): small scales are cheap, large ones are what the pairs 
 λ_max is set by its worst triangles (``laplacian="intrinsic_delaunay"`` bounds it), so its degrees
 are larger than a clean mesh's of the same size; the route warns when that is so. Where the rest
 would cost more over :data:`mhw.spectral.harmonics.GROW_CALLS` calls than computing more pairs
-once, ``"auto"`` grows the spectrum instead (:func:`choose_route`).
+once, ``"auto"`` takes more pairs instead (:func:`choose_route`).
 
 **Units.** Times t are normalized (mean vertex area 1, the paper's Section 6.1; the physical time
 is t · area_unit), as are the eigenvalues; the diagonal is in the spectrum's units (the
@@ -484,27 +486,29 @@ def _polynomial_diagonal(op, c: np.ndarray, y=None, block: int = 256) -> np.ndar
 # -- the choice of route (one for signals and diagonals) -------------------------------------
 
 
-def choose_route(spectrum: Spectrum, method: str, short: np.ndarray, lam_needed, tail_seconds) -> np.ndarray:
-    """Per scale, whether the rest beyond the pairs is added eigen-free (the hybrid): (T,) bool.
+def choose_route(spectrum: Spectrum, method: str, short: np.ndarray, lam_needed,
+                 tail_seconds) -> np.ndarray | Spectrum:
+    """Per scale, whether the rest beyond the pairs is added eigen-free (the hybrid): (T,) bool; or
+    the spectrum of more pairs to start again with.
 
     ``short`` (T,) says where the pairs alone miss the accuracy. ``"hybrid"``: everywhere;
-    ``"spectral"``/``"spatial"``: nowhere. ``"auto"``: where short, unless the spectrum grows
-    instead: ``lam_needed(short)`` is the λ the pairs must reach for the short scales (None:
-    beyond what growing could reach), ``tail_seconds(short)`` what the eigen-free rest would
-    cost this call, and the spectrum grows (in place) when :meth:`mhw.Spectrum.growth_pays`.
-    Returns None after growing: the caller starts again with the grown pairs.
+    ``"spectral"``/``"spatial"``: nowhere. ``"auto"``: where short, unless more pairs pay:
+    ``lam_needed(short)`` is the λ the pairs must reach for the short scales (None: beyond what
+    more pairs could reach), ``tail_seconds(short)`` what the eigen-free rest would cost this
+    call; where :meth:`mhw.Spectrum.growth_pays`, the spectrum of every pair below that λ
+    (:meth:`mhw.Spectrum.extended`) is returned, and ``spectrum`` itself is never changed. Every
+    input is a function of the call's arguments, so the route is too.
     """
     if method == "hybrid":
         return np.ones_like(short, dtype=bool)
     if method != "auto":
         return np.zeros_like(short, dtype=bool)
-    if short.any() and not spectrum.complete:
+    if short.any() and not spectrum.complete and spectrum.extends:
         lam = lam_needed(short)
-        if lam is not None:
-            k = spectrum.pairs_below(lam)
-            if spectrum.growth_pays(k, tail_seconds(short)):
-                spectrum.grow(k)
-                return None
+        if lam is not None and spectrum.growth_pays(spectrum.pairs_below(lam), tail_seconds(short)):
+            more = spectrum.extended(lam)
+            if more is not None:
+                return more
     return short
 
 
@@ -692,7 +696,7 @@ def _with_pairs(spectrum: Spectrum, kernel: Kernel, fc, fc_norm, peak, accuracy:
             short &= np.array([spectrum.n * natural_degree(t, op.lambda_max) <= HYBRID_BUDGET
                                for t in _scales(kernel, n_scales)])
 
-        def lam_needed(sel, norms=norms, target=target):
+        def lam_needed(sel, norms=norms, target=target, spectrum=spectrum):
             sub = _at(kernel, np.flatnonzero(sel))
             goal = 0.5 * target.reshape(n_scales, -1)[sel].min(axis=1)
 
@@ -701,15 +705,16 @@ def _with_pairs(spectrum: Spectrum, kernel: Kernel, fc, fc_norm, peak, accuracy:
                                    .reshape(goal.size, -1).max(axis=1) <= goal))
             return _bisect_lambda(meets, spectrum.lambda_tail, min(spectrum.lambda_reach(), op.lambda_max))
 
-        def tail_seconds(sel):
+        def tail_seconds(sel, spectrum=spectrum):
             degree = max(natural_degree(t, op.lambda_max) for t, s in zip(_scales(kernel, n_scales), sel,
                                                                           strict=True) if s)
             return polynomial_seconds(op.stiffness.nnz, fc.size // spectrum.n, degree, int(sel.sum()),
                                       spectrum.n)
 
         need = choose_route(spectrum, method, short, lam_needed, tail_seconds)
-        if need is not None:
+        if not isinstance(need, Spectrum):
             break
+        spectrum = need  # more pairs: start again with them (the caller's spectrum is unchanged)
     bound = tail + floor
     floor_limited = (floor >= tail).reshape(n_scales, -1).all(axis=1)
     methods = [method if method != "auto" else "spectral"] * n_scales
@@ -791,7 +796,7 @@ def kernel_diagonal(spectrum: Spectrum, kernel: Kernel, *, method: str = "auto",
             break
         short = bound.max(axis=1) > accuracy * scale
 
-        def lam_needed(sel, left=left, scale=scale, weights=weights):
+        def lam_needed(sel, left=left, scale=scale, weights=weights, spectrum=spectrum):
             sub = _at(kernel, np.flatnonzero(sel))
             goal = 0.5 * accuracy * scale[sel]
 
@@ -803,13 +808,14 @@ def kernel_diagonal(spectrum: Spectrum, kernel: Kernel, *, method: str = "auto",
                 return bool(np.all(crude <= goal))
             return _bisect_lambda(meets, spectrum.lambda_tail, min(spectrum.lambda_reach(), op.lambda_max))
 
-        def tail_seconds(sel):
+        def tail_seconds(sel, spectrum=spectrum):
             degree = max(natural_degree(t, op.lambda_max) for t, s in zip(scales, sel, strict=True) if s)
             return polynomial_seconds(op.stiffness.nnz, spectrum.n, degree, 1, spectrum.n) * int(sel.sum())
 
         need = choose_route(spectrum, method, short, lam_needed, tail_seconds)
-        if need is not None:
+        if not isinstance(need, Spectrum):
             break
+        spectrum = need  # more pairs: start again with them (the caller's spectrum is unchanged)
     hybrid = method == "hybrid"
     if hybrid and spectrum.complete:
         need[:] = False  # nothing is left out

@@ -156,21 +156,24 @@ def test_the_k_a_diagonal_warning_names_does_meet_the_accuracy(load):
 
 def test_auto_grows_the_pairs_where_that_is_cheaper_and_meets_the_accuracy(load):
     """K = 100 cannot give the HKS of spot at t = 12 to 1e-3; adding the rest eigen-free would take
-    n columns of a polynomial, growing the pairs a fraction of a second: the spectrum grows, once,
-    and the result is within its bound of the complete basis and within the accuracy."""
+    n columns of a polynomial, more pairs a fraction of a second: the route computes more pairs,
+    once, into the spectrum's memo (the caller's K stays 100), and the result is within its bound
+    of the complete basis and within the accuracy."""
     mesh = load("spot.obj")
     spectrum = mhw.spectrum(mesh, 100, cache=False)
     with warnings.catch_warnings():
         warnings.simplefilter("error", mhw.MhwWarning)
         values, bound = mhw.heat_kernel_signature(spectrum, [12.0], return_bound=True, units="normalized")
-    assert spectrum.k > 100
+    assert spectrum.k == 100 and spectrum.values.shape == (100,)
+    assert max(spectrum._memo.spectra) > 100  # the route used more pairs than the caller holds
     assert bound.max() <= 1e-3 * np.abs(values).max()
     full = mhw.spectrum(mesh, mesh.n_vertices, cache=False)
     ref = mhw.heat_kernel_signature(full, [12.0], units="normalized", method="spectral")
     assert (np.abs(values - ref) <= bound).all()
-    grown = spectrum.k
-    mhw.heat_kernel_signature(spectrum, [12.0])  # a repeated call: the grown pairs serve it
-    assert spectrum.k == grown
+    memo = dict(spectrum._memo.spectra)
+    again = mhw.heat_kernel_signature(spectrum, [12.0], units="normalized")  # a repeated call: the memo serves it
+    assert spectrum._memo.spectra == memo and spectrum.k == 100
+    assert np.array_equal(again, values)
 
 
 @pytest.fixture(scope="module")
