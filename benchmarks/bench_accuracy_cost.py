@@ -46,7 +46,7 @@ def main() -> None:
                   f"{int(np.atleast_1d(res.degree)[0])}, proven relative bound "
                   f"{np.max(res.relative_bound):.2e}")
     t1 = time.perf_counter()
-    h = mhw.mean_curvature(basis, mesh, args.t)
+    h = mhw.mean_curvature(basis, mesh, args.t).values
     print(f"mean_curvature(basis, mesh, {args.t:g}) with the defaults: {time.perf_counter() - t1:.3f} s "
           f"(median |H| {np.median(np.abs(h)):.4g})")
 

@@ -16,6 +16,11 @@ are compared on the same grid; all are in mhw's normalized units (mean vertex ar
     python benchmarks/bench_descriptors.py                 # the README table (about 10 min)
     python benchmarks/bench_descriptors.py --meshes spot --poses 1
     python benchmarks/bench_descriptors.py --plot data/descriptor_curves.png   # and the curves
+    python benchmarks/bench_descriptors.py --fresh       # each descriptor on a spectrum of its own
+
+One spectrum per shape serves all its descriptors, as a user reuses one; ``--fresh`` gives each
+descriptor and detector a new spectrum of the same operator instead, and must print the same
+figures (a call's answer does not depend on what ran before it on the spectrum).
 """
 
 from __future__ import annotations
@@ -34,15 +39,21 @@ from mhw.apps.features import default_feature_scales, heat_feature_scales, signa
 
 MESHES = ("spot", "cow", "homer", "cheburashka", "woody")
 DESCRIPTORS = ("MHW", "HKS", "SI-HKS", "WKS")
+FRESH = False  # --fresh: every descriptor and detector on a new spectrum of the same operator
+
+
+def own(basis):
+    """``basis`` itself, or with ``--fresh`` a new spectrum of its operator and K (through the cache)."""
+    return mhw.spectrum(basis.operator, basis.k) if FRESH else basis
 
 
 def descriptors(basis, grid):
     """The four descriptors of a basis on ``grid`` (the scales and energies chosen on shape A)."""
     return {
-        "MHW": signatures.multiscale_mhw(basis, grid["mhw"]),
-        "HKS": signatures.heat_kernel_signature(basis, grid["hks"], normalize=True),
-        "SI-HKS": signatures.scale_invariant_hks(basis, grid["si"]),
-        "WKS": signatures.wave_kernel_signature(basis, grid["wks"], sigma=grid["sigma"]),
+        "MHW": signatures.multiscale_mhw(own(basis), grid["mhw"]).values,
+        "HKS": signatures.heat_kernel_signature(own(basis), grid["hks"], divide_by_trace=True).values,
+        "SI-HKS": signatures.scale_invariant_hks(own(basis), grid["si"]).values,
+        "WKS": signatures.wave_kernel_signature(own(basis), grid["wks"], sigma=grid["sigma"]).values,
     }
 
 
@@ -60,9 +71,9 @@ def keypoint_scales(basis):
 
 
 def keypoints(basis, mesh, scales):
-    mhw_k = mhw.detect_features(basis, mesh, scales["MHW"])
-    hks_k = mhw.apps.heat_kernel_features(basis, mesh, scales["HKS"])
-    psi = mhw.mhw_signature(basis, scales["ψ(x,x)"])
+    mhw_k = mhw.detect_features(own(basis), mesh, scales["MHW"])
+    hks_k = mhw.apps.heat_kernel_features(own(basis), mesh, scales["HKS"])
+    psi = mhw.mhw_signature(own(basis), scales["ψ(x,x)"]).values
     sig_k = signature_features(mesh, psi, scales["ψ(x,x)"])
     return {"MHW": np.unique(mhw_k.vertex), "HKS": np.unique(hks_k.vertex), "ψ(x,x)": np.unique(sig_k.vertex)}
 
@@ -105,7 +116,10 @@ def main(argv=None) -> int:
     ap.add_argument("--samples", type=int, default=1000, help="vertices of A evaluated per pair (0: all)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--plot", help="also write the curves of each kind of pair to this PNG")
+    ap.add_argument("--fresh", action="store_true", help="each descriptor and detector on a spectrum of its own")
     args = ap.parse_args(argv)
+    global FRESH
+    FRESH = args.fresh
     # every function is called as a user calls it (one spectrum per shape, reused by every descriptor):
     # the pairs a call uses depend on its arguments alone (tests/test_same_answer.py)
     caught = warnings.catch_warnings(record=True)

@@ -28,10 +28,10 @@ def main() -> None:
         with warnings.catch_warnings():  # both routes use the 10 % of pairs alone, as the paper's figure
             warnings.simplefilter("ignore", mhw.MhwWarning)
             t = time.perf_counter()
-            a = mhw.convolve(basis, f, kernel, method="spatial")
+            a = mhw.apply_kernel(basis, f, kernel, method="spatial").values
             t_conv = time.perf_counter() - t
             t = time.perf_counter()
-            b = mhw.convolve(basis, f, kernel, method="spectral")
+            b = mhw.apply_kernel(basis, f, kernel, method="spectral").values
             t_four = time.perf_counter() - t
         diff = np.abs(a - b).max() / np.abs(b).max()
         print(f"{mesh.n_vertices:>7}{k:>6}{t_conv:>15.3f}{t_four:>11.4f}{t_conv / t_four:>9.0f}{diff:>14.1e}")

@@ -104,7 +104,7 @@ def wks() -> None:
     w, phi2 = np.maximum(w, 0.0), (y / np.sqrt(op.mass)[:, None]) ** 2
     spec = mhw.spectrum(mesh, 200)
     es, sigma = mhw.apps.signatures.wks_energies(spec, 100)
-    values, bound = mhw.apps.wave_kernel_signature(spec, return_bound=True)
+    values, bound = (r := mhw.apps.wave_kernel_signature(spec)).values, r.bound
     g = mhw.wavelets.kernels.wave_kernel(es, sigma)(w)
     exact = (g @ phi2.T) / g.sum(axis=1)[:, None]
     err = np.abs(values - exact)

@@ -19,8 +19,10 @@ The paper, piece by piece:
   Eq. 4: ``Spectrum.forward(f)`` = Φᵀ M f and ``Spectrum.inverse``.
 - Table 1, Eqs. 10–12: ``heat``, ``mexican_hat(t, order)``, ``biharmonic``, ``wave_kernel``
   (more in :mod:`mhw.wavelets.kernels`; compose with ``*``, ``+``, ``-``).
-- Eq. 6, Figs. 1–4: ``kernel_rows``, ``kernel_diagonal``; Eq. 5, Theorem 1, Fig. 6: ``convolve``,
-  and ``apply_kernel``, which returns the bound too.
+- Eq. 6, Figs. 1–4: ``kernel_rows``, ``kernel_diagonal``; Eq. 5, Theorem 1, Fig. 6:
+  ``apply_kernel``. Every function with ``accuracy=`` returns its proven bound one way: as
+  ``bound`` on the result it returns (``KernelResult``: ``.values`` and ``.bound``; the CWT's,
+  the DWT's and the features' results).
 - Theorem 5, Fig. 5 (truncation): ``mhw.wavelets.required_k``, ``truncation_bound`` and
   ``truncation_curve`` in :mod:`mhw.wavelets.transforms`; every result carries a proven bound.
 - Theorems 6–7, Eqs. 19–25: ``cwt``, ``icwt`` (quadrature in ln t), ``dwt``, ``idwt(result, gains)``
@@ -63,9 +65,9 @@ from mhw.spectral.harmonics import Spectrum, spectrum
 from mhw.spectral.operator import laplace_beltrami
 from mhw.ui import plot
 from mhw.ui.viewer import view
-from mhw.wavelets.apply import apply_kernel, kernel_diagonal
+from mhw.wavelets.apply import KernelResult, apply_kernel, kernel_diagonal
 from mhw.wavelets.kernels import Kernel, biharmonic, heat, mexican_hat, wave_kernel
-from mhw.wavelets.transforms import convolve, cwt, dwt, icwt, idwt, kernel_rows
+from mhw.wavelets.transforms import cwt, dwt, icwt, idwt, kernel_rows
 
 _logging.getLogger("mhw").addHandler(_logging.NullHandler())
 
@@ -76,7 +78,7 @@ __all__ = [
     "laplace_beltrami", "Spectrum", "spectrum",
     # kernels and transforms
     "Kernel", "heat", "mexican_hat", "biharmonic", "wave_kernel", "apply_kernel", "kernel_diagonal",
-    "convolve", "kernel_rows", "cwt", "icwt", "dwt", "idwt",
+    "KernelResult", "kernel_rows", "cwt", "icwt", "dwt", "idwt",
     # applications
     "mean_curvature", "detect_features", "heat_kernel_signature", "mhw_signature",
     "decompose", "filter_shape", "keypoints", "analyze",

@@ -13,6 +13,7 @@ import importlib
 import inspect
 import pkgutil
 import re
+import typing
 from pathlib import Path
 
 import numpy as np
@@ -63,7 +64,7 @@ PUBLIC = _public_callables()
 
 def test_the_walk_sees_the_public_api():
     names = {name.rsplit(".", 1)[-1] for name, _ in PUBLIC}
-    assert {"cwt", "dwt", "convolve", "apply_kernel", "kernel_diagonal", "mean_curvature", "detect_features",
+    assert {"cwt", "dwt", "kernel_rows", "apply_kernel", "kernel_diagonal", "mean_curvature", "detect_features",
             "filter_mesh", "decompose", "keypoints", "filter_shape", "Viewer", "spectrum", "run"} <= names
     assert len(PUBLIC) > 60
 
@@ -93,6 +94,125 @@ def test_one_accuracy_knob_and_method_means_the_route():
         assert not {"basis", "source"} & set(params), f"{name}: a spectrum is called spectrum"
         if "method" in params and params["method"].default is not inspect.Parameter.empty:
             assert params["method"].default in mhw.wavelets.METHODS, name
+
+
+#: Functions whose ``accuracy=`` chooses something (scales, a K) instead of bounding a value they compute.
+CHOOSE_FROM_ACCURACY = {"cwt_scales", "default_feature_scales", "required_k"}
+#: The paper's filters of the geometry (Eqs. 24, 26), functions of meshes to a mesh: their DWT and the bound
+#: of the filtered coordinates are on :func:`mhw.filter_shape`'s result.
+RETURN_A_MESH = {"filter_mesh", "smooth_mesh", "enhance_mesh", "exaggerate_band", "space_frequency_filter",
+                 "residual_shapes"}
+
+
+def _has_bound(cls) -> bool:
+    fields = {f.name: f for f in dataclasses.fields(cls)} if dataclasses.is_dataclass(cls) else {}
+    if "bound" in fields or isinstance(getattr(cls, "bound", None), property):
+        return True
+    # a pipeline's result: every computed part it holds carries its own bound
+    parts = [f.type for name, f in fields.items() if name not in ("mesh", "spectrum")]
+    return bool(parts) and all(_has_bound(t) for t in typing.get_type_hints(cls).values()
+                               if t not in (mhw.Mesh, mhw.Spectrum))
+
+
+def test_one_way_to_get_a_bound():
+    """Every public function with ``accuracy=`` returns its proven bound as ``.bound`` on what it returns
+    (no ``return_bound=``, no (values, bound) tuples): a KernelResult, a transform's or the features' result,
+    or a pipeline's result whose parts carry theirs."""
+    checked = []
+    for name, fn in PUBLIC:
+        params = inspect.signature(fn).parameters
+        assert "return_bound" not in params, name
+        short = name.rsplit(".", 1)[-1]
+        if "accuracy" not in params or short in CHOOSE_FROM_ACCURACY | RETURN_A_MESH or fn.__name__ == "__init__":
+            continue
+        returned = typing.get_type_hints(fn).get("return")
+        assert isinstance(returned, type) and _has_bound(returned), f"{name} returns {returned}, without .bound"
+        checked.append(short)
+    assert {"apply_kernel", "kernel_diagonal", "kernel_rows", "mean_curvature", "heat_kernel_signature",
+            "wave_kernel_signature", "cwt", "dwt", "detect_features", "filter_shape", "analyze"} <= set(checked)
+
+
+#: What each argument name means, wherever two public functions (of ``mhw`` and its subpackages) take it:
+#: one name, one meaning. A name two functions share must be declared here.
+MEANINGS = {
+    "accuracy": "the relative accuracy of a result (its bound over its size) or, for a chooser, the target",
+    "amount": "how strong a preset filter is (0 leaves the shape as it is)",
+    "cache": "the spectral cache: True (the default folder), False, a path or a SpectralCache",
+    "count": "how many scales (energies) a descriptor's default grid has",
+    "divide_by_trace": "each scale of a diagonal divided by its trace (Sun et al.'s scaled HKS)",
+    "dtype": "the storage of the eigenvectors, float64 or float32",
+    "energies": "the WKS's energies e = log λ",
+    "eigen_free": "whether a pipeline goes without eigenpairs (None: it decides from the size)",
+    "estimate": "the SolveEstimate of an eigen-solve (memory and time)",
+    "extend": "whether method='auto' may use more pairs than K, inside the spectrum",
+    "f": "a signal on the vertices, (n,) or (n, c)",
+    "function": "a kernel's g(λ) as a function of the eigenvalues",
+    "gains": "the filter's gains per band, (J,) or (J, n)",
+    "k": "the number of eigenpairs (0: eigen-free)",
+    "kernel": "a Kernel (or, in the viewer, the name of one)",
+    "kw": "keyword arguments passed on to the function named in the docstring",
+    "laplacian": "the discretisation of the Laplace–Beltrami operator",
+    "levels": "how many scales a geometric ladder of scales has",
+    "mass": "the lumped mass (n,) of the inner product",
+    "mass_type": "the lumped mass of the cotangent operators",
+    "mesh": "a triangle mesh or polyline",
+    "method": "the route a kernel is applied by (mhw.wavelets.METHODS)",
+    "name": "a kernel's name",
+    "operator": "a LaplaceBeltrami operator",
+    "order": "the order p of the Mexican hat wavelet (Eq. 11)",
+    "out": "the output folder of a batch",
+    "overwrite": "whether an existing file may be replaced",
+    "path": "a file's path",
+    "ratio": "the ratio of a geometric ladder of scales",
+    "result": "a transform's result",
+    "rings": "the neighbourhood of a local extremum, in rings of vertices",
+    "scales": "the scales t of a kernel or transform (normalized units), (T,)",
+    "sigma": "the width σ of the WKS's log-normal band",
+    "signal": "a scalar field on the vertices to detect features of, (n,)",
+    "signed": "whether the mean curvature carries the sign of the normal",
+    "solver": "the eigen-solver",
+    "spectrum": "a Spectrum",
+    "store": "a Zarr store for a transform's arrays",
+    "strength": "how a feature's strength is made comparable across scales",
+    "t": "a scale t (normalized units)",
+    "threshold": "the response a feature must exceed",
+    "top": "how many of the strongest features to keep",
+    "transform": "a CWT already computed",
+    "units": "the units of the numbers: 'normalized' (mean vertex area 1) or 'physical'",
+    "values": "the array an object holds (a spectrum's eigenvalues, a signature's values)",
+    "workers": "how many worker processes",
+}
+#: Where a name takes one of a few values, its default is one of them.
+DOMAINS = {"units": ("normalized", "physical"), "method": mhw.wavelets.METHODS,
+           "laplacian": mhw.spectral.operator.LAPLACIANS}
+
+
+def _user_facing():
+    """The public functions of ``mhw`` and its subpackages (not their modules' internals)."""
+    out = {}
+    for sub in ("", ".mesh", ".spectral", ".wavelets", ".apps", ".ui", ".batch"):
+        module = importlib.import_module("mhw" + sub)
+        for name in module.__all__:
+            obj = getattr(module, name)
+            if inspect.isfunction(obj):
+                out[obj] = name
+            elif inspect.isclass(obj) and "__init__" in vars(obj) and not dataclasses.is_dataclass(obj):
+                out[obj.__init__] = name
+    return out
+
+
+def test_one_meaning_per_argument_name():
+    users: dict[str, set] = {}
+    for fn, name in _user_facing().items():
+        for p in inspect.signature(fn).parameters.values():
+            if p.name == "self":
+                continue
+            users.setdefault(p.name, set()).add(name)
+            if p.name in DOMAINS and isinstance(p.default, str):
+                assert p.default in DOMAINS[p.name], f"{name}: {p.name}={p.default!r}"
+    assert "normalize" not in users and "return_bound" not in users
+    undeclared = {k: sorted(v) for k, v in users.items() if len(v) > 1 and k not in MEANINGS}
+    assert not undeclared, f"names shared by public functions without a declared meaning: {undeclared}"
 
 
 def test_the_top_level_is_small_and_shadows_no_builtin():
@@ -221,7 +341,7 @@ def test_a_wrong_argument_type_is_an_input_error_everywhere():
     for call in (lambda: mhw.laplace_beltrami("sphere.obj"), lambda: mhw.spectrum([1, 2, 3], 5),
                  lambda: mhw.cwt("basis", sphere.vertices, [1.0]),
                  lambda: mhw.cwt(mhw.laplace_beltrami(sphere), sphere.vertices, [1.0]),
-                 lambda: mhw.convolve(spectrum, sphere.vertices, "heat"),
+                 lambda: mhw.apply_kernel(spectrum, sphere.vertices, "heat").values,
                  lambda: mhw.keypoints(3.5), lambda: mhw.spectrum(sphere, 5, cache=2.5),
                  lambda: mhw.spectrum("sphere.obj", 5), lambda: mhw.save_mesh(sphere, "out.obj")):
         with pytest.raises(mhw.InputError) as err:
@@ -237,8 +357,8 @@ def test_a_wrong_value_is_an_input_error_naming_it():
     bands = mhw.dwt(spectrum, f, [1.0, 4.0])
     for call, words in (
             (lambda: mhw.cwt(spectrum, sphere, [1.0]), "mesh.vertices"),
-            (lambda: mhw.mean_curvature(sphere, spectrum, 1.0), "expected an mhw.Spectrum"),
-            (lambda: mhw.mean_curvature(spectrum, f, 1.0), "expected an mhw.Mesh"),
+            (lambda: mhw.mean_curvature(sphere, spectrum, 1.0).values, "expected an mhw.Spectrum"),
+            (lambda: mhw.mean_curvature(spectrum, f, 1.0).values, "expected an mhw.Mesh"),
             (lambda: mhw.idwt(mhw.cwt(spectrum, f, [1.0])), "mhw.icwt"),
             (lambda: mhw.icwt(bands), "mhw.idwt"),
             (lambda: mhw.heat("a"), "scales must be numbers"),
@@ -247,8 +367,8 @@ def test_a_wrong_value_is_an_input_error_naming_it():
             (lambda: mhw.cwt(spectrum, f + 1j, [1.0]), "complex"),
             (lambda: mhw.idwt(bands, gains=[np.nan, 1.0]), "NaN"),
             (lambda: mhw.idwt(bands, gains="smooth"), "gains must be numbers"),
-            (lambda: mhw.kernel_rows(spectrum, mhw.heat(1.0), [1.5]), "whole numbers"),
-            (lambda: mhw.kernel_rows(spectrum, mhw.heat(1.0), [-1]), "whole numbers in 0"),
+            (lambda: mhw.kernel_rows(spectrum, mhw.heat(1.0), [1.5]).values, "whole numbers"),
+            (lambda: mhw.kernel_rows(spectrum, mhw.heat(1.0), [-1]).values, "whole numbers in 0"),
             (lambda: mhw.filter_shape(sphere, smooth=-1.0, k=20, cache=False), "≥ 0"),
             (lambda: mhw.filter_shape(sphere, exaggerate="1:3", k=20, cache=False), "(band, factor)"),
             (lambda: mhw.detect_features(spectrum, sphere, top=-1), "top must be"),

@@ -229,7 +229,7 @@ def test_extreme_coordinate_scales(scale):
     big = mhw.Mesh(s.vertices * scale, s.faces)
     b = mhw.spectrum(big, 16, cache=False)
     assert np.allclose(b.values, ref.values, rtol=1e-8, atol=1e-12)  # normalized units
-    raw = mhw.spectrum(big, 16, cache=False, normalize=False)
+    raw = mhw.spectrum(big, 16, cache=False, units="physical")
     assert np.allclose(raw.values * scale**2, ref.physical_values, rtol=1e-6, atol=1e-9)
 
 

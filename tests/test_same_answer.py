@@ -29,9 +29,10 @@ NEEDED = {"exaggerate_band": lambda mesh: {"band": 1},
           "space_frequency_filter": lambda mesh: {"gamma": np.linspace(0.5, 2.0, mesh.n_vertices)}}
 
 
-def _arguments(mesh):
+def _arguments(spectrum, mesh):
     """How to make each required argument, by its name."""
     return {
+        "transform": lambda: mhw.cwt(spectrum, mesh.vertices, SCALES),
         "mesh": lambda: mesh,
         "f": lambda: mesh.vertices.copy(),
         "signal": lambda: mesh.vertices[:, 2].copy(),
@@ -58,7 +59,7 @@ WALKED = _walked()
 
 
 def _call(fn, spectrum, mesh):
-    recipes = _arguments(mesh)
+    recipes = _arguments(spectrum, mesh)
     args, kwargs = [], {}
     for p in inspect.signature(fn).parameters.values():
         if p.name == "spectrum":
@@ -240,7 +241,7 @@ def test_no_function_changes_a_result_it_is_given(spot):
     calls = {
         "icwt": lambda: mhw.icwt(cwt), "idwt": lambda: mhw.idwt(dwt, gains=[0.0, 0.5, 1.0]),
         "band_magnitudes": lambda: mhw.apps.band_magnitudes(dwt),
-        "curvature_of": lambda: mhw.apps.curvature_of(cwt, spot),
+        "curvature_of": lambda: mhw.apps.curvature_of(s, spot, cwt),
         "features_of": lambda: mhw.apps.features_of(cwt, spot),
     }
     before = _summary(cwt), _summary(dwt)

@@ -37,7 +37,7 @@ def _descriptor(d, what: str) -> np.ndarray:
         raise InputError(f"{what} must be a (T, n) descriptor, got shape {a.shape}")
     if not np.isfinite(a).all():
         raise InputError(f"{what} has NaN or infinite values; compute it with a basis that resolves "
-                         "its scales (see its return_bound)")
+                         "its scales (see its bound)")
     return a
 
 
@@ -65,12 +65,13 @@ def surface_area(mesh: Mesh) -> float:
     return float(igl.doublearea(np.asarray(mesh.vertices), np.asarray(mesh.faces)).sum() / 2.0)
 
 
-def geodesic_errors(mesh: Mesh, truth, matched, *, geodesics: str = "heat", normalize: bool = True) -> np.ndarray:
+def geodesic_errors(mesh: Mesh, truth, matched, *, geodesics: str = "heat",
+                    by_sqrt_area: bool = True) -> np.ndarray:
     """Geodesic distance on ``mesh`` (shape B) between ``truth[i]`` and ``matched[..., i]``.
 
     ``truth`` (m,); ``matched`` (m,) or (D, m) for D matchings of the same
     vertices (several descriptors share the distance solves); the result has the
-    shape of ``matched``. Divided by √(area of B) when ``normalize`` (Kim et al.).
+    shape of ``matched``. Divided by √(area of B) when ``by_sqrt_area`` (Kim et al.).
     ``geodesics="heat"``: libigl's heat geodesics (Crane et al. 2013; one prefactored
     solve per distinct true vertex, a few percent from the exact distance on meshes
     of good quality); ``"exact"``: libigl's exact geodesics (slower). A correct
@@ -110,7 +111,7 @@ def geodesic_errors(mesh: Mesh, truth, matched, *, geodesics: str = "heat", norm
             d = np.asarray(igl.exact_geodesic(v, f, VS=np.array([src], dtype=np.int64), VT=uniq))
             out[:, rows] = d[inv.reshape(targets.shape)]
     out[~wrong] = 0.0
-    if normalize:
+    if by_sqrt_area:
         out /= np.sqrt(surface_area(mesh))
     return out[0] if one else out
 

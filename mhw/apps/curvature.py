@@ -12,7 +12,7 @@ import numpy as np
 from mhw.errors import MeshError
 from mhw.mesh.mesh import Mesh
 from mhw.spectral.harmonics import Spectrum
-from mhw.wavelets.apply import ACCURACY
+from mhw.wavelets.apply import ACCURACY, KernelResult
 from mhw.wavelets.transforms import CWTResult, check_mesh, cwt
 
 __all__ = ["mean_curvature", "curvature_of", "vertex_normals"]
@@ -33,7 +33,7 @@ def vertex_normals(mesh: Mesh) -> np.ndarray:
 
 
 def mean_curvature(spectrum: Spectrum, mesh: Mesh, t, *, signed: bool = True,
-                   method: str = "auto", accuracy: float = ACCURACY, return_bound: bool = False):
+                   method: str = "auto", accuracy: float = ACCURACY) -> KernelResult:
     """Mean curvature H from the MHW transform of the coordinates at scale(s) ``t``.
 
     H(x, t) = ±‖W_v(x, t)‖ / 2 in physical units (1/length of the mesh's
@@ -45,28 +45,26 @@ def mean_curvature(spectrum: Spectrum, mesh: Mesh, t, *, signed: bool = True,
     For a polyline the result is the unsigned curvature κ = ‖W_v‖. An eigen-free spectrum
     (``mhw.spectrum(mesh, 0)``) makes it eigen-free.
 
-    ``t`` (normalized units when the basis is normalized) is a number — result
-    (n,) — or a sequence of T scales — result (T, n). With ``return_bound=True``
-    returns ``(H, bound)``: a bound of the M-norm error of |H| per scale, () or (T,),
-    from ‖ ‖W‖ − ‖W*‖ ‖ ≤ ‖W − W*‖ (for the magnitude: the sign can flip where W is
-    tangential and small).
+    ``t`` (normalized units when the basis is normalized) is a number — ``values``
+    (n,) — or a sequence of T scales — ``values`` (T, n). ``bound`` is a bound of the M-norm
+    error of |H| per scale, () or (T,), from ‖ ‖W‖ − ‖W*‖ ‖ ≤ ‖W − W*‖ (for the magnitude:
+    the sign can flip where W is tangential and small); ``reference`` the M-norm of H.
     """
     check_mesh(spectrum, mesh)
     ts = np.atleast_1d(np.asarray(t, dtype=np.float64))
-    res = cwt(spectrum, mesh.vertices, ts, method=method, accuracy=accuracy)
-    h, bound = curvature_of(res, mesh, spectrum.length_unit, signed=signed)
+    res = curvature_of(spectrum, mesh, cwt(spectrum, mesh.vertices, ts, method=method, accuracy=accuracy),
+                       signed=signed)
     if np.ndim(t) == 0:
-        h, bound = h[0], bound[0]
-    return (h, bound) if return_bound else h
+        return KernelResult(res.values[0], res.bound[0], res.reference[0], res.method, res.degree)
+    return res
 
 
-def curvature_of(transform: CWTResult, mesh: Mesh, length_unit: float = 1.0, *,
-                 signed: bool = True) -> tuple[np.ndarray, np.ndarray]:
-    """H(x, t) and its bound from a CWT of the coordinates already computed: ((T, n), (T,)).
-
-    ``length_unit`` is the operator's (``spectrum.length_unit``), so that H is in the
-    units of the coordinates; see :func:`mean_curvature`.
-    """
+def curvature_of(spectrum: Spectrum, mesh: Mesh, transform: CWTResult, *, signed: bool = True) -> KernelResult:
+    """H(x, t) from a CWT of the coordinates already computed on ``spectrum``: ``values`` (T, n),
+    ``bound`` and ``reference`` (T,); see :func:`mean_curvature`. H is in the units of the
+    coordinates (through ``spectrum.length_unit``)."""
+    check_mesh(spectrum, mesh)
+    length_unit = spectrum.length_unit
     w = transform.coefficients  # (T, n, 3)
     if w.ndim != 3 or w.shape[1] != mesh.n_vertices or w.shape[2] != mesh.vertices.shape[1]:
         raise MeshError(f"expected the CWT of this mesh's coordinates, shape (T, {mesh.n_vertices}, "
@@ -84,4 +82,5 @@ def curvature_of(transform: CWTResult, mesh: Mesh, length_unit: float = 1.0, *,
     bound = np.sqrt(np.sum(np.asarray(transform.bound) ** 2, axis=-1)) / unit2  # the 3 channels together
     if mesh.dim == 2:
         bound = bound / 2.0
-    return h, bound
+    reference = np.sqrt(np.einsum("tn,n,tn->t", h, spectrum.mass, h))
+    return KernelResult(h, bound, reference, tuple(transform.method), np.zeros(h.shape[0], dtype=int))

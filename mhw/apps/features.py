@@ -46,7 +46,7 @@ class Features:
         for a scalar signal.
     strength : float ndarray (N,)
         The scale-normalized response that was compared across scales and
-        ranks the features (see ``normalize`` in :func:`detect_features`).
+        ranks the features (see ``strength`` in :func:`detect_features`).
     position : float ndarray (N, 3)
         Vertex positions.
     scales : float ndarray (T,)
@@ -132,7 +132,7 @@ def _maxima(r: np.ndarray, adj: sp.csr_matrix) -> np.ndarray:
 
 
 def detect_features(spectrum: Spectrum, mesh: Mesh, scales=None, *, signal=None,
-                    threshold="mean", top: int | None = None, normalize: str | None = "mean",
+                    threshold="mean", top: int | None = None, strength: str | None = "mean",
                     method: str = "auto", accuracy: float = ACCURACY) -> Features:
     """Local extrema of the MHW transform over space and scale (Section 6.2).
 
@@ -152,8 +152,8 @@ def detect_features(spectrum: Spectrum, mesh: Mesh, scales=None, *, signal=None,
         a float: an absolute level on the response; None: keep all extrema.
     top : int, optional
         Keep only the ``top`` strongest after thresholding.
-    normalize : "mean", "t" or None
-        How responses are made comparable across scales before the scale-space
+    strength : "mean", "t" or None
+        How the strength is made from the responses, comparable across scales before the scale-space
         extremum test and the ranking. "mean" (default): divide each scale by
         its σ_t = mean(|response|), so that the strength is the contrast
         against the paper's threshold; "t": multiply by t (t·ψ̂_t has the same
@@ -173,15 +173,15 @@ def detect_features(spectrum: Spectrum, mesh: Mesh, scales=None, *, signal=None,
     ts = as_scales(scales, lambda: default_feature_scales(spectrum), increasing=True)
     f = mesh.vertices if signal is None else np.asarray(signal, dtype=np.float64)
     res = cwt(spectrum, f, ts, method=method, accuracy=accuracy)
-    return features_of(res, mesh, threshold=threshold, top=top, normalize=normalize)
+    return features_of(res, mesh, threshold=threshold, top=top, strength=strength)
 
 
 def features_of(transform: CWTResult, mesh: Mesh, *, threshold="mean", top: int | None = None,
-                normalize: str | None = "mean") -> Features:
+                strength: str | None = "mean") -> Features:
     """The space–scale extrema of a CWT already computed (:func:`detect_features` without its CWT).
 
     ``transform`` is a :class:`mhw.wavelets.CWTResult` of ``mesh`` at increasing scales;
-    ``threshold``, ``top`` and ``normalize`` are those of :func:`detect_features`.
+    ``threshold``, ``top`` and ``strength`` are those of :func:`detect_features`.
     """
     if top is not None and (isinstance(top, bool) or not isinstance(top, (int, np.integer)) or top < 1):
         raise InputError(f"top must be a whole number ≥ 1 (or None: all), got {top!r}")
@@ -197,15 +197,15 @@ def features_of(transform: CWTResult, mesh: Mesh, *, threshold="mean", top: int 
     vector = w.ndim == 3
     raw = np.linalg.norm(w, axis=2) if vector else w
     mag = np.abs(raw)
-    if normalize == "mean":
+    if strength == "mean":
         sigma = mag.mean(axis=1)
         r = raw / np.where(sigma > 0, sigma, 1.0)[:, None]
-    elif normalize == "t":
+    elif strength == "t":
         r = raw * ts[:, None]
-    elif normalize is None:
+    elif strength is None:
         r = raw
     else:
-        raise InputError(f"unknown normalize {normalize!r}; use 'mean', 't' or None")
+        raise InputError(f"unknown strength {strength!r}; use 'mean', 't' or None")
     adj = vertex_adjacency(mesh)
     candidates = _maxima(r, adj) if vector else (_maxima(r, adj) | _maxima(-r, adj))
     if isinstance(threshold, str):
@@ -295,8 +295,8 @@ def heat_kernel_features(spectrum: Spectrum, mesh: Mesh, scales=None, *, rings: 
     """
     check_mesh(spectrum, mesh)
     ts = as_scales(scales, lambda: heat_feature_scales(spectrum), increasing=True)
-    h, b = heat_kernel_signature(spectrum, ts, accuracy=accuracy, method=method, return_bound=True)
-    return signature_features(mesh, h, ts, rings=rings, top=top, bound=b.max(axis=1))
+    hks = heat_kernel_signature(spectrum, ts, accuracy=accuracy, method=method)
+    return signature_features(mesh, hks.values, ts, rings=rings, top=top, bound=hks.bound.max(axis=1))
 
 
 def repeatability(mesh: Mesh, reference, detected, radius: float) -> float:

@@ -25,7 +25,7 @@ from mhw.spectral.budget import check_fits, estimate_eigenbasis, progress_log
 from mhw.spectral.cache import resolve_cache
 from mhw.spectral.harmonics import Spectrum, constant_part
 from mhw.spectral.operator import laplace_beltrami
-from mhw.wavelets.apply import ACCURACY, apply_kernel, required_k
+from mhw.wavelets.apply import ACCURACY, KernelResult, apply_kernel, required_k
 from mhw.wavelets.kernels import as_scales, heat, mexican_hat, stack
 from mhw.wavelets.transforms import CWTResult, DWTResult, dwt, dwt_of, geometric_scales, idwt
 
@@ -78,11 +78,14 @@ class Keypoints(PipelineResult):
 
 @dataclass(frozen=True, eq=False)
 class FilteredShape(PipelineResult):
-    """:func:`filter_shape`'s result: the ``filtered`` mesh, the ``scales`` and the ``gains`` used."""
+    """:func:`filter_shape`'s result: the ``filtered`` mesh, the ``scales`` and the ``gains`` used, and
+    ``bound`` (c,), a proven bound of the M-norm error of each filtered coordinate: Σ_j max_x |Γ_j(x)|
+    times the band's bound, plus the residual's (the DWT's bounds, :class:`mhw.wavelets.DWTResult`)."""
 
     filtered: Mesh
     scales: np.ndarray
     gains: np.ndarray
+    bound: np.ndarray
 
 
 def spectrum_for(mesh: Mesh, *, t_min: float | None = None, k: int | None = None, laplacian: str = "cotan",
@@ -162,7 +165,7 @@ def filter_shape(mesh, scales=None, gains=None, *, smooth: float | None = None,
     Give the gains directly (J numbers or a (J, n) array), or one preset:
     ``smooth=amount``, ``enhance=amount``, ``exaggerate=(band, factor)``.
     ``scales`` default to :func:`mhw.apps.processing.filter_scales`. Returns a
-    :class:`FilteredShape` (``.filtered``, ``.spectrum``, ``.scales``, ``.gains``).
+    :class:`FilteredShape` (``.filtered``, ``.spectrum``, ``.scales``, ``.gains``, ``.bound``).
     """
     m = _as_mesh(mesh)
     ts = as_scales(scales, filter_scales)
@@ -185,8 +188,10 @@ def filter_shape(mesh, scales=None, gains=None, *, smooth: float | None = None,
                             eigen_free=eigen_free, dtype=dtype)
     res = dwt(spectrum, m.vertices, ts, accuracy=accuracy)
     gains = np.ones(j) if gains is None else np.asarray(gains, dtype=np.float64)
-    return FilteredShape(mesh=m, spectrum=spectrum, filtered=m.with_vertices(idwt(res, gains)), scales=ts,
-                         gains=gains)
+    filtered = m.with_vertices(idwt(res, gains))  # checks the gains' shape
+    largest = np.abs(gains).reshape(j, -1).max(axis=1)  # ‖Γ_j e‖_M ≤ max_x |Γ_j(x)| ‖e‖_M
+    bound = np.tensordot(largest, np.asarray(res.bound), axes=(0, 0)) + np.asarray(res.residual_bound)
+    return FilteredShape(mesh=m, spectrum=spectrum, filtered=filtered, scales=ts, gains=gains, bound=bound)
 
 
 def keypoints(mesh, scales=None, *, signal=None, k: int | None = None, threshold="mean",
@@ -213,13 +218,13 @@ def keypoints(mesh, scales=None, *, signal=None, k: int | None = None, threshold
 @dataclass(frozen=True, eq=False)
 class Analysis(PipelineResult):
     """:func:`analyze`'s result: the ``cwt``, the ``dwt``, the ``features`` found in that CWT, and
-    the mean ``curvature`` (T, n) at the CWT's scales with its ``curvature_bound`` (T,)."""
+    the mean ``curvature`` at the CWT's scales (a :class:`mhw.KernelResult`: ``values`` (T, n),
+    ``bound`` (T,))."""
 
     cwt: CWTResult
     dwt: DWTResult
     features: Features
-    curvature: np.ndarray
-    curvature_bound: np.ndarray
+    curvature: KernelResult
 
 
 def analyze(mesh, scales=None, *, dwt_scales=None, k: int | None = None, accuracy: float = ACCURACY,
@@ -250,6 +255,5 @@ def analyze(mesh, scales=None, *, dwt_scales=None, k: int | None = None, accurac
     transform = CWTResult(coefficients=values[:n_cwt], scales=ts, residual=constant_part(source, f),
                           bound=bound[:n_cwt], method=res.method[:n_cwt], order=1.0)
     bands = dwt_of(f, dts, values[n_cwt:], bound[n_cwt:], res.method[n_cwt:])
-    h, h_bound = curvature_of(transform, m, source.length_unit)
     return Analysis(mesh=m, spectrum=source, cwt=transform, dwt=bands, features=features_of(transform, m),
-                    curvature=h, curvature_bound=h_bound)
+                    curvature=curvature_of(source, m, transform))

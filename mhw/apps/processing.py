@@ -13,9 +13,9 @@ import numpy as np
 from mhw.errors import InputError
 from mhw.mesh.mesh import Mesh
 from mhw.spectral.harmonics import Spectrum
-from mhw.wavelets.apply import ACCURACY
+from mhw.wavelets.apply import ACCURACY, apply_kernel
 from mhw.wavelets.kernels import as_scales, heat
-from mhw.wavelets.transforms import DWTResult, check_mesh, convolve, dwt, geometric_scales, idwt
+from mhw.wavelets.transforms import DWTResult, check_mesh, dwt, geometric_scales, idwt
 
 __all__ = [
     "residual_shapes",
@@ -44,8 +44,8 @@ def residual_shapes(spectrum: Spectrum, mesh: Mesh, scales, *, method: str = "au
     ts = as_scales(scales, zero=True)
     out = []
     positive = ts[ts > 0]
-    smooth = convolve(spectrum, mesh.vertices, heat(positive), method=method,
-                      accuracy=accuracy) if positive.size else []
+    smooth = apply_kernel(spectrum, mesh.vertices, heat(positive), method=method,
+                          accuracy=accuracy).values if positive.size else []
     i = 0
     for t in ts:
         if t == 0:

@@ -12,7 +12,7 @@ surface. The values are physical by default (``units="physical"``: the
 eigenfunctions orthonormal for the mesh's own areas and the eigenvalues in
 1/length², like LaPy's HKS at the physical time), so that two meshes of one
 shape at different resolutions compare; ``units="normalized"`` returns them in
-the spectrum's units. ``normalize=True`` (Sun et al.) divides each scale by its
+the spectrum's units. ``divide_by_trace=True`` (Sun et al.) divides each scale by its
 trace ∫ θ(x, x) dμ: the values then integrate to 1 over the surface in the spectrum's
 normalized area (mean vertex area 1), whatever ``units``, so that they compare
 across shapes of any size; the WKS is normalized so too.
@@ -21,15 +21,15 @@ across shapes of any size; the WKS is normalized so too.
 scales start where what they leave out is about 10⁻⁴ of the kernel's peak
 (:func:`finest_scale`), which the diagonal's tight tail bound proves within 1e-3 or
 :func:`mhw.kernel_diagonal` completes (with more pairs or eigen-free); otherwise
-a warning quotes the bound and the K needed. ``return_bound=True``
-returns ``(values, bound)``, the bound per vertex in the same units.
+a warning quotes the bound and the K needed. Each returns a
+:class:`mhw.KernelResult`: ``values`` and ``bound``, the bound per vertex in the same units.
 
 **Descriptors for matching** (Kim et al.'s protocol, :mod:`mhw.apps.correspondence`)
 take the same arguments in the same order, ``(spectrum, scales, *, …)``:
 :func:`multiscale_mhw` and :func:`heat_kernel_signature` on the geometric
 scales of :func:`signature_scales`, :func:`scale_invariant_hks` (Bronstein and
 Kokkinos 2010) and :func:`wave_kernel_signature` (Aubry et al. 2011), whose
-"scales" are energies. Each returns (T, n), scales or energies first.
+"scales" are energies. Each gives ``values`` (T, n), scales or energies first.
 """
 
 from __future__ import annotations
@@ -41,7 +41,7 @@ import numpy as np
 
 from mhw.errors import AccuracyWarning, InputError
 from mhw.spectral.harmonics import Spectrum, check_spectrum
-from mhw.wavelets.apply import ACCURACY, kernel_diagonal
+from mhw.wavelets.apply import ACCURACY, KernelResult, kernel_diagonal
 from mhw.wavelets.kernels import as_scales, heat, mexican_hat, wave_kernel
 
 __all__ = ["mhw_signature", "heat_kernel_signature", "multiscale_mhw", "scale_invariant_hks",
@@ -56,8 +56,8 @@ WKS_MARGIN = 2.0
 UNITS = ("physical", "normalized")
 
 
-def _signature(spectrum: Spectrum, kernel, order: float, normalize: bool, units: str,
-               accuracy: float, return_bound: bool, method: str, warn: bool = True):
+def _signature(spectrum: Spectrum, kernel, order: float, divide_by_trace: bool, units: str,
+               accuracy: float, method: str, warn: bool = True) -> KernelResult:
     if units not in UNITS:
         raise InputError(f"units must be one of {', '.join(UNITS)}, got {units!r}")
     with warnings.catch_warnings():
@@ -65,7 +65,7 @@ def _signature(spectrum: Spectrum, kernel, order: float, normalize: bool, units:
             warnings.simplefilter("ignore", AccuracyWarning)
         res = kernel_diagonal(spectrum, kernel, method=method, accuracy=accuracy)
     d, bound = np.atleast_2d(res.values), np.atleast_2d(res.bound)  # (T, n)
-    if normalize:  # ∫ θ(x, x) dμ of the diagonal computed (Σ_k g(λ_k) for a complete spectrum)
+    if divide_by_trace:  # ∫ θ(x, x) dμ of the diagonal computed (Σ_k g(λ_k) for a complete spectrum)
         trace = d @ spectrum.mass
         slack = bound @ spectrum.mass  # how far the complete operator's trace can be
         norm = d / trace[:, None]
@@ -77,34 +77,38 @@ def _signature(spectrum: Spectrum, kernel, order: float, normalize: bool, units:
     elif units == "physical":  # φ² ∝ 1/area and λ^p ∝ 1/length^(2p)
         factor = 1.0 / (spectrum.area_unit * spectrum.length_unit ** (2 * order))
         d, bound = d * factor, bound * factor
-    return (d, bound) if return_bound else d
+    return _result(res, d, bound)
 
 
-def mhw_signature(spectrum: Spectrum, scales=None, *, order: int | float = 1, normalize: bool = False,
-                  units: str = "physical", accuracy: float = ACCURACY, method: str = "auto",
-                  return_bound: bool = False):
-    """ψ_t(x, x) at T scales: (T, n) (Fig. 4); units, accuracy and bound in the module doc.
+def _result(res: KernelResult, values: np.ndarray, bound: np.ndarray) -> KernelResult:
+    """A signature's values (T, n) and bound (T, n), with the routes and degrees of the diagonal
+    ``res`` it was made from; ``reference`` is max_x |values| per row."""
+    return KernelResult(values, bound, np.abs(values).max(axis=1), res.method, np.atleast_1d(res.degree))
 
-    ``normalize=True`` divides each scale by the trace Σ_k λ_k e^{−λ_k t}, as
+
+def mhw_signature(spectrum: Spectrum, scales=None, *, order: int | float = 1, divide_by_trace: bool = False,
+                  units: str = "physical", accuracy: float = ACCURACY, method: str = "auto") -> KernelResult:
+    """ψ_t(x, x) at T scales: ``values`` (T, n) (Fig. 4); units, accuracy and bound in the module doc.
+
+    ``divide_by_trace=True`` divides each scale by the trace Σ_k λ_k e^{−λ_k t}, as
     Sun et al. do for the HKS, so that every scale has unit integral. ``scales``
     default to :func:`signature_scales` (for this ``order``).
     """
     ts = as_scales(scales, lambda: signature_scales(spectrum, order=order))
-    return _signature(spectrum, mexican_hat(ts, order), float(order), normalize,
-                      units, accuracy, return_bound, method)
+    return _signature(spectrum, mexican_hat(ts, order), float(order), divide_by_trace,
+                      units, accuracy, method)
 
 
-def heat_kernel_signature(spectrum: Spectrum, scales=None, *, normalize: bool = False,
-                          units: str = "physical", accuracy: float = ACCURACY, method: str = "auto",
-                          return_bound: bool = False):
-    """The heat kernel signature h_t(x, x) at T scales: (T, n); options as in the module doc.
+def heat_kernel_signature(spectrum: Spectrum, scales=None, *, divide_by_trace: bool = False,
+                          units: str = "physical", accuracy: float = ACCURACY,
+                          method: str = "auto") -> KernelResult:
+    """The heat kernel signature h_t(x, x) at T scales: ``values`` (T, n); options as in the module doc.
 
-    ``scales`` default to :func:`signature_scales`: with ``normalize=True`` this is
+    ``scales`` default to :func:`signature_scales`: with ``divide_by_trace=True`` this is
     Sun et al.'s scaled HKS, the descriptor they match with.
     """
     ts = as_scales(scales, lambda: signature_scales(spectrum))
-    return _signature(spectrum, heat(ts), 0.0, normalize, units, accuracy,
-                      return_bound, method)
+    return _signature(spectrum, heat(ts), 0.0, divide_by_trace, units, accuracy, method)
 
 
 def _count(count, least: int = 1) -> int:
@@ -183,23 +187,22 @@ def si_hks_scales(spectrum: Spectrum, *, base: float = 2.0, steps: int = 16) -> 
 
 
 def multiscale_mhw(spectrum: Spectrum, scales=None, *, count: int = 100, order: int | float = 1,
-                   normalize: bool = True, units: str = "physical", accuracy: float = ACCURACY,
-                   method: str = "auto", return_bound: bool = False):
-    """The multi-scale MHW descriptor: ψ_t(x, x) over a geometric set of scales, (T, n).
+                   divide_by_trace: bool = True, units: str = "physical", accuracy: float = ACCURACY,
+                   method: str = "auto") -> KernelResult:
+    """The multi-scale MHW descriptor: ψ_t(x, x) over a geometric set of scales, ``values`` (T, n).
 
     :func:`mhw_signature` on ``scales`` (default :func:`signature_scales` with
-    ``count`` scales), each scale divided by its trace when ``normalize`` (as Sun
+    ``count`` scales), each scale divided by its trace when ``divide_by_trace`` (as Sun
     et al. scale the HKS), so that no one scale dominates a Euclidean distance.
     """
     ts = as_scales(scales, lambda: signature_scales(spectrum, count, order=order))
-    return mhw_signature(spectrum, ts, order=order, normalize=normalize, units=units, accuracy=accuracy,
-                         method=method, return_bound=return_bound)
+    return mhw_signature(spectrum, ts, order=order, divide_by_trace=divide_by_trace, units=units,
+                         accuracy=accuracy, method=method)
 
 
 def scale_invariant_hks(spectrum: Spectrum, scales=None, *, frequencies: int = 6, base: float = 2.0,
-                        steps: int = 16, accuracy: float = ACCURACY, method: str = "auto",
-                        return_bound: bool = False):
-    """The scale-invariant HKS of Bronstein and Kokkinos (2010): (frequencies, n), unit-free.
+                        steps: int = 16, accuracy: float = ACCURACY, method: str = "auto") -> KernelResult:
+    """The scale-invariant HKS of Bronstein and Kokkinos (2010): ``values`` (frequencies, n), unit-free.
 
     (The log-difference removes any unit factor of h, so ``units`` does not apply.)
 
@@ -223,14 +226,14 @@ def scale_invariant_hks(spectrum: Spectrum, scales=None, *, frequencies: int = 6
     if ts.size - 1 < frequencies:
         raise InputError(f"{ts.size} scales give {ts.size - 1} differences, fewer than the "
                          f"{frequencies} frequencies asked; use more scales or fewer frequencies")
-    h, b = heat_kernel_signature(spectrum, ts, units="normalized", accuracy=accuracy, method=method,
-                                 return_bound=True)
+    hks = heat_kernel_signature(spectrum, ts, units="normalized", accuracy=accuracy, method=method)
+    h, b = hks.values, hks.bound
     with np.errstate(divide="ignore", invalid="ignore"):
         log_err = np.where((h > b) & (h > 0), b / (h - b), np.inf)
         d = np.diff(np.log(np.where(h > 0, h, np.nan)), axis=0)  # (J − 1, n)
     values = np.abs(np.fft.fft(d, axis=0))[:frequencies]
     bound = np.broadcast_to((log_err[1:] + log_err[:-1]).sum(axis=0), values.shape).copy()
-    return (values, bound) if return_bound else values
+    return _result(hks, values, bound)
 
 
 def wks_energies(spectrum: Spectrum, count: int = 100, *, variance: float = WKS_VARIANCE):
@@ -253,8 +256,8 @@ def wks_energies(spectrum: Spectrum, count: int = 100, *, variance: float = WKS_
 
 
 def wave_kernel_signature(spectrum: Spectrum, energies=None, *, count: int = 100, sigma: float | None = None,
-                          accuracy: float = ACCURACY, method: str = "spectral", return_bound: bool = False):
-    """The wave kernel signature of Aubry et al. (2011): (E, n), normalized as in the module doc.
+                          accuracy: float = ACCURACY, method: str = "spectral") -> KernelResult:
+    """The wave kernel signature of Aubry et al. (2011): ``values`` (E, n), normalized as in the module doc.
 
     WKS(x, e) = Σ_k g_e(λ_k) φ_k(x)² / Σ_k g_e(λ_k) with the log-normal band
     g_e(λ) = exp(−(e − log λ)² / 2σ²) (:func:`mhw.wavelets.kernels.wave_kernel`); the energies e
@@ -262,7 +265,7 @@ def wave_kernel_signature(spectrum: Spectrum, energies=None, *, count: int = 100
     without ``sigma`` get σ = 7 steps of their grid.
 
     The WKS is defined by the spectrum's K pairs (its energies come from λ_2 … λ_K), and
-    ``method="spectral"`` computes exactly that, without a warning. ``return_bound``
+    ``method="spectral"`` computes exactly that, without a warning. ``bound``
     still gives how far each value can be from the complete operator's wave kernel
     diagonal: at the top energies, whose band reaches past λ_K, by the same tail bound as
     every diagonal (:meth:`mhw.Spectrum.tail_weights`). On spot.obj with K = 200 it is
@@ -287,4 +290,4 @@ def wave_kernel_signature(spectrum: Spectrum, energies=None, *, count: int = 100
     if not (isinstance(sigma, (int, float, np.floating)) and np.isfinite(sigma) and sigma > 0):
         raise InputError(f"sigma must be a positive number, got {sigma!r}")
     return _signature(spectrum, wave_kernel(es, float(sigma)), 0.0, True, "normalized", accuracy,
-                      return_bound, method, warn=method != "spectral")
+                      method, warn=method != "spectral")

@@ -561,10 +561,12 @@ def _compute(mesh, source, index_map, params: BatchParams) -> tuple[dict, dict]:
         return ({"coefficients": _on_input(r.coefficients, index_map, n_in, 1),
                  "residual": _on_input(r.residual, index_map, n_in), "scales": r.scales, "bound": r.bound},
                 {"k": used.k})
-    hks, hks_bound = heat_kernel_signature(used, ts, accuracy=p.accuracy, return_bound=True)
-    msig, msig_bound = mhw_signature(used, ts, accuracy=p.accuracy, return_bound=True)
-    return ({"hks": _on_input(hks, index_map, n_in, 1), "hks_bound": _on_input(hks_bound, index_map, n_in, 1),
-             "mhw": _on_input(msig, index_map, n_in, 1), "mhw_bound": _on_input(msig_bound, index_map, n_in, 1),
+    hks = heat_kernel_signature(used, ts, accuracy=p.accuracy)
+    msig = mhw_signature(used, ts, accuracy=p.accuracy)
+    return ({"hks": _on_input(hks.values, index_map, n_in, 1),
+             "hks_bound": _on_input(hks.bound, index_map, n_in, 1),
+             "mhw": _on_input(msig.values, index_map, n_in, 1),
+             "mhw_bound": _on_input(msig.bound, index_map, n_in, 1),
              "scales": ts}, {"k": used.k})
 
 

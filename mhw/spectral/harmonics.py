@@ -16,7 +16,7 @@ memo (and the spectral cache) and served as that prefix ever after. So the pairs
 on its arguments alone, and a call gives the same answer whatever ran before it.
 
 The eigenvectors are orthonormal in the **mass inner product**: ``Φᵀ M Φ = I``, not in the
-Euclidean one. With ``normalize=True`` (the default) the mass is divided by the mean vertex
+Euclidean one. With ``units="normalized"`` (the default) the mass is divided by the mean vertex
 area, so eigenvalues and scales are in normalized units (see :mod:`mhw.spectral.operator`).
 
 The numbers that say how far the pairs can be trusted live here too, each computed once per
@@ -120,7 +120,7 @@ class Spectrum:
         self._memo = _Memo()
         self._cut = 0.0  # a proven lower bound of λ_K known when made (extended: the λ counted below)
         self._meta = {"laplacian": operator.laplacian, "mass": operator.mass_type,
-                      "normalize": operator.normalize, **(meta or {})}
+                      "units": operator.units, **(meta or {})}
         if values is not None:
             values = np.asarray(values, dtype=np.float64)
             vectors = np.asarray(vectors)
@@ -644,7 +644,7 @@ def spectrum(
     *,
     laplacian: str = "cotan",
     mass_type: str = "voronoi",
-    normalize: bool = True,
+    units: str = "normalized",
     cache=True,
     dtype=np.float64,
     solver: str = "auto",
@@ -662,7 +662,7 @@ def spectrum(
     Parameters
     ----------
     mesh_or_operator : Mesh or LaplaceBeltrami
-        A mesh (the operator is built with ``laplacian``, ``mass_type`` and ``normalize``, see
+        A mesh (the operator is built with ``laplacian``, ``mass_type`` and ``units``, see
         :func:`mhw.laplace_beltrami`) or a ready operator.
     k : int
         Number of pairs; 0 for the eigen-free spectrum (sparse products only). Above ``n`` it
@@ -716,6 +716,6 @@ def spectrum(
     if estimate is not None and isinstance(mesh_or_operator, Mesh):
         check_fits(estimate)  # refused from n alone, in well under a second, before the operator is built
     op = mesh_or_operator if isinstance(mesh_or_operator, LaplaceBeltrami) else \
-        laplace_beltrami(mesh_or_operator, laplacian=laplacian, mass_type=mass_type, normalize=normalize)
+        laplace_beltrami(mesh_or_operator, laplacian=laplacian, mass_type=mass_type, units=units)
     return Spectrum(op, k, cache=resolve_cache(cache), dtype=dtype, solver=solver, estimate=estimate,
                     extend=extend).compute()

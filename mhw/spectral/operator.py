@@ -11,7 +11,7 @@ generalized eigenproblem ``S φ = λ M φ`` has ``λ >= 0``, matching the paper'
 inner product, ``vectors.T @ diag(mass) @ vectors = I``; boundaries get the free (Neumann)
 condition, and each connected component adds one zero eigenvalue.
 
-Units (Section 6.1): with ``normalize=True`` the mass is divided by the mean
+Units (Section 6.1): with ``units="normalized"`` (the default) the mass is divided by the mean
 vertex area, so that a vertex has unit area on average and ``t = 1`` covers
 about a one-ring. ``area_unit`` is the mean vertex area in the mesh's own
 units (mean vertex length for a polyline); with ``L = area_unit ** (1/dim)``
@@ -46,6 +46,8 @@ __all__ = ["LaplaceBeltrami", "laplace_beltrami", "length_unit", "symmetric_form
 
 LAPLACIANS = ("cotan", "intrinsic_delaunay", "robust", "polyline")
 MASS_TYPES = ("voronoi", "barycentric")
+#: ``units=``: the mean vertex area divided out (the paper's Section 6.1), or the mesh's own.
+UNITS = ("normalized", "physical")
 
 
 @dataclass(frozen=True, eq=False)
@@ -58,13 +60,13 @@ class LaplaceBeltrami:
         Symmetric positive semi-definite; constants are in its null space.
     mass : ndarray, shape (n,)
         Lumped (diagonal) mass, positive; in normalized units when
-        ``normalize=True`` (then ``mass.mean() == 1``).
+        ``units="normalized"`` (then ``mass.mean() == 1``).
     area_unit : float
         The mean vertex area that was divided out of the mass, in the mesh's
-        units (mean vertex length for a polyline); 1.0 when ``normalize=False``.
+        units (mean vertex length for a polyline); 1.0 when ``units="physical"``.
     dim : int
         Intrinsic dimension (2 surfaces, 1 polylines).
-    laplacian, mass_type, normalize
+    laplacian, mass_type, units
         The parameters it was built with.
     key : str
         Content hash of the mesh and every parameter (the spectral cache key).
@@ -76,7 +78,7 @@ class LaplaceBeltrami:
     dim: int
     laplacian: str
     mass_type: str
-    normalize: bool
+    units: str
     key: str
 
     @property
@@ -139,7 +141,7 @@ class LaplaceBeltrami:
     def __repr__(self) -> str:
         return (
             f"LaplaceBeltrami(n={self.n}, laplacian={self.laplacian!r}, mass_type={self.mass_type!r}, "
-            f"normalize={self.normalize}, area_unit={self.area_unit:.6g})"
+            f"units={self.units!r}, area_unit={self.area_unit:.6g})"
         )
 
 
@@ -225,7 +227,7 @@ def laplace_beltrami(
     mesh: Mesh,
     laplacian: str = "cotan",
     mass_type: str = "voronoi",
-    normalize: bool = True,
+    units: str = "normalized",
     *,
     mollify_factor: float = 1e-5,
     n_neighbors: int = 30,
@@ -247,8 +249,10 @@ def laplace_beltrami(
         polyline mesh.
     mass_type : {"voronoi", "barycentric"}
         The lumped mass for "cotan" and "intrinsic_delaunay".
-    normalize : bool
-        Divide the mass by the mean vertex area (Section 6.1; see module doc).
+    units : {"normalized", "physical"}
+        ``"normalized"``: the mass divided by the mean vertex area (Section 6.1; see module doc),
+        so that eigenvalues and scales t are in units of mean vertex area 1; ``"physical"``: the
+        mesh's own.
     mollify_factor, n_neighbors
         Passed to ``robust-laplacian`` for ``laplacian="robust"``.
 
@@ -273,6 +277,9 @@ def laplace_beltrami(
     (True, 1.0)
     """
     laplacian = _check_request(mesh, laplacian, mass_type)
+    if units not in UNITS:
+        raise InputError(f"units must be one of {', '.join(map(repr, UNITS))}, got {units!r}")
+    normalize = units == "normalized"
     if laplacian in ("cotan", "intrinsic_delaunay", "polyline"):
         _check_degenerate(mesh, laplacian)
     _check_unreferenced(mesh, laplacian)
@@ -291,11 +298,11 @@ def laplace_beltrami(
         m = m / area_unit
         # rescaling lengths by L = area_unit**(1/dim) scales stiffness by L**(dim-2)
         s = s * (area_unit ** ((2.0 - dim) / dim))
-    params = dict(method=laplacian, mass=mass_type, normalize=bool(normalize))  # key names of v1
+    params = dict(method=laplacian, mass=mass_type, units=units)
     if laplacian == "robust":
         params.update(mollify_factor=float(mollify_factor), n_neighbors=int(n_neighbors))
     return LaplaceBeltrami(stiffness=s.tocsr(), mass=m, area_unit=area_unit, dim=dim, laplacian=laplacian,
-                           mass_type=mass_type, normalize=bool(normalize),
+                           mass_type=mass_type, units=units,
                            key=_operator_key(mesh, params))
 
 

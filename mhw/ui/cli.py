@@ -555,7 +555,7 @@ def _cmd_demo(args) -> int:
     torus = shapes.torus(2.0, 1.0, 96, 48)
     tb = spectrum(torus, 300, cache=_cache_arg(args))
     with accuracy_warnings_ignored():  # the demo compares against the exact values itself
-        h = mean_curvature(tb, torus, 1.0)
+        h = mean_curvature(tb, torus, 1.0).values
     v = torus.vertices
     cos_v = np.hypot(v[:, 0], v[:, 1]) - 2.0
     exact = (2.0 + 2 * cos_v) / (2 * (2.0 + cos_v))

@@ -91,9 +91,9 @@ from mhw.ui.plot import (
     use_font,
     vtk_text,
 )
-from mhw.wavelets.apply import ACCURACY
+from mhw.wavelets.apply import ACCURACY, apply_kernel
 from mhw.wavelets.kernels import biharmonic, heat, mexican_hat
-from mhw.wavelets.transforms import convolve, cwt, kernel_rows
+from mhw.wavelets.transforms import cwt, kernel_rows
 
 __all__ = ["Viewer", "view", "KERNELS", "MODES", "AXES", "DEFAULT_K"]
 
@@ -357,14 +357,14 @@ class Viewer:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", AccuracyWarning)
             if mode == "kernel":
-                values = kernel_rows(s, KERNELS[kernel](t), center, **kw)
+                values = kernel_rows(s, KERNELS[kernel](t), center, **kw).values
             elif mode == "cwt" and kernel == "heat":
-                values = np.linalg.norm(convolve(s, m.vertices, heat(t), **kw) - m.vertices, axis=1)
+                values = np.linalg.norm(apply_kernel(s, m.vertices, heat(t), **kw).values - m.vertices, axis=1)
             elif mode == "cwt":
                 order = 1 if kernel == "mexican_hat" else 2
                 values = np.linalg.norm(cwt(s, m.vertices, [t], order=order, **kw).coefficients[0], axis=1)
             elif mode == "curvature":
-                values = mean_curvature(s, m, t, **kw)
+                values = mean_curvature(s, m, t, **kw).values
             else:
                 values = np.zeros(m.n_vertices)
         for w in caught:  # anything but the accuracy goes on as a warning

@@ -24,7 +24,6 @@ from mhw.wavelets.kernels import (
 from mhw.wavelets.transforms import (
     CWTResult,
     DWTResult,
-    convolve,
     cwt,
     cwt_scales,
     dwt,
@@ -41,6 +40,6 @@ from mhw.wavelets.transforms import (
 
 __all__ = ["ACCURACY", "METHODS", "KernelResult", "apply_kernel", "kernel_diagonal", "required_k", "Kernel",
            "biharmonic", "dwt_band", "heat", "laplace_beltrami_kernel", "mexican_hat", "spectral_kernel", "stack",
-           "wave_kernel", "CWTResult", "DWTResult", "convolve", "cwt", "cwt_scales", "dwt", "dwt_of",
+           "wave_kernel", "CWTResult", "DWTResult", "cwt", "cwt_scales", "dwt", "dwt_of",
            "geometric_scales", "icwt", "icwt_error", "idwt", "kernel_matrix", "kernel_rows", "truncation_bound",
            "truncation_curve"]

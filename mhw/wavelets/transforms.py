@@ -14,8 +14,8 @@ to the part of f inside the basis; the dropped pairs would have added
 Every transform here applies its kernels through :func:`mhw.apply_kernel`: by
 default (``method="auto"``) what the basis leaves out is added eigen-free where
 the basis alone would miss ``accuracy`` (1e-3 of the result), and every result
-carries a proven bound (``bound`` on the result objects, ``return_bound=True``
-for the array functions) that also covers the eigen-solver's round-off. A
+carries a proven bound, ``bound`` on the result it returns (:class:`mhw.KernelResult`,
+:class:`CWTResult`, :class:`DWTResult`), that also covers the eigen-solver's round-off. A
 warning quotes the bound wherever it exceeds the accuracy.
 """
 
@@ -29,14 +29,13 @@ import numpy as np
 from mhw.errors import InputError, InputTypeError, MeshError
 from mhw.mesh.mesh import Mesh
 from mhw.spectral.harmonics import Spectrum, check_spectrum, constant_part
-from mhw.wavelets.apply import ACCURACY, _signal, apply_kernel
+from mhw.wavelets.apply import ACCURACY, KernelResult, _signal, apply_kernel
 from mhw.wavelets.chunked import ScaleStore, scale_groups
 from mhw.wavelets.kernels import Kernel, as_scales, check_kernel, heat, mexican_hat
 
 __all__ = [
     "kernel_rows",
     "kernel_matrix",
-    "convolve",
     "truncation_bound",
     "CWTResult",
     "cwt",
@@ -103,17 +102,17 @@ def _outside_norm(spectrum: Spectrum, f: np.ndarray) -> np.ndarray:
 
 
 def kernel_rows(spectrum: Spectrum, kernel: Kernel, centers, *, method: str = "auto",
-                accuracy: float = ACCURACY, return_bound: bool = False):
+                accuracy: float = ACCURACY) -> KernelResult:
     """θ(x, ·) for the centre vertices x (Eq. 6): θ(x, y) = Σ_k g(λ_k) φ_k(x) φ_k(y).
 
-    ``centers`` is an int or a sequence of C vertex indices. Returns (C, n)
+    ``centers`` is an int or a sequence of C vertex indices. ``values`` is (C, n)
     for a single-scale kernel ((n,) for an int centre), (T, C, n) for T scales.
     These are the wavelets of the paper's Figs. 1–3. A row is the kernel applied
     to the unit impulse δ_x = e_x / m_x (⟨δ_x, φ_k⟩ = φ_k(x)), through
     :func:`mhw.apply_kernel`: at scales the basis cannot resolve, the rest comes
-    from the operator (``method="auto"``). With ``return_bound=True`` returns
-    ``(rows, bound)``, the bound of each row's M-norm error: (C,) or (T, C). An eigen-free
-    spectrum (K = 0) gives them eigen-free.
+    from the operator (``method="auto"``). ``bound`` is that of each row's M-norm error, (C,) or
+    (T, C) (() for an int centre), and ``reference`` each row's M-norm. An eigen-free spectrum
+    (K = 0) gives them eigen-free.
     """
     check_spectrum(spectrum)
     check_kernel(kernel)
@@ -127,10 +126,10 @@ def kernel_rows(spectrum: Spectrum, kernel: Kernel, centers, *, method: str = "a
     delta[c, np.arange(c.size)] = 1.0 / spectrum.mass[c]
     res = apply_kernel(spectrum, delta, kernel, method=method, accuracy=accuracy)
     out = np.moveaxis(np.asarray(res.values), -1, -2)  # (C, n) or (T, C, n)
-    bound = np.asarray(res.bound)
+    bound, reference = np.asarray(res.bound), np.asarray(res.reference)
     if scalar:
-        out, bound = out[..., 0, :], bound[..., 0]
-    return (out, bound) if return_bound else out
+        out, bound, reference = out[..., 0, :], bound[..., 0], reference[..., 0]
+    return KernelResult(out, bound, reference, res.method, res.degree)
 
 
 def kernel_matrix(spectrum: Spectrum, kernel: Kernel) -> np.ndarray:
@@ -143,29 +142,6 @@ def kernel_matrix(spectrum: Spectrum, kernel: Kernel) -> np.ndarray:
         raise InputError("kernel_matrix takes a single-scale kernel; index it: kernel[i]")
     phi = np.asarray(spectrum.vectors, dtype=np.float64)
     return (phi * g) @ phi.T
-
-
-# -- convolution (Eq. 5, Theorem 1) ---------------------------------------------
-
-
-def convolve(spectrum: Spectrum, f, kernel: Kernel, *, method: str = "auto", accuracy: float = ACCURACY,
-             return_bound: bool = False):
-    """The convolution θ(x, y) * f(x) = ⟨θ(x, ·), f⟩ (Eq. 5), i.e. g(L) f.
-
-    ``method``: ``"auto"`` (default), ``"spectral"`` (Φ (g(λ) ⊙ Φᵀ M f) by the
-    convolution theorem, Theorem 1; Eq. 21), ``"spatial"`` (θ(x, y) built in space
-    and integrated against f with the mass, O(K n²): Eq. 19 and Fig. 6),
-    ``"hybrid"`` or ``"chebyshev"``: see :func:`mhw.apply_kernel`, which does the work.
-
-    ``f`` is (n,) or (n, c); the result is (n[, c]) for a single-scale kernel,
-    (T, n[, c]) for T scales. With ``return_bound=True`` it is ``(values, bound)``,
-    the bound an upper bound of the M-norm error per scale and channel. Warns when
-    the bound exceeds ``accuracy`` times the result.
-    """
-    check_spectrum(spectrum)
-    check_kernel(kernel)
-    res = apply_kernel(spectrum, _signal(spectrum, f), kernel, method=method, accuracy=accuracy)
-    return (res.values, res.bound) if return_bound else res.values
 
 
 # -- truncation control ----------------------------------------------------------
@@ -417,13 +393,14 @@ def dwt(spectrum: Spectrum, f, scales=None, *, method: str = "auto", accuracy: f
     return dwt_of(f, ts, np.asarray(res.values), np.asarray(res.bound), res.method)
 
 
-def dwt_of(f: np.ndarray, scales: np.ndarray, smooth: np.ndarray, heat_bound: np.ndarray,
+def dwt_of(f: np.ndarray, scales: np.ndarray, heat_smoothed: np.ndarray, heat_bound: np.ndarray,
            methods: tuple = ()) -> DWTResult:
     """The DWT from the smoothed signals h_{t_j} * f already computed, (J, n[, c]), and their bounds.
 
     The bands are their differences and the first is f − h_{t_1} * f (see :func:`dwt`).
     """
     ts = np.asarray(scales, dtype=np.float64)
+    smooth = heat_smoothed
     details = np.empty((ts.size,) + f.shape)
     details[0] = f - smooth[0]
     details[1:] = smooth[:-1] - smooth[1:]

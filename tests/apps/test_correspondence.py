@@ -33,7 +33,7 @@ def test_geodesic_errors_on_the_sphere_are_great_circle_arcs(method, tol):
     far = arc > 0.5
     np.testing.assert_allclose(err[far], arc[far] / np.sqrt(area), rtol=tol)
     raw = correspondence.geodesic_errors(sphere, truth, np.stack([matched, truth]), geodesics=method,
-                                         normalize=False)
+                                         by_sqrt_area=False)
     assert raw.shape == (2, 40) and (raw[1] == 0).all()  # a correct match costs nothing
     np.testing.assert_allclose(raw[0], err * np.sqrt(correspondence.surface_area(sphere)))
     assert correspondence.surface_area(sphere) == pytest.approx(area, rel=0.01)

@@ -146,7 +146,7 @@ def test_signature_features_are_two_ring_maxima_as_sun_et_al(load):
     mesh = load("spot.obj")
     basis = mhw.spectrum(mesh, 100, cache=False)
     ts = np.array([30.0, 120.0])
-    h = mhw.heat_kernel_signature(basis, ts)
+    h = mhw.heat_kernel_signature(basis, ts).values
     found = mhw.apps.heat_kernel_features(basis, mesh, ts)
     adjacency = igl.adjacency_list(mesh.faces)
     for i in range(ts.size):

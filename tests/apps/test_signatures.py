@@ -13,20 +13,20 @@ SCALES = [5.0, 20.0, 80.0]
 def test_invariant_to_rigid_motion_scale_and_renumbering(load):
     mesh = load("spot.obj")  # no symmetry: no eigenspace is split by the truncation
     basis = mhw.spectrum(mesh, 120, cache=False)
-    sig = mhw.mhw_signature(basis, SCALES, units="normalized")
-    hks = mhw.heat_kernel_signature(basis, SCALES, normalize=True)
-    physical = mhw.heat_kernel_signature(basis, SCALES)
+    sig = mhw.mhw_signature(basis, SCALES, units="normalized").values
+    hks = mhw.heat_kernel_signature(basis, SCALES, divide_by_trace=True).values
+    physical = mhw.heat_kernel_signature(basis, SCALES).values
     rng = np.random.default_rng(0)
     q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
     perm = rng.permutation(mesh.n_vertices)
     moved = mhw.Mesh((mesh.vertices @ q.T * 0.2 + 7.0)[perm], np.argsort(perm)[mesh.faces])
     b2 = mhw.spectrum(moved, 120, cache=False)
-    assert np.allclose(mhw.mhw_signature(b2, SCALES, units="normalized")[:, np.argsort(perm)], sig,
+    assert np.allclose(mhw.mhw_signature(b2, SCALES, units="normalized").values[:, np.argsort(perm)], sig,
                        rtol=1e-6)
     # physical values of a shape scaled by 0.2: 1/area grows by 1/0.2²
-    assert np.allclose(mhw.heat_kernel_signature(b2, SCALES)[:, np.argsort(perm)], physical / 0.04,
+    assert np.allclose(mhw.heat_kernel_signature(b2, SCALES).values[:, np.argsort(perm)], physical / 0.04,
                        rtol=1e-6)
-    assert np.allclose(mhw.heat_kernel_signature(b2, SCALES, normalize=True)[:, np.argsort(perm)],
+    assert np.allclose(mhw.heat_kernel_signature(b2, SCALES, divide_by_trace=True).values[:, np.argsort(perm)],
                        hks, rtol=1e-6)
     assert sig.shape == (3, mesh.n_vertices)
 
@@ -35,11 +35,11 @@ def test_matches_the_kernel_diagonal_and_normalization():
     mesh = mhw.shapes.icosphere(3)
     basis = mhw.spectrum(mesh, 50, cache=False)
     d = mhw.kernel_diagonal(basis, mhw.mexican_hat(20.0)).values
-    assert np.allclose(mhw.mhw_signature(basis, 20.0, units="normalized")[0], d)
-    norm = mhw.heat_kernel_signature(basis, SCALES, normalize=True)
+    assert np.allclose(mhw.mhw_signature(basis, 20.0, units="normalized").values[0], d)
+    norm = mhw.heat_kernel_signature(basis, SCALES, divide_by_trace=True).values
     assert np.allclose(norm @ basis.mass, 1.0)  # unit integral per scale
     # on the sphere the signature is constant (homogeneous space)
-    hks = mhw.heat_kernel_signature(basis, [10.0])
+    hks = mhw.heat_kernel_signature(basis, [10.0]).values
     assert np.ptp(hks) < 5e-3 * hks.mean()
 
 
@@ -49,13 +49,13 @@ def test_stable_under_near_isometric_bending():
     radius = 1.0  # roll the strip onto a cylinder: an isometry of the continuous surface
     bent = flat.with_vertices(np.column_stack([radius * np.sin(x / radius), y,
                                                radius * (1 - np.cos(x / radius))]))
-    s_flat = mhw.heat_kernel_signature(mhw.spectrum(flat, 150, cache=False), SCALES)
-    s_bent = mhw.heat_kernel_signature(mhw.spectrum(bent, 150, cache=False), SCALES)
+    s_flat = mhw.heat_kernel_signature(mhw.spectrum(flat, 150, cache=False), SCALES).values
+    s_bent = mhw.heat_kernel_signature(mhw.spectrum(bent, 150, cache=False), SCALES).values
     rel = np.abs(s_bent - s_flat).max() / np.abs(s_flat).max()
     assert rel < 0.02
     # whereas a non-isometric stretch changes it a lot
     stretched = flat.with_vertices(flat.vertices * [1.0, 2.0, 1.0])
-    s_str = mhw.heat_kernel_signature(mhw.spectrum(stretched, 150, cache=False), SCALES)
+    s_str = mhw.heat_kernel_signature(mhw.spectrum(stretched, 150, cache=False), SCALES).values
     assert np.abs(s_str - s_flat).max() / np.abs(s_flat).max() > 10 * rel
 
 
@@ -71,10 +71,10 @@ def test_physical_units_match_the_signature_written_out_from_libigl_matrices():
     basis = mhw.spectrum(mesh, mesh.n_vertices, cache=False)
     t = 2.0  # normalized; the physical time is t · area_unit
     ref = (np.exp(-lam * t * basis.area_unit) * phi**2).sum(axis=1)
-    np.testing.assert_allclose(mhw.heat_kernel_signature(basis, [t])[0], ref, rtol=1e-8)
+    np.testing.assert_allclose(mhw.heat_kernel_signature(basis, [t]).values[0], ref, rtol=1e-8)
     psi = (lam * np.exp(-lam * t * basis.area_unit) * phi**2).sum(axis=1)
-    np.testing.assert_allclose(mhw.mhw_signature(basis, [t])[0], psi, rtol=1e-8, atol=1e-12 * psi.max())
-    normalized = mhw.heat_kernel_signature(basis, [t], units="normalized")[0]
+    np.testing.assert_allclose(mhw.mhw_signature(basis, [t]).values[0], psi, rtol=1e-8, atol=1e-12 * psi.max())
+    normalized = mhw.heat_kernel_signature(basis, [t], units="normalized").values[0]
     np.testing.assert_allclose(normalized, ref * basis.area_unit, rtol=1e-8)
 
 
@@ -113,7 +113,7 @@ def test_wave_kernel_signature_is_aubrys_formula(small):
     e, s = mhw.apps.signatures.wks_energies(full, count)
     np.testing.assert_allclose(e, energies, rtol=1e-8)
     assert s == pytest.approx(sigma, rel=1e-8)
-    wks, bound = mhw.apps.wave_kernel_signature(full, count=count, return_bound=True)
+    wks, bound = (r := mhw.apps.wave_kernel_signature(full, count=count)).values, r.bound
     np.testing.assert_allclose(wks, ref, rtol=1e-7, atol=1e-10 * ref.max())
     assert bound.max() < 1e-6 * ref.max()  # a complete basis: only the solver's floor
 
@@ -128,7 +128,7 @@ def test_truncated_wks_is_the_wks_of_its_pairs_and_bounds_the_complete_one(small
     k = part.k
     of_pairs = (g[:, :k] @ phi2[:, :k].T) / g[:, :k].sum(axis=1)[:, None]
     complete = (g @ phi2.T) / g.sum(axis=1)[:, None]
-    wks, bound = mhw.apps.wave_kernel_signature(part, energies, sigma=sigma, return_bound=True)
+    wks, bound = (r := mhw.apps.wave_kernel_signature(part, energies, sigma=sigma)).values, r.bound
     np.testing.assert_allclose(wks, of_pairs, rtol=1e-6, atol=1e-9 * of_pairs.max())
     assert (np.abs(complete - wks) <= bound + 1e-12).all()
     assert np.isinf(bound).any() or bound.max() > 1e-3 * wks.max()  # the top energies are truncated
@@ -140,12 +140,12 @@ def test_multiscale_mhw_and_scaled_hks_are_the_normalized_diagonals(small):
     ts = np.geomspace(2.0, 60.0, 9)
     psi = lam[None, :] * np.exp(-np.outer(ts, lam))
     ref = (psi @ phi2.T) / psi.sum(axis=1)[:, None]
-    np.testing.assert_allclose(mhw.apps.multiscale_mhw(full, ts), ref, rtol=1e-7)
+    np.testing.assert_allclose(mhw.apps.multiscale_mhw(full, ts).values, ref, rtol=1e-7)
     h = np.exp(-np.outer(ts, lam))
-    np.testing.assert_allclose(mhw.heat_kernel_signature(full, ts, normalize=True),
+    np.testing.assert_allclose(mhw.heat_kernel_signature(full, ts, divide_by_trace=True).values,
                                (h @ phi2.T) / h.sum(axis=1)[:, None], rtol=1e-7)
     # truncated: the bound of the normalized value covers the complete operator's
-    val, bound = mhw.apps.multiscale_mhw(part, ts, method="spectral", return_bound=True)
+    val, bound = (r := mhw.apps.multiscale_mhw(part, ts, method="spectral")).values, r.bound
     assert (np.abs(ref - val) <= bound * (1 + 1e-9) + 1e-14).all()
     assert bound[0].max() > bound[-1].max()  # the small scales are the truncated ones
 
@@ -157,8 +157,8 @@ def test_scale_invariant_hks_is_bronstein_kokkinos_formula(small):
     h = np.exp(-np.outer(ts, lam)) @ phi2.T
     d = np.log(h[1:]) - np.log(h[:-1])
     ref = np.abs(np.fft.fft(d, axis=0))[:6]
-    np.testing.assert_allclose(mhw.apps.scale_invariant_hks(full, ts), ref, rtol=1e-6, atol=1e-9)
-    val, bound = mhw.apps.scale_invariant_hks(part, ts, method="spectral", return_bound=True)
+    np.testing.assert_allclose(mhw.apps.scale_invariant_hks(full, ts).values, ref, rtol=1e-6, atol=1e-9)
+    val, bound = (r := mhw.apps.scale_invariant_hks(part, ts, method="spectral")).values, r.bound
     assert (np.abs(ref - val) <= bound * (1 + 1e-9) + 1e-12).all()
 
 
@@ -172,13 +172,13 @@ def test_scale_invariant_hks_turns_a_uniform_scaling_into_a_shift(load):
     a = mhw.spectrum(mesh, 150, cache=False)
     b = mhw.spectrum(mesh.with_vertices(mesh.vertices * 2.0 ** 0.25), 150, cache=False)
     physical = a.area_unit * 80.0 * 2.0 ** (np.arange(120) / 16)
-    h_a = mhw.heat_kernel_signature(a, physical / a.area_unit)
-    h_b = mhw.heat_kernel_signature(b, physical / b.area_unit)
+    h_a = mhw.heat_kernel_signature(a, physical / a.area_unit).values
+    h_b = mhw.heat_kernel_signature(b, physical / b.area_unit).values
     np.testing.assert_allclose(h_b[8:], h_a[:-8] / np.sqrt(2.0), rtol=1e-6)
     d_a, d_b = np.diff(np.log(h_a), axis=0), np.diff(np.log(h_b), axis=0)
     np.testing.assert_allclose(d_b[8:], d_a[:-8], atol=1e-6)
-    si_a = mhw.apps.scale_invariant_hks(a, physical[:-8] / a.area_unit)
-    si_b = mhw.apps.scale_invariant_hks(b, physical[8:] / b.area_unit)
+    si_a = mhw.apps.scale_invariant_hks(a, physical[:-8] / a.area_unit).values
+    si_b = mhw.apps.scale_invariant_hks(b, physical[8:] / b.area_unit).values
     np.testing.assert_allclose(si_b, si_a, rtol=1e-5, atol=1e-8)
 
 
@@ -201,9 +201,9 @@ def test_signature_scales_span_suns_range_and_every_value_is_the_complete_operat
         for order in (0, 1):
             scales = mhw.apps.signature_scales(part, 8, order=order)
             sig = mhw.heat_kernel_signature if order == 0 else mhw.mhw_signature
-            got, bound = sig(mhw.spectrum(part.operator, 40, cache=False), scales, units="normalized",
-                             return_bound=True)
-            ref = sig(full, scales, units="normalized", method="spectral")
+            res = sig(mhw.spectrum(part.operator, 40, cache=False), scales, units="normalized")
+            got, bound = res.values, res.bound
+            ref = sig(full, scales, units="normalized", method="spectral").values
             err = np.abs(got - ref)
             dense = 1e-13 * np.abs(ref).max(axis=1, keepdims=True)  # the dense reference's own round-off
             assert (err <= bound + dense).all()
@@ -232,10 +232,10 @@ def test_wks_and_scaled_hks_agree_with_pyfm(small):
     _, _, part = small
     lam, phi = part.values, np.asarray(part.vectors)
     # pyFM's automatic energies and σ are Aubry et al.'s as we read them (its WKS drops λ = 0)
-    np.testing.assert_allclose(mhw.apps.wave_kernel_signature(part, count=30), auto_WKS(lam, phi, 30).T,
+    np.testing.assert_allclose(mhw.apps.wave_kernel_signature(part, count=30).values, auto_WKS(lam, phi, 30).T,
                                rtol=1e-8, atol=1e-12)
     ts = np.geomspace(3.0, 40.0, 7)
-    np.testing.assert_allclose(mhw.heat_kernel_signature(part, ts, normalize=True, method="spectral"),
+    np.testing.assert_allclose(mhw.heat_kernel_signature(part, ts, divide_by_trace=True, method="spectral").values,
                                HKS(lam, phi, ts, scaled=True).T, rtol=1e-10)
 
 
@@ -256,4 +256,4 @@ def test_wrong_scale_arguments_are_named(small):
         mhw.apps.wave_kernel_signature(part, [float("nan"), 1.0])
     with pytest.raises(mhw.InputError, match="at least 29 energies"):  # 2 margins of 2σ, σ = 7 steps
         mhw.apps.wave_kernel_signature(part, count=10)
-    assert mhw.apps.wave_kernel_signature(part, count=29).shape == (29, part.n)
+    assert mhw.apps.wave_kernel_signature(part, count=29).values.shape == (29, part.n)

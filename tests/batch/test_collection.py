@@ -117,7 +117,7 @@ def test_transforms_equal_the_single_mesh_api(cluster, folder, tmp_path):
                 np.testing.assert_allclose(group["details"].compute(), ref.details, rtol=0,
                                            atol=1e-12 * np.abs(ref.details).max())
             else:
-                hks = mhw.heat_kernel_signature(basis, scales)
+                hks = mhw.heat_kernel_signature(basis, scales).values
                 np.testing.assert_allclose(group["hks"].compute(), hks, rtol=1e-10)
             assert group[next(iter(group))].chunks is not None  # lazy, chunked
 

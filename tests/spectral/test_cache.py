@@ -63,7 +63,7 @@ def test_cache_false_writes_nothing(mesh, private_cache):
 
 def test_key_covers_parameters_and_dtype_not_file_names(mesh, tmp_path):
     mhw.spectrum(mesh, 5, cache=tmp_path)
-    mhw.spectrum(mesh, 5, cache=tmp_path, normalize=False)
+    mhw.spectrum(mesh, 5, cache=tmp_path, units="physical")
     mhw.spectrum(mesh, 5, cache=tmp_path, mass_type="barycentric")
     mhw.spectrum(mesh, 5, cache=tmp_path, dtype=np.float32)
     assert len(_files(tmp_path)) == 4

@@ -23,7 +23,7 @@ def test_stiffness_symmetric_psd_with_constants_in_its_kernel():
 
 def test_normalization_mean_vertex_area_and_area_unit():
     m = mhw.shapes.icosphere(3, radius=2.0)
-    raw = mhw.laplace_beltrami(m, normalize=False)
+    raw = mhw.laplace_beltrami(m, units="physical")
     op = mhw.laplace_beltrami(m)
     assert op.mass.mean() == pytest.approx(1.0)
     assert op.area_unit == pytest.approx(raw.mass.sum() / m.n_vertices)
@@ -36,7 +36,7 @@ def test_sphere_coordinates_are_eigenfunctions_with_2_over_r2():
     # -Δx = 2 x / R² on a sphere of radius R (Δx = -2H n, H = 1/R)
     r = 3.0
     m = mhw.shapes.icosphere(4, radius=r)
-    op = mhw.laplace_beltrami(m, normalize=False)
+    op = mhw.laplace_beltrami(m, units="physical")
     lap = op.apply(m.vertices)
     assert np.allclose(lap, 2 * m.vertices / r**2, rtol=0, atol=2e-2 * 2 / r)
 
@@ -53,7 +53,7 @@ def test_linear_functions_are_harmonic_inside_a_flat_grid():
 def test_polyline_operator_is_the_second_difference():
     n, r = 50, 2.0
     c = mhw.shapes.circle(n, radius=r)
-    op = mhw.laplace_beltrami(c, normalize=False)
+    op = mhw.laplace_beltrami(c, units="physical")
     assert op.laplacian == "polyline" and op.dim == 1
     h = 2 * r * np.sin(np.pi / n)  # chord length
     f = np.random.default_rng(0).normal(size=n)
@@ -63,7 +63,7 @@ def test_polyline_operator_is_the_second_difference():
 
 def test_polyline_normalization_scales_lambda_by_length_unit_squared():
     c = mhw.shapes.circle(40, radius=5.0)
-    raw = mhw.laplace_beltrami(c, normalize=False)
+    raw = mhw.laplace_beltrami(c, units="physical")
     op = mhw.laplace_beltrami(c)
     f = np.cos(2 * np.arange(40) * 2 * np.pi / 40)
     lam_raw = f @ (raw.stiffness @ f) / (f @ (raw.mass * f))
@@ -73,7 +73,7 @@ def test_polyline_normalization_scales_lambda_by_length_unit_squared():
 
 def test_barycentric_mass_is_a_third_of_the_face_areas():
     m = mhw.shapes.torus(n_major=16, n_minor=8)
-    op = mhw.laplace_beltrami(m, mass_type="barycentric", normalize=False)
+    op = mhw.laplace_beltrami(m, mass_type="barycentric", units="physical")
     v, f = m.vertices, m.faces
     area = 0.5 * np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]), axis=1)
     expected = np.bincount(f.ravel(), np.repeat(area / 3, 3), minlength=m.n_vertices)
@@ -136,7 +136,7 @@ def test_operator_key_changes_with_every_parameter():
     m = mhw.shapes.icosphere(1)
     keys = {
         mhw.laplace_beltrami(m).key,
-        mhw.laplace_beltrami(m, normalize=False).key,
+        mhw.laplace_beltrami(m, units="physical").key,
         mhw.laplace_beltrami(m, mass_type="barycentric").key,
         mhw.laplace_beltrami(m, laplacian="intrinsic_delaunay").key,
         mhw.laplace_beltrami(m, laplacian="robust").key,

@@ -32,7 +32,7 @@ def test_scalar_field_diverging_shows_red_and_blue(tmp_path):
 def test_kernel_features_and_row(tmp_path):
     box = mhw.shapes.box(n=11)
     basis = mhw.spectrum(box, 100, cache=False)
-    row = mhw.kernel_rows(basis, mhw.mexican_hat(5.0), 0)
+    row = mhw.kernel_rows(basis, mhw.mexican_hat(5.0), 0).values
     img = _image(plot.kernel_at(box, row, 0), tmp_path, "k.png")
     assert (img.sum(axis=2) < 60).sum() > 20  # the black centre ball is visible
     feats = mhw.detect_features(basis, box)

@@ -346,16 +346,17 @@ def test_the_fast_fields_are_the_spectral_route_of_the_library(viewer):
     with _no_accuracy_warnings():
         for t in (12.0, 150.0):
             np.testing.assert_allclose(fast.field("kernel", "biharmonic", t, 77),
-                                       mhw.kernel_rows(s, mhw.biharmonic(t), 77, method="spectral"),
+                                       mhw.kernel_rows(s, mhw.biharmonic(t), 77, method="spectral").values,
                                        rtol=1e-9, atol=1e-12 * np.abs(fast.row("biharmonic", t, 77)).max())
             w = mhw.cwt(s, mesh.vertices, [t], method="spectral").coefficients[0]
             np.testing.assert_allclose(fast.field("cwt", "mexican_hat", t, 0), np.linalg.norm(w, axis=1),
                                        rtol=1e-8, atol=1e-12)
-            h = mhw.convolve(s, mesh.vertices, mhw.heat(t), method="spectral") - mesh.vertices
+            h = mhw.apply_kernel(s, mesh.vertices, mhw.heat(t), method="spectral").values - mesh.vertices
             np.testing.assert_allclose(fast.field("cwt", "heat", t, 0), np.linalg.norm(h, axis=1),
                                        rtol=1e-8, atol=1e-12)
             np.testing.assert_allclose(fast.field("curvature", "heat", t, 0),
-                                       mhw.mean_curvature(s, mesh, t, method="spectral"), rtol=1e-8, atol=1e-10)
+                                       mhw.mean_curvature(s, mesh, t, method="spectral").values,
+                                       rtol=1e-8, atol=1e-10)
 
 
 @contextlib.contextmanager
@@ -381,7 +382,8 @@ def test_a_slider_move_shows_the_fast_view_and_refines_when_the_hand_stops(viewe
         viewer.refine()
         assert not viewer.pending and "refining" not in viewer.status
         with _no_accuracy_warnings():
-            reference = mhw.kernel_rows(viewer.spectrum, mhw.mexican_hat(lo), viewer.center, method="hybrid")
+            reference = mhw.kernel_rows(viewer.spectrum, mhw.mexican_hat(lo), viewer.center,
+                                        method="hybrid").values
         np.testing.assert_allclose(viewer.values, reference, rtol=1e-10, atol=1e-14)
         assert not np.allclose(fast, reference)  # the refinement changed the picture
         n = len(calls)

@@ -99,27 +99,27 @@ def test_mean_curvature_at_small_t_is_the_complete_basis_result(spot):
     """K = 300 and default settings: within 1 % (median) of the complete basis, t = 0.01 … 1."""
     mesh, full, parts = spot
     for t in (0.01, 0.1, 1.0):
-        h, bound = mhw.mean_curvature(parts[300], mesh, t, return_bound=True)
-        ref = mhw.mean_curvature(full, mesh, t)
+        h, bound = (r := mhw.mean_curvature(parts[300], mesh, t)).values, r.bound
+        ref = mhw.mean_curvature(full, mesh, t).values
         assert np.median(np.abs(h - ref) / np.abs(ref)) < 0.01, t
         assert np.sqrt(full.mass @ (np.abs(h) - np.abs(ref)) ** 2) <= bound  # for |H|
-    rows, row_bound = mhw.kernel_rows(parts[50], mhw.mexican_hat(0.5), [3, 700], return_bound=True)
-    ref_rows = mhw.kernel_rows(full, mhw.mexican_hat(0.5), [3, 700], method="spectral")
+    rows, row_bound = (r := mhw.kernel_rows(parts[50], mhw.mexican_hat(0.5), [3, 700])).values, r.bound
+    ref_rows = mhw.kernel_rows(full, mhw.mexican_hat(0.5), [3, 700], method="spectral").values
     assert (np.sqrt(((rows - ref_rows) ** 2) @ full.mass) <= row_bound).all()
 
 
 def test_heat_kernel_signature_at_small_t_within_its_bound(spot):
     mesh, full, parts = spot
-    values, bound = mhw.heat_kernel_signature(parts[300], [0.1], return_bound=True)
-    ref = mhw.heat_kernel_signature(full, [0.1])
+    values, bound = (r := mhw.heat_kernel_signature(parts[300], [0.1])).values, r.bound
+    ref = mhw.heat_kernel_signature(full, [0.1]).values
     assert (np.abs(values - ref) <= bound).all()
     assert (bound <= 1e-3 * ref.max()).all()  # the stated accuracy is met
-    _, coarse_bound = mhw.heat_kernel_signature(parts[300], [1.0], return_bound=True, method="spectral",
-                                                accuracy=0.5)
+    _, coarse_bound = (r := mhw.heat_kernel_signature(parts[300], [1.0], method="spectral",
+                                                accuracy=0.5)).values, r.bound
     with pytest.warns(mhw.MhwWarning, match="pairs would meet it"):  # never silent
         mhw.heat_kernel_signature(parts[50], [1.0], method="spectral")
-    assert (np.abs(mhw.heat_kernel_signature(parts[300], [1.0], method="spectral", accuracy=0.5)
-                   - mhw.heat_kernel_signature(full, [1.0])) <= coarse_bound).all()
+    assert (np.abs(mhw.heat_kernel_signature(parts[300], [1.0], method="spectral", accuracy=0.5).values
+                   - mhw.heat_kernel_signature(full, [1.0]).values) <= coarse_bound).all()
 
 
 def test_constants_are_exact_on_every_component():
@@ -150,7 +150,7 @@ def test_the_k_a_diagonal_warning_names_does_meet_the_accuracy(load):
     message = str(next(w.message for w in caught if issubclass(w.category, mhw.MhwWarning)))
     k = int(re.search(r"K=(\d+) pairs", message).group(1))
     assert k > 100
-    values, bound = mhw.heat_kernel_signature(mhw.spectrum(mesh, k, cache=False), [12.0], return_bound=True)
+    values, bound = (r := mhw.heat_kernel_signature(mhw.spectrum(mesh, k, cache=False), [12.0])).values, r.bound
     assert bound.max() <= 1e-3 * np.abs(values).max()
 
 
@@ -163,15 +163,16 @@ def test_auto_grows_the_pairs_where_that_is_cheaper_and_meets_the_accuracy(load)
     spectrum = mhw.spectrum(mesh, 100, cache=False)
     with warnings.catch_warnings():
         warnings.simplefilter("error", mhw.MhwWarning)
-        values, bound = mhw.heat_kernel_signature(spectrum, [12.0], return_bound=True, units="normalized")
+        values, bound = (r := mhw.heat_kernel_signature(spectrum, [12.0], units="normalized")).values, r.bound
     assert spectrum.k == 100 and spectrum.values.shape == (100,)
     assert max(spectrum._memo.spectra) > 100  # the route used more pairs than the caller holds
     assert bound.max() <= 1e-3 * np.abs(values).max()
     full = mhw.spectrum(mesh, mesh.n_vertices, cache=False)
-    ref = mhw.heat_kernel_signature(full, [12.0], units="normalized", method="spectral")
+    ref = mhw.heat_kernel_signature(full, [12.0], units="normalized", method="spectral").values
     assert (np.abs(values - ref) <= bound).all()
     memo = dict(spectrum._memo.spectra)
-    again = mhw.heat_kernel_signature(spectrum, [12.0], units="normalized")  # a repeated call: the memo serves it
+    # a repeated call: the memo serves it
+    again = mhw.heat_kernel_signature(spectrum, [12.0], units="normalized").values
     assert spectrum._memo.spectra == memo and spectrum.k == 100
     assert np.array_equal(again, values)
 
@@ -213,7 +214,7 @@ def test_kernel_diagonal_and_kernel_rows_agree_at_the_rows_centres(load):
     with warnings.catch_warnings():
         warnings.simplefilter("error", mhw.MhwWarning)
         diag = mhw.kernel_diagonal(mhw.spectrum(mesh, 100), kern)
-        rows, row_bound = mhw.kernel_rows(mhw.spectrum(mesh, 100), kern, centres, return_bound=True)
+        rows, row_bound = (r := mhw.kernel_rows(mhw.spectrum(mesh, 100), kern, centres)).values, r.bound
     s = mhw.spectrum(mesh, 100)
     at_centre = rows[np.arange(len(centres)), centres]
     gap = np.abs(diag.values[centres] - at_centre)

@@ -96,8 +96,8 @@ def test_analyze_eigen_free_agrees_with_the_spectral_route(bumpy):
     assert np.all(mass_err(op, np.asarray(free.dwt.details), spec.dwt.details)
                   <= free.dwt.bound + spec.dwt.bound + 1e-12)
     # curvature: the magnitudes within the bound (a sign can flip where W is tangential)
-    diff = np.sqrt(np.sum(op.mass * (np.abs(free.curvature) - np.abs(spec.curvature)) ** 2, axis=1))
-    assert np.all(diff <= free.curvature_bound + spec.curvature_bound + 1e-12)
+    diff = np.sqrt(np.sum(op.mass * (np.abs(free.curvature.values) - np.abs(spec.curvature.values)) ** 2, axis=1))
+    assert np.all(diff <= free.curvature.bound + spec.curvature.bound + 1e-12)
     # the features are those of detect_features on either route
     same = mhw.detect_features(mhw.Spectrum(op), mesh, ts)
     assert np.array_equal(free.features.vertex, same.vertex)
@@ -105,15 +105,15 @@ def test_analyze_eigen_free_agrees_with_the_spectral_route(bumpy):
 
 def test_kernel_rows_and_mean_curvature_from_the_operator(bumpy):
     mesh, op, w, y = bumpy
-    row = mhw.kernel_rows(mhw.Spectrum(op), mhw.heat(1.0), 7)
+    row = mhw.kernel_rows(mhw.Spectrum(op), mhw.heat(1.0), 7).values
     delta = np.zeros((op.n, 1))
     delta[7, 0] = 1.0 / op.mass[7]
     assert np.allclose(row, exact(op, w, y, mhw.heat([1.0]), delta)[0, :, 0], atol=1e-3 * np.abs(row).max())
-    h, hb = mhw.mean_curvature(mhw.Spectrum(op), mesh, 0.5, return_bound=True)
-    h_ref = mhw.apps.curvature_of(mhw.wavelets.CWTResult(exact(op, w, y, mhw.mexican_hat([0.5]), mesh.vertices),
-                                                         np.array([0.5]),
-                                           np.zeros_like(mesh.vertices), np.zeros((1, 3))), mesh,
-                             op.length_unit)[0][0]
+    h, hb = (r := mhw.mean_curvature(mhw.Spectrum(op), mesh, 0.5)).values, r.bound
+    h_ref = mhw.apps.curvature_of(mhw.Spectrum(op), mesh,
+                                  mhw.wavelets.CWTResult(exact(op, w, y, mhw.mexican_hat([0.5]), mesh.vertices),
+                                                         np.array([0.5]), np.zeros_like(mesh.vertices),
+                                                         np.zeros((1, 3)))).values[0]
     assert np.sqrt(np.sum(op.mass * (np.abs(h) - np.abs(h_ref)) ** 2)) <= hb + 1e-12
 
 
@@ -192,7 +192,7 @@ def test_gershgorin_bounds_the_spectrum(woody):
 def test_eigen_free_matches_the_dense_reference_within_its_bound(woody, kernel):
     mesh, op, full = woody
     f = np.column_stack([mesh.vertices, np.random.default_rng(0).normal(size=mesh.n_vertices)])
-    ref = mhw.convolve(full, f, kernel)
+    ref = mhw.apply_kernel(full, f, kernel).values
     res = mhw.apply_kernel(mhw.Spectrum(op), f, kernel, method="chebyshev", accuracy=1e-8)
     err = _mnorm(op, (res.values - ref).reshape(-1, f.shape[0], f.shape[1]).transpose(1, 0, 2)
                  .reshape(f.shape[0], -1)).reshape(-1, f.shape[1]).max(axis=1)
@@ -207,11 +207,11 @@ def test_hybrid_is_exact_where_the_basis_suffices_and_bounded_elsewhere(woody):
     part = full.truncate(80)
     kernel = mhw.mexican_hat([0.1, 1.0, 200.0])
     f = mesh.vertices
-    ref = mhw.convolve(full, f, kernel)
+    ref = mhw.apply_kernel(full, f, kernel).values
     res = mhw.apply_kernel(part, f, kernel, accuracy=1e-9)
     assert res.degree[2] == 0  # t = 200: the 80 pairs already meet the tolerance
     for i in range(3):
         err = _mnorm(op, res.values[i] - ref[i]).max()
         assert err <= res.bound[i].max() * (1 + 1e-9) + 1e-12
-    plain = mhw.convolve(part, f, kernel, method="spectral")
+    plain = mhw.apply_kernel(part, f, kernel, method="spectral").values
     assert _mnorm(op, plain[0] - ref[0]).max() > 100 * _mnorm(op, res.values[0] - ref[0]).max()

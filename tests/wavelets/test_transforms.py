@@ -33,14 +33,14 @@ def cow():
 def test_kernel_rows_shapes_and_symmetry_eq13(full_small):
     mesh, op, basis = full_small
     k = mhw.mexican_hat(2.0)
-    rows = mhw.kernel_rows(basis, k, np.arange(basis.n))
+    rows = mhw.kernel_rows(basis, k, np.arange(basis.n)).values
     assert rows.shape == (basis.n, basis.n)
     assert np.abs(rows - rows.T).max() < 1e-12 * np.abs(rows).max()
     assert np.allclose(rows, mhw.wavelets.kernel_matrix(basis, k))
-    assert mhw.kernel_rows(basis, k, 5).shape == (basis.n,)
-    multi = mhw.kernel_rows(basis, mhw.mexican_hat([1.0, 4.0]), [3, 7])
+    assert mhw.kernel_rows(basis, k, 5).values.shape == (basis.n,)
+    multi = mhw.kernel_rows(basis, mhw.mexican_hat([1.0, 4.0]), [3, 7]).values
     assert multi.shape == (2, 2, basis.n)
-    assert np.allclose(multi[1, 0], mhw.kernel_rows(basis, mhw.mexican_hat(4.0), 3))
+    assert np.allclose(multi[1, 0], mhw.kernel_rows(basis, mhw.mexican_hat(4.0), 3).values)
     diag = mhw.kernel_diagonal(basis, mhw.mexican_hat([1.0, 4.0])).values
     assert diag.shape == (2, basis.n)
     assert np.allclose(diag[0], np.diag(mhw.wavelets.kernel_matrix(basis, mhw.mexican_hat(1.0))))
@@ -51,8 +51,8 @@ def test_kernel_rows_shapes_and_symmetry_eq13(full_small):
 def test_zero_mean_eq14_and_heat_integrates_to_one_eq15(cow):
     mesh, basis = cow
     centers = [0, 100, 2000]
-    psi = mhw.kernel_rows(basis, mhw.mexican_hat([5.0, 50.0, 500.0]), centers)
-    heat = mhw.kernel_rows(basis, mhw.heat([5.0, 50.0, 500.0]), centers)
+    psi = mhw.kernel_rows(basis, mhw.mexican_hat([5.0, 50.0, 500.0]), centers).values
+    heat = mhw.kernel_rows(basis, mhw.heat([5.0, 50.0, 500.0]), centers).values
     assert np.abs(psi @ basis.mass).max() < 1e-12
     assert np.allclose(heat @ basis.mass, 1.0, atol=1e-12)
 
@@ -63,11 +63,11 @@ def test_long_time_limits_eq16_eq17(cow):
     for t in (1e4, 1e5):
         # what varies over the mesh is below the solver's round-off here: the warning that
         # says so is true, and not what this test is about
-        psi = mhw.kernel_rows(basis, mhw.mexican_hat(t), [0, 10])
-        heat = mhw.kernel_rows(basis, mhw.heat(t), [0, 10])
+        psi = mhw.kernel_rows(basis, mhw.mexican_hat(t), [0, 10]).values
+        heat = mhw.kernel_rows(basis, mhw.heat(t), [0, 10]).values
         assert np.abs(psi).max() < np.exp(-basis.values[1] * t) * basis.values[-1] * 10
         assert np.allclose(heat, 1 / area, rtol=1e-12, atol=10 * np.exp(-basis.values[1] * t))
-    psi_far = np.abs(mhw.kernel_rows(basis, mhw.mexican_hat(1e5), 0)).max()
+    psi_far = np.abs(mhw.kernel_rows(basis, mhw.mexican_hat(1e5), 0).values).max()
     assert psi_far < 1e-20
 
 
@@ -75,7 +75,7 @@ def test_short_time_limit_is_the_laplace_beltrami_operator_eq18(full_small):
     mesh, op, basis = full_small
     f = mesh.vertices[:, 0] ** 2 + np.sin(mesh.vertices[:, 1])
     reference = op.apply(f)  # M⁻¹ S f, the discrete −Δ f
-    errs = [np.abs(mhw.convolve(basis, f, mhw.mexican_hat(t)) - reference).max()
+    errs = [np.abs(mhw.apply_kernel(basis, f, mhw.mexican_hat(t)).values - reference).max()
             for t in (1e-1, 1e-2, 1e-3, 1e-5)]
     assert all(a > b for a, b in zip(errs, errs[1:], strict=False))
     assert errs[-1] < 1e-4 * np.abs(reference).max()
@@ -87,7 +87,7 @@ def test_full_basis_heat_equals_expm(full_small):
     f = np.random.default_rng(0).normal(size=(basis.n, 2))
     for t in (0.3, 3.0, 30.0):
         expected = la.expm(-t * a) @ f
-        got = mhw.convolve(basis, f, mhw.heat(t))
+        got = mhw.apply_kernel(basis, f, mhw.heat(t)).values
         assert np.abs(got - expected).max() < 1e-10 * np.abs(expected).max()
 
 
@@ -95,8 +95,8 @@ def test_spectral_and_spatial_convolution_agree(cow):
     mesh, basis = cow
     f = mesh.vertices
     for kernel in (mhw.heat(20.0), mhw.mexican_hat([20.0, 80.0]), mhw.biharmonic(40.0)):
-        a = mhw.convolve(basis, f, kernel, method="spectral")
-        b = mhw.convolve(basis, f, kernel, method="spatial")
+        a = mhw.apply_kernel(basis, f, kernel, method="spectral").values
+        b = mhw.apply_kernel(basis, f, kernel, method="spatial").values
         assert a.shape == b.shape
         assert np.abs(a - b).max() < 1e-10 * np.abs(a).max()
 
@@ -106,7 +106,7 @@ def test_convolution_theorem_and_parseval(cow):
     rng = np.random.default_rng(1)
     f = rng.normal(size=basis.n)
     g = mhw.mexican_hat(30.0)
-    w = mhw.convolve(basis, f, g)
+    w = mhw.apply_kernel(basis, f, g).values
     # Theorem 1: the transform of a convolution is the pointwise product
     assert np.allclose(basis.forward(w), g(basis.values) * basis.forward(f))
     # Theorem 2 on two functions of the span
@@ -135,7 +135,8 @@ def test_truncation_bound_holds_against_a_complete_basis(full_small):
     for k in (20, 60, 120):
         part = basis.truncate(k)
         for kernel in (mhw.heat(2.0), mhw.mexican_hat(1.0)):
-            err = mhw.convolve(basis, f, kernel) - mhw.convolve(part, f, kernel, method="spectral")
+            err = (mhw.apply_kernel(basis, f, kernel).values
+                   - mhw.apply_kernel(part, f, kernel, method="spectral").values)
             actual = np.sqrt(basis.mass @ err**2)
             bound = mhw.wavelets.truncation_bound(part, kernel, f=f)
             assert actual <= bound * (1 + 1e-9) + 1e-14
@@ -168,7 +169,7 @@ def test_cwt_is_the_multiscale_convolution_and_has_the_right_residual(cow):
     ts = [20.0, 40.0, 80.0]
     res = mhw.cwt(basis, mesh.vertices, ts)
     assert res.coefficients.shape == (3, basis.n, 3) and len(res) == 3
-    assert np.allclose(res.coefficients, mhw.convolve(basis, mesh.vertices, mhw.mexican_hat(ts)))
+    assert np.allclose(res.coefficients, mhw.apply_kernel(basis, mesh.vertices, mhw.mexican_hat(ts)).values)
     # R_f = f̂(0) φ₀ is the mass-weighted mean on a connected mesh
     mean = (basis.mass @ mesh.vertices) / basis.mass.sum()
     assert np.allclose(res.residual, mean[None, :])
@@ -272,8 +273,8 @@ def test_bad_inputs(cow):
     with pytest.raises(ValueError, match="positive"):
         mhw.cwt(basis, mesh.vertices, [0.0, 1.0])
     with pytest.raises(ValueError, match="NaN"):
-        mhw.convolve(basis, np.full(basis.n, np.nan), mhw.heat(1.0))
+        mhw.apply_kernel(basis, np.full(basis.n, np.nan), mhw.heat(1.0))
     with pytest.raises(TypeError, match="kernel"):
-        mhw.convolve(basis, mesh.vertices, lambda lam: lam)
+        mhw.apply_kernel(basis, mesh.vertices, lambda lam: lam)
     with pytest.raises(ValueError, match="order=1"):
         mhw.icwt(mhw.cwt(basis, mesh.vertices, [50.0], order=2))
