@@ -57,13 +57,23 @@ def test_a_zero_diagonal_pivot_is_factorized_with_two_by_two_pivots(spectrum):
 
 
 def test_a_singular_shift_is_an_error_or_a_withheld_count(spectrum):
+    """At an eigenvalue A − σI is singular: each backend either refuses in words that name the pivot
+    or the shift, or factorizes and gives no count or a count that is right on one side of the
+    eigenvalue; and the same backend counts exactly a shift just beside it (it is not simply broken)."""
     a, w = spectrum
     for using in ("pardiso", "superlu"):
         try:
             f = factorize(a, float(w[5]), using=using)  # an eigenvalue: A − σI is singular
-        except RuntimeError:
-            continue
-        assert f.below is None or f.below in (5, int(np.sum(w < w[5] * (1 + 1e-9))))
+        except RuntimeError as exc:
+            assert "singular" in str(exc) or "zero pivot" in str(exc), (using, str(exc))
+        else:
+            assert f.below is None or f.below in (int(np.sum(w < w[5] * (1 - 1e-9))),
+                                                  int(np.sum(w < w[5] * (1 + 1e-9)))), (using, f.below)
+            f.close()
+        beside = 0.5 * (w[5] + w[w > w[5] * (1 + 1e-9)][0])
+        g = factorize(a, float(beside), using=using)
+        assert g.below == int(np.sum(w < beside)), using
+        g.close()
 
 
 def test_unknown_backend_is_named(monkeypatch):

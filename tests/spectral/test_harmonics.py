@@ -6,6 +6,7 @@ import pytest
 import scipy.linalg as la
 
 import mhw
+from mhw.spectral.harmonics import NEXT_REACH
 
 
 @pytest.fixture(scope="module")
@@ -25,7 +26,11 @@ def test_tail_weights_bound_what_the_pairs_leave_out(bumpy):
     held = spec.tail_weights()
     assert len(held) == 2
     assert spec.values[-1] <= spec.lambda_next() <= lam[100]  # proven by inertia; here in the gap above
-    assert spec.lambda_next() >= 0.985 * lam[100] or spec.lambda_next() >= 1.25 * spec.values[-1]
+    reach = NEXT_REACH * spec.values[-1]  # where the search for λ_K stops
+    if lam[100] >= reach:
+        assert spec.lambda_next() == pytest.approx(reach, rel=1e-12)
+    else:  # bisection to 1.5 %
+        assert spec.lambda_next() >= lam[100] / 1.015
     for sigma, weights in held:
         assert 0.9 * spec.lambda_next() <= sigma < spec.lambda_next()
         exact = (phi[:, 100:] ** 2 / (lam[100:] - sigma)[None, :]).sum(axis=1)
