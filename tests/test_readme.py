@@ -34,6 +34,26 @@ def test_the_quick_start_runs_without_a_warning(monkeypatch, session_cache):
     assert len(namespace["features"]) > 0
 
 
+def test_the_results_open_elsewhere_as_written(tmp_path, monkeypatch):
+    """README's "Open the results elsewhere" line, on a small mesh, read back by VTK's own reader."""
+    from vtkmodules.vtkIOXML import vtkXMLPolyDataReader
+
+    code = _python_block("Open the results elsewhere")
+    mesh = mhw.data.load("sphere")
+    namespace = {"mhw": mhw, "mesh": mesh, "spectrum": mhw.spectrum(mesh, 30, cache=False)}
+    monkeypatch.chdir(tmp_path)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", mhw.MhwWarning)
+        exec(compile(code, "README Open the results elsewhere", "exec"), namespace)
+    (written,) = tmp_path.iterdir()
+    reader = vtkXMLPolyDataReader()
+    reader.SetFileName(str(written))
+    reader.Update()
+    names = {reader.GetOutput().GetPointData().GetArrayName(i)
+             for i in range(reader.GetOutput().GetPointData().GetNumberOfArrays())}
+    assert {f"cwt_t{t}_{a}" for t in (10, 40) for a in "xyz"} <= names
+
+
 # -- README's shell examples, as a user copies them --------------------------------------------
 
 

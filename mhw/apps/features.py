@@ -84,6 +84,40 @@ class Features:
             lines.append(f"{v},{t:.10g},{r:.10g},{g:.10g},{p[0]:.10g},{p[1]:.10g},{p[2]:.10g}")
         atomic_write_text(path, "\n".join(lines) + "\n", overwrite=overwrite)
 
+    def point_fields(self, *, k: int | None = None) -> dict:
+        """The keyword arguments of :func:`mhw.save_mesh` that write the keypoints as a point set
+        (``mhw.Mesh(features.position)``): ``fields`` ``vertex``, ``t``, ``scale_index``, ``response``
+        and ``strength`` per keypoint, and ``field_data`` (``feature_scales``, ``feature_threshold``,
+        ``feature_bound`` flattened row by row, ``k`` when given)."""
+        data = {"feature_scales": self.scales, "feature_threshold": self.threshold, "feature_bound": self.bound}
+        if k is not None:
+            data["k"] = int(k)
+        fields = {"vertex": self.vertex, "t": self.t, "scale_index": self.scale_index,
+                  "response": self.response, "strength": self.strength}
+        return {"fields": fields, "field_data": data}
+
+    def to_pyvista(self, mesh, *, k: int | None = None):
+        """The keypoints as a ``pyvista.PolyData`` of points (ParaView draws them with its glyphs), with
+        their arrays (:meth:`point_fields`). ``mesh`` is the one they were found on, checked."""
+        import pyvista as pv
+
+        from mhw.mesh.convert import as_mesh
+        from mhw.mesh.fields import field_record, fields_to_pyvista
+
+        mesh = as_mesh(mesh)
+        vertex = np.asarray(self.vertex, dtype=np.int64)
+        if vertex.size and (vertex.max() >= mesh.n_vertices or
+                            not np.array_equal(mesh.vertices[vertex], np.asarray(self.position))):
+            raise InputError(f"these {len(self)} features were not found on this mesh ({mesh!r}): their "
+                             "positions are not its vertices'; pass the mesh they were detected on")
+        parts = self.point_fields(k=k)
+        if not len(self):  # no keypoints: an empty point set, with the field data
+            poly = pv.PolyData(np.zeros((0, 3)))
+            for name, value in field_record(field_data=parts["field_data"]).items():
+                poly.field_data[name] = value
+            return poly
+        return fields_to_pyvista(Mesh(self.position), **parts)
+
     def __repr__(self) -> str:
         return f"Features({len(self)} features over {self.scales.size} scales)"
 

@@ -1,10 +1,10 @@
 """One call from a mesh (or a file) to a result: decomposition, filtering, keypoints.
 
-Each function takes a mesh or a file path, makes its spectrum (:func:`spectrum_for`: K chosen
-from the scales with the truncation control of :func:`mhw.wavelets.required_k` unless ``k`` is
-given, or K = 0 where the eigen-free route is better), and returns one object carrying its
-result, the mesh and the spectrum it used (:class:`PipelineResult`). The CLI,
-the viewer and ``mhw batch`` call these.
+Each function takes a mesh (anything :func:`mhw.mesh.as_mesh` takes) or a file path, makes its
+spectrum (:func:`spectrum_for`: K chosen from the scales with the truncation control of
+:func:`mhw.wavelets.required_k` unless ``k`` is given, or K = 0 where the eigen-free route is
+better), and returns one object carrying its result, the mesh and the spectrum it used
+(:class:`PipelineResult`). The CLI, the viewer and ``mhw batch`` call these.
 """
 
 from __future__ import annotations
@@ -18,7 +18,8 @@ import numpy as np
 from mhw.apps.curvature import curvature_of
 from mhw.apps.features import Features, default_feature_scales, detect_features, features_of
 from mhw.apps.processing import enhance_gains, exaggerate_gains, filter_scales, smooth_gains
-from mhw.errors import InputError, InputTypeError, MhwWarning, remedy, warn
+from mhw.errors import InputError, MhwWarning, remedy, warn
+from mhw.mesh.convert import as_mesh
 from mhw.mesh.io import load_mesh
 from mhw.mesh.mesh import Mesh
 from mhw.spectral.budget import check_fits, estimate_eigenbasis, progress_log
@@ -46,11 +47,10 @@ EIGEN_FREE_SECONDS = 120.0
 
 
 def _as_mesh(mesh_or_path) -> Mesh:
-    if isinstance(mesh_or_path, Mesh):
-        return mesh_or_path
+    """A file path read by :func:`mhw.load_mesh`; any mesh held in memory by :func:`mhw.mesh.as_mesh`."""
     if isinstance(mesh_or_path, (str, os.PathLike)):
         return load_mesh(mesh_or_path)
-    raise InputTypeError(f"expected an mhw.Mesh or a file path, got {type(mesh_or_path).__name__}")
+    return as_mesh(mesh_or_path, paths=True)
 
 
 @dataclass(frozen=True, eq=False)
@@ -141,7 +141,7 @@ def decompose(mesh, scales=None, *, signal=None, k: int | None = None, accuracy:
               dtype=np.float64) -> Decomposition:
     """The DWT of the coordinates (or ``signal``) at ``scales`` (default 10, 40, 160, 640).
 
-    ``mesh`` is an :class:`mhw.Mesh` or a file path. Returns a :class:`Decomposition`:
+    ``mesh`` is a file path or any mesh :func:`mhw.mesh.as_mesh` takes. Returns a :class:`Decomposition`:
     ``.dwt.residual`` is the residual shape R_{t_J} and ``.dwt.details[j]`` the band
     W(·, t_{j+1}) (Fig. 9), ``.spectrum`` the spectrum used (:func:`spectrum_for`).
     """

@@ -1,4 +1,11 @@
-"""Reading and writing mesh files (libigl's readers and writers; pyvista for VTK)."""
+"""Reading and writing mesh files: libigl, plyfile, pyvista (VTK) and meshio, and the fields beside them.
+
+The formats are listed here once: :data:`READ_FORMATS` (what :func:`load_mesh` reads),
+:data:`MESH_FORMATS` (what :func:`save_mesh` writes) and :data:`FIELD_FORMATS` (those of them
+that carry per-vertex fields, named by :mod:`mhw.mesh.fields`). Every mesh is written without
+loss of what a Mesh holds: coordinates with every digit of float64 (binary PLY and VTK; OBJ
+and OFF text with Python's round-trip ``repr``), except STL, whose format stores float32.
+"""
 
 from __future__ import annotations
 
@@ -12,16 +19,30 @@ from pathlib import Path
 import numpy as np
 
 from mhw._files import atomic_path
-from mhw.errors import InputTypeError, MeshError, MeshIOError
-from mhw.mesh.mesh import Mesh, from_pyvista, to_pyvista
+from mhw._version import __version__
+from mhw.errors import InputError, InputTypeError, MeshError, MeshIOError
+from mhw.mesh.cells import polygons_to_triangles, triangle_strips
+from mhw.mesh.convert import as_mesh, from_meshio
+from mhw.mesh.fields import field_record, fields_to_pyvista, vertex_fields
+from mhw.mesh.mesh import Mesh, from_pyvista
 
-__all__ = ["load_mesh", "save_mesh", "triangle_strips", "MESH_FORMATS"]
+__all__ = ["load_mesh", "save_mesh", "triangle_strips", "unread_parts", "MESH_FORMATS", "READ_FORMATS",
+           "FIELD_FORMATS"]
 
-#: Triangle-mesh formats read and written by libigl.
+#: Triangle-mesh formats read by libigl (PLY by plyfile); OBJ, OFF and STL are written by mhw, WRL
+#: and MESH by libigl.
 _IGL_FORMATS = {".obj", ".off", ".ply", ".stl", ".wrl", ".mesh"}
-#: Formats handled by pyvista (these also carry polylines and point clouds).
+#: Formats read and written by pyvista (these also carry polylines and point clouds).
 _VTK_FORMATS = {".vtk", ".vtp"}
-MESH_FORMATS = tuple(sorted(_IGL_FORMATS | _VTK_FORMATS))
+#: Formats libigl and VTK's readers lack, read through meshio: gmsh, VTK's unstructured grids, XDMF, MED
+#: (.vtu is written by pyvista).
+_MESHIO_FORMATS = {".msh", ".vtu", ".xdmf", ".xmf", ".med"}
+#: What :func:`save_mesh` writes.
+MESH_FORMATS = tuple(sorted(_IGL_FORMATS | _VTK_FORMATS | {".vtu"}))
+#: What :func:`load_mesh` reads.
+READ_FORMATS = tuple(sorted(_IGL_FORMATS | _VTK_FORMATS | _MESHIO_FORMATS))
+#: What carries per-vertex fields (VTK point data, PLY vertex properties) beside the mesh.
+FIELD_FORMATS = (".ply", ".vtk", ".vtp", ".vtu")
 
 log = logging.getLogger("mhw")
 
@@ -66,12 +87,12 @@ def _c_stderr_to_log():
                 log.info("libigl: %s", " ".join(text.split()))
 
 
-def _suffix(path: Path) -> str:
+def _suffix(path: Path, formats=READ_FORMATS, doing: str = "reads") -> str:
+    """The lower-case suffix of ``path``, or a MeshIOError naming the ``formats`` mhw ``doing``."""
     suffix = path.suffix.lower()
-    if suffix not in _IGL_FORMATS | _VTK_FORMATS:
+    if suffix not in formats:
         raise MeshIOError(
-            f"{path}: unsupported mesh format {suffix or '(none)'}; "
-            f"use one of {', '.join(MESH_FORMATS)}"
+            f"{path}: unsupported mesh format {suffix or '(none)'}; mhw {doing} {', '.join(formats)}"
         )
     return suffix
 
@@ -135,7 +156,7 @@ def _read_ply(path: Path) -> Mesh:
         raise MeshIOError(f"{path}: the PLY vertices need x, y and z properties") from None
     if v.shape[0] == 0:
         raise MeshIOError(f"{path}: the PLY file has no vertices")
-    blocks = []
+    blocks, edges = [], []
     for element in ply.elements:
         if element.name == "vertex" or element.count == 0:
             continue
@@ -150,13 +171,15 @@ def _read_ply(path: Path) -> Mesh:
             if prop is None:
                 raise MeshIOError(f"{path}: the PLY triangle strips have no vertex_indices property")
             blocks.append(triangle_strips(data[prop]))
+        elif element.name == "edge" and {"vertex1", "vertex2"} <= set(data.dtype.names or ()):
+            edges.append(np.column_stack([data["vertex1"], data["vertex2"]]).astype(np.int64))
         elif prop is not None:  # e.g. a range grid: faces mhw cannot decode must not vanish
             raise MeshIOError(
                 f"{path}: the PLY element '{element.name}' holds faces that mhw cannot decode "
                 "(it reads 'face' and 'tristrips'); convert the file to face lists, for example "
                 "with MeshLab or pyvista"
             )
-    f = np.vstack(blocks) if blocks else np.zeros((0, 3), dtype=np.int64)
+    f = np.vstack(blocks) if blocks else np.vstack(edges) if edges else np.zeros((0, 3), dtype=np.int64)
     _check_finite(path, v)
     try:
         return Mesh(v, f)
@@ -166,44 +189,10 @@ def _read_ply(path: Path) -> Mesh:
 
 def _ply_polygons(path: Path, lists) -> np.ndarray:
     """PLY face lists as triangles (polygons fan-triangulated by libigl)."""
-    polys = [np.asarray(p, dtype=np.int64).ravel() for p in lists]
-    sizes = np.array([len(p) for p in polys])
-    if (sizes < 3).any():
-        raise MeshIOError(f"{path}: a PLY face has fewer than three vertices")
-    if (sizes == 3).all():
-        return np.vstack(polys)
-    import igl
-
-    corners = np.concatenate(polys)
-    offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
-    f, _ = igl.polygons_to_triangles(corners, offsets)
-    return np.asarray(f, dtype=np.int64)
-
-
-def triangle_strips(strips) -> np.ndarray:
-    """Triangles (m, 3) of triangle strips, each a sequence of vertex indices.
-
-    In a strip every three consecutive indices make a triangle, and every second
-    triangle is flipped so that all keep the strip's orientation: a, b, c, d gives
-    (a, b, c) and (c, b, d). An index of -1 ends a strip and starts a new one (the
-    PLY convention); triangles that repeat a vertex, which strips use to join
-    pieces, are left out.
-
-    >>> triangle_strips([[0, 1, 2, 3, -1, 4, 5, 6]]).tolist()
-    [[0, 1, 2], [2, 1, 3], [4, 5, 6]]
-    """
-    pieces = [np.append(np.asarray(s, dtype=np.int64).ravel(), -1) for s in strips]
-    x = np.concatenate(pieces) if pieces else np.zeros(0, dtype=np.int64)
-    if x.size < 3:
-        return np.zeros((0, 3), dtype=np.int64)
-    a, b, c = x[:-2], x[1:-1], x[2:]
-    k = np.arange(a.size)
-    # where the strip that holds position k started: one past the last -1 at or before k
-    start = np.maximum.accumulate(np.where(x[:-2] == -1, k + 1, 0))
-    odd = (k - start) % 2 == 1
-    tri = np.stack([np.where(odd, b, a), np.where(odd, a, b), c], axis=1)
-    keep = (a >= 0) & (b >= 0) & (c >= 0) & (a != b) & (b != c) & (a != c)
-    return tri[keep]
+    try:
+        return polygons_to_triangles([np.asarray(p, dtype=np.int64).ravel() for p in lists])
+    except MeshError:
+        raise MeshIOError(f"{path}: a PLY face has fewer than three vertices") from None
 
 
 def _obj_elements(path: Path, kind: bytes) -> list[list[int]]:
@@ -269,8 +258,103 @@ def _check_finite(path: Path, v) -> None:
                         "MeshLab or Blender)")
 
 
+def _read_meshio(path: Path) -> Mesh:
+    """A gmsh, VTU, XDMF or MED file through meshio (its points and cells, :func:`mhw.mesh.as_mesh`)."""
+    import io
+
+    import meshio
+
+    said = io.StringIO()
+    try:  # meshio prints what went wrong and exits (SystemExit) on a file it cannot read
+        with contextlib.redirect_stdout(said), contextlib.redirect_stderr(said):
+            data = meshio.read(str(path))
+    except ImportError as exc:  # MED and XDMF's HDF5 data need h5py
+        raise MeshIOError(f"{path}: reading it needs the package {exc.name or 'h5py'} "
+                          f"(pip install {exc.name or 'h5py'})") from None
+    except (Exception, SystemExit) as exc:
+        why = " ".join(said.getvalue().split()) if isinstance(exc, SystemExit) else f"{type(exc).__name__}: {exc}"
+        raise MeshIOError(f"{path}: meshio could not read it ({why or 'no reason given'}); check that the "
+                          f"file is complete and a {path.suffix[1:].upper()} mesh") from None
+    if len(data.points) == 0:
+        raise MeshIOError(f"{path}: the file has no points")
+    _check_finite(path, np.asarray(data.points, dtype=np.float64))
+    return from_meshio(data, str(path))
+
+
+def unread_parts(path: str | os.PathLike) -> list[str]:
+    """What the mesh file at ``path`` holds beyond a :class:`Mesh`'s positions and triangles (or
+    edges), each in a few words: polygons triangulated, texture coordinates, normals, colours and
+    other vertex properties (OBJ, OFF and PLY files; an empty list for the other formats).
+
+    A writer that starts from a loaded mesh says this in one line, since what it writes lacks them.
+    """
+    p = Path(path)
+    suffix = p.suffix.lower()
+    parts: list[str] = []
+    try:
+        if suffix == ".obj":
+            counts = {b"vt": 0, b"vn": 0, b"polygon": 0}
+            with open(p, "rb") as fh:
+                for raw in fh:
+                    head = raw[:3]
+                    if head.startswith(b"vt"):
+                        counts[b"vt"] += 1
+                    elif head.startswith(b"vn"):
+                        counts[b"vn"] += 1
+                    elif head.startswith(b"f ") and len(raw.split()) > 4:
+                        counts[b"polygon"] += 1
+            parts += [f"{counts[b'polygon']:,} polygons of four or more vertices (triangulated)"] * bool(
+                counts[b"polygon"])
+            parts += [f"{counts[b'vt']:,} texture coordinates"] * bool(counts[b"vt"])
+            parts += [f"{counts[b'vn']:,} normals"] * bool(counts[b"vn"])
+        elif suffix == ".ply":
+            from plyfile import PlyData
+
+            ply = PlyData.read(str(p))
+            names = [e.name for e in ply.elements]
+            if "vertex" in names:
+                extra = [q.name for q in ply["vertex"].properties if q.name not in ("x", "y", "z")]
+                if extra:
+                    parts.append(f"the vertex properties {', '.join(extra)}")
+            if "face" in names:
+                data = ply["face"].data
+                prop = next((c for c in ("vertex_indices", "vertex_index") if c in (data.dtype.names or ())),
+                            None)
+                if prop is not None:
+                    big = sum(len(q) > 3 for q in data[prop])
+                    parts += [f"{big:,} polygons of four or more vertices (triangulated)"] * bool(big)
+                extra = [q.name for q in ply["face"].properties if q.name != prop]
+                if extra:
+                    parts.append(f"the face properties {', '.join(extra)}")
+        elif suffix == ".off":
+            with open(p, "rb") as fh:
+                lines = [ln.split(b"#")[0].split() for ln in fh]
+            lines = [ln for ln in lines if ln]
+            if lines and lines[0][0].upper().endswith(b"OFF"):
+                head = lines[0][1:] or lines[1]
+                nv = int(head[0])
+                start = 1 + (not lines[0][1:])
+                faces = lines[start + nv:]
+                big = sum(int(ln[0]) > 3 for ln in faces if ln[0].isdigit())
+                parts += [f"{big:,} polygons of four or more vertices (triangulated)"] * bool(big)
+                colours = sum(len(ln) > int(ln[0]) + 1 for ln in faces if ln[0].isdigit())
+                parts += ["face colours"] * bool(colours)
+    except Exception:  # a file mhw read but cannot survey: nothing to add
+        return parts
+    return parts
+
+
+def _logged_unread(path: Path, mesh: Mesh) -> Mesh:
+    """``mesh``, after one log line naming what the file held that it does not (:func:`unread_parts`)."""
+    parts = unread_parts(path)
+    if parts:
+        log.info("%s: mhw reads positions and %s; not carried: %s", path,
+                 "triangles" if mesh.dim == 2 else "edges" if mesh.dim == 1 else "nothing else", "; ".join(parts))
+    return mesh
+
+
 def load_mesh(path: str | os.PathLike) -> Mesh:
-    """Read a mesh file into a :class:`Mesh`.
+    """Read a mesh file into a :class:`Mesh` (the formats of :data:`READ_FORMATS`).
 
     OBJ, OFF, STL, WRL and MESH files are read with libigl's
     ``read_triangle_mesh`` (polygons are fan-triangulated by the reader; STL
@@ -278,8 +362,13 @@ def load_mesh(path: str | os.PathLike) -> Mesh:
     only is read as a polyline. VTK and VTP files are read with pyvista and may
     hold polylines or point clouds. PLY files are read with plyfile, which
     checks the data against the header (libigl's PLY reader corrupts memory on
-    truncated files). OFF headers that declare more elements than the file
-    holds are refused before libigl reads them.
+    truncated files); an ``edge`` element without faces is a polyline. gmsh (.msh),
+    VTU, XDMF and MED files are read with meshio, on their own point numbering
+    (:func:`mhw.mesh.convert.from_cells`: triangles, quads and polygons, else lines).
+    OFF headers that declare more elements than the file holds are refused before
+    libigl reads them. What the file holds beyond positions and faces (texture
+    coordinates, normals, colours, polygons triangulated) is named in one log line
+    (:func:`unread_parts`).
 
     Raises
     ------
@@ -308,7 +397,9 @@ def load_mesh(path: str | os.PathLike) -> Mesh:
         return from_pyvista(data)
 
     if suffix == ".ply":
-        return _read_ply(p)
+        return _logged_unread(p, _read_ply(p))
+    if suffix in _MESHIO_FORMATS:
+        return _read_meshio(p)
 
     import igl
 
@@ -343,42 +434,153 @@ def load_mesh(path: str | os.PathLike) -> Mesh:
         v, _, _, f = igl.remove_duplicate_vertices(v, f, 0.0)
     _check_finite(p, v)
     try:
-        return Mesh(v, f)
+        return _logged_unread(p, Mesh(v, f))
     except MeshError as exc:
         hint = " (OBJ indices start at 1)" if suffix == ".obj" and "negative" in str(exc) else ""
         raise MeshError(f"{p}: {exc}{hint}") from None
 
 
-def save_mesh(path: str | os.PathLike, mesh: Mesh, *, overwrite: bool = False) -> Path:
-    """Write ``mesh`` to ``path`` atomically (temporary file, then rename).
+def _write_obj(path: Path, mesh: Mesh) -> None:
+    """OBJ text: ``v`` lines with every digit (``repr``), then ``f`` (triangles) or ``l`` (edges) lines."""
+    kind = "f" if mesh.dim == 2 else "l"
+    with open(path, "w") as fh:
+        fh.write(f"# written by mhw {__version__}\n")
+        fh.writelines(f"v {x!r} {y!r} {z!r}\n" for x, y, z in mesh.vertices.tolist())
+        fh.writelines(f"{kind} {' '.join(str(i + 1) for i in row)}\n" for row in mesh.faces.tolist())
 
-    Triangle meshes go through libigl (OBJ, OFF, PLY, STL, WRL, MESH) or pyvista
-    (VTK, VTP); polylines go to OBJ (``l`` lines), VTK or VTP, point clouds to VTK or VTP. An
-    existing file is replaced only with ``overwrite=True``, as by every writer of mhw.
+
+def _write_off(path: Path, mesh: Mesh) -> None:
+    """OFF text with every digit of the coordinates (``repr``)."""
+    with open(path, "w") as fh:
+        fh.write(f"OFF\n{mesh.n_vertices} {mesh.n_faces} 0\n")  # no comment line: not every reader takes one
+        fh.writelines(f"{x!r} {y!r} {z!r}\n" for x, y, z in mesh.vertices.tolist())
+        fh.writelines(f"3 {a} {b} {c}\n" for a, b, c in mesh.faces.tolist())
+
+
+def facet_normals(mesh: Mesh) -> np.ndarray:
+    """Unit normals (m, 3) of the triangles, by the right-hand rule of their vertex order; (0, 0, 0)
+    for a triangle of zero area."""
+    v = mesh.vertices
+    a, b, c = (v[mesh.faces[:, i]] for i in range(3))
+    n = np.cross(b - a, c - a)
+    length = np.linalg.norm(n, axis=1, keepdims=True)
+    return np.divide(n, length, out=np.zeros_like(n), where=length > 0)
+
+
+def _write_stl(path: Path, mesh: Mesh) -> None:
+    """Binary STL: a header naming mhw, each triangle's true unit normal and its corners (float32,
+    the format's precision)."""
+    header = f"binary STL written by mhw {__version__}".encode().ljust(80, b" ")[:80]
+    rows = np.zeros(mesh.n_faces, dtype=[("normal", "<f4", 3), ("corners", "<f4", (3, 3)), ("attr", "<u2")])
+    rows["normal"] = facet_normals(mesh)
+    rows["corners"] = mesh.vertices[mesh.faces]
+    with open(path, "wb") as fh:
+        fh.write(header)
+        fh.write(np.uint32(mesh.n_faces).astype("<u4").tobytes())
+        fh.write(rows.tobytes())
+
+
+def _ply_type(column: np.ndarray) -> str:
+    if np.issubdtype(column.dtype, np.integer):
+        if column.size and (column.min() < -(2**31) or column.max() >= 2**31):
+            return "f8"  # beyond PLY's int: as doubles (exact to 2⁵³)
+        return "i4"
+    return "f8"
+
+
+def _write_ply(path: Path, mesh: Mesh, columns: dict[str, np.ndarray], record: dict[str, np.ndarray]) -> None:
+    """Binary little-endian PLY through plyfile: x, y, z and every field column (double, or int)
+    as vertex properties, triangles as ``face`` lists or a polyline's ``edge`` element, and the field
+    data as ``comment`` lines (``name value value ...``, numbers with every digit)."""
+    from plyfile import PlyData, PlyElement
+
+    dtype = [("x", "f8"), ("y", "f8"), ("z", "f8")] + [(name, _ply_type(c)) for name, c in columns.items()]
+    vertex = np.empty(mesh.n_vertices, dtype=dtype)
+    for i, axis in enumerate("xyz"):
+        vertex[axis] = mesh.vertices[:, i]
+    for name, column in columns.items():
+        vertex[name] = column
+    elements = [PlyElement.describe(vertex, "vertex")]
+    if mesh.dim == 2:
+        face = np.empty(mesh.n_faces, dtype=[("vertex_indices", "i4", (3,))])
+        face["vertex_indices"] = mesh.faces
+        elements.append(PlyElement.describe(face, "face"))
+    elif mesh.dim == 1:
+        edge = np.empty(mesh.n_faces, dtype=[("vertex1", "i4"), ("vertex2", "i4")])
+        edge["vertex1"], edge["vertex2"] = mesh.faces[:, 0], mesh.faces[:, 1]
+        elements.append(PlyElement.describe(edge, "edge"))
+    comments = [f"written by mhw {__version__}"]
+    for name, values in record.items():
+        if name == "mhw_version":
+            continue
+        text = " ".join(str(x) if isinstance(x, str) else repr(x) for x in values.tolist())
+        comments.append(f"{name} {text}")
+    PlyData(elements, text=False, byte_order="<", comments=comments).write(str(path))
+
+
+def save_mesh(path: str | os.PathLike, mesh, fields=None, *, scales=None, field_data=None,
+              overwrite: bool = False) -> Path:
+    """Write ``mesh``, and per-vertex ``fields`` beside it, to ``path`` atomically (temporary file, rename).
+
+    Parameters
+    ----------
+    path : path
+        Its suffix decides the format, one of :data:`MESH_FORMATS`: OBJ and OFF as text with every
+        digit of float64 (``repr``), PLY as binary with float64 coordinates, STL as binary with a
+        header naming mhw and each triangle's unit normal (float32, as STL stores), VTP / VTK / VTU
+        through pyvista, WRL and MESH through libigl. Polylines go to OBJ (``l`` lines), PLY
+        (``edge``) and the VTK formats; point clouds to PLY and the VTK formats.
+    mesh : Mesh, or any mesh :func:`mhw.mesh.as_mesh` takes
+    fields : {name: array}, optional
+        Per-vertex arrays (n,), (n, c), (T, n) or (T, n, c), written as VTK point data (.vtp,
+        .vtu, .vtk) or PLY vertex properties (.ply), one scalar column per scale and channel,
+        named by :func:`mhw.mesh.fields.field_columns` (``mhw_t40``, ``cwt_t40_x``); the formats
+        in :data:`FIELD_FORMATS`.
+    scales : (T,) array or {name: (T,) array}, optional
+        The scales of the fields' first axis (see :func:`mhw.mesh.fields.vertex_fields`).
+    field_data : {name: number, text or array}, optional
+        Values for the whole file (the K used, the bounds, ...), written with ``mhw_version`` and
+        each field's ``<name>_scales`` as VTK field data, or as PLY ``comment`` lines.
+    overwrite : bool
+        An existing file is replaced only with ``overwrite=True``, as by every writer of mhw.
+
+    Returns the path written.
     """
-    if isinstance(path, Mesh) and isinstance(mesh, (str, os.PathLike)):
+    if isinstance(mesh, (str, os.PathLike)) and not isinstance(path, (str, os.PathLike)):
         raise InputTypeError("save_mesh takes the path first: save_mesh(path, mesh)")
     if not isinstance(path, (str, os.PathLike)):
         raise InputTypeError(f"save_mesh's path must be a file path, got {type(path).__name__}")
     p = Path(path)
-    suffix = _suffix(p)
-    if not isinstance(mesh, Mesh):
-        raise MeshError(f"save_mesh expects an mhw.Mesh, got {type(mesh).__name__}")
-    if mesh.dim != 2 and suffix not in _VTK_FORMATS and not (mesh.dim == 1 and suffix == ".obj"):
+    suffix = _suffix(p, MESH_FORMATS, "writes")
+    mesh = as_mesh(mesh, caller="save_mesh")
+    if mesh.dim != 2 and suffix not in FIELD_FORMATS and not (mesh.dim == 1 and suffix == ".obj"):
         raise MeshIOError(
             f"{p}: a {'polyline' if mesh.dim == 1 else 'point cloud'} cannot be stored "
-            f"as {suffix}; save it as .vtp or .vtk" + (" (or .obj)" if mesh.dim == 1 else "")
+            f"as {suffix}; save it as .vtp, .vtk or .ply" + (" (or .obj)" if mesh.dim == 1 else "")
         )
+    if fields and suffix not in FIELD_FORMATS:
+        raise MeshIOError(f"{p}: {suffix} files carry no per-vertex fields; write the fields to one of "
+                          f"{', '.join(FIELD_FORMATS)}")
+    columns = vertex_fields(fields, mesh.n_vertices, scales=scales)  # refused before anything is written
+    record = field_record(fields, mesh.n_vertices, scales=scales, field_data=field_data)
+    if suffix == ".ply" and (clash := {"x", "y", "z"} & set(columns)):
+        raise InputError(f"{p}: a field column is named {sorted(clash)[0]!r}, as a PLY vertex coordinate is; "
+                         "rename the field")
     if not overwrite and p.exists():
         raise MeshIOError(f"{p} exists; pass overwrite=True to replace it")
     try:
         with atomic_path(p) as tmp:
-            if suffix in _VTK_FORMATS:
-                to_pyvista(mesh).save(tmp)
-            elif mesh.dim == 1:  # OBJ polyline: v and l lines (libigl writes faces only)
-                with open(tmp, "w") as fh:
-                    fh.writelines(f"v {x!r} {y!r} {z!r}\n" for x, y, z in mesh.vertices.tolist())
-                    fh.writelines(f"l {a + 1} {b + 1}\n" for a, b in mesh.faces.tolist())
+            if suffix in _VTK_FORMATS | {".vtu"}:
+                poly = fields_to_pyvista(mesh, fields, scales=scales, field_data=field_data)
+                (poly.cast_to_unstructured_grid() if suffix == ".vtu" else poly).save(tmp)
+            elif suffix == ".ply":
+                _write_ply(tmp, mesh, columns, record)
+            elif suffix == ".obj":
+                _write_obj(tmp, mesh)
+            elif suffix == ".off":
+                _write_off(tmp, mesh)
+            elif suffix == ".stl":
+                _write_stl(tmp, mesh)
             else:
                 import igl
 

@@ -196,24 +196,41 @@ def from_pyvista(poly) -> Mesh:
     """Build a :class:`Mesh` from a ``pyvista.PolyData`` (or any pyvista dataset).
 
     Polygons are triangulated; a dataset with only lines becomes a polyline; one
-    with neither becomes a point cloud.
+    with neither becomes a point cloud. An ``UnstructuredGrid`` is read by its cells
+    (:func:`mhw.mesh.cells.vtk_blocks`); other datasets (images, structured grids) give
+    their outer surface. Points at exactly equal positions are one vertex
+    (:func:`mhw.mesh.cells.weld`): VTK's OBJ reader gives each triangle its own
+    corners where the file has texture coordinates, which would make every triangle a component
+    of its own; otherwise the points keep their numbering.
     """
     import pyvista as pv
 
+    from mhw.mesh.cells import faces_of_blocks, vtk_blocks, weld
+
+    def welded(mesh: Mesh, what: str) -> Mesh:
+        pair = weld(mesh.vertices, mesh.faces, what) if mesh.dim else None
+        return mesh if pair is None else Mesh(*pair)
+
     if not isinstance(poly, pv.DataSet):
         raise MeshError(f"from_pyvista expects a pyvista dataset, got {type(poly).__name__}")
+    if poly.n_points == 0:
+        raise MeshError("the pyvista dataset has no points")
+    if isinstance(poly, pv.UnstructuredGrid):
+        what = "the pyvista.UnstructuredGrid"
+        faces = faces_of_blocks(vtk_blocks(poly), what)
+        return welded(Mesh(np.asarray(poly.points, dtype=np.float64), faces), what)
     if not isinstance(poly, pv.PolyData):
         poly = poly.extract_surface()
     if poly.n_points == 0:
         raise MeshError("the pyvista dataset has no points")
     points = np.asarray(poly.points, dtype=np.float64)
-    if np.asarray(poly.faces).size > 0:
+    if np.asarray(poly.faces).size > 0 or poly.n_strips > 0:
         tri = poly.triangulate()
         faces = np.asarray(tri.faces).reshape(-1, 4)
         if not (faces[:, 0] == 3).all():  # pragma: no cover - triangulate guarantees it
             raise MeshError("triangulation of the pyvista faces failed")
-        return Mesh(np.asarray(tri.points, dtype=np.float64), faces[:, 1:])
-    if poly.n_lines > 0:
+        mesh = Mesh(np.asarray(tri.points, dtype=np.float64), faces[:, 1:])
+    elif poly.n_lines > 0:
         edges = []
         cells = np.asarray(poly.lines)
         i = 0
@@ -222,8 +239,10 @@ def from_pyvista(poly) -> Mesh:
             ids = cells[i + 1 : i + 1 + k]
             edges.append(np.column_stack([ids[:-1], ids[1:]]))
             i += k + 1
-        return Mesh(points, np.concatenate(edges))
-    return Mesh(points)
+        mesh = Mesh(points, np.concatenate(edges))
+    else:
+        return Mesh(points)
+    return welded(mesh, "the pyvista.PolyData")
 
 
 def to_pyvista(mesh: Mesh):

@@ -32,11 +32,11 @@ from __future__ import annotations
 
 import logging
 import math
-import os
 
 import numpy as np
 
 from mhw.errors import InputError, InputTypeError, MhwWarning, remedy, warn
+from mhw.mesh.convert import as_mesh
 from mhw.mesh.mesh import Mesh
 from mhw.spectral.budget import SolveEstimate, check_fits, estimate_eigenbasis
 from mhw.spectral.cache import resolve_cache
@@ -663,7 +663,8 @@ def spectrum(
     ----------
     mesh_or_operator : Mesh or LaplaceBeltrami
         A mesh (the operator is built with ``laplacian``, ``mass_type`` and ``normalize``, see
-        :func:`mhw.laplace_beltrami`) or a ready operator.
+        :func:`mhw.laplace_beltrami`), or any mesh :func:`mhw.mesh.as_mesh` takes (pyvista,
+        trimesh, meshio, a (vertices, faces) pair), or a ready operator.
     k : int
         Number of pairs; 0 for the eigen-free spectrum (sparse products only). Above ``n`` it
         is lowered to ``n`` with a warning.
@@ -702,15 +703,12 @@ def spectrum(
     dtype = np.dtype(dtype)
     if dtype not in (np.dtype(np.float64), np.dtype(np.float32)):
         raise InputError(f"dtype must be float64 or float32, got {dtype}")
+    if not isinstance(mesh_or_operator, LaplaceBeltrami):  # pyvista, trimesh, meshio, (V, F): as a Mesh
+        mesh_or_operator = as_mesh(mesh_or_operator, caller="mhw.spectrum")
     if isinstance(mesh_or_operator, Mesh):
         n, nnz = mesh_or_operator.n_vertices, None
-    elif isinstance(mesh_or_operator, LaplaceBeltrami):
-        n, nnz = mesh_or_operator.n, mesh_or_operator.stiffness.nnz
     else:
-        hint = (f"; read the file with {remedy('load_mesh')} first (the pipelines, such as mhw.decompose, "
-                "take paths)" if isinstance(mesh_or_operator, (str, os.PathLike)) else "")
-        raise InputTypeError(f"mhw.spectrum expects an mhw.Mesh or mhw.spectral.LaplaceBeltrami, got "
-                             f"{type(mesh_or_operator).__name__}{hint}")
+        n, nnz = mesh_or_operator.n, mesh_or_operator.stiffness.nnz
     k = _pair_count(k, n)
     estimate = estimate_eigenbasis(n, k, dtype=dtype, nnz=nnz) if k else None
     if estimate is not None and isinstance(mesh_or_operator, Mesh):

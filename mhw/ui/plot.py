@@ -18,6 +18,7 @@ import numpy as np
 
 from mhw._files import atomic_path
 from mhw.errors import InputError, InputTypeError, MhwWarning, remedy, warn
+from mhw.mesh.convert import as_mesh
 from mhw.mesh.mesh import Mesh
 
 __all__ = [
@@ -172,13 +173,15 @@ def scalar_field(mesh: Mesh, values=None, *, plotter=None, diverging: bool | Non
                  show_edges: bool = False, scalar_bar: bool = True, bar_title: str = "",
                  name: str = "field", up=None, front=None, camera: bool = True,
                  bar_labels: int = 5, off_screen: bool | None = None, **mesh_kw):
-    """A scalar field (n,) on the mesh; signed fields get a diverging colormap centred on 0.
+    """A scalar field (n,) on the mesh (an :class:`mhw.Mesh` or any mesh :func:`mhw.mesh.as_mesh`
+    takes, as every figure here); signed fields get a diverging colormap centred on 0.
 
     ``diverging`` defaults to True when the values take both signs. The colour bar's labels
     come from :func:`colour_bar_labels` (distinct, with a shared power of ten, "≥"/"≤" at a
     clipped end). With ``camera`` the view is set by :func:`orient` (``up``, ``front``; None
     chooses, see there).
     """
+    mesh = as_mesh(mesh, caller="mhw.plot.scalar_field")
     p = plotter if plotter is not None else new_plotter(off_screen=off_screen)
     poly = mesh.to_pyvista()
     kw = dict(show_edges=show_edges, smooth_shading=mesh.dim == 2,
@@ -380,6 +383,7 @@ def kernel_at(mesh: Mesh, values, center: int, *, plotter=None, ball: float = 0.
     """
     import pyvista as pv
 
+    mesh = as_mesh(mesh, caller="mhw.plot.kernel_at")
     p = scalar_field(mesh, values, plotter=plotter, title=title, off_screen=off_screen, **kw)
     c = np.asarray(mesh.vertices[int(center)], dtype=np.float64)
     sphere = pv.Sphere(radius=_ball_radius(mesh, ball), center=c)
@@ -617,6 +621,7 @@ def features(mesh: Mesh, feats, *, plotter=None, values=None, color: str = "lime
 
     The title defaults to the count and the scales, e.g. "34 features, t = 5 … 80".
     """
+    mesh = as_mesh(mesh, caller="mhw.plot.features")
     if title is None:
         title = f"{len(feats)} features"
         if len(feats):
@@ -646,7 +651,7 @@ def mesh_row(meshes, titles=None, scalars=None, *, off_screen: bool | None = Non
     of the whole set, so that their colours compare). Signed fields use a diverging map
     centred on 0. The camera is :func:`orient`'s, the same for all panels.
     """
-    meshes = list(meshes)
+    meshes = [as_mesh(m, caller="mhw.plot.mesh_row") for m in meshes]
     n = len(meshes)
     if titles is not None and len(titles) != n:
         raise InputError(f"{n} meshes but {len(titles)} titles")

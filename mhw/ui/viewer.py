@@ -73,6 +73,7 @@ from mhw.apps.curvature import mean_curvature, vertex_normals
 from mhw.apps.features import detect_features
 from mhw.apps.pipeline import spectrum_for
 from mhw.errors import AccuracyWarning, InputError, InputTypeError, MhwError, remedy, render
+from mhw.mesh.convert import as_mesh
 from mhw.mesh.mesh import Mesh
 from mhw.spectral.budget import SPEAK_SECONDS, progress_log
 from mhw.spectral.harmonics import Spectrum
@@ -228,8 +229,7 @@ class Viewer:
                  window_size=(900, 700), notebook: bool = False,
                  display_faces: int = DISPLAY_FACES, vertex_numbers=None,
                  refine_delay: float | None = None) -> None:
-        if not isinstance(mesh, Mesh):
-            raise InputTypeError(f"Viewer expects an mhw.Mesh, got {type(mesh).__name__}")
+        mesh = as_mesh(mesh, caller="mhw.view")  # pyvista, trimesh, meshio, (V, F): as a Mesh
         if spectrum is None:
             spectrum = spectrum_for(mesh, k=k, laplacian=laplacian, cache=cache)
         elif not isinstance(spectrum, Spectrum):
@@ -887,7 +887,8 @@ def display_surface(mesh: Mesh, max_faces: int = DISPLAY_FACES):
 
 
 def view(mesh: Mesh, *, spectrum: Spectrum | None = None, show: bool = True, **kw) -> Viewer:
-    """Open the interactive viewer on ``mesh`` (see :class:`Viewer` for the options).
+    """Open the interactive viewer on ``mesh`` (see :class:`Viewer` for the options): an
+    :class:`mhw.Mesh` or any mesh :func:`mhw.mesh.as_mesh` takes (pyvista, trimesh, meshio, (V, F)).
 
     On the desktop this opens a window (it needs a display: on a machine without
     one, use ``Viewer(..., off_screen=True).screenshot(path)`` or ``xvfb-run``); in

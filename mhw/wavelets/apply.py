@@ -138,6 +138,22 @@ class KernelResult:
         with np.errstate(divide="ignore", invalid="ignore"):
             return np.where(ref > 0, b / ref, np.where(b > 0, np.inf, 0.0))
 
+    def to_pyvista(self, mesh, *, name: str = "values", scales=None, k: int | None = None):
+        """The mesh as a ``pyvista.PolyData`` with ``values`` as point data, named by
+        :mod:`mhw.mesh.fields` (``scales`` (T,) name the first axis of values at T scales); the
+        bound beside it (a field of its own when it is per vertex, else field data)."""
+        from mhw.mesh.convert import as_mesh
+        from mhw.mesh.fields import fields_to_pyvista
+
+        fields, data = {name: self.values}, {} if k is None else {"k": int(k)}
+        b = np.asarray(self.bound)
+        if b.shape == np.shape(self.values):
+            fields[f"{name}_bound"] = b
+        else:
+            data[f"{name}_bound"] = b
+        ts = None if scales is None else dict.fromkeys(fields, scales)
+        return fields_to_pyvista(as_mesh(mesh), fields, scales=ts, field_data=data)
+
 
 # -- the pieces ---------------------------------------------------------------------------
 

@@ -27,6 +27,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from mhw.errors import InputError, InputTypeError, MeshError
+from mhw.mesh.convert import as_mesh
+from mhw.mesh.fields import fields_to_pyvista
 from mhw.mesh.mesh import Mesh
 from mhw.spectral.harmonics import Spectrum, check_spectrum, constant_part
 from mhw.wavelets.apply import ACCURACY, _signal, apply_kernel
@@ -232,6 +234,22 @@ class CWTResult:
     def __len__(self) -> int:
         return int(self.scales.shape[0])
 
+    def point_fields(self, name: str = "cwt", *, k: int | None = None) -> dict:
+        """The keyword arguments of :func:`mhw.save_mesh` that write this transform beside its mesh:
+        ``fields`` (the coefficients as ``name``, one column per scale and channel such as
+        ``cwt_t40_x``; the residual as ``<name>_residual``), their ``scales``, and ``field_data``
+        (``<name>_bound``, flattened row by row from (T,) or (T, c); ``<name>_order``; ``k``, the
+        pairs used, when given)."""
+        data = {f"{name}_bound": np.asarray(self.bound), f"{name}_order": self.order}
+        if k is not None:
+            data["k"] = int(k)
+        return {"fields": {name: np.asarray(self.coefficients), f"{name}_residual": np.asarray(self.residual)},
+                "scales": {name: self.scales}, "field_data": data}
+
+    def to_pyvista(self, mesh, *, name: str = "cwt", k: int | None = None):
+        """The mesh as a ``pyvista.PolyData`` with this transform's arrays (:meth:`point_fields`)."""
+        return fields_to_pyvista(as_mesh(mesh), **self.point_fields(name, k=k))
+
 
 def cwt(spectrum: Spectrum, f, scales, *, order: int | float = 1, method: str = "auto",
         accuracy: float = ACCURACY, store=None, overwrite: bool = False) -> CWTResult:
@@ -394,6 +412,21 @@ class DWTResult:
 
     def __len__(self) -> int:
         return int(self.scales.shape[0])
+
+    def point_fields(self, name: str = "dwt", *, k: int | None = None) -> dict:
+        """The keyword arguments of :func:`mhw.save_mesh` that write this transform beside its mesh:
+        ``fields`` (the bands as ``name``, one column per scale t_j and channel such as
+        ``dwt_t40_x``; the residual R as ``<name>_residual``), their ``scales``, and ``field_data``
+        (``<name>_bound`` flattened row by row, ``<name>_residual_bound``, ``k`` when given)."""
+        data = {f"{name}_bound": np.asarray(self.bound), f"{name}_residual_bound": np.asarray(self.residual_bound)}
+        if k is not None:
+            data["k"] = int(k)
+        return {"fields": {name: np.asarray(self.details), f"{name}_residual": np.asarray(self.residual)},
+                "scales": {name: self.scales}, "field_data": data}
+
+    def to_pyvista(self, mesh, *, name: str = "dwt", k: int | None = None):
+        """The mesh as a ``pyvista.PolyData`` with this transform's arrays (:meth:`point_fields`)."""
+        return fields_to_pyvista(as_mesh(mesh), **self.point_fields(name, k=k))
 
 
 def dwt(spectrum: Spectrum, f, scales=None, *, method: str = "auto", accuracy: float = ACCURACY,

@@ -83,11 +83,13 @@ def test_save_is_atomic_when_the_writer_fails(tmp_path, monkeypatch):
 
     import igl
 
+    target = tmp_path / "keep.wrl"  # WRL is written by libigl (OBJ, OFF, PLY and STL by mhw)
+    target.write_text("precious")
     monkeypatch.setattr(igl, "write_triangle_mesh", broken_writer)
     with pytest.raises(mhw.errors.MeshIOError, match="disk went away"):
         mhw.save_mesh(target, mhw.shapes.icosphere(0), overwrite=True)
     assert target.read_text() == "precious"
-    assert sorted(os.listdir(tmp_path)) == ["keep.obj"]
+    assert sorted(os.listdir(tmp_path)) == ["keep.obj", "keep.wrl"]
 
 
 def test_overwrite_false_protects_existing_files(tmp_path):
@@ -221,3 +223,162 @@ def test_writers_name_a_missing_folder_a_folder_and_a_wrong_suffix(tmp_path):
     with pytest.raises(mhw.errors.InputTypeError, match="string such as 'spot'"):
         mhw.data.load(None)
     assert sorted(os.listdir(tmp_path)) == ["adir.obj", "adir.png"]  # nothing left behind
+
+
+def _random_mesh(seed: int = 0) -> mhw.Mesh:
+    """An icosphere whose coordinates use every bit of float64 (no short decimal form)."""
+    s = mhw.shapes.icosphere(2)
+    rng = np.random.default_rng(seed)
+    return mhw.Mesh(s.vertices * (1 + 0.1 * rng.random((s.n_vertices, 1))) + 1e-3 * rng.random(3), s.faces)
+
+
+@pytest.mark.parametrize("suffix", [".obj", ".off", ".ply", ".vtp", ".vtk", ".vtu"])
+def test_meshes_are_written_without_loss(tmp_path, suffix):
+    """Every coordinate comes back bit for bit, read by a reader that is not mhw's."""
+    m = _random_mesh()
+    path = mhw.save_mesh(tmp_path / f"m{suffix}", m)
+    if suffix in (".obj", ".off"):
+        import igl
+
+        v, f = igl.read_triangle_mesh(str(path))
+    elif suffix == ".ply":
+        from plyfile import PlyData
+
+        ply = PlyData.read(str(path))
+        assert ply.text is False  # binary
+        v = np.column_stack([ply["vertex"][c] for c in "xyz"])
+        f = np.vstack(ply["face"]["vertex_indices"])
+    else:
+        import meshio
+        import pyvista as pv
+
+        data = pv.read(path) if suffix != ".vtu" else None
+        if data is None:
+            got = meshio.read(str(path))
+            v, f = got.points, got.cells_dict["triangle"]
+        else:
+            v, f = np.asarray(data.points), np.asarray(data.faces).reshape(-1, 4)[:, 1:]
+    assert np.array_equal(v, m.vertices) and np.array_equal(f, m.faces)
+
+
+def test_stl_names_mhw_and_carries_true_facet_normals(tmp_path):
+    m = _random_mesh()
+    path = mhw.save_mesh(tmp_path / "m.stl", m)
+    raw = path.read_bytes()
+    assert raw[:80].startswith(f"binary STL written by mhw {mhw.__version__}".encode())
+    assert str(tmp_path) not in raw[:80].decode(errors="replace")  # no temporary file's name
+    rows = np.frombuffer(raw[84:], dtype=[("n", "<f4", 3), ("v", "<f4", (3, 3)), ("a", "<u2")])
+    assert len(rows) == m.n_faces == int(np.frombuffer(raw[80:84], "<u4")[0])
+    a, b, c = (m.vertices[m.faces[:, i]] for i in range(3))
+    expected = np.cross(b - a, c - a)  # the right-hand rule, computed here in float64
+    expected /= np.linalg.norm(expected, axis=1, keepdims=True)
+    np.testing.assert_allclose(rows["n"], expected, atol=1e-6)
+    np.testing.assert_allclose(rows["v"], m.vertices[m.faces], rtol=1e-7)  # float32, as STL stores
+    import pyvista as pv
+
+    np.testing.assert_allclose(pv.read(path).compute_normals(cell_normals=True, point_normals=False)
+                               .cell_data["Normals"], expected, atol=1e-5)
+
+
+def test_an_unknown_suffix_names_the_formats(tmp_path):
+    p = tmp_path / "mesh.xyz"
+    p.write_text("1 2 3\n")
+    with pytest.raises(mhw.errors.MeshIOError) as err:
+        mhw.load_mesh(p)
+    for suffix in mio.READ_FORMATS:
+        assert suffix in str(err.value)
+    assert {".msh", ".vtu", ".xdmf", ".med"} <= set(mio.READ_FORMATS)
+    with pytest.raises(mhw.errors.MeshIOError) as err:
+        mhw.save_mesh(tmp_path / "out.msh", mhw.shapes.icosphere(0))
+    assert "mhw writes" in str(err.value) and all(s in str(err.value) for s in mio.MESH_FORMATS)
+
+
+def _gmsh_surface(tmp_path, name="surface.msh", file_format="gmsh22"):
+    """A gmsh file written by meshio: the triangles of a surface, and in gmsh 2.2 some lines beside
+    them (the curves a mesher keeps)."""
+    import meshio
+
+    m = _random_mesh(1)
+    path = tmp_path / name
+    if file_format == "gmsh22":
+        data = meshio.Mesh(m.vertices, [("triangle", m.faces), ("line", m.faces[:5, :2])])
+    else:  # gmsh 4.1: every node and triangle on surface entity 1
+        tags = np.column_stack([np.full(m.n_vertices, 2), np.ones(m.n_vertices, dtype=int)])
+        data = meshio.Mesh(m.vertices, [("triangle", m.faces)], point_data={"gmsh:dim_tags": tags},
+                           cell_data={"gmsh:geometrical": [np.ones(m.n_faces, dtype=int)],
+                                      "gmsh:physical": [np.ones(m.n_faces, dtype=int)]})
+    meshio.write(str(path), data, file_format=file_format, binary=False)
+    return m, path
+
+
+@pytest.mark.parametrize("file_format", ["gmsh22", "gmsh"])
+def test_a_gmsh_surface_loads_through_meshio(tmp_path, file_format):
+    m, path = _gmsh_surface(tmp_path, file_format=file_format)
+    back = mhw.load_mesh(path)
+    assert back.dim == 2 and np.array_equal(back.faces, m.faces)
+    np.testing.assert_array_equal(back.vertices, m.vertices)
+
+
+@pytest.mark.parametrize("suffix", [".vtu", ".xdmf", ".med"])
+def test_other_meshio_formats_load(tmp_path, suffix):
+    import meshio
+
+    m = _random_mesh(2)
+    path = tmp_path / f"m{suffix}"
+    meshio.write(str(path), meshio.Mesh(m.vertices, [("triangle", m.faces)]))
+    back = mhw.load_mesh(path)
+    assert np.array_equal(back.faces, m.faces) and np.array_equal(back.vertices, m.vertices)
+
+
+def test_a_volume_mesh_is_refused_with_the_way_to_its_surface(tmp_path):
+    import meshio
+
+    path = tmp_path / "tet.msh"
+    meshio.write(str(path), meshio.Mesh(np.eye(4, 3), [("tetra", np.array([[0, 1, 2, 3]]))]),
+                 file_format="gmsh22", binary=False)
+    with pytest.raises(mhw.errors.MeshError, match=r"only volume cells \(1 tetra\).*boundary surface"):
+        mhw.load_mesh(path)
+
+
+def test_a_damaged_meshio_file_is_a_mesh_io_error(tmp_path, capfd):
+    """meshio prints and calls sys.exit on some files it cannot read: a MeshIOError all the same."""
+    m, path = _gmsh_surface(tmp_path)
+    path.write_bytes(path.read_bytes()[: len(path.read_bytes()) // 2])
+    with pytest.raises(mhw.errors.MeshIOError, match="surface.msh"):
+        mhw.load_mesh(path)
+    bad = tmp_path / "text.vtu"
+    bad.write_text("<VTKFile type='PolyData'><nothing/></VTKFile>\n")
+    with pytest.raises(mhw.errors.MeshIOError, match="text.vtu: meshio could not read it"):
+        mhw.load_mesh(bad)
+    assert capfd.readouterr().out == ""  # what meshio printed is in the message, not on the terminal
+
+
+@pytest.mark.parametrize("suffix", [".ply", ".vtp"])
+def test_polylines_and_point_clouds_go_to_ply_and_vtk(tmp_path, suffix):
+    c = mhw.shapes.circle(30)
+    back = mhw.load_mesh(mhw.save_mesh(tmp_path / f"c{suffix}", c))
+    assert back.is_polyline and np.array_equal(back.faces, c.faces) and np.array_equal(back.vertices, c.vertices)
+    cloud = mhw.Mesh(_random_mesh().vertices)
+    back = mhw.load_mesh(mhw.save_mesh(tmp_path / f"p{suffix}", cloud))
+    assert back.is_point_cloud and np.array_equal(back.vertices, cloud.vertices)
+
+
+def test_what_a_file_holds_beyond_the_mesh_is_said_in_one_line(tmp_path, caplog):
+    """Quads are triangulated and texture coordinates and normals are not carried: one line says so."""
+    p = tmp_path / "quad.obj"
+    p.write_text("v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 1 1\nvn 0 0 1\n"
+                 "f 1/1/1 2/2/1 3/3/1 4/3/1\nf 1 3 2\n")
+    assert mio.unread_parts(p) == ["1 polygons of four or more vertices (triangulated)", "3 texture coordinates",
+                                   "1 normals"]
+    with caplog.at_level("INFO", logger="mhw"):
+        mesh = mhw.load_mesh(p)
+    assert mesh.n_faces == 3
+    lines = [r.getMessage() for r in caplog.records if "not carried" in r.getMessage()]
+    assert len(lines) == 1 and "3 texture coordinates" in lines[0] and "quad.obj" in lines[0]
+    ply = tmp_path / "coloured.ply"
+    ply.write_text("ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\n"
+                   "property float z\nproperty uchar red\nelement face 1\nproperty list uchar int vertex_indices\n"
+                   "end_header\n0 0 0 1\n1 0 0 2\n1 1 0 3\n0 1 0 4\n4 0 1 2 3\n")
+    assert mio.unread_parts(ply) == ["the vertex properties red",
+                                     "1 polygons of four or more vertices (triangulated)"]
+    assert mio.unread_parts(mhw.save_mesh(tmp_path / "plain.obj", mhw.shapes.icosphere(1))) == []
