@@ -146,6 +146,8 @@ MEANINGS = {
     "estimate": "the SolveEstimate of an eigen-solve (memory and time)",
     "extend": "whether method='auto' may use more pairs than K, inside the spectrum",
     "f": "a signal on the vertices, (n,) or (n, c)",
+    "field_data": "numbers about a whole file (the scales, K, the bound, the version) by name",
+    "fields": "per-vertex arrays by name, (n,), (n, c), (T, n) or (T, n, c)",
     "function": "a kernel's g(λ) as a function of the eigenvalues",
     "gains": "the filter's gains per band, (J,) or (J, n)",
     "k": "the number of eigenpairs (0: eigen-free)",
