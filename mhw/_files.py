@@ -2,6 +2,9 @@
 
 Readers (including other processes) see either the old file or the complete new
 one, never a half-written file, and a failed write leaves the old file intact.
+A temporary file names its owner's pid (:func:`mhw._stop.temporary_prefix`): one left by a
+process killed outright is removed the next time a file is written in its folder
+(:func:`mhw._stop.sweep`); a stop signal removes them as any failure does (:mod:`mhw._stop`).
 """
 
 from __future__ import annotations
@@ -12,6 +15,7 @@ import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
+from mhw import _stop
 from mhw.errors import InputError, OutputExistsError
 
 
@@ -41,11 +45,8 @@ def atomic_path(path: str | os.PathLike, *, overwrite: bool = True) -> Iterator[
         raise InputError(f"the folder {folder} does not exist; create it first or choose another path")
     if not overwrite and target.exists():
         raise OutputExistsError(f"{target} exists; pass overwrite=True to replace it")
-    fd, tmp_name = tempfile.mkstemp(
-        prefix=f".{target.stem}.", suffix=f".tmp{target.suffix}", dir=folder
-    )
-    os.close(fd)
-    tmp = Path(tmp_name)
+    _stop.sweep(folder)
+    tmp = _temporary(target, folder)
     try:
         yield tmp
         with open(tmp, "rb") as fh:
@@ -56,6 +57,18 @@ def atomic_path(path: str | os.PathLike, *, overwrite: bool = True) -> Iterator[
         with contextlib.suppress(OSError):
             tmp.unlink()
         raise
+    finally:
+        _stop.untrack_file(tmp)
+
+
+def _temporary(target: Path, folder: Path) -> Path:
+    """A new empty temporary file in ``folder`` for ``target`` (its suffix kept, its owner's pid in
+    its name), registered for removal by a second stop signal (:func:`mhw._stop.track_file`)."""
+    fd, name = tempfile.mkstemp(prefix=_stop.temporary_prefix(target.stem), suffix=f".tmp{target.suffix}",
+                                dir=folder)
+    os.close(fd)
+    _stop.track_file(name)
+    return Path(name)
 
 
 def atomic_write_bytes(path: str | os.PathLike, data: bytes, *, overwrite: bool = True) -> None:
@@ -128,14 +141,13 @@ class Outputs:
                              "(mkdir -p) or choose another path")
         if not folder.is_dir():
             raise InputError(f"{what}: {folder} is not a folder; choose another path")
+        _stop.sweep(folder)
         try:
-            fd, name = tempfile.mkstemp(prefix=f".{target.stem}.", suffix=f".tmp{target.suffix}",
-                                        dir=folder)
+            tmp = _temporary(target, folder)
         except OSError as exc:
             raise InputError(f"{what}: cannot create a file in {folder} ({exc.strerror or exc}); "
                              "choose a folder you can write to") from None
-        os.close(fd)
-        self._planned.append((flag, target, Path(name)))
+        self._planned.append((flag, target, tmp))
         return target
 
     def temporary(self, path: str | os.PathLike) -> Path:
@@ -165,6 +177,7 @@ class Outputs:
                 existed, backup = os.path.lexists(target), None
                 if existed:  # --force: keep the old file aside (a hard link) until all are in place
                     backup = tmp.with_name(tmp.name + ".old")
+                    _stop.track_file(backup)
                     try:
                         os.link(target, backup, follow_symlinks=False)
                     except OSError:  # no hard links on this file system: replaced without a way back
@@ -184,6 +197,9 @@ class Outputs:
             if backup is not None:
                 with contextlib.suppress(OSError):
                     backup.unlink()
+                _stop.untrack_file(backup)
+        for _, _, tmp in self._planned:
+            _stop.untrack_file(tmp)
         self._planned.clear()
 
     def discard(self) -> None:
@@ -191,4 +207,5 @@ class Outputs:
         for _, _, tmp in self._planned:
             with contextlib.suppress(OSError):
                 tmp.unlink()
+            _stop.untrack_file(tmp)
         self._planned.clear()

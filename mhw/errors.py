@@ -131,6 +131,7 @@ REMEDIES: dict[str, Remedy] = {
     "batch_no_memory_limit": Remedy("memory_limit=None to share out the machine's memory",
                                     "no --memory-limit to share out the machine's memory"),
     "batch_scheduler": Remedy("scheduler='tcp://HOST:8786'", "--scheduler tcp://HOST:8786"),
+    "batch_force": Remedy("force=True", "--force"),
     "batch_cluster": Remedy("a cluster with larger workers (client= or scheduler='tcp://host:8786')",
                             "a cluster with larger workers (--scheduler ADDRESS)"),
     "largest_component": Remedy("mhw.mesh.largest_component(mhw.clean_mesh(mesh)[0])[0]", None),

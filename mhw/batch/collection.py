@@ -44,14 +44,16 @@ store once complete, so a run interrupted at any moment leaves nothing in the
 store that looks complete and is not; a rerun of the same command skips every mesh whose group is
 complete (and, unless ``retry_failed`` / ``--retry-failed``, every mesh that failed before);
 :func:`validate` checks a folder. One batch at a time writes a folder (a lock file; a second one is
-refused), and a store made with other parameters is refused. Only the client writes: the workers
-compute and send their arrays back.
+refused), and a store made with other parameters is refused unless ``force`` / ``--force``, which
+replaces its results. Only the client writes: the workers compute and send their arrays back.
 
 **Checked first, interrupted cleanly.** Every parameter, the memory limit and the output folder are
 checked (:func:`validate_batch`) before a file is written or a cluster started. The workers block
 SIGINT, so a terminal's Ctrl-C (sent to the whole process group) reaches the client alone:
 it writes its tables, closes the cluster and raises KeyboardInterrupt (the CLI prints one
 line, "mhw: interrupted", and exits 130; 0 when everything succeeded, 1 when something failed).
+SIGTERM and SIGHUP stop it alike (:mod:`mhw._stop`; exit 143 and 129). A mesh that a stop left
+unfinished is "interrupted" in the manifest, not failed, and the next run computes it.
 
 **Failures stay local.** A mesh that cannot be read or solved becomes a failed
 row with its :class:`~mhw.MhwError` message, and the batch goes on; a worker that dies (killed, out
@@ -83,6 +85,7 @@ from pathlib import Path
 
 import numpy as np
 
+from mhw import _stop
 from mhw._cores import available_cores
 from mhw._files import atomic_path, atomic_write_text
 from mhw._periodic import Periodic
@@ -340,23 +343,28 @@ def _interrupt_deferred():
             raise KeyboardInterrupt
         caught.append(sig)
 
-    previous = signal.signal(signal.SIGINT, note)
+    # SIGTERM and SIGHUP alike where mhw._stop handles them (the command line)
+    signals = [signal.SIGINT] + [s for s in _stop.SIGNALS if s != signal.SIGINT
+                                 and signal.getsignal(s) is _stop.handler()]
+    previous = {s: signal.signal(s, note) for s in signals}
     try:
         yield
     finally:
-        signal.signal(signal.SIGINT, previous)
+        for s, handler in previous.items():
+            signal.signal(s, handler)
     if caught:
-        if callable(previous):
-            previous(signal.SIGINT, None)
-        elif previous == signal.SIG_DFL:
+        handler = previous[caught[0]]
+        if callable(handler):
+            handler(caught[0], None)
+        elif handler == signal.SIG_DFL:
             raise KeyboardInterrupt
 
 
 @contextlib.contextmanager
 def _sigint_blocked():
-    """SIGINT blocked in this thread, and so in the threads and processes started inside the block.
+    """SIGINT and SIGHUP blocked in this thread, and so in the threads and processes started inside the block.
 
-    A terminal's Ctrl-C goes to the whole process group, the workers too: a worker process
+    A terminal's Ctrl-C (and its hang-up) goes to the whole process group, the workers too: a worker process
     (or the thread of the cluster's event loop, which starts and restarts them) created
     here inherits the blocked signal, so that it is the client alone that is interrupted,
     and then closes the cluster: the workers print no traceback of their own.
@@ -366,10 +374,16 @@ def _sigint_blocked():
         return
     from multiprocessing import resource_tracker
 
-    # started now, unblocked: started later (by the first semaphore of a worker's queues) it
-    # would unblock SIGINT again in the thread that starts it (multiprocessing does so)
-    resource_tracker.ensure_running()
-    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    # started now, SIGINT unblocked: started later (by the first semaphore of a worker's queues) it
+    # would unblock SIGINT again in the thread that starts it (multiprocessing does so); it ignores
+    # SIGINT and SIGTERM itself, and a terminal's hang-up (SIGHUP) is blocked in it, as in the workers
+    hangup = {signal.SIGHUP} if hasattr(signal, "SIGHUP") else set()
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, hangup)
+    try:
+        resource_tracker.ensure_running()
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT} | hangup)
     try:
         yield
     finally:
@@ -762,17 +776,26 @@ def _complete(group_path: Path) -> bool:
     return bool(meta.get("attributes", {}).get("complete"))
 
 
-def _open_store(out: Path, params: BatchParams) -> None:
-    """Create the store, or check that an existing one holds this task with these parameters."""
+def _open_store(out: Path, params: BatchParams, force: bool = False) -> None:
+    """Create the store, or check that an existing one holds this task with these parameters; with
+    ``force``, one that holds others is replaced (the store, the tables and the failures)."""
     import zarr
 
     root = out / STORE
     if (root / "zarr.json").exists():
         stored = dict(zarr.open_group(str(root), mode="r").attrs).get("params")
-        if stored != params.record():
+        if stored == params.record():
+            return
+        if not force:
             raise InputError(f"{root} holds the results of another task or other parameters ({stored}); "
-                             "choose another output folder for this batch")
-        return
+                             f"pass {remedy('batch_force')} to replace them, or choose another output folder "
+                             "for this batch")
+        log.info("batch: replacing the results of %s in %s", stored, out)
+        for name in (STORE, FAILED, PARTIAL, FILTERED):
+            shutil.rmtree(out / name, ignore_errors=True)
+        for name in (MANIFEST, FEATURES):
+            with contextlib.suppress(FileNotFoundError):
+                (out / name).unlink()
     group = zarr.open_group(str(root), mode="w")
     group.attrs.update({"params": params.record(), "layout": "one group per mesh, named by its SHA-256"})
 
@@ -830,8 +853,10 @@ def _write_tables(out: Path, inputs: list[tuple[Path, str | None]], errors: dict
                     feats[name].extend(np.asarray(col).tolist())
         else:
             record = _failure(out, digest)
-            error = _shown(errors.get(str(path)) or record.get("error")) or "not computed (interrupted)"
-            row = (str(path), digest or "", record.get("vertices"), "failed", None, None, error, "")
+            error = _shown(errors.get(str(path)) or record.get("error"))
+            status = "failed" if error else "interrupted"  # stopped before it was done: the next run computes it
+            row = (str(path), digest or "", record.get("vertices"), status, None, None,
+                   error or "not computed (interrupted); the next run computes it", "")
         for c, v in zip(MANIFEST_COLUMNS, row, strict=True):
             rows[c].append(v)
     tables = [(MANIFEST, pa.table(rows))]
@@ -984,7 +1009,7 @@ def _memory_resources(client) -> bool:
 
 def run(task: str, inputs, out: str | os.PathLike, *, client=None, scheduler: str | None = None,
         workers: int | None = None, memory_limit=None, retries: int = 2, retry_failed: bool = False,
-        progress: bool = True, **params) -> BatchReport:
+        progress: bool = True, force: bool = False, **params) -> BatchReport:
     """Run ``task`` over many meshes on Dask and store the results in the folder ``out``.
 
     Parameters
@@ -1002,6 +1027,9 @@ def run(task: str, inputs, out: str | os.PathLike, *, client=None, scheduler: st
         How often a task whose worker died is tried again before it is recorded as failed.
     retry_failed : bool
         Run again the meshes that failed before (otherwise a rerun skips them).
+    force : bool
+        Replace the results of another task or other parameters that ``out`` holds (a rerun with
+        ``clean=True`` after meshes failed for want of it); without it such a folder is refused.
     **params
         The task's parameters (:class:`BatchParams`): ``k``, ``scales``, ``laplacian``,
         ``clean``, ``order``, ``threshold``, ``top``, ``smooth``, ``enhance``,
@@ -1016,7 +1044,7 @@ def run(task: str, inputs, out: str | os.PathLike, *, client=None, scheduler: st
     _need_dask()
     start = time.perf_counter()
     with _removed_if_unreached(out), _locked(out):
-        _open_store(out, spec)
+        _open_store(out, spec, force)
         shutil.rmtree(out / PARTIAL, ignore_errors=True)  # what an interrupted run left unfinished
         (out / PARTIAL).mkdir(parents=True, exist_ok=True)
         listed = [(p, _file_digest(p)) for p in paths]
@@ -1245,6 +1273,8 @@ def _store(out: Path, path: Path, digest: str, result: dict, spec: BatchParams, 
         if spec.task == "filter":
             _save_filtered(out, path, digest, result)
         return True
+    if _stop.stopping() is not None:  # its worker was stopped with the batch: interrupted, not failed
+        return False
     errors[str(path)] = result["error"]
     _record_failure(out, digest, str(path), result["error"], result.get("vertices"))
     return False

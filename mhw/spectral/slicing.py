@@ -38,7 +38,9 @@ vectors into shared-memory slots, which the parent stitches straight into the re
 second copy); a worker frees its factor's numerical part (keeping the analysis for the next shift)
 before it forms the Ritz vectors, and the parent gives a slot's pages back (``madvise(MADV_REMOVE)``)
 once it has copied them, so the factors, the Krylov bases and the slots are never held at once
-(:mod:`mhw.spectral.budget` counts these copies). If anything does not check out, the caller falls
+(:mod:`mhw.spectral.budget` counts these copies). The workers ignore Ctrl-C, die with the parent
+however it dies, and are ended within a bounded time when the solve ends or is interrupted
+(:mod:`mhw._stop`, :meth:`ForkedSlices.close`). If anything does not check out, the caller falls
 back to ARPACK, for one slice or for the whole solve; :func:`complete_by_inertia` gives that one solve
 the same proof of completeness.
 
@@ -55,6 +57,7 @@ import contextvars
 import logging
 import math
 import mmap
+import os
 import warnings
 
 import numpy as np
@@ -62,6 +65,7 @@ import scipy.linalg as la
 import scipy.sparse as sp
 import scipy.sparse.linalg as sla
 
+from mhw import _stop
 from mhw._cores import available_cores, requested_count
 from mhw.errors import SolverError
 from mhw.spectral.factor import factorize
@@ -466,10 +470,15 @@ def start_vector(n: int, block: int = 1) -> np.ndarray:
 _WORKER: dict = {}
 
 
-def _init_worker(a: sp.csc_matrix, buffer, slot_cols: int, dtype=np.float64) -> None:
+def _init_worker(a: sp.csc_matrix, buffer, slot_cols: int, dtype=np.float64, parent: int | None = None) -> None:
     """Keep the parent's matrix and buffer, and limit BLAS to one thread for the worker's life
-    (the workers share the cores)."""
+    (the workers share the cores). The worker dies with ``parent`` however it dies and ignores the
+    stop signals, which its parent answers by ending it (:mod:`mhw._stop`)."""
     from threadpoolctl import threadpool_limits
+
+    if parent is not None:
+        _stop.tie_to_parent(parent)
+        _stop.ignore_in_worker()
 
     _WORKER.update(a=a, buffer=buffer, slot_cols=slot_cols, dtype=np.dtype(dtype), blas=threadpool_limits(1))
 
@@ -549,17 +558,30 @@ class ForkedSlices:
         # workers write their vectors in (float32 slots are half the memory)
         self.buffer = mmap.mmap(-1, workers * self.n * ks * self.dtype.itemsize)
         self.pool = ProcessPoolExecutor(workers, mp_context=mp.get_context("fork"), initializer=_init_worker,
-                                        initargs=(a, self.buffer, ks, self.dtype))
+                                        initargs=(a, self.buffer, ks, self.dtype, os.getpid()))
+        self._abandoned = False
+        _stop.track_processes(self, self._pids)
 
-    def slice(self, sigma: float, size: int, slot: int):
-        with warnings.catch_warnings():
+    def _pids(self) -> list[int]:
+        return [p.pid for p in self._processes()]
+
+    def _processes(self) -> list:
+        return list((getattr(self.pool, "_processes", None) or {}).values())
+
+    def _submit(self, *args):
+        # the workers are forked by the first submit: with the stop signals blocked until they
+        # ignore them, and tied to this process (_init_worker)
+        with warnings.catch_warnings(), _stop.signals_blocked():
             # Python >= 3.12 warns about fork() in a process with threads (here BLAS's own);
             # the workers only run numpy/scipy code, whose BLAS re-initializes itself after fork
             warnings.filterwarnings("ignore", message=".*multi-threaded.*fork", category=DeprecationWarning)
-            return self.pool.submit(_slice_task, (sigma, size, slot))
+            return self.pool.submit(*args)
+
+    def slice(self, sigma: float, size: int, slot: int):
+        return self._submit(_slice_task, (sigma, size, slot))
 
     def count(self, cut: float):
-        return self.pool.submit(_count_task, cut)
+        return self._submit(_count_task, cut)
 
     def release(self, slot: int) -> None:
         """Give a slot's memory back to the system (its pages read as zeros until written again).
@@ -586,8 +608,20 @@ class ForkedSlices:
             v = _slot(self.buffer, self.n, slot, self.ks, w.size, self.dtype)
         return w, v, below
 
+    def abandon(self) -> None:
+        """The slices under way are not needed (an interrupt, a failure): :meth:`close` ends the workers
+        without waiting for them."""
+        self._abandoned = True
+
     def close(self) -> None:
-        self.pool.shutdown(wait=True, cancel_futures=True)
+        """End the workers, within a bounded time whatever they are doing (:func:`mhw._stop.end_processes`:
+        an idle worker ends by itself, a busy or abandoned one is terminated, then killed)."""
+        processes, manager = self._processes(), getattr(self.pool, "_executor_manager_thread", None)
+        self.pool.shutdown(wait=False, cancel_futures=True)
+        _stop.end_processes(processes, 0.0 if self._abandoned else _stop.JOIN_TIMEOUT)
+        if manager is not None:
+            manager.join(_stop.JOIN_TIMEOUT)
+        _stop.track_processes(self, None)
         # the buffer is not closed here: slices unpacked from it are views of it, and it is
         # freed (unmapped) with the last of them
         self.buffer = None
@@ -664,6 +698,10 @@ def sliced_pairs(a: sp.csc_matrix, k: int, *, area: float | None = None, ks: int
                 log.warning("slices: the count in a worker failed (%s)", exc)
         if count is None:
             count = inertia_below(a, cut)
+    except BaseException:  # KeyboardInterrupt, mhw._stop.Stopped, a failure: the workers end now
+        if isinstance(pool, ForkedSlices):
+            pool.abandon()
+        raise
     finally:
         if pool is not None:
             pool.close()

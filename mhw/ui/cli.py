@@ -45,6 +45,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from mhw import _stop
 from mhw._files import Outputs
 from mhw._sizes import parse_size
 from mhw._version import __version__
@@ -701,7 +702,7 @@ def _cmd_batch(args) -> int:
         params["exaggerate"] = args.exaggerate
     report = collection.run(args.task, args.inputs, args.out, scheduler=args.scheduler, workers=args.workers,
                    memory_limit=args.memory_limit, retries=args.retries, retry_failed=args.retry_failed,
-                   progress=not args.no_progress, **params)
+                   progress=not args.no_progress, force=args.force, **params)
     print(report.summary())
     print(f"manifest: {report.manifest}")
     return 0 if report.ok else 1
@@ -734,6 +735,8 @@ def _batch_commands(sub) -> None:
     d.add_argument("--scheduler", metavar="ADDRESS", help="run on this Dask scheduler (tcp://host:8786)")
     d.add_argument("--retries", type=_count, default=2, help="tries again for a task whose worker died")
     d.add_argument("--retry-failed", action="store_true", help="also run the meshes that failed before")
+    s.add_argument("--force", action="store_true",
+                   help="replace the results of another task or other parameters in the output folder")
     s.add_argument("--no-progress", action="store_true", help="no progress bar")
     s.set_defaults(func=_cmd_batch)
 
@@ -823,6 +826,18 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(levelname)s %(name)s: %(message)s")
+    _stop.sweep(os.getcwd())  # what a command killed outright here left (mhw._stop)
+    try:
+        with _stop.handled():  # SIGINT, SIGTERM, SIGHUP alike; a second one ends it at once
+            return _run_command(args)
+    finally:
+        if as_program:  # the work is done: a Ctrl-C from now on (exit of Dask's threads) ends quietly
+            signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
+def _run_command(args) -> int:
+    """Run the parsed command: its status, 2 with one line for an expected failure, 128 + the
+    signal when stopped (mhw._stop)."""
     outputs = None
     try:
         # remedies spelled as flags; a long solve's estimate and progress on stderr
@@ -844,14 +859,12 @@ def main(argv: list[str] | None = None) -> int:
             text = outputs.user_text(text)
         print(f"mhw: error: {' '.join(text.split())}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print("mhw: interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:
+        print(f"mhw: {_stop.describe(exc)}", file=sys.stderr)
+        return _stop.exit_status(exc)
     finally:
         if outputs is not None:
             outputs.discard()
-        if as_program:  # the work is done: a Ctrl-C from now on (exit of Dask's threads) ends quietly
-            signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 if __name__ == "__main__":  # pragma: no cover

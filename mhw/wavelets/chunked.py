@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from mhw import _stop
 from mhw.errors import InputError, OutputExistsError
 
 __all__ = ["CHUNK_BYTES", "GROUP_BYTES", "chunk_shape", "scale_groups", "ScaleStore"]
@@ -83,6 +84,7 @@ class ScaleStore:
         self.group = None
 
     def __enter__(self) -> ScaleStore:
+        _stop.sweep(self.path.parent)  # the stores a process killed outright left half written here
         shutil.rmtree(self.tmp, ignore_errors=True)
         self.group = self._zarr.open_group(str(self.tmp), mode="w")
         return self
