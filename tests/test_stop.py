@@ -68,8 +68,8 @@ def _start(args, cwd: Path) -> tuple[subprocess.Popen, list[psutil.Process]]:
 def _ended(proc: subprocess.Popen, tree: list[psutil.Process]) -> tuple[int, str, str]:
     """The command's status, stdout and stderr, once it has ended; every process it started is gone by then
     or within OUTLIVE seconds."""
-    try:
-        stdout, stderr = proc.communicate(timeout=HANG)
+    try:  # the main process, not its pipes: an orphaned worker would hold them open
+        proc.wait(timeout=HANG)
     except subprocess.TimeoutExpired:
         alive = [p for p in tree if p.is_running()]
         for p in alive:
@@ -80,6 +80,7 @@ def _ended(proc: subprocess.Popen, tree: list[psutil.Process]) -> tuple[int, str
     for p in alive:
         p.kill()
     assert not alive, f"{len(alive)} processes outlived the command: {[p.pid for p in alive]}"
+    stdout, stderr = proc.communicate()
     return proc.returncode, stdout, stderr
 
 
@@ -258,9 +259,10 @@ def test_a_worker_dies_with_its_parent_where_it_watches_the_pid():
     script = textwrap.dedent("""
         import os, sys, time
         from mhw import _stop
+        parent = os.getpid()  # given to the worker, as the pool's initializer is given it
         pid = os.fork()
         if pid == 0:  # the worker
-            _stop.watch_parent(os.getppid(), interval=0.05)
+            _stop.watch_parent(parent, interval=0.05)
             time.sleep(600)
             os._exit(0)
         print(pid, flush=True)

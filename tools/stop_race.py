@@ -55,13 +55,11 @@ def one_run(mesh: Path, k: int, sig: int, main_only: bool, spread: float, hang: 
     except ProcessLookupError:
         pass
     hung = False
-    try:
-        _, stderr = proc.communicate(timeout=hang)
+    try:  # the main process, not its pipe: an orphaned worker holds the pipe open
+        proc.wait(timeout=hang)
     except subprocess.TimeoutExpired:
-        hung, stderr = True, ""
-        for p in tree:
-            if p.is_running():
-                p.kill()
+        hung = True
+        main.kill()
         proc.wait()
     ended = time.perf_counter() - sent
     _, alive = psutil.wait_procs(tree[1:], timeout=OUTLIVE)
@@ -69,6 +67,7 @@ def one_run(mesh: Path, k: int, sig: int, main_only: bool, spread: float, hang: 
     for p in alive:
         p.kill()
     gone = time.perf_counter() - sent
+    stderr = proc.stderr.read()
     left = [p.name for p in folder.iterdir() if ".tmp" in p.name]
     for p in folder.iterdir():
         p.unlink()
