@@ -132,6 +132,7 @@ def handled() -> Iterator[None]:
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
+        _STATE["stopping"] = None
 
 
 # -- worker processes -------------------------------------------------------------------
