@@ -29,7 +29,7 @@ import numpy as np
 import scipy.linalg as la
 
 import mhw
-from mhw.wavelets.apply import _diagonal_of_pairs
+from mhw.wavelets.diagonal import _diagonal_of_pairs
 
 
 def dense_basis(name: str, folder: Path):

@@ -65,7 +65,8 @@ from mhw.spectral.harmonics import Spectrum, spectrum
 from mhw.spectral.operator import laplace_beltrami
 from mhw.ui import plot
 from mhw.ui.viewer import view
-from mhw.wavelets.apply import KernelResult, apply_kernel, kernel_diagonal
+from mhw.wavelets.apply import KernelResult, apply_kernel
+from mhw.wavelets.diagonal import kernel_diagonal
 from mhw.wavelets.kernels import Kernel, biharmonic, heat, mexican_hat, wave_kernel
 from mhw.wavelets.transforms import cwt, dwt, icwt, idwt, kernel_rows
 

@@ -12,7 +12,8 @@ import numpy as np
 from mhw.errors import MeshError
 from mhw.mesh.mesh import Mesh
 from mhw.spectral.harmonics import Spectrum
-from mhw.wavelets.apply import ACCURACY, KernelResult
+from mhw.wavelets.apply import KernelResult
+from mhw.wavelets.bounds import ACCURACY
 from mhw.wavelets.transforms import CWTResult, check_mesh, cwt
 
 __all__ = ["mean_curvature", "curvature_of", "vertex_normals"]

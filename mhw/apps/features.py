@@ -20,7 +20,7 @@ from mhw.errors import InputError, InputTypeError
 from mhw.mesh.mesh import Mesh
 from mhw.mesh.repair import vertex_adjacency
 from mhw.spectral.harmonics import Spectrum, check_spectrum
-from mhw.wavelets.apply import ACCURACY
+from mhw.wavelets.bounds import ACCURACY
 from mhw.wavelets.kernels import as_scales
 from mhw.wavelets.transforms import CWTResult, check_mesh, cwt
 

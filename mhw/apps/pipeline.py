@@ -26,7 +26,8 @@ from mhw.spectral.budget import check_fits, estimate_eigenbasis, progress_log
 from mhw.spectral.cache import resolve_cache
 from mhw.spectral.harmonics import Spectrum, constant_part
 from mhw.spectral.operator import laplace_beltrami
-from mhw.wavelets.apply import ACCURACY, KernelResult, apply_kernel, required_k
+from mhw.wavelets.apply import KernelResult, apply_kernel
+from mhw.wavelets.bounds import ACCURACY, required_k
 from mhw.wavelets.kernels import as_scales, heat, mexican_hat, stack
 from mhw.wavelets.transforms import CWTResult, DWTResult, dwt, dwt_of, geometric_scales, idwt
 

@@ -13,7 +13,8 @@ import numpy as np
 from mhw.errors import InputError
 from mhw.mesh.mesh import Mesh
 from mhw.spectral.harmonics import Spectrum
-from mhw.wavelets.apply import ACCURACY, apply_kernel
+from mhw.wavelets.apply import apply_kernel
+from mhw.wavelets.bounds import ACCURACY
 from mhw.wavelets.kernels import as_scales, heat
 from mhw.wavelets.transforms import DWTResult, check_mesh, dwt, geometric_scales, idwt
 

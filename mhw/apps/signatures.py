@@ -6,16 +6,13 @@ only on the intrinsic geometry: invariant to rigid motion and renumbering,
 to uniform scale when the spectrum is normalized, and stable under
 near-isometric bending (Theorem 4, informativeness).
 
-**Units.** The scales t are in the spectrum's units, normalized (mean vertex area
-1) as everywhere in mhw: the physical time is ``t · spectrum.area_unit`` for a
-surface. The values are physical by default (``units="physical"``: the
-eigenfunctions orthonormal for the mesh's own areas and the eigenvalues in
-1/length², like LaPy's HKS at the physical time), so that two meshes of one
-shape at different resolutions compare; ``units="normalized"`` returns them in
-the spectrum's units. ``divide_by_trace=True`` (Sun et al.) divides each scale by its
-trace ∫ θ(x, x) dμ: the values then integrate to 1 over the surface in the spectrum's
-normalized area (mean vertex area 1), whatever ``units``, so that they compare
-across shapes of any size; the WKS is normalized so too.
+**Units.** The scales t are normalized (mean vertex area 1) as everywhere in mhw: the physical
+time is ``t · spectrum.area_unit`` for a surface. The values are physical by default
+(``units="physical"``: eigenfunctions orthonormal for the mesh's own areas, eigenvalues in
+1/length², like LaPy's HKS at the physical time), so that two meshes of one shape at different
+resolutions compare; ``units="normalized"`` returns them in the spectrum's units.
+``divide_by_trace=True`` (Sun et al.) divides each scale by its trace ∫ θ(x, x) dμ, so that the
+values integrate to 1 over the normalized surface whatever ``units`` (the WKS is normalized so too).
 
 **Accuracy.** At small t the K pairs hold only part of θ(x, x); the default
 scales start where what they leave out is about 10⁻⁴ of the kernel's peak
@@ -41,7 +38,9 @@ import numpy as np
 
 from mhw.errors import AccuracyWarning, InputError
 from mhw.spectral.harmonics import Spectrum, check_spectrum
-from mhw.wavelets.apply import ACCURACY, KernelResult, kernel_diagonal
+from mhw.wavelets.apply import KernelResult
+from mhw.wavelets.bounds import ACCURACY
+from mhw.wavelets.diagonal import kernel_diagonal
 from mhw.wavelets.kernels import as_scales, heat, mexican_hat, wave_kernel
 
 __all__ = ["mhw_signature", "heat_kernel_signature", "multiscale_mhw", "scale_invariant_hks",

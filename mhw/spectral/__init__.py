@@ -2,11 +2,13 @@
 
 Holds ``operator`` (the cotangent, intrinsic-Delaunay, robust or polyline operator ``(S, M)``),
 ``harmonics`` (:class:`Spectrum`, made by :func:`spectrum`: the operator with its first K pairs,
-K = 0 eigen-free, computed lazily and never changed once made), ``eigen`` (the eigen-solvers: dense
-LAPACK, one ARPACK solve, and the choice among them and spectrum slicing, one component at a
-time), ``slicing`` (spectrum slicing in worker processes, proven complete by inertia counts),
-``factor`` (the sparse LDLᵀ factorizations), ``cache`` (the on-disk spectral cache) and
-``budget`` (what a solve or a recurrence will cost, known before it starts).
+K = 0 eigen-free, computed lazily and never changed once made), ``accuracy`` (how far the pairs
+can be trusted and what they leave out: residuals, error angles and values, tail weights, λ_K),
+``eigen`` (the eigen-solvers: dense LAPACK, one ARPACK solve, and the choice among them and
+spectrum slicing, one component at a time), ``slicing`` (spectrum slicing in worker processes,
+proven complete by inertia counts), ``factor`` (the sparse LDLᵀ factorizations), ``cache`` (the
+on-disk spectral cache) and ``budget`` (what a solve or a recurrence will cost, known before it
+starts).
 
 May import: numpy, scipy, libigl, mhw.errors, mhw._files, mhw._cores, mhw._periodic, mhw.mesh.
 """

@@ -1,46 +1,27 @@
 """What an eigen-solve will cost, known before it starts (memory and time), and the refusal.
 
-:func:`estimate_eigenbasis` predicts the peak memory of all processes together and the
-wall time of ``mhw.spectrum(mesh, k)`` from n, K, the storage type and the number of
-slicing workers, without factorizing anything; :func:`mhw.spectrum` asks it first and,
-when the estimate exceeds the memory available (or ``MHW_MEMORY_LIMIT``), raises
-:class:`MemoryBudgetError` in well under a second, before any large allocation, with the
-estimate and the ways out (eigen-free, float32, fewer pairs, one worker, a cluster through
-``mhw batch``), instead of being killed by the kernel's out-of-memory handler halfway through.
+:func:`estimate_eigenbasis` predicts the peak memory of all processes together and the wall time
+of ``mhw.spectrum(mesh, k)`` from n, K, the storage type and the number of slicing workers,
+without factorizing anything; :func:`mhw.spectrum` asks it first and, when the estimate exceeds
+the memory available (or ``MHW_MEMORY_LIMIT``), raises :class:`MemoryBudgetError` before any large
+allocation, with the estimate and the ways out (eigen-free, float32, fewer pairs, one worker, a
+cluster through ``mhw batch``). :func:`polynomial_seconds` is the same for a Chebyshev recurrence.
 
-The model counts the copies the solver really holds (see :mod:`mhw.spectral.slicing`):
+The model counts the copies the solver holds (:mod:`mhw.spectral.slicing`): per slicing worker,
+one factorization of A − σI (:mod:`mhw.spectral.factor`), its Lanczos vectors
+(:data:`LANCZOS_VECTORS_PER_PAIR` per pair of a slice, plus 16) and its copies of the sparse
+matrix; in the main process, the operator, the returned (n, K + 8) vectors in their dtype and one
+slot of a slice's vectors per worker. It counts every part at once, which overstates the peak (a
+worker frees its factor before it fills its slot). Factor sizes and speeds are power laws in n
+fitted at :data:`FIT_AT` vertices, one thread per worker; the wall time divides the work by
+1 + :data:`WORKER_SPEEDUP` per extra worker. The estimate is a planning figure, not a bound, and
+errs on the large side; ``python benchmarks/bench_large.py`` prints it beside the measurement.
 
-- per slicing worker: one factorization of A − σI (:mod:`mhw.spectral.factor`; PARDISO's LDLᵀ, or
-  SuperLU's L and U), its Lanczos vectors (``LANCZOS_VECTORS_PER_PAIR`` per pair of a
-  slice, plus 16) and its copies of the sparse matrix;
-- in the main process: the operator, the returned (n, K + 8) vectors in their dtype, and
-  the slots (one slice's vectors per worker, in that dtype) the workers send them through.
-  With one worker the slices run in the main process, which then holds both parts.
-
-It counts every part at once, which overstates the peak: a worker frees its factor's
-numerical part before it writes its vectors into its slot, and the slots are given back
-between rounds, so that the factors and the slots are not held at the same time.
-
-The factor sizes and speeds are power laws fitted to nefertiti subdivided once and twice
-(199,878 and 799,506 vertices) on the reference machine (2 cores, one thread per worker);
-the wall time divides the work by 1 + 0.85 per extra worker, the speed-up measured there. ``python
-benchmarks/bench_large.py`` prints the estimate beside the measurement. The estimate is a
-planning figure, not a bound; it errs on the large side: at 799,506 vertices, K = 300, float64,
-it said 6.51 GB where the peak was 4.69 GB (``python benchmarks/bench_large.py --sizes 2 --skip-eigsh``).
-
-The estimate is shown too: a solve longer than two seconds has a progress bar with it
-(``MHW_PROGRESS=0`` turns it off; where stderr is not a terminal, a line every 15 s), and on the
-command line a solve estimated above 5 s first says so ("mhw: computing 2,000 eigenpairs of
-25,000 vertices: about 2 min, 1.2 GB").
-
-The route, eigen-free or not. Every transform works eigen-free with ``mhw.spectrum(mesh, 0)``. The
-pipelines, the viewer and the CLI go eigen-free by themselves when the eigenpairs are not cached
-and the scales need more pairs than a pipeline computes by itself (``mhw.apps.pipeline.MAX_K`` =
-2,000), or the solve would not fit in memory or take more than 2 minutes; ``eigen_free=True/False``
-(``--eigen-free`` / ``--eigenbasis``) decides it, and the CLI says which route it took and why.
-Other memory on large meshes: a cached spectrum is memory-mapped, not read in; transforms of many
-scales can write into a Zarr store a group of scales at a time (``mhw.cwt(spectrum, f, scales,
-store="cwt.zarr")``, also ``dwt``; :mod:`mhw.wavelets.chunked`).
+A solve longer than two seconds shows a progress bar (``MHW_PROGRESS=0`` turns it off; where
+stderr is not a terminal, a line every 15 s), and one estimated above :data:`SPEAK_SECONDS` first
+says so on the ``mhw.progress`` log ("computing 2,000 eigenpairs of 25,000 vertices: about 2 min,
+1.2 GB"). The pipelines use the estimate to go eigen-free by themselves
+(:func:`mhw.apps.pipeline.spectrum_for`).
 """
 
 from __future__ import annotations
@@ -71,29 +52,26 @@ progress_log = logging.getLogger("mhw.progress")
 #: A solve predicted to take longer than this says so (an estimate line, then a bar or lines).
 SPEAK_SECONDS = 5.0
 
-#: Bytes of one factorization per vertex at FIT_AT vertices, and their growth with n:
-#: PARDISO 680 (136 MB at 199,878; 597 MB at 799,506), SuperLU's L and U 1,090.
+#: Bytes of one factorization per vertex at FIT_AT vertices, and their growth with n (PARDISO's LDLᵀ,
+#: SuperLU's L and U), fitted to ``python benchmarks/bench_large.py``.
 FACTOR_BYTES = {"pardiso": (680.0, 0.068), "superlu": (1090.0, 0.2)}
 #: Seconds at FIT_AT vertices (one thread), and their growth with n: the symbolic analysis
-#: (PARDISO does it once per worker: 5.3 s at 800K; SuperLU has none apart), a numerical
-#: factorization (1.5 s at 800K; SuperLU's whole one), and one solve (PARDISO with 1×1 pivots,
-#: fitted to 0.0325 s at 200K and 0.140 s at 800K; ``python benchmarks/bench_large.py --blocks``
-#: measured 0.036 s and 0.147 s).
+#: (PARDISO does it once per worker; SuperLU has none apart), a numerical factorization
+#: (SuperLU's whole one), and one solve (PARDISO with 1×1 pivots); fitted to
+#: ``python benchmarks/bench_large.py --blocks``.
 ANALYSIS_SECONDS = {"pardiso": (1.3, 1.04), "superlu": (0.0, 1.0)}
 FACTOR_SECONDS = {"pardiso": (0.37, 1.0), "superlu": (2.7, 1.41)}
 SOLVE_SECONDS = {"pardiso": (0.0325, 1.05), "superlu": (0.052, 1.22)}
 FIT_AT = 199_878
-#: Lanczos solves per pair found: 2.0 + SOLVES_PER_SLICE / pairs per slice (measured 2.25 for
-#: 60 pairs, 2.67 for 30), and the time around them (orthogonalization, the Ritz vectors) as
-#: a fraction of the solves'.
+#: Lanczos solves per pair found: 2.0 + SOLVES_PER_SLICE / pairs per slice, and the time around
+#: them (orthogonalization, the Ritz vectors) as a fraction of the solves'
+#: (``python benchmarks/eigen_routes.py`` counts both).
 SOLVES_PER_PAIR, SOLVES_PER_SLICE = 2.0, 20.0
 OVERHEAD = 0.3
 #: Lanczos vectors a slice keeps per pair it is asked for, plus 16.
 LANCZOS_VECTORS_PER_PAIR = 2.3
-#: The wall-time speed-up of each worker beyond the first: the solves share the memory bus.
-#: At 800K vertices one solve takes 0.152 s alone and 0.254 s with another beside it (1.2× for
-#: two, ``python benchmarks/bench_slicing.py`` with the host taking CPU); 1.85× at 200K in an
-#: earlier round. 0.55 is between.
+#: The wall-time speed-up of each worker beyond the first, less than 1 because the solves share
+#: the memory bus (``python benchmarks/bench_slicing.py`` measures one solve alone and beside another).
 WORKER_SPEEDUP = 0.55
 #: What the solver may use of the memory available: the rest is the user's.
 MEMORY_SHARE = 0.85
@@ -238,15 +216,15 @@ def estimate_eigenbasis(n: int, k: int, *, dtype=np.float64, workers: int | None
 
 
 #: Seconds per stored entry of the operator per column, and per entry of a scale's sum, in one
-#: step of a Chebyshev recurrence (one sparse product; one block product per 8 steps): measured
-#: on the reference machine (``python benchmarks/bench_transforms.py`` prints them).
+#: step of a Chebyshev recurrence (one sparse product; one block product per 8 steps), fitted to
+#: what ``python benchmarks/bench_transforms.py`` prints.
 SPARSE_SECONDS = 2.0e-9
 SUM_SECONDS = 0.4e-9
 
 
 def polynomial_seconds(nnz: int, columns: int, degree: int, scales: int, n: int) -> float:
     """The time of a Chebyshev recurrence of ``degree`` steps on ``columns`` columns of n values,
-    summed into ``scales`` series (the eigen-free routes of :mod:`mhw.wavelets.apply`)."""
+    summed into ``scales`` series (the eigen-free routes of :mod:`mhw.wavelets.chebyshev`)."""
     return float(degree) * (nnz * columns * SPARSE_SECONDS + scales * n * columns * SUM_SECONDS)
 
 

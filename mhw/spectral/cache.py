@@ -23,9 +23,8 @@ valid after its name is removed; the temporary files of writes in progress are n
 deleted. A basis larger than the cap alone is not stored, with a :class:`~mhw.errors.CacheWarning`.
 ``mhw cache info`` shows the folder, the cap and the use; ``mhw cache clear`` empties it.
 
-A hit (the operator plus the checked load) took 0.24 s on nefertiti at K = 300, 26× faster than
-computing and storing (``python benchmarks/bench_eigen_cache.py --mesh nefertiti.obj --k 300
---repeat 3``; benchmarks/README.md). This module stores and returns plain arrays under their key
+``python benchmarks/bench_eigen_cache.py`` times a hit (the operator plus the checked load)
+against computing and storing. This module stores and returns plain arrays under their key
 and imports nothing of the eigen layer.
 """
 

@@ -1,39 +1,26 @@
-"""The eigen-system {λ_k, φ_k} of the Laplace–Beltrami operator (paper Eq. 3–4).
+"""The eigen-system {λ_k, φ_k} of the Laplace–Beltrami operator (paper Eq. 3–4), one component at a time.
 
-We solve ``S φ = λ M φ`` for the ``k`` smallest pairs. With ``M = diag(m)`` this
-is the standard symmetric problem ``A y = λ y`` for ``A = M^{-1/2} S M^{-1/2}``
-and ``φ = M^{-1/2} y``, which we solve by shift-invert Lanczos (ARPACK) around a
-small negative shift, with one sparse LU factorization of ``A - σI`` reused for
-every solve. From 2,000 vertices and 5 pairs on, the pairs come from spectrum slicing
-(:mod:`mhw.spectral.slicing`: several shifts, in parallel worker processes on large meshes, proven
-complete by inertia counts) instead;
-small problems, and ``k`` close to ``n``, go to dense LAPACK.
+``S φ = λ M φ`` for the ``k`` smallest pairs is, with ``M = diag(m)``, the standard symmetric problem
+``A y = λ y`` for ``A = M^{-1/2} S M^{-1/2}`` and ``φ = M^{-1/2} y``. The eigenvectors are orthonormal
+in the **mass inner product**: ``vectors.T @ diag(mass) @ vectors = I``, *not* in the Euclidean one.
 
-The eigenvectors are orthonormal in the **mass inner product**:
-``vectors.T @ diag(mass) @ vectors = I`` — *not* in the Euclidean one.
+Three solvers of one component, each a function ``(a, k) -> (values, vectors, report)``: the ``k``
+smallest eigenvalues of the symmetric positive semi-definite ``a`` (ascending), their orthonormal
+eigenvectors as columns (n, k) and a small JSON-able dict saying how they were found;
+:func:`solve_eigenproblem` chooses among them (:func:`choose_solver`):
 
-**The two solvers of one component** (beside spectrum slicing, :mod:`mhw.spectral.slicing`).
+- :func:`dense_pairs`: LAPACK on the dense matrix (small n, or k close to n);
+- :func:`arpack_pairs`: one shift-invert Lanczos (ARPACK) around a small negative shift, with one
+  sparse LU in a symmetric ordering reused for every solve: below :data:`SLICES_MIN_N` vertices or
+  :data:`SLICES_MIN_K` pairs, and the fallback of slicing wherever slicing cannot prove its result;
+- :func:`mhw.spectral.slicing.sliced_pairs`: spectrum slicing, several shifts, in worker processes
+  on large meshes.
 
-Each is a function of the same shape, ``(a, k) -> (values, vectors, report)``:
-the ``k`` smallest eigenvalues of the symmetric positive semi-definite ``a``
-(ascending), their orthonormal eigenvectors as columns (n, k), and a small
-JSON-able dict saying how they were found. The third of the kind, spectrum
-slicing, is :func:`mhw.spectral.slicing.sliced_pairs`; :func:`mhw.spectral.eigen.solve_eigenproblem`
-chooses among them.
-
-- :func:`dense_pairs`: LAPACK on the dense matrix (small n, or k close to n).
-- :func:`arpack_pairs`: one shift-invert Lanczos (ARPACK) around a small
-  negative shift, with one sparse LU in a symmetric ordering reused for every solve: the
-  route below 2,000 vertices or 5 pairs (``mhw.spectral.eigen.SLICES_MIN_K``), and the fallback
-  of slicing wherever slicing cannot prove its result.
-
-The ARPACK solve is proven complete as the slices are (:func:`mhw.spectral.slicing.complete_by_inertia`):
-one Sylvester inertia count just above λ_k (one more sparse factorization, like the one the solve
-itself makes) must equal k. ARPACK can return the next eigenvalue in place of a copy of a repeated
-one, with perfect residuals; when the count is larger, the pairs it missed are found by a solve with
-the found pairs deflated. Every solve starts from the same vector, so the pairs are the same from run
-to run. Whichever solver ran, :mod:`mhw.spectral.eigen` makes the zero eigenvalue's vector exactly the
-constants and the others exactly orthogonal to them (mass-weighted mean 0 to round-off).
+Every sparse solve is proven complete by a Sylvester inertia count just above λ_k
+(:func:`mhw.spectral.slicing.complete_by_inertia`); where ARPACK returned the next eigenvalue in place
+of a copy of a repeated one, the pairs it missed are found with the found pairs deflated. Every solve
+starts from the same vector, so the pairs are the same from run to run; the zero eigenvalue's vector
+is made exactly the constants and the others exactly orthogonal to them.
 """
 
 from __future__ import annotations
@@ -82,11 +69,10 @@ DENSE_K_FRACTION = 0.3
 DENSE_LIMIT_N = 12000
 #: Spectrum slicing (mhw.spectral.slicing) from this many vertices and pairs on: there one ARPACK
 #: solve spends most of its time orthogonalizing a 2k-vector Krylov space, and a slice's
-#: semi-orthogonal Lanczos half as much. Since a slice's convergence checks and its BLAS
-#: calls cost what they save (mhw.spectral.slicing._lanczos_vector), slicing is the faster route from
-#: 5 pairs on: 0.81× ARPACK's CPU time on spot (2,930 vertices) at k = 5, 0.43–0.79× on
-#: cheburashka and rocker-arm at k = 5–40 (``python benchmarks/bench_sizes.py --routes
-#: --meshes spot cheburashka rocker-arm --k 5 10 20 40``; it was 50 pairs before).
+#: semi-orthogonal Lanczos half as much. With a slice's convergence checks and its BLAS calls
+#: costing what they save (mhw.spectral.slicing._lanczos_vector), slicing is the faster route from
+#: these sizes on (``python benchmarks/bench_sizes.py --routes --meshes spot cheburashka rocker-arm
+#: --k 5 10 20 40``).
 SLICES_MIN_N = 2000
 SLICES_MIN_K = 5
 
@@ -399,8 +385,8 @@ def _exact_constants(y: np.ndarray, null: np.ndarray) -> None:
         return
     u = u.astype(y.dtype)
     rest = y[:, 1:]
-    # one rank-1 update in place (BLAS ger on the Fortran-ordered columns): 0.26 s against
-    # 2.7 s for blocks of np.outer at 800K vertices × 300 pairs
+    # one rank-1 update in place (BLAS ger on the Fortran-ordered columns): no temporary of the
+    # basis's size, and a fraction of the time of blocks of np.outer
     ger = la.get_blas_funcs("ger", (rest,))
     fixed = ger(-1.0, u, u @ rest, a=rest if rest.flags.f_contiguous else np.asfortranarray(rest),
                 overwrite_a=True)

@@ -7,9 +7,8 @@ Every shift-invert solve of mhw comes here (:mod:`mhw.spectral.slicing`, :mod:`m
   matrix (``mtype=-2``: METIS nested dissection, or minimum degree on small meshes
   (:data:`NESTED_DISSECTION_MIN_N`), supernodal LDLᵀ). It keeps only one
   triangle, so its factor takes about a quarter of SuperLU's memory. The pivots are 1×1
-  (diagonal) first: a single solve then takes 0.147 s at 800K vertices against 0.247 s with
-  Bunch–Kaufman's 2×2 pivots, 0.036 s against 0.045 s at 200K (``python
-  benchmarks/bench_large.py --blocks``, one run);
+  (diagonal) first, whose solves are faster than with Bunch–Kaufman's 2×2 pivots (``python
+  benchmarks/bench_large.py --blocks`` measures both);
   a factorization that had to perturb a 1×1 pivot is redone with Bunch–Kaufman. Krylov blocks
   do not pay (:data:`PARDISO_BLOCK`). Its inertia
   (the counts of negative and positive pivots of D, ``iparm[22]`` and ``iparm[21]``) is
@@ -22,7 +21,7 @@ Every shift-invert solve of mhw comes here (:mod:`mhw.spectral.slicing`, :mod:`m
 ``MHW_FACTOR=superlu`` (or ``pardiso``) forces one; by default PARDISO where MKL loads.
 
 :func:`inverse_diagonal` gives the diagonal of (A − σI)⁻¹ without its columns, by the
-Takahashi recurrences on SuperLU's LDLᵀ (the diagonal bounds of :mod:`mhw.wavelets.apply`).
+Takahashi recurrences on SuperLU's LDLᵀ (the diagonal bounds of :mod:`mhw.wavelets.diagonal`).
 """
 
 from __future__ import annotations
@@ -154,19 +153,17 @@ _IPARM = {0: 1,    # not all defaults
           34: 1}   # zero-based indices
 
 
-#: From this many vertices PARDISO orders by METIS nested dissection, below by minimum degree.
-#: Measured on mhw's operators (one factorization with its analysis, and a solve): minimum
-#: degree has 8 % less fill on spot (2,930 vertices), its analysis and factorization take half
-#: the time (6 ms against 17 ms) and a solve 0.149 ms against 0.168 (rocker-arm, 10,044: 19 ms
-#: against 37 ms, 0.47 ms against 0.59); on nefertiti (49,971) the solves are equal (3.7 ms)
-#: and the fill 2 % more; at 200K nested dissection has 20 % less fill and 4 % faster solves.
+#: From this many vertices PARDISO orders by METIS nested dissection, below by minimum degree:
+#: on small meshes minimum degree has less fill and a faster analysis, factorization and solve;
+#: on large ones nested dissection has less fill (``python benchmarks/bench_sizes.py``; the figures
+#: are in benchmarks/README.md).
 NESTED_DISSECTION_MIN_N = 40_000
 
 
 class _Analysis:
     """One PARDISO handle with the symbolic analysis (METIS ordering, supernodes) of A's pattern.
 
-    The analysis (phase 11) is 5.3 s of a 6.8 s factorization at 800K vertices and depends
+    The analysis (phase 11) is most of a factorization's time on large meshes and depends
     only on the pattern of the upper triangle of A − σI, the same for every σ: each new shift
     is a numerical factorization (phase 22) on the handle. One factor at a time lives on it
     (``busy``); a second one asked for meanwhile gets a handle of its own. Closing a factor
@@ -200,8 +197,7 @@ class _Analysis:
 
     def solve(self, b: np.ndarray) -> np.ndarray:
         """Phase 33 on ``b`` (n,) or (n, nrhs) Fortran-ordered: the arguments' pointers are made
-        once per handle (a solve of a 3,000-vertex factor takes a few tenths of a millisecond,
-        of which building them anew took a tenth)."""
+        once per handle (on small factors, building them anew would be a visible part of a solve)."""
         if self._solve_args is None:
             self._solve_args = (self.handle.ctypes.data_as(ctypes.POINTER(ctypes.c_int64)), ctypes.byref(_ONE),
                                 ctypes.byref(_ONE), ctypes.byref(_MTYPE), ctypes.byref(_PHASE_SOLVE),
@@ -240,8 +236,8 @@ class _Analysis:
             return self.solve(np.asfortranarray(x))
 
         def done() -> None:
-            # phase 0 frees the numerical factor (about half of the handle's memory: 0.28 of
-            # 0.58 GB at 800K vertices) and keeps the analysis for the next shift
+            # phase 0 frees the numerical factor (about half of the handle's memory) and keeps
+            # the analysis for the next shift
             with contextlib.suppress(RuntimeError):
                 self.call(0, np.zeros(1), 1)
             self.busy = False
@@ -298,12 +294,9 @@ def _pardiso(a: sp.spmatrix, sigma: float) -> ShiftedFactor:
     return analysis.factor(sigma)
 
 
-#: The Krylov block size a PARDISO factor is solved with. At 800K vertices (one thread) a block
-#: of 8 with Bunch–Kaufman pivots, whose block solves are the fast ones, costs 0.105 s per
-#: column against 0.147 s for one column with 1×1 pivots (0.199 s per column for their blocks),
-#: but a slice of 60 pairs then needs twice the Krylov vectors (280 against 133) and takes
-#: longer (41.6 s against 27.6 s; at 200K 8.7 s against 6.5 s):
-#: ``python benchmarks/bench_large.py --blocks``.
+#: The Krylov block size a PARDISO factor is solved with. A block of 8 with Bunch–Kaufman pivots
+#: costs less per column than one column with 1×1 pivots, but a slice then needs about twice the
+#: Krylov vectors and takes longer (``python benchmarks/bench_large.py --blocks`` measures both).
 PARDISO_BLOCK = 1
 
 
@@ -378,8 +371,8 @@ def inverse_diagonal(a: sp.spmatrix, sigma: float, *, checks: int = 6) -> tuple[
     The factor is SuperLU's in symmetric mode with a minimum-degree ordering of A + Aᵀ and
     diagonal pivots (see :func:`_superlu`): P(A − σI)Pᵀ = L D Lᵀ. Its inverse is needed only on
     L's pattern, where the Takahashi recurrences give it from the last column back
-    (:func:`_selected_inverse`), in about the factorization's flops: on nefertiti (49,971
-    vertices) 2.4 s, where the n columns would take 233 s (``python benchmarks/bench_signatures.py``).
+    (:func:`_selected_inverse`), in about the factorization's flops, far fewer than the n columns'
+    solves (``python benchmarks/bench_signatures.py`` measures both).
     """
     n = a.shape[0]
     shifted = (sp.csc_matrix(a) - sigma * sp.identity(n, format="csc")).tocsc()

@@ -9,23 +9,18 @@ made directly (the pipelines' way), when they are first used.
 **A spectrum is what its maker asked for.** Its ``k``, ``values`` and ``vectors`` (read-only arrays)
 and everything derived from them stay as made; no call changes them. :meth:`Spectrum.grow` and
 :meth:`Spectrum.truncate` return new spectra. Where the kernels' dispatcher
-(:mod:`mhw.wavelets.apply`) finds more pairs the cheaper way to an accuracy
+(:mod:`mhw.wavelets.routes`) finds more pairs the cheaper way to an accuracy
 (:meth:`Spectrum.growth_pays`), it asks for :meth:`Spectrum.extended`: every pair below a λ that the
 call's own arguments fix, counted by Sylvester's inertia, computed once into the spectrum's private
 memo (and the spectral cache) and served as that prefix ever after. So the pairs a call uses depend
 on its arguments alone, and a call gives the same answer whatever ran before it.
 
-The eigenvectors are orthonormal in the **mass inner product**: ``Φᵀ M Φ = I``, not in the
-Euclidean one. With ``units="normalized"`` (the default) the mass is divided by the mean vertex
-area, so eigenvalues and scales are in normalized units (see :mod:`mhw.spectral.operator`).
-
-The numbers that say how far the pairs can be trusted live here too, each computed once per
-spectrum: the solver's floor (:meth:`Spectrum.solver_floor`), each vector's error angle and how
-it splits inside and outside the span (:meth:`Spectrum.vector_errors`, :meth:`Spectrum.mixing`),
-each eigenvalue's error (:meth:`Spectrum.value_errors`), which pairs are the constants
-(:attr:`Spectrum.zero_count`: one zero eigenvalue per connected component, counted from the
-operator, never by a threshold on λ), and what the pairs leave out at each vertex, weighed by
-1/(λ − σ) (:meth:`Spectrum.tail_weights`, by selected inversion: the diagonals' tight bound).
+The eigenvectors are orthonormal in the **mass inner product**: ``Φᵀ M Φ = I``; with
+``units="normalized"`` (the default) eigenvalues and scales are in normalized units
+(:mod:`mhw.spectral.operator`). How far the pairs can be trusted, and what they leave out, are
+methods of the spectrum computed once by :mod:`mhw.spectral.accuracy`. The constants' pairs are
+counted from the operator (:attr:`Spectrum.zero_count`: one per connected component), never by a
+threshold on λ.
 """
 
 from __future__ import annotations
@@ -38,6 +33,7 @@ import numpy as np
 from mhw.errors import InputError, InputTypeError, MhwWarning, remedy, warn
 from mhw.mesh.convert import as_mesh
 from mhw.mesh.mesh import Mesh
+from mhw.spectral import accuracy
 from mhw.spectral.budget import SolveEstimate, check_fits, estimate_eigenbasis
 from mhw.spectral.cache import resolve_cache
 from mhw.spectral.eigen import DENSE_K_FRACTION, eigenvalue_count, solve_eigenproblem
@@ -47,24 +43,11 @@ __all__ = ["Spectrum", "spectrum", "check_spectrum", "mass_norm", "constant_part
 
 log = logging.getLogger("mhw")
 
-EPS = np.finfo(np.float64).eps
 #: Growing the pairs pays when it costs less than adding the rest eigen-free this many times.
 GROW_CALLS = 10
 #: ``method="auto"`` uses at most this many pairs of a spectrum's memo (:meth:`Spectrum.extended`);
 #: ``grow(k)`` goes further when asked.
 MAX_GROW_K = 2000
-#: The shifts σ of :meth:`Spectrum.tail_weights`, each in its window [(1 − a) λ_K, (1 − b) λ_K) below
-#: the proven λ_K (:meth:`Spectrum.lambda_next`): the first best near Sun et al.'s finest scale, the
-#: second (1/(λ − σ) steeper) at a few times it.
-TAIL_SHIFT_WINDOWS = ((0.1, 0.03), (0.02, 0.005))
-#: The second shift is taken up to this many vertices (where it costs under a second); beyond, the
-#: first alone, whose bound is within the accuracy there anyway.
-SECOND_SHIFT_MAX_N = 20_000
-#: :meth:`Spectrum.lambda_next` looks for λ_K up to this factor above the last λ held, to 1.5 %.
-NEXT_REACH = 1.25
-#: :meth:`Spectrum.tail_weights` is computed up to this many vertices (its selected inversion takes
-#: about 0.1 ms a vertex); beyond, the diagonal bounds weigh what is left out at λ_K.
-TAIL_WEIGHTS_MAX_N = 300_000
 
 
 def mass_norm(mass: np.ndarray, f: np.ndarray) -> np.ndarray:
@@ -324,221 +307,64 @@ class Spectrum:
         """The M-orthogonal projection of ``f`` onto the span of the pairs."""
         return self.inverse(self.forward(f))
 
-    # -- how far the pairs can be trusted ------------------------------------------
+    # -- how far the pairs can be trusted (:mod:`mhw.spectral.accuracy`, each computed once) --
+    def _once(self, name: str, compute):
+        if name not in self._derived:
+            self._derived[name] = compute(self)
+        return self._derived[name]
+
     def residuals(self) -> np.ndarray:
         """Backward errors of the pairs, (k,): ‖A y_i − λ_i y_i‖₂ / ‖A‖₁ for the symmetric form
         A = M^{-1/2} S M^{-1/2} and y = M^{1/2} φ (unit length); ‖A‖₁ bounds ‖A‖₂."""
         return self._residual_parts()[0] / self.operator.lambda_max
 
     def _residual_parts(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(‖r_i‖, rounding_i, Yᵀ R)`` for r_i = A y_i − λ_i y_i (computed once): the residuals, what
-        round-off leaves uncertain in each (γ ‖ |A| |y_i| + |λ_i y_i| ‖, with |fl(Σ a x) − Σ a x| ≤
-        γ Σ |a x| over a row's terms) and their parts inside the span. In blocks of columns and rows:
-        a few n × 64 temporaries, never a copy of the whole basis."""
-        if "residual_parts" in self._derived:
-            return self._derived["residual_parts"]
-        lam = np.asarray(self.values, dtype=np.float64)
-        sq = np.sqrt(self.mass)[:, None]
-        stiffness = self.operator.stiffness
-        magnitude = abs(stiffness)
-        gamma = 1.01 * ((int(np.diff(stiffness.indptr).max()) if stiffness.nnz else 0) + 3) * EPS
-        res, rounding, inside = np.empty(self.k), np.empty(self.k), np.empty((self.k, self.k))
-        rows = 65536
-        for start in range(0, self.k, 64):
-            cols = slice(start, min(start + 64, self.k))
-            phi = np.asarray(self.vectors[:, cols], dtype=np.float64)
-            r = (stiffness @ phi) / sq - phi * sq * lam[None, cols]
-            res[cols] = np.linalg.norm(r, axis=0)
-            size = (magnitude @ np.abs(phi)) / sq + np.abs(phi * sq * lam[None, cols])
-            rounding[cols] = gamma * np.linalg.norm(size, axis=0)
-            r *= sq  # Yᵀ r = Φᵀ (M^{1/2} r), by rows of the basis
-            inside[:, cols] = sum(np.asarray(self.vectors[i:i + rows], dtype=np.float64).T @ r[i:i + rows]
-                                  for i in range(0, self.n, rows))
-        self._derived["residual_parts"] = (res, rounding, inside)
-        return self._derived["residual_parts"]
+        """:func:`mhw.spectral.accuracy.residual_parts`, computed once."""
+        return self._once("residual_parts", accuracy.residual_parts)
 
     def solver_floor(self) -> float:
         """How M-orthonormal the pairs are: ‖ΦᵀMΦ − I‖_max · √K (computed once)."""
-        if "floor" not in self._derived:
-            phi = np.asarray(self.vectors, dtype=np.float64)
-            gram = phi.T @ (self.mass[:, None] * phi)
-            gram[np.diag_indices_from(gram)] -= 1.0
-            worst = float(np.abs(gram).max()) if self.k else 0.0
-            self._derived["floor"] = max(worst, EPS) * math.sqrt(max(self.k, 1))
-        return float(self._derived["floor"])
+        return float(self._once("floor", accuracy.solver_floor))
+
+    def _pair_errors(self, name: str):
+        if name not in self._derived:
+            self._derived.update(accuracy.pair_errors(self, self._residual_parts()))
+        return self._derived[name]
 
     def vector_errors(self) -> tuple[np.ndarray, np.ndarray]:
         """``(angles, residuals)``, (k,) each: a bound of each eigenvector's error angle and the
-        absolute residuals ‖A y_i − λ_i y_i‖ (A the symmetric form, y = M^{1/2} φ).
-
-        Two bounds, the smaller taken per pair. Davis–Kahan: sin θ_i ≤ ‖r_i‖ / gap_i, with the gap
-        to the nearest eigenvalue of another cluster (vectors inside a cluster of equal eigenvalues
-        may mix: every kernel is equal on them; the last pair's gap is to the one below it). And,
-        splitting r_i into its part Yᵀ r_i inside the span of the pairs and r_i⊥ outside it: the
-        part inside mixes y_i with y_j by |y_jᵀ r_i| / |λ_i − λ_j|, plus the computed residual's
-        round-off (:meth:`_residual_parts`) over the same gaps; the part outside by
-        ‖r_i⊥‖ / (λ_K − λ_i) to first order (λ_K ≥ the last λ held: the eigenvalues outside the
-        span lie above it), plus the second-order ‖R⊥‖² / ((λ_K − λ_i) gap_i). The second is far
-        smaller for Ritz vectors, whose residuals are nearly orthogonal to the span: on spot with
-        K = 200, 10⁻¹³ against 10⁻⁹ for the pair of a near-double eigenvalue.
-        """
-        if "vector_errors" in self._derived:
-            return self._derived["vector_errors"]
-        lam = np.asarray(self.values, dtype=np.float64)
-        a_norm = self.operator.lambda_max
-        res, rounding, inside = (np.array(x) for x in self._residual_parts())
-        outside2 = np.maximum(res**2 - (inside**2).sum(axis=0), rounding**2)
-        cluster = 1e-9 * a_norm + 10 * (res.max() if res.size else 0.0)
-        gaps = np.full(lam.size, np.inf)
-        theta = np.zeros((lam.size, lam.size))  # theta[j, i]: how far y_i turns towards y_j
-        inverse_gap = np.zeros((lam.size, lam.size))  # 1/|λ_i − λ_j| outside a cluster
-        for i in range(lam.size):
-            d = lam - lam[i]
-            other = np.abs(d) > cluster
-            theta[~other, i] = 1.0  # inside a cluster: any mix
-            theta[i, i] = 0.0
-            if other.any():
-                gaps[i] = np.abs(d[other]).min()
-                inverse_gap[other, i] = 1.0 / np.abs(d[other])
-                theta[other, i] = np.minimum(np.abs(inside[other, i]) * inverse_gap[other, i], 1.0)
-        # the residual's round-off δ_i (‖δ_i‖ ≤ rounding_i) adds δ_ij / |λ_i − λ_j|, Σ_j δ_ij² ≤ rounding_i²
-        mix = np.sqrt((np.where(theta < 1.0, theta, 0.0) ** 2).sum(axis=0)) \
-            + rounding * np.sqrt((inverse_gap**2).sum(axis=0))
-        davis_kahan = res / np.maximum(gaps, 1e-300)
-        room = float(self.lambda_tail) - lam if self.k else lam
-        with np.errstate(divide="ignore", invalid="ignore"):
-            away = np.sqrt(outside2) / room + outside2.sum() / (room * np.maximum(gaps, 1e-300))
-        away = np.where(room > cluster, away, np.inf)
-        err = np.minimum(1.0, np.minimum(davis_kahan, mix + away))
-        z = self.zero_count
-        err[:z] = 0.0
-        res[:z] = 0.0
-        theta[:z, :] = theta[:, :z] = 0.0
-        inverse_gap[:z, :] = inverse_gap[:, :z] = 0.0
-        self._derived["vector_errors"] = (err, res)
-        # for the diagonal's floor: the turns inside the span, and what is left outside it
-        self._derived["mixing"] = (theta, inverse_gap, rounding,
-                                   np.where(np.isfinite(away), np.minimum(away, 1.0), err))
-        # Weyl and Kato–Temple on the true residual, which is within the round-off of the computed one
-        # (Kato–Temple holds for the Rayleigh quotient yᵀAy, which is y_iᵀ r_i away from λ̃_i)
-        true_res = res + rounding
-        quotient = np.abs(np.diagonal(inside)) + rounding
-        self._derived["value_errors"] = np.minimum(true_res, quotient + true_res**2 / np.maximum(gaps, 1e-300))
-        self._derived["value_errors"][:z] = 0.0  # the constants' λ = 0 is exact
-        return err, res
+        absolute residuals ‖A y_i − λ_i y_i‖ (A the symmetric form, y = M^{1/2} φ): Davis–Kahan or
+        the split of each residual inside and outside the span, the smaller
+        (:func:`mhw.spectral.accuracy.pair_errors`)."""
+        return self._pair_errors("vector_errors")
 
     def mixing(self) -> tuple[np.ndarray, np.ndarray, float, np.ndarray]:
         """``(theta (k, k), inverse_gap (k, k), rounding (k,), away (k,))``: how far each computed y_i may
         turn towards y_j inside the span of the pairs (``theta[j, i]`` = |y_jᵀ r_i| / |λ_i − λ_j| as
         computed, 1 inside a cluster), to which its residual's round-off δ (‖δ‖ ≤ ``rounding[i]``, from
-        the magnitudes |A| |y_i| the sums were made of) adds
-        δ_j ``inverse_gap[j, i]``; and its error angle outside the span (see :meth:`vector_errors`).
-        A turn between y_i and y_j changes
-        a kernel's diagonal by |g(λ_i) − g(λ_j)| times it, not |g(λ_i)|: what makes the diagonal's
+        the magnitudes |A| |y_i| the sums were made of) adds δ_j ``inverse_gap[j, i]``; and its error
+        angle outside the span (see :meth:`vector_errors`). A turn between y_i and y_j changes a
+        kernel's diagonal by |g(λ_i) − g(λ_j)| times it, not |g(λ_i)|: what makes the diagonal's
         floor (:func:`mhw.kernel_diagonal`) tight where the pairs limit it."""
-        if "mixing" not in self._derived:
-            self.vector_errors()
-        return self._derived["mixing"]
+        return self._pair_errors("mixing")
 
     def value_errors(self) -> np.ndarray:
         """A bound of each eigenvalue's error, (k,): min(ρ_i, |y_iᵀ r_i| + ρ_i² / gap_i) (Weyl; Kato–Temple
         about the Rayleigh quotient, with the gap of :meth:`vector_errors`), ρ_i the residual with its
         round-off added (:meth:`mixing`)."""
-        if "value_errors" not in self._derived:
-            self.vector_errors()
-        return self._derived["value_errors"]
+        return self._pair_errors("value_errors")
 
     # -- what the pairs leave out ----------------------------------------------------
     def tail_weights(self) -> list[tuple[float, np.ndarray]]:
         """``[(σ, w), …]``: w(x) ≥ Σ_{k≥K} φ_k(x)² / (λ_k − σ) at every vertex, for shifts σ just
-        below λ_K; empty when nothing is left out, K = 0, the mesh has more than
-        :data:`TAIL_WEIGHTS_MAX_N` vertices or the selected inversion fails. Computed once per
-        spectrum.
-
-        With Φ the complete basis (Φᵀ M Φ = I), (S − σM)⁻¹ = Σ_k φ_k φ_kᵀ / (λ_k − σ), so the sum
-        over every k is m_x⁻¹ diag (A − σI)⁻¹ (A the symmetric form), whose diagonal selected
-        inversion gives without any column (:meth:`LaplaceBeltrami.inverse_diagonal`); the K pairs'
-        own terms are subtracted. Every term left is positive (λ_k ≥ λ_K > σ), so any kernel's tail
-        obeys Σ_{k≥K} |g(λ_k)| φ_k(x)² ≤ sup_{λ≥λ_K} |g(λ)| (λ − σ) · w(x): the diagonal bounds of
-        :func:`mhw.kernel_diagonal`, the smallest over the shifts. A σ close to λ_K makes 1/(λ − σ)
-        fall as steeply as the kernels do past λ_K, which is what makes the bound tight: about
-        best where t (λ_K − σ) ≈ 1, hence two shifts (:data:`TAIL_SHIFT_WINDOWS`); within 2–10× of
-        the true tail on spot (``python benchmarks/diagonal_bounds.py``). Each σ is the middle of
-        the widest gap between the pairs' eigenvalues in its window (or a σ already inverted
-        there). ``w`` carries margins for the inversion's measured error and for each pair's error
-        (its angle and residual, :meth:`vector_errors`), so it is not smaller than the sum.
-        """
-        if "tail_weights" in self._derived:
-            return self._derived["tail_weights"]
-        out = []
-        if 0 < self.k and not self.complete and self.n <= TAIL_WEIGHTS_MAX_N and self.lambda_tail > 0:
-            windows = TAIL_SHIFT_WINDOWS if self.n <= SECOND_SHIFT_MAX_N else TAIL_SHIFT_WINDOWS[:1]
-            for window in windows:
-                sigma = self._tail_shift(*window)
-                try:
-                    diag, err = self.operator.inverse_diagonal(sigma)
-                except RuntimeError as exc:
-                    log.info("spectrum: no tail weights at σ = %.6g (%s)", sigma, exc)
-                    continue
-                out.append((sigma, self._tail_sum(sigma, diag, err)))
-        self._derived["tail_weights"] = out
-        return out
-
-    def _tail_shift(self, far: float, near: float) -> float:
-        """σ in [(1 − far) λ_K, (1 − near) λ_K) (λ_K: :meth:`lambda_next`): a held σ there, else the
-        middle of the widest gap between it ends and the pairs' eigenvalues inside it."""
-        lam = np.asarray(self.values, dtype=np.float64)
-        top = self.lambda_next()
-        low, high = (1.0 - far) * top, (1.0 - near) * top
-        for sigma in self.operator.inverse_diagonals():
-            if low <= sigma < high and np.abs(lam - sigma).min() >= 0.05 * (far - near) * top:
-                return float(sigma)
-        points = np.unique(np.concatenate([[low, high], lam[(lam > low) & (lam < high)]]))
-        i = int(np.argmax(np.diff(points)))
-        return float(0.5 * (points[i] + points[i + 1]))
+        below λ_K, by selected inversion (:func:`mhw.spectral.accuracy.tail_weights`); empty when
+        nothing is left out, K = 0, the mesh is too large or the inversion fails. Computed once."""
+        return self._once("tail_weights", accuracy.tail_weights)
 
     def lambda_next(self) -> float:
-        """A proven lower bound of λ_K, the first eigenvalue the pairs leave out (computed once).
-
-        The pairs are the K lowest, so λ_K is at least the last λ held; by Sylvester's inertia
-        (:func:`mhw.spectral.eigen.eigenvalue_count`: one sparse factorization, no eigen-solve) it is
-        at least any μ below which exactly K eigenvalues lie. μ is sought up to :data:`NEXT_REACH`
-        times the last λ held, by bisection to 1.5 % (a few factorizations). Where a cluster of
-        equal eigenvalues is split by K, that is the last λ held itself.
-        """
-        if "lambda_next" not in self._derived:
-            lo = float(self.lambda_tail)
-            best = lo
-            if 0 < self.k < self.n and lo > 0:
-                try:
-                    hi = NEXT_REACH * lo
-                    if eigenvalue_count(self.operator, hi) == self.k:
-                        best = hi
-                    else:
-                        a, b = lo, hi
-                        while b / a > 1.015:
-                            mid = 0.5 * (a + b)
-                            a, b = (mid, b) if eigenvalue_count(self.operator, mid) == self.k else (a, mid)
-                        best = a
-                except Exception as exc:  # no count: the last λ held is still a bound
-                    log.info("spectrum: λ_K not counted (%s)", exc)
-            self._derived["lambda_next"] = best
-        return float(self._derived["lambda_next"])
-
-    def _tail_sum(self, sigma: float, diag: np.ndarray, err: float) -> np.ndarray:
-        """m_x⁻¹ diag(A − σI)⁻¹ minus the pairs' terms, with the margins of :meth:`tail_weights`."""
-        lam = np.asarray(self.values, dtype=np.float64)
-        phi = np.asarray(self.vectors, dtype=np.float64)
-        m = self.mass
-        inv = 1.0 / np.abs(lam - sigma)
-        full = diag / m
-        held = (phi**2) @ (1.0 / (lam - sigma))
-        angles, residuals = self.vector_errors()
-        e = math.sqrt(2.0) * angles  # ‖φ̃_k − φ_k‖_M, so |φ̃_k(x) − φ_k(x)| ≤ e_k / √m_x
-        pointwise = (2.0 * np.abs(phi) * (e * inv)[None, :]).sum(axis=1) / np.sqrt(m) \
-            + ((e**2) * inv).sum() / m + (phi**2) @ (residuals * inv**2)
-        margin = 10.0 * err * np.abs(full) + pointwise + 4 * EPS * (np.abs(full) + np.abs(held))
-        return np.maximum(full - held, 0.0) + margin
+        """A proven lower bound of λ_K, the first eigenvalue the pairs leave out, by Sylvester's
+        inertia (:func:`mhw.spectral.accuracy.lambda_next`; computed once)."""
+        return float(self._once("lambda_next", accuracy.lambda_next))
 
     # -- the cheaper way to an accuracy --------------------------------------------
     def pairs_below(self, lam: float) -> int:

@@ -19,13 +19,11 @@ the physical values are ``λ_phys = λ / L²`` (``Spectrum.physical_values``) an
 ``mean_curvature`` returns 1/length in the mesh's own units.
 
 Where the cotangent operator is undefined (unreferenced vertices, zero-area faces, a repeated vertex
-in a face), :func:`laplace_beltrami` raises an :class:`~mhw.errors.OperatorError` that names the
-remedy: ``mhw.clean_mesh``, or ``laplacian="robust"``. Non-manifold edges give a
-:class:`~mhw.errors.MeshWarning` recommending ``laplacian="robust"``, and a correct result; needle
-triangles and inconsistent orientation give a correct result (the cotangent operator is PSD and
-orientation-free). A scan's cotan operator can have a very large λ_max (set by its worst
-triangles), which makes every eigen-free degree higher; the eigen-free route warns about such
-operators, and ``laplacian="intrinsic_delaunay"`` is the cure.
+in a face), :func:`laplace_beltrami` raises an :class:`~mhw.errors.OperatorError` naming the remedy
+(``mhw.clean_mesh``, or ``laplacian="robust"``); non-manifold edges give a correct result with a
+:class:`~mhw.errors.MeshWarning`; needles and inconsistent orientation a correct result. A scan's
+worst triangles can make λ_max very large, and every eigen-free degree with it (the eigen-free
+route warns; ``laplacian="intrinsic_delaunay"`` is the cure).
 """
 
 from __future__ import annotations

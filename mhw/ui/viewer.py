@@ -484,7 +484,7 @@ class Viewer:
             return f"fast view from the {s.k} pairs; refining when the hand stops ..."
         refined = self._refined_state
         if refined is not None and refined[0] == self._state() and refined[2]:  # its bound missed the accuracy
-            from mhw.wavelets.apply import required_k
+            from mhw.wavelets.bounds import required_k
 
             need = int(min(required_k(s.n, self.t, self.accuracy), s.n))
             t_ok = math.log(1 / self.accuracy) / s.lambda_tail if s.k else float("nan")

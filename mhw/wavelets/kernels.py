@@ -214,6 +214,16 @@ def check_kernel(kernel) -> Kernel:
     return kernel
 
 
+def scales_of(kernel: Kernel) -> list:
+    """The kernel's scales t, one per row of its values: a list of T numbers, [None] without a scale."""
+    return list(kernel.scales) if kernel.scales is not None else [None] * kernel.n_scales
+
+
+def kernel_at(kernel: Kernel, idx) -> Kernel:
+    """The kernel at the scales ``idx`` (itself when it has one scale or none)."""
+    return kernel if kernel.single else kernel[idx]
+
+
 def heat(t) -> Kernel:
     """The heat kernel ĥ_t(λ) = e^{−λt} (Eq. 10); ``t`` a number or a sequence of scales."""
     ts, single = _scales(t)

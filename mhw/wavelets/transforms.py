@@ -31,7 +31,8 @@ from mhw.mesh.convert import as_mesh
 from mhw.mesh.fields import fields_to_pyvista
 from mhw.mesh.mesh import Mesh
 from mhw.spectral.harmonics import Spectrum, check_spectrum, constant_part
-from mhw.wavelets.apply import ACCURACY, KernelResult, _signal, apply_kernel
+from mhw.wavelets.apply import KernelResult, apply_kernel, as_signal
+from mhw.wavelets.bounds import ACCURACY
 from mhw.wavelets.chunked import ScaleStore, scale_groups
 from mhw.wavelets.kernels import Kernel, as_scales, check_kernel, heat, mexican_hat
 
@@ -83,7 +84,7 @@ def truncation_bound(spectrum: Spectrum, kernel: Kernel, *, f=None) -> np.ndarra
     if spectrum.complete:
         tail = np.zeros_like(tail)
     if f is not None:
-        tail = np.multiply.outer(tail, _outside_norm(spectrum, _signal(spectrum, f)))
+        tail = np.multiply.outer(tail, _outside_norm(spectrum, as_signal(spectrum, f)))
     return tail[0] if kernel.single else tail
 
 
@@ -246,7 +247,7 @@ def cwt(spectrum: Spectrum, f, scales, *, order: int | float = 1, method: str = 
     Returns a :class:`CWTResult` with ``coefficients`` (T, n[, c]) and ``bound``.
     """
     check_spectrum(spectrum)
-    f = _signal(spectrum, f)
+    f = as_signal(spectrum, f)
     ts = as_scales(scales)
     if store is not None:
         return _cwt_to_store(spectrum, f, ts, order, method, accuracy, store, overwrite)
@@ -418,7 +419,7 @@ def dwt(spectrum: Spectrum, f, scales=None, *, method: str = "auto", accuracy: f
     into a Zarr store a group of scales at a time, as for :func:`cwt`.
     """
     check_spectrum(spectrum)
-    f = _signal(spectrum, f)
+    f = as_signal(spectrum, f)
     ts = as_scales(scales, geometric_scales, increasing=True)
     if store is not None:
         return _dwt_to_store(spectrum, f, ts, method, accuracy, store, overwrite)

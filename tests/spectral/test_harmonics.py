@@ -6,7 +6,7 @@ import pytest
 import scipy.linalg as la
 
 import mhw
-from mhw.spectral.harmonics import NEXT_REACH
+from mhw.spectral.accuracy import NEXT_REACH
 
 
 @pytest.fixture(scope="module")

@@ -13,7 +13,7 @@ from conftest import bumpy_sphere
 from numpy.polynomial import chebyshev as npcheb
 
 import mhw
-from mhw.wavelets.apply import chebyshev_series
+from mhw.wavelets.chebyshev import chebyshev_series
 
 
 @pytest.fixture(scope="module")
