@@ -34,7 +34,7 @@ RANK = {
 #: The layers, lowest first: a subpackage imports only from the layers before it (and the
 #: shared infrastructure at the top level); ui and batch are side by side.
 LAYERS = [("mesh",), ("spectral",), ("wavelets",), ("apps",), ("ui", "batch")]
-SHARED = {"errors", "_files", "_cores", "_periodic", "_version", "_sizes"}
+SHARED = {"errors", "_files", "_cores", "_periodic", "_version", "_sizes", "_stop"}
 #: The one import beside a layer: the command line runs batches.
 BESIDE = {("mhw.ui.cli", "batch")}
 
