@@ -34,6 +34,8 @@ import time
 import numpy as np
 
 import mhw
+from mhw.ui.camera import AZIMUTHS, ELEVATIONS, default_centre, default_view
+from mhw.ui.saliency import vertex_saliency
 from mhw.ui.viewer import REFINE_SECONDS, Viewer
 
 
@@ -152,7 +154,15 @@ def main() -> None:
     v.add_widgets()  # off-screen no timer fires: the refinement is timed apart, by refine()
     v.plotter.show(auto_close=False)  # from now on each render draws (before it, pyvista skips them)
     lo, hi = v.t_range
-    print(f"viewer ready in {time.perf_counter() - start:.1f} s; slider t = {lo:.3g} … {hi:.3g}")
+    ready = time.perf_counter() - start
+    print(f"viewer ready in {ready:.1f} s; slider t = {lo:.3g} … {hi:.3g}")
+    camera_start = time.perf_counter()  # what the first picture's view and centre cost, alone
+    saliency = vertex_saliency(mesh)
+    direction, up = default_view(mesh, saliency=saliency)
+    default_centre(mesh, direction, up, saliency=saliency)
+    camera = time.perf_counter() - camera_start
+    print(f"default view and centre ({len(ELEVATIONS) * AZIMUTHS} views) in {1e3 * camera:.0f} ms "
+          f"({100 * camera / ready:.0f} % of the viewer's start)")
 
     frame = [timed(v.plotter.render) for _ in range(10)]  # the picture alone: OpenGL's part
     phi, lam = np.array(s.vectors), s.values

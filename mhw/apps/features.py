@@ -25,7 +25,8 @@ from mhw.wavelets.kernels import as_scales
 from mhw.wavelets.transforms import CWTResult, check_mesh, cwt
 
 __all__ = ["Features", "detect_features", "default_feature_scales", "repeatability", "signature_features",
-           "heat_kernel_features", "heat_feature_scales"]
+           "heat_kernel_features", "heat_feature_scales", "PAPER_SCALES", "paper_scale_range",
+           "flat_scale"]
 
 
 @dataclass(frozen=True)
@@ -122,25 +123,42 @@ class Features:
         return f"Features({len(self)} features over {self.scales.size} scales)"
 
 
-#: The spectrum whose smallest resolved scale the eigen-free route's default scales copy.
-WEYL_K = 300
+#: The paper's scales (Section 6: t = 10 … 640, normalized units): the default feature scales and
+#: the viewer's slider span them.
+PAPER_SCALES = (10.0, 640.0)
 
 
-def default_feature_scales(spectrum: Spectrum, levels: int = 5, ratio: float = 2.0,
-                           accuracy: float = ACCURACY) -> np.ndarray:
-    """Geometric scales starting at the smallest t the pairs resolve to ``accuracy``.
-
-    t_min = ln(1/accuracy) / λ_K, so that e^{−λ_K t_min} = accuracy, then ``levels`` scales
-    with the given ``ratio``. For an eigen-free spectrum λ_K is Weyl's estimate 4πK / area
-    of a K = :data:`WEYL_K` spectrum, so that both routes look at about the same scales by default.
-    """
+def flat_scale(spectrum: Spectrum) -> float:
+    """Sun et al.'s 4 ln 10 / λ_2 (normalized units), beyond which the heat kernel is within 1e-4
+    of its mean and every field is flat; λ_2 is the first non-zero eigenvalue of the pairs as made,
+    or Weyl's 4π / area without them (eigen-free)."""
     spectrum = check_spectrum(spectrum)
-    if spectrum.k == 0:
-        lam_k = 4 * math.pi * WEYL_K / float(spectrum.mass.sum())
-        t_min = math.log(1.0 / accuracy) / lam_k if WEYL_K < spectrum.n else 1.0
+    if spectrum.k > spectrum.zero_count:
+        lam2 = float(spectrum.values[spectrum.zero_count])
     else:
-        t_min = math.log(1.0 / accuracy) / float(spectrum.values[-1]) if spectrum.k < spectrum.n else 1.0
-    return t_min * ratio ** np.arange(levels, dtype=np.float64)
+        lam2 = 4 * math.pi / float(spectrum.mass.sum())
+    return 4 * math.log(10) / lam2 if lam2 > 0 else math.inf
+
+
+def paper_scale_range(spectrum: Spectrum) -> tuple[float, float]:
+    """:data:`PAPER_SCALES` cut at :func:`flat_scale` (and never below a factor 10 above 10):
+    the range of the default feature scales and of the viewer's slider."""
+    lo, hi = PAPER_SCALES
+    return lo, max(min(hi, flat_scale(spectrum)), 10 * lo)
+
+
+def default_feature_scales(spectrum: Spectrum, levels: int = 5) -> np.ndarray:
+    """``levels`` geometric scales over :func:`paper_scale_range`: t = 10 … 640 normalized units
+    on a shape large enough to change over them (10, 28.3, 80, 226, 640 by default).
+
+    They depend on the mesh alone (through λ_2 or its area), never on how many pairs the
+    spectrum holds: where the pairs do not resolve the finest, :func:`mhw.apply_kernel`'s
+    ``"auto"`` route adds what they leave out, as for any scale.
+    """
+    if isinstance(levels, bool) or not isinstance(levels, (int, np.integer)) or levels < 1:
+        raise InputError(f"levels must be a whole number ≥ 1, got {levels!r}")
+    lo, hi = paper_scale_range(spectrum)
+    return np.geomspace(lo, hi, int(levels)) if levels > 1 else np.array([lo])
 
 
 def _neighbour_max(adj: sp.csr_matrix, values: np.ndarray) -> np.ndarray:
@@ -176,8 +194,7 @@ def detect_features(spectrum: Spectrum, mesh: Mesh, scales=None, *, signal=None,
         The spectrum and the mesh it belongs to; an eigen-free spectrum (K = 0) makes the
         CWT eigen-free.
     scales : sequence of T floats, optional
-        Default :func:`default_feature_scales` (five octaves from the smallest
-        scale the spectrum resolves).
+        Default :func:`default_feature_scales` (five scales over the paper's t = 10 … 640).
     signal : (n,) or (n, c) array, optional
         Default: the vertex coordinates, with response ‖W_v(x, t)‖. A scalar
         signal gives signed W: maxima and minima both count (response |W|).

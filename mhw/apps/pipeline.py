@@ -200,13 +200,13 @@ def keypoints(mesh, scales=None, *, signal=None, k: int | None = None, threshold
     """Multi-scale MHW keypoints (Section 6.2, Fig. 8). Returns :class:`Keypoints` (``.features``).
 
     Without ``scales``, K defaults to :data:`DEFAULT_K` and the scales to
-    :func:`mhw.apps.features.default_feature_scales` of that basis; with scales, K
-    comes from the smallest one.
+    :func:`mhw.apps.features.default_feature_scales` (the paper's t = 10 … 640; the route adds what
+    the pairs leave out at the finest); with scales, K comes from the smallest one.
     """
     m = _as_mesh(mesh)
     if scales is None:
         spectrum = spectrum_for(m, k=k, laplacian=laplacian, cache=cache, eigen_free=eigen_free, dtype=dtype)
-        ts = default_feature_scales(spectrum, accuracy=TRUNCATION)
+        ts = default_feature_scales(spectrum)
     else:
         ts = as_scales(scales)
         spectrum = spectrum_for(m, t_min=float(ts.min()), k=k, laplacian=laplacian, cache=cache,

@@ -1,8 +1,11 @@
 """What a person sees and types: figures, the interactive viewer, the command line.
 
 Holds ``plot`` (pyvista figures of every result: scalar fields, wavelets, keypoints, DWT bands,
-off-screen or in Jupyter), ``viewer`` (``mhw.view``: the interactive viewer on the desktop and in
-Jupyter) and ``cli`` (the ``mhw`` command; imported by the entry point only).
+off-screen or in Jupyter), ``camera`` (which way is up, the default view of the shape's most
+telling side and the default centre), ``saliency`` (the measure of that side: a centre–surround of
+the curvature, depth-tested per view), ``balls`` (keypoints as balls that never hide the shape),
+``viewer`` (``mhw.view``: the interactive viewer on the desktop and in Jupyter) and ``cli`` (the
+``mhw`` command; imported by the entry point only).
 
 May import everything below it: mhw.mesh, mhw.spectral, mhw.wavelets, mhw.apps (and, for the
 command line alone, mhw.batch).

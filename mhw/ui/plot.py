@@ -20,6 +20,8 @@ from mhw._files import atomic_path
 from mhw.errors import InputError, InputTypeError, MhwWarning, remedy, warn
 from mhw.mesh.convert import as_mesh
 from mhw.mesh.mesh import Mesh
+from mhw.ui.balls import feature_glyphs
+from mhw.ui.camera import default_centre, default_up, default_view, look_at, orient
 
 __all__ = [
     "new_plotter",
@@ -28,7 +30,8 @@ __all__ = [
     "kernel_at",
     "look_at",
     "orient",
-    "default_front",
+    "default_view",
+    "default_centre",
     "default_up",
     "colour_bar_labels",
     "label_colour_bar",
@@ -171,15 +174,15 @@ def _told_headless(show):
 def scalar_field(mesh: Mesh, values=None, *, plotter=None, diverging: bool | None = None,
                  cmap: str | None = None, clim=None, title: str | None = None,
                  show_edges: bool = False, scalar_bar: bool = True, bar_title: str = "",
-                 name: str = "field", up=None, front=None, camera: bool = True,
+                 name: str = "field", up=None, front=None, view=None, camera: bool = True,
                  bar_labels: int = 5, off_screen: bool | None = None, **mesh_kw):
     """A scalar field (n,) on the mesh (an :class:`mhw.Mesh` or any mesh :func:`mhw.mesh.as_mesh`
     takes, as every figure here); signed fields get a diverging colormap centred on 0.
 
     ``diverging`` defaults to True when the values take both signs. The colour bar's labels
     come from :func:`colour_bar_labels` (distinct, with a shared power of ten, "≥"/"≤" at a
-    clipped end). With ``camera`` the view is set by :func:`orient` (``up``, ``front``; None
-    chooses, see there).
+    clipped end). With ``camera`` the view is set by :func:`orient` (``up``, ``front``, ``view``;
+    None chooses, see there).
     """
     mesh = as_mesh(mesh, caller="mhw.plot.scalar_field")
     p = plotter if plotter is not None else new_plotter(off_screen=off_screen)
@@ -213,7 +216,7 @@ def scalar_field(mesh: Mesh, values=None, *, plotter=None, diverging: bool | Non
         add_title(p, title, name=f"{name}-title")
     if camera:  # after the actors: the clipping range is set from them; room for the bar
         barred = values is not None and scalar_bar
-        orient(p, mesh, up, front, fill=0.66 if barred else 0.85, lift=0.07 if barred else 0.0)
+        orient(p, mesh, up, front, view=view, fill=0.66 if barred else 0.85, lift=0.07 if barred else 0.0)
     return p
 
 
@@ -277,6 +280,7 @@ def power_of_ten(exponent: int) -> str:
 def label_colour_bar(bar, clim, values=None, *, n_labels: int = 5, title: str | None = None) -> list[str]:
     """Label a ``vtkScalarBarActor`` of range ``clim`` by :func:`colour_bar_labels`; returns the labels.
 
+    Values beyond the range are drawn in the bar's end colours (:func:`pin_end_colours`).
     The labels are the lookup table's annotations (VTK's own tick labels, printed with one C
     format, repeat "0.000341" on a nearly flat field and run past the panel's edge); the power
     of ten joins the title, and "nearly constant" where the range is below 0.1 % of its
@@ -293,6 +297,7 @@ def label_colour_bar(bar, clim, values=None, *, n_labels: int = 5, title: str | 
         below, above = bool(v.min() < lo - tol), bool(v.max() > hi + tol)
     ticks, labels, exponent = colour_bar_labels(lo, hi, below=below, above=above, n=n_labels)
     lut = bar.GetLookupTable()
+    pin_end_colours(lut)
     lut.ResetAnnotations()
     for t, text in zip(ticks, labels, strict=True):
         lut.SetAnnotation(float(t), text)
@@ -309,6 +314,17 @@ def label_colour_bar(bar, clim, values=None, *, n_labels: int = 5, title: str | 
         prop.SetShadow(False)
     use_font(bar.GetTitleTextProperty(), bar.GetAnnotationTextProperty())
     return labels
+
+
+def pin_end_colours(lut) -> None:
+    """Values below or above the range take the table's first or last colour, the bar's ends
+    (which :func:`label_colour_bar` marks "≤"/"≥"), whatever VTK's default for out-of-range
+    colours: every colour drawn has its place on the bar."""
+    n = lut.GetNumberOfTableValues()
+    lut.SetBelowRangeColor(lut.GetTableValue(0))
+    lut.SetAboveRangeColor(lut.GetTableValue(n - 1))
+    lut.SetUseBelowRangeColor(True)
+    lut.SetUseAboveRangeColor(True)
 
 
 def vtk_text(text: str) -> str:
@@ -393,231 +409,10 @@ def kernel_at(mesh: Mesh, values, center: int, *, plotter=None, ball: float = 0.
     return p
 
 
-_AXES = {"x": 0, "y": 1, "z": 2}
-
-
-def _axis(name) -> np.ndarray:
-    """"x", "+y", "-z" (a typographic minus "−z" too) or a 3-vector, as a unit vector."""
-    if isinstance(name, str):
-        text = name.strip().lower().replace("\u2212", "-")
-        sign, axis = text[:-1].strip(), text[-1:]
-        if axis not in _AXES or sign not in ("", "+", "-"):
-            raise InputError(f"an axis is 'x', 'y' or 'z' with an optional sign ('-y', '+z'), got {name!r}")
-        v = np.zeros(3)
-        v[_AXES[axis]] = -1.0 if sign == "-" else 1.0
-        return v
-    try:
-        v = np.asarray(name, dtype=np.float64).reshape(3)
-    except (TypeError, ValueError):
-        raise InputError(f"an axis is 'x', 'y' or 'z' with an optional sign, or a 3-vector; got {name!r}") \
-            from None
-    if not np.linalg.norm(v) > 0:
-        raise InputError("an axis vector must not be zero; give e.g. (0, 0, 1) or 'z'")
-    return v / np.linalg.norm(v)
-
-
-def _points3(mesh: Mesh) -> np.ndarray:
-    """The vertices (n, 3): planar meshes at z = 0."""
-    v = np.asarray(mesh.vertices, dtype=np.float64)
-    return v if v.shape[1] == 3 else np.column_stack([v, np.zeros(len(v))])
-
-
-def _view_direction(front: np.ndarray, up: np.ndarray) -> np.ndarray:
-    """From the front, a little from the right and from above (a three-quarter view)."""
-    d = front + 0.35 * np.cross(up, front) + 0.25 * up
-    return d / np.linalg.norm(d)
-
-
-def _surface_samples(mesh: Mesh, count: int = 20000):
-    """Points spread over the surface by area (fixed seed), with their faces' unit normals and areas."""
-    v, f = _points3(mesh), np.asarray(mesh.faces)
-    if mesh.dim != 2 or not len(f):
-        return v, np.zeros_like(v), np.ones(len(v))
-    cross = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
-    area = 0.5 * np.linalg.norm(cross, axis=1)
-    normal = cross / np.maximum(2 * area, 1e-300)[:, None]
-    rng = np.random.default_rng(0)
-    total = float(area.sum())
-    pick = rng.choice(len(f), size=count, p=area / total) if total > 0 else rng.integers(0, len(f), count)
-    r1, r2 = np.sqrt(rng.random(count)), rng.random(count)
-    w = np.column_stack([1 - r1, r1 * (1 - r2), r1 * r2])
-    points = np.einsum("sk,skd->sd", w, v[f[pick]])
-    return np.vstack([points, v]), np.vstack([normal[pick], np.zeros_like(v)]), area
-
-
-def silhouette_cells(points: np.ndarray, direction, up, *, cells: int = 64) -> int:
-    """How many cells of a ``cells``² grid over the bounding diagonal the points cover, seen along ``direction``.
-
-    An estimate of the silhouette's area (orthographic) that needs no rendering.
-    """
-    d = np.asarray(direction, dtype=np.float64)
-    d = d / np.linalg.norm(d)
-    u = np.asarray(up, dtype=np.float64) - (np.asarray(up, dtype=np.float64) @ d) * d
-    u /= np.linalg.norm(u)
-    r = np.cross(u, d)
-    diag = float(np.linalg.norm(np.ptp(points, axis=0))) or 1.0
-    xy = np.floor((points @ np.column_stack([r, u])) / (diag / cells)).astype(np.int64)
-    return len(np.unique(xy[:, 0] * (8 * cells + 1) + xy[:, 1]))
-
-
-#: The fronts tried first on a tie, for y-up and z-up files: the usual fronts of OBJ files and scans.
-_USUAL_FRONTS = ("+z", "-y", "+x", "-x", "-z", "+y")
-
-
-def default_front(mesh: Mesh, up="y", centre: int | None = None) -> np.ndarray:
-    """The front :func:`orient` chooses: of the four axes across ``up``, the one whose view shows most.
-
-    Each candidate is scored by the area of the shape's silhouette in the three-quarter view
-    :func:`orient` takes from it (:func:`silhouette_cells` on points spread over the surface
-    by area), so the view never looks along the shape's longest extent (nefertiti from its
-    base, a rod end-on). The two sides of an axis have mirror silhouettes; among views within
-    3 % of the best, the one facing the vertex ``centre`` (its surface normal towards the
-    camera) wins, then the one facing more of the surface (a relief from its open side), then
-    the usual order +z, −y, +x, −x, −z, +y. Flat meshes are therefore seen face on.
-    """
-    u = _axis(up)
-    points, normals, _ = _surface_samples(mesh)
-    centre_normal = None if centre is None else _vertex_normal(mesh, int(centre))
-    scored = []
-    for rank, name in enumerate(_USUAL_FRONTS):
-        f = _axis(name)
-        if abs(float(f @ u)) > 1e-6:
-            continue
-        d = _view_direction(f, u)
-        along = normals @ d  # a closed surface faces both sides equally: round-off must not decide
-        faces_us = round(float(along.sum() / max(np.abs(along).sum(), 1e-300)), 1)
-        facing = 0.0 if centre_normal is None else float(centre_normal @ d > 0)
-        scored.append((silhouette_cells(points, d, u), facing, faces_us, -rank, f))
-    if not scored:  # up is no coordinate axis: the candidates are the usual fronts made square to it
-        return _axis("+z") if abs(u[2]) < 0.9 else _axis("-y")
-    best = max(s[0] for s in scored)
-    near = [s for s in scored if s[0] >= 0.97 * best]
-    return max(near, key=lambda s: s[1:4])[4]
-
-
-def _vertex_normal(mesh: Mesh, vertex: int) -> np.ndarray | None:
-    """The area-weighted normal at one vertex (None off a surface or at a vertex of no face)."""
-    if not 0 <= vertex < mesh.n_vertices:
-        raise InputError(f"centre {vertex} is not a vertex (the mesh has {mesh.n_vertices})")
-    f = np.asarray(mesh.faces)
-    if mesh.dim != 2 or not len(f):
-        return None
-    around = f[(f == vertex).any(axis=1)]
-    if not len(around):
-        return None
-    v = _points3(mesh)
-    return np.cross(v[around[:, 1]] - v[around[:, 0]], v[around[:, 2]] - v[around[:, 0]]).sum(axis=0)
-
-
-def default_up(mesh: Mesh, front=None) -> str:
-    """The up :func:`orient` chooses: "y" (OBJ files are y-up), or "z" for a shape on a flat base.
-
-    "z" when ``front`` is along y, when the mesh is flat across y, or when it stands on a flat
-    cut facing −z (a scan's base): the faces within 11° of facing −z make at least 4 % of the
-    area, three times those facing +z and more than those facing −y (a y-up shape's own base).
-    """
-    if front is not None:
-        return "z" if abs(float(_axis(front)[1])) > 0.9 else "y"
-    v = _points3(mesh)
-    extent = np.ptp(v, axis=0)
-    if extent[1] <= 1e-9 * max(float(extent.max()), 1e-300):  # flat across y: y up would show its edge
-        return "z"
-    f = np.asarray(mesh.faces)
-    if mesh.dim != 2 or not len(f):
-        return "y"
-    cross = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
-    area = np.linalg.norm(cross, axis=1)
-    total = float(area.sum())
-    if not total > 0:
-        return "y"
-    normal = cross / np.maximum(area, 1e-300)[:, None]
-
-    def flat(axis: int, sign: float) -> float:
-        return float(area[sign * normal[:, axis] > 0.98].sum()) / total
-
-    base = flat(2, -1.0)
-    return "z" if base >= 0.04 and base >= 3 * flat(2, 1.0) and base > flat(1, -1.0) else "y"
-
-
-def orient(plotter, mesh: Mesh, up=None, front=None, *, centre: int | None = None,
-           fill: float = 0.8, lift: float = 0.0) -> None:
-    """Stand the mesh upright: axis ``up`` points up the screen, its ``front`` side faces us.
-
-    The camera looks from the front, a little from the right and from above, and is placed
-    so that the shape fills ``fill`` of the panel's height or width, its centre ``lift`` of
-    the height above the panel's (room for a colour bar below). Either axis may be None:
-    ``up`` defaults to y (OBJ files are y-up; z when ``front`` is along y); ``front``
-    defaults to :func:`default_front`, the side across ``up`` whose three-quarter view has
-    the largest silhouette, facing vertex ``centre`` if one is given. Axes are "x", "-y",
-    "+z" or 3-vectors; scans are often z-up (``up="z"``).
-    """
-    u = _axis(up if up is not None else default_up(mesh, front))
-    f = _axis(front) if front is not None else default_front(mesh, u, centre)
-    f = f - (f @ u) * u
-    if np.linalg.norm(f) < 1e-9:
-        raise InputError(f"front {front!r} must not be along up {up!r}; choose another axis for one of them")
-    f /= np.linalg.norm(f)
-    _fit_camera(plotter, _points3(mesh), _view_direction(f, u), u, fill, lift)
-
-
-def _fit_camera(plotter, points: np.ndarray, d: np.ndarray, up: np.ndarray, fill: float,
-                lift: float = 0.0) -> None:
-    """Look along -d at the points' projected centre from the distance at which they fill ``fill``,
-    the camera moved down by ``lift`` of the visible height (the shape moves up)."""
-    u = up - (up @ d) * d
-    u /= np.linalg.norm(u)
-    r = np.cross(u, d)
-    x, y, z = points @ r, points @ u, points @ d
-    centre = r * (x.max() + x.min()) / 2 + u * (y.max() + y.min()) / 2 + d * (z.max() + z.min()) / 2
-    half_w, half_h = max(np.ptp(x) / 2, 1e-12), max(np.ptp(y) / 2, 1e-12)
-    x0, y0, x1, y1 = plotter.renderer.GetViewport()
-    width, height = plotter.window_size
-    aspect = ((x1 - x0) * width) / max((y1 - y0) * height, 1)
-    tan = np.tan(np.radians(plotter.camera.view_angle) / 2)
-    dist = max(half_h, half_w / aspect) / (fill * tan) + np.ptp(z) / 2
-    centre = centre - u * (lift * 2 * tan * (dist - np.ptp(z) / 2))
-    plotter.camera_position = [tuple(centre + dist * d), tuple(centre), tuple(u)]
-    plotter.renderer.ResetCameraClippingRange()
-
-
-def look_at(plotter, mesh: Mesh, point, *, fill: float = 0.66, lift: float = 0.07) -> None:
-    """Place the camera outside the shape on the ray from its centroid through ``point``.
-
-    The shape fills ``fill`` of the panel's height or width, ``lift`` above its centre (see
-    :func:`orient`): room for a colour bar.
-    """
-    v = _points3(mesh)
-    centroid = v.mean(axis=0)
-    d = np.asarray(point, dtype=np.float64) - centroid
-    if np.linalg.norm(d) < 1e-12:
-        d = np.array([1.0, 1.0, 1.0])
-    d = d / np.linalg.norm(d)
-    up = np.array([0.0, 0.0, 1.0]) if abs(d[2]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    _fit_camera(plotter, v, d, up, fill, lift)
-
-
-def feature_glyphs(mesh: Mesh, feats, *, size: float = 0.01):
-    """Balls at the keypoints whose radius grows with the scale, as one ``pyvista.PolyData``.
-
-    The radius is ``size · diag · (1 + log2(t / t_min) / 2)``: half a size more per octave,
-    so that the coarsest scales' balls (4 octaves up: 3 sizes) do not hide hands and feet.
-    None when there are no keypoints.
-    """
-    import pyvista as pv
-
-    if not len(feats):
-        return None
-    t = np.asarray(feats.t, dtype=np.float64)
-    radii = _ball_radius(mesh, size) * (1 + np.log2(t / t.min()) / 2)
-    cloud = pv.PolyData(np.asarray(feats.position, dtype=np.float64))
-    cloud.point_data["radius"] = radii
-    return cloud.glyph(scale="radius", orient=False,
-                       geom=pv.Sphere(radius=1.0, theta_resolution=16, phi_resolution=16))
-
-
 def features(mesh: Mesh, feats, *, plotter=None, values=None, color: str = "limegreen",
-             size: float = 0.01, title: str | None = None, off_screen: bool | None = None, **kw):
-    """Keypoints as balls whose radius grows with the scale (Fig. 8; see :func:`feature_glyphs`).
+             title: str | None = None, off_screen: bool | None = None, **kw):
+    """Keypoints as balls whose radius follows the scale, none hiding another or the shape (Fig. 8;
+    see :mod:`mhw.ui.balls`).
 
     The title defaults to the count and the scales, e.g. "34 features, t = 5 … 80".
     """
@@ -628,7 +423,7 @@ def features(mesh: Mesh, feats, *, plotter=None, values=None, color: str = "lime
             t = np.asarray(feats.t, dtype=np.float64)
             title += f", t = {t.min():.3g}" + (f" \u2026 {t.max():.3g}" if t.max() > t.min() else "")
     p = scalar_field(mesh, values, plotter=plotter, title=title, off_screen=off_screen, **kw)
-    glyphs = feature_glyphs(mesh, feats, size=size)
+    glyphs = feature_glyphs(mesh, feats)
     if glyphs is not None:
         p.add_mesh(glyphs, color=color, name="features")
     return p
@@ -665,10 +460,7 @@ def mesh_row(meshes, titles=None, scalars=None, *, off_screen: bool | None = Non
     rows, cols = grid_shape(n)
     p = new_plotter(off_screen=off_screen, shape=(rows, cols),
                     window_size=window_size or (320 * cols, 400 * rows))
-    if up is None and n:  # one camera for all panels, chosen on the first
-        up = default_up(meshes[0], front)
-    if front is None and n:
-        front = default_front(meshes[0], up)
+    view = default_view(meshes[0], up) if front is None and n else None  # one camera, chosen on the first
     for i, m in enumerate(meshes):
         p.subplot(i // cols, i % cols)
         s = None if scalars is None else scalars[i]
@@ -677,7 +469,7 @@ def mesh_row(meshes, titles=None, scalars=None, *, off_screen: bool | None = Non
         bar = {"title": " " * (i + 1), "color": "black", "vertical": False,
                "position_x": 0.12, "position_y": 0.07, "width": 0.76, "height": 0.08}
         scalar_field(m, s, plotter=p, name=f"mesh{i}", clim=clim, scalar_bar=s is not None,
-                     up=up, front=front, scalar_bar_args=bar, bar_labels=3, **kw)
+                     up=up, front=front, view=view, scalar_bar_args=bar, bar_labels=3, **kw)
         if title:
             add_title(p, title, name=f"mesh{i}-title", position="upper_edge")
     if link_views:

@@ -12,8 +12,11 @@ What a person can do, on the desktop:
 - press **u** to turn which axis is up and **f** to turn which side faces you (the hint at the
   bottom says so); **q** closes it.
 
-In keypoints mode the slider keeps the keypoints found at scale t and coarser (all of them at its
-left end, or when none is that coarse) and a click or **p** names the keypoint nearest the point.
+In keypoints mode the slider keeps the keypoints found at scale t and coarser, t taken down to the
+nearest scale searched (all of them at its left end, or when none is that coarse), each drawn as
+``mhw features --screenshot`` draws it (:mod:`mhw.ui.balls`), and a click or **p** names the
+keypoint nearest the point. They are :func:`mhw.detect_features`' with its defaults: those of
+``mhw features``, over scales the slider covers.
 
 **Keeping up.** What depends on neither t nor the centre is computed once: the eigenvectors in
 memory, the coordinates' coefficients Φᵀ M v, the normals, the actors. A change of t, kernel,
@@ -70,13 +73,14 @@ import warnings
 import numpy as np
 
 from mhw.apps.curvature import mean_curvature, vertex_normals
-from mhw.apps.features import detect_features
+from mhw.apps.features import detect_features, paper_scale_range
 from mhw.apps.pipeline import spectrum_for
 from mhw.errors import AccuracyWarning, InputError, InputTypeError, MhwError, remedy, render
 from mhw.mesh.convert import as_mesh
 from mhw.mesh.mesh import Mesh
 from mhw.spectral.budget import SPEAK_SECONDS, progress_log
 from mhw.spectral.harmonics import Spectrum
+from mhw.ui.camera import default_centre, default_view, orient
 from mhw.ui.plot import (
     DIVERGING,
     SEQUENTIAL,
@@ -86,12 +90,12 @@ from mhw.ui.plot import (
     in_jupyter,
     label_colour_bar,
     new_plotter,
-    orient,
     screenshot,
     symmetric_range,
     use_font,
     vtk_text,
 )
+from mhw.ui.saliency import vertex_saliency
 from mhw.wavelets.apply import ACCURACY, apply_kernel
 from mhw.wavelets.kernels import biharmonic, heat, mexican_hat
 from mhw.wavelets.transforms import cwt, kernel_rows
@@ -108,9 +112,6 @@ DEFAULT_K = 300
 AXES = ("+y", "+z", "+x", "-y", "-z", "-x")
 HELP = ("drag: rotate   click or p: move the centre   k: kernel   m: what is shown   slider: t   "
         "u / f: turn up / front")
-#: The paper's scales (Section 6: t = 10 … 640, normalized units): the slider's range, cut where
-#: the fields are flat (Sun et al.: the heat kernel is within 1e-4 of its mean for t ≥ 4 ln 10 / λ_2).
-T_RANGE = (10.0, 640.0)
 #: How much of the window the shape fills (the colour bar takes the right edge).
 FILL = 0.72
 #: Seconds without a change after which the fast (spectral) view is refined.
@@ -191,8 +192,9 @@ class Viewer:
         Initial scale (normalized units).
     kernel : {"heat", "mexican_hat", "biharmonic"}
     mode : {"kernel", "cwt", "curvature", "keypoints"}
-    center : int
-        Vertex index of the kernel's centre.
+    center : int, optional
+        Vertex index of the kernel's centre; default :func:`mhw.ui.camera.default_centre`, the most
+        salient vertex the first view sees facing it.
     laplacian : str
         The operator, when the spectrum is made here (see :func:`mhw.laplace_beltrami`).
     accuracy : float
@@ -224,7 +226,7 @@ class Viewer:
 
     def __init__(self, mesh: Mesh, *, spectrum: Spectrum | None = None, k: int = DEFAULT_K,
                  t: float = 20.0, kernel: str = "mexican_hat", mode: str = "kernel",
-                 center: int = 0, off_screen: bool | None = None, cache=True,
+                 center: int | None = None, off_screen: bool | None = None, cache=True,
                  laplacian: str = "cotan", accuracy: float = ACCURACY, up=None, front=None,
                  window_size=(900, 700), notebook: bool = False,
                  display_faces: int = DISPLAY_FACES, vertex_numbers=None,
@@ -239,7 +241,8 @@ class Viewer:
             raise InputError(f"accuracy must be a number in (0, 1), got {accuracy!r}")
         self.mesh, self.spectrum, self.accuracy = mesh, spectrum, float(accuracy)
         self.up, self.front = up, front
-        self.t, self.kernel, self.mode, self.center = float(t), kernel, mode, int(center)
+        self.t, self.kernel, self.mode = float(t), kernel, mode
+        self.center = None if center is None else int(center)
         self.vertex_numbers = None if vertex_numbers is None else np.asarray(vertex_numbers, dtype=np.int64)
         if self.vertex_numbers is not None and self.vertex_numbers.shape != (mesh.n_vertices,):
             raise InputError(f"vertex_numbers must have one number per vertex ({mesh.n_vertices}), got "
@@ -303,17 +306,10 @@ class Viewer:
     # -- what is shown ---------------------------------------------------------
     @property
     def t_range(self) -> tuple[float, float]:
-        """Scales the slider offers (:data:`T_RANGE`), cut at Sun et al.'s 4 ln 10 / λ_2 where every
-        field is flat (eigen-free: Weyl's λ_2 ≈ 4π / area), and widened to hold the initial t."""
-        lo, hi = T_RANGE
-        s = self.spectrum
-        if s.k > s.zero_count:
-            lam2 = float(s.values[s.zero_count])
-        else:
-            lam2 = 4 * math.pi / float(s.mass.sum())
-        if lam2 > 0:
-            hi = min(hi, 4 * math.log(10) / lam2)
-        hi = max(hi, 10 * lo)
+        """Scales the slider offers: those of the default feature scales
+        (:func:`mhw.apps.features.paper_scale_range`, the paper's t = 10 … 640 cut at Sun et al.'s
+        4 ln 10 / λ_2 where every field is flat), widened to hold the initial t."""
+        lo, hi = paper_scale_range(self.spectrum)
         return min(lo, self.t), max(hi, self.t)
 
     def _check(self) -> None:
@@ -321,7 +317,7 @@ class Viewer:
             raise InputError(f"kernel must be one of {', '.join(KERNELS)}, got {self.kernel!r}")
         if self.mode not in MODES:
             raise InputError(f"mode must be one of {', '.join(MODES)}, got {self.mode!r}")
-        if not 0 <= self.center < self.mesh.n_vertices:
+        if self.center is not None and not 0 <= self.center < self.mesh.n_vertices:
             raise InputError(f"center must be a vertex index in 0..{self.mesh.n_vertices - 1}")
 
     def _title_of(self) -> str:
@@ -409,14 +405,19 @@ class Viewer:
         self._ball_shape = pv.Sphere(radius=0.015 * diag, center=(0.0, 0.0, 0.0))
         self._ball_base = np.array(self._ball_shape.points)
         self._ball = p.add_mesh(self._ball_shape, color="black", name="center", pickable=False)
-        self._features_poly = self._features_actor = self._all_glyphs = None
+        self._features_poly = self._features_actor = None
         self._orient(self.up, self.front)
+        if self.center is None:  # the most salient vertex this first view sees facing it
+            cam = p.camera
+            toward = np.asarray(cam.position, dtype=np.float64) - np.asarray(cam.focal_point, dtype=np.float64)
+            self.center = default_centre(self.mesh, toward, np.asarray(cam.up, dtype=np.float64),
+                                         saliency=self.saliency)
 
     def _show_features(self, visible: bool) -> None:
-        """The keypoints found at scale t and coarser (every scale at the slider's left end, or when
-        none is that coarse), in place: the balls of every keypoint are made once
-        (:func:`mhw.ui.plot.feature_glyphs`, whose radius grows with the scale) and those of the
-        finer scales are cut away by their radius."""
+        """The keypoints found at the searched scale at or below t and coarser (every scale at the
+        slider's left end, or when none is that coarse), in place: their balls are
+        :func:`mhw.ui.balls.feature_glyphs`' of the keypoints shown (merged, capped and sized as
+        ``mhw features --screenshot`` draws them), made once for each set the slider can show."""
         if visible and self.features is None:
             self._status.input = vtk_text("finding the keypoints over every scale (once: a few seconds on a "
                                           "large mesh) …")
@@ -425,22 +426,22 @@ class Viewer:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", AccuracyWarning)
                 self.features = detect_features(self.spectrum, self.mesh, accuracy=self.accuracy)
-            self._all_glyphs = feature_glyphs(self.mesh, self.features)
-        if visible and self._all_glyphs is not None:
+            self._glyphs_of = {}
+        if visible and len(self.features):
             f = self.features
-            keep = f.t >= self.t * (1 - 1e-9)
+            below = f.scales[f.scales <= self.t * (1 + 1e-9)]  # the searched scale at or below t
+            keep = f.t >= (float(below.max()) if below.size else 0.0) * (1 - 1e-9)
             if self.t <= self.t_range[0] * 1.001 or not keep.any():
                 keep = np.ones(len(f), bool)
-            # the radius increases with t: the i-th scale found has the i-th radius drawn
-            radii, scales = np.unique(self._all_glyphs.point_data["radius"]), np.unique(f.t)
-            level = min(int(np.searchsorted(scales, f.t[keep].min())), radii.size - 1)
-            r_min = radii[level] * (1 - 1e-6)
-            shown = self._all_glyphs.threshold(r_min, scalars="radius", preference="point",
-                                               all_scalars=True).extract_surface(algorithm="dataset_surface")
+            level = float(f.t[keep].min())
+            self._shown_level = level
+            if level not in self._glyphs_of:
+                self._glyphs_of[level] = feature_glyphs(self.mesh, _subset(f, keep))
+            shown = self._glyphs_of[level]
             if self._features_actor is None:
-                self._features_poly = shown
-                self._features_actor = self.plotter.add_mesh(shown, color="limegreen", name="features",
-                                                             pickable=False)
+                self._features_poly = shown.copy()
+                self._features_actor = self.plotter.add_mesh(self._features_poly, color="limegreen",
+                                                             name="features", pickable=False)
             else:
                 self._features_poly.copy_from(shown)
             self._shown_features = int(keep.sum())
@@ -454,7 +455,7 @@ class Viewer:
             return "no keypoints found"
         scales = ", ".join(f"{s:.3g}" for s in f.scales)
         where = ("every scale" if self._shown_features == len(f)
-                 else f"scales t ≥ {self.t:.3g} (slide left for the finer)")
+                 else f"scales t ≥ {self._shown_level:.3g} (slide left for the finer)")
         text = f"{self._shown_features} of {len(f)} keypoints: {where}; scales {scales}"
         if getattr(self, "_named", None) is not None:
             near = int(np.argmin(np.linalg.norm(f.position - self.mesh.vertices[self._named], axis=1)))
@@ -635,9 +636,19 @@ class Viewer:
         i, u = nearest(up)
         return u, nearest(toward, besides=i)[1]
 
+    @property
+    def saliency(self) -> np.ndarray:
+        """The mesh's saliency (n,) that chooses the first view and centre
+        (:func:`mhw.ui.saliency.vertex_saliency`), computed once."""
+        if getattr(self, "_saliency", None) is None:
+            self._saliency = vertex_saliency(self.mesh)
+        return self._saliency
+
     def _orient(self, up, front) -> None:
         """orient's view, the shape moved left of the colour bar (VTK's window centre)."""
-        orient(self.plotter, self.mesh, up=up, front=front, centre=self.center, fill=FILL)
+        view = None if front is not None else default_view(self.mesh, up, centre=self.center,
+                                                            saliency=self.saliency)
+        orient(self.plotter, self.mesh, up=up, front=front, view=view, fill=FILL)
         self.plotter.camera.SetWindowCenter(0.16, 0.0)
 
     def _turn(self, up: str, front: str) -> None:
@@ -857,6 +868,15 @@ class Viewer:
 
         self._ticking = True
         loop.call_later(TICK_SECONDS, tick)
+
+
+def _subset(features, keep: np.ndarray):
+    """The keypoints of ``features`` where ``keep`` (N,) is True, in their order (strongest first)."""
+    import dataclasses
+
+    return dataclasses.replace(features, vertex=features.vertex[keep], t=features.t[keep],
+                               scale_index=features.scale_index[keep], response=features.response[keep],
+                               strength=features.strength[keep], position=features.position[keep])
 
 
 def display_surface(mesh: Mesh, max_faces: int = DISPLAY_FACES):

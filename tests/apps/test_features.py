@@ -160,3 +160,21 @@ def test_signature_features_are_two_ring_maxima_as_sun_et_al(load):
         mhw.apps.signature_features(mesh, h, ts, rings=0)
     with pytest.raises(mhw.InputError, match="shape"):
         mhw.apps.signature_features(mesh, h[:, :10], ts)
+
+
+def test_default_feature_scales_are_the_papers_whatever_the_pairs():
+    """Five geometric scales over the paper's 10 … 640, cut where the heat kernel is flat (Sun et al.'s
+    4 ln 10 / λ_2, with the unit sphere's λ_2 = 2 in physical units), the same for any K and eigen-free."""
+    sphere = mhw.shapes.icosphere(3)
+    mean_area = 4 * np.pi / sphere.n_vertices  # normalized units: λ_norm = λ · mean vertex area
+    flat = 4 * np.log(10) / (2 * mean_area)
+    few, more = mhw.spectrum(sphere, 20, cache=False), mhw.spectrum(sphere, 80, cache=False)
+    ts = mhw.apps.default_feature_scales(few)
+    assert ts[0] == 10.0 and ts[-1] == pytest.approx(flat, rel=0.02) and ts.size == 5
+    assert np.allclose(np.diff(np.log(ts)), np.log(ts[-1] / ts[0]) / 4)  # geometric
+    # the same λ_2 from 20 or 80 pairs, to the solver's round-off
+    assert np.allclose(ts, mhw.apps.default_feature_scales(more), rtol=1e-8, atol=0)
+    assert np.array_equal(mhw.detect_features(few, sphere).scales, ts)
+    big = mhw.shapes.icosphere(5)  # 10,242 vertices: flat far beyond 640
+    assert np.allclose(mhw.apps.default_feature_scales(mhw.spectrum(big, 0, cache=False)),
+                       10 * 64 ** (np.arange(5) / 4))

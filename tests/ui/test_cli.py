@@ -253,7 +253,8 @@ def test_accuracy_is_the_one_knob_of_the_transforms(tmp_path):
 
 
 def test_view_with_clean_logs_the_files_vertex_numbers(tmp_path):
-    """Two unused vertices in front of a sphere: the viewer's centre 0 is the file's vertex 2."""
+    """Two unused vertices in front of a sphere: the viewer's centre c (of the cleaned mesh) is the
+    file's vertex c + 2."""
     sphere = mhw.shapes.icosphere(2)
     raw = mhw.Mesh(np.vstack([[[5.0, 5, 5], [6.0, 6, 6]], sphere.vertices]), sphere.faces + 2)
     path = mhw.save_mesh(tmp_path / "raw.off", raw)
@@ -262,7 +263,12 @@ def test_view_with_clean_logs_the_files_vertex_numbers(tmp_path):
                        env={**os.environ, "MHW_PROGRESS": "0"})
     assert r.returncode == 0, r.stderr
     states = [line for line in r.stderr.splitlines() if "viewer: kernel=" in line]
-    assert states == ["INFO mhw.ui.viewer: viewer: kernel=mexican_hat mode=kernel center=2 t=20"], r.stderr
+    from mhw.ui import camera
+
+    direction, up = camera.default_view(sphere)  # the cleaned mesh is the sphere, numbered from 0
+    centre = camera.default_centre(sphere, direction, up)
+    assert states == [f"INFO mhw.ui.viewer: viewer: kernel=mexican_hat mode=kernel center={centre + 2} t=20"], \
+        r.stderr
     assert "required_k" not in r.stderr and "Warning" not in r.stderr
 
 

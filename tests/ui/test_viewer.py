@@ -108,11 +108,11 @@ def test_a_person_clicks_drags_and_types_in_the_desktop_viewer(request, tmp_path
             cx, cy = x0 + w * 0.45, y0 + h * 0.5  # over the cow
             before = desk.screenshot("0-start")
             first = _states(log_path)[-1]
-            assert first == ("mexican_hat", "kernel", 0, pytest.approx(20.0)), first
+            assert first[:2] == ("mexican_hat", "kernel") and first[3] == pytest.approx(20.0), first
 
             desk.click(cx, cy)  # a click moves the centre to the surface point under the mouse
             clicked = _states(log_path)[-1]
-            assert clicked[2] != 0, "a click on the surface did not move the centre"
+            assert clicked[2] != first[2], "a click on the surface did not move the centre"
             after_click = desk.screenshot("1-click")
             assert person.changed(before, after_click) > 200
 
@@ -134,7 +134,7 @@ def test_a_person_clicks_drags_and_types_in_the_desktop_viewer(request, tmp_path
             _wait_for(log_path, lambda s: s[1] == "keypoints", "m did not show the keypoints")
             desk.key(cx, cy, "m")  # back to the kernel
             _wait_for(log_path, lambda s: s[1] == "kernel", "m did not come back to the kernel")
-            desk.key(cx + 30, cy - 50, "p")  # p under the mouse moves the centre too
+            desk.key(cx, cy + 40, "p")  # p under the mouse (on the body) moves the centre too
             moved = _wait_for(log_path, lambda s: s[2] not in (0, clicked[2]), "p did not move the centre")
             assert moved[1] == "kernel"
 
@@ -179,7 +179,7 @@ def test_a_person_clicks_drags_and_types_in_the_desktop_viewer(request, tmp_path
     log = log_path.read_text()
     assert "Traceback" not in log and "ERROR" not in log, log
     assert "required_k" not in log and "AccuracyWarning" not in log, "a warning in the terminal at a drag"
-    first = "viewer: kernel=mexican_hat mode=kernel center=0 t=20"
+    first = f"viewer: kernel=mexican_hat mode=kernel center={first[2]} t=20"  # the default centre
     assert sum(first in line for line in log.splitlines()) == 1, "the state line is logged twice at start-up"
 
 
@@ -248,7 +248,9 @@ def test_a_person_uses_the_viewer_and_a_figure_in_jupyterlab(request, tmp_path):
             viewer_frame, figure_frame = driver.find_elements(By.TAG_NAME, "iframe")[:2]
             wait(lambda: person.colourful(canvas(viewer_frame, "0-viewer")) > 2000, "the viewer to draw", 60)
             wait(lambda: person.colourful(canvas(figure_frame, "0-figure")) > 2000, "the figure to draw", 60)
-            assert status_line().startswith("mexican_hat at vertex 0"), status_line()
+            start = re.match(r"mexican_hat at vertex (\d+),", status_line())
+            assert start, status_line()
+            start = f"at vertex {start.group(1)},"  # the default centre
 
             before = canvas(viewer_frame, "1-before-drag")
             ActionChains(driver).move_to_element(viewer_frame).click_and_hold().move_by_offset(120, 40) \
@@ -256,10 +258,10 @@ def test_a_person_uses_the_viewer_and_a_figure_in_jupyterlab(request, tmp_path):
             time.sleep(3)
             dragged = canvas(viewer_frame, "2-dragged")
             assert person.changed(before, dragged) > 2000, "a drag did not rotate the view"
-            assert status_line().startswith("mexican_hat at vertex 0"), "a drag moved the centre"
+            assert status_line().startswith(f"mexican_hat {start}"), "a drag moved the centre"
 
             ActionChains(driver).move_to_element_with_offset(viewer_frame, -20, 10).click().perform()
-            wait(lambda: "at vertex 0," not in status_line(), "a click to move the centre", 30)
+            wait(lambda: start not in status_line(), "a click to move the centre", 30)
             for key in "kmp":  # the browser keeps keys from the view; they must do no harm
                 ActionChains(driver).move_to_element(viewer_frame).send_keys(key).perform()
                 time.sleep(1)
