@@ -72,14 +72,14 @@ CHILD_TAIL = textwrap.dedent('''
 
 EIGEN = '''
 if len(sys.argv) > 3:  # pairs per slice other than mhw's choice
-    mhw.spectral.slicing.KS = mhw.spectral.slicing.KS_LARGE = int(sys.argv[3])
+    mhw.spectral.slices.KS = mhw.spectral.slices.KS_LARGE = int(sys.argv[3])
 op = mhw.laplace_beltrami(mesh)
 est = mhw.spectral.budget.estimate_eigenbasis(op.n, 300, dtype=sys.argv[2], nnz=op.stiffness.nnz)
 t = time.perf_counter()
 basis = mhw.spectrum(op, 300, cache=False, dtype=sys.argv[2])
 out.update(seconds=time.perf_counter() - t, estimate_gb=est.peak_bytes / 1e9, estimate_s=est.seconds,
            solver=basis.meta.get("solver"), solve_peak_gb=peak[0] / 1e9,  # before the check below
-           slices=basis.meta.get("slices"), slice_pairs=mhw.spectral.slicing.slice_pairs(op.n, sys.argv[2]))
+           slices=basis.meta.get("slices"), slice_pairs=mhw.spectral.slices.slice_pairs(op.n, sys.argv[2]))
 out["residual"] = float(basis.residuals().max())
 '''
 
@@ -123,8 +123,9 @@ out.update(seconds=time.perf_counter() - t0, cwt_rel_err=float((e_cwt / size).ma
 '''
 
 BLOCKS = '''
-from mhw.spectral import factor
-from mhw.spectral import slicing
+sys.path.insert(0, sys.argv[3])  # this folder: block_lanczos below
+from bench_large import block_lanczos
+from mhw.spectral import factor, lanczos
 from threadpoolctl import threadpool_limits
 threadpool_limits(1)
 a = mhw.laplace_beltrami(mesh).symmetric().tocsc()
@@ -149,11 +150,76 @@ for name, pivots in (("1x1", 0), ("bunch-kaufman", 1)):
         cols[0] += 1 if x.ndim == 1 else x.shape[1]
         return f.solve(x)
     t = time.perf_counter()
-    slicing.lanczos(apply, slicing.start_vector(a.shape[0], b), 60, 2000)
+    if b == 1:
+        lanczos.lanczos(apply, lanczos.start_vector(a.shape[0]), 60, 2000)
+    else:
+        block_lanczos(apply, np.random.default_rng(lanczos.START_SEED).standard_normal((a.shape[0], b)), 60, 2000)
     out[f"block{b}"] = [cols[0], time.perf_counter() - t]
     f.close()
     factor._ANALYSES.clear()
 '''
+
+
+def block_lanczos(apply, v0, ks: int, max_steps: int):
+    """The ks Ritz pairs of largest |θ| of ``apply`` by block Lanczos from the block ``v0`` (n, b), or None.
+
+    What :func:`mhw.spectral.lanczos.lanczos` does for one vector, on blocks: no restarts, each new
+    block's overlaps with the whole basis measured (one product with it) and reorthogonalized
+    against it only above ``SEMI_ORTHOGONALITY``, the block after such a reorthogonalization not
+    measured below ``SKIP_BELOW`` unless its recurrence cancelled most of it (``SKIP_CANCELLATION``),
+    and from step ks on the block tridiagonal diagonalized at every step. A block's solves share one
+    pass over the factor; ``--blocks`` measures whether that pays for the larger Krylov space it needs.
+    Returns ``(theta, vectors (n, ks))`` sorted by decreasing |θ|.
+    """
+    import numpy as np
+    import scipy.linalg as la
+
+    from mhw.spectral.lanczos import LANCZOS_TOL, SEMI_ORTHOGONALITY, SKIP_BELOW, SKIP_CANCELLATION, orthonormalize
+
+    n, b = v0.shape
+    eps = np.finfo(np.float64).eps
+    max_cols = int(max(b, min(max_steps, n) // b * b))
+    basis = np.empty((max_cols + b, n))  # rows: Lanczos vectors
+    basis[:b] = la.qr(v0, mode="economic")[0].T
+    t = np.zeros((max_cols + b, max_cols + b))
+    r_prev, m, norm_op, skip, applied = None, 0, 0.0, False, 0.0
+    while m + b <= max_cols:
+        w = np.ascontiguousarray(np.asarray(apply(basis[m:m + b].T), dtype=np.float64).reshape(n, b).T)  # (b, n)
+        if skip:
+            applied = float(np.linalg.norm(w))
+        if m:
+            w -= r_prev @ basis[m - b:m]
+        alpha = basis[m:m + b] @ w.T
+        w -= alpha @ basis[m:m + b]
+        measure = not skip or applied > SKIP_CANCELLATION * float(np.linalg.norm(w))
+        skip = False
+        if measure:
+            overlap = basis[:m + b] @ w.T  # (m + b, b): one pass over the basis
+            level = np.abs(overlap).max() / max(float(np.linalg.norm(w, axis=1).min()), 1e-300)
+            if level > SEMI_ORTHOGONALITY:
+                w -= overlap.T @ basis[:m + b]
+                alpha += overlap[m:m + b].T
+                skip = level <= SKIP_BELOW
+        alpha = 0.5 * (alpha + alpha.T)
+        t[m:m + b, m:m + b] = alpha
+        q, r = la.qr(w.T, mode="economic", check_finite=False)
+        norm_op = max(norm_op, float(np.abs(alpha).sum(axis=1).max() + np.abs(r).sum(axis=0).max()))
+        broke = np.abs(np.diag(r)).min() <= n * eps * norm_op  # an invariant subspace
+        m += b
+        if not broke and m + b <= t.shape[0]:
+            t[m:m + b, m - b:m] = r
+            t[m - b:m, m:m + b] = r.T
+            basis[m:m + b] = q.T
+        r_prev = r
+        if m >= ks:
+            theta, z = la.eigh(t[:m, :m])
+            wanted = np.argsort(-np.abs(theta), kind="stable")[:ks]
+            res = np.abs(z[m - b:m, wanted]) if broke else np.linalg.norm(r @ z[m - b:m, wanted], axis=0)
+            if broke or np.all(res <= LANCZOS_TOL * np.abs(theta[wanted])):
+                return theta[wanted], orthonormalize(basis[:m].T @ z[:, wanted])
+        if broke:
+            return None
+    return None
 
 
 def run(body: str, *args: str, env: dict | None = None) -> dict:
@@ -201,7 +267,7 @@ def main() -> None:
     p.add_argument("--slice-pairs", type=int, nargs="+", default=None,
                    help="pairs per slice to compare (default: mhw's choice only)")
     args = p.parse_args()
-    from mhw.spectral.slicing import slice_pairs
+    from mhw.spectral.slices import slice_pairs
 
     with tempfile.TemporaryDirectory() as tmp:
         meshes = make_meshes(Path(tmp), args.sizes)
@@ -239,7 +305,8 @@ def main() -> None:
                       f"sum of both bounds: CWT {s['cwt_within']}, DWT {s['dwt_within']}; ratio "
                       f"spectral / eigen-free time = {s['seconds'] / r['seconds']:.2f}")
             if args.blocks and name.startswith("nefertiti"):
-                r = run(BLOCKS, str(path), "0.0025" if n > 500000 else "0.0115")
+                here = str(Path(__file__).resolve().parent)
+                r = run(BLOCKS, str(path), "0.0025" if n > 500000 else "0.0115", here)
                 print("PARDISO, seconds per solved column, one thread: " + ", ".join(
                     f"{p} pivots {r[f'{p} solve1']:.3f} (one), {r[f'{p} solve8']:.3f} (block of 8)"
                     for p in ("1x1", "bunch-kaufman")))

@@ -110,10 +110,11 @@ def routes(args) -> None:
 def floor(args) -> None:
     from threadpoolctl import threadpool_limits
 
-    from mhw.spectral import factor, slicing
+    from mhw.spectral import factor, inertia, lanczos
 
     spent = {"factor": 0.0, "solve": 0.0, "factors": 0, "solves": 0}
-    solve, factorize = factor.ShiftedFactor.solve, slicing.factorize
+    solve, factorize = factor.ShiftedFactor.solve, factor.factorize
+    users = (lanczos, inertia)  # the modules of the slicing that factorize (each imports it by name)
 
     def timed_solve(self, x):
         t = time.process_time()
@@ -129,7 +130,9 @@ def floor(args) -> None:
         spent["factors"] += 1
         return out
 
-    factor.ShiftedFactor.solve, slicing.factorize = timed_solve, timed_factorize
+    factor.ShiftedFactor.solve = timed_solve
+    for module in users:
+        module.factorize = timed_factorize
     print("| mesh | n | K | eigenbasis CPU s | factorizations | CPU s | solves | CPU s | floor share |")
     print("|---|---|---|---|---|---|---|---|---|", flush=True)
     try:
@@ -149,7 +152,9 @@ def floor(args) -> None:
                 print(f"| {name} | {mesh.n_vertices:,} | {k} | {total:.3f} | {part['factors']} | "
                       f"{part['factor']:.3f} | {part['solves']} | {part['solve']:.3f} | {share:.2f} |", flush=True)
     finally:
-        factor.ShiftedFactor.solve, slicing.factorize = solve, factorize
+        factor.ShiftedFactor.solve = solve
+        for module in users:
+            module.factorize = factorize
 
 
 def main() -> None:

@@ -5,7 +5,7 @@
 On nefertiti.obj subdivided ``--size`` times (1: 199,878 vertices, 2: 799,506), one thread per
 process, at one interior shift:
 
-- one slice of 60 pairs by :func:`mhw.spectral.slicing.lanczos`, measuring the overlaps of every vector
+- one slice of 60 pairs by :func:`mhw.spectral.lanczos.lanczos`, measuring the overlaps of every vector
   (``SKIP_BELOW = 0``) against mhw's way (the vector after a reorthogonalization is not
   measured): seconds, solves, and the largest relative residual ‖A y − λ y‖ / ‖A‖₁;
 - one solve, and one pass over 60 basis vectors, in one process alone and in each of two
@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mhw.spectral import slicing
+from mhw.spectral import lanczos
 from mhw.spectral.factor import factorize
 from mhw.spectral.operator import one_norm
 
@@ -80,17 +80,17 @@ def slice_with_and_without_skipping(path: Path, sigma: float) -> dict:
         a = _operator(path)
         f = factorize(a, sigma)
         out = {}
-        default = slicing.SKIP_BELOW
+        default = lanczos.SKIP_BELOW
         for name, skip in (("every vector measured", 0.0), ("mhw (skips after a reorthogonalization)", default)):
-            slicing.SKIP_BELOW = skip
+            lanczos.SKIP_BELOW = skip
             counted = _Counted(f.solve)
             t = time.perf_counter()
-            theta, y = slicing.lanczos(counted, slicing.start_vector(a.shape[0]), 60, 2000)
+            theta, y = lanczos.lanczos(counted, lanczos.start_vector(a.shape[0]), 60, 2000)
             seconds = time.perf_counter() - t
             lam = sigma + 1.0 / theta
             resid = float((np.linalg.norm(a @ y - y * lam, axis=0) / one_norm(a)).max())
             out[name] = (seconds, counted.calls, resid)
-        slicing.SKIP_BELOW = default
+        lanczos.SKIP_BELOW = default
         f.close()
     return out
 

@@ -5,14 +5,14 @@
     python benchmarks/eigen_routes.py --thresholds   # where slicing beats one ARPACK solve
 
 How much faster than scipy's eigsh(S, k, M, sigma) can an eigenbasis be here? This
-script is the evidence behind the route mhw takes (spectrum slicing, mhw.spectral.slicing)
+script is the evidence behind the route mhw takes (spectrum slicing, mhw.spectral.slices)
 and behind the limit README reports. It times, side by side:
 
 - scipy's eigsh with its default settings (the reference);
 - mhw.spectrum (no cache), with its slices in parallel worker processes and,
   with MHW_WORKERS=1, one after the other;
 - one slice (the 60 pairs nearest one shift, on one factorization, one BLAS
-  thread) by ARPACK, as scipy runs it, and by mhw.spectral.slicing.lanczos, the
+  thread) by ARPACK, as scipy runs it, and by mhw.spectral.lanczos.lanczos, the
   semi-orthogonal Lanczos without restarts that mhw's slices use;
 - a shift-invert *block* Lanczos with full reorthogonalization, the textbook
   BLAS-3 alternative to ARPACK: blocks of b vectors, classical Gram-Schmidt
@@ -28,7 +28,7 @@ With --pardiso the shifted matrix is factorized by MKL PARDISO (pip install
 pypardiso; not a dependency of mhw) instead of SuperLU, to show how much a
 faster sparse factorization changes.
 
---sweep times mhw.spectrum over mhw.spectral.slicing's KS (pairs per slice) and
+--sweep times mhw.spectrum over mhw.spectral.slices's KS (pairs per slice) and
 OVERLAP (the part of a slice's width that overlaps the one below), twice each;
 --thresholds times one ARPACK solve against slicing for several meshes and k,
 the measurements behind mhw.spectral.eigen's SLICES_MIN_N and SLICES_MIN_K.
@@ -47,7 +47,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as sla
 
 import mhw
-from mhw.spectral import slicing
+from mhw.spectral import lanczos, slices
 from mhw.spectral.operator import one_norm
 
 
@@ -136,17 +136,17 @@ def block_lanczos(a: sp.csc_matrix, k: int, null: np.ndarray, b: int, pardiso: b
 
 def _sweep(op) -> None:
     print(f"{'KS':>4} {'OVERLAP':>8}   seconds (two runs)   slices")
-    defaults = slicing.KS, slicing.OVERLAP
+    defaults = slices.KS, slices.OVERLAP
     for ks in (40, 60, 80, 100):
         for overlap in (0.06, 0.12, 0.2):
-            slicing.KS, slicing.OVERLAP = ks, overlap
+            slices.KS, slices.OVERLAP = ks, overlap
             times = []
             for _ in range(2):
                 t = time.perf_counter()
                 basis = mhw.spectrum(op, 300, cache=False, solver="slices")
                 times.append(time.perf_counter() - t)
             print(f"{ks:>4} {overlap:>8.2f}   {times[0]:6.2f} {times[1]:6.2f}        {basis.meta['slices']}")
-    slicing.KS, slicing.OVERLAP = defaults
+    slices.KS, slices.OVERLAP = defaults
 
 
 def _one_slice(a: sp.csc_matrix, sigma: float, ks: int = 60) -> None:
@@ -154,7 +154,7 @@ def _one_slice(a: sp.csc_matrix, sigma: float, ks: int = 60) -> None:
     from threadpoolctl import threadpool_limits
 
     n = a.shape[0]
-    solve, _below = slicing.factor_at(a, sigma)
+    solve, _below = lanczos.factor_at(a, sigma)
     counts = {"arpack": 0, "lanczos": 0}
 
     def counted(name):
@@ -166,11 +166,11 @@ def _one_slice(a: sp.csc_matrix, sigma: float, ks: int = 60) -> None:
     with threadpool_limits(1):
         t = time.perf_counter()
         op = sla.LinearOperator((n, n), matvec=counted("arpack"), dtype=np.float64)
-        w_ar, y_ar = sla.eigsh(a, ks, sigma=sigma, OPinv=op, v0=slicing.start_vector(n))
+        w_ar, y_ar = sla.eigsh(a, ks, sigma=sigma, OPinv=op, v0=lanczos.start_vector(n))
         t_ar = time.perf_counter() - t
         t = time.perf_counter()
-        theta, y = slicing.lanczos(counted("lanczos"), slicing.start_vector(n), ks, 4 * ks + 20)
-        y = slicing.orthonormalize(y)
+        theta, y = lanczos.lanczos(counted("lanczos"), lanczos.start_vector(n), ks, 4 * ks + 20)
+        y = lanczos.orthonormalize(y)
         t_la = time.perf_counter() - t
     w = sigma + 1.0 / theta
     for name, key, secs, vals, vecs in (("ARPACK", "arpack", t_ar, w_ar, y_ar),

@@ -85,7 +85,8 @@ def test_one_accuracy_knob_and_method_means_the_route():
     """No ``tol``, ``warn_tol`` or ``warn_if_inaccurate`` in a public signature; ``method``, where
     a function takes it, is the route of :func:`mhw.apply_kernel` (never the discretisation). The
     eigen-solvers' own convergence tolerances (slicing, ARPACK) are not accuracy knobs of a result."""
-    solvers = ("mhw.spectral.slicing.", "mhw.spectral.eigen.", "mhw.spectral.factor.")
+    solvers = ("mhw.spectral.slices.", "mhw.spectral.lanczos.", "mhw.spectral.workers.", "mhw.spectral.inertia.",
+               "mhw.spectral.eigen.", "mhw.spectral.factor.")
     for name, fn in PUBLIC:
         if name.startswith(solvers):
             continue

@@ -4,7 +4,7 @@ takes its workers along, and the next command in the folder sweeps what it left;
 ends everything at once; a Python caller's KeyboardInterrupt leaves no worker behind.
 
 The solve is nefertiti's 50K vertices at K = 600: its slices run in two forked workers
-(mhw.spectral.slicing.PARALLEL_MIN_N), and it is signalled once both workers run a slice.
+(mhw.spectral.workers.PARALLEL_MIN_N), and it is signalled once both workers run a slice.
 """
 
 from __future__ import annotations

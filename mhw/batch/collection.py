@@ -98,8 +98,10 @@ from mhw.mesh.repair import clean_mesh, to_input_vertices
 from mhw.spectral import budget
 from mhw.spectral.eigen import SLICES_MIN_K
 from mhw.spectral.harmonics import spectrum
+from mhw.spectral.inertia import inertia_below
+from mhw.spectral.lanczos import solve_slice
 from mhw.spectral.operator import LAPLACIANS, laplace_beltrami
-from mhw.spectral.slicing import PARALLEL_MIN_N, inertia_below, slices_on, solve_slice
+from mhw.spectral.workers import PARALLEL_MIN_N, slices_on
 from mhw.wavelets.apply import ACCURACY
 from mhw.wavelets.chunked import chunk_shape
 from mhw.wavelets.kernels import as_scales
@@ -630,7 +632,7 @@ def _count_task(a, cut: float):
 class _DaskSlices:
     """The slices of one large mesh as Dask tasks on the cluster its own task runs on.
 
-    The runner of :func:`mhw.spectral.slicing.sliced_pairs` inside a worker: the matrix is
+    The runner of :func:`mhw.spectral.slices.sliced_pairs` inside a worker: the matrix is
     scattered once, every slice is a task of high priority (ahead of the meshes
     waiting), and while the mesh's task waits for them it secedes from its worker's
     thread pool, so that this worker runs slices too. The plan is that of the

@@ -5,12 +5,16 @@ Holds ``operator`` (the cotangent, intrinsic-Delaunay, robust or polyline operat
 K = 0 eigen-free, computed lazily and never changed once made), ``accuracy`` (how far the pairs
 can be trusted and what they leave out: residuals, error angles and values, tail weights, λ_K),
 ``eigen`` (the eigen-solvers: dense LAPACK, one ARPACK solve, and the choice among them and
-spectrum slicing, one component at a time), ``slicing`` (spectrum slicing in worker processes,
-proven complete by inertia counts), ``factor`` (the sparse LDLᵀ factorizations), ``cache`` (the
-on-disk spectral cache) and ``budget`` (what a solve or a recurrence will cost, known before it
-starts).
+spectrum slicing, one component at a time), ``slices`` (spectrum slicing: the slices' placement
+and their stitching), ``lanczos`` (one slice: semi-orthogonal shift-invert Lanczos, its
+reorthogonalization and Rayleigh–Ritz), ``workers`` (the worker processes a round of slices runs
+in, their shared-memory slots and their bounded shutdown), ``inertia`` (the proof of completeness
+by Sylvester's inertia counts, and the pairs a solve missed found again), ``factor`` (the sparse
+LDLᵀ factorizations), ``cache`` (the on-disk spectral cache) and ``budget`` (what a solve or a
+recurrence will cost, known before it starts).
 
-May import: numpy, scipy, libigl, mhw.errors, mhw._files, mhw._cores, mhw._periodic, mhw.mesh.
+May import: numpy, scipy, libigl, mhw.errors, mhw._files, mhw._cores, mhw._periodic, mhw._stop,
+mhw.mesh.
 """
 
 from mhw.spectral.budget import MemoryBudgetError, SolveEstimate, estimate_eigenbasis

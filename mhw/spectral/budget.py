@@ -7,7 +7,7 @@ the memory available (or ``MHW_MEMORY_LIMIT``), raises :class:`MemoryBudgetError
 allocation, with the estimate and the ways out (eigen-free, float32, fewer pairs, one worker, a
 cluster through ``mhw batch``). :func:`polynomial_seconds` is the same for a Chebyshev recurrence.
 
-The model counts the copies the solver holds (:mod:`mhw.spectral.slicing`): per slicing worker,
+The model counts the copies the solver holds (:mod:`mhw.spectral.slices`): per slicing worker,
 one factorization of A − σI (:mod:`mhw.spectral.factor`), its Lanczos vectors
 (:data:`LANCZOS_VECTORS_PER_PAIR` per pair of a slice, plus 16) and its copies of the sparse
 matrix; in the main process, the operator, the returned (n, K + 8) vectors in their dtype and one
@@ -38,7 +38,8 @@ import numpy as np
 from mhw._sizes import parse_size
 from mhw.errors import MhwError, remedy
 from mhw.spectral.factor import backend
-from mhw.spectral.slicing import OVERLAP, slice_pairs, slice_workers
+from mhw.spectral.slices import OVERLAP, slice_pairs
+from mhw.spectral.workers import slice_workers
 
 __all__ = ["SolveEstimate", "MemoryBudgetError", "estimate_eigenbasis", "estimate_task", "polynomial_seconds",
 
@@ -187,8 +188,8 @@ def estimate_eigenbasis(n: int, k: int, *, dtype=np.float64, workers: int | None
                         nnz: int | None = None, pairs: int | None = None) -> SolveEstimate:
     """The memory and time ``mhw.spectrum`` will take for ``k`` pairs of an n-vertex mesh.
 
-    ``workers`` defaults to what slicing would use (:func:`mhw.spectral.slicing.slice_workers`),
-    ``nnz`` (the operator's entries) to 7n, ``pairs`` (per slice) to :func:`mhw.spectral.slicing.slice_pairs`.
+    ``workers`` defaults to what slicing would use (:func:`mhw.spectral.workers.slice_workers`),
+    ``nnz`` (the operator's entries) to 7n, ``pairs`` (per slice) to :func:`mhw.spectral.slices.slice_pairs`.
     Small problems (dense, or a single ARPACK solve) are estimated the same way, which
     overstates them a little.
     """

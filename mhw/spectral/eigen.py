@@ -13,11 +13,11 @@ eigenvectors as columns (n, k) and a small JSON-able dict saying how they were f
 - :func:`arpack_pairs`: one shift-invert Lanczos (ARPACK) around a small negative shift, with one
   sparse LU in a symmetric ordering reused for every solve: below :data:`SLICES_MIN_N` vertices or
   :data:`SLICES_MIN_K` pairs, and the fallback of slicing wherever slicing cannot prove its result;
-- :func:`mhw.spectral.slicing.sliced_pairs`: spectrum slicing, several shifts, in worker processes
+- :func:`mhw.spectral.slices.sliced_pairs`: spectrum slicing, several shifts, in worker processes
   on large meshes.
 
 Every sparse solve is proven complete by a Sylvester inertia count just above λ_k
-(:func:`mhw.spectral.slicing.complete_by_inertia`); where ARPACK returned the next eigenvalue in place
+(:func:`mhw.spectral.inertia.complete_by_inertia`); where ARPACK returned the next eigenvalue in place
 of a copy of a repeated one, the pairs it missed are found with the found pairs deflated. Every solve
 starts from the same vector, so the pairs are the same from run to run; the zero eigenvalue's vector
 is made exactly the constants and the others exactly orthogonal to them.
@@ -43,16 +43,11 @@ from mhw.spectral.budget import (
     progress_log,
     speaks,
 )
+from mhw.spectral.inertia import complete_by_inertia, inertia_below
+from mhw.spectral.lanczos import rayleigh_ritz, start_vector
 from mhw.spectral.operator import LaplaceBeltrami, one_norm, symmetric_form
-from mhw.spectral.slicing import (
-    SlicingUnproven,
-    blas_threads,
-    complete_by_inertia,
-    inertia_below,
-    rayleigh_ritz,
-    sliced_pairs,
-    start_vector,
-)
+from mhw.spectral.slices import SlicingUnproven, sliced_pairs
+from mhw.spectral.workers import blas_threads
 
 __all__ = ["solve_eigenproblem", "eigenvalue_count", "choose_solver", "dense_pairs", "arpack_pairs",
            "check_dense_fits", "DENSE_MAX_BYTES"]
@@ -67,10 +62,10 @@ DENSE_K_FRACTION = 0.3
 #: (a 12,000² matrix is 1.2 GB); beyond it only k ≥ n − 1 goes dense, up to the memory limit
 #: of :func:`mhw.spectral.eigen.dense_pairs`.
 DENSE_LIMIT_N = 12000
-#: Spectrum slicing (mhw.spectral.slicing) from this many vertices and pairs on: there one ARPACK
+#: Spectrum slicing (mhw.spectral.slices) from this many vertices and pairs on: there one ARPACK
 #: solve spends most of its time orthogonalizing a 2k-vector Krylov space, and a slice's
 #: semi-orthogonal Lanczos half as much. With a slice's convergence checks and its BLAS calls
-#: costing what they save (mhw.spectral.slicing._lanczos_vector), slicing is the faster route from
+#: costing what they save (mhw.spectral.lanczos.lanczos), slicing is the faster route from
 #: these sizes on (``python benchmarks/bench_sizes.py --routes --meshes spot cheburashka rocker-arm
 #: --k 5 10 20 40``).
 SLICES_MIN_N = 2000
@@ -342,7 +337,7 @@ def _connected_pairs(a: sp.csc_matrix, k: int, solver: str, *, area: float, null
     if solver not in ("dense", "arpack", "slices"):
         raise InputError(f"unknown solver {solver!r}; use 'auto', 'dense', 'slices' or 'arpack'")
     # a sparse solve's products are small below slicing's parallel size: BLAS on one thread
-    # there (mhw.spectral.slicing.blas_threads); dense LAPACK keeps BLAS's threads
+    # there (mhw.spectral.workers.blas_threads); dense LAPACK keeps BLAS's threads
     threads = contextlib.nullcontext() if solver == "dense" else blas_threads(a.shape[0])
     if solver == "dense":
         check_dense_fits(a.shape[0])  # refused before the estimate and the bar announce the solve
@@ -445,7 +440,7 @@ def solve_eigenproblem(
     Returns ``(values (k,), vectors (n, k) M-orthonormal, report)``; ``report``
     names the solver used. ``solver`` is "auto" (:func:`choose_solver`),
     "dense" (:func:`mhw.spectral.eigen.dense_pairs`), "slices"
-    (:func:`mhw.spectral.slicing.sliced_pairs`) or "arpack"
+    (:func:`mhw.spectral.slices.sliced_pairs`) or "arpack"
     (:func:`mhw.spectral.eigen.arpack_pairs`, to machine precision).
     Several connected components are solved one by one. ``estimate`` (a
     :class:`mhw.spectral.budget.SolveEstimate`) is shown on the progress bar. ``dtype`` is the
@@ -478,7 +473,7 @@ def eigenvalue_count(operator: LaplaceBeltrami, lam: float) -> int:
     Sylvester's law of inertia: the count equals the number of negative
     pivots of an LDLᵀ factorization of A − lam·I (A the symmetric form, which
     is congruent to S − lam·M), read off a sparse LU with symmetric ordering
-    and diagonal pivots (:func:`mhw.spectral.slicing.inertia_below`).
+    and diagonal pivots (:func:`mhw.spectral.inertia.inertia_below`).
     """
     if lam <= 0:
         return 0

@@ -1,7 +1,7 @@
 """Sparse factorizations of A − σI that also count the eigenvalues below σ (Sylvester's inertia).
 
-Every shift-invert solve of mhw comes here (:mod:`mhw.spectral.slicing`, :mod:`mhw.spectral.eigen`,
-:func:`mhw.spectral.eigenvalue_count`). Two backends, chosen by :func:`factorize`:
+Every shift-invert solve of mhw comes here (:mod:`mhw.spectral.lanczos`, :mod:`mhw.spectral.inertia`,
+:mod:`mhw.spectral.eigen`, :func:`mhw.spectral.eigenvalue_count`). Two backends, chosen by :func:`factorize`:
 
 - ``"pardiso"``: Intel MKL PARDISO (the ``mkl`` wheel) on the symmetric indefinite
   matrix (``mtype=-2``: METIS nested dissection, or minimum degree on small meshes
@@ -10,7 +10,8 @@ Every shift-invert solve of mhw comes here (:mod:`mhw.spectral.slicing`, :mod:`m
   (diagonal) first, whose solves are faster than with Bunch–Kaufman's 2×2 pivots (``python
   benchmarks/bench_large.py --blocks`` measures both);
   a factorization that had to perturb a 1×1 pivot is redone with Bunch–Kaufman. Krylov blocks
-  do not pay (:data:`PARDISO_BLOCK`). Its inertia
+  do not pay: a block's solves cost less per column, but a slice then needs more Krylov vectors
+  and takes longer (``--blocks`` measures that too). Its inertia
   (the counts of negative and positive pivots of D, ``iparm[22]`` and ``iparm[21]``) is
   exact for the matrix it factored; when pivots had to be perturbed (``iparm[13] > 0``)
   the count is withheld (``below = None``). MKL runs sequentially (its threading layer is
@@ -41,7 +42,7 @@ import scipy.sparse.linalg as sla
 
 from mhw.errors import InputError
 
-__all__ = ["ShiftedFactor", "factorize", "backend", "inverse_diagonal", "PARDISO_BLOCK"]
+__all__ = ["ShiftedFactor", "factorize", "backend", "inverse_diagonal"]
 
 log = logging.getLogger("mhw")
 
@@ -91,12 +92,12 @@ def backend() -> str:
 
 class ShiftedFactor:
     """A factorization of A − σI: ``solve(x)`` for x (n,) or (n, b), ``below`` (the number of
-    eigenvalues of A under σ, or None when the factorization cannot prove it), ``block``
-    (the block size worth solving at once), ``bytes`` (its memory), ``backend`` and ``pivots``
-    (PARDISO's: ``"1x1"``, or ``"bunch-kaufman"`` where a 1×1 pivot had to be perturbed)."""
+    eigenvalues of A under σ, or None when the factorization cannot prove it), ``bytes`` (its
+    memory), ``backend`` and ``pivots`` (PARDISO's: ``"1x1"``, or ``"bunch-kaufman"`` where a 1×1
+    pivot had to be perturbed)."""
 
-    def __init__(self, solve, below, block: int, nbytes: float, name: str, close=None) -> None:
-        self._solve, self.below, self.block, self.bytes, self.backend = solve, below, block, nbytes, name
+    def __init__(self, solve, below, nbytes: float, name: str, close=None) -> None:
+        self._solve, self.below, self.bytes, self.backend = solve, below, nbytes, name
         self._close = close
         self.pivots: str | None = None
 
@@ -132,14 +133,14 @@ def _superlu(a: sp.spmatrix, sigma: float) -> ShiftedFactor:
     its diagonal says nothing about the inertia: the count is None. Without pivoting
     for size, D can be computed with a large element growth; a count that is then
     wrong cannot go unnoticed, because every count is compared with the eigenvalues
-    actually found (:func:`mhw.spectral.slicing.complete_by_inertia`), and a mismatch leads to
+    actually found (:func:`mhw.spectral.inertia.complete_by_inertia`), and a mismatch leads to
     another solve or an error, never to a result.
     """
     n = a.shape[0]
     lu = sla.splu((a - sigma * sp.identity(n, format="csc")).tocsc(), permc_spec="MMD_AT_PLUS_A",
                   diag_pivot_thresh=0.0, options={"SymmetricMode": True})
     below = int(np.sum(lu.U.diagonal() < 0)) if np.array_equal(lu.perm_r, lu.perm_c) else None
-    return ShiftedFactor(lu.solve, below, 1, 12.0 * (lu.L.nnz + lu.U.nnz), "superlu")
+    return ShiftedFactor(lu.solve, below, 12.0 * (lu.L.nnz + lu.U.nnz), "superlu")
 
 
 #: PARDISO's control parameters (0-based iparm) that mhw sets; the rest are MKL's defaults.
@@ -242,8 +243,7 @@ class _Analysis:
                 self.call(0, np.zeros(1), 1)
             self.busy = False
 
-        factor = ShiftedFactor(solve, below, PARDISO_BLOCK, 1e3 * float(self.iparm[15] + self.iparm[16]),
-                               "pardiso")
+        factor = ShiftedFactor(solve, below, 1e3 * float(self.iparm[15] + self.iparm[16]), "pardiso")
         factor.pivots = "1x1" if self.iparm[20] == 0 else "bunch-kaufman"
         factor._close = weakref.finalize(factor, done)  # the handle is free again with the object
         return factor
@@ -292,12 +292,6 @@ def _pardiso(a: sp.spmatrix, sigma: float) -> ShiftedFactor:
             weakref.finalize(a, _ANALYSES.pop, id(a), None)
         analysis = fresh
     return analysis.factor(sigma)
-
-
-#: The Krylov block size a PARDISO factor is solved with. A block of 8 with Bunch–Kaufman pivots
-#: costs less per column than one column with 1×1 pivots, but a slice then needs about twice the
-#: Krylov vectors and takes longer (``python benchmarks/bench_large.py --blocks`` measures both).
-PARDISO_BLOCK = 1
 
 
 # -- the diagonal of the inverse ---------------------------------------------------------------

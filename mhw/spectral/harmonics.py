@@ -501,7 +501,7 @@ def spectrum(
         Storage of the eigenvectors (computed in float64 either way).
     solver : {"auto", "arpack", "slices", "dense"}
         See :func:`mhw.spectral.eigen.choose_solver`: dense LAPACK for small n or k close to
-        n, spectrum slicing (:mod:`mhw.spectral.slicing`, proven complete by inertia counts)
+        n, spectrum slicing (:mod:`mhw.spectral.slices`, proven complete by inertia counts)
         from 2,000 vertices and 5 pairs on, one ARPACK solve otherwise. Slicing runs its
         slices in worker processes from 20,000 vertices on; ``MHW_WORKERS=1`` keeps it here.
     extend : bool

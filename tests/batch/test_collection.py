@@ -276,7 +276,7 @@ def test_a_single_large_mesh_spreads_its_spectrum_slices_over_the_workers(cluste
     cow = load("cow.obj")
     v, f = igl.upsample(np.array(cow.vertices), np.array(cow.faces), 2)
     path = mhw.save_mesh(tmp_path / "cow-fine.ply", mhw.Mesh(v, f))
-    assert len(v) >= mhw.spectral.slicing.PARALLEL_MIN_N
+    assert len(v) >= mhw.spectral.workers.PARALLEL_MIN_N
     with get_task_stream(cluster) as stream:
         report = mhw.batch.run("eigen", path, tmp_path / "out", client=cluster, k=50, cache=False, progress=False)
     assert report.ok

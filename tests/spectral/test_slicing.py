@@ -1,4 +1,5 @@
-"""Spectrum slicing (mhw.spectral.slicing) against dense LAPACK, sequential and in worker processes."""
+"""Spectrum slicing (mhw.spectral.slices, .lanczos, .workers, .inertia) against dense LAPACK, sequential and
+in worker processes."""
 
 from __future__ import annotations
 
@@ -7,7 +8,8 @@ import pytest
 import scipy.linalg as la
 
 import mhw
-from mhw.spectral import slicing
+from mhw.spectral import inertia, lanczos, slices
+from mhw.spectral import workers as runners
 from mhw.spectral.operator import one_norm
 
 
@@ -34,10 +36,18 @@ def _check(a, got, w_ref, y_ref, k):
     return info
 
 
+def _everywhere(monkeypatch, name, value):
+    """Replace ``name`` in every module of the slicing that binds it (each imports it by name)."""
+    modules = [m for m in (lanczos, inertia, runners, slices) if hasattr(m, name)]
+    assert modules, name
+    for module in modules:
+        monkeypatch.setattr(module, name, value)
+
+
 @pytest.mark.parametrize("workers", [1, 2])
 def test_slices_match_dense_lapack(sphere, workers):
     a, area, w_ref, y_ref = sphere
-    got = slicing.sliced_pairs(a, 120, area=area, ks=30, workers=workers)
+    got = slices.sliced_pairs(a, 120, area=area, ks=30, workers=workers)
     info = _check(a, got, w_ref, y_ref, 120)
     assert info["workers"] == workers and info["slices"] >= 4
 
@@ -46,7 +56,7 @@ def test_slices_match_dense_lapack(sphere, workers):
 def test_misplaced_shifts_are_repaired(sphere, area_error):
     # a wrong area misplaces every slice from Weyl's law: gaps are found and filled
     a, area, w_ref, y_ref = sphere
-    got = slicing.sliced_pairs(a, 120, area=area * area_error, ks=30, workers=2)
+    got = slices.sliced_pairs(a, 120, area=area * area_error, ks=30, workers=2)
     _check(a, got, w_ref, y_ref, 120)
 
 
@@ -54,7 +64,7 @@ def test_a_missed_eigenvalue_is_found_again(sphere, monkeypatch):
     # slices that silently lose a pair inside their interval: only Sylvester's counts can tell,
     # and a deflated slice where they disagree recovers it
     a, area, w_ref, y_ref = sphere
-    solve = slicing.solve_slice
+    solve = lanczos.solve_slice
 
     def lossy(a_, sigma, ks, progress=None, deflate=None, out=None):
         w, v, below = solve(a_, sigma, ks, progress, deflate)
@@ -67,24 +77,24 @@ def test_a_missed_eigenvalue_is_found_again(sphere, monkeypatch):
             v = target
         return w, v, below
 
-    monkeypatch.setattr(slicing, "solve_slice", lossy)
+    _everywhere(monkeypatch, "solve_slice", lossy)
     for workers in (1, 2):
-        got = slicing.sliced_pairs(a, 120, area=area, ks=30, workers=workers)
+        got = slices.sliced_pairs(a, 120, area=area, ks=30, workers=workers)
         _check(a, got, w_ref, y_ref, 120)
 
 
 def test_counts_that_cannot_be_reconciled_are_refused(sphere, monkeypatch):
     a, area, *_ = sphere
-    factorize = slicing.factorize
+    factorize = lanczos.factorize
 
     def miscounting(a_, sigma):
         f = factorize(a_, sigma)
         f.below = f.below + 10**6
         return f
 
-    monkeypatch.setattr(slicing, "factorize", miscounting)
-    with pytest.raises(slicing.SlicingUnproven):
-        slicing.sliced_pairs(a, 120, area=area, ks=30, workers=1)
+    _everywhere(monkeypatch, "factorize", miscounting)
+    with pytest.raises(slices.SlicingUnproven):
+        slices.sliced_pairs(a, 120, area=area, ks=30, workers=1)
 
 
 def test_a_failing_slice_in_a_worker_is_refused(sphere, monkeypatch):
@@ -93,20 +103,20 @@ def test_a_failing_slice_in_a_worker_is_refused(sphere, monkeypatch):
     def broken(a_, sigma, ks, progress=None, deflate=None, out=None):
         raise RuntimeError("factorization failed")
 
-    monkeypatch.setattr(slicing, "solve_slice", broken)
-    with pytest.raises(slicing.SlicingUnproven, match="factorization failed"):
-        slicing.sliced_pairs(a, 120, area=area, ks=30, workers=2)
+    _everywhere(monkeypatch, "solve_slice", broken)
+    with pytest.raises(slices.SlicingUnproven, match="factorization failed"):
+        slices.sliced_pairs(a, 120, area=area, ks=30, workers=2)
 
 
 def test_worker_count(monkeypatch):
     monkeypatch.delenv("MHW_WORKERS", raising=False)
-    assert slicing.slice_workers(1000) == 1  # small problems: not worth a process
-    assert 1 <= slicing.slice_workers(10**6) <= 2
+    assert runners.slice_workers(1000) == 1  # small problems: not worth a process
+    assert 1 <= runners.slice_workers(10**6) <= 2
     monkeypatch.setenv("MHW_WORKERS", "1")
-    assert slicing.slice_workers(10**6) == 1
+    assert runners.slice_workers(10**6) == 1
     monkeypatch.setenv("MHW_WORKERS", "two")
     with pytest.raises(mhw.InputError, match="MHW_WORKERS"):
-        slicing.slice_workers(10**6)
+        runners.slice_workers(10**6)
 
 
 def test_eigenbasis_with_parallel_slices_matches_arpack(load, monkeypatch):
@@ -127,7 +137,7 @@ def test_slices_smaller_than_a_cluster(k):
     a = op.symmetric().tocsc()
     w_ref = la.eigh(a.toarray(), eigvals_only=True)
     for workers in (1, 2):
-        values, vectors, _ = slicing.sliced_pairs(a, k, area=float(op.mass.sum()), ks=20, workers=workers)
+        values, vectors, _ = slices.sliced_pairs(a, k, area=float(op.mass.sum()), ks=20, workers=workers)
         assert np.allclose(values, w_ref[:k], rtol=1e-9, atol=1e-11)
         assert np.abs(vectors.T @ vectors - np.eye(k)).max() < 1e-10
 
@@ -138,7 +148,7 @@ def test_pairs_one_solve_missed_are_found_by_inertia(sphere, k, dropped):
     # count exposes them and a deflated solve restores the dense LAPACK result
     a, _area, w_ref, y_ref = sphere
     keep = [i for i in range(k + len(dropped)) if i not in dropped]
-    values, vectors, missed = slicing.complete_by_inertia(a, w_ref[keep], y_ref[:, keep])
+    values, vectors, missed = inertia.complete_by_inertia(a, w_ref[keep], y_ref[:, keep])
     assert missed == len(dropped)
     assert np.allclose(values, w_ref[:k], rtol=1e-9, atol=1e-11)
     assert np.abs(vectors.T @ vectors - np.eye(k)).max() < 1e-10
@@ -147,7 +157,7 @@ def test_pairs_one_solve_missed_are_found_by_inertia(sphere, k, dropped):
 
 def test_complete_pairs_pass_the_inertia_check_untouched(sphere):
     a, _area, w_ref, y_ref = sphere
-    values, vectors, missed = slicing.complete_by_inertia(a, w_ref[:81], y_ref[:, :81])
+    values, vectors, missed = inertia.complete_by_inertia(a, w_ref[:81], y_ref[:, :81])
     assert missed == 0 and np.array_equal(values, w_ref[:81])
 
 
@@ -155,15 +165,15 @@ def test_more_pairs_than_eigenvalues_fail_the_inertia_check(sphere):
     # a pair returned twice: more values below the cut than the matrix has
     a, _area, w_ref, y_ref = sphere
     idx = list(range(40)) + [39]
-    assert slicing.complete_by_inertia(a, w_ref[idx], y_ref[:, idx]) is None
+    assert inertia.complete_by_inertia(a, w_ref[idx], y_ref[:, idx]) is None
 
 
 def test_semi_orthogonal_lanczos_matches_dense_lapack(sphere):
     # the 40 eigenvalues nearest σ, from the shift-invert operator, against the dense spectrum
     a, _area, w_ref, _y = sphere
     sigma = 0.5 * (w_ref[60] + w_ref[64])
-    solve, _below = slicing.factor_at(a, sigma)
-    theta, y = slicing.lanczos(solve, slicing.start_vector(a.shape[0]), 40, 200)
+    solve, _below = lanczos.factor_at(a, sigma)
+    theta, y = lanczos.lanczos(solve, lanczos.start_vector(a.shape[0]), 40, 200)
     values = np.sort(sigma + 1.0 / theta)
     # every value is an eigenvalue, and every distinct eigenvalue of the nearest 30 is among them
     # (a single-vector Krylov space may hold only some copies of a repeated eigenvalue: the
@@ -171,7 +181,7 @@ def test_semi_orthogonal_lanczos_matches_dense_lapack(sphere):
     assert np.abs(values[:, None] - w_ref[None, :]).min(axis=1).max() < 1e-10
     nearest = w_ref[np.argsort(np.abs(w_ref - sigma))[:30]]
     assert np.abs(nearest[:, None] - values[None, :]).min(axis=1).max() < 1e-10
-    y = slicing.orthonormalize(y)
+    y = lanczos.orthonormalize(y)
     # to working precision: yᵀy itself is computed with errors up to about n·ε (5.7e-13 here);
     # seen between 2.5e-14 and 1.1e-13 from run to run (BLAS's threads sum in varying order)
     assert np.abs(y.T @ y - np.eye(40)).max() < 1e-12
@@ -179,14 +189,14 @@ def test_semi_orthogonal_lanczos_matches_dense_lapack(sphere):
 
 def test_lanczos_gives_up_after_its_steps():
     a = mhw.laplace_beltrami(mhw.shapes.icosphere(3)).symmetric().tocsc()
-    solve, _below = slicing.factor_at(a, 0.05)
-    assert slicing.lanczos(solve, slicing.start_vector(a.shape[0]), 30, 32) is None
+    solve, _below = lanczos.factor_at(a, 0.05)
+    assert lanczos.lanczos(solve, lanczos.start_vector(a.shape[0]), 30, 32) is None
 
 
 def test_a_slice_whose_lanczos_does_not_converge_is_solved_by_arpack(sphere, monkeypatch):
     a, area, w_ref, y_ref = sphere
-    monkeypatch.setattr(slicing, "lanczos", lambda *args, **kwargs: None)
-    got = slicing.sliced_pairs(a, 120, area=area, ks=30, workers=1)
+    _everywhere(monkeypatch, "lanczos", lambda *args, **kwargs: None)
+    got = slices.sliced_pairs(a, 120, area=area, ks=30, workers=1)
     _check(a, got, w_ref, y_ref, 120)
 
 
@@ -195,9 +205,9 @@ def test_worker_slices_come_back_through_their_slot_or_pickled(sphere):
     # pickled; both must be the pairs nearest their shift, with the count below it
     a, _area, w_ref, _y = sphere
     plan = [(float(np.mean(w_ref[35:37])), 8), (float(np.mean(w_ref[80:82])), 20)]  # between clusters
-    pool = slicing.ForkedSlices(a, 2, 10)  # slots of 10 columns: the second slice does not fit
+    pool = runners.ForkedSlices(a, 2, 10)  # slots of 10 columns: the second slice does not fit
     try:
-        out = slicing._run_round(a, plan, pool, None)
+        out = slices._run_round(a, plan, pool, None)
     finally:
         pool.close()
     for sigma, size in plan:
@@ -219,10 +229,10 @@ def test_a_released_slot_gives_its_pages_back_and_keeps_the_others(sphere):
 
     a, _area, _w, _y = sphere
     n, ks = a.shape[0], 30  # slots of 2,562 × 30 float64: 150 pages each
-    pool = slicing.ForkedSlices(a, 2, ks)
+    pool = runners.ForkedSlices(a, 2, ks)
     try:
         for slot in (0, 1):
-            slicing._slot(pool.buffer, n, slot, ks, ks)[...] = 1.0 + slot
+            runners._slot(pool.buffer, n, slot, ks, ks)[...] = 1.0 + slot
         pool.release(0)
         raw = np.frombuffer(pool.buffer, dtype=np.float64)
         size = n * ks
@@ -235,25 +245,12 @@ def test_a_released_slot_gives_its_pages_back_and_keeps_the_others(sphere):
         pool.close()
 
 
-def test_block_lanczos_matches_dense_lapack(sphere):
-    # blocks of two starting vectors take the general path of lanczos (one vector takes
-    # _lanczos_vector): the same values against the dense spectrum
-    a, _area, w_ref, _y = sphere
-    sigma = 0.5 * (w_ref[60] + w_ref[64])
-    solve, _below = slicing.factor_at(a, sigma)
-    theta, y = slicing.lanczos(solve, slicing.start_vector(a.shape[0], 2), 40, 240)
-    values = np.sort(sigma + 1.0 / theta)
-    assert np.abs(values[:, None] - w_ref[None, :]).min(axis=1).max() < 1e-10
-    y = slicing.orthonormalize(y)
-    assert np.abs(y.T @ y - np.eye(40)).max() < 1e-12
-
-
 def test_convergence_is_checked_on_a_fraction_of_the_steps(sphere, monkeypatch):
     # the cost model checks T_m only where the check may succeed: far fewer checks than steps,
     # and the result is still the dense spectrum's (each check is the full test)
     a, _area, w_ref, _y = sphere
     sigma = 0.5 * (w_ref[60] + w_ref[64])
-    solve, _below = slicing.factor_at(a, sigma)
+    solve, _below = lanczos.factor_at(a, sigma)
     steps, checks = [0], [0]
 
     def counted(x):
@@ -267,7 +264,7 @@ def test_convergence_is_checked_on_a_fraction_of_the_steps(sphere, monkeypatch):
         return tridiagonal(*args, **kwargs)
 
     monkeypatch.setattr(la, "eigh_tridiagonal", counted_check)
-    theta, _ = slicing.lanczos(counted, slicing.start_vector(a.shape[0]), 40, 200)
+    theta, _ = lanczos.lanczos(counted, lanczos.start_vector(a.shape[0]), 40, 200)
     values = np.sort(sigma + 1.0 / theta)
     assert np.abs(values[:, None] - w_ref[None, :]).min(axis=1).max() < 1e-10
     assert steps[0] > 40 and 1 <= checks[0] <= (steps[0] - 40) // 3 + 2
@@ -278,6 +275,6 @@ def test_gram_of_the_stitched_vectors_matches_a_plain_product(dtype):
     rng = np.random.default_rng(3)
     y = np.asfortranarray(rng.standard_normal((1000, 37)).astype(dtype))
     ref = y.astype(np.float64).T @ y.astype(np.float64)
-    got = slicing._gram(y, rows=300)  # several blocks of rows for float32
+    got = lanczos._gram(y, rows=300)  # several blocks of rows for float32
     assert got.dtype == np.float64
     np.testing.assert_allclose(got, ref, rtol=1e-12, atol=1e-10)
