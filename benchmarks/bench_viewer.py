@@ -36,7 +36,8 @@ import numpy as np
 import mhw
 from mhw.ui.camera import AZIMUTHS, ELEVATIONS, default_centre, default_view
 from mhw.ui.saliency import vertex_saliency
-from mhw.ui.viewer import REFINE_SECONDS, Viewer
+from mhw.ui.viewer import Viewer
+from mhw.ui.viewer.refine import REFINE_SECONDS
 
 
 def timed(call) -> float:

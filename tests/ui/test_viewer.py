@@ -301,7 +301,7 @@ def test_a_spectrum_given_is_used(viewer):
 
 def test_a_large_mesh_is_drawn_decimated_with_the_full_data_under_the_picker(session_cache):
     # a 20,480-face sphere drawn with 2,000 faces: values and picks stay on the full mesh
-    from mhw.ui.viewer import display_surface
+    from mhw.ui.viewer.scene import display_surface
 
     mesh = mhw.shapes.icosphere(5)
     poly, shown = display_surface(mesh, 2000)
@@ -341,7 +341,7 @@ def test_the_viewer_runs_eigen_free_when_the_basis_would_not_fit(monkeypatch, tm
 
 def test_the_fast_fields_are_the_spectral_route_of_the_library(viewer):
     """What a slider move shows at once is apply_kernel's method="spectral" result, from tables made once."""
-    from mhw.ui.viewer import SpectralFields
+    from mhw.ui.viewer.fields import SpectralFields
 
     s, mesh = viewer.spectrum, viewer.mesh
     fast = SpectralFields(s, mesh)
