@@ -59,7 +59,7 @@ def _timed(cmd, env) -> tuple[float, str]:
 
 
 def _vertices(path: str) -> int:
-    from mhw.batch.collection import _vertex_estimate
+    from mhw.batch.inputs import _vertex_estimate
 
     return _vertex_estimate(Path(path))
 
@@ -68,7 +68,7 @@ def dask_overhead(workers: int, tasks: int = 200) -> float:
     """Seconds per task that Dask itself adds: trivial tasks through a LocalCluster like batch's."""
     from distributed import Client, as_completed
 
-    from mhw.batch.collection import _local_cluster
+    from mhw.batch.runner import _local_cluster
 
     with _local_cluster(workers, None, 2) as cluster, Client(cluster) as client:
         client.submit(len, "warm").result()

@@ -15,7 +15,7 @@ Printed per mesh:
   estimate ``mhw.spectral.budget`` made before it started;
 - at 200K, in the same run, scipy's ``eigsh(S, 300, M, sigma=-1e-8, which="LM")`` (one
   shift-invert ARPACK solve on the generalized problem), time and peak;
-- ``mhw.analyze(mesh, scales, eigen_free=True, laplacian="intrinsic_delaunay")``: the MHW CWT
+- ``mhw.analyze(mesh, scales, method="chebyshev", laplacian="intrinsic_delaunay")``: the MHW CWT
   at 5 scales, the DWT at the same scales, keypoints and mean curvature from one Chebyshev
   recurrence, timed from loading the mesh; at 200K its difference from the spectral route
   (K = 300 basis of the same operator, with the eigen-free tail where the basis misses the
@@ -93,7 +93,7 @@ out.update(seconds=time.perf_counter() - t)
 
 ANALYZE = '''
 scales = json.loads(sys.argv[2])
-res = mhw.analyze(mesh, scales, eigen_free=True, laplacian="intrinsic_delaunay")
+res = mhw.analyze(mesh, scales, method="chebyshev", laplacian="intrinsic_delaunay")
 out.update(seconds=time.perf_counter() - t0, features=len(res.features))
 if len(sys.argv) > 3:  # compare with the spectral route
     np.savez(sys.argv[3], cwt=res.cwt.coefficients, cwt_bound=res.cwt.bound, dwt=np.asarray(res.dwt.details),

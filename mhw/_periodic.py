@@ -1,7 +1,7 @@
 """A function called every few seconds on a background thread while a ``with`` block runs.
 
 One place for the two samplers mhw keeps: the clock of a long solve's progress bar
-(:mod:`mhw.spectral.eigen`) and a batch task's peak memory (:mod:`mhw.batch.collection`). It imports nothing
+(:mod:`mhw.spectral.eigen`) and a batch task's peak memory (:mod:`mhw.batch.worker`). It imports nothing
 else of mhw.
 """
 

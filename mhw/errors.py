@@ -114,7 +114,8 @@ REMEDIES: dict[str, Remedy] = {
                           "fewer pairs (a smaller k)", "fewer pairs (a smaller -k N)"),
     "eigen_free": Remedy("the eigen-free spectrum mhw.spectrum(mesh, 0), which every kernel, transform and "
                          "application accepts and which needs no eigenpairs",
-                         "the eigen-free route: --eigen-free (mhw cwt, dwt, features, filter; no eigenbasis)"),
+                         "the eigen-free route: --method chebyshev (mhw cwt, dwt, features, filter; no "
+                         "eigenbasis)"),
     "float32": Remedy("dtype='float32'", "--float32"),
     "diagnose": Remedy("mhw.diagnose(mesh)", "mhw info FILE"),
     "no_cache": Remedy("cache=False", "--no-cache"),
@@ -136,10 +137,10 @@ REMEDIES: dict[str, Remedy] = {
                             "a cluster with larger workers (--scheduler ADDRESS)"),
     "largest_component": Remedy("mhw.mesh.largest_component(mhw.clean_mesh(mesh)[0])[0]", None),
     # the Python API's own arguments: no command-line route reaches these messages
-    "solver_auto": Remedy(" (solver='auto')", ""),  # the command line always chooses the solver
-    "solver_dense": Remedy("solver='dense'", None),
-    "method_auto": Remedy("method='auto'", None),
-    "method_chebyshev": Remedy("method='chebyshev'", None),
+    "solver_auto": Remedy(" (solver='auto')", ""),  # the command line's default solver is auto
+    "solver_dense": Remedy("solver='dense'", "--solver dense"),
+    "method_auto": Remedy("method='auto'", "--method auto"),
+    "method_chebyshev": Remedy("method='chebyshev'", "--method chebyshev"),
     "method_polyline": Remedy("laplacian='polyline'", "--laplacian polyline"),
     "kernels": Remedy("mhw.heat(t), mhw.mexican_hat(t), ...", None),
     "spectrum": Remedy("mhw.spectrum(mesh, k); k=0 for eigen-free", None),

@@ -36,7 +36,7 @@ RANK = {
 LAYERS = [("mesh",), ("spectral",), ("wavelets",), ("apps",), ("ui", "batch")]
 SHARED = {"errors", "_files", "_cores", "_periodic", "_version", "_sizes", "_stop"}
 #: The one import beside a layer: the command line runs batches.
-BESIDE = {("mhw.ui.cli", "batch")}
+BESIDE = {("mhw.ui.cli.batch", "batch")}
 
 
 def _modules() -> list[str]:
@@ -143,7 +143,6 @@ MEANINGS = {
     "divide_by_trace": "each scale of a diagonal divided by its trace (Sun et al.'s scaled HKS)",
     "dtype": "the storage of the eigenvectors, float64 or float32",
     "energies": "the WKS's energies e = log λ",
-    "eigen_free": "whether a pipeline goes without eigenpairs (None: it decides from the size)",
     "estimate": "the SolveEstimate of an eigen-solve (memory and time)",
     "extend": "whether method='auto' may use more pairs than K, inside the spectrum",
     "f": "a signal on the vertices, (n,) or (n, c)",
@@ -173,7 +172,7 @@ MEANINGS = {
     "sigma": "the width σ of the WKS's log-normal band",
     "signal": "a scalar field on the vertices to detect features of, (n,)",
     "signed": "whether the mean curvature carries the sign of the normal",
-    "solver": "the eigen-solver",
+    "solver": "the eigen-solver route (mhw.spectral.eigen.SOLVERS, or 'auto')",
     "spectrum": "a Spectrum",
     "store": "a Zarr store for a transform's arrays",
     "strength": "how a feature's strength is made comparable across scales",
@@ -187,7 +186,7 @@ MEANINGS = {
 }
 #: Where a name takes one of a few values, its default is one of them.
 DOMAINS = {"units": ("normalized", "physical"), "method": mhw.wavelets.METHODS,
-           "laplacian": mhw.spectral.operator.LAPLACIANS}
+           "laplacian": mhw.spectral.operator.LAPLACIANS, "solver": mhw.spectral.eigen.SOLVER_NAMES}
 
 
 def _user_facing():

@@ -175,7 +175,7 @@ def test_the_cli_names_flags_on_a_degenerate_mesh(degenerate, tmp_path, command)
 def test_the_budget_refusal_on_the_cli_lists_eigen_free_float32_and_k():
     r = _mhw("eigen", mesh_path("cow.obj"), "-k", "2000", "--no-cache", env={"MHW_MEMORY_LIMIT": "50MB"})
     assert r.returncode == 2
-    _assert_speaks_flags(r, "--eigen-free", "--float32", "-k ")
+    _assert_speaks_flags(r, "--method chebyshev", "--float32", "-k ")
 
 
 def test_too_many_pairs_for_a_dense_solve_names_k_not_a_solver_argument(tmp_path):
@@ -191,7 +191,7 @@ def test_the_pipelines_cap_warning_names_k_on_the_cli(monkeypatch, capsys, tmp_p
     from mhw.ui.cli import main
 
     monkeypatch.setattr(mhw.apps.pipeline, "MAX_K", 20)
-    status = main(["dwt", str(mesh_path("cow.obj")), "--scales", "5,20", "--eigenbasis", "--no-cache",
+    status = main(["dwt", str(mesh_path("cow.obj")), "--scales", "5,20", "--method", "spectral", "--no-cache",
                            "-o", str(tmp_path / "d.npz")])
     err = capsys.readouterr().err
     assert status == 0 and "K=20" in err and "-k N" in err, err

@@ -4,14 +4,26 @@ Holds ``curvature`` (mean curvature from the MHW, Eq. 26 of Section 6.1), ``feat
 (multi-scale keypoints, Fig. 8), ``signatures`` (HKS, the MHW signature, SI-HKS, WKS, the
 multi-scale MHW descriptor), ``processing`` (residual shapes, band filters, smoothing and
 exaggeration, Eqs. 24 and 27, Figs. 9–11), ``correspondence`` (matching by descriptors and its
-geodesic errors), ``poses`` (deformed shapes for the benchmarks) and ``pipeline`` (one call
+geodesic errors), ``poses`` (deformed shapes for the benchmarks), ``pipeline`` (one call
 from a mesh or a file to a result: ``decompose``, ``filter_shape``, ``keypoints``, ``analyze``;
-the only place here that takes a mesh where a spectrum is made).
+the only place here that takes a mesh where a spectrum is made), ``tasks`` (the registry of what a
+user runs: eigen, cwt, dwt, features, filter, signatures, each declared once for the command line,
+the batch and the tests) and ``params`` (the kinds of value the tasks' parameters take).
 
 May import: numpy, scipy, libigl, mhw.errors, mhw._files, mhw.mesh, mhw.spectral, mhw.wavelets.
 """
 
-from mhw.apps import correspondence, curvature, features, pipeline, poses, processing, signatures
+from mhw.apps import (
+    correspondence,
+    curvature,
+    features,
+    params,
+    pipeline,
+    poses,
+    processing,
+    signatures,
+    tasks,
+)
 from mhw.apps.curvature import curvature_of, mean_curvature, vertex_normals
 from mhw.apps.features import (
     Features,
@@ -52,4 +64,4 @@ __all__ = ["curvature_of", "mean_curvature", "vertex_normals", "Features", "defa
            "space_frequency_filter", "heat_kernel_signature", "mhw_signature", "multiscale_mhw",
            "scale_invariant_hks", "signature_scales", "finest_scale", "wave_kernel_signature", "correspondence",
            "curvature",
-           "features", "pipeline", "poses", "processing", "signatures"]
+           "features", "params", "pipeline", "poses", "processing", "signatures", "tasks"]

@@ -24,9 +24,10 @@ from mhw.mesh.io import load_mesh
 from mhw.mesh.mesh import Mesh
 from mhw.spectral.budget import check_fits, estimate_eigenbasis, progress_log
 from mhw.spectral.cache import resolve_cache
+from mhw.spectral.eigen import check_solver
 from mhw.spectral.harmonics import Spectrum, constant_part
 from mhw.spectral.operator import laplace_beltrami
-from mhw.wavelets.apply import KernelResult, apply_kernel
+from mhw.wavelets.apply import METHODS, KernelResult, apply_kernel
 from mhw.wavelets.bounds import ACCURACY, required_k
 from mhw.wavelets.kernels import as_scales, heat, mexican_hat, stack
 from mhw.wavelets.transforms import CWTResult, DWTResult, dwt, dwt_of, geometric_scales, idwt
@@ -36,14 +37,15 @@ __all__ = ["spectrum_for", "decompose", "filter_shape", "keypoints", "analyze", 
 
 log = logging.getLogger("mhw")
 
-#: K when no scale fixes it (the paper uses K = 300 in all its experiments).
+#: K when no scale fixes it: the one default of the pipelines, `mhw eigen`, the batch and the viewer
+#: (the paper uses K = 300 in all its experiments).
 DEFAULT_K = 300
 #: K is chosen so that what the dropped pairs can add at the smallest scale is below this; the
 #: rest is added eigen-free (or more pairs are used) where the accuracy asks for it (mhw.apply_kernel).
 TRUNCATION = 1e-2
 #: The most eigenpairs a pipeline picks by itself; pass ``k`` to go beyond.
 MAX_K = 2000
-#: A pipeline goes eigen-free (``eigen_free=None``) when the eigen-solve is estimated above this.
+#: A pipeline goes eigen-free (``method="auto"``) when the eigen-solve is estimated above this.
 EIGEN_FREE_SECONDS = 120.0
 
 
@@ -90,20 +92,26 @@ class FilteredShape(PipelineResult):
 
 
 def spectrum_for(mesh: Mesh, *, t_min: float | None = None, k: int | None = None, laplacian: str = "cotan",
-                 cache=True, eigen_free: bool | None = None, dtype=np.float64) -> Spectrum:
+                 cache=True, method: str = "auto", solver: str = "auto", dtype=np.float64) -> Spectrum:
     """The spectrum a pipeline uses: ``k`` pairs if given, else enough for ``t_min``, else
     :data:`DEFAULT_K`; or none (K = 0), the eigen-free route.
 
     With ``t_min``, K = :func:`mhw.wavelets.required_k` (an exact eigenvalue count) for a
     truncation level :data:`TRUNCATION` at the smallest scale, capped at :data:`MAX_K` (with a
-    warning). ``eigen_free``: True gives K = 0 (every transform then runs on sparse products),
-    False always solves; None (default) goes eigen-free when the pairs are not cached and the
-    scales need more than :data:`MAX_K` pairs (by Weyl's law: a capped basis would need the
-    eigen-free tail anyway, on top of the solve), or the eigen-solve would not fit in memory or
-    take more than :data:`EIGEN_FREE_SECONDS`. The solve is estimated once
+    warning). ``method`` is the kernel route of :func:`mhw.apply_kernel`: "chebyshev" gives
+    K = 0 (every transform then runs on sparse products), "spectral", "hybrid" and "spatial"
+    always solve; "auto" (default) goes eigen-free when the pairs are not cached and the scales
+    need more than :data:`MAX_K` pairs (by Weyl's law: a capped basis would need the eigen-free
+    tail anyway, on top of the solve), or the eigen-solve would not fit in memory or take more
+    than :data:`EIGEN_FREE_SECONDS`. ``solver`` is the eigen-solver route
+    (:data:`mhw.spectral.eigen.SOLVERS`). The solve is estimated once
     (:func:`mhw.spectral.budget.estimate_eigenbasis`), and the spectrum keeps that estimate for
     its progress bar. The route chosen, and why, goes to the ``mhw.progress`` log (the CLI shows it).
     """
+    if method not in METHODS:
+        raise InputError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
+    check_solver(solver)
+    eigen_free = {"auto": None, "chebyshev": True}.get(method, False)
     op = laplace_beltrami(mesh, laplacian=laplacian)
     store = resolve_cache(cache)
     capped = k is None
@@ -133,7 +141,7 @@ def spectrum_for(mesh: Mesh, *, t_min: float | None = None, k: int | None = None
         if why is None:
             check_fits(estimate)
             log.info("pipeline: K=%d eigenpairs for n=%d", k, op.n)
-            return Spectrum(op, k, cache=store, dtype=dtype, estimate=estimate)
+            return Spectrum(op, k, cache=store, dtype=dtype, estimate=estimate, solver=solver)
     if why is not None:
         progress_log.info("eigen-free route (no eigenbasis): %s", why)
     log.info("pipeline: eigen-free (no eigenbasis) for n=%d", op.n)
@@ -141,8 +149,8 @@ def spectrum_for(mesh: Mesh, *, t_min: float | None = None, k: int | None = None
 
 
 def decompose(mesh, scales=None, *, signal=None, k: int | None = None, accuracy: float = ACCURACY,
-              laplacian: str = "cotan", cache=True, eigen_free: bool | None = None,
-              dtype=np.float64) -> Decomposition:
+              laplacian: str = "cotan", cache=True, method: str = "auto",
+              solver: str = "auto", dtype=np.float64) -> Decomposition:
     """The DWT of the coordinates (or ``signal``) at ``scales`` (default 10, 40, 160, 640).
 
     ``mesh`` is a file path or any mesh :func:`mhw.mesh.as_mesh` takes. Returns a :class:`Decomposition`:
@@ -152,15 +160,15 @@ def decompose(mesh, scales=None, *, signal=None, k: int | None = None, accuracy:
     m = _as_mesh(mesh)
     ts = as_scales(scales, geometric_scales)
     spectrum = spectrum_for(m, t_min=float(ts.min()), k=k, laplacian=laplacian, cache=cache,
-                            eigen_free=eigen_free, dtype=dtype)
+                            method=method, solver=solver, dtype=dtype)
     f = m.vertices if signal is None else signal
-    return Decomposition(mesh=m, spectrum=spectrum, dwt=dwt(spectrum, f, ts, accuracy=accuracy))
+    return Decomposition(mesh=m, spectrum=spectrum, dwt=dwt(spectrum, f, ts, method=method, accuracy=accuracy))
 
 
 def filter_shape(mesh, scales=None, gains=None, *, smooth: float | None = None,
                  enhance: float | None = None, exaggerate: tuple[int, float] | None = None,
                  k: int | None = None, accuracy: float = ACCURACY, laplacian: str = "cotan",
-                 cache=True, eigen_free: bool | None = None, dtype=np.float64) -> FilteredShape:
+                 cache=True, method: str = "auto", solver: str = "auto", dtype=np.float64) -> FilteredShape:
     """Filter a mesh's geometry band by band (Eqs. 24, 26; Figs. 10–11).
 
     Give the gains directly (J numbers or a (J, n) array), or one preset:
@@ -186,8 +194,8 @@ def filter_shape(mesh, scales=None, gains=None, *, smooth: float | None = None,
             raise InputError(f"exaggerate= takes (band, factor), e.g. (1, 3.0), got {exaggerate!r}")
         gains = exaggerate_gains(j, exaggerate[0], exaggerate[1])
     spectrum = spectrum_for(m, t_min=float(ts.min()), k=k, laplacian=laplacian, cache=cache,
-                            eigen_free=eigen_free, dtype=dtype)
-    res = dwt(spectrum, m.vertices, ts, accuracy=accuracy)
+                            method=method, solver=solver, dtype=dtype)
+    res = dwt(spectrum, m.vertices, ts, method=method, accuracy=accuracy)
     gains = np.ones(j) if gains is None else np.asarray(gains, dtype=np.float64)
     filtered = m.with_vertices(idwt(res, gains))  # checks the gains' shape
     largest = np.abs(gains).reshape(j, -1).max(axis=1)  # ‖Γ_j e‖_M ≤ max_x |Γ_j(x)| ‖e‖_M
@@ -197,7 +205,7 @@ def filter_shape(mesh, scales=None, gains=None, *, smooth: float | None = None,
 
 def keypoints(mesh, scales=None, *, signal=None, k: int | None = None, threshold="mean",
               top: int | None = None, accuracy: float = ACCURACY, laplacian: str = "cotan",
-              cache=True, eigen_free: bool | None = None, dtype=np.float64) -> Keypoints:
+              cache=True, method: str = "auto", solver: str = "auto", dtype=np.float64) -> Keypoints:
     """Multi-scale MHW keypoints (Section 6.2, Fig. 8). Returns :class:`Keypoints` (``.features``).
 
     Without ``scales``, K defaults to :data:`DEFAULT_K` and the scales to
@@ -206,13 +214,15 @@ def keypoints(mesh, scales=None, *, signal=None, k: int | None = None, threshold
     """
     m = _as_mesh(mesh)
     if scales is None:
-        spectrum = spectrum_for(m, k=k, laplacian=laplacian, cache=cache, eigen_free=eigen_free, dtype=dtype)
+        spectrum = spectrum_for(m, k=k, laplacian=laplacian, cache=cache, method=method, solver=solver,
+                                dtype=dtype)
         ts = default_feature_scales(spectrum)
     else:
         ts = as_scales(scales)
         spectrum = spectrum_for(m, t_min=float(ts.min()), k=k, laplacian=laplacian, cache=cache,
-                                eigen_free=eigen_free, dtype=dtype)
-    feats = detect_features(spectrum, m, ts, signal=signal, threshold=threshold, top=top, accuracy=accuracy)
+                                method=method, solver=solver, dtype=dtype)
+    feats = detect_features(spectrum, m, ts, signal=signal, threshold=threshold, top=top, method=method,
+                            accuracy=accuracy)
     return Keypoints(mesh=m, spectrum=spectrum, features=feats)
 
 
@@ -229,8 +239,8 @@ class Analysis(PipelineResult):
 
 
 def analyze(mesh, scales=None, *, dwt_scales=None, k: int | None = None, accuracy: float = ACCURACY,
-            laplacian: str = "cotan", cache=True, eigen_free: bool | None = None,
-            dtype=np.float64) -> Analysis:
+            laplacian: str = "cotan", cache=True, method: str = "auto",
+            solver: str = "auto", dtype=np.float64) -> Analysis:
     """The multi-scale analysis of a shape in one pass: CWT, DWT, keypoints and mean curvature.
 
     The MHW transform of the coordinates at ``scales`` (default
@@ -246,12 +256,13 @@ def analyze(mesh, scales=None, *, dwt_scales=None, k: int | None = None, accurac
         t_min = None
     else:
         t_min = min(float(np.min(as_scales(x))) for x in (scales, dwt_scales) if x is not None)
-    source = spectrum_for(m, t_min=t_min, k=k, laplacian=laplacian, cache=cache, eigen_free=eigen_free,
-                          dtype=dtype)
+    source = spectrum_for(m, t_min=t_min, k=k, laplacian=laplacian, cache=cache, method=method,
+                          solver=solver, dtype=dtype)
     ts = as_scales(scales, lambda: default_feature_scales(source), increasing=True)
     dts = as_scales(dwt_scales, lambda: ts, increasing=True)
     f = m.vertices
-    res = apply_kernel(source, f, stack(mexican_hat(ts), heat(dts)), accuracy=accuracy)
+    res = apply_kernel(source, f, stack(mexican_hat(ts), heat(dts)), method=method,
+                       accuracy=accuracy)
     values, bound, n_cwt = np.asarray(res.values), np.asarray(res.bound), ts.size
     transform = CWTResult(coefficients=values[:n_cwt], scales=ts, residual=constant_part(source, f),
                           bound=bound[:n_cwt], method=res.method[:n_cwt], order=1.0)

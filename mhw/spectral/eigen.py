@@ -28,6 +28,8 @@ from __future__ import annotations
 import contextlib
 import logging
 import os
+from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg as la
@@ -49,7 +51,8 @@ from mhw.spectral.operator import LaplaceBeltrami, one_norm, symmetric_form
 from mhw.spectral.slices import SlicingUnproven, sliced_pairs
 from mhw.spectral.workers import blas_threads
 
-__all__ = ["solve_eigenproblem", "eigenvalue_count", "choose_solver", "dense_pairs", "arpack_pairs",
+__all__ = ["solve_eigenproblem", "eigenvalue_count", "choose_solver", "check_solver", "Solver", "SOLVERS",
+           "SOLVER_NAMES", "dense_pairs", "arpack_pairs",
            "check_dense_fits", "DENSE_MAX_BYTES"]
 
 log = logging.getLogger("mhw")
@@ -311,48 +314,87 @@ def _sign_fixes(y: np.ndarray) -> np.ndarray:
     return s
 
 
+def _dense(a, k: int, *, area: float, progress, dtype, **options):
+    return dense_pairs(a, k)
+
+
+def _arpack(a, k: int, *, area: float, progress, dtype, **options):
+    return arpack_pairs(a, k, progress=progress, **options)
+
+
+def _slices(a, k: int, *, area: float, progress, dtype, **options):
+    try:
+        return sliced_pairs(a, k, area=area, progress=progress, dtype=dtype)
+    except SlicingUnproven as exc:  # the fallback: one ARPACK solve, proven by its own inertia count
+        log.info("spectrum slicing could not prove its result complete (%s); using one ARPACK solve", exc)
+        return arpack_pairs(a, k, progress=progress, **options)
+
+
+@dataclass(frozen=True)
+class Solver:
+    """One eigen-solver route: the ``k`` smallest pairs of a connected component's symmetric form.
+
+    ``pairs(a, k, *, area, progress, dtype, **options) -> (values (k,), vectors (n, k), report)``;
+    ``chosen(n, k)``: whether ``solver="auto"`` takes it (the table is asked in order, the last
+    entry takes the rest); ``sparse``: BLAS on one thread below slicing's parallel size
+    (:func:`mhw.spectral.workers.blas_threads`); ``before``: a check made before the estimate and
+    the progress bar announce the solve.
+    """
+
+    pairs: Callable
+    chosen: Callable[[int, int], bool]
+    sparse: bool = True
+    before: Callable[[int], None] | None = None
+
+
+def _dense_chosen(n: int, k: int) -> bool:
+    return n <= DENSE_MAX_N or k >= n - 1 or (k > DENSE_K_FRACTION * n and n <= DENSE_LIMIT_N)
+
+
+#: The eigen-solver routes by name (``solver=`` of :func:`mhw.spectrum`, ``--solver`` of the CLI), in
+#: the order ``solver="auto"`` asks them. A new route is an entry here (and its test).
+SOLVERS: dict[str, Solver] = {
+    "dense": Solver(_dense, _dense_chosen, sparse=False, before=lambda n: check_dense_fits(n)),
+    "slices": Solver(_slices, lambda n, k: n >= SLICES_MIN_N and k >= SLICES_MIN_K),
+    "arpack": Solver(_arpack, lambda n, k: True),
+}
+#: What ``solver=`` takes: "auto" (:func:`choose_solver`) or a route of :data:`SOLVERS`.
+SOLVER_NAMES = ("auto", *SOLVERS)
+
+
 def choose_solver(n: int, k: int) -> str:
     """The solver ``solver="auto"`` uses for ``k`` pairs of a connected ``n``-vertex operator.
 
-    Dense LAPACK for small n, for k close to n, and for k above
-    :data:`DENSE_K_FRACTION` of n while n ≤ :data:`DENSE_LIMIT_N`; spectrum slicing
-    from :data:`SLICES_MIN_N` vertices and :data:`SLICES_MIN_K` pairs on; one
-    ARPACK solve otherwise.
+    The first route of :data:`SOLVERS` that takes (n, k): dense LAPACK for small n, for k close
+    to n, and for k above :data:`DENSE_K_FRACTION` of n while n ≤ :data:`DENSE_LIMIT_N`; spectrum
+    slicing from :data:`SLICES_MIN_N` vertices and :data:`SLICES_MIN_K` pairs on; one ARPACK solve
+    otherwise.
     """
-    if n <= DENSE_MAX_N or k >= n - 1 or (k > DENSE_K_FRACTION * n and n <= DENSE_LIMIT_N):
-        return "dense"
-    return "slices" if n >= SLICES_MIN_N and k >= SLICES_MIN_K else "arpack"
+    return next(name for name, route in SOLVERS.items() if route.chosen(n, k))
+
+
+def check_solver(solver: str) -> str:
+    """``solver`` if it names a route ("auto" or one of :data:`SOLVERS`), else an InputError."""
+    if solver not in SOLVER_NAMES:
+        raise InputError(f"unknown solver {solver!r}; use {', '.join(repr(s) for s in SOLVER_NAMES)}")
+    return solver
 
 
 def _connected_pairs(a: sp.csc_matrix, k: int, solver: str, *, area: float, null: np.ndarray,
                      estimate=None, dtype=np.float64, **options) -> tuple[np.ndarray, np.ndarray, dict]:
     """The k smallest pairs of one connected component's symmetric form ``a``.
 
-    Runs the chosen solver (slicing that cannot prove its result falls back to
-    ARPACK), sorts the pairs, and makes the zero eigenvalue and its vector, the
-    null vector ``null`` = M^{1/2}·1, exact (:func:`_exact_constants`).
+    Runs the chosen route of :data:`SOLVERS`, sorts the pairs, and makes the zero eigenvalue and
+    its vector, the null vector ``null`` = M^{1/2}·1, exact (:func:`_exact_constants`).
     """
-    if solver == "auto":
-        solver = choose_solver(a.shape[0], k)
-    if solver not in ("dense", "arpack", "slices"):
-        raise InputError(f"unknown solver {solver!r}; use 'auto', 'dense', 'slices' or 'arpack'")
+    route = SOLVERS[choose_solver(a.shape[0], k) if check_solver(solver) == "auto" else solver]
     # a sparse solve's products are small below slicing's parallel size: BLAS on one thread
     # there (mhw.spectral.workers.blas_threads); dense LAPACK keeps BLAS's threads
-    threads = contextlib.nullcontext() if solver == "dense" else blas_threads(a.shape[0])
-    if solver == "dense":
-        check_dense_fits(a.shape[0])  # refused before the estimate and the bar announce the solve
+    threads = blas_threads(a.shape[0]) if route.sparse else contextlib.nullcontext()
+    if route.before is not None:
+        route.before(a.shape[0])  # refused before the estimate and the bar announce the solve
     with _progress("eigenbasis", estimate) as bar, threads:
-        if solver == "slices":
-            try:
-                w, y, report = sliced_pairs(a, k, area=area, progress=bar, dtype=dtype)
-            except SlicingUnproven as exc:
-                log.info("spectrum slicing could not prove its result complete (%s); using one "
-                         "ARPACK solve", exc)
-                solver = "arpack"
-        if solver == "arpack":
-            w, y, report = arpack_pairs(a, k, progress=bar, **options)
-        elif solver == "dense":
-            w, y, report = dense_pairs(a, k)
+        w, y, report = route.pairs(a, k, area=area, progress=bar, dtype=dtype, **options)
     order = np.argsort(w, kind="stable")
     w = np.maximum(w[order], 0.0)
     if np.any(order != np.arange(order.size)):
@@ -438,8 +480,8 @@ def solve_eigenproblem(
     """The ``k`` smallest pairs of ``S φ = λ diag(mass) φ``.
 
     Returns ``(values (k,), vectors (n, k) M-orthonormal, report)``; ``report``
-    names the solver used. ``solver`` is "auto" (:func:`choose_solver`),
-    "dense" (:func:`mhw.spectral.eigen.dense_pairs`), "slices"
+    names the solver used. ``solver`` is "auto" (:func:`choose_solver`) or a route of
+    :data:`SOLVERS`: "dense" (:func:`mhw.spectral.eigen.dense_pairs`), "slices"
     (:func:`mhw.spectral.slices.sliced_pairs`) or "arpack"
     (:func:`mhw.spectral.eigen.arpack_pairs`, to machine precision).
     Several connected components are solved one by one. ``estimate`` (a
@@ -449,6 +491,7 @@ def solve_eigenproblem(
     n = mass.shape[0]
     if not 1 <= k <= n:
         raise InputError(f"k must be in 1..{n}, got {k}")
+    check_solver(solver)
     a = symmetric_form(stiffness, mass)
     n_comp, labels = connected_components(a, directed=False)
     options = {"tol": 0.0, "maxiter": None, "estimate": estimate}

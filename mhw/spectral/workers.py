@@ -11,7 +11,7 @@ Ctrl-C, die with the parent however it dies, and are ended within a bounded time
 ends or is interrupted (:mod:`mhw._stop`, :meth:`ForkedSlices.close`).
 
 A runner is what :func:`mhw.spectral.slices.sliced_pairs` sends its slices to:
-:class:`ForkedSlices`, or whatever :func:`slices_on` installs (``mhw.batch.collection`` sends a
+:class:`ForkedSlices`, or whatever :func:`slices_on` installs (``mhw.batch.worker`` sends a
 large mesh's slices to the Dask cluster its own task runs on).
 """
 
@@ -121,7 +121,7 @@ class ForkedSlices:
     """Slices in forked worker processes; their vectors come back through a shared buffer.
 
     The runner interface of :func:`mhw.spectral.slices.sliced_pairs` (another is
-    ``mhw.batch.collection``'s, which runs slices as Dask tasks): ``workers``,
+    ``mhw.batch.worker``'s, which runs slices as Dask tasks): ``workers``,
     ``slice(sigma, size, slot)`` and ``count(cut)`` return futures, ``gather(futures)`` their
     results, ``unpack`` a slice's result as (values, vectors, below), ``release(slot)`` once
     nothing reads a slot's vectors any more, and ``close()``.
@@ -216,7 +216,7 @@ def slices_on(factory):
     ``factory(a, ks)``'s runner.
 
     ``factory`` returns a runner (see :class:`ForkedSlices`) or None (then the slices run
-    as without it). Per thread: ``mhw.batch.collection`` uses it to send a large mesh's slices
+    as without it). Per thread: ``mhw.batch.worker`` uses it to send a large mesh's slices
     to the Dask cluster the mesh's own task runs on.
     """
     token = _RUNNER.set(factory)

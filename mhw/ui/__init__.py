@@ -5,7 +5,7 @@ off-screen or in Jupyter), ``camera`` (which way is up, the default view of the 
 telling side and the default centre), ``saliency`` (the measure of that side: a centre–surround of
 the curvature, depth-tested per view), ``balls`` (keypoints as balls that never hide the shape),
 ``viewer`` (``mhw.view``: the interactive viewer on the desktop and in Jupyter) and ``cli`` (the
-``mhw`` command; imported by the entry point only).
+``mhw`` command, a package: options, tasks, commands, batch; imported by the entry point only).
 
 May import everything below it: mhw.mesh, mhw.spectral, mhw.wavelets, mhw.apps (and, for the
 command line alone, mhw.batch).

@@ -52,8 +52,8 @@ def test_pipeline_rejects_other_inputs():
 
 def test_pipelines_pass_the_storage_type_through(tmp_path):
     mesh = mhw.shapes.icosphere(3)
-    dec = mhw.decompose(mesh, [10.0, 40.0], k=60, cache=tmp_path, eigen_free=False, dtype="float32")
+    dec = mhw.decompose(mesh, [10.0, 40.0], k=60, cache=tmp_path, method="spectral", dtype="float32")
     assert dec.spectrum.vectors.dtype == np.float32
-    ref = mhw.decompose(mesh, [10.0, 40.0], k=60, cache=tmp_path, eigen_free=False)
+    ref = mhw.decompose(mesh, [10.0, 40.0], k=60, cache=tmp_path, method="spectral")
     assert ref.spectrum.vectors.dtype == np.float64
     assert np.allclose(dec.dwt.details, ref.dwt.details, atol=1e-5 * np.abs(ref.dwt.details).max())

@@ -16,7 +16,11 @@ import numpy as np
 import pytest
 
 import mhw
-from mhw.batch import collection
+from mhw.batch import inputs as batch_inputs
+from mhw.batch import interrupts as batch_interrupts
+from mhw.batch import params as batch_params
+from mhw.batch import runner as batch_runner
+from mhw.batch import store as batch_store
 
 pytest.importorskip("distributed")
 pytest.importorskip("zarr")
@@ -86,8 +90,8 @@ def test_every_parameter_is_refused_before_a_cluster_starts(task, params, words,
     def no_cluster(*args, **kwargs):
         raise AssertionError("a cluster was started for a batch whose parameters are wrong")
 
-    monkeypatch.setattr(collection, "_local_cluster", no_cluster)
-    monkeypatch.setattr(collection, "_client", no_cluster)
+    monkeypatch.setattr(batch_runner, "_local_cluster", no_cluster)
+    monkeypatch.setattr(batch_runner, "_client", no_cluster)
     out = tmp_path / "out"
     with pytest.raises(mhw.InputError) as caught:
         mhw.batch.run(task, five, out, progress=False, **params)
@@ -97,7 +101,7 @@ def test_every_parameter_is_refused_before_a_cluster_starts(task, params, words,
 
 
 def test_the_output_folder_is_checked_before_anything(five, tmp_path, monkeypatch):
-    monkeypatch.setattr(collection, "_client", lambda *a, **k: pytest.fail("a cluster was started"))
+    monkeypatch.setattr(batch_runner, "_client", lambda *a, **k: pytest.fail("a cluster was started"))
     cow = five / "cow.obj"
     before = cow.read_bytes()
     with pytest.raises(mhw.InputError, match=r"the output folder .*cow\.obj is a file"):
@@ -125,8 +129,8 @@ def test_the_command_line_refuses_a_memory_limit_too_small_for_one_worker(five, 
 
 
 def test_more_local_workers_than_cores_are_refused_before_a_cluster_starts(five, tmp_path, monkeypatch):
-    monkeypatch.setattr(collection, "_client", lambda *a, **k: pytest.fail("a cluster was started"))
-    cores = collection.available_cores()
+    monkeypatch.setattr(batch_runner, "_client", lambda *a, **k: pytest.fail("a cluster was started"))
+    cores = batch_params.available_cores()
     with pytest.raises(mhw.InputError, match=rf"more than this machine's {cores} cores.*workers={cores}"):
         mhw.batch.run("eigen", five, tmp_path / "out", k=10, workers=cores + 1, progress=False)
     run = _run(["batch", "eigen", five, "-o", tmp_path / "out", "-k", "10", "--workers", str(cores + 97)])
@@ -190,12 +194,12 @@ def test_a_batch_of_five_meshes_writes_a_few_files_each_and_reads_back_as_the_si
     assert len(files) <= 3 + len(FIVE) * 11 < 50 * len(FIVE)
     assert all(p.stat().st_size <= CHUNK_BYTES for p in files)
     # read back: what the single-mesh API gives on each mesh, cleaned and mapped back to its vertices
-    results = collection.open_results(out)
+    results = batch_store.open_results(out)
     for name in FIVE:
         path = five / name
         source = mhw.load_mesh(path)
         mesh, index_map = mhw.clean_mesh(source)
-        group = results[collection._file_digest(path)]
+        group = results[batch_inputs._file_digest(path)]
         if task == "cwt":
             basis = mhw.apps.pipeline.spectrum_for(mesh, t_min=10.0, k=30, cache=False)
             ref = mhw.cwt(basis, mesh.vertices, scales)
@@ -217,7 +221,7 @@ def test_a_batch_of_five_meshes_writes_a_few_files_each_and_reads_back_as_the_si
 
 def _complete(out: Path) -> int:
     root = out / "results.zarr"
-    return sum(collection._complete(p) for p in root.iterdir() if p.is_dir()) if root.is_dir() else 0
+    return sum(batch_store._complete(p) for p in root.iterdir() if p.is_dir()) if root.is_dir() else 0
 
 
 def _ctrl_c(args, out: Path, ready) -> subprocess.CompletedProcess:
@@ -259,13 +263,13 @@ def test_ctrl_c_prints_one_line_and_the_rerun_completes_the_store(tmp_path):
     late = _ctrl_c(args, out, lambda o: _complete(o) >= 1)
     _clean_interrupt(late)
     done = _complete(out)
-    assert 1 <= done < len(names) and collection.validate(out) == []
+    assert 1 <= done < len(names) and batch_store.validate(out) == []
     # the rerun does the rest, and a batch that ends normally leaks nothing either
     rerun = _run(args + ["--no-progress"])
     assert rerun.returncode == 0, rerun.stderr
     assert "Traceback" not in rerun.stderr and "leaked semaphore" not in rerun.stderr, rerun.stderr
     assert f"{len(names) - done} computed, {done} already complete, 0 failed" in rerun.stdout
-    assert _complete(out) == len(names) and collection.validate(out) == []
+    assert _complete(out) == len(names) and batch_store.validate(out) == []
     assert not any((out / ".partial").iterdir())
 
 
@@ -317,19 +321,19 @@ def test_a_worker_killed_mid_task_leaks_no_semaphore(tmp_path):
     stdout, stderr = proc.communicate(timeout=300)
     assert proc.returncode == 0, stderr
     assert "leaked semaphore" not in stderr and "Traceback" not in stderr, stderr
-    assert _complete(out) == len(names) and collection.validate(out) == []
+    assert _complete(out) == len(names) and batch_store.validate(out) == []
 
 
 def test_a_ctrl_c_inside_a_write_waits_for_its_end_and_a_second_one_does_not():
     # the main thread's SIGINT, as a terminal's Ctrl-C delivers it
     order = []
     with pytest.raises(KeyboardInterrupt):
-        with collection._interrupt_deferred():
+        with batch_interrupts._interrupt_deferred():
             os.kill(os.getpid(), signal.SIGINT)
             time.sleep(0.2)
             order.append("the block ran to its end")
     with pytest.raises(KeyboardInterrupt):
-        with collection._interrupt_deferred():
+        with batch_interrupts._interrupt_deferred():
             os.kill(os.getpid(), signal.SIGINT)
             time.sleep(0.1)
             os.kill(os.getpid(), signal.SIGINT)

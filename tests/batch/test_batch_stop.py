@@ -17,7 +17,7 @@ import psutil
 import pytest
 
 import mhw
-from mhw.batch import collection
+from mhw.batch import store as batch_store
 
 pytest.importorskip("distributed")
 pytest.importorskip("zarr")
@@ -33,7 +33,7 @@ def _run(args, **kw):
 
 def _complete(out: Path) -> int:
     root = out / "results.zarr"
-    return sum(collection._complete(p) for p in root.iterdir() if p.is_dir()) if root.is_dir() else 0
+    return sum(batch_store._complete(p) for p in root.iterdir() if p.is_dir()) if root.is_dir() else 0
 
 
 def _degenerate(folder: Path) -> Path:
@@ -66,7 +66,7 @@ def test_the_remedy_of_a_failed_mesh_applied_in_the_same_folder_completes_the_st
     assert forced.returncode == 0, forced.stdout + forced.stderr
     assert "3 computed, 0 already complete, 0 failed" in forced.stdout, forced.stdout
     manifest = pd.read_parquet(out / "manifest.parquet")
-    assert manifest.status.tolist() == ["done"] * 3 and collection.validate(out) == []
+    assert manifest.status.tolist() == ["done"] * 3 and batch_store.validate(out) == []
     # the store now holds the results of the new parameters: a rerun of them skips every mesh
     again = _run(args + ["--clean"])
     assert again.returncode == 0 and "0 computed, 3 already complete" in again.stdout, again.stdout
@@ -104,11 +104,11 @@ def test_a_stopped_batch_records_its_unfinished_meshes_as_interrupted_and_the_re
     done = _complete(out)
     manifest = pd.read_parquet(out / "manifest.parquet")
     assert sorted(set(manifest.status)) == ["done", "interrupted"], manifest[["path", "status", "error"]]
-    assert (manifest.status == "done").sum() == done and collection.validate(out) == []
+    assert (manifest.status == "done").sum() == done and batch_store.validate(out) == []
     # a plain rerun (no --retry-failed) computes the interrupted ones
     rerun = _run(args)
     assert rerun.returncode == 0, rerun.stderr
     counts = re.search(r"(\d+) computed, (\d+) already complete, (\d+) failed", rerun.stdout)
     assert counts, rerun.stdout
     assert (int(counts[1]), int(counts[2]), int(counts[3])) == (len(names) - done, done, 0), rerun.stdout
-    assert _complete(out) == len(names) and collection.validate(out) == []
+    assert _complete(out) == len(names) and batch_store.validate(out) == []

@@ -17,7 +17,9 @@ import numpy as np
 import pytest
 
 import mhw
-from mhw.batch import collection
+from mhw.batch import inputs as batch_inputs
+from mhw.batch import runner as batch_runner
+from mhw.batch import store as batch_store
 
 pytest.importorskip("distributed")
 pd = pytest.importorskip("pandas")
@@ -31,7 +33,7 @@ def cluster():
     """Two worker processes, configured as mhw batch configures its own (retries, one BLAS thread)."""
     from distributed import Client
 
-    local = collection._local_cluster(2, "3GB", retries=2)
+    local = batch_runner._local_cluster(2, "3GB", retries=2)
     client = Client(local)
     yield client
     client.close()
@@ -72,7 +74,7 @@ def test_a_folder_with_hostile_files_through_a_scheduler_address(cluster, folder
     assert "PLY" in errors["garbage.ply"]
     assert "NaN" in errors["nan.off"]
     assert manifest.loc[manifest.path.str.endswith("beetle.obj"), "warnings"].item()  # non-manifold: warned
-    assert collection.validate(out) == []
+    assert batch_store.validate(out) == []
     # every good mesh: what the single-mesh API gives, computed independently in this process
     table = pd.read_parquet(out / "features.parquet")
     for name in GOOD:
@@ -100,9 +102,9 @@ def test_transforms_equal_the_single_mesh_api(cluster, folder, tmp_path):
         out = tmp_path / task
         report = mhw.batch.run(task, paths, out, client=cluster, scales=scales, k=80, cache=False, progress=False)
         assert report.ok and report.computed == 2
-        results = collection.open_results(out)
+        results = batch_store.open_results(out)
         for path in paths:
-            group = results[collection._file_digest(path)]
+            group = results[batch_inputs._file_digest(path)]
             basis = mhw.apps.pipeline.spectrum_for(mhw.load_mesh(path), t_min=2.0, k=80, cache=False)
             if task == "cwt":
                 ref = mhw.cwt(basis, mhw.load_mesh(path).vertices, scales)
@@ -119,7 +121,54 @@ def test_transforms_equal_the_single_mesh_api(cluster, folder, tmp_path):
             else:
                 hks = mhw.heat_kernel_signature(basis, scales).values
                 np.testing.assert_allclose(group["hks"].compute(), hks, rtol=1e-10)
-            assert group[next(iter(group))].chunks is not None  # lazy, chunked
+            first = next(iter(group))
+            lazy, stored = group[first], _stored(out, path, first)
+            import dask.array as da
+
+            assert isinstance(lazy, da.Array) and lazy.chunksize == stored.chunks  # lazy, in the store's chunks
+            # chunks of whole scales along the first axis only, each at most the store's 8 MB
+            assert stored.chunks[1:] == stored.shape[1:] and np.prod(stored.chunks) * stored.dtype.itemsize <= 8e6
+
+
+def _stored(out, path, name):
+    import zarr
+
+    return zarr.open_group(str(out / "results.zarr" / batch_inputs._file_digest(path)), mode="r")[name]
+
+
+@pytest.mark.parametrize("clean", [False, True])
+def test_the_cli_npz_equals_the_batch_store_for_one_mesh(cluster, tmp_path, clean, load):
+    """`mhw cwt` and `mhw batch cwt` on one mesh: the same arrays under the same names, and K."""
+    from conftest import mesh_path
+
+    from mhw.ui.cli import main
+
+    path = mesh_path("stanford-bunny.obj" if clean else "spot.obj")
+    extra = ["--clean"] if clean else []
+    npz = tmp_path / "cwt.npz"
+    cli = main(["cwt", str(path), "--scales", "4,16", "-k", "60", "--no-cache", "-o", str(npz), *extra])
+    assert cli == 0
+    report = mhw.batch.run("cwt", [path], tmp_path / "b", client=cluster, scales=[4.0, 16.0], k=60, cache=False,
+                           clean=clean, progress=False)
+    assert report.ok
+    import zarr
+
+    group = zarr.open_group(str(tmp_path / "b" / "results.zarr" / batch_inputs._file_digest(path)), mode="r")
+    with np.load(npz) as z:
+        arrays = set(z.files) - set(group.attrs)
+        assert arrays == set(group.array_keys()) == {"coefficients", "residual", "scales", "bound"}
+        assert int(z["k"]) == group.attrs["k"] == 60
+        assert z["coefficients"].shape[1] == mhw.load_mesh(path).n_vertices  # the file's vertices
+        for name in arrays:
+            a, b = z[name], group[name][...]
+            scale = np.nanmax(np.abs(a)) or 1.0
+            # two solves in two processes (one BLAS thread in the worker): the values equal to round-off;
+            # a bound holds the solver's floor (from its residuals), which differs between two solves
+            if name == "bound":
+                np.testing.assert_allclose(a, b, rtol=1e-4, err_msg=name)
+            else:
+                np.testing.assert_allclose(a, b, rtol=0, atol=1e-9 * scale, err_msg=name)
+            assert np.array_equal(np.isnan(a), np.isnan(b)), name
 
 
 def test_a_killed_worker_is_replaced_and_its_mesh_retried(cluster, load, tmp_path):
@@ -145,7 +194,7 @@ def test_a_killed_worker_is_replaced_and_its_mesh_retried(cluster, load, tmp_pat
     runner.join(timeout=300)
     report = result["report"]
     assert report.ok and report.computed == len(names), report.summary()
-    assert collection.validate(out) == []
+    assert batch_store.validate(out) == []
     table = pd.read_parquet(out / "features.parquet")
     ref = mhw.keypoints(paths[0], k=300, cache=False).features
     assert table[table.path == str(paths[0])].vertex.tolist() == ref.vertex.tolist()
@@ -154,7 +203,7 @@ def test_a_killed_worker_is_replaced_and_its_mesh_retried(cluster, load, tmp_pat
 
 def _groups(out: Path) -> int:
     root = out / "results.zarr"
-    return sum(collection._complete(p) for p in root.iterdir() if p.is_dir()) if root.is_dir() else 0
+    return sum(batch_store._complete(p) for p in root.iterdir() if p.is_dir()) if root.is_dir() else 0
 
 
 def _interrupted_run(folder: Path, out: Path, sig, after: int) -> int:
@@ -181,16 +230,16 @@ def test_an_interrupted_client_leaves_a_valid_store_and_the_rerun_does_only_the_
     folder = copy_meshes(tmp_path / "many", names)
     out = tmp_path / "out"
     after_ctrl_c = _interrupted_run(folder, out, signal.SIGINT, 2)  # Ctrl-C
-    assert 2 <= after_ctrl_c < len(names) and collection.validate(out) == []
+    assert 2 <= after_ctrl_c < len(names) and batch_store.validate(out) == []
     after_kill = _interrupted_run(folder, out, signal.SIGKILL, 1)  # the client killed outright
-    assert after_ctrl_c < after_kill < len(names) and collection.validate(out) == []
+    assert after_ctrl_c < after_kill < len(names) and batch_store.validate(out) == []
     run = _python(["batch", "features", str(folder), "-o", str(out), "-k", "150", "--no-cache",
                    "--workers", "2", "--no-progress"])
     assert run.returncode == 0, run.stderr
     counts = re.search(r"(\d+) computed, (\d+) already complete, (\d+) failed", run.stdout)
     assert counts, run.stdout
     assert (int(counts[1]), int(counts[2]), int(counts[3])) == (len(names) - after_kill, after_kill, 0)
-    assert _groups(out) == len(names) and collection.validate(out) == []
+    assert _groups(out) == len(names) and batch_store.validate(out) == []
     assert not any((out / ".partial").iterdir())
 
 
@@ -212,7 +261,7 @@ def test_another_task_into_the_same_store_is_refused(cluster, folder, tmp_path):
 
 
 def test_a_mesh_too_large_for_a_worker_is_refused_before_it_runs(cluster, folder, tmp_path, monkeypatch):
-    monkeypatch.setattr(collection, "estimate_memory", lambda n, k, scales=5: 10**13)
+    monkeypatch.setattr(batch_runner, "estimate_memory", lambda n, k, scales=5: 10**13)
     report = mhw.batch.run("features", folder / "woody.obj", tmp_path / "out", client=cluster, k=20,
                            cache=False, progress=False)
     assert not report.ok and "needs about 10000.0 GB" in report.failed[0][1]
@@ -232,7 +281,7 @@ def test_a_mesh_too_large_for_a_worker_is_refused_before_it_runs(cluster, folder
 
 def test_the_memory_advice_never_says_fewer_workers_to_one_worker(folder, tmp_path, monkeypatch):
     # one worker of a given limit: "use fewer workers (--workers 1)" would be wrong advice
-    monkeypatch.setattr(collection, "estimate_memory", lambda n, k, scales=5: 10**13)
+    monkeypatch.setattr(batch_runner, "estimate_memory", lambda n, k, scales=5: 10**13)
     with mhw.errors.surface("cli"):
         report = mhw.batch.run("eigen", folder / "woody.obj", tmp_path / "one", workers=1, memory_limit="1GB",
                                k=10, cache=False, progress=False)
@@ -249,7 +298,7 @@ def test_failed_meshes_are_skipped_on_rerun_unless_asked(cluster, folder, tmp_pa
     assert first.computed == 1 and len(first.failed) == 1
     again = mhw.batch.run("eigen", paths, out, client=cluster, k=10, cache=False, progress=False)
     assert again.computed == 0 and again.skipped == 1 and "empty" in again.failed[0][1]
-    record = out / ".failed" / f"{collection._file_digest(folder / 'empty.obj')}.json"
+    record = out / ".failed" / f"{batch_inputs._file_digest(folder / 'empty.obj')}.json"
     stamp = record.stat().st_mtime_ns
     time.sleep(0.05)
     retried = mhw.batch.run("eigen", paths, out, client=cluster, k=10, cache=False, progress=False,
@@ -262,10 +311,10 @@ def test_inputs_from_a_list_and_a_glob(folder, tmp_path):
     listing = tmp_path / "list.txt"
     listing.write_text(f"# meshes\n{folder / 'spot.obj'}\nwoody.obj\n\n")
     shutil.copy(folder / "woody.obj", tmp_path / "woody.obj")
-    got = collection.collect_inputs([listing, str(folder / "s*.obj")])
+    got = batch_inputs.collect_inputs([listing, str(folder / "s*.obj")])
     assert [p.name for p in got] == ["spot.obj", "woody.obj", "spot-again.obj", "suzanne.obj"]
     with pytest.raises(mhw.InputError, match="neither a mesh file"):
-        collection.collect_inputs([tmp_path / "nothing-here"])
+        batch_inputs.collect_inputs([tmp_path / "nothing-here"])
 
 
 def test_a_single_large_mesh_spreads_its_spectrum_slices_over_the_workers(cluster, load, tmp_path):
@@ -282,7 +331,7 @@ def test_a_single_large_mesh_spreads_its_spectrum_slices_over_the_workers(cluste
     assert report.ok
     slices = [t for t in stream.data if str(t["key"]).startswith("_slice_task")]
     assert len(slices) >= 2 and len({t["worker"] for t in slices}) == 2
-    group = collection.open_results(tmp_path / "out")[collection._file_digest(path)]
+    group = batch_store.open_results(tmp_path / "out")[batch_inputs._file_digest(path)]
     ref = mhw.spectrum(mhw.load_mesh(path), 50, cache=False)
     np.testing.assert_allclose(group["values"].compute(), ref.values, rtol=1e-10, atol=1e-12)
 
@@ -308,11 +357,11 @@ def test_workers_that_declare_memory_get_meshes_by_their_estimates(folder, tmp_p
 
     with LocalCluster(n_workers=1, threads_per_worker=2, processes=True, resources={"memory": 3e8},
                       dashboard_address=None) as local, Client(local) as client:
-        monkeypatch.setattr(collection, "estimate_memory", lambda n, k, scales=5: 2e8)
+        monkeypatch.setattr(batch_runner, "estimate_memory", lambda n, k, scales=5: 2e8)
         ok = mhw.batch.run("eigen", folder / "woody.obj", tmp_path / "a", client=client, k=10, cache=False,
                            progress=False)
         assert ok.ok and ok.computed == 1
-        monkeypatch.setattr(collection, "estimate_memory", lambda n, k, scales=5: 5e8)
+        monkeypatch.setattr(batch_runner, "estimate_memory", lambda n, k, scales=5: 5e8)
         refused = mhw.batch.run("eigen", folder / "cow.obj", tmp_path / "b", client=client, k=10, cache=False,
                                 progress=False)
         assert not refused.ok and "more than a worker's 0.3 GB" in refused.failed[0][1]

@@ -77,7 +77,7 @@ def test_the_refusal_names_flags_on_the_command_line_and_arguments_in_python(mon
 
     exc = _refusal(monkeypatch)
     cli, python = render(exc, "cli"), str(exc)
-    for flag in ("--eigen-free", "--float32", "fewer pairs (-k 500 fits)"):
+    for flag in ("--method chebyshev", "--float32", "fewer pairs (-k 500 fits)"):
         assert flag in cli, cli
     assert "dtype=" not in cli and "mhw." not in cli.replace("mhw cwt", "").replace("mhw batch", "")
     assert "dtype='float32'" in python and "mhw.spectrum(mesh, 0)" in python and "k=500" in python
@@ -160,4 +160,4 @@ def test_the_cli_says_which_route_it_took(monkeypatch, capsys, tmp_path):
                  "-o", str(tmp_path / "d.npz")]) == 0
     out = capsys.readouterr()
     assert "(eigen-free)" in out.out and "eigen-free route (no eigenbasis)" in out.err
-    assert int(np.load(tmp_path / "d.npz")["eigenpairs"]) == 0
+    assert int(np.load(tmp_path / "d.npz")["k"]) == 0

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 import mhw
+from mhw.apps.tasks import TASKS, example_argv
 from mhw.ui.cli import main
 
 
@@ -102,14 +103,18 @@ def test_view_screenshot(tmp_path):
 # -- every command on every raw mesh a person has (../shared/meshes), as they come ------------
 
 PYTHON_REMEDIES = ("mhw.", "clean_mesh(", "method='", 'method="', "laplacian='", 'laplacian="', "k=...")
-COMMANDS = {
-    "eigen": lambda path, out: ["eigen", path, "-k", "40", "-o", str(out / "basis.npz")],
-    "cwt": lambda path, out: ["cwt", path, "-k", "40", "--scales", "20,80", "-o", str(out / "cwt.npz")],
-    "dwt": lambda path, out: ["dwt", path, "-k", "40", "--scales", "20,80", "-o", str(out / "dwt.npz")],
-    "features": lambda path, out: ["features", path, "-k", "40", "--out", str(out / "f.csv")],
-    "filter": lambda path, out: ["filter", path, "-k", "40", "--smooth", "1", "-o", str(out / "f.obj")],
-    "view": lambda path, out: ["view", path, "-k", "40", "--screenshot", str(out / "v.png")],
-}
+
+
+def _task_argv(task):
+    """A task's command from its declaration (mhw.apps.tasks.TASKS): its example values, 40 pairs,
+    its first output into the folder ``out``."""
+    output = task.outputs[0]
+    return lambda path, out: [task.name, path, "-k", "40", *example_argv(task), output.flags[0],
+                              str(out / f"{task.name}{output.suffix}")]
+
+
+COMMANDS = {**{name: _task_argv(task) for name, task in TASKS.items()},
+            "view": lambda path, out: ["view", path, "-k", "40", "--screenshot", str(out / "v.png")]}
 
 
 def _shared_meshes():
@@ -224,9 +229,9 @@ def test_view_help_describes_k_t_mode_and_the_keys(capsys):
     for words in ("-k K how many eigenpairs", "-t T the scale t > 0 shown first", "what is shown first",
                   "--accuracy", "--up", "--front", "u and f"):
         assert words in out, words
-    for command in ("cwt", "dwt", "features", "filter", "eigen", "view"):
+    for command in (*TASKS, "view"):
         assert main([command, "--help"]) == 0
-        assert "eigenbasis" not in capsys.readouterr().out.replace("--eigenbasis", ""), command
+        assert "eigenbasis" not in capsys.readouterr().out, command
 
 
 @pytest.mark.parametrize("command", ["eigen", "cwt", "features", "view"])

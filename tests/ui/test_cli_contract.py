@@ -27,6 +27,8 @@ from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
 import mhw
+from mhw.apps.tasks import PARAMS, TASKS, example_argv
+from mhw.ui.cli.tasks import EXTRA_OUTPUTS
 
 MHW = Path(sys.executable).with_name("mhw")  # the installed console script of this venv
 TIMEOUT = 300
@@ -139,20 +141,18 @@ HOSTILE = {  # what a user might also type after each flag: negative, zero, NaN,
     "--gains": ["2,1,1,1", "a,b", "", "1,1", "1,nan,1,1"],
 }
 FILTERS = ["--smooth", "--enhance", "--exaggerate", "--gains"]
-COMMAND_FLAGS = {
-    "eigen": ["-k"],
-    "cwt": ["--scales", "-k", "--order"],
-    "dwt": ["--scales", "-k"],
-    "features": ["--scales", "-k", "--threshold", "--top"],
-    "filter": ["--scales", "-k", *FILTERS],
-}
-OUTPUT_FLAGS = {  # flag, kind of file, suffix
-    "eigen": [("-o", "npz", ".npz")],
-    "cwt": [("-o", "npz", ".npz")],
-    "dwt": [("-o", "npz", ".npz")],
-    "features": [("--out", "csv", ".csv"), ("--screenshot", "image", ".png")],
-    "filter": [("-o", "mesh", ".obj")],
-}
+#: The flags of each task that take a value (from the tasks' declaration, mhw.apps.tasks.TASKS).
+COMMAND_FLAGS = {name: [PARAMS[p].option for p in task.params if PARAMS[p].option in VALID]
+                 for name, task in TASKS.items()}
+#: Each task's outputs: flag, kind of file, suffix (the declaration's, and the command line's screenshot).
+OUTPUT_FLAGS = {name: [(o.flags[0], o.kind, o.suffix)
+                       for o in task.outputs + EXTRA_OUTPUTS.get(name, ())] for name, task in TASKS.items()}
+
+
+def task_extra(command: str) -> list[str]:
+    """The flags a small run of the task needs (its declared example; eigen with few pairs)."""
+    extra = example_argv(TASKS[command]) if command in TASKS else []
+    return extra + {"eigen": ["-k", "5"], "view": ["-k", "20"]}.get(command, [])
 GOOD_PATHS = ["fresh", "existing", "absent"]
 BAD_PATHS = ["input", "symlink", "hardlink", "missing-folder", "read-only-folder"]
 
@@ -241,8 +241,9 @@ def test_every_run_completes_all_outputs_or_fails_in_one_line_leaving_nothing(sm
                 assert where != "existing" or force, (argv, "replaced an existing file without --force")
                 assert is_complete(path, kind), (argv, path)
                 written.add(str(path))
-            if command in ("cwt", "dwt") and not any(f == "-o" for f, *_ in wanted):
-                written.add(str(work / f"{command}.npz"))  # the default output name, in the cwd
+            for o in TASKS[command].outputs:  # the default output name, in the cwd
+                if o.default and not any(f in o.flags for f, *_ in wanted):
+                    written.add(str(work / o.default))
             assert set(after) - set(before) <= written, (argv, set(after) - set(before))
             for name, content in before.items():
                 assert name in written or after.get(name) == content, (argv, name, "changed")
@@ -272,7 +273,7 @@ def test_the_input_is_never_an_output_even_with_force(command, how, small_mesh, 
         target = tmp_path / "hard.obj"
         os.link(mesh, target)
     flag = OUTPUT_FLAGS[command][0][0]
-    extra = {"filter": ["--smooth", "1"], "cwt": ["--scales", "10"], "eigen": ["-k", "5"]}.get(command, [])
+    extra = task_extra(command)
     for force in ([], ["--force"]):
         r = run(command, mesh, flag, target, *extra, *force, cwd=tmp_path, cache=shared_cache)
         line = one_error_line(r)
@@ -285,16 +286,15 @@ def test_the_input_is_never_an_output_even_with_force(command, how, small_mesh, 
 # -- item 2: an existing output is kept unless --force -------------------------------------------
 
 @pytest.mark.parametrize("command, flag, name, kind", [
-    ("eigen", "-o", "old.npz", "npz"), ("cwt", "-o", "old.npz", "npz"), ("dwt", "-o", "old.npz", "npz"),
-    ("features", "--out", "old.csv", "csv"), ("features", "--screenshot", "old.png", "image"),
-    ("filter", "-o", "old.obj", "mesh"), ("view", "--screenshot", "old.png", "image"),
+    *((command, flag, f"old{suffix}", kind) for command, outputs in OUTPUT_FLAGS.items()
+      for flag, kind, suffix in outputs),
+    ("view", "--screenshot", "old.png", "image"),
 ])
 def test_an_existing_output_is_replaced_only_with_force(command, flag, name, kind, small_mesh, shared_cache,
                                                         tmp_path):
     old = tmp_path / name
     old.write_bytes(b"keep\n")
-    extra = {"filter": ["--smooth", "1"], "cwt": ["--scales", "10"], "eigen": ["-k", "5"],
-             "view": ["-k", "20"]}.get(command, [])
+    extra = task_extra(command)
     r = run(command, small_mesh, flag, old, *extra, cwd=tmp_path, cache=shared_cache)
     line = one_error_line(r)
     assert f"{old} exists" in line and "--force" in line, line
@@ -307,8 +307,15 @@ def test_an_existing_output_is_replaced_only_with_force(command, flag, name, kin
 
 
 def test_filter_has_no_overwrite_flag_any_more(small_mesh, tmp_path):
+    from mhw.ui.cli import build_parser
+
+    sub = next(a for a in build_parser()._actions if a.dest == "command").choices["filter"]
+    options = {o for action in sub._actions for o in action.option_strings}
+    assert "--overwrite" not in options and "--force" in options  # --force is the one way to replace
     r = run("filter", small_mesh, "--smooth", "1", "-o", tmp_path / "x.obj", "--overwrite", cwd=tmp_path)
-    assert "--overwrite" in one_error_line(r)
+    line = one_error_line(r)
+    assert "unrecognized arguments: --overwrite" in line and "(see mhw filter --help)" in line, line
+    assert not (tmp_path / "x.obj").exists()
 
 
 # -- item 3: all outputs or none, and the user's names in every message --------------------------
@@ -403,7 +410,7 @@ def test_outputs_commit_puts_back_what_it_replaced_when_a_rename_fails(tmp_path,
     (["filter", "{mesh}", "--exaggerate", "7:2", "-o", "o.obj"], "--exaggerate", "0 (finest) to 3"),
     (["filter", "{mesh}", "--exaggerate", "x", "-o", "o.obj"], "--exaggerate", "BAND:FACTOR"),
     (["filter", "{mesh}", "--smooth", "1", "--enhance", "1", "-o", "o.obj"], "--enhance", "not allowed"),
-    (["filter", "{mesh}", "-o", "o.obj"], "--smooth", "choose a filter"),
+    (["filter", "{mesh}", "-o", "o.obj"], "--smooth", "needs exactly one filter"),
     (["cwt", "{mesh}", "--scales=-10,40"], "--scales", "-10 is not positive"),
     (["cwt", "{mesh}", "--scales", "-10,40"], "--scales", "-10 is not positive"),
     (["dwt", "{mesh}", "--scales", "-10,40"], "--scales", "-10 is not positive"),
@@ -427,7 +434,7 @@ def test_outputs_commit_puts_back_what_it_replaced_when_a_rename_fails(tmp_path,
     (["batch", "features", "{mesh}", "-o", "b", "--memory-limit", "4"], "--memory-limit", "unit"),
     (["batch", "features", "{mesh}", "-o", "b", "--memory-limit", "0GB"], "--memory-limit", "> 0"),
     (["batch", "cwt", "{mesh}", "-o", "b", "--scales=-1,2"], "--scales", "-1 is not positive"),
-    (["batch", "filter", "{mesh}", "-o", "b"], "--smooth", "needs a filter"),
+    (["batch", "filter", "{mesh}", "-o", "b"], "--smooth", "needs exactly one filter"),
     (["batch", "features", "{mesh}", "-o", "{mesh}"], "-o/--out", "is a file, not a folder"),
     (["batch", "filter", "{mesh}", "-o", "b", "--gains", "1,1"], "--gains", "4 bands"),
     (["batch", "filter", "{mesh}", "-o", "b", "--exaggerate", "4:2"], "--exaggerate", "0 (finest) to 3"),

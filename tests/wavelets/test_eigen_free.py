@@ -88,8 +88,8 @@ def test_one_stacked_recurrence_equals_the_separate_transforms(bumpy):
 def test_analyze_eigen_free_agrees_with_the_spectral_route(bumpy):
     mesh, op, w, y = bumpy
     ts = [2.0, 4.0, 8.0]
-    free = mhw.analyze(mesh, ts, eigen_free=True, cache=False)
-    spec = mhw.analyze(mesh, ts, eigen_free=False, k=mesh.n_vertices, cache=False)  # complete basis
+    free = mhw.analyze(mesh, ts, method="chebyshev", cache=False)
+    spec = mhw.analyze(mesh, ts, method="spectral", k=mesh.n_vertices, cache=False)  # complete basis
     assert free.spectrum.k == 0 and spec.spectrum.k > 0
     err = mass_err(op, free.cwt.coefficients, spec.cwt.coefficients)
     assert np.all(err <= free.cwt.bound + spec.cwt.bound + 1e-12)

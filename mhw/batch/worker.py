@@ -1,0 +1,212 @@
+"""The task on one mesh, as a Dask worker runs it (:func:`process_mesh`), and a large mesh's slices as tasks."""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import os
+import threading
+import time
+import warnings
+
+from mhw._periodic import Periodic
+from mhw.apps.tasks import TASKS, on_file
+from mhw.batch.params import BatchParams
+from mhw.errors import MhwError, MhwWarning
+from mhw.mesh.io import load_mesh
+from mhw.mesh.repair import clean_mesh
+from mhw.spectral.inertia import inertia_below
+from mhw.spectral.lanczos import solve_slice
+from mhw.spectral.workers import PARALLEL_MIN_N, slices_on
+
+__all__ = ["process_mesh"]
+
+log = logging.getLogger("mhw")
+
+
+def _marked(message) -> str:
+    """The text of an mhw error or warning with its remedy markers (mhw.errors.remedy) kept.
+
+    A worker sends this back; the client spells the remedies for the surface it runs on
+    (:func:`_shown`): flags when the batch was started from the command line.
+    """
+    if isinstance(message, BaseException):
+        return BaseException.__str__(message)
+    return str(message)
+
+
+class _PeakMemory(Periodic):
+    """The peak resident memory of this process while the block runs (sampled every 50 ms)."""
+
+    def __init__(self) -> None:
+        import psutil
+
+        self._proc = psutil.Process()
+        self.peak = self._proc.memory_info().rss
+        super().__init__(self._sample, 0.05, final=True, name="mhw-peak-memory")
+
+    def _sample(self) -> None:
+        self.peak = max(self.peak, self._proc.memory_info().rss)
+
+
+def _compute(mesh, source, index_map, params: BatchParams) -> tuple[dict, dict]:
+    """The task's arrays (on the file's vertices) and attributes for one mesh, by its declaration."""
+    task = TASKS[params.task]
+    computed = task.compute(mesh, **{k: v for k, v in params.values if k != "clean"})
+    return on_file(task, computed.arrays, source, index_map), dict(computed.attrs)
+
+
+def _in_a_worker() -> None:
+    """Once in each Dask worker process, before mhw runs there: tqdm's lock is a thread lock.
+
+    tqdm makes a multiprocessing RLock with its first bar (even a disabled one), and in a
+    worker process (Dask starts them by spawn) that is a named semaphore registered with
+    multiprocessing's resource tracker. A worker stopped before it exits normally (its
+    nanny terminates it while it computes, after Ctrl-C; a worker killed) never
+    unregisters it, and the tracker warns "There appear to be 1 leaked semaphore objects
+    to clean up at shutdown" as the batch ends. A worker's bars are off and its threads
+    its own: a lock of its threads is all tqdm needs there.
+    """
+    global _WORKER_READY
+    if _WORKER_READY:
+        return
+    try:
+        from distributed import get_worker
+
+        get_worker()
+    except (ImportError, ValueError):
+        return  # not in a Dask worker (a test calling process_mesh): leave tqdm as it is
+    from tqdm import tqdm
+
+    tqdm.set_lock(threading.RLock())
+    _WORKER_READY = True
+
+
+_WORKER_READY = False
+
+
+def _slice_task(a, sigma: float, size: int) -> tuple:
+    """One slice of a large mesh's spectrum as a Dask task (:class:`_DaskSlices`)."""
+    _in_a_worker()
+    try:
+        return "ok", solve_slice(a, sigma, size)
+    except Exception as exc:  # sent back as text, like the forked workers do
+        return "error", f"{type(exc).__name__}: {exc}"
+
+
+def _count_task(a, cut: float):
+    _in_a_worker()
+    return inertia_below(a, cut)
+
+
+class _DaskSlices:
+    """The slices of one large mesh as Dask tasks on the cluster its own task runs on.
+
+    The runner of :func:`mhw.spectral.slices.sliced_pairs` inside a worker: the matrix is
+    scattered once, every slice is a task of high priority (ahead of the meshes
+    waiting), and while the mesh's task waits for them it secedes from its worker's
+    thread pool, so that this worker runs slices too. The plan is that of the
+    single-mesh API on this machine (rounds of as many slices as there are workers).
+    """
+
+    PRIORITY = 10**9
+
+    def __init__(self, client, a, workers: int) -> None:
+        from distributed import secede
+
+        self.client, self.workers = client, workers
+        # on every worker, so that the matrix's place does not draw all slices to one of them
+        self.a = client.scatter(a, broadcast=True)
+        self.addresses = sorted(client.scheduler_info(n_workers=-1)["workers"])
+        # out of the worker's thread pool for the whole solve: the scheduler then sees this
+        # worker free when it places each round's slices (rejoining between rounds made it
+        # place them all on the other worker, one after the other)
+        secede()
+        self.seceded = True
+
+    def slice(self, sigma: float, size: int, slot: int):
+        # the slices of a round on different workers where they can (any worker if one is gone)
+        where = [self.addresses[slot % len(self.addresses)]] if self.addresses else None
+        return self.client.submit(_slice_task, self.a, sigma, size, priority=self.PRIORITY, pure=False,
+                                  workers=where, allow_other_workers=True)
+
+    def count(self, cut: float):
+        return self.client.submit(_count_task, self.a, cut, priority=self.PRIORITY, pure=False)
+
+    def gather(self, futures: list) -> list:
+        return self.client.gather(futures)
+
+    @staticmethod
+    def unpack(value: tuple, slot: int) -> tuple:
+        return value
+
+    @staticmethod
+    def release(slot: int) -> None:  # the vectors came back as arrays of their own: nothing to free
+        pass
+
+    def close(self) -> None:
+        from distributed import rejoin
+
+        self.client.cancel([self.a])
+        if self.seceded:
+            self.seceded = False
+            rejoin()
+
+
+@contextlib.contextmanager
+def _slices_on_the_cluster(spread: bool):
+    """Inside a Dask worker, when ``spread``: a large mesh's spectrum slices go to the cluster as tasks."""
+    if not spread:
+        yield
+        return
+    try:
+        from distributed import get_client, get_worker
+
+        get_worker()
+    except (ImportError, ValueError):
+        yield
+        return
+    client = get_client()
+    workers = len(client.scheduler_info(n_workers=-1)["workers"])
+
+    def factory(a, ks):
+        return _DaskSlices(client, a, workers) if a.shape[0] >= PARALLEL_MIN_N and workers > 1 else None
+
+    with slices_on(factory):
+        yield
+
+
+def process_mesh(path: str, params: BatchParams, spread_slices: bool = False) -> dict:
+    """One mesh's task, as a Dask worker runs it: a dict with ``status`` "done" or "failed".
+
+    Never raises for a bad mesh: an :class:`~mhw.MhwError` (or any other error, named
+    with its type) becomes ``status="failed"`` with the message. The eigen-solver starts no
+    processes here (``MHW_WORKERS=1``: a Dask worker is daemonic and may not have children).
+    With ``spread_slices`` (the batch sets it when it has fewer meshes than workers, so that
+    workers would idle) a large mesh's spectrum slices run as tasks on the same cluster
+    (:class:`_DaskSlices`); with more meshes than workers, spreading them measured slower
+    (benchmarks/bench_batch.py: the slices' rounds wait for workers busy with other meshes).
+    """
+    os.environ.setdefault("MHW_WORKERS", "1")
+    os.environ.setdefault("MHW_PROGRESS", "0")
+    _in_a_worker()
+    start = time.perf_counter()
+    out: dict = {"path": path, "vertices": None, "warnings": ""}
+    with _PeakMemory() as mem, warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", MhwWarning)
+        try:
+            source = load_mesh(path)
+            out["vertices"] = source.n_vertices
+            mesh, index_map = (clean_mesh(source) if params.clean else (source, None))
+            with _slices_on_the_cluster(spread_slices):
+                arrays, attrs = _compute(mesh, source, index_map, params)
+            out.update(status="done", arrays=arrays, attrs=attrs, error="")
+        except MhwError as exc:  # its remedies are spelled when shown, for the batch's surface
+            out.update(status="failed", error=f"{type(exc).__name__}: {_marked(exc)}")
+        except Exception as exc:  # not an mhw error: a bug, but it stays this mesh's failure
+            log.exception("batch: %s failed unexpectedly", path)
+            out.update(status="failed", error=f"unexpected {type(exc).__name__}: {exc}")
+    out["warnings"] = " | ".join(dict.fromkeys(_marked(w.message) for w in caught if
+                                               issubclass(w.category, MhwWarning)))
+    out.update(seconds=time.perf_counter() - start, peak_memory=int(mem.peak))
+    return out
