@@ -6,7 +6,8 @@ telling side and the default centre), ``saliency`` (the measure of that side: a 
 the curvature, depth-tested per view), ``balls`` (keypoints as balls that never hide the shape),
 ``viewer`` (``mhw.view``: the interactive viewer on the desktop and in Jupyter, a package of
 ``state``, ``fields``, ``scene``, ``keypoints``, ``refine``, ``controls`` and ``jupyter``) and ``cli``
-(the ``mhw`` command; imported by the entry point only).
+(the ``mhw`` command, a package of ``options``, ``tasks``, ``commands`` and ``batch``; imported by the
+entry point only).
 
 May import everything below it: mhw.mesh, mhw.spectral, mhw.wavelets, mhw.apps (and, for the
 command line alone, mhw.batch).
