@@ -14,7 +14,7 @@ import math
 import numpy as np
 
 from mhw.apps.features import paper_scale_range
-from mhw.apps.pipeline import spectrum_for
+from mhw.apps.pipeline import DEFAULT_K, spectrum_for
 from mhw.errors import InputError, InputTypeError, MhwError, remedy
 from mhw.mesh.convert import as_mesh
 from mhw.mesh.mesh import Mesh
@@ -27,9 +27,6 @@ from mhw.ui.viewer.keypoints import KeypointsMixin
 from mhw.ui.viewer.refine import REFINE_SECONDS, RefineMixin
 from mhw.ui.viewer.scene import DISPLAY_FACES, SceneMixin
 from mhw.wavelets.bounds import ACCURACY
-
-#: The pairs the viewer computes by default (the paper's K).
-DEFAULT_K = 300
 
 
 class Viewer(FieldsMixin, SceneMixin, KeypointsMixin, RefineMixin, ControlsMixin, JupyterMixin):
