@@ -125,7 +125,10 @@ def main(argv=None) -> int:
     caught = warnings.catch_warnings(record=True)
     seen = caught.__enter__()
     warnings.simplefilter("always", mhw.MhwWarning)
-    rng = np.random.default_rng(args.seed)
+    # the sample and the chance draws from streams of their own, so that a detector finding one keypoint
+    # more on one shape moves neither another shape's sample nor its own chance
+    samples = np.random.default_rng(args.seed)
+    draws = np.random.default_rng([args.seed, 1])
     rows, start = [], time.perf_counter()
     print(f"# K = {args.k}, Sun et al.'s full range of scales (signature_scales), "
           f"{args.poses} poses per mesh, {args.samples or 'all'} sample vertices per pair, "
@@ -142,7 +145,8 @@ def main(argv=None) -> int:
         kp_a = keypoints(basis_a, mesh, scales)
         radius = 2.0 * poses.mean_edge_length(mesh)
         n = mesh.n_vertices
-        sample = np.sort(rng.choice(n, size=min(args.samples, n), replace=False)) if args.samples else np.arange(n)
+        sample = np.sort(samples.choice(n, size=min(args.samples, n), replace=False)) if args.samples \
+            else np.arange(n)
         for pair in poses.shape_pairs(mesh, poses=args.poses, seed=args.seed, name=name):
             basis_b = mhw.spectrum(pair.target, args.k)
             desc_b = descriptors(basis_b, grid)
@@ -152,7 +156,7 @@ def main(argv=None) -> int:
             kp_b = keypoints(basis_b, pair.target, scales)
             rep = {k: correspondence.keypoint_repeatability(pair, kp_a[k], kp_b[k], radius) for k in kp_a}
             for k in ("MHW", "HKS"):
-                rep[f"chance {k}"] = chance(pair, (len(kp_a[k]), len(kp_b[k])), radius, rng)
+                rep[f"chance {k}"] = chance(pair, (len(kp_a[k]), len(kp_b[k])), radius, draws)
             row = {"pair": pair.name, "kind": pair.kind, "mesh": name, "n_b": pair.target.n_vertices,
                    "errors": errors,
                    "distortion": pair.distortion, "fractions": fr, "rep": rep,

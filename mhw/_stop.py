@@ -108,6 +108,19 @@ def _end_now(signum: int) -> None:
     os._exit(128 + int(signum))
 
 
+def _exit_quietly(signum, frame) -> None:
+    os._exit(128 + int(signum))
+
+
+def quiet_after() -> None:
+    """Once a command has ended (its work done or stopped, its outputs committed or removed), a stop
+    signal during the interpreter's exit ends the process at once with 128 + the signal, as shells
+    expect, without a traceback (a signal ignored stays ignored)."""
+    for sig in SIGNALS:
+        if signal.getsignal(sig) is not signal.SIG_IGN:
+            signal.signal(sig, _exit_quietly)
+
+
 def handler():
     """The signal handler :func:`handled` installs (to tell whether it is the one in place)."""
     return _on_signal

@@ -42,7 +42,6 @@ from __future__ import annotations
 import contextlib
 import logging
 import os
-import signal
 import sys
 import warnings
 
@@ -116,8 +115,8 @@ def main(argv: list[str] | None = None) -> int:
         with _stop.handled():  # SIGINT, SIGTERM, SIGHUP alike; a second one ends it at once
             return _run_command(args)
     finally:
-        if as_program:  # the work is done: a Ctrl-C from now on (exit of Dask's threads) ends quietly
-            signal.signal(signal.SIGINT, signal.SIG_DFL)
+        if as_program:  # the work is done: a signal from now on (exit of Dask's threads) ends it quietly
+            _stop.quiet_after()
 
 
 def _run_command(args) -> int:
