@@ -19,10 +19,12 @@ from __future__ import annotations
 import os
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
+from typing import cast
 
 import numpy as np
 
 from mhw.apps import pipeline
+from mhw.apps.features import Features
 from mhw.apps.params import (
     ACCURACY_KIND,
     AMOUNT,
@@ -42,7 +44,7 @@ from mhw.apps.params import (
 from mhw.apps.processing import filter_scales
 from mhw.apps.signatures import heat_kernel_signature, mhw_signature
 from mhw.errors import REMEDIES, InputError, Remedy, remedy
-from mhw.mesh.io import MESH_FORMATS, save_mesh
+from mhw.mesh.io import FIELD_FORMATS, MESH_FORMATS, save_mesh
 from mhw.mesh.mesh import Mesh
 from mhw.mesh.repair import to_input_vertices
 from mhw.spectral.eigen import SOLVER_NAMES
@@ -50,7 +52,7 @@ from mhw.spectral.harmonics import spectrum
 from mhw.spectral.operator import LAPLACIANS, laplace_beltrami
 from mhw.wavelets.apply import ACCURACY, METHODS
 from mhw.wavelets.kernels import as_scales
-from mhw.wavelets.transforms import cwt
+from mhw.wavelets.transforms import CWTResult, DWTResult, cwt
 
 __all__ = ["Param", "Output", "Task", "Computed", "TASKS", "PARAMS", "on_file", "task_named", "example_argv"]
 
@@ -135,24 +137,94 @@ class Computed:
     result: object = None
 
 
-#: Writes a task's arrays (on the file's vertices) to a path: ``writer(path, arrays, attrs, result)``.
-Writer = Callable[[str, dict, dict, object], None]
+#: Writes a task's arrays (on the file's vertices) to a path:
+#: ``writer(path, arrays, attrs, result, mesh)``, ``mesh`` being the file's mesh as read (None where
+#: the writer needs none: the batch's per-mesh files).
+Writer = Callable[[str | os.PathLike, dict, dict, object, "Mesh | None"], None]
+
+#: What a field file (-o .vtp, .vtu or .ply) of each task holds, for --help.
+FIELD_SUFFIXES = tuple(s for s in FIELD_FORMATS if s != ".vtk")
 
 
-def write_npz(path, arrays: dict, attrs: dict, result) -> None:
+def write_npz(path: str | os.PathLike, arrays: dict, attrs: dict, result: object, mesh: Mesh | None) -> None:
     """The arrays and the attributes (as 0-d arrays) in one .npz: what the batch's store holds."""
     with open(path, "wb") as fh:
         np.savez(fh, **arrays, **{name: np.asarray(value) for name, value in attrs.items()})
 
 
-def write_features_csv(path, arrays: dict, attrs: dict, result) -> None:
+def write_features_csv(path: str | os.PathLike, arrays: dict, attrs: dict, result: object,
+                       mesh: Mesh | None) -> None:
     """The keypoints as ``vertex, t, response, strength, x, y, z`` rows (the file's vertex numbers)."""
-    replace(result.features, vertex=arrays["vertex"]).to_csv(path, overwrite=True)
+    replace(cast(pipeline.Keypoints, result).features, vertex=arrays["vertex"]).to_csv(path, overwrite=True)
 
 
-def write_mesh(path, arrays: dict, attrs: dict, result) -> None:
+def write_mesh(path: str | os.PathLike, arrays: dict, attrs: dict, result: object, mesh: Mesh | None) -> None:
     """The filtered mesh on the file's vertex list (a vertex --clean removed is left where it was)."""
     save_mesh(path, Mesh(arrays["vertices"], arrays["faces"]), overwrite=True)
+
+
+#: The keyword arguments of :func:`mhw.save_mesh` (fields, scales, field_data) of a task's arrays on
+#: the file's vertices and its attributes: ``fields_of(arrays, attrs)``.
+FieldsOf = Callable[[dict, dict], dict]
+
+
+def _cwt_fields(arrays: dict, attrs: dict) -> dict:
+    """``cwt_t40_x`` … and ``cwt_residual_x`` … (:meth:`mhw.wavelets.CWTResult.point_fields`)."""
+    r = CWTResult(coefficients=arrays["coefficients"], scales=arrays["scales"], residual=arrays["residual"],
+                  bound=arrays["bound"], order=float(attrs["order"]))
+    return r.point_fields(k=attrs["k"])
+
+
+def _dwt_fields(arrays: dict, attrs: dict) -> dict:
+    """``dwt_t40_x`` … and ``dwt_residual_x`` … (:meth:`mhw.wavelets.DWTResult.point_fields`)."""
+    r = DWTResult(details=arrays["details"], scales=arrays["scales"], residual=arrays["residual"],
+                  bound=arrays["bound"], residual_bound=arrays["residual_bound"])
+    return r.point_fields(k=attrs["k"])
+
+
+def _eigen_fields(arrays: dict, attrs: dict) -> dict:
+    """The eigenfunctions φ_0 … φ_{K−1} as ``phi_0`` … (M-orthonormal, the constant first), the
+    lumped mass as ``mass``; the eigenvalues (normalized units) and the area unit as field data."""
+    vectors = np.asarray(arrays["vectors"])
+    fields = {f"phi_{j}": vectors[:, j] for j in range(vectors.shape[1])}
+    fields["mass"] = np.asarray(arrays["mass"])
+    return {"fields": fields, "field_data": {"eigenvalues": arrays["values"], "k": attrs["k"],
+                                             "area_unit": attrs["area_unit"]}}
+
+
+def _signatures_fields(arrays: dict, attrs: dict) -> dict:
+    """``hks_t40``, ``hks_bound_t40``, ``mhw_t40``, ``mhw_bound_t40`` … (one column per scale)."""
+    names = ("hks", "hks_bound", "mhw", "mhw_bound")
+    return {"fields": {name: arrays[name] for name in names}, "scales": dict.fromkeys(names, arrays["scales"]),
+            "field_data": {"k": attrs["k"]}}
+
+
+def field_writer(fields_of: FieldsOf) -> Writer:
+    """The writer of the file's mesh with a task's arrays as fields (.vtp, .vtu: point data; .ply:
+    vertex properties), named by :mod:`mhw.mesh.fields`, through :func:`mhw.save_mesh`."""
+
+    def write(path: str | os.PathLike, arrays: dict, attrs: dict, result: object, mesh: Mesh | None) -> None:
+        save_mesh(path, mesh, **fields_of(arrays, attrs), overwrite=True)
+
+    return write
+
+
+def write_features_points(path: str | os.PathLike, arrays: dict, attrs: dict, result: object,
+                          mesh: Mesh | None) -> None:
+    """The keypoints as a point set (one point per keypoint, at its vertex) with ``vertex`` (the
+    file's numbers), ``t``, ``scale_index``, ``response`` and ``strength`` per point
+    (:meth:`mhw.Features.point_fields`). No keypoints: an empty point set (.vtp, .vtu), or an
+    InputError for .ply (a PLY point set of mhw needs a point)."""
+    feats: Features = replace(cast(pipeline.Keypoints, result).features, vertex=arrays["vertex"])
+    suffix = os.path.splitext(str(path))[1].lower()
+    if len(feats):
+        save_mesh(path, Mesh(feats.position), **feats.point_fields(k=attrs["k"]), overwrite=True)
+    elif suffix == ".ply":
+        raise InputError(f"{path}: no keypoints were found, and a PLY point set needs a point; write an "
+                         f"empty point set to .vtp or .vtu, or lower {remedy('arg_threshold')}")
+    else:
+        poly = feats.to_pyvista(mesh, k=attrs["k"])
+        (poly.cast_to_unstructured_grid() if suffix == ".vtu" else poly).save(str(path))
 
 
 @dataclass(frozen=True)
@@ -162,7 +234,7 @@ class Output:
     ``kind`` names the file in messages ("npz", "csv", "mesh"); ``default`` is the file written
     when the flag is not given (None: none); ``required``: the flag must be given. ``batch_folder``:
     the batch writes this file for every mesh into that folder of its output (the store holds the
-    arrays; None: nothing more).
+    arrays; None: nothing more). ``mesh_suffixes``: the suffixes whose file holds the input's mesh.
     """
 
     flags: tuple[str, ...]
@@ -172,6 +244,11 @@ class Output:
     required: bool = False
     help: str = ""
     batch_folder: str | None = None
+    mesh_suffixes: tuple[str, ...] = ()
+
+    def writes_the_mesh(self, path: str | os.PathLike) -> bool:
+        """Whether the file ``path`` holds the input's mesh (and so lacks what mhw does not read of it)."""
+        return os.path.splitext(str(path))[1].lower() in self.mesh_suffixes
 
     @property
     def dest(self) -> str:
@@ -321,7 +398,7 @@ def _cwt(mesh: Mesh, **v) -> Computed:
     used = pipeline.spectrum_for(mesh, t_min=float(ts.min()), **_route(v))
     r = cwt(used, mesh.vertices, ts, order=v["order"], method=v["method"], accuracy=v["accuracy"])
     return Computed({"coefficients": r.coefficients, "residual": r.residual, "scales": r.scales, "bound": r.bound},
-                    {"k": used.k}, used)
+                    {"k": used.k, "order": r.order}, used)
 
 
 def _plural(n: int, word: str) -> str:
@@ -373,41 +450,64 @@ _SOLVE = ("k", "laplacian", "clean", "solver", "dtype", "cache")
 _ANALYSIS = ("scales", "k", "laplacian", "clean", "accuracy", "method", "solver", "dtype", "cache")
 
 
-def _npz_output(default: str | None, what: str) -> tuple[Output, ...]:
-    return (Output(("-o", "--out"), "npz", NPZ, default=default, help=what),)
+def _fields_output(default: str | None, what: str, fields_of: FieldsOf, columns: str) -> tuple[Output, ...]:
+    """-o: the .npz (``what``), or the mesh with the arrays as fields (``columns``) in a field file."""
+    writer = field_writer(fields_of)
+    suffixes = ", ".join(FIELD_SUFFIXES)
+    return (Output(("-o", "--out"), "npz", {**NPZ, **dict.fromkeys(FIELD_SUFFIXES, writer)}, default=default,
+                   help=f"{what}; a name ending in {suffixes} writes the mesh with {columns} (VTK point data "
+                        "for ParaView and pyvista, PLY vertex properties for MeshLab)",
+                   mesh_suffixes=FIELD_SUFFIXES),)
 
 
 #: The tasks, by name.
 TASKS: dict[str, Task] = {t.name: t for t in (
-    Task("eigen", "compute the pairs of the spectrum (fills the spectral cache)", _SOLVE, _eigen,
-         _npz_output(None, "also write values and vectors to this .npz"), _eigen_report,
+    Task("eigen", "compute the pairs of the spectrum (fills the spectral cache; -o .npz, .vtp, .vtu, .ply)",
+         _SOLVE, _eigen,
+         _fields_output(None, "also write values and vectors to this .npz", _eigen_fields,
+                        "the eigenfunctions as fields phi_0, phi_1, ..., the vertex mass as mass and the "
+                        "eigenvalues as field data"), _eigen_report,
          per_vertex={"vectors": 0, "mass": 0}),
-    Task("cwt", "continuous MHW transform of the coordinates (.npz)", (*_ANALYSIS, "order"), _cwt,
-         _npz_output("cwt.npz", "the .npz to write (default cwt.npz)"),
+    Task("cwt", "continuous MHW transform of the coordinates (.npz, or the mesh with fields: .vtp, .vtu, .ply)",
+         (*_ANALYSIS, "order"), _cwt,
+         _fields_output("cwt.npz", "the .npz to write (default cwt.npz)", _cwt_fields,
+                        "a column per scale and coordinate (cwt_t40_x, ...; the residual cwt_residual_x, ...) "
+                        "and the scales, bounds and K as field data"),
          lambda c, name: f"CWT of the coordinates at {_plural(c.arrays['scales'].size, 'scale')} "
                          f"({c.result.describe()})",
          needs=_needs_scales("cwt"), per_vertex={"coefficients": 1, "residual": 0}, example={"scales": (20, 80)}),
-    Task("dwt", "discrete MHW transform of the coordinates (.npz)", _ANALYSIS, _dwt,
-         _npz_output("dwt.npz", "the .npz to write (default dwt.npz)"),
+    Task("dwt", "discrete MHW transform of the coordinates (.npz, or the mesh with fields: .vtp, .vtu, .ply)",
+         _ANALYSIS, _dwt,
+         _fields_output("dwt.npz", "the .npz to write (default dwt.npz)", _dwt_fields,
+                        "a column per band and coordinate (dwt_t40_x, ...; the residual dwt_residual_x, ...) "
+                        "and the scales, bounds and K as field data"),
          lambda c, name: f"DWT of the coordinates into {_plural(len(c.result.dwt), 'band')} "
                          f"({c.result.spectrum.describe()})",
          per_vertex={"details": 1, "residual": 0}, scales_help="t_1,...,t_J (default 10,40,160,640)",
          example={"scales": (20, 80)}),
     Task("features", "multi-scale MHW keypoints", (*_ANALYSIS, "threshold", "top"), _features,
-         (Output(("-o", "--out"), "csv", {".csv": write_features_csv, ".npz": write_npz},
-                 help="write the features as CSV (or their arrays as .npz)"),),
+         (Output(("-o", "--out"), "csv", {".csv": write_features_csv, ".npz": write_npz,
+                                          **dict.fromkeys(FIELD_SUFFIXES, write_features_points)},
+                 help="write the features as CSV (vertex, t, response, strength, x, y, z), their arrays as "
+                      f".npz, or the keypoints as a point set ({', '.join(FIELD_SUFFIXES)}: a point per "
+                      "keypoint with its vertex, t, scale_index, response and strength, for ParaView's "
+                      "glyphs or MeshLab; no keypoints: an empty .vtp or .vtu)"),),
          _features_report, vertex_numbers=("vertex",),
          table=(("vertex", "vertex", None), ("t", "t", None), ("response", "response", None),
                 ("strength", "strength", None), ("x", "position", 0), ("y", "position", 1), ("z", "position", 2))),
     Task("filter", "filter the geometry band by band", (*_ANALYSIS, "smooth", "enhance", "exaggerate", "gains"),
          _filter, (Output(("-o", "--output"), "mesh", dict.fromkeys((".obj", *MESH_FORMATS), write_mesh),
-                          required=True, help="the filtered mesh file", batch_folder="filtered"),),
+                          required=True, help="the filtered mesh file", batch_folder="filtered",
+                          mesh_suffixes=(".obj", *MESH_FORMATS)),),
          lambda c, name: f"filtered {name} ({c.result.spectrum.describe()})",
          needs=_filter_needs, vertex_numbers=("faces",), vertex_list="vertices",
          scales_help="t_1,...,t_J (default 5,10,20,40: detail bands that keep the shape's size)",
          example={"smooth": 1.0}),
-    Task("signatures", "HKS and MHW signature per vertex, with their bounds (.npz)", _ANALYSIS, _signatures,
-         _npz_output("signatures.npz", "the .npz to write (default signatures.npz)"),
+    Task("signatures", "HKS and MHW signature per vertex, with their bounds (.npz, or the mesh with fields: "
+         ".vtp, .vtu, .ply)", _ANALYSIS, _signatures,
+         _fields_output("signatures.npz", "the .npz to write (default signatures.npz)", _signatures_fields,
+                        "a column per scale of each signature and its bound (hks_t40, hks_bound_t40, "
+                        "mhw_t40, mhw_bound_t40, ...)"),
          lambda c, name: f"HKS and MHW signatures at {_plural(c.arrays['scales'].size, 'scale')} "
                          f"({c.result.describe()})",
          needs=_needs_scales("signatures"), per_vertex={"hks": 1, "hks_bound": 1, "mhw": 1, "mhw_bound": 1},

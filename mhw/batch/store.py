@@ -250,4 +250,5 @@ def _save_outputs(out: Path, path: Path, digest: str, result: dict, task: str) -
         suffix = path.suffix.lower() if path.suffix.lower() in o.writers else o.suffix
         target = out / o.batch_folder / f"{path.stem}-{digest[:12]}{suffix}"
         target.parent.mkdir(parents=True, exist_ok=True)
-        o.writers[suffix](target, result["arrays"], result["attrs"], None)  # atomic, in the batch's own folder
+        # atomic, in the batch's own folder; the filtered mesh needs neither the result object nor the file's mesh
+        o.writers[suffix](target, result["arrays"], result["attrs"], None, None)

@@ -44,9 +44,10 @@ def test_the_signatures_command_writes_the_hks_and_mhw_signature_of_the_library(
 
 def test_an_output_suffix_the_task_cannot_write_is_refused_before_any_work(tmp_path, capsys):
     path = mhw.save_mesh(tmp_path / "sphere.obj", mhw.shapes.icosphere(2))
-    assert main(["cwt", str(path), "--scales", "10", "--no-cache", "-o", str(tmp_path / "c.ply")]) == 2
+    assert main(["cwt", str(path), "--scales", "10", "--no-cache", "-o", str(tmp_path / "c.stl")]) == 2
     captured = capsys.readouterr()
-    assert "-o/--out" in captured.err and "c.ply" in captured.err and ".npz" in captured.err, captured.err
+    assert "-o/--out" in captured.err and "c.stl" in captured.err and ".npz" in captured.err, captured.err
+    assert all(s in captured.err for s in (".vtp", ".vtu", ".ply")), captured.err  # the field files it writes
     assert captured.out == "" and sorted(p.name for p in tmp_path.iterdir()) == ["sphere.obj"]
 
 

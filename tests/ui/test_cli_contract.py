@@ -85,7 +85,19 @@ def snapshot(*folders: Path) -> dict[str, bytes | str]:
 
 
 def is_complete(path: Path, kind: str) -> bool:
-    """The output reads back as what it claims to be."""
+    """The output reads back as what it claims to be (a field file by VTK's XML readers or plyfile)."""
+    if kind in ("npz", "csv") and path.suffix in (".vtp", ".vtu", ".ply"):
+        if path.suffix == ".ply":
+            from plyfile import PlyData
+
+            return len(PlyData.read(str(path))["vertex"].properties) > 3
+        from vtkmodules import vtkIOXML
+
+        xml = vtkIOXML.vtkXMLPolyDataReader if path.suffix == ".vtp" else vtkIOXML.vtkXMLUnstructuredGridReader
+        reader = xml()
+        reader.SetFileName(str(path))
+        reader.Update()
+        return reader.GetOutput().GetFieldData().GetNumberOfArrays() > 0
     if kind == "npz":
         with np.load(path, allow_pickle=False) as z:
             return len(z.files) > 0 and all(z[f].size >= 0 for f in z.files)
@@ -144,8 +156,9 @@ FILTERS = ["--smooth", "--enhance", "--exaggerate", "--gains"]
 #: The flags of each task that take a value (from the tasks' declaration, mhw.apps.tasks.TASKS).
 COMMAND_FLAGS = {name: [PARAMS[p].option for p in task.params if PARAMS[p].option in VALID]
                  for name, task in TASKS.items()}
-#: Each task's outputs: flag, kind of file, suffix (the declaration's, and the command line's screenshot).
-OUTPUT_FLAGS = {name: [(o.flags[0], o.kind, o.suffix)
+#: Each task's outputs: flag, kind of file, the suffixes it writes, the default first (the declaration's,
+#: and the command line's screenshot).
+OUTPUT_FLAGS = {name: [(o.flags[0], o.kind, tuple(o.writers))
                        for o in task.outputs + EXTRA_OUTPUTS.get(name, ())] for name, task in TASKS.items()}
 
 
@@ -176,7 +189,8 @@ def invocations(draw):
         else:
             args += [flag, value]
     outputs = []
-    for flag, kind, suffix in OUTPUT_FLAGS[command]:
+    for flag, kind, suffixes in OUTPUT_FLAGS[command]:
+        suffix = draw(st.sampled_from(suffixes))
         where = draw(st.sampled_from(GOOD_PATHS + (BAD_PATHS if hostile else [])))
         if flag == "--screenshot" and where != "absent" and draw(st.booleans()):
             where = "absent"  # a screenshot costs seconds: fewer of them
@@ -286,8 +300,8 @@ def test_the_input_is_never_an_output_even_with_force(command, how, small_mesh, 
 # -- item 2: an existing output is kept unless --force -------------------------------------------
 
 @pytest.mark.parametrize("command, flag, name, kind", [
-    *((command, flag, f"old{suffix}", kind) for command, outputs in OUTPUT_FLAGS.items()
-      for flag, kind, suffix in outputs),
+    *((command, flag, f"old{suffixes[0]}", kind) for command, outputs in OUTPUT_FLAGS.items()
+      for flag, kind, suffixes in outputs),
     ("view", "--screenshot", "old.png", "image"),
 ])
 def test_an_existing_output_is_replaced_only_with_force(command, flag, name, kind, small_mesh, shared_cache,

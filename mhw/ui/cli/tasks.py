@@ -19,7 +19,7 @@ from mhw._files import Outputs
 from mhw.apps import pipeline
 from mhw.apps.tasks import TASKS, Output, Task, on_file
 from mhw.errors import MhwError
-from mhw.mesh.io import load_mesh
+from mhw.mesh.io import load_mesh, unread_parts
 from mhw.mesh.mesh import Mesh
 from mhw.mesh.repair import clean_mesh
 from mhw.ui.cli.options import add_params, camera_options, force_option, param_values
@@ -118,6 +118,12 @@ def declare_outputs(args) -> Outputs:
     return outputs
 
 
+def _not_carried(output: Output, path: str, source: str) -> str:
+    """What the input file holds that the mesh written to ``path`` lacks, in a few words (or nothing)."""
+    parts = unread_parts(source) if output.writes_the_mesh(path) else []
+    return f" (without what mhw does not carry from {source}: {'; '.join(parts)})" if parts else ""
+
+
 def _run_task(args) -> int:
     task = TASKS[args.command]
     values = task_values(task, args)
@@ -130,8 +136,8 @@ def _run_task(args) -> int:
     for o in task.outputs:
         path = getattr(args, o.dest, None)
         if path is not None:
-            o.writer(path)(args.outputs.temporary(path), arrays, computed.attrs, computed.result)
-            print(f"wrote {path}")
+            o.writer(path)(args.outputs.temporary(path), arrays, computed.attrs, computed.result, inp.source)
+            print(f"wrote {path}{_not_carried(o, path, args.file)}")
     if task.name == "features" and args.screenshot:
         feats = computed.result.features
         features_screenshot(inp.mesh, feats, args, f"{len(feats)} MHW keypoints")
