@@ -5,6 +5,8 @@ from pathlib import Path
 
 import pytest
 
+pytestmark = pytest.mark.notebook
+
 NOTEBOOKS = sorted((Path(__file__).resolve().parents[1] / "notebooks").glob("*.ipynb"))
 #: a cell that draws: matplotlib's plt.show() or a pyvista plotter's .show()
 FIGURE = re.compile(r"\.show\(\)")

@@ -171,6 +171,7 @@ def test_chunks_are_megabytes_and_whole_scales():
     assert len(range(0, 10**6, chunk_shape((10**6, 3), 8)[0])) <= 4  # of a million vertices: a few
 
 
+@pytest.mark.cluster
 @pytest.mark.parametrize("task", ["cwt", "dwt"])
 def test_a_batch_of_five_meshes_writes_a_few_files_each_and_reads_back_as_the_single_mesh_api(
         task, five, tmp_path):
@@ -247,6 +248,7 @@ def _clean_interrupt(run: subprocess.CompletedProcess) -> None:
     assert len(lines) <= 2 and lines[-1].startswith("mhw: interrupted"), run.stderr
 
 
+@pytest.mark.cluster
 def test_ctrl_c_prints_one_line_and_the_rerun_completes_the_store(tmp_path):
     from conftest import copy_meshes
 
@@ -276,6 +278,7 @@ def test_ctrl_c_prints_one_line_and_the_rerun_completes_the_store(tmp_path):
 # -- remedies in the words of the surface the batch was started from ---------------------
 
 
+@pytest.mark.cluster
 def test_failure_reasons_name_flags_on_the_command_line_and_arguments_in_python(tmp_path):
     s = mhw.shapes.icosphere(2)
     v = np.vstack([s.vertices, [[5.0, 5.0, 5.0]]])
@@ -297,6 +300,7 @@ def test_failure_reasons_name_flags_on_the_command_line_and_arguments_in_python(
         assert "mhw.clean_mesh(mesh)" in text and "laplacian='robust'" in text and "--clean" not in text, text
 
 
+@pytest.mark.cluster
 def test_a_worker_killed_mid_task_leaks_no_semaphore(tmp_path):
     # a worker's tqdm lock was a named semaphore (Dask spawns its workers): a worker killed
     # before it could unregister it left "resource_tracker: There appear to be 1 leaked

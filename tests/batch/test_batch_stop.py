@@ -19,6 +19,8 @@ import pytest
 import mhw
 from mhw.batch import store as batch_store
 
+pytestmark = pytest.mark.cluster  # mhw batch on a Dask LocalCluster
+
 pytest.importorskip("distributed")
 pytest.importorskip("zarr")
 pd = pytest.importorskip("pandas")

@@ -21,6 +21,8 @@ from mhw.batch import inputs as batch_inputs
 from mhw.batch import runner as batch_runner
 from mhw.batch import store as batch_store
 
+pytestmark = pytest.mark.cluster  # a Dask LocalCluster (or mhw batch, which starts one)
+
 pytest.importorskip("distributed")
 pd = pytest.importorskip("pandas")
 

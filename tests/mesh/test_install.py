@@ -60,6 +60,7 @@ def _run(python: Path, code: str, cwd: Path, **env: str) -> subprocess.Completed
                           timeout=300)
 
 
+@pytest.mark.wheel
 def test_the_quick_start_runs_as_written_from_a_wheel_outside_the_checkout(installed, tmp_path, session_cache):
     home = tmp_path / "elsewhere"
     home.mkdir()
@@ -77,6 +78,7 @@ def test_the_quick_start_runs_as_written_from_a_wheel_outside_the_checkout(insta
     assert hashlib.sha256(kept.read_bytes()).hexdigest() == readme_hashes()["rocker-arm"]
 
 
+@pytest.mark.wheel
 def test_the_wheel_ships_the_samples_and_says_clearly_when_offline(installed, tmp_path):
     code = ("import mhw, pathlib\n"
             "sizes = [mhw.data.load(n).n_vertices for n in ('box', 'sphere', 'torus', 'circle')]\n"

@@ -22,9 +22,12 @@ import time
 from pathlib import Path
 
 import nbformat
+import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # tests/ (person.py) when run by hand
 import person  # noqa: E402
+
+pytestmark = [pytest.mark.person, pytest.mark.notebook]  # JupyterLab in Chromium
 
 REPO = Path(__file__).resolve().parents[2]
 NOTEBOOKS = REPO / "notebooks"
@@ -137,7 +140,7 @@ def run_in_lab(notebook: Path, shots: Path, *, figures: int | None = None, settl
                  timeout)
             frames = driver.find_elements(By.TAG_NAME, "iframe")
             if figures is not None:
-                wait(lambda: len(driver.find_elements(By.TAG_NAME, "iframe")) >= figures, f"{figures} figures", 60)
+                wait(lambda: len(driver.find_elements(By.TAG_NAME, "iframe")) >= figures, f"{figures} figures", 180)
                 frames = driver.find_elements(By.TAG_NAME, "iframe")
             seen["figures"] = len(frames)
             seen["blank"] = []

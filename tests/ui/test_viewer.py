@@ -91,6 +91,7 @@ def during_last(log_path) -> str:
     return re.findall(r"viewer: kernel=\w+ mode=\w+ center=\d+ t=([0-9.e+-]+)", log_path.read_text())[-1]
 
 
+@pytest.mark.person
 def test_a_person_clicks_drags_and_types_in_the_desktop_viewer(request, tmp_path):
     """``mhw view`` in a real window: clicks, drags, the slider and the keys k, m, p."""
     shots = person.shots_dir(request.node.name)
@@ -191,6 +192,7 @@ NOTEBOOK_CELLS = [
 ]
 
 
+@pytest.mark.person
 def test_a_person_uses_the_viewer_and_a_figure_in_jupyterlab(request, tmp_path):
     """Run a notebook in JupyterLab, drag on the 3D widgets, click, press keys and buttons."""
     import nbformat
