@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mhw.apps.curvature import curvature_of
-from mhw.apps.features import Features, default_feature_scales, detect_features, features_of
+from mhw.apps.features import Features, default_feature_scales, features_of
 from mhw.apps.processing import enhance_gains, exaggerate_gains, filter_scales, smooth_gains
 from mhw.errors import InputError, MhwWarning, remedy, warn
 from mhw.mesh.convert import as_mesh
@@ -30,7 +30,7 @@ from mhw.spectral.operator import laplace_beltrami
 from mhw.wavelets.apply import METHODS, KernelResult, apply_kernel
 from mhw.wavelets.bounds import ACCURACY, required_k
 from mhw.wavelets.kernels import as_scales, heat, mexican_hat, stack
-from mhw.wavelets.transforms import CWTResult, DWTResult, dwt, dwt_of, geometric_scales, idwt
+from mhw.wavelets.transforms import CWTResult, DWTResult, cwt, dwt, dwt_of, geometric_scales, idwt
 
 __all__ = ["spectrum_for", "decompose", "filter_shape", "keypoints", "analyze", "PipelineResult", "Decomposition",
            "Keypoints", "FilteredShape", "Analysis", "DEFAULT_K", "MAX_K", "TRUNCATION"]
@@ -74,9 +74,11 @@ class Decomposition(PipelineResult):
 
 @dataclass(frozen=True, eq=False)
 class Keypoints(PipelineResult):
-    """:func:`keypoints`' result: ``features``, the :class:`mhw.apps.Features` found on ``mesh``."""
+    """:func:`keypoints`' result: ``features``, the :class:`mhw.apps.Features` found on ``mesh``, in the
+    MHW transform ``cwt`` (its response at every vertex and scale: ‖W_v(x, t)‖ of the coordinates)."""
 
     features: Features
+    cwt: CWTResult
 
 
 @dataclass(frozen=True, eq=False)
@@ -221,9 +223,10 @@ def keypoints(mesh, scales=None, *, signal=None, k: int | None = None, threshold
         ts = as_scales(scales)
         spectrum = spectrum_for(m, t_min=float(ts.min()), k=k, laplacian=laplacian, cache=cache,
                                 method=method, solver=solver, dtype=dtype)
-    feats = detect_features(spectrum, m, ts, signal=signal, threshold=threshold, top=top, method=method,
-                            accuracy=accuracy)
-    return Keypoints(mesh=m, spectrum=spectrum, features=feats)
+    f = m.vertices if signal is None else np.asarray(signal, dtype=np.float64)
+    transform = cwt(spectrum, f, as_scales(ts, increasing=True), method=method, accuracy=accuracy)
+    feats = features_of(transform, m, threshold=threshold, top=top)
+    return Keypoints(mesh=m, spectrum=spectrum, features=feats, cwt=transform)
 
 
 @dataclass(frozen=True, eq=False)

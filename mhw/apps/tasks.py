@@ -192,6 +192,13 @@ def _eigen_fields(arrays: dict, attrs: dict) -> dict:
                                              "area_unit": attrs["area_unit"]}}
 
 
+def _response_fields(arrays: dict, attrs: dict) -> dict:
+    """``response_t40`` …: the MHW response ‖W_v(x, t)‖ at every vertex, one column per scale searched,
+    the field whose space–scale extrema the keypoints are (Fig. 8)."""
+    return {"fields": {"response": arrays["response_field"]}, "scales": arrays["scales"],
+            "field_data": {"k": attrs["k"]}}
+
+
 def _signatures_fields(arrays: dict, attrs: dict) -> dict:
     """``hks_t40``, ``hks_bound_t40``, ``mhw_t40``, ``mhw_bound_t40`` … (one column per scale)."""
     names = ("hks", "hks_bound", "mhw", "mhw_bound")
@@ -324,6 +331,8 @@ def on_file(task: Task, arrays: dict, file_mesh: Mesh, index_map: np.ndarray | N
         return dict(arrays)
     out = dict(arrays)
     for name, axis in task.per_vertex.items():
+        if name not in arrays:  # an array this run did not make
+            continue
         out[name] = to_input_vertices(np.asarray(arrays[name], dtype=np.float64), index_map,
                                       file_mesh.n_vertices, axis=axis)
     for name in task.vertex_numbers:
@@ -416,9 +425,11 @@ def _features(mesh: Mesh, **v) -> Computed:
     found = pipeline.keypoints(mesh, _scales_or_none(v["scales"]), threshold=v["threshold"], top=v["top"],
                                accuracy=v["accuracy"], **_route(v))
     f = found.features
+    w = found.cwt.coefficients
+    field = np.linalg.norm(w, axis=2) if w.ndim == 3 else np.abs(w)  # (T, n): what the extrema are of
     return Computed({"vertex": f.vertex, "t": f.t, "scale_index": f.scale_index, "response": f.response,
-                     "strength": f.strength, "position": f.position, "scales": f.scales, "bound": f.bound},
-                    {"k": found.spectrum.k}, found)
+                     "strength": f.strength, "position": f.position, "scales": f.scales, "bound": f.bound,
+                     "response_field": field}, {"k": found.spectrum.k}, found)
 
 
 def _features_report(c: Computed, name: str) -> str:
@@ -491,8 +502,12 @@ TASKS: dict[str, Task] = {t.name: t for t in (
                  help="write the features as CSV (vertex, t, response, strength, x, y, z), their arrays as "
                       f".npz, or the keypoints as a point set ({', '.join(FIELD_SUFFIXES)}: a point per "
                       "keypoint with its vertex, t, scale_index, response and strength, for ParaView's "
-                      "glyphs or MeshLab; no keypoints: an empty .vtp or .vtu)"),),
-         _features_report, vertex_numbers=("vertex",),
+                      "glyphs or MeshLab; no keypoints: an empty .vtp or .vtu)"),
+          Output(("--response",), "mesh", dict.fromkeys(FIELD_SUFFIXES, field_writer(_response_fields)),
+                 help=f"also write the mesh with the response field the keypoints are the extrema of "
+                      f"({', '.join(FIELD_SUFFIXES)}: response_t10, ... one column per scale)",
+                 mesh_suffixes=FIELD_SUFFIXES)),
+         _features_report, vertex_numbers=("vertex",), per_vertex={"response_field": 1},
          table=(("vertex", "vertex", None), ("t", "t", None), ("response", "response", None),
                 ("strength", "strength", None), ("x", "position", 0), ("y", "position", 1), ("z", "position", 2))),
     Task("filter", "filter the geometry band by band", (*_ANALYSIS, "smooth", "enhance", "exaggerate", "gains"),

@@ -232,3 +232,24 @@ def test_filter_says_in_one_line_what_the_written_mesh_lacks(spot, tmp_path):
     texture = sum(line.startswith(b"vt ") for line in spot.read_bytes().splitlines())
     lines = [ln for ln in r.stdout.splitlines() if ln.startswith("wrote s.ply")]
     assert len(lines) == 1 and f"{texture:,} texture coordinates" in lines[0], r.stdout
+
+
+def test_features_write_the_response_field_their_keypoints_are_the_extrema_of(spot, tmp_path):
+    """``--response`` writes the mesh with ‖W_v(x, t)‖ at every vertex, one column per scale searched:
+    read back by VTK, every keypoint's response (the CSV of the same run) is the field at its vertex and
+    scale, and the field equals the norm of ``mhw cwt``'s coefficients at those scales."""
+    ok(run("features", spot, "-k", 40, "-o", "f.csv", "--response", "r.vtp", cwd=tmp_path))
+    n, points, fields = vtk_point_data(tmp_path / "r.vtp", "vtkXMLPolyDataReader")
+    assert n == obj_vertex_count(spot)
+    scales = fields["response_scales"]
+    columns = [name for name in points if name.startswith("response_t")]
+    assert len(columns) == scales.size
+    field = np.stack([points[c] for c in columns])  # (T, n), in the order written
+    rows = np.genfromtxt(tmp_path / "f.csv", delimiter=",", names=True)
+    index = np.abs(np.log(rows["t"][:, None] / scales[None, :])).argmin(axis=1)  # the CSV prints t to 10 digits
+    np.testing.assert_allclose(field[index, rows["vertex"].astype(int)], rows["response"], rtol=1e-9)  # CSV digits
+    ok(run("cwt", spot, "-k", 40, "--scales", ",".join(repr(float(t)) for t in scales), "-o", "c.npz",
+           cwd=tmp_path))
+    coefficients = np.load(tmp_path / "c.npz")["coefficients"]
+    np.testing.assert_allclose(field, np.linalg.norm(coefficients, axis=2), rtol=1e-9,
+                               atol=1e-12 * np.abs(field).max())

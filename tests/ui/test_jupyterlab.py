@@ -140,7 +140,8 @@ def run_in_lab(notebook: Path, shots: Path, *, figures: int | None = None, settl
                  timeout)
             frames = driver.find_elements(By.TAG_NAME, "iframe")
             if figures is not None:
-                wait(lambda: len(driver.find_elements(By.TAG_NAME, "iframe")) >= figures, f"{figures} figures", 180)
+                wait(lambda: len(driver.find_elements(By.TAG_NAME, "iframe")) >= figures, f"{figures} figures",
+                     180)
                 frames = driver.find_elements(By.TAG_NAME, "iframe")
             seen["figures"] = len(frames)
             seen["blank"] = []
