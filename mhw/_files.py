@@ -12,7 +12,7 @@ from __future__ import annotations
 import contextlib
 import os
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from pathlib import Path
 
 from mhw import _stop
@@ -95,7 +95,7 @@ class Outputs:
     user's path and the flag, never a temporary name (:meth:`user_text`).
     """
 
-    def __init__(self, inputs=(), *, force: bool = False) -> None:
+    def __init__(self, inputs: Iterable[str | os.PathLike] = (), *, force: bool = False) -> None:
         self.inputs = [Path(p) for p in inputs]
         self.force = force
         self._planned: list[tuple[str, Path, Path]] = []  # (flag, user path, temporary)

@@ -14,7 +14,8 @@ _UNITS = {"": 1, "K": 1e3, "M": 1e6, "G": 1e9, "T": 1e12, "P": 1e15,
 UNLIMITED = ("none", "unlimited", "inf", "off")
 
 
-def parse_size(text, name: str, *, unit: bool = False, error=InputError, hint: str = "") -> float:
+def parse_size(text: str | float | int, name: str, *, unit: bool = False, error: type[Exception] = InputError,
+               hint: str = "") -> float:
     """Bytes from ``"500MB"``, ``"2G"``, ``"1.5GiB"``, ``"123456"`` (decimal K, M, G, T, P; binary
     with ``i``); ``inf`` for one of :data:`UNLIMITED`. The one reader of a size in mhw: the
     memory limit (``MHW_MEMORY_LIMIT``), the cache's cap (``MHW_CACHE_MAX``), the batch's

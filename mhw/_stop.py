@@ -30,8 +30,12 @@ import re
 import signal
 import sys
 import threading
-from collections.abc import Iterator
+from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from types import FrameType
 
 __all__ = ["SIGNALS", "Stopped", "handled", "handler", "stopping", "exit_status", "describe", "tie_to_parent",
            "ignore_in_worker", "signals_blocked", "end_processes", "track_processes", "track_file",
@@ -58,7 +62,8 @@ class Stopped(KeyboardInterrupt):
 
 
 _STATE: dict = {"stopping": None}  # the signal being handled, once the first has arrived
-_PROCESSES: dict[int, object] = {}  # id(owner) -> a callable giving the pids to kill on a second signal
+#: id(owner) -> a callable giving the pids to kill on a second signal
+_PROCESSES: dict[int, Callable[[], Iterable[int]]] = {}
 _FILES: set[str] = set()
 _LOCK = threading.Lock()
 
@@ -79,7 +84,7 @@ def describe(exc: BaseException) -> str:
     return "interrupted" if signum == signal.SIGINT else f"interrupted by {signal.Signals(signum).name}"
 
 
-def _on_signal(signum, frame) -> None:
+def _on_signal(signum: int, frame: FrameType | None) -> None:
     if _STATE["stopping"] is not None:
         _end_now(signum)
     _STATE["stopping"] = signum
@@ -108,7 +113,7 @@ def _end_now(signum: int) -> None:
     os._exit(128 + int(signum))
 
 
-def _exit_quietly(signum, frame) -> None:
+def _exit_quietly(signum: int, frame: FrameType | None) -> None:
     os._exit(128 + int(signum))
 
 
@@ -121,7 +126,7 @@ def quiet_after() -> None:
             signal.signal(sig, _exit_quietly)
 
 
-def handler():
+def handler() -> Callable[[int, FrameType | None], None]:
     """The signal handler :func:`handled` installs (to tell whether it is the one in place)."""
     return _on_signal
 
@@ -215,7 +220,7 @@ def signals_blocked() -> Iterator[None]:
         signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
 
-def end_processes(processes, timeout: float = JOIN_TIMEOUT) -> None:
+def end_processes(processes: Iterable[Any], timeout: float = JOIN_TIMEOUT) -> None:
     """End ``processes`` (multiprocessing.Process): join each with ``timeout``, then terminate those
     still alive, join again, then kill. Bounded by three timeouts whatever the processes do."""
     processes = list(processes)
@@ -236,7 +241,7 @@ def end_processes(processes, timeout: float = JOIN_TIMEOUT) -> None:
                 p.join(timeout / len(alive) if step == "join" else timeout)
 
 
-def track_processes(owner, pids) -> None:
+def track_processes(owner: object, pids: Callable[[], Iterable[int]] | None) -> None:
     """Register ``pids()`` (a callable giving pids) as processes of ``owner`` that a second signal
     kills at once; None forgets them."""
     with _LOCK:
@@ -246,13 +251,13 @@ def track_processes(owner, pids) -> None:
             _PROCESSES[id(owner)] = pids
 
 
-def track_file(path) -> None:
+def track_file(path: str | os.PathLike) -> None:
     """Register a temporary file that a second signal removes before the process exits."""
     with _LOCK:
         _FILES.add(os.fspath(path))
 
 
-def untrack_file(path) -> None:
+def untrack_file(path: str | os.PathLike) -> None:
     with _LOCK:
         _FILES.discard(os.fspath(path))
 
@@ -283,11 +288,11 @@ def _alive(pid: int) -> bool:
     return True
 
 
-def sweep(folder) -> list[Path]:
+def sweep(folder: str | os.PathLike) -> list[Path]:
     """Remove the temporary files in ``folder`` whose owner process is dead (killed outright, where
     nothing could remove them); the files removed. A pid reused by a live process keeps its files
     until that one ends: a file is removed only when it cannot be in use."""
-    removed = []
+    removed: list[Path] = []
     try:
         names = os.listdir(folder)
     except OSError:

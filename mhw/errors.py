@@ -55,6 +55,7 @@ import contextlib
 import contextvars
 import re
 import warnings
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 __all__ = [
@@ -154,7 +155,7 @@ _MARKER = re.compile(r"\u27e6([a-z_0-9]+)(?:\|([^\u27e7]*))?\u27e7")
 _surface: contextvars.ContextVar[str] = contextvars.ContextVar("mhw_surface", default="python")
 
 
-def remedy(name: str, value=None) -> str:
+def remedy(name: str, value: object = None) -> str:
     """The marker of the remedy ``name`` of :data:`REMEDIES` (with its ``value``), for a message."""
     if name not in REMEDIES:
         raise KeyError(f"unknown remedy {name!r}; add it to mhw.errors.REMEDIES")
@@ -185,7 +186,7 @@ def _resolve(text: str, where: str) -> str:
     return _MARKER.sub(one, text)
 
 
-def render(message, where: str | None = None) -> str:
+def render(message: object, where: str | None = None) -> str:
     """The text of an exception, a warning or a message string for a surface.
 
     ``where`` is ``"python"`` (the API's spellings) or ``"cli"`` (flags: the command line and
@@ -204,7 +205,7 @@ def render(message, where: str | None = None) -> str:
 
 
 @contextlib.contextmanager
-def surface(where: str):
+def surface(where: str) -> Iterator[None]:
     """Within it, ``str`` of an mhw error or warning spells its remedies for ``where``."""
     if where not in SURFACES:
         raise ValueError(f"surface must be one of {SURFACES}, got {where!r}")
@@ -215,7 +216,7 @@ def surface(where: str):
         _surface.reset(token)
 
 
-def _rendered_str(self) -> str:
+def _rendered_str(self: BaseException) -> str:
     if len(self.args) == 1 and isinstance(self.args[0], str):
         return _resolve(self.args[0], _surface.get())
     return _resolve(Exception.__str__(self), _surface.get())
@@ -284,7 +285,7 @@ class AccuracyWarning(MhwWarning):
 
 
 @contextlib.contextmanager
-def accuracy_warnings_ignored():
+def accuracy_warnings_ignored() -> Iterator[None]:
     """No :class:`AccuracyWarning` in the block, every other warning as before: for callers that
     compute many results the user sees at once (the viewer's fields, the demo's comparisons)."""
     with warnings.catch_warnings():
@@ -301,11 +302,13 @@ def warn(message: str, category: type[Warning] = MhwWarning) -> None:
     """
     import os
     import sys
+    import types
     import warnings
 
     if not (isinstance(category, type) and issubclass(category, MhwWarning)):
         message = _resolve(message, _surface.get())  # a DeprecationWarning... cannot render later
     package = os.path.dirname(os.path.abspath(__file__))
+    frame: types.FrameType | None
     frame, level = sys._getframe(1), 2  # stacklevel 1 would be this function itself
     while frame is not None and os.path.abspath(frame.f_code.co_filename).startswith(package + os.sep):
         frame, level = frame.f_back, level + 1

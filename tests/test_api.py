@@ -69,6 +69,23 @@ def test_the_walk_sees_the_public_api():
     assert len(PUBLIC) > 60
 
 
+def _unannotated(fn) -> list[str]:
+    """The parameters of ``fn`` but self, *args and **kwargs without a type hint, and "return"."""
+    sig = inspect.signature(fn)
+    bare = [p.name for p in sig.parameters.values()
+            if p.annotation is inspect.Parameter.empty and p.name != "self"
+            and p.kind not in (p.VAR_POSITIONAL, p.VAR_KEYWORD)]
+    return bare + ["return"] * (sig.return_annotation is inspect.Signature.empty)
+
+
+@pytest.mark.parametrize("name, fn", PUBLIC, ids=[n for n, _ in PUBLIC])
+def test_every_public_function_is_fully_annotated(name, fn):
+    """What users' type checkers read (mhw ships py.typed): every parameter but self, *args and
+    **kwargs, and the return, have a hint."""
+    bare = _unannotated(fn)
+    assert not bare, f"{name}{inspect.signature(fn)}: no type hint on {', '.join(bare)}"
+
+
 @pytest.mark.parametrize("name, fn", PUBLIC, ids=[n for n, _ in PUBLIC])
 def test_positional_arguments_come_in_one_order(name, fn):
     params = [p for p in inspect.signature(fn).parameters.values()
@@ -242,12 +259,24 @@ def test_no_shim_for_a_release_that_never_happened():
                 assert node.args.vararg.arg not in ("old", "legacy"), f"{path}:{node.lineno}"
 
 
-def _imports(path: Path) -> set[str]:
+def _hint_only(tree: ast.AST) -> set[int]:
+    """The ids of the import statements under ``if TYPE_CHECKING:`` (read by type checkers only)."""
+    return {id(node) for block in ast.walk(tree)
+            if isinstance(block, ast.If) and isinstance(block.test, ast.Name) and block.test.id == "TYPE_CHECKING"
+            for stmt in block.body for node in ast.walk(stmt)}
+
+
+def _imports(path: Path, *, hints: bool = True) -> set[str]:
     """The mhw modules a module imports, at any depth of its code (in functions too), dotted;
-    ``mhw`` itself where it imports the top package or a name of its __init__."""
+    ``mhw`` itself where it imports the top package or a name of its __init__. Without ``hints``,
+    the imports under ``if TYPE_CHECKING:`` are left out: they never run."""
     name = ".".join(path.relative_to(PACKAGE.parent).with_suffix("").parts).removesuffix(".__init__")
     out = set()
-    for node in ast.walk(ast.parse(path.read_text())):
+    tree = ast.parse(path.read_text())
+    skip = set() if hints else _hint_only(tree)
+    for node in ast.walk(tree):
+        if id(node) in skip:
+            continue
         if isinstance(node, ast.ImportFrom) and node.module and node.module.split(".")[0] == "mhw" \
                 and not node.level:
             for a in node.names:  # `from mhw.x import y` imports the module mhw.x.y when y is one
@@ -264,13 +293,13 @@ def _is_module(name: str) -> bool:
     return path.with_suffix(".py").exists() or (path / "__init__.py").exists()
 
 
-def _graph() -> dict[str, set[str]]:
+def _graph(*, hints: bool = True) -> dict[str, set[str]]:
     graph = {}
     for path in PACKAGE.rglob("*.py"):
         if path.stem == "__main__":
             continue
         name = ".".join(path.relative_to(PACKAGE.parent).with_suffix("").parts).removesuffix(".__init__")
-        graph[name] = _imports(path)
+        graph[name] = _imports(path, hints=hints)
     return graph
 
 
@@ -284,7 +313,9 @@ def test_no_module_of_mhw_imports_the_top_package():
 
 
 def test_no_import_cycle_in_the_package():
-    graph = _graph()
+    """At run time: an import under ``if TYPE_CHECKING:`` (a type hint's) never runs, so it makes
+    no cycle; the layers below still count it."""
+    graph = _graph(hints=False)
     state: dict[str, int] = {}
 
     def visit(node, path):

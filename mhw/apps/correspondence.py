@@ -14,11 +14,17 @@ Descriptors are (T, n) arrays, scales first, as :mod:`mhw.apps.signatures` retur
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
+import numpy.typing as npt
 
 from mhw.apps.features import repeatability
 from mhw.errors import InputError
 from mhw.mesh.mesh import Mesh
+
+if TYPE_CHECKING:
+    from mhw.apps.poses import ShapePair
 
 __all__ = ["THRESHOLDS", "match", "geodesic_errors", "error_curve", "fractions_within",
            "keypoint_repeatability", "surface_area"]
@@ -29,7 +35,7 @@ THRESHOLDS = (0.05, 0.1, 0.25)
 MATCH_BLOCK = 2048
 
 
-def _descriptor(d, what: str) -> np.ndarray:
+def _descriptor(d: npt.ArrayLike, what: str) -> np.ndarray:
     a = np.asarray(d, dtype=np.float64)
     if a.ndim == 1:
         a = a[None, :]
@@ -41,7 +47,7 @@ def _descriptor(d, what: str) -> np.ndarray:
     return a
 
 
-def match(descriptor_a, descriptor_b) -> np.ndarray:
+def match(descriptor_a: npt.ArrayLike, descriptor_b: npt.ArrayLike) -> np.ndarray:
     """For each vertex of A the vertex of B with the nearest descriptor (Euclidean): (n_A,).
 
     ``descriptor_a`` (T, n_A) and ``descriptor_b`` (T, n_B). Ties go to the lower index.
@@ -65,7 +71,7 @@ def surface_area(mesh: Mesh) -> float:
     return float(igl.doublearea(np.asarray(mesh.vertices), np.asarray(mesh.faces)).sum() / 2.0)
 
 
-def geodesic_errors(mesh: Mesh, truth, matched, *, geodesics: str = "heat",
+def geodesic_errors(mesh: Mesh, truth: npt.ArrayLike, matched: npt.ArrayLike, *, geodesics: str = "heat",
                     by_sqrt_area: bool = True) -> np.ndarray:
     """Geodesic distance on ``mesh`` (shape B) between ``truth[i]`` and ``matched[..., i]``.
 
@@ -116,7 +122,7 @@ def geodesic_errors(mesh: Mesh, truth, matched, *, geodesics: str = "heat",
     return out[0] if one else out
 
 
-def error_curve(errors, thresholds=None) -> np.ndarray:
+def error_curve(errors: npt.ArrayLike, thresholds: npt.ArrayLike | None = None) -> np.ndarray:
     """The fraction of errors at most each threshold (the Princeton curve): (len(thresholds),).
 
     ``thresholds`` default to 0, 0.005, …, 0.25 (51 levels).
@@ -128,12 +134,13 @@ def error_curve(errors, thresholds=None) -> np.ndarray:
     return (e[None, :] <= th[:, None]).mean(axis=1)
 
 
-def fractions_within(errors) -> dict:
+def fractions_within(errors: npt.ArrayLike) -> dict:
     """The fractions of errors within :data:`THRESHOLDS`, as ``{0.05: …, 0.1: …, 0.25: …}``."""
     return dict(zip(THRESHOLDS, error_curve(errors, THRESHOLDS).tolist(), strict=True))
 
 
-def keypoint_repeatability(pair, keypoints_a, keypoints_b, radius: float) -> float:
+def keypoint_repeatability(pair: ShapePair, keypoints_a: npt.ArrayLike, keypoints_b: npt.ArrayLike,
+                           radius: float) -> float:
     """The fraction of A's keypoints with a keypoint of B within geodesic ``radius`` (SHREC'10/'11).
 
     ``pair`` is a :class:`mhw.apps.poses.ShapePair`; B's keypoints (vertices of B) are

@@ -33,7 +33,7 @@ def vertex_normals(mesh: Mesh) -> np.ndarray:
     return n
 
 
-def mean_curvature(spectrum: Spectrum, mesh: Mesh, t, *, signed: bool = True,
+def mean_curvature(spectrum: Spectrum, mesh: Mesh, t: float, *, signed: bool = True,
                    method: str = "auto", accuracy: float = ACCURACY) -> KernelResult:
     """Mean curvature H from the MHW transform of the coordinates at scale(s) ``t``.
 

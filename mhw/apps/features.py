@@ -10,8 +10,10 @@ from __future__ import annotations
 import math
 import os
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
+import numpy.typing as npt
 import scipy.sparse as sp
 
 from mhw._files import atomic_write_text
@@ -23,6 +25,9 @@ from mhw.spectral.harmonics import Spectrum, check_spectrum
 from mhw.wavelets.bounds import ACCURACY
 from mhw.wavelets.kernels import as_scales
 from mhw.wavelets.transforms import CWTResult, check_mesh, cwt
+
+if TYPE_CHECKING:
+    import pyvista
 
 __all__ = ["Features", "detect_features", "default_feature_scales", "repeatability", "signature_features",
            "heat_kernel_features", "heat_feature_scales", "PAPER_SCALES", "paper_scale_range",
@@ -90,14 +95,15 @@ class Features:
         (``mhw.Mesh(features.position)``): ``fields`` ``vertex``, ``t``, ``scale_index``, ``response``
         and ``strength`` per keypoint, and ``field_data`` (``feature_scales``, ``feature_threshold``,
         ``feature_bound`` flattened row by row, ``k`` when given)."""
-        data = {"feature_scales": self.scales, "feature_threshold": self.threshold, "feature_bound": self.bound}
+        data: dict[str, float | np.ndarray] = {"feature_scales": self.scales, "feature_threshold": self.threshold,
+                                               "feature_bound": self.bound}
         if k is not None:
             data["k"] = int(k)
         fields = {"vertex": self.vertex, "t": self.t, "scale_index": self.scale_index,
                   "response": self.response, "strength": self.strength}
         return {"fields": fields, "field_data": data}
 
-    def to_pyvista(self, mesh, *, k: int | None = None):
+    def to_pyvista(self, mesh: Mesh, *, k: int | None = None) -> pyvista.DataSet:
         """The keypoints as a ``pyvista.PolyData`` of points (ParaView draws them with its glyphs), with
         their arrays (:meth:`point_fields`). ``mesh`` is the one they were found on, checked."""
         import pyvista as pv
@@ -183,8 +189,9 @@ def _maxima(r: np.ndarray, adj: sp.csr_matrix) -> np.ndarray:
     return is_max & (r > lower) & (r > upper)
 
 
-def detect_features(spectrum: Spectrum, mesh: Mesh, scales=None, *, signal=None,
-                    threshold="mean", top: int | None = None, strength: str | None = "mean",
+def detect_features(spectrum: Spectrum, mesh: Mesh, scales: npt.ArrayLike | None = None, *,
+                    signal: npt.ArrayLike | None = None,
+                    threshold: float | str = "mean", top: int | None = None, strength: str | None = "mean",
                     method: str = "auto", accuracy: float = ACCURACY) -> Features:
     """Local extrema of the MHW transform over space and scale (Section 6.2).
 
@@ -227,7 +234,7 @@ def detect_features(spectrum: Spectrum, mesh: Mesh, scales=None, *, signal=None,
     return features_of(res, mesh, threshold=threshold, top=top, strength=strength)
 
 
-def features_of(transform: CWTResult, mesh: Mesh, *, threshold="mean", top: int | None = None,
+def features_of(transform: CWTResult, mesh: Mesh, *, threshold: float | str = "mean", top: int | None = None,
                 strength: str | None = "mean") -> Features:
     """The space–scale extrema of a CWT already computed (:func:`detect_features` without its CWT).
 
@@ -302,8 +309,9 @@ def _ring_adjacency(mesh: Mesh, rings: int) -> sp.csr_matrix:
     return reach
 
 
-def signature_features(mesh: Mesh, values, scales, *, rings: int = 2, top: int | None = None,
-                       bound=None) -> Features:
+def signature_features(mesh: Mesh, values: npt.ArrayLike, scales: npt.ArrayLike, *, rings: int = 2,
+                       top: int | None = None,
+                       bound: npt.ArrayLike | None = None) -> Features:
     """Local maxima of a signature over each vertex's ``rings``-ring, scale by scale (Sun et al. 2009).
 
     ``values`` (T, n): a signature such as :func:`mhw.heat_kernel_signature` at
@@ -337,7 +345,7 @@ def heat_feature_scales(spectrum: Spectrum, levels: int = 5, ratio: float = 2.0)
     return signature_scales(spectrum, 2)[0] * ratio ** np.arange(levels, dtype=np.float64)
 
 
-def heat_kernel_features(spectrum: Spectrum, mesh: Mesh, scales=None, *, rings: int = 2,
+def heat_kernel_features(spectrum: Spectrum, mesh: Mesh, scales: npt.ArrayLike | None = None, *, rings: int = 2,
                          top: int | None = None, accuracy: float = ACCURACY, method: str = "auto") -> Features:
     """HKS keypoints (Sun et al. 2009): :func:`signature_features` of h_t(x, x).
 
@@ -350,7 +358,7 @@ def heat_kernel_features(spectrum: Spectrum, mesh: Mesh, scales=None, *, rings: 
     return signature_features(mesh, hks.values, ts, rings=rings, top=top, bound=hks.bound.max(axis=1))
 
 
-def repeatability(mesh: Mesh, reference, detected, radius: float) -> float:
+def repeatability(mesh: Mesh, reference: npt.ArrayLike, detected: npt.ArrayLike, radius: float) -> float:
     """The SHREC'10/'11 repeatability of a feature detector.
 
     ``reference`` are the feature vertices found on the reference shape

@@ -9,7 +9,7 @@ gives every parameter of every task one of these kinds.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
 import numpy as np
@@ -30,17 +30,18 @@ class Kind:
     choices: tuple[str, ...] | None = None
 
 
-def real(x) -> bool:
+def real(x: object) -> bool:
     """A finite real number (not a bool, not a string)."""
-    numeric = isinstance(x, (int, float, np.integer, np.floating)) and not isinstance(x, bool)
-    return numeric and bool(np.isfinite(x))
+    if isinstance(x, bool) or not isinstance(x, (int, float, np.integer, np.floating)):
+        return False
+    return bool(np.isfinite(x))
 
 
 def _shown(x) -> str:
     return f"{x:g}" if isinstance(x, float) else str(x)
 
 
-def scales_text(values) -> str:
+def scales_text(values: Iterable[float]) -> str:
     """Scales as a flag writes them: ``10,40,160``."""
     return ",".join(f"{t:g}" for t in values)
 
@@ -120,8 +121,8 @@ def _parse_exaggerate(text: str) -> tuple[int, float]:
         b = int(band)
         f = _number(factor) if factor else 2.0
     except ValueError:
-        b = f = None
-    if b is None or b < 0:
+        b, f = -1, 0.0  # refused below
+    if b < 0:
         raise ValueError(f"takes BAND:FACTOR (band 0 is the finest, FACTOR a finite number), e.g. 1:3; "
                          f"got {text!r}")
     return b, f

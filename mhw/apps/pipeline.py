@@ -14,6 +14,7 @@ import os
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 
 from mhw.apps.curvature import curvature_of
 from mhw.apps.features import Features, default_feature_scales, detect_features, features_of
@@ -23,7 +24,7 @@ from mhw.mesh.convert import as_mesh
 from mhw.mesh.io import load_mesh
 from mhw.mesh.mesh import Mesh
 from mhw.spectral.budget import check_fits, estimate_eigenbasis, progress_log
-from mhw.spectral.cache import resolve_cache
+from mhw.spectral.cache import SpectralCache, resolve_cache
 from mhw.spectral.eigen import check_solver
 from mhw.spectral.harmonics import Spectrum, constant_part
 from mhw.spectral.operator import laplace_beltrami
@@ -49,7 +50,7 @@ MAX_K = 2000
 EIGEN_FREE_SECONDS = 120.0
 
 
-def _as_mesh(mesh_or_path) -> Mesh:
+def _as_mesh(mesh_or_path: object) -> Mesh:
     """A file path read by :func:`mhw.load_mesh`; any mesh held in memory by :func:`mhw.mesh.as_mesh`."""
     if isinstance(mesh_or_path, (str, os.PathLike)):
         return load_mesh(mesh_or_path)
@@ -92,7 +93,8 @@ class FilteredShape(PipelineResult):
 
 
 def spectrum_for(mesh: Mesh, *, t_min: float | None = None, k: int | None = None, laplacian: str = "cotan",
-                 cache=True, method: str = "auto", solver: str = "auto", dtype=np.float64) -> Spectrum:
+                 cache: bool | str | os.PathLike | SpectralCache | None = True, method: str = "auto",
+                 solver: str = "auto", dtype: npt.DTypeLike = np.float64) -> Spectrum:
     """The spectrum a pipeline uses: ``k`` pairs if given, else enough for ``t_min``, else
     :data:`DEFAULT_K`; or none (K = 0), the eigen-free route.
 
@@ -148,9 +150,11 @@ def spectrum_for(mesh: Mesh, *, t_min: float | None = None, k: int | None = None
     return Spectrum(op, 0, cache=store, dtype=dtype)
 
 
-def decompose(mesh, scales=None, *, signal=None, k: int | None = None, accuracy: float = ACCURACY,
-              laplacian: str = "cotan", cache=True, method: str = "auto",
-              solver: str = "auto", dtype=np.float64) -> Decomposition:
+def decompose(mesh: object, scales: npt.ArrayLike | None = None, *, signal: npt.ArrayLike | None = None,
+              k: int | None = None, accuracy: float = ACCURACY,
+              laplacian: str = "cotan", cache: bool | str | os.PathLike | SpectralCache | None = True,
+              method: str = "auto",
+              solver: str = "auto", dtype: npt.DTypeLike = np.float64) -> Decomposition:
     """The DWT of the coordinates (or ``signal``) at ``scales`` (default 10, 40, 160, 640).
 
     ``mesh`` is a file path or any mesh :func:`mhw.mesh.as_mesh` takes. Returns a :class:`Decomposition`:
@@ -165,10 +169,12 @@ def decompose(mesh, scales=None, *, signal=None, k: int | None = None, accuracy:
     return Decomposition(mesh=m, spectrum=spectrum, dwt=dwt(spectrum, f, ts, method=method, accuracy=accuracy))
 
 
-def filter_shape(mesh, scales=None, gains=None, *, smooth: float | None = None,
+def filter_shape(mesh: object, scales: npt.ArrayLike | None = None, gains: npt.ArrayLike | None = None, *,
+                 smooth: float | None = None,
                  enhance: float | None = None, exaggerate: tuple[int, float] | None = None,
                  k: int | None = None, accuracy: float = ACCURACY, laplacian: str = "cotan",
-                 cache=True, method: str = "auto", solver: str = "auto", dtype=np.float64) -> FilteredShape:
+                 cache: bool | str | os.PathLike | SpectralCache | None = True, method: str = "auto",
+                 solver: str = "auto", dtype: npt.DTypeLike = np.float64) -> FilteredShape:
     """Filter a mesh's geometry band by band (Eqs. 24, 26; Figs. 10–11).
 
     Give the gains directly (J numbers or a (J, n) array), or one preset:
@@ -203,9 +209,11 @@ def filter_shape(mesh, scales=None, gains=None, *, smooth: float | None = None,
     return FilteredShape(mesh=m, spectrum=spectrum, filtered=filtered, scales=ts, gains=gains, bound=bound)
 
 
-def keypoints(mesh, scales=None, *, signal=None, k: int | None = None, threshold="mean",
+def keypoints(mesh: object, scales: npt.ArrayLike | None = None, *, signal: npt.ArrayLike | None = None,
+              k: int | None = None, threshold: float | str = "mean",
               top: int | None = None, accuracy: float = ACCURACY, laplacian: str = "cotan",
-              cache=True, method: str = "auto", solver: str = "auto", dtype=np.float64) -> Keypoints:
+              cache: bool | str | os.PathLike | SpectralCache | None = True, method: str = "auto",
+              solver: str = "auto", dtype: npt.DTypeLike = np.float64) -> Keypoints:
     """Multi-scale MHW keypoints (Section 6.2, Fig. 8). Returns :class:`Keypoints` (``.features``).
 
     Without ``scales``, K defaults to :data:`DEFAULT_K` and the scales to
@@ -238,9 +246,11 @@ class Analysis(PipelineResult):
     curvature: KernelResult
 
 
-def analyze(mesh, scales=None, *, dwt_scales=None, k: int | None = None, accuracy: float = ACCURACY,
-            laplacian: str = "cotan", cache=True, method: str = "auto",
-            solver: str = "auto", dtype=np.float64) -> Analysis:
+def analyze(mesh: object, scales: npt.ArrayLike | None = None, *, dwt_scales: npt.ArrayLike | None = None,
+            k: int | None = None, accuracy: float = ACCURACY,
+            laplacian: str = "cotan", cache: bool | str | os.PathLike | SpectralCache | None = True,
+            method: str = "auto",
+            solver: str = "auto", dtype: npt.DTypeLike = np.float64) -> Analysis:
     """The multi-scale analysis of a shape in one pass: CWT, DWT, keypoints and mean curvature.
 
     The MHW transform of the coordinates at ``scales`` (default

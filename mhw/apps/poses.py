@@ -22,7 +22,9 @@ Shapes are in the mesh's own units; nothing here is normalized.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
@@ -74,7 +76,7 @@ def _surface(mesh: Mesh) -> tuple[np.ndarray, np.ndarray]:
     return np.array(mesh.vertices, dtype=np.float64), np.array(mesh.faces, dtype=np.int64)
 
 
-def _edge_lengths(mesh: Mesh, vertices=None) -> np.ndarray:
+def _edge_lengths(mesh: Mesh, vertices: np.ndarray | None = None) -> np.ndarray:
     """The length of each edge of ``mesh.edges`` (each edge once), with ``vertices`` in place if given."""
     v = mesh.vertices if vertices is None else vertices
     e = mesh.edges
@@ -95,7 +97,7 @@ def edge_distortion(rest: Mesh, posed: Mesh) -> float:
     return float(np.abs(b[keep] / a[keep] - 1.0).mean())
 
 
-def _handle_regions(mesh: Mesh, count: int, radius: float, rng) -> list[np.ndarray]:
+def _handle_regions(mesh: Mesh, count: int, radius: float, rng: np.random.Generator) -> list[np.ndarray]:
     """``count`` geodesic (edge-graph) balls of ``radius`` around far-apart vertices."""
     v = mesh.vertices
     centres = [int(rng.integers(len(v)))]
@@ -116,7 +118,7 @@ def _handle_regions(mesh: Mesh, count: int, radius: float, rng) -> list[np.ndarr
     return regions
 
 
-def _rotation(rng, angle: float) -> np.ndarray:
+def _rotation(rng: np.random.Generator, angle: float) -> np.ndarray:
     axis = rng.normal(size=3)
     axis /= np.linalg.norm(axis)
     k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
@@ -213,8 +215,8 @@ def add_noise(mesh: Mesh, sigma: float, seed: int = 0) -> Mesh:
     return mesh.with_vertices(mesh.vertices + offset[:, None] * vertex_normals(mesh))
 
 
-def shape_pairs(mesh: Mesh, *, poses: int = 3, seed: int = 0, kinds=KINDS, name: str = "mesh",
-                noise: float = 0.2, scale: float = 2.0, **pose_options) -> list[ShapePair]:
+def shape_pairs(mesh: Mesh, *, poses: int = 3, seed: int = 0, kinds: Iterable[str] = KINDS, name: str = "mesh",
+                noise: float = 0.2, scale: float = 2.0, **pose_options: Any) -> list[ShapePair]:
     """The pairs (rest shape A, deformed shape B) of one mesh: ``poses`` × ``kinds``.
 
     Pose i is :func:`arap_pose` with seed ``seed + i`` (``pose_options`` passed on).
@@ -231,11 +233,12 @@ def shape_pairs(mesh: Mesh, *, poses: int = 3, seed: int = 0, kinds=KINDS, name:
         raise InputError(f"poses must be at least 1, got {poses}")
     _surface(mesh)
     identity = np.arange(mesh.n_vertices)
-    other = truth_other = inverse_other = None
+    other: Mesh | None = None
+    truth_other = inverse_other = identity
     if "other" in kinds:
         other = retriangulate(mesh)
-        truth_other = cKDTree(other.vertices).query(mesh.vertices)[1]
-        inverse_other = cKDTree(mesh.vertices).query(other.vertices)[1]
+        truth_other = np.asarray(cKDTree(other.vertices).query(mesh.vertices)[1])
+        inverse_other = np.asarray(cKDTree(mesh.vertices).query(other.vertices)[1])
     pairs = []
     for i in range(poses):
         posed = arap_pose(mesh, seed + i, **pose_options)
@@ -244,7 +247,7 @@ def shape_pairs(mesh: Mesh, *, poses: int = 3, seed: int = 0, kinds=KINDS, name:
             truth, inverse = identity, identity
             if kind == "same":
                 target = posed
-            elif kind == "other":
+            elif kind == "other" and other is not None:  # made above whenever kinds name it
                 target = other.with_vertices(transfer(mesh, posed, other.vertices))
                 truth, inverse = truth_other, inverse_other
             elif kind == "noise":

@@ -8,7 +8,10 @@ value per vertex and band for a space–frequency filter (Eq. 26, Fig. 11).
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
+import numpy.typing as npt
 
 from mhw.errors import InputError
 from mhw.mesh.mesh import Mesh
@@ -34,7 +37,7 @@ __all__ = [
 ]
 
 
-def residual_shapes(spectrum: Spectrum, mesh: Mesh, scales, *, method: str = "auto",
+def residual_shapes(spectrum: Spectrum, mesh: Mesh, scales: npt.ArrayLike, *, method: str = "auto",
                     accuracy: float = ACCURACY) -> list[Mesh]:
     """The residual shapes R_t = h_t * v at each scale (Fig. 9, top); t = 0 gives the input.
 
@@ -46,7 +49,7 @@ def residual_shapes(spectrum: Spectrum, mesh: Mesh, scales, *, method: str = "au
     out = []
     positive = ts[ts > 0]
     smooth = apply_kernel(spectrum, mesh.vertices, heat(positive), method=method,
-                          accuracy=accuracy).values if positive.size else []
+                          accuracy=accuracy).values if positive.size else np.zeros((0, *mesh.vertices.shape))
     i = 0
     for t in ts:
         if t == 0:
@@ -63,7 +66,8 @@ def band_magnitudes(result: DWTResult) -> np.ndarray:
     return np.linalg.norm(d, axis=2) if d.ndim == 3 else np.abs(d)
 
 
-def filter_mesh(spectrum: Spectrum, mesh: Mesh, scales=None, gains=None, *, method: str = "auto",
+def filter_mesh(spectrum: Spectrum, mesh: Mesh, scales: npt.ArrayLike | None = None,
+                gains: npt.ArrayLike | None = None, *, method: str = "auto",
                 accuracy: float = ACCURACY) -> Mesh:
     """Filter the geometry: v' = Σ_j Γ_j W_v(·, t_j) + R (Eqs. 24, 26).
 
@@ -86,7 +90,7 @@ def _ramp(levels: int) -> np.ndarray:
     return 1.0 - np.arange(levels, dtype=np.float64) / (levels - 1)
 
 
-def _amount(amount, name: str) -> float:
+def _amount(amount: float, name: str) -> float:
     if isinstance(amount, bool) or not isinstance(amount, (int, float, np.integer, np.floating)) \
             or not (np.isfinite(amount) and amount >= 0):
         raise InputError(f"{name} must be a finite number ≥ 0 (0 leaves the shape as it is), got {amount!r}")
@@ -135,25 +139,28 @@ def filter_scales() -> np.ndarray:
     return geometric_scales(5.0, 2.0, 4)
 
 
-def _levels(scales) -> tuple[np.ndarray, int]:
+def _levels(scales: npt.ArrayLike | None) -> tuple[np.ndarray, int]:
     ts = as_scales(scales, filter_scales, increasing=True)
     return ts, ts.size
 
 
-def smooth_mesh(spectrum: Spectrum, mesh: Mesh, scales=None, amount: float = 1.0, **kw) -> Mesh:
+def smooth_mesh(spectrum: Spectrum, mesh: Mesh, scales: npt.ArrayLike | None = None, amount: float = 1.0,
+                **kw: Any) -> Mesh:
     """Global smoothing (Fig. 10, right): :func:`filter_mesh` with :func:`smooth_gains`."""
     ts, j = _levels(scales)
     return filter_mesh(spectrum, mesh, ts, smooth_gains(j, amount), **kw)
 
 
-def enhance_mesh(spectrum: Spectrum, mesh: Mesh, scales=None, amount: float = 1.0, **kw) -> Mesh:
+def enhance_mesh(spectrum: Spectrum, mesh: Mesh, scales: npt.ArrayLike | None = None, amount: float = 1.0,
+                 **kw: Any) -> Mesh:
     """Global enhancement (Fig. 10, middle): :func:`filter_mesh` with :func:`enhance_gains`."""
     ts, j = _levels(scales)
     return filter_mesh(spectrum, mesh, ts, enhance_gains(j, amount), **kw)
 
 
-def exaggerate_band(spectrum: Spectrum, mesh: Mesh, scales=None, *, band: int | None = None,
-                    factor: float = 2.0, **kw) -> Mesh:
+def exaggerate_band(spectrum: Spectrum, mesh: Mesh, scales: npt.ArrayLike | None = None, *,
+                    band: int | None = None,
+                    factor: float = 2.0, **kw: Any) -> Mesh:
     """Band exaggeration: band ``band`` scaled by ``factor``, the others kept (Eq. 24 with gains)."""
     if band is None:
         raise InputError("exaggerate_band needs band=j, the index of the band to scale")
@@ -177,7 +184,8 @@ def eigenfunction_ramp(spectrum: Spectrum, index: int, low: float = 0.5, high: f
     return (high - low) * (phi - phi.min()) / span + low
 
 
-def space_frequency_filter(spectrum: Spectrum, mesh: Mesh, scales=None, *, gamma=None, **kw) -> Mesh:
+def space_frequency_filter(spectrum: Spectrum, mesh: Mesh, scales: npt.ArrayLike | None = None, *,
+                           gamma: npt.ArrayLike | None = None, **kw: Any) -> Mesh:
     """Eq. 26 with the same per-vertex filter Γ(x) (n,) on every band, or Γ(x, t_j) (J, n)."""
     if gamma is None:
         raise InputError("space_frequency_filter needs gamma=, the filter Γ(x) (n,) or Γ(x, t_j) (J, n)")

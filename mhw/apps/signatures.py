@@ -33,8 +33,10 @@ from __future__ import annotations
 
 import math
 import warnings
+from typing import TYPE_CHECKING
 
 import numpy as np
+import numpy.typing as npt
 
 from mhw.errors import AccuracyWarning, InputError
 from mhw.spectral.harmonics import Spectrum, check_spectrum
@@ -42,6 +44,9 @@ from mhw.wavelets.apply import KernelResult
 from mhw.wavelets.bounds import ACCURACY
 from mhw.wavelets.diagonal import kernel_diagonal
 from mhw.wavelets.kernels import as_scales, heat, mexican_hat, wave_kernel
+
+if TYPE_CHECKING:
+    from mhw.wavelets.kernels import Kernel
 
 __all__ = ["mhw_signature", "heat_kernel_signature", "multiscale_mhw", "scale_invariant_hks",
            "wave_kernel_signature", "signature_scales", "finest_scale", "si_hks_scales", "wks_energies", "UNITS"]
@@ -55,7 +60,7 @@ WKS_MARGIN = 2.0
 UNITS = ("physical", "normalized")
 
 
-def _signature(spectrum: Spectrum, kernel, order: float, divide_by_trace: bool, units: str,
+def _signature(spectrum: Spectrum, kernel: Kernel, order: float, divide_by_trace: bool, units: str,
                accuracy: float, method: str, warn: bool = True) -> KernelResult:
     if units not in UNITS:
         raise InputError(f"units must be one of {', '.join(UNITS)}, got {units!r}")
@@ -85,7 +90,8 @@ def _result(res: KernelResult, values: np.ndarray, bound: np.ndarray) -> KernelR
     return KernelResult(values, bound, np.abs(values).max(axis=1), res.method, np.atleast_1d(res.degree))
 
 
-def mhw_signature(spectrum: Spectrum, scales=None, *, order: int | float = 1, divide_by_trace: bool = False,
+def mhw_signature(spectrum: Spectrum, scales: npt.ArrayLike | None = None, *, order: int | float = 1,
+                  divide_by_trace: bool = False,
                   units: str = "physical", accuracy: float = ACCURACY, method: str = "auto") -> KernelResult:
     """ψ_t(x, x) at T scales: ``values`` (T, n) (Fig. 4); units, accuracy and bound in the module doc.
 
@@ -98,7 +104,8 @@ def mhw_signature(spectrum: Spectrum, scales=None, *, order: int | float = 1, di
                       units, accuracy, method)
 
 
-def heat_kernel_signature(spectrum: Spectrum, scales=None, *, divide_by_trace: bool = False,
+def heat_kernel_signature(spectrum: Spectrum, scales: npt.ArrayLike | None = None, *,
+                          divide_by_trace: bool = False,
                           units: str = "physical", accuracy: float = ACCURACY,
                           method: str = "auto") -> KernelResult:
     """The heat kernel signature h_t(x, x) at T scales: ``values`` (T, n); options as in the module doc.
@@ -110,7 +117,7 @@ def heat_kernel_signature(spectrum: Spectrum, scales=None, *, divide_by_trace: b
     return _signature(spectrum, heat(ts), 0.0, divide_by_trace, units, accuracy, method)
 
 
-def _count(count, least: int = 1) -> int:
+def _count(count: object, least: int = 1) -> int:
     if isinstance(count, bool) or not isinstance(count, (int, np.integer)) or count < least:
         raise InputError(f"count must be an integer of at least {least}, got {count!r}")
     return int(count)
@@ -185,7 +192,8 @@ def si_hks_scales(spectrum: Spectrum, *, base: float = 2.0, steps: int = 16) -> 
     return lo * base ** (np.arange(int(math.floor(steps * math.log(hi / lo, base))) + 1) / steps)
 
 
-def multiscale_mhw(spectrum: Spectrum, scales=None, *, count: int = 100, order: int | float = 1,
+def multiscale_mhw(spectrum: Spectrum, scales: npt.ArrayLike | None = None, *, count: int = 100,
+                   order: int | float = 1,
                    divide_by_trace: bool = True, units: str = "physical", accuracy: float = ACCURACY,
                    method: str = "auto") -> KernelResult:
     """The multi-scale MHW descriptor: ψ_t(x, x) over a geometric set of scales, ``values`` (T, n).
@@ -199,7 +207,8 @@ def multiscale_mhw(spectrum: Spectrum, scales=None, *, count: int = 100, order: 
                          accuracy=accuracy, method=method)
 
 
-def scale_invariant_hks(spectrum: Spectrum, scales=None, *, frequencies: int = 6, base: float = 2.0,
+def scale_invariant_hks(spectrum: Spectrum, scales: npt.ArrayLike | None = None, *, frequencies: int = 6,
+                        base: float = 2.0,
                         steps: int = 16, accuracy: float = ACCURACY, method: str = "auto") -> KernelResult:
     """The scale-invariant HKS of Bronstein and Kokkinos (2010): ``values`` (frequencies, n), unit-free.
 
@@ -235,7 +244,8 @@ def scale_invariant_hks(spectrum: Spectrum, scales=None, *, frequencies: int = 6
     return _result(hks, values, bound)
 
 
-def wks_energies(spectrum: Spectrum, count: int = 100, *, variance: float = WKS_VARIANCE):
+def wks_energies(spectrum: Spectrum, count: int = 100, *,
+                 variance: float = WKS_VARIANCE) -> tuple[np.ndarray, float]:
     """The WKS's energies and σ from the spectrum (Aubry et al. 2011; pyFM's constants).
 
     With e_1 = log λ_2 and e_K = log λ_K (spectrum units), σ = ``variance`` · (e_K − e_1) / count
@@ -254,7 +264,8 @@ def wks_energies(spectrum: Spectrum, count: int = 100, *, variance: float = WKS_
     return np.linspace(lo + WKS_MARGIN * sigma, hi - WKS_MARGIN * sigma, count), sigma
 
 
-def wave_kernel_signature(spectrum: Spectrum, energies=None, *, count: int = 100, sigma: float | None = None,
+def wave_kernel_signature(spectrum: Spectrum, energies: npt.ArrayLike | None = None, *, count: int = 100,
+                          sigma: float | None = None,
                           accuracy: float = ACCURACY, method: str = "spectral") -> KernelResult:
     """The wave kernel signature of Aubry et al. (2011): ``values`` (E, n), normalized as in the module doc.
 

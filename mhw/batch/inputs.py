@@ -5,6 +5,7 @@ from __future__ import annotations
 import glob
 import hashlib
 import os
+from collections.abc import Iterable
 from pathlib import Path
 
 from mhw.errors import InputError
@@ -16,7 +17,7 @@ __all__ = ["collect_inputs", "MESH_SUFFIXES"]
 MESH_SUFFIXES = READ_FORMATS
 
 
-def collect_inputs(items) -> list[Path]:
+def collect_inputs(items: str | os.PathLike | Iterable[str | os.PathLike]) -> list[Path]:
     """Mesh files from files, folders (every mesh file below them), globs and text files of paths.
 
     A ``.txt`` or ``.lst`` file lists one path per line (blank lines and ``#`` comments

@@ -6,6 +6,7 @@ import contextlib
 import logging
 import signal
 import threading
+from types import FrameType
 
 from mhw import _stop
 
@@ -26,7 +27,7 @@ def _interrupt_deferred():
         return
     caught: list = []
 
-    def note(sig, frame) -> None:
+    def note(sig: int, frame: FrameType | None) -> None:
         if caught:
             raise KeyboardInterrupt
         caught.append(sig)

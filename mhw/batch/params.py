@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import json
 import os
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from mhw._cores import available_cores
 from mhw._sizes import parse_size
@@ -96,8 +98,9 @@ def _output_folder(out) -> Path:
     return out
 
 
-def validate_batch(task: str, inputs, out, *, workers: int | None = None, memory_limit=None,
-                   retries: int = 2, client=None, scheduler: str | None = None,
+def validate_batch(task: str, inputs: str | os.PathLike | Iterable[str | os.PathLike], out: str | os.PathLike, *,
+                   workers: int | None = None, memory_limit: float | str | None = None,
+                   retries: int = 2, client: Any = None, scheduler: str | None = None,
                    **params) -> tuple[BatchParams, list[Path], Path]:
     """Check a batch's task, parameters, inputs and output folder before anything starts.
 

@@ -10,8 +10,10 @@ import sys
 import time
 import uuid
 import warnings
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from mhw import _stop
 from mhw._cores import available_cores
@@ -154,8 +156,10 @@ def _memory_resources(client) -> bool:
     return bool(workers) and all("memory" in (w.get("resources") or {}) for w in workers)
 
 
-def run(task: str, inputs, out: str | os.PathLike, *, client=None, scheduler: str | None = None,
-        workers: int | None = None, memory_limit=None, retries: int = 2, retry_failed: bool = False,
+def run(task: str, inputs: str | os.PathLike | Iterable[str | os.PathLike], out: str | os.PathLike, *,
+        client: Any = None, scheduler: str | None = None,
+        workers: int | None = None, memory_limit: float | str | None = None, retries: int = 2,
+        retry_failed: bool = False,
         progress: bool = True, force: bool = False, **params) -> BatchReport:
     """Run ``task`` over many meshes on Dask and store the results in the folder ``out``.
 

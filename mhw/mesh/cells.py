@@ -7,10 +7,16 @@ pyvista conversion (:func:`mhw.mesh.from_pyvista`) and :func:`mhw.mesh.as_mesh`.
 from __future__ import annotations
 
 import logging
+from collections.abc import Iterable
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+import numpy.typing as npt
 
 from mhw.errors import MeshError
+
+if TYPE_CHECKING:
+    import pyvista
 
 __all__ = ["triangle_strips", "polygons_to_triangles", "faces_of_blocks", "vtk_blocks", "weld",
            "SURFACE_CELLS", "VTK_CELLS"]
@@ -26,7 +32,7 @@ VTK_CELLS = {1: "vertex", 3: "line", 4: "polyline", 5: "triangle", 6: "triangle_
 
 
 
-def triangle_strips(strips) -> np.ndarray:
+def triangle_strips(strips: Iterable[npt.ArrayLike]) -> np.ndarray:
     """Triangles (m, 3) of triangle strips, each a sequence of vertex indices.
 
     In a strip every three consecutive indices make a triangle, and every second
@@ -69,7 +75,7 @@ def polygons_to_triangles(polys: list[np.ndarray]) -> np.ndarray:
     return np.asarray(f, dtype=np.int64)
 
 
-def faces_of_blocks(blocks, what: str = "the mesh") -> np.ndarray | None:
+def faces_of_blocks(blocks: Iterable[tuple[str, Any]], what: str = "the mesh") -> np.ndarray | None:
     """The faces of cell ``blocks``, a list of (type, indices) with meshio's type names (or
     "polyline", a list of index sequences): triangles (m, 3) of the surface cells (triangles,
     quads, polygons, triangle strips), else the edges (m, 2) of the lines, else None (points).
@@ -77,7 +83,9 @@ def faces_of_blocks(blocks, what: str = "the mesh") -> np.ndarray | None:
     Cells of other types beside a surface are left out with one log line; volume cells alone are
     refused (a MeshError starting with ``what``, naming the way to their boundary surface).
     """
-    tris, lines, other = [], [], {}
+    tris: list[np.ndarray] = []
+    lines: list[np.ndarray] = []
+    other: dict[str, int] = {}
     for kind, data in blocks:
         if kind in SURFACE_CELLS:
             rows = [np.asarray(r, dtype=np.int64).ravel() for r in data]
@@ -109,7 +117,7 @@ def faces_of_blocks(blocks, what: str = "the mesh") -> np.ndarray | None:
     return None
 
 
-def vtk_blocks(grid) -> list:
+def vtk_blocks(grid: pyvista.UnstructuredGrid) -> list:
     """The cell blocks (type, indices) of a pyvista (VTK) ``UnstructuredGrid``, by meshio's type names."""
     conn = np.asarray(grid.cell_connectivity, dtype=np.int64)
     offsets = grid.cell_offsets if hasattr(type(grid), "cell_offsets") else grid.offset  # pyvista < 0.47
@@ -119,6 +127,7 @@ def vtk_blocks(grid) -> list:
     for t in np.unique(types).tolist():
         idx = np.flatnonzero(types == t)
         start, sizes = offset[idx], offset[idx + 1] - offset[idx]
+        data: np.ndarray | list[np.ndarray]
         if sizes.size and (sizes == sizes[0]).all():
             data = conn[start[:, None] + np.arange(sizes[0])]
         else:
@@ -130,7 +139,7 @@ def vtk_blocks(grid) -> list:
     return blocks
 
 
-def weld(vertices: np.ndarray, faces: np.ndarray, what: str = "the mesh"):
+def weld(vertices: np.ndarray, faces: np.ndarray, what: str = "the mesh") -> tuple[np.ndarray, np.ndarray] | None:
     """``(vertices, faces)`` with the vertices at exactly equal positions made one (the first kept, in
     the order of first occurrence), and one log line saying how many; None when none coincide.
 

@@ -11,11 +11,20 @@ unless the object comes from it.
 
 from __future__ import annotations
 
+from collections.abc import Callable, Iterable
+from typing import TYPE_CHECKING, Any
+
 import numpy as np
+import numpy.typing as npt
 
 from mhw.errors import InputTypeError, MeshError, remedy
 from mhw.mesh.cells import faces_of_blocks, vtk_blocks, weld
 from mhw.mesh.mesh import Mesh
+
+if TYPE_CHECKING:
+    import meshio
+    import pyvista
+    import trimesh
 
 __all__ = ["as_mesh", "from_cells", "from_meshio", "from_trimesh", "from_vtk_cells", "weld_coincident"]
 
@@ -24,7 +33,7 @@ MESHES_TAKEN = ("a mesh: an mhw.Mesh, a pyvista PolyData or UnstructuredGrid, a 
                 "meshio.Mesh or a (vertices, faces) pair")
 
 
-def _named(what: str, make):
+def _named(what: str, make: Callable[[], Mesh]) -> Mesh:
     """``make()``, its MeshError starting with ``what``."""
     try:
         return make()
@@ -43,24 +52,24 @@ def weld_coincident(mesh: Mesh, what: str = "the mesh") -> Mesh:
     return mesh if welded is None else Mesh(*welded)
 
 
-def from_cells(points, blocks, what: str = "the mesh") -> Mesh:
+def from_cells(points: npt.ArrayLike, blocks: Iterable[tuple[str, Any]], what: str = "the mesh") -> Mesh:
     """A Mesh of ``points`` (n, 2|3) and cell ``blocks`` (:func:`mhw.mesh.cells.faces_of_blocks`: surface
     cells make triangles, else lines a polyline, else a point cloud); the points' numbering is kept."""
     return _named(what, lambda: Mesh(points, faces_of_blocks(blocks, what)))
 
 
-def from_vtk_cells(grid, what: str = "the pyvista.UnstructuredGrid") -> Mesh:
+def from_vtk_cells(grid: pyvista.UnstructuredGrid, what: str = "the pyvista.UnstructuredGrid") -> Mesh:
     """A Mesh of a pyvista (VTK) ``UnstructuredGrid`` on its own points (see :func:`from_cells`)."""
     return from_cells(np.asarray(grid.points, dtype=np.float64), vtk_blocks(grid), what)
 
 
-def from_meshio(mesh, what: str = "the meshio.Mesh") -> Mesh:
+def from_meshio(mesh: meshio.Mesh, what: str = "the meshio.Mesh") -> Mesh:
     """A Mesh of a ``meshio.Mesh`` (its points and cell blocks, see :func:`from_cells`)."""
     blocks = [(block.type, block.data) for block in mesh.cells]
     return from_cells(np.asarray(mesh.points), blocks, what)
 
 
-def from_trimesh(mesh, what: str = "the trimesh.Trimesh") -> Mesh:
+def from_trimesh(mesh: trimesh.Trimesh | trimesh.PointCloud, what: str = "the trimesh.Trimesh") -> Mesh:
     """A Mesh of a ``trimesh.Trimesh`` (its vertices and faces; a ``PointCloud`` as points)."""
     faces = getattr(mesh, "faces", None)
     try:
@@ -69,11 +78,11 @@ def from_trimesh(mesh, what: str = "the trimesh.Trimesh") -> Mesh:
         raise MeshError(f"{what}: {exc}") from None
 
 
-def _module(obj) -> str:
+def _module(obj: object) -> str:
     return type(obj).__module__.split(".")[0]
 
 
-def _pair(obj) -> bool:
+def _pair(obj: object) -> bool:
     """Whether ``obj`` is a (vertices, faces) pair: two items, the first a 2-D array of coordinates."""
     if not isinstance(obj, (tuple, list)) or len(obj) != 2:
         return False
@@ -83,7 +92,7 @@ def _pair(obj) -> bool:
         return False
 
 
-def as_mesh(obj, what: str | None = None, *, caller: str | None = None, paths: bool = False) -> Mesh:
+def as_mesh(obj: Any, what: str | None = None, *, caller: str | None = None, paths: bool = False) -> Mesh:
     """``obj`` as an :class:`mhw.Mesh`, on its own vertices, in their order.
 
     Accepts an :class:`mhw.Mesh` (returned as it is), a ``pyvista.PolyData`` or

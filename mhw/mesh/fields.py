@@ -21,11 +21,18 @@ from __future__ import annotations
 
 import re
 from collections.abc import Mapping
+from typing import TYPE_CHECKING
 
 import numpy as np
+import numpy.typing as npt
 
 from mhw._version import __version__
 from mhw.errors import InputError, InputTypeError
+
+if TYPE_CHECKING:
+    import pyvista
+
+    from mhw.mesh.mesh import Mesh
 
 __all__ = ["field_columns", "vertex_fields", "field_record", "fields_to_pyvista", "COORDINATE_NAMES"]
 
@@ -45,7 +52,7 @@ def _channel_labels(c: int) -> list[str]:
     return list(COORDINATE_NAMES) if c == 3 else [str(i) for i in range(c)]
 
 
-def _as_values(name: str, values) -> np.ndarray:
+def _as_values(name: str, values: npt.ArrayLike) -> np.ndarray:
     try:
         a = np.asarray(values)
     except Exception as exc:  # ragged lists and the like
@@ -57,7 +64,8 @@ def _as_values(name: str, values) -> np.ndarray:
     return a if np.issubdtype(a.dtype, np.integer) else a.astype(np.float64, copy=False)
 
 
-def field_columns(name: str, values, n_vertices: int, *, scales=None) -> dict[str, np.ndarray]:
+def field_columns(name: str, values: npt.ArrayLike, n_vertices: int, *,
+                  scales: npt.ArrayLike | None = None) -> dict[str, np.ndarray]:
     """The scalar columns, each of shape (n,), of one field (the naming rule of this module).
 
     ``values`` is (n,), (n, c), (T, n) or (T, n, c); ``scales`` (T,) names the first axis of the
@@ -100,7 +108,8 @@ def field_columns(name: str, values, n_vertices: int, *, scales=None) -> dict[st
     return out
 
 
-def _scales_of(name: str, values, n_vertices: int, scales):
+def _scales_of(name: str, values: np.ndarray, n_vertices: int,
+               scales: npt.ArrayLike | Mapping[str, npt.ArrayLike] | None) -> npt.ArrayLike | None:
     """The scales of field ``name``: its own from a mapping; the one array of all fields where
     the field has a scale axis of that length ((T, n) or (T, n, c)); None otherwise."""
     if isinstance(scales, Mapping):
@@ -113,7 +122,8 @@ def _scales_of(name: str, values, n_vertices: int, scales):
     return scales if scaled else None
 
 
-def vertex_fields(fields: Mapping | None, n_vertices: int, *, scales=None) -> dict[str, np.ndarray]:
+def vertex_fields(fields: Mapping | None, n_vertices: int, *,
+                  scales: dict[str, npt.ArrayLike] | None = None) -> dict[str, np.ndarray]:
     """Every field of ``fields`` ({name: array}) as named scalar columns (n,) (:func:`field_columns`).
 
     ``scales`` is {name: (T,)} per field, or one (T,) array for every field with a scale axis of T
@@ -146,7 +156,8 @@ def version_numbers(version: str = __version__) -> np.ndarray:
     return np.array([int(x) for x in release.group(0).split(".")] if release else [], dtype=np.int64)
 
 
-def field_record(fields: Mapping | None = None, n_vertices: int = 0, *, scales=None,
+def field_record(fields: Mapping | None = None, n_vertices: int = 0, *,
+                 scales: dict[str, npt.ArrayLike] | None = None,
                  field_data: Mapping | None = None) -> dict[str, np.ndarray]:
     """The field data of a file: ``mhw_version`` (:func:`version_numbers`), ``<name>_scales`` of each
     field with a scale axis, then ``field_data`` ({name: number or array of numbers}: the K used, the
@@ -167,7 +178,9 @@ def field_record(fields: Mapping | None = None, n_vertices: int = 0, *, scales=N
     return record
 
 
-def fields_to_pyvista(mesh, fields: Mapping | None = None, *, scales=None, field_data: Mapping | None = None):
+def fields_to_pyvista(mesh: Mesh | pyvista.DataSet, fields: Mapping | None = None, *,
+                      scales: dict[str, npt.ArrayLike] | None = None,
+                      field_data: Mapping | None = None) -> pyvista.DataSet:
     """The mesh as a ``pyvista.PolyData`` with ``fields`` as point data (:func:`vertex_fields`) and
     :func:`field_record` as field data: what :func:`mhw.save_mesh` writes to .vtp, and what each
     result's ``to_pyvista`` returns."""

@@ -14,9 +14,12 @@ import logging
 import os
 import sys
 import tempfile
+from collections.abc import Iterable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 from mhw._files import atomic_path
 from mhw._version import __version__
@@ -87,7 +90,7 @@ def _c_stderr_to_log():
                 log.info("libigl: %s", " ".join(text.split()))
 
 
-def _suffix(path: Path, formats=READ_FORMATS, doing: str = "reads") -> str:
+def _suffix(path: Path, formats: Iterable[str] = READ_FORMATS, doing: str = "reads") -> str:
     """The lower-case suffix of ``path``, or a MeshIOError naming the ``formats`` mhw ``doing``."""
     suffix = path.suffix.lower()
     if suffix not in formats:
@@ -187,7 +190,7 @@ def _read_ply(path: Path) -> Mesh:
         raise MeshError(f"{path}: {exc}") from None
 
 
-def _ply_polygons(path: Path, lists) -> np.ndarray:
+def _ply_polygons(path: Path, lists: Any) -> np.ndarray:
     """PLY face lists as triangles (polygons fan-triangulated by libigl)."""
     try:
         return polygons_to_triangles([np.asarray(p, dtype=np.int64).ravel() for p in lists])
@@ -221,7 +224,7 @@ def _obj_polyline(path: Path, v: np.ndarray) -> Mesh | None:
     if not lines:
         return None
     n = len(v)
-    edges = []
+    edges: list[tuple[int, int]] = []
     for ids in lines:
         ids = [i - 1 if i > 0 else n + i for i in ids]  # OBJ: 1-based, negatives are relative
         edges.extend(zip(ids[:-1], ids[1:], strict=False))
@@ -247,7 +250,7 @@ def _obj_check_finite(path: Path) -> None:
     _check_finite(path, np.array(rows, dtype=np.float64).reshape(-1, 3))
 
 
-def _check_finite(path: Path, v) -> None:
+def _check_finite(path: Path, v: np.ndarray) -> None:
     """Refuse a file's NaN or infinite coordinates with a remedy for the file (not for an array)."""
     v = np.asarray(v, dtype=np.float64)
     bad = ~np.isfinite(v.reshape(len(v), -1)).all(axis=1) if v.size else np.zeros(0, dtype=bool)
@@ -331,8 +334,8 @@ def unread_parts(path: str | os.PathLike) -> list[str]:
                 lines = [ln.split(b"#")[0].split() for ln in fh]
             lines = [ln for ln in lines if ln]
             if lines and lines[0][0].upper().endswith(b"OFF"):
-                head = lines[0][1:] or lines[1]
-                nv = int(head[0])
+                sizes = lines[0][1:] or lines[1]
+                nv = int(sizes[0])
                 start = 1 + (not lines[0][1:])
                 faces = lines[start + nv:]
                 big = sum(int(ln[0]) > 3 for ln in faces if ln[0].isdigit())
@@ -518,7 +521,8 @@ def _write_ply(path: Path, mesh: Mesh, columns: dict[str, np.ndarray], record: d
     PlyData(elements, text=False, byte_order="<", comments=comments).write(str(path))
 
 
-def save_mesh(path: str | os.PathLike, mesh, fields=None, *, scales=None, field_data=None,
+def save_mesh(path: str | os.PathLike, mesh: Mesh, fields: dict[str, npt.ArrayLike] | None = None, *,
+              scales: dict[str, npt.ArrayLike] | None = None, field_data: dict[str, Any] | None = None,
               overwrite: bool = False) -> Path:
     """Write ``mesh``, and per-vertex ``fields`` beside it, to ``path`` atomically (temporary file, rename).
 

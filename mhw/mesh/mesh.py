@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
+import numpy.typing as npt
 
 from mhw.errors import MeshError
 
@@ -20,7 +21,7 @@ if TYPE_CHECKING:  # pragma: no cover
 __all__ = ["Mesh", "from_pyvista", "to_pyvista"]
 
 
-def _as_array(values, what: str, kinds: tuple, remedy: tuple[str, str]) -> np.ndarray:
+def _as_array(values: npt.ArrayLike, what: str, kinds: tuple, remedy: tuple[str, str]) -> np.ndarray:
     """``values`` as an array of one of the dtype ``kinds``, or a MeshError naming the remedy."""
     try:
         a = np.asarray(values)
@@ -31,7 +32,7 @@ def _as_array(values, what: str, kinds: tuple, remedy: tuple[str, str]) -> np.nd
     return a
 
 
-def _as_vertices(vertices) -> np.ndarray:
+def _as_vertices(vertices: npt.ArrayLike) -> np.ndarray:
     v = _as_array(vertices, "vertices", (np.floating, np.integer),
                   ("real numbers (float or int)", "pass a float64 array of shape (n, 3)"))
     if v.ndim != 2 or v.shape[1] not in (2, 3):
@@ -53,7 +54,7 @@ def _as_vertices(vertices) -> np.ndarray:
     return np.ascontiguousarray(v)
 
 
-def _as_faces(faces, n_vertices: int) -> np.ndarray:
+def _as_faces(faces: npt.ArrayLike | None, n_vertices: int) -> np.ndarray:
     if faces is None:
         return np.zeros((0, 3), dtype=np.int64)
     f = _as_array(faces, "faces", (np.integer,),
@@ -112,7 +113,12 @@ class Mesh:
     """
 
     vertices: np.ndarray
-    faces: np.ndarray = field(default=None)  # type: ignore[assignment]
+    if TYPE_CHECKING:  # the arguments as given; __post_init__ makes them the read-only arrays declared here
+        faces: np.ndarray
+
+        def __init__(self, vertices: npt.ArrayLike, faces: npt.ArrayLike | None = None) -> None: ...
+    else:
+        faces: np.ndarray = field(default=None)
 
     def __post_init__(self) -> None:
         v = _as_vertices(self.vertices)
@@ -169,7 +175,7 @@ class Mesh:
             h.update(np.ascontiguousarray(a).tobytes())
         return h.hexdigest()
 
-    def with_vertices(self, vertices) -> Mesh:
+    def with_vertices(self, vertices: npt.ArrayLike) -> Mesh:
         """A new mesh with the same faces and new vertex positions (n, 3)."""
         v = np.asarray(vertices)
         if v.shape[0] != self.n_vertices:
@@ -192,7 +198,7 @@ class Mesh:
         return to_pyvista(self)
 
 
-def from_pyvista(poly) -> Mesh:
+def from_pyvista(poly: pyvista.DataSet) -> Mesh:
     """Build a :class:`Mesh` from a ``pyvista.PolyData`` (or any pyvista dataset).
 
     Polygons are triangulated; a dataset with only lines becomes a polyline; one
@@ -245,7 +251,7 @@ def from_pyvista(poly) -> Mesh:
     return welded(mesh, "the pyvista.PolyData")
 
 
-def to_pyvista(mesh: Mesh):
+def to_pyvista(mesh: Mesh) -> pyvista.PolyData:
     """The mesh as a ``pyvista.PolyData`` (triangles, lines or vertices)."""
     import pyvista as pv
 

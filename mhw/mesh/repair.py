@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 
 import igl
 import numpy as np
+import numpy.typing as npt
 import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
@@ -101,7 +102,7 @@ def _duplicate_rows(f: np.ndarray) -> np.ndarray:
     return np.flatnonzero(np.bincount(ic)[ic] > 1)
 
 
-def _edge_face_counts(faces: np.ndarray):
+def _edge_face_counts(faces: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """libigl's unique edge map: ``(unique edges (e, 2), faces per edge (e,), half-edge → edge)``."""
     _, unique, emap, cumulative, _ = igl.unique_edge_map(faces)
     return np.sort(unique, axis=1), np.diff(cumulative), emap
@@ -241,9 +242,11 @@ def _surface_facts(f: np.ndarray, n: int, referenced: np.ndarray, check_vertices
                 inconsistently_oriented_edges=int(np.sum(dcount > 1)))
 
 
-def _findings(dim: int, unref, degen, n_comp: int, facts: dict) -> tuple[list[str], list[str]]:
+def _findings(dim: int, unref: np.ndarray, degen: np.ndarray, n_comp: int,
+              facts: dict) -> tuple[list[str], list[str]]:
     """The problems (what stops the cotangent operator) and notes (what is worth knowing)."""
-    problems, notes = [], []
+    problems: list[str] = []
+    notes: list[str] = []
     if unref.size:
         problems.append(Message(
             f"{unref.size} unreferenced vertices (no face uses them; they have no area): "
@@ -347,7 +350,8 @@ def largest_component(mesh: Mesh) -> tuple[Mesh, np.ndarray]:
     return Mesh(v, f), np.asarray(kept, dtype=np.int64)
 
 
-def to_input_vertices(values, index_map: np.ndarray, n_input: int, fill=np.nan, *, axis: int = 0) -> np.ndarray:
+def to_input_vertices(values: npt.ArrayLike, index_map: np.ndarray, n_input: int, fill: float = np.nan, *,
+                      axis: int = 0) -> np.ndarray:
     """Carry per-vertex ``values`` of a cleaned mesh back to the input's vertices.
 
     ``values`` has the clean mesh's n_clean vertices along ``axis`` (e.g. (n_clean, ...),

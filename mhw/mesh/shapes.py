@@ -46,8 +46,8 @@ def torus(major_radius: float = 2.0, minor_radius: float = 1.0, n_major: int = 6
     ring = major_radius + minor_radius * np.cos(ww)
     v = np.column_stack([(ring * np.cos(uu)).ravel(), (ring * np.sin(uu)).ravel(),
                          (minor_radius * np.sin(ww)).ravel()])
-    i, j = np.meshgrid(np.arange(n_major), np.arange(n_minor), indexing="ij")
-    i, j = i.ravel(), j.ravel()
+    ii, jj = np.meshgrid(np.arange(n_major), np.arange(n_minor), indexing="ij")
+    i, j = ii.ravel(), jj.ravel()
     p00 = i * n_minor + j
     p10 = ((i + 1) % n_major) * n_minor + j
     p01 = i * n_minor + (j + 1) % n_minor
@@ -67,8 +67,8 @@ def rectangle(width: float = 1.0, height: float = 1.0, nx: int = 41, ny: int = 4
     y = np.linspace(0, height, ny)
     xx, yy = np.meshgrid(x, y, indexing="ij")
     v = np.column_stack([xx.ravel(), yy.ravel(), np.zeros(nx * ny)])
-    i, j = np.meshgrid(np.arange(nx - 1), np.arange(ny - 1), indexing="ij")
-    i, j = i.ravel(), j.ravel()
+    ii, jj = np.meshgrid(np.arange(nx - 1), np.arange(ny - 1), indexing="ij")
+    i, j = ii.ravel(), jj.ravel()
     p00, p10 = i * ny + j, (i + 1) * ny + j
     p01, p11 = i * ny + j + 1, (i + 1) * ny + j + 1
     flip = (i + j) % 2 == 1
@@ -77,16 +77,17 @@ def rectangle(width: float = 1.0, height: float = 1.0, nx: int = 41, ny: int = 4
     return Mesh(v, np.concatenate([t1, t2]))
 
 
-def box(size=(1.0, 1.0, 1.0), n: int = 11) -> Mesh:
+def box(size: float | tuple[float, float, float] = (1.0, 1.0, 1.0), n: int = 11) -> Mesh:
     """The closed surface of an axis-aligned box centred at the origin (the paper's Fig. 2).
 
     Each side is an ``n × n`` grid; the six sides share their edge vertices.
     """
-    size = np.broadcast_to(np.asarray(size, dtype=np.float64), (3,))
+    sides = np.broadcast_to(np.asarray(size, dtype=np.float64), (3,))
     grid = rectangle(2.0, 2.0, n, n)
     g = grid.vertices[:, :2] - 1.0  # [-1, 1]²
     f = grid.faces
-    verts, faces = [], []
+    verts: list[np.ndarray] = []
+    faces: list[np.ndarray] = []
     for axis in range(3):
         for side in (-1.0, 1.0):
             p = np.empty((len(g), 3))
@@ -98,10 +99,10 @@ def box(size=(1.0, 1.0, 1.0), n: int = 11) -> Mesh:
             normal = np.cross(np.eye(3)[others[0]], np.eye(3)[others[1]])[axis] * side
             faces.append((f if normal > 0 else f[:, ::-1]) + sum(len(x) for x in verts))
             verts.append(p)
-    v = np.concatenate(verts) * (size / 2.0)
+    v = np.concatenate(verts) * (sides / 2.0)
     f = np.concatenate(faces)
     # weld the shared edge vertices (exactly equal by construction)
-    key = np.round(v / (size / 2.0) * (n - 1)).astype(np.int64)
+    key = np.round(v / (sides / 2.0) * (n - 1)).astype(np.int64)
     _, first, inv = np.unique(key, axis=0, return_index=True, return_inverse=True)
     return Mesh(v[first], inv.ravel()[f])
 

@@ -16,10 +16,14 @@ from __future__ import annotations
 
 import logging
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from mhw.spectral.eigen import eigenvalue_count
+
+if TYPE_CHECKING:
+    from mhw.spectral.harmonics import Spectrum
 
 __all__ = ["residual_parts", "solver_floor", "pair_errors", "lambda_next", "tail_weights"]
 
@@ -41,7 +45,7 @@ NEXT_REACH = 1.25
 TAIL_WEIGHTS_MAX_N = 300_000
 
 
-def residual_parts(spectrum) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def residual_parts(spectrum: Spectrum) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(‖r_i‖, rounding_i, Yᵀ R)`` for r_i = A y_i − λ_i y_i: the residuals (k,), what round-off
     leaves uncertain in each (γ ‖ |A| |y_i| + |λ_i y_i| ‖, with |fl(Σ a x) − Σ a x| ≤ γ Σ |a x| over a
     row's terms), (k,), and their parts inside the span, (k, k). In blocks of columns and rows: a few
@@ -67,7 +71,7 @@ def residual_parts(spectrum) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return res, rounding, inside
 
 
-def solver_floor(spectrum) -> float:
+def solver_floor(spectrum: Spectrum) -> float:
     """How M-orthonormal the pairs are: ‖ΦᵀMΦ − I‖_max · √K."""
     phi = np.asarray(spectrum.vectors, dtype=np.float64)
     gram = phi.T @ (spectrum.mass[:, None] * phi)
@@ -76,7 +80,7 @@ def solver_floor(spectrum) -> float:
     return max(worst, EPS) * math.sqrt(max(spectrum.k, 1))
 
 
-def pair_errors(spectrum, parts: tuple[np.ndarray, np.ndarray, np.ndarray]) -> dict:
+def pair_errors(spectrum: Spectrum, parts: tuple[np.ndarray, np.ndarray, np.ndarray]) -> dict:
     """Each pair's errors from its residual ``parts`` (:func:`residual_parts`): a dict of
     ``vector_errors`` (angles (k,), residuals (k,)), ``mixing`` (theta (k, k), inverse_gap (k, k),
     rounding (k,), away (k,)) and ``value_errors`` (k,), as :class:`mhw.Spectrum` serves them.
@@ -135,7 +139,7 @@ def pair_errors(spectrum, parts: tuple[np.ndarray, np.ndarray, np.ndarray]) -> d
     return {"vector_errors": (err, res), "mixing": mixing, "value_errors": value_errors}
 
 
-def lambda_next(spectrum) -> float:
+def lambda_next(spectrum: Spectrum) -> float:
     """A proven lower bound of λ_K, the first eigenvalue the pairs leave out.
 
     The pairs are the K lowest, so λ_K is at least the last λ held; by Sylvester's inertia
@@ -162,7 +166,7 @@ def lambda_next(spectrum) -> float:
     return best
 
 
-def tail_weights(spectrum) -> list[tuple[float, np.ndarray]]:
+def tail_weights(spectrum: Spectrum) -> list[tuple[float, np.ndarray]]:
     """``[(σ, w), …]``: w(x) ≥ Σ_{k≥K} φ_k(x)² / (λ_k − σ) at every vertex, (n,), for shifts σ just
     below λ_K; empty when nothing is left out, K = 0, the mesh has more than
     :data:`TAIL_WEIGHTS_MAX_N` vertices or the selected inversion fails.
@@ -196,7 +200,7 @@ def tail_weights(spectrum) -> list[tuple[float, np.ndarray]]:
     return out
 
 
-def _tail_shift(spectrum, far: float, near: float) -> float:
+def _tail_shift(spectrum: Spectrum, far: float, near: float) -> float:
     """σ in [(1 − far) λ_K, (1 − near) λ_K) (λ_K: :meth:`mhw.Spectrum.lambda_next`): a held σ there,
     else the middle of the widest gap between its ends and the pairs' eigenvalues inside it."""
     lam = np.asarray(spectrum.values, dtype=np.float64)
@@ -210,7 +214,7 @@ def _tail_shift(spectrum, far: float, near: float) -> float:
     return float(0.5 * (points[i] + points[i + 1]))
 
 
-def _tail_sum(spectrum, sigma: float, diag: np.ndarray, err: float) -> np.ndarray:
+def _tail_sum(spectrum: Spectrum, sigma: float, diag: np.ndarray, err: float) -> np.ndarray:
     """m_x⁻¹ diag(A − σI)⁻¹ minus the pairs' terms, with the margins of :func:`tail_weights`."""
     lam = np.asarray(spectrum.values, dtype=np.float64)
     phi = np.asarray(spectrum.vectors, dtype=np.float64)

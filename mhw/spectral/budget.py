@@ -31,9 +31,11 @@ import logging
 import math
 import os
 import sys
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 
 from mhw._sizes import parse_size
 from mhw.errors import MhwError, remedy
@@ -133,12 +135,12 @@ class _StderrHandler(logging.StreamHandler):
         return sys.stderr
 
     @stream.setter
-    def stream(self, value) -> None:
+    def stream(self, value: object) -> None:
         pass
 
 
 @contextlib.contextmanager
-def progress_lines():
+def progress_lines() -> Iterator[None]:
     """Within it, the ``mhw.progress`` lines show on stderr as ``mhw: ...`` (the CLI's commands)."""
     handler = _StderrHandler()
     handler.setFormatter(logging.Formatter("mhw: %(message)s"))
@@ -184,7 +186,7 @@ def _law(table: dict, backend: str, n: int) -> float:
     return base * (max(n, 1) / FIT_AT) ** exponent
 
 
-def estimate_eigenbasis(n: int, k: int, *, dtype=np.float64, workers: int | None = None,
+def estimate_eigenbasis(n: int, k: int, *, dtype: npt.DTypeLike = np.float64, workers: int | None = None,
                         nnz: int | None = None, pairs: int | None = None) -> SolveEstimate:
     """The memory and time ``mhw.spectrum`` will take for ``k`` pairs of an n-vertex mesh.
 
@@ -202,8 +204,8 @@ def estimate_eigenbasis(n: int, k: int, *, dtype=np.float64, workers: int | None
     using = backend()
     factor = _law(FACTOR_BYTES, using, n) * n
     matrices = 3 * nnz * 12
-    worker = factor + (LANCZOS_VECTORS_PER_PAIR * ks + 16) * n * 8 + matrices
-    main = matrices + n * (k + 8) * itemsize + workers * ks * n * itemsize
+    worker: float = factor + (LANCZOS_VECTORS_PER_PAIR * ks + 16) * n * 8 + matrices
+    main: float = matrices + n * (k + 8) * itemsize + workers * ks * n * itemsize
     if workers == 1:  # the slices run in this process: it holds both parts, and a slice in float64
         main, worker = main + worker + ks * n * 8, 0.0
     slices = math.ceil((k + 3) / ((1 - OVERLAP) * ks)) + 1  # and the proving count
@@ -234,7 +236,7 @@ def polynomial_seconds(nnz: int, columns: int, degree: int, scales: int, n: int)
 PROCESS_BYTES = 200e6
 
 
-def estimate_task(n: int, k: int | None, scales: int = 5, *, dtype=np.float64) -> float:
+def estimate_task(n: int, k: int | None, scales: int = 5, *, dtype: npt.DTypeLike = np.float64) -> float:
     """Bytes one mesh task of a batch needs at most (:mod:`mhw.batch`): the eigen-solve of ``k`` pairs
     in one process (:func:`estimate_eigenbasis` with one worker; none for k = 0, eigen-free), and a
     multi-scale transform of the coordinates, (T + 2) · 3 arrays of n floats, twice."""
@@ -244,7 +246,7 @@ def estimate_task(n: int, k: int | None, scales: int = 5, *, dtype=np.float64) -
 
 def check_fits(estimate: SolveEstimate) -> None:
     """Raise :class:`MemoryBudgetError` (the estimate and the ways out) unless it fits."""
-    if estimate.fits:
+    if estimate.fits or estimate.available_bytes is None:
         return
     ways = [remedy("eigen_free")]
     smaller = [k for k in (estimate.k // 2, estimate.k // 4, estimate.k // 8, 20) if 1 <= k < estimate.k

@@ -37,8 +37,10 @@ import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 from mhw._files import atomic_path
 from mhw._sizes import parse_size
@@ -93,7 +95,7 @@ def _checksum(values: np.ndarray, vectors: np.ndarray, mass: np.ndarray, scalars
     h = hashlib.sha256()
     for a in (values, vectors, mass, scalars):
         h.update(f"{a.dtype.str}{a.shape}".encode())
-        h.update(memoryview(np.ascontiguousarray(a.T if a.ndim == 2 else a)).cast("B"))
+        h.update(np.ascontiguousarray(a.T if a.ndim == 2 else a).data.cast("B"))
     return h.hexdigest()
 
 
@@ -149,7 +151,8 @@ class SpectralCache:
         :func:`cache_cap` (``MHW_CACHE_MAX`` or a default that suits the disk).
     """
 
-    def __init__(self, directory: str | os.PathLike | None = None, *, max_bytes=None) -> None:
+    def __init__(self, directory: str | os.PathLike | None = None, *,
+                 max_bytes: float | str | None = None) -> None:
         self.directory = Path(directory).expanduser() if directory is not None else default_cache_dir()
         if max_bytes is None:
             self.max_bytes = cache_cap(self.directory)
@@ -167,14 +170,15 @@ class SpectralCache:
 
     # -- keys ------------------------------------------------------------------
     @staticmethod
-    def key_for(operator_key: str, dtype) -> str:
+    def key_for(operator_key: str, dtype: npt.DTypeLike) -> str:
         """The file key of the eigenbasis of the operator ``operator_key`` stored as ``dtype``."""
         h = hashlib.sha256()
         h.update(f"mhw-eigenbasis-v{FORMAT_VERSION}|{operator_key}|{np.dtype(dtype).str}".encode())
         return h.hexdigest()
 
     # -- reading ---------------------------------------------------------------
-    def _read(self, path: Path, key: str, mass: np.ndarray, dtype, warn: bool = True) -> dict | None:
+    def _read(self, path: Path, key: str, mass: np.ndarray, dtype: npt.DTypeLike,
+              warn: bool = True) -> dict | None:
         """The checked arrays of ``path``, or None (with a warning) if unusable."""
         try:
             with np.load(path, allow_pickle=False) as z:
@@ -203,7 +207,7 @@ class SpectralCache:
             CacheWarning,
         )
 
-    def pairs(self, operator_key: str, dtype=np.float64) -> int:
+    def pairs(self, operator_key: str, dtype: npt.DTypeLike = np.float64) -> int:
         """How many pairs of this operator are cached (from the file's header only; 0 for none)."""
         path = self.directory / f"{self.key_for(operator_key, dtype)}.npz"
         try:
@@ -212,11 +216,12 @@ class SpectralCache:
         except Exception:  # missing or unreadable: not usable as it is
             return 0
 
-    def has(self, operator_key: str, k: int, dtype=np.float64) -> bool:
+    def has(self, operator_key: str, k: int, dtype: npt.DTypeLike = np.float64) -> bool:
         """Whether a file with at least ``k`` pairs of this operator is cached (from its header only)."""
         return self.pairs(operator_key, dtype) >= k
 
-    def load(self, operator_key: str, mass: np.ndarray, k: int, dtype=np.float64) -> StoredBasis | None:
+    def load(self, operator_key: str, mass: np.ndarray, k: int,
+             dtype: npt.DTypeLike = np.float64) -> StoredBasis | None:
         """The first ``k`` cached pairs of the operator ``operator_key`` (mass ``mass``), or None.
 
         None when nothing is cached, the cached basis has fewer than ``k``
@@ -283,7 +288,7 @@ class SpectralCache:
                 with open(tmp, "wb") as fh:
                     np.savez(fh, format_version=np.array(FORMAT_VERSION), key=np.array(key),
                              meta=np.array(text), checksum=np.array(_checksum(*arrays.values())),
-                             **arrays)
+                             **arrays)  # type: ignore[arg-type]  # numpy's stub: a key could be allow_pickle
         except OSError as exc:
             warn(
                 f"could not write to the spectral cache {self.directory} ({exc.strerror or exc}); the "
@@ -340,7 +345,7 @@ class SpectralCache:
     # -- housekeeping ----------------------------------------------------------
     def entries(self) -> list[CacheEntry]:
         """The cached eigenbases (files that cannot be read are skipped)."""
-        out = []
+        out: list[CacheEntry] = []
         if not self.directory.is_dir():
             return out
         for p in sorted(self.directory.glob("*.npz")):
@@ -387,7 +392,7 @@ def _touch(path: Path) -> None:
         pass
 
 
-def _check_arrays(data: dict, key: str, mass: np.ndarray, dtype) -> None:
+def _check_arrays(data: dict, key: str, mass: np.ndarray, dtype: npt.DTypeLike) -> None:
     """ValueError naming what is wrong with a cache file's arrays for this key and mass."""
     version = int(data["format_version"])
     if version != FORMAT_VERSION:
@@ -411,7 +416,7 @@ def _check_arrays(data: dict, key: str, mass: np.ndarray, dtype) -> None:
         raise ValueError("its mass does not match the operator")
 
 
-def _mapped_member(path: Path, z, name: str) -> np.ndarray:
+def _mapped_member(path: Path, z: Any, name: str) -> np.ndarray:
     """One member of an uncompressed npz as a read-only memory map (not read into memory).
 
     ``np.savez`` stores its members uncompressed, so a member's array is a contiguous run of
@@ -439,7 +444,7 @@ def _mapped_member(path: Path, z, name: str) -> np.ndarray:
     return np.memmap(path, dtype=dtype, mode="r", offset=offset, shape=shape, order="F" if fortran else "C")
 
 
-def _npz_member_header(z, name: str) -> tuple[tuple[int, ...], str]:
+def _npz_member_header(z: Any, name: str) -> tuple[tuple[int, ...], str]:
     """Shape and dtype of one npz member, read from its header only."""
     from numpy.lib import format as npformat
 
@@ -450,7 +455,7 @@ def _npz_member_header(z, name: str) -> tuple[tuple[int, ...], str]:
     return shape, str(dtype)
 
 
-def resolve_cache(cache) -> SpectralCache | None:
+def resolve_cache(cache: bool | str | os.PathLike | SpectralCache | None) -> SpectralCache | None:
     """Turn the ``cache=`` argument of the public functions into a SpectralCache or None."""
     if cache is False or cache is None:
         return None

@@ -30,8 +30,10 @@ import logging
 import os
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+import numpy.typing as npt
 import scipy.linalg as la
 import scipy.sparse as sp
 import scipy.sparse.linalg as sla
@@ -50,6 +52,9 @@ from mhw.spectral.lanczos import rayleigh_ritz, start_vector
 from mhw.spectral.operator import LaplaceBeltrami, one_norm, symmetric_form
 from mhw.spectral.slices import SlicingUnproven, sliced_pairs
 from mhw.spectral.workers import blas_threads
+
+if TYPE_CHECKING:
+    from mhw.spectral.budget import SolveEstimate
 
 __all__ = ["solve_eigenproblem", "eigenvalue_count", "choose_solver", "check_solver", "Solver", "SOLVERS",
            "SOLVER_NAMES", "dense_pairs", "arpack_pairs",
@@ -91,7 +96,7 @@ def check_dense_fits(n: int) -> None:
         )
 
 
-def dense_pairs(a: sp.spmatrix, k: int, *, progress=None) -> tuple[np.ndarray, np.ndarray, dict]:
+def dense_pairs(a: sp.csc_matrix, k: int, *, progress: Any = None) -> tuple[np.ndarray, np.ndarray, dict]:
     """The ``k`` smallest pairs of ``a`` by dense LAPACK (``eigh`` on an index subset).
 
     Exact to round-off and complete by construction; costs O(n³) time and n² floats.
@@ -102,7 +107,7 @@ def dense_pairs(a: sp.spmatrix, k: int, *, progress=None) -> tuple[np.ndarray, n
     return w, y, {"solver": "dense"}
 
 
-def _shifted_lu(a: sp.spmatrix, shift: float):
+def _shifted_lu(a: sp.csc_matrix, shift: float) -> sla.SuperLU:
     """SuperLU of ``a + shift·I`` (definite for shift > 0), or a SolverError naming the remedy."""
     n = a.shape[0]
     try:
@@ -115,8 +120,8 @@ def _shifted_lu(a: sp.spmatrix, shift: float):
         ) from None
 
 
-def arpack_pairs(a: sp.spmatrix, k: int, *, tol: float = 0.0, maxiter: int | None = None,
-                 progress=None) -> tuple[np.ndarray, np.ndarray, dict]:
+def arpack_pairs(a: sp.csc_matrix, k: int, *, tol: float = 0.0, maxiter: int | None = None,
+                 progress: Any = None) -> tuple[np.ndarray, np.ndarray, dict]:
     """The ``k`` smallest pairs of ``a`` by one shift-invert Lanczos solve (ARPACK).
 
     The shift is −1e-8 × the mean diagonal, below 0, so that ``a − σI`` is
@@ -144,11 +149,13 @@ def arpack_pairs(a: sp.spmatrix, k: int, *, tol: float = 0.0, maxiter: int | Non
         return lu.solve(np.asarray(x, dtype=np.float64))
 
     op = sla.LinearOperator((n, n), matvec=solve, dtype=np.float64)
-    attempts = [
+    attempts: list[dict[str, Any]] = [
         dict(ncv=None, maxiter=maxiter or max(1000, 10 * k)),
         dict(ncv=min(n - 1, max(4 * k + 1, 40)), maxiter=(maxiter or 1000) * 5),
     ]
-    w = y = last_error = None
+    w: np.ndarray | None = None
+    y: np.ndarray | None = None
+    last_error: sla.ArpackError | None = None
     for i, opts in enumerate(attempts):
         try:
             w, y = sla.eigsh(a, k, sigma=-shift, which="LM", OPinv=op, tol=tol, v0=start_vector(n), **opts)
@@ -160,7 +167,7 @@ def arpack_pairs(a: sp.spmatrix, k: int, *, tol: float = 0.0, maxiter: int | Non
         except sla.ArpackError as exc:
             last_error = exc
             break
-    if w is None:
+    if w is None or y is None:
         raise SolverError(
             f"the eigen-solver did not converge for k={k} on n={n} ({last_error}); ask for "
             f"{remedy('fewer_pairs')}, or check the mesh with {remedy('diagnose')} and follow its remedy "
@@ -199,7 +206,7 @@ def _progress_enabled() -> bool:
     return bool(getattr(sys.stderr, "isatty", lambda: False)())
 
 
-def _progress(desc: str, estimate=None):
+def _progress(desc: str, estimate: SolveEstimate | None = None) -> Any:
     """A tqdm bar of solves; with an estimate, its total is the solves expected and its
     description the predicted memory and time.
 
@@ -221,11 +228,11 @@ def _progress(desc: str, estimate=None):
         if speaks(estimate):
             progress_log.info("computing %s", estimate.summary())
     enabled, long = _progress_enabled(), estimate is not None and speaks(estimate)
-    if not enabled and long:
+    if not enabled and long and estimate is not None:
         return _Ticking(_LoggedProgress(total, estimate), LOG_EVERY)
-    options = dict(desc=desc, total=total, unit=" solves", delay=0.0 if long else 2.0, mininterval=0.5,
-                   disable=not enabled, leave=False)
-    bar = None
+    options: dict[str, Any] = dict(desc=desc, total=total, unit=" solves", delay=0.0 if long else 2.0,
+                                   mininterval=0.5, disable=not enabled, leave=False)
+    bar: tqdm | None = None
     if enabled and "ipykernel" in sys.modules:
         # a text bar in a notebook is a stderr stream: clearing it leaves a line of spaces, an
         # empty pink box; the widget bar (ipywidgets) hides itself when done
@@ -253,7 +260,7 @@ LOG_EVERY = 15.0
 class _Ticking:
     """A progress object whose clock moves between updates: ``refresh`` every ``interval`` s."""
 
-    def __init__(self, bar, interval: float) -> None:
+    def __init__(self, bar: Any, interval: float) -> None:
         self.bar, self.interval = bar, interval
         self._clock = Periodic(lambda: self.bar.refresh(), interval, name="mhw-progress")
 
@@ -264,7 +271,7 @@ class _Ticking:
         self._clock.__enter__()
         return self
 
-    def __exit__(self, *exc) -> None:
+    def __exit__(self, *exc: object) -> None:
         self._clock.__exit__(*exc)
         self.bar.close()
 
@@ -272,7 +279,7 @@ class _Ticking:
 class _LoggedProgress:
     """The progress of a long solve as log lines, where a bar cannot be drawn (a log file, a pipe)."""
 
-    def __init__(self, total: int | None, estimate) -> None:
+    def __init__(self, total: int | None, estimate: SolveEstimate) -> None:
         import time
 
         self.total, self.estimate, self.n = total, estimate, 0
@@ -299,7 +306,7 @@ class _LoggedProgress:
     def __enter__(self):
         return self
 
-    def __exit__(self, *exc) -> None:
+    def __exit__(self, *exc: object) -> None:
         self.close()
 
 
@@ -314,15 +321,18 @@ def _sign_fixes(y: np.ndarray) -> np.ndarray:
     return s
 
 
-def _dense(a, k: int, *, area: float, progress, dtype, **options):
+def _dense(a: sp.csc_matrix, k: int, *, area: float, progress: Any, dtype: npt.DTypeLike,
+           **options: Any) -> tuple[np.ndarray, np.ndarray, dict]:
     return dense_pairs(a, k)
 
 
-def _arpack(a, k: int, *, area: float, progress, dtype, **options):
+def _arpack(a: sp.csc_matrix, k: int, *, area: float, progress: Any, dtype: npt.DTypeLike,
+            **options: Any) -> tuple[np.ndarray, np.ndarray, dict]:
     return arpack_pairs(a, k, progress=progress, **options)
 
 
-def _slices(a, k: int, *, area: float, progress, dtype, **options):
+def _slices(a: sp.csc_matrix, k: int, *, area: float, progress: Any, dtype: npt.DTypeLike,
+            **options: Any) -> tuple[np.ndarray, np.ndarray, dict]:
     try:
         return sliced_pairs(a, k, area=area, progress=progress, dtype=dtype)
     except SlicingUnproven as exc:  # the fallback: one ARPACK solve, proven by its own inertia count
@@ -381,7 +391,8 @@ def check_solver(solver: str) -> str:
 
 
 def _connected_pairs(a: sp.csc_matrix, k: int, solver: str, *, area: float, null: np.ndarray,
-                     estimate=None, dtype=np.float64, **options) -> tuple[np.ndarray, np.ndarray, dict]:
+                     estimate: SolveEstimate | None = None, dtype: npt.DTypeLike = np.float64,
+                     **options: Any) -> tuple[np.ndarray, np.ndarray, dict]:
     """The k smallest pairs of one connected component's symmetric form ``a``.
 
     Runs the chosen route of :data:`SOLVERS`, sorts the pairs, and makes the zero eigenvalue and
@@ -432,7 +443,7 @@ def _exact_constants(y: np.ndarray, null: np.ndarray) -> None:
 
 
 def _components_pairs(a: sp.csc_matrix, mass: np.ndarray, k: int, labels: np.ndarray, solver: str,
-                      **options) -> tuple[np.ndarray, np.ndarray, dict]:
+                      **options: Any) -> tuple[np.ndarray, np.ndarray, dict]:
     """The k smallest pairs of a block-diagonal ``a``, one connected component at a time.
 
     Each component is solved on its own (its k smallest pairs, or all of a small
@@ -469,13 +480,13 @@ def _components_pairs(a: sp.csc_matrix, mass: np.ndarray, k: int, labels: np.nda
 
 
 def solve_eigenproblem(
-    stiffness: sp.spmatrix,
+    stiffness: sp.csr_matrix | sp.csc_matrix,
     mass: np.ndarray,
     k: int,
     *,
     solver: str = "auto",
-    estimate=None,
-    dtype=np.float64,
+    estimate: SolveEstimate | None = None,
+    dtype: npt.DTypeLike = np.float64,
 ) -> tuple[np.ndarray, np.ndarray, dict]:
     """The ``k`` smallest pairs of ``S φ = λ diag(mass) φ``.
 
@@ -494,7 +505,7 @@ def solve_eigenproblem(
     check_solver(solver)
     a = symmetric_form(stiffness, mass)
     n_comp, labels = connected_components(a, directed=False)
-    options = {"tol": 0.0, "maxiter": None, "estimate": estimate}
+    options: dict[str, Any] = {"tol": 0.0, "maxiter": None, "estimate": estimate}
     if n_comp == 1:
         w, y, report = _connected_pairs(a, k, solver, area=float(mass.sum()), null=np.sqrt(mass),
                                         dtype=dtype, **options)

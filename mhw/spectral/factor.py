@@ -34,6 +34,8 @@ import logging
 import os
 import sys
 import weakref
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 import scipy.linalg as la
@@ -96,7 +98,8 @@ class ShiftedFactor:
     memory), ``backend`` and ``pivots`` (PARDISO's: ``"1x1"``, or ``"bunch-kaufman"`` where a 1×1
     pivot had to be perturbed)."""
 
-    def __init__(self, solve, below, nbytes: float, name: str, close=None) -> None:
+    def __init__(self, solve: Callable[[np.ndarray], np.ndarray], below: int | None, nbytes: float, name: str,
+                 close: Callable[[], None] | None = None) -> None:
         self._solve, self.below, self.bytes, self.backend = solve, below, nbytes, name
         self._close = close
         self.pivots: str | None = None
@@ -110,7 +113,7 @@ class ShiftedFactor:
             self._close = None
 
 
-def factorize(a: sp.spmatrix, sigma: float, *, using: str | None = None) -> ShiftedFactor:
+def factorize(a: sp.csr_matrix | sp.csc_matrix, sigma: float, *, using: str | None = None) -> ShiftedFactor:
     """Factorize A − σI (A symmetric); RuntimeError if it is singular to working precision."""
     using = backend() if using is None else using
     if using == "pardiso":
@@ -118,7 +121,7 @@ def factorize(a: sp.spmatrix, sigma: float, *, using: str | None = None) -> Shif
     return _superlu(a, sigma)
 
 
-def _superlu(a: sp.spmatrix, sigma: float) -> ShiftedFactor:
+def _superlu(a: sp.csr_matrix | sp.csc_matrix, sigma: float) -> ShiftedFactor:
     """SuperLU with symmetric-mode diagonal pivots; the inertia from U's diagonal.
 
     Why the count is valid: with ``SymmetricMode`` SuperLU applies the column
@@ -171,7 +174,7 @@ class _Analysis:
     frees its numerical part (phase 0) and keeps the analysis.
     """
 
-    def __init__(self, a: sp.spmatrix) -> None:
+    def __init__(self, a: sp.csr_matrix | sp.csc_matrix) -> None:
         n = a.shape[0]
         upper = sp.triu(a + sp.identity(n, format="csr"), format="csr")  # the diagonal in the pattern
         upper.sort_indices()
@@ -188,7 +191,7 @@ class _Analysis:
             self.iparm[1] = 0  # minimum degree: less fill and a faster analysis on small meshes
         self.busy = False
         self.analysed = False
-        self._solve_args = None
+        self._solve_args: tuple | None = None
         self._release = weakref.finalize(self, _release, self.handle, self.ia, self.ja, self.data, self.iparm, n)
 
     def call(self, phase: int, b: np.ndarray, nrhs: int) -> np.ndarray:
@@ -252,11 +255,12 @@ class _Analysis:
 _ONE, _ZERO, _MTYPE, _PHASE_SOLVE = ctypes.c_int32(1), ctypes.c_int32(0), ctypes.c_int32(-2), ctypes.c_int32(33)
 
 
-def _call(handle, phase: int, n: int, data, ia, ja, nrhs: int, iparm, b, x) -> None:
+def _call(handle: np.ndarray, phase: int, n: int, data: np.ndarray, ia: np.ndarray, ja: np.ndarray, nrhs: int,
+          iparm: np.ndarray, b: np.ndarray, x: np.ndarray) -> None:
     lib = _mkl()
     err = ctypes.c_int32(0)
     one = ctypes.c_int32(1)
-    def ref(v: int):
+    def ref(v: int) -> Any:
         return ctypes.byref(ctypes.c_int32(v))
 
     lib.pardiso(handle.ctypes.data_as(ctypes.POINTER(ctypes.c_int64)), ctypes.byref(one), ctypes.byref(one),
@@ -266,7 +270,8 @@ def _call(handle, phase: int, n: int, data, ia, ja, nrhs: int, iparm, b, x) -> N
         raise RuntimeError(f"PARDISO error {err.value} (phase {phase}; -4: a zero pivot, -2: out of memory)")
 
 
-def _release(handle, ia, ja, data, iparm, n: int) -> None:
+def _release(handle: np.ndarray, ia: np.ndarray, ja: np.ndarray, data: np.ndarray, iparm: np.ndarray,
+             n: int) -> None:
     """Free a handle's memory (phase −1)."""
     try:
         _call(handle, -1, n, data, ia, ja, 1, iparm, np.zeros(1), np.zeros(1))
@@ -279,7 +284,7 @@ def _release(handle, ia, ja, data, iparm, n: int) -> None:
 _ANALYSES: dict = {}
 
 
-def _pardiso(a: sp.spmatrix, sigma: float) -> ShiftedFactor:
+def _pardiso(a: sp.csr_matrix | sp.csc_matrix, sigma: float) -> ShiftedFactor:
     """MKL PARDISO's LDLᵀ of the upper triangle of A − σI (mtype −2), on A's analysis."""
     if a.shape[0] and np.any(np.diff(a.indptr) == 0):
         raise RuntimeError("A has an empty row (a vertex without neighbours?)")
@@ -309,7 +314,8 @@ def _supernodes(ip: np.ndarray, ix: np.ndarray, n: int) -> np.ndarray:
     return np.append(np.flatnonzero(~joined), n)
 
 
-def _selected_inverse(ip, ix, data, d, first) -> np.ndarray:
+def _selected_inverse(ip: np.ndarray, ix: np.ndarray, data: np.ndarray, d: np.ndarray,
+                      first: np.ndarray) -> np.ndarray:
     """diag Z for Z = (L D Lᵀ)⁻¹ by supernodes, last to first (Takahashi's recurrences):
     with L̂ = L_RJ L_JJ⁻¹, Z_RJ = −Z_RR L̂ and Z_JJ = (L_JJ D_J L_JJᵀ)⁻¹ − L̂ᵀ Z_RJ, where R
     is the supernode's rows below it, which lie in later supernodes (the pattern is chordal)."""
@@ -356,7 +362,8 @@ def _selected_inverse(ip, ix, data, d, first) -> np.ndarray:
     return out
 
 
-def inverse_diagonal(a: sp.spmatrix, sigma: float, *, checks: int = 6) -> tuple[np.ndarray, float]:
+def inverse_diagonal(a: sp.csr_matrix | sp.csc_matrix, sigma: float, *,
+                     checks: int = 6) -> tuple[np.ndarray, float]:
     """diag (A − σI)⁻¹ for a symmetric A and any σ that is not an eigenvalue: ``(diagonal (n,),
     relative error)``; the error is measured on ``checks`` columns solved independently (with a
     step of refinement). RuntimeError when the factorization needs row interchanges or its error

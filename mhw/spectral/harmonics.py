@@ -27,8 +27,12 @@ from __future__ import annotations
 
 import logging
 import math
+import os
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+import numpy.typing as npt
 
 from mhw.errors import InputError, InputTypeError, MhwWarning, remedy, warn
 from mhw.mesh.convert import as_mesh
@@ -38,6 +42,9 @@ from mhw.spectral.budget import SolveEstimate, check_fits, estimate_eigenbasis
 from mhw.spectral.cache import resolve_cache
 from mhw.spectral.eigen import DENSE_K_FRACTION, eigenvalue_count, solve_eigenproblem
 from mhw.spectral.operator import LaplaceBeltrami, laplace_beltrami, length_unit
+
+if TYPE_CHECKING:
+    from mhw.spectral.cache import SpectralCache
 
 __all__ = ["Spectrum", "spectrum", "check_spectrum", "mass_norm", "constant_part", "GROW_CALLS", "MAX_GROW_K"]
 
@@ -87,8 +94,10 @@ class Spectrum:
         made once, when the spectrum was made.
     """
 
-    def __init__(self, operator: LaplaceBeltrami, k: int = 0, *, values=None, vectors=None,
-                 meta: dict | None = None, cache=None, dtype=np.float64, solver: str = "auto",
+    def __init__(self, operator: LaplaceBeltrami, k: int = 0, *, values: npt.ArrayLike | None = None,
+                 vectors: npt.ArrayLike | None = None,
+                 meta: dict | None = None, cache: bool | str | os.PathLike | SpectralCache | None = None,
+                 dtype: npt.DTypeLike = np.float64, solver: str = "auto",
                  estimate: SolveEstimate | None = None, extend: bool = True) -> None:
         if not isinstance(operator, LaplaceBeltrami):
             raise InputTypeError(f"a Spectrum is made of an mhw.spectral.LaplaceBeltrami operator, got "
@@ -101,6 +110,8 @@ class Spectrum:
         self.estimate = estimate
         self._derived: dict = {}
         self._memo = _Memo()
+        self._values: np.ndarray | None = None
+        self._vectors: np.ndarray | None = None
         self._cut = 0.0  # a proven lower bound of λ_K known when made (extended: the λ counted below)
         self._meta = {"laplacian": operator.laplacian, "mass": operator.mass_type,
                       "units": operator.units, **(meta or {})}
@@ -194,7 +205,7 @@ class Spectrum:
 
     # -- the pairs, lazily ---------------------------------------------------------
     def _pairs(self) -> tuple[np.ndarray, np.ndarray]:
-        if self._values is None:
+        if self._values is None or self._vectors is None:
             values, vectors, meta = self._compute(self._k, self.estimate)
             self._meta.update(meta)
             self._values, self._vectors = _frozen(values), _frozen(vectors)
@@ -203,8 +214,9 @@ class Spectrum:
     def _compute(self, k: int, estimate: SolveEstimate | None = None) -> tuple[np.ndarray, np.ndarray, dict]:
         """The first k pairs and their report: from the memo or the cache, else solved (and stored)."""
         op = self.operator
-        if self._memo.values is not None and self._memo.values.shape[0] >= k:
-            return self._memo.values[:k], self._memo.vectors[:, :k], dict(self._memo.meta)
+        memo = self._memo
+        if memo.values is not None and memo.vectors is not None and memo.values.shape[0] >= k:
+            return memo.values[:k], memo.vectors[:, :k], dict(memo.meta)
         stored = self._store.load(op.key, op.mass, k, self.dtype) if self._store is not None else None
         if stored is not None:
             return stored.values, stored.vectors, dict(stored.meta)
@@ -226,7 +238,7 @@ class Spectrum:
         self._pairs()
         return self
 
-    def _sibling(self, values, vectors, meta, *, extend: bool) -> Spectrum:
+    def _sibling(self, values: np.ndarray, vectors: np.ndarray, meta: dict, *, extend: bool) -> Spectrum:
         """A spectrum of the same operator, cache, dtype, solver and memo, with these pairs."""
         out = Spectrum(self.operator, values=values, vectors=vectors, meta=meta, cache=self._store,
                        dtype=self.dtype, solver=self.solver, extend=extend)
@@ -308,7 +320,7 @@ class Spectrum:
         return self.inverse(self.forward(f))
 
     # -- how far the pairs can be trusted (:mod:`mhw.spectral.accuracy`, each computed once) --
-    def _once(self, name: str, compute):
+    def _once(self, name: str, compute: Callable[[Spectrum], Any]) -> Any:
         if name not in self._derived:
             self._derived[name] = compute(self)
         return self._derived[name]
@@ -326,7 +338,7 @@ class Spectrum:
         """How M-orthonormal the pairs are: ‖ΦᵀMΦ − I‖_max · √K (computed once)."""
         return float(self._once("floor", accuracy.solver_floor))
 
-    def _pair_errors(self, name: str):
+    def _pair_errors(self, name: str) -> Any:
         if name not in self._derived:
             self._derived.update(accuracy.pair_errors(self, self._residual_parts()))
         return self._derived[name]
@@ -431,7 +443,7 @@ def _frozen(a: np.ndarray) -> np.ndarray:
     return view
 
 
-def check_spectrum(spectrum, *, pairs: bool = False) -> Spectrum:
+def check_spectrum(spectrum: object, *, pairs: bool = False) -> Spectrum:
     """``spectrum`` itself, or the InputTypeError (an mhw.Spectrum is expected) or, with ``pairs``,
     the InputError (eigenpairs are needed) that names the fix."""
     if not isinstance(spectrum, Spectrum):
@@ -456,7 +468,7 @@ def constant_part(spectrum: Spectrum, f: np.ndarray) -> np.ndarray:
     return mean[labels]
 
 
-def _pair_count(k, n: int) -> int:
+def _pair_count(k: object, n: int) -> int:
     if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or k < 0:
         raise InputError(f"k must be a whole number ≥ 0 (0: eigen-free), got {k!r}")
     if k > n:
@@ -471,8 +483,8 @@ def spectrum(
     laplacian: str = "cotan",
     mass_type: str = "voronoi",
     units: str = "normalized",
-    cache=True,
-    dtype=np.float64,
+    cache: bool | str | os.PathLike | SpectralCache | None = True,
+    dtype: npt.DTypeLike = np.float64,
     solver: str = "auto",
     extend: bool = True,
 ) -> Spectrum:

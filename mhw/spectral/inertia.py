@@ -15,6 +15,7 @@ where the stitched slices of :func:`mhw.spectral.slices.sliced_pairs` are proven
 from __future__ import annotations
 
 import logging
+from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
@@ -38,7 +39,8 @@ def inertia_below(a: sp.csc_matrix, c: float) -> int | None:
     return f.below
 
 
-def complete_by_inertia(a: sp.csc_matrix, values: np.ndarray, vectors: np.ndarray, progress=None):
+def complete_by_inertia(a: sp.csc_matrix, values: np.ndarray, vectors: np.ndarray,
+                        progress: Any = None) -> tuple[np.ndarray, np.ndarray, int] | None:
     """Prove that k pairs from one shift-invert solve are the k smallest; find any it missed.
 
     ``values`` (sorted) and ``vectors`` (orthonormal) are k genuine eigenpairs
@@ -76,7 +78,8 @@ def complete_by_inertia(a: sp.csc_matrix, values: np.ndarray, vectors: np.ndarra
     return orthonormal_first_k(a, values, vectors, k) + (missed,)
 
 
-def fill_missing(a, values: np.ndarray, vectors: np.ndarray, marks: list, progress):
+def fill_missing(a: sp.csc_matrix, values: np.ndarray, vectors: np.ndarray, marks: list,
+                 progress: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
     """Complete (values, vectors) below the last mark, from Sylvester counts at the marks.
 
     ``marks`` are ascending (σ, number of eigenvalues below σ). In every interval
@@ -123,7 +126,7 @@ def fill_missing(a, values: np.ndarray, vectors: np.ndarray, marks: list, progre
     return None
 
 
-def proof_point(results: dict, values: np.ndarray, k: int, covered: float):
+def proof_point(results: dict, values: np.ndarray, k: int, covered: float) -> tuple[float | None, int | None]:
     """Where stitched values are proven complete: ``(c, count below c or None)``.
 
     ``results`` maps each slice's shift σ to its (values, vectors, below); ``covered`` is the

@@ -14,8 +14,11 @@ Every shift-invert solve starts from the same vector (:func:`start_vector`), so 
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import math
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 import scipy.linalg as la
@@ -56,7 +59,7 @@ STITCH_OVERLAP = 1e-12
 START_SEED = 20120
 
 
-def factor_at(a: sp.csc_matrix, sigma: float):
+def factor_at(a: sp.csc_matrix, sigma: float) -> tuple[Callable[[np.ndarray], np.ndarray], int | None]:
     """``(solve, below)`` for A − σI: a solve function and the number of eigenvalues below σ.
 
     One factorization (:func:`mhw.spectral.factor.factorize`: PARDISO or SuperLU); ``below`` is
@@ -76,8 +79,9 @@ def start_vector(n: int) -> np.ndarray:
     return np.random.default_rng(START_SEED).standard_normal(n)
 
 
-def solve_slice(a: sp.csc_matrix, sigma: float, ks: int, progress=None,
-                deflate: np.ndarray | None = None, out=None) -> tuple[np.ndarray, np.ndarray, int | None]:
+def solve_slice(a: sp.csc_matrix, sigma: float, ks: int, progress: Any = None,
+                deflate: np.ndarray | None = None,
+                out: Callable[[int], np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray, int | None]:
     """The ks eigenpairs of ``a`` nearest ``sigma`` (shift-invert Lanczos), sorted by value.
 
     :func:`lanczos` on (A − σI)⁻¹, its Ritz vectors made orthonormal; should it not converge
@@ -130,8 +134,10 @@ def solve_slice(a: sp.csc_matrix, sigma: float, ks: int, progress=None,
     return w[order], v, below
 
 
-def lanczos(apply, v0: np.ndarray, ks: int, max_steps: int, tol: float = LANCZOS_TOL,
-            semi: float = SEMI_ORTHOGONALITY, out=None, converged=None):
+def lanczos(apply: Callable[[np.ndarray], np.ndarray], v0: np.ndarray, ks: int, max_steps: int,
+            tol: float = LANCZOS_TOL, semi: float = SEMI_ORTHOGONALITY,
+            out: Callable[[int], np.ndarray] | None = None,
+            converged: Callable[[], object] | None = None) -> tuple[np.ndarray, np.ndarray] | None:
     """The ks Ritz pairs of largest |θ| of the symmetric operator ``apply``, or None.
 
     Lanczos from the vector ``v0`` (n,) without restarts, kept semi-orthogonal (Simon 1984):
@@ -165,7 +171,9 @@ def lanczos(apply, v0: np.ndarray, ks: int, max_steps: int, tol: float = LANCZOS
         return _recurrence(apply, v0.reshape(v0.shape[0]), ks, max_steps, tol, semi, out, converged)
 
 
-def _recurrence(apply, v0: np.ndarray, ks: int, max_steps: int, tol: float, semi: float, out, converged):
+def _recurrence(apply: Callable[[np.ndarray], np.ndarray], v0: np.ndarray, ks: int, max_steps: int, tol: float,
+                semi: float, out: Callable[[int], np.ndarray] | None,
+                converged: Callable[[], object] | None) -> tuple[np.ndarray, np.ndarray] | None:
     """The loop of :func:`lanczos` (its arguments as given there)."""
     n = v0.shape[0]
     eps = np.finfo(np.float64).eps
@@ -206,7 +214,8 @@ def _recurrence(apply, v0: np.ndarray, ks: int, max_steps: int, tol: float, semi
             if m == 1:
                 theta, z = alphas[:1].copy(), np.ones((1, 1))
             else:
-                theta, z = la.eigh_tridiagonal(alphas[:m], betas[:m - 1], lapack_driver="stevd",
+                # scipy accepts the driver "stevd"; scipy-stubs do not list it
+                theta, z = la.eigh_tridiagonal(alphas[:m], betas[:m - 1], lapack_driver="stevd",  # type: ignore[call-overload]
                                                check_finite=False)
             wanted = np.argsort(-np.abs(theta), kind="stable")[:ks]
             excess = np.abs(z[m - 1, wanted]) * (1.0 if broke else beta) / (tol * np.abs(theta[wanted]))
@@ -227,7 +236,8 @@ def _recurrence(apply, v0: np.ndarray, ks: int, max_steps: int, tol: float, semi
     return None
 
 
-def _steps_to_next_check(m: int, unconverged: int, worst: float, last_check, ks: int) -> int:
+def _steps_to_next_check(m: int, unconverged: int, worst: float, last_check: tuple[int, float] | None,
+                         ks: int) -> int:
     """Steps from step m until the next convergence check of :func:`lanczos` (its cost model).
 
     A Ritz residual falls about geometrically with the steps: from the worst pair's residual
@@ -246,7 +256,7 @@ def _steps_to_next_check(m: int, unconverged: int, worst: float, last_check, ks:
     return int(max(1, min(cap, unconverged // 4)))
 
 
-def _ritz_vectors(basis: np.ndarray, z: np.ndarray, out) -> np.ndarray:
+def _ritz_vectors(basis: np.ndarray, z: np.ndarray, out: Callable[[int], np.ndarray] | None) -> np.ndarray:
     """The orthonormal Ritz vectors basisᵀ z (yᵀy)^{-1/2}, (n, ks); into ``out(ks)`` if given.
 
     With ``out`` (a worker's slot, in the result's dtype) no (n, ks) float64 array is
@@ -288,7 +298,8 @@ def orthonormalize(y: np.ndarray, gram: np.ndarray | None = None) -> np.ndarray:
     return y @ ((z / np.sqrt(w)) @ z.T)
 
 
-def orthonormal_first_k(a, values: np.ndarray, vectors: np.ndarray, k: int):
+def orthonormal_first_k(a: sp.csc_matrix, values: np.ndarray, vectors: np.ndarray,
+                        k: int) -> tuple[np.ndarray, np.ndarray]:
     """The first k pairs, made orthonormal where separate solves left them only nearly so.
 
     Two pairs found by two slices are orthogonal only to about residual/gap.
@@ -337,7 +348,7 @@ def _gram(y: np.ndarray, rows: int = 65536) -> np.ndarray:
 _CONTROLLER: list = []
 
 
-def one_blas_thread():
+def one_blas_thread() -> contextlib.AbstractContextManager:
     """A context in which BLAS runs on one thread. A Lanczos step's products are a few
     vectors long: a second BLAS thread saves nothing on them, and when the cores are busy
     (other processes, or two slices at once) waking it costs more than the product

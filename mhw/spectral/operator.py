@@ -31,6 +31,7 @@ from __future__ import annotations
 import hashlib
 from dataclasses import dataclass
 from functools import cached_property
+from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
@@ -148,19 +149,19 @@ def length_unit(area_unit: float, dim: int) -> float:
     return float(area_unit ** (1.0 / dim))
 
 
-def symmetric_form(stiffness: sp.spmatrix, mass: np.ndarray) -> sp.csc_matrix:
+def symmetric_form(stiffness: sp.csr_matrix | sp.csc_matrix, mass: np.ndarray) -> sp.csc_matrix:
     """A = M^{-1/2} S M^{-1/2}, exactly symmetric (CSC): the same spectrum as M⁻¹S."""
     d = 1.0 / np.sqrt(mass)
     a = sp.csr_matrix(sp.diags(d) @ stiffness @ sp.diags(d))
     return ((a + a.T) * 0.5).tocsc()
 
 
-def one_norm(a: sp.spmatrix) -> float:
+def one_norm(a: sp.csr_matrix | sp.csc_matrix) -> float:
     """‖A‖₁, the largest absolute column sum: an upper bound of every |eigenvalue| (Gershgorin)."""
-    return float(abs(a).sum(axis=0).max())
+    return float(abs(a).sum(axis=0, dtype=np.float64).max())
 
 
-def _cotan(mesh: Mesh, mass_type: str) -> tuple[sp.spmatrix, np.ndarray]:
+def _cotan(mesh: Mesh, mass_type: str) -> tuple[sp.csr_matrix | sp.csc_matrix, np.ndarray]:
     import igl
 
     s = -igl.cotmatrix(mesh.vertices, mesh.faces)
@@ -169,7 +170,7 @@ def _cotan(mesh: Mesh, mass_type: str) -> tuple[sp.spmatrix, np.ndarray]:
     return s, m
 
 
-def _intrinsic_delaunay(mesh: Mesh, mass_type: str) -> tuple[sp.spmatrix, np.ndarray]:
+def _intrinsic_delaunay(mesh: Mesh, mass_type: str) -> tuple[sp.csr_matrix | sp.csc_matrix, np.ndarray]:
     import igl
 
     lap, lengths, faces = igl.intrinsic_delaunay_cotmatrix(mesh.vertices, mesh.faces)
@@ -178,7 +179,8 @@ def _intrinsic_delaunay(mesh: Mesh, mass_type: str) -> tuple[sp.spmatrix, np.nda
     return -lap, m
 
 
-def _robust(mesh: Mesh, mollify_factor: float, n_neighbors: int) -> tuple[sp.spmatrix, np.ndarray]:
+def _robust(mesh: Mesh, mollify_factor: float,
+            n_neighbors: int) -> tuple[sp.csr_matrix | sp.csc_matrix, np.ndarray]:
     import robust_laplacian
 
     try:
@@ -198,7 +200,7 @@ def _robust(mesh: Mesh, mollify_factor: float, n_neighbors: int) -> tuple[sp.spm
     return s, m.diagonal()
 
 
-def _polyline(mesh: Mesh) -> tuple[sp.spmatrix, np.ndarray]:
+def _polyline(mesh: Mesh) -> tuple[sp.csr_matrix | sp.csc_matrix, np.ndarray]:
     """Linear finite elements on the edges: w_e = 1/|e|, lumped mass = half the edge lengths."""
     v, e = mesh.vertices, mesh.faces
     length = np.linalg.norm(v[e[:, 0]] - v[e[:, 1]], axis=1)
@@ -208,7 +210,7 @@ def _polyline(mesh: Mesh) -> tuple[sp.spmatrix, np.ndarray]:
     rows = np.concatenate([i, j, i, j])
     cols = np.concatenate([j, i, i, j])
     vals = np.concatenate([-w, -w, w, w])
-    s = sp.coo_matrix((vals, (rows, cols)), shape=(n, n))
+    s = sp.coo_matrix((vals, (rows, cols)), shape=(n, n)).tocsr()
     m = np.bincount(i, length / 2, minlength=n) + np.bincount(j, length / 2, minlength=n)
     return s, m
 
@@ -296,7 +298,7 @@ def laplace_beltrami(
         m = m / area_unit
         # rescaling lengths by L = area_unit**(1/dim) scales stiffness by L**(dim-2)
         s = s * (area_unit ** ((2.0 - dim) / dim))
-    params = dict(method=laplacian, mass=mass_type, units=units)
+    params: dict[str, object] = dict(method=laplacian, mass=mass_type, units=units)
     if laplacian == "robust":
         params.update(mollify_factor=float(mollify_factor), n_neighbors=int(n_neighbors))
     return LaplaceBeltrami(stiffness=s.tocsr(), mass=m, area_unit=area_unit, dim=dim, laplacian=laplacian,
@@ -304,7 +306,7 @@ def laplace_beltrami(
                            key=_operator_key(mesh, params))
 
 
-def _check_request(mesh, laplacian: str, mass_type: str) -> str:
+def _check_request(mesh: object, laplacian: str, mass_type: str) -> str:
     """The laplacian that applies to ``mesh`` (polyline for curves), or an error naming the right one."""
     if not isinstance(mesh, Mesh):
         raise InputTypeError(
@@ -358,7 +360,7 @@ def _check_unreferenced(mesh: Mesh, laplacian: str) -> None:
             )
 
 
-def _checked_matrices(mesh: Mesh, s, m, laplacian: str) -> tuple[sp.csr_matrix, np.ndarray]:
+def _checked_matrices(mesh: Mesh, s: Any, m: np.ndarray, laplacian: str) -> tuple[sp.csr_matrix, np.ndarray]:
     """``(S, m)`` sized to the mesh, exactly symmetric, positive mass and finite, or an OperatorError."""
     n = mesh.n_vertices
     m = np.asarray(m, dtype=np.float64).ravel()

@@ -24,8 +24,10 @@ from __future__ import annotations
 
 import logging
 import math
+from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 import scipy.sparse as sp
 import scipy.sparse.linalg as sla
 
@@ -59,15 +61,15 @@ class SlicingUnproven(SolverError):
     """Spectrum slicing could not prove its pairs complete (the caller solves in one piece)."""
 
 
-def slice_pairs(n: int, dtype=np.float64) -> int:
+def slice_pairs(n: int, dtype: npt.DTypeLike = np.float64) -> int:
     """Pairs per slice for an n-vertex operator: :data:`KS`; for float32 vectors
     :data:`KS_LARGE` from :data:`LARGE_N` vertices on."""
     return KS_LARGE if n >= LARGE_N and np.dtype(dtype) == np.float32 else KS
 
 
 def sliced_pairs(a: sp.csc_matrix, k: int, *, area: float | None = None, ks: int | None = None,
-                 workers: int | None = None, progress=None,
-                 dtype=np.float64) -> tuple[np.ndarray, np.ndarray, dict]:
+                 workers: int | None = None, progress: Any = None,
+                 dtype: npt.DTypeLike = np.float64) -> tuple[np.ndarray, np.ndarray, dict]:
     """The k smallest eigenpairs of the symmetric PSD ``a`` (connected) by spectrum slicing.
 
     The slices are placed in rounds of ``workers`` slices that run at once
@@ -106,7 +108,7 @@ def sliced_pairs(a: sp.csc_matrix, k: int, *, area: float | None = None, ks: int
         # the vectors' orthogonality, on the bet that the count will agree
         pending = pool.count(cut) if count is None and pool is not None else None
         first = orthonormal_first_k(a, values, vectors, k)
-        if count is None and pending is not None:
+        if count is None and pending is not None and pool is not None:
             try:
                 count = pool.gather([pending])[0]
             except Exception as exc:  # a worker that died: the count is made here instead
@@ -139,7 +141,8 @@ def sliced_pairs(a: sp.csc_matrix, k: int, *, area: float | None = None, ks: int
     return first[0], first[1], {"solver": "slices", "slices": len(results), "workers": workers}
 
 
-def _cover(a, k: int, ks: int, area: float, workers: int, pool, progress, dtype=np.float64):
+def _cover(a: sp.csc_matrix, k: int, ks: int, area: float, workers: int, pool: ForkedSlices | None,
+           progress: Any, dtype: npt.DTypeLike = np.float64) -> tuple[dict, Any]:
     """Rounds of slices until their intervals cover the k smallest values: ``(results, kept)``.
 
     ``results`` maps each shift σ to its (values, None, below): the vectors go into
@@ -195,7 +198,8 @@ def _plan_round(results: dict, covered: float, total: int, k: int, ks: int, dens
     count = int(max(1, min(workers, math.ceil((missing + 3) / new_per_slice))))
     size = int(min(ks, max(MIN_KS, math.ceil((missing + 3) / ((1 - OVERLAP) * count)))))
     size = int(min(size * boost, max(2, n // 4)))
-    plan, lower = [], max(covered, 0.0)
+    plan: list[tuple[float, int]] = []
+    lower = max(covered, 0.0)
     for _ in range(count):
         if not results and not plan:
             # the first slice near the middle of the smallest values (from Weyl's law), low
@@ -217,7 +221,7 @@ def _plan_round(results: dict, covered: float, total: int, k: int, ks: int, dens
     return plan
 
 
-def _run_round(a: sp.csc_matrix, plan: list, pool, progress) -> dict:
+def _run_round(a: sp.csc_matrix, plan: list, pool: ForkedSlices | None, progress: Any) -> dict:
     """Solve the planned slices, at once on the runner ``pool`` if there is one.
 
     Returns {σ: (values, vectors, below)}.
@@ -254,7 +258,7 @@ class _Stitched:
     extends beyond it) go to an overflow list.
     """
 
-    def __init__(self, n: int, k: int, dtype) -> None:
+    def __init__(self, n: int, k: int, dtype: npt.DTypeLike) -> None:
         self._array = np.empty((n, k + EXTRA_COLUMNS), order="F", dtype=dtype)
         self._values: list[np.ndarray] = []
         self._overflow: list[np.ndarray] = []

@@ -22,14 +22,20 @@ import contextvars
 import mmap
 import os
 import warnings
+from collections.abc import Callable, Iterator
+from typing import TYPE_CHECKING
 
 import numpy as np
+import numpy.typing as npt
 import scipy.sparse as sp
 
 from mhw import _stop
 from mhw._cores import available_cores, requested_count
 from mhw.spectral.inertia import inertia_below
 from mhw.spectral.lanczos import one_blas_thread, solve_slice
+
+if TYPE_CHECKING:
+    from concurrent.futures import Future
 
 __all__ = ["slice_workers", "blas_threads", "ForkedSlices", "slices_on", "runner_factory"]
 
@@ -58,7 +64,7 @@ def slice_workers(n: int) -> int:
     return int(max(1, min(wanted, available_cores())))
 
 
-def blas_threads(n: int):
+def blas_threads(n: int) -> contextlib.AbstractContextManager:
     """The BLAS threads of a sparse eigen-solve on n vertices, as a context: one below
     :data:`PARALLEL_MIN_N` (all its products are small: see
     :func:`mhw.spectral.lanczos.one_blas_thread`), BLAS's own choice from there on (the parent's
@@ -71,7 +77,8 @@ def blas_threads(n: int):
 _WORKER: dict = {}
 
 
-def _init_worker(a: sp.csc_matrix, buffer, slot_cols: int, dtype=np.float64, parent: int | None = None) -> None:
+def _init_worker(a: sp.csc_matrix, buffer: mmap.mmap, slot_cols: int, dtype: npt.DTypeLike = np.float64,
+                 parent: int | None = None) -> None:
     """Keep the parent's matrix and buffer, and limit BLAS to one thread for the worker's life
     (the workers share the cores). The worker dies with ``parent`` however it dies and ignores the
     stop signals, which its parent answers by ending it (:mod:`mhw._stop`)."""
@@ -84,7 +91,8 @@ def _init_worker(a: sp.csc_matrix, buffer, slot_cols: int, dtype=np.float64, par
     _WORKER.update(a=a, buffer=buffer, slot_cols=slot_cols, dtype=np.dtype(dtype), blas=threadpool_limits(1))
 
 
-def _slot(buffer, n: int, slot: int, slot_cols: int, cols: int, dtype=np.float64) -> np.ndarray:
+def _slot(buffer: mmap.mmap, n: int, slot: int, slot_cols: int, cols: int,
+          dtype: npt.DTypeLike = np.float64) -> np.ndarray:
     """The (n, cols) view of slot ``slot`` of the shared buffer (slots of n × slot_cols of dtype)."""
     size = np.dtype(dtype).itemsize
     return np.ndarray((n, cols), dtype=dtype, buffer=buffer, offset=slot * n * slot_cols * size, order="F")
@@ -127,14 +135,14 @@ class ForkedSlices:
     nothing reads a slot's vectors any more, and ``close()``.
     """
 
-    def __init__(self, a: sp.csc_matrix, workers: int, ks: int, dtype=np.float64) -> None:
+    def __init__(self, a: sp.csc_matrix, workers: int, ks: int, dtype: npt.DTypeLike = np.float64) -> None:
         import multiprocessing as mp
         from concurrent.futures import ProcessPoolExecutor
 
         self.workers, self.n, self.ks, self.dtype = workers, a.shape[0], ks, np.dtype(dtype)
         # anonymous, shared with the forked workers; in the dtype of the result, which the
         # workers write their vectors in (float32 slots are half the memory)
-        self.buffer = mmap.mmap(-1, workers * self.n * ks * self.dtype.itemsize)
+        self.buffer: mmap.mmap | None = mmap.mmap(-1, workers * self.n * ks * self.dtype.itemsize)
         self.pool = ProcessPoolExecutor(workers, mp_context=mp.get_context("fork"), initializer=_init_worker,
                                         initargs=(a, self.buffer, ks, self.dtype, os.getpid()))
         self._abandoned = False
@@ -155,10 +163,10 @@ class ForkedSlices:
             warnings.filterwarnings("ignore", message=".*multi-threaded.*fork", category=DeprecationWarning)
             return self.pool.submit(*args)
 
-    def slice(self, sigma: float, size: int, slot: int):
+    def slice(self, sigma: float, size: int, slot: int) -> Future:
         return self._submit(_slice_task, (sigma, size, slot))
 
-    def count(self, cut: float):
+    def count(self, cut: float) -> Future:
         return self._submit(_count_task, cut)
 
     def release(self, slot: int) -> None:
@@ -183,6 +191,7 @@ class ForkedSlices:
     def unpack(self, value: tuple, slot: int) -> tuple:
         w, v, below = value
         if v is None:  # a view of the slot, valid until the slot's next slice (see slices._cover)
+            assert self.buffer is not None  # the pool is open while its slices come back
             v = _slot(self.buffer, self.n, slot, self.ks, w.size, self.dtype)
         return w, v, below
 
@@ -207,11 +216,13 @@ class ForkedSlices:
 
 #: A function (a, ks) -> runner or None that :func:`mhw.spectral.slices.sliced_pairs` asks first
 #: (see :func:`slices_on`).
-_RUNNER: contextvars.ContextVar = contextvars.ContextVar("mhw_slice_runner", default=None)
+#: a runner factory: (a, ks) -> a runner (:class:`ForkedSlices`) or None
+RunnerFactory = Callable[[sp.csc_matrix, int], "ForkedSlices | None"]
+_RUNNER: contextvars.ContextVar[RunnerFactory | None] = contextvars.ContextVar("mhw_slice_runner", default=None)
 
 
 @contextlib.contextmanager
-def slices_on(factory):
+def slices_on(factory: RunnerFactory) -> Iterator[None]:
     """Within the block, :func:`mhw.spectral.slices.sliced_pairs` runs its slices on
     ``factory(a, ks)``'s runner.
 
@@ -226,6 +237,6 @@ def slices_on(factory):
         _RUNNER.reset(token)
 
 
-def runner_factory():
+def runner_factory() -> RunnerFactory | None:
     """The factory :func:`slices_on` installed in this context, or None."""
     return _RUNNER.get()

@@ -17,10 +17,17 @@ found and none covers a limb. Then, in this order:
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from mhw.mesh.mesh import Mesh
 from mhw.ui.saliency import points3
+
+if TYPE_CHECKING:
+    import pyvista
+
+    from mhw.apps.features import Features
 
 __all__ = ["ball_layout", "feature_glyphs", "SMALLEST", "LARGEST", "DUPLICATE", "COVER"]
 
@@ -40,7 +47,7 @@ def _surface_area(mesh: Mesh) -> float:
     return float(0.5 * np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]), axis=1).sum())
 
 
-def ball_layout(mesh: Mesh, feats) -> tuple[np.ndarray, np.ndarray]:
+def ball_layout(mesh: Mesh, feats: Features) -> tuple[np.ndarray, np.ndarray]:
     """``(drawn, radii)``: the indices into ``feats`` of the keypoints drawn and their ball radii
     (mesh units), by the rules of the module. Empty arrays for no keypoints."""
     if not len(feats):
@@ -67,7 +74,7 @@ def ball_layout(mesh: Mesh, feats) -> tuple[np.ndarray, np.ndarray]:
     if keep.size > 1:
         from scipy.spatial import cKDTree
 
-        gap = cKDTree(pos[keep]).query(pos[keep], k=2)[0][:, 1]
+        gap = np.asarray(cKDTree(pos[keep]).query(pos[keep], k=2)[0])[:, 1]
         radii = np.minimum(radii, gap / 2)
     if area > 0:
         budget = COVER * area / 4
@@ -77,7 +84,7 @@ def ball_layout(mesh: Mesh, feats) -> tuple[np.ndarray, np.ndarray]:
     return keep, radii
 
 
-def feature_glyphs(mesh: Mesh, feats):
+def feature_glyphs(mesh: Mesh, feats: Features) -> pyvista.PolyData | None:
     """The keypoints' balls (:func:`ball_layout`) as one ``pyvista.PolyData``, each point carrying
     its keypoint's ``radius`` and scale ``t``; None when there are no keypoints."""
     import pyvista as pv

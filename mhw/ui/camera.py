@@ -11,11 +11,19 @@ the most salient vertex, that this view sees facing it.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
+import numpy.typing as npt
 
 from mhw.errors import InputError
 from mhw.mesh.mesh import Mesh
 from mhw.ui.saliency import points3, surface_samples, vertex_normals3, vertex_saliency, view_frame, visible
+
+if TYPE_CHECKING:
+    import pyvista
+
+    from mhw.apps.features import Features
 
 __all__ = ["orient", "look_at", "default_up", "default_view", "default_centre", "axis_vector"]
 
@@ -35,7 +43,7 @@ ELONGATED = 1.3
 END_ON_DEGREES = 50.0
 
 
-def axis_vector(name) -> np.ndarray:
+def axis_vector(name: str | npt.ArrayLike) -> np.ndarray:
     """"x", "+y", "-z" (a typographic minus "−z" too) or a 3-vector, as a unit vector."""
     if isinstance(name, str):
         text = name.strip().lower().replace("\u2212", "-")
@@ -61,7 +69,7 @@ def _three_quarter(front: np.ndarray, up: np.ndarray) -> np.ndarray:
     return d / np.linalg.norm(d)
 
 
-def default_up(mesh: Mesh, front=None) -> str:
+def default_up(mesh: Mesh, front: str | npt.ArrayLike | None = None) -> str:
     """The up :func:`orient` chooses: "y" (OBJ files are y-up), or "z" for a shape on a flat base.
 
     "z" when ``front`` is along y, when the mesh is flat across y, or when it stands on a flat
@@ -112,7 +120,8 @@ def _longest_axis(v: np.ndarray) -> np.ndarray | None:
     return axes[0] if sing.size > 1 and sing[0] > ELONGATED * sing[1] else None
 
 
-def default_view(mesh: Mesh, up=None, *, centre: int | None = None, saliency=None
+def default_view(mesh: Mesh, up: str | npt.ArrayLike | None = None, *, centre: int | None = None,
+                 saliency: npt.ArrayLike | None = None
                  ) -> tuple[np.ndarray, np.ndarray]:
     """The view :func:`orient` takes without a front: ``(direction, up)`` unit 3-vectors
     (``direction`` from the shape towards the camera).
@@ -161,7 +170,8 @@ def default_view(mesh: Mesh, up=None, *, centre: int | None = None, saliency=Non
     return max(near, key=lambda c: c[2:4])[4], u
 
 
-def default_centre(mesh: Mesh, direction, up, *, saliency=None, features=None) -> int:
+def default_centre(mesh: Mesh, direction: npt.ArrayLike, up: npt.ArrayLike, *,
+                   saliency: npt.ArrayLike | None = None, features: Features | None = None) -> int:
     """The vertex a kernel is first shown at, seen from ``direction`` (towards the camera) with ``up``.
 
     The strongest of ``features`` (a :class:`mhw.Features`, strongest first) whose vertex this
@@ -196,7 +206,9 @@ def default_centre(mesh: Mesh, direction, up, *, saliency=None, features=None) -
     return int(np.argmax(np.where(seen, central + facing, -np.inf)))
 
 
-def orient(plotter, mesh: Mesh, up=None, front=None, *, centre: int | None = None, view=None,
+def orient(plotter: pyvista.Plotter, mesh: Mesh, up: str | npt.ArrayLike | None = None,
+           front: str | npt.ArrayLike | None = None, *, centre: int | None = None,
+           view: tuple[npt.ArrayLike, npt.ArrayLike] | None = None,
            fill: float = 0.8, lift: float = 0.0) -> None:
     """Stand the mesh upright: axis ``up`` points up the screen, its ``front`` side faces us.
 
@@ -222,7 +234,7 @@ def orient(plotter, mesh: Mesh, up=None, front=None, *, centre: int | None = Non
     _fit_camera(plotter, points3(mesh), d, u, fill, lift)
 
 
-def _fit_camera(plotter, points: np.ndarray, d: np.ndarray, up: np.ndarray, fill: float,
+def _fit_camera(plotter: pyvista.Plotter, points: np.ndarray, d: np.ndarray, up: np.ndarray, fill: float,
                 lift: float = 0.0) -> None:
     """Look along -d at the points' projected centre from the distance at which they fill ``fill``,
     the camera moved down by ``lift`` of the visible height (the shape moves up)."""
@@ -242,7 +254,8 @@ def _fit_camera(plotter, points: np.ndarray, d: np.ndarray, up: np.ndarray, fill
     plotter.renderer.ResetCameraClippingRange()
 
 
-def look_at(plotter, mesh: Mesh, point, *, fill: float = 0.66, lift: float = 0.07) -> None:
+def look_at(plotter: pyvista.Plotter, mesh: Mesh, point: npt.ArrayLike, *, fill: float = 0.66,
+            lift: float = 0.07) -> None:
     """Place the camera outside the shape on the ray from its centroid through ``point``.
 
     The shape fills ``fill`` of the panel's height or width, ``lift`` above its centre (see

@@ -13,8 +13,11 @@ import contextlib
 import os
 import sys
 import tempfile
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+import numpy.typing as npt
 
 from mhw._files import atomic_path
 from mhw.errors import InputError, InputTypeError, MhwWarning, remedy, warn
@@ -22,6 +25,12 @@ from mhw.mesh.convert import as_mesh
 from mhw.mesh.mesh import Mesh
 from mhw.ui.balls import feature_glyphs
 from mhw.ui.camera import default_centre, default_up, default_view, look_at, orient
+
+if TYPE_CHECKING:
+    import pyvista
+    from matplotlib.axes import Axes
+
+    from mhw.apps.features import Features
 
 __all__ = [
     "new_plotter",
@@ -115,7 +124,7 @@ def _quiet_wasm_setup() -> None:
         with contextlib.redirect_stdout(io.StringIO()):
             return register(*args, **kwargs)
 
-    quiet_register._mhw_quiet = True
+    vars(quiet_register)["_mhw_quiet"] = True  # the mark that getattr above reads
     module.register_wasm = quiet_register
 
 
@@ -142,7 +151,8 @@ def has_display() -> bool:
     return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
 
-def new_plotter(*, off_screen: bool | None = None, window_size=(800, 600), shape=(1, 1), **kw):
+def new_plotter(*, off_screen: bool | None = None, window_size: tuple[int, int] = (800, 600),
+                shape: tuple[int, int] = (1, 1), **kw: Any) -> pyvista.Plotter:
     """A ``pyvista.Plotter`` with mhw's defaults (white background).
 
     ``off_screen`` defaults to pyvista's setting, and to True where no window can open (no display,
@@ -158,7 +168,7 @@ def new_plotter(*, off_screen: bool | None = None, window_size=(800, 600), shape
         p = pv.Plotter(off_screen=off_screen, window_size=list(window_size), shape=shape, **kw)
     p.set_background("white")
     if headless:
-        p.show = _told_headless(p.show)
+        p.show = _told_headless(p.show)  # type: ignore[method-assign]  # this plotter's own show, on purpose
     return p
 
 
@@ -171,11 +181,14 @@ def _told_headless(show):
     return headless_show
 
 
-def scalar_field(mesh: Mesh, values=None, *, plotter=None, diverging: bool | None = None,
-                 cmap: str | None = None, clim=None, title: str | None = None,
+def scalar_field(mesh: Mesh, values: npt.ArrayLike | None = None, *, plotter: pyvista.Plotter | None = None,
+                 diverging: bool | None = None,
+                 cmap: str | None = None, clim: tuple[float, float] | None = None, title: str | None = None,
                  show_edges: bool = False, scalar_bar: bool = True, bar_title: str = "",
-                 name: str = "field", up=None, front=None, view=None, camera: bool = True,
-                 bar_labels: int = 5, off_screen: bool | None = None, **mesh_kw):
+                 name: str = "field", up: str | npt.ArrayLike | None = None,
+                 front: str | npt.ArrayLike | None = None, view: tuple[npt.ArrayLike, npt.ArrayLike] | None = None,
+                 camera: bool = True,
+                 bar_labels: int = 5, off_screen: bool | None = None, **mesh_kw: Any) -> pyvista.Plotter:
     """A scalar field (n,) on the mesh (an :class:`mhw.Mesh` or any mesh :func:`mhw.mesh.as_mesh`
     takes, as every figure here); signed fields get a diverging colormap centred on 0.
 
@@ -187,7 +200,7 @@ def scalar_field(mesh: Mesh, values=None, *, plotter=None, diverging: bool | Non
     mesh = as_mesh(mesh, caller="mhw.plot.scalar_field")
     p = plotter if plotter is not None else new_plotter(off_screen=off_screen)
     poly = mesh.to_pyvista()
-    kw = dict(show_edges=show_edges, smooth_shading=mesh.dim == 2,
+    kw: dict[str, Any] = dict(show_edges=show_edges, smooth_shading=mesh.dim == 2,
               split_sharp_edges=mesh.dim == 2, name=name)
     if values is None:
         mesh_kw.pop("scalar_bar_args", None)
@@ -208,8 +221,10 @@ def scalar_field(mesh: Mesh, values=None, *, plotter=None, diverging: bool | Non
                     "position_y": 0.09, "width": 0.7, "height": 0.05,
                     **mesh_kw.pop("scalar_bar_args", {})}
         bar_args["title"] = vtk_text(bar_args["title"])
-        p.add_mesh(poly, scalars="values", cmap=cmap or (DIVERGING if diverging else SEQUENTIAL),
-                   clim=clim, show_scalar_bar=scalar_bar, scalar_bar_args=bar_args, **kw, **mesh_kw)
+        # pyvista's hints name only its own colour maps and a TypedDict of the bar's arguments
+        p.add_mesh(poly, scalars="values", cmap=cmap or (DIVERGING if diverging else SEQUENTIAL),  # type: ignore[arg-type]
+                   clim=clim, show_scalar_bar=scalar_bar, scalar_bar_args=bar_args,  # type: ignore[arg-type]
+                   **kw, **mesh_kw)
         if scalar_bar:
             label_colour_bar(p.scalar_bars[bar_args["title"]], clim, v, n_labels=bar_labels)
     if title:
@@ -277,7 +292,8 @@ def power_of_ten(exponent: int) -> str:
     return "" if exponent == 0 else "\u00d710" + str(exponent).translate(_SUPERSCRIPT)
 
 
-def label_colour_bar(bar, clim, values=None, *, n_labels: int = 5, title: str | None = None) -> list[str]:
+def label_colour_bar(bar: Any, clim: tuple[float, float], values: npt.ArrayLike | None = None, *,
+                     n_labels: int = 5, title: str | None = None) -> list[str]:
     """Label a ``vtkScalarBarActor`` of range ``clim`` by :func:`colour_bar_labels`; returns the labels.
 
     Values beyond the range are drawn in the bar's end colours (:func:`pin_end_colours`).
@@ -316,7 +332,7 @@ def label_colour_bar(bar, clim, values=None, *, n_labels: int = 5, title: str | 
     return labels
 
 
-def pin_end_colours(lut) -> None:
+def pin_end_colours(lut: Any) -> None:
     """Values below or above the range take the table's first or last colour, the bar's ends
     (which :func:`label_colour_bar` marks "≤"/"≥"), whatever VTK's default for out-of-range
     colours: every colour drawn has its place on the bar."""
@@ -348,7 +364,7 @@ def _font_file() -> str | None:
 _FONT: str | None = None
 
 
-def use_font(*props) -> None:
+def use_font(*props: Any) -> None:
     """Draw these VTK text properties with :func:`_font_file`'s font."""
     path = _font_file()
     if path is None:
@@ -358,7 +374,7 @@ def use_font(*props) -> None:
         prop.SetFontFile(path)
 
 
-def add_title(plotter, text: str, *, name: str = "title", font_size: int = 10, **kw):
+def add_title(plotter: pyvista.Plotter, text: str, *, name: str = "title", font_size: int = 10, **kw: Any) -> Any:
     """A title at the top left of the current panel, in the font that draws every symbol."""
     actor = plotter.add_text(vtk_text(text), font_size=font_size, color="black", name=name, **kw)
     prop = actor.prop if hasattr(actor, "prop") else actor.GetTextProperty()
@@ -366,7 +382,7 @@ def add_title(plotter, text: str, *, name: str = "title", font_size: int = 10, *
     return actor
 
 
-def symmetric_range(values, balance: float = 1.5, keep: float = 0.95) -> tuple[float, float]:
+def symmetric_range(values: npt.ArrayLike, balance: float = 1.5, keep: float = 0.95) -> tuple[float, float]:
     """A colour range (-m, m) centred on 0 for a signed field, in which both signs show.
 
     m is max |values|, but at most ``balance`` times the extreme of the weaker sign:
@@ -391,8 +407,10 @@ def _ball_radius(mesh: Mesh, factor: float) -> float:
     return factor * diag
 
 
-def kernel_at(mesh: Mesh, values, center: int, *, plotter=None, ball: float = 0.015,
-              title: str | None = None, focus: bool = True, off_screen: bool | None = None, **kw):
+def kernel_at(mesh: Mesh, values: npt.ArrayLike, center: int, *, plotter: pyvista.Plotter | None = None,
+              ball: float = 0.015,
+              title: str | None = None, focus: bool = True, off_screen: bool | None = None,
+              **kw: Any) -> pyvista.Plotter:
     """A kernel θ(x, ·) centred at vertex ``center``, with a black ball there (Figs. 2–3).
 
     With ``focus`` the camera looks at the centre from outside the shape.
@@ -409,8 +427,9 @@ def kernel_at(mesh: Mesh, values, center: int, *, plotter=None, ball: float = 0.
     return p
 
 
-def features(mesh: Mesh, feats, *, plotter=None, values=None, color: str = "limegreen",
-             title: str | None = None, off_screen: bool | None = None, **kw):
+def features(mesh: Mesh, feats: Features, *, plotter: pyvista.Plotter | None = None,
+             values: npt.ArrayLike | None = None, color: str = "limegreen",
+             title: str | None = None, off_screen: bool | None = None, **kw: Any) -> pyvista.Plotter:
     """Keypoints as balls whose radius follows the scale, none hiding another or the shape (Fig. 8;
     see :mod:`mhw.ui.balls`).
 
@@ -435,9 +454,11 @@ def grid_shape(n: int) -> tuple[int, int]:
     return rows, -(-n // rows)
 
 
-def mesh_row(meshes, titles=None, scalars=None, *, off_screen: bool | None = None,
-             window_size=None, link_views: bool = True, shared_range: bool = False,
-             up=None, front=None, **kw):
+def mesh_row(meshes: Sequence[Mesh], titles: Sequence[str] | None = None,
+             scalars: Sequence[npt.ArrayLike] | None = None, *, off_screen: bool | None = None,
+             window_size: tuple[int, int] | None = None, link_views: bool = True, shared_range: bool = False,
+             up: str | npt.ArrayLike | None = None, front: str | npt.ArrayLike | None = None,
+             **kw: Any) -> pyvista.Plotter:
     """Panels of meshes (residual shapes, filtered shapes, bands: Figs. 2–4, 7, 9–11).
 
     Up to 3 panels in a row, more in a grid (:func:`grid_shape`), each 320 × 400
@@ -481,7 +502,7 @@ def mesh_row(meshes, titles=None, scalars=None, *, off_screen: bool | None = Non
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
 
 
-def screenshot(plotter, path: str | os.PathLike, *, overwrite: bool = False) -> str:
+def screenshot(plotter: pyvista.Plotter, path: str | os.PathLike, *, overwrite: bool = False) -> str:
     """Save the plotter's picture to ``path`` (PNG) atomically; returns the path. An existing file
     is replaced only with ``overwrite=True`` (as every writer of mhw: :func:`mhw.save_mesh`,
     :meth:`mhw.Features.to_csv`, the transforms' stores, the command line's ``--force``)."""
@@ -501,8 +522,9 @@ def screenshot(plotter, path: str | os.PathLike, *, overwrite: bool = False) -> 
 # -- curves (matplotlib) ---------------------------------------------------------
 
 
-def curve_functions(x, functions, labels=None, *, ax=None, title: str | None = None,
-                    xlabel: str = "arc length"):
+def curve_functions(x: npt.ArrayLike, functions: npt.ArrayLike,
+                    labels: Sequence[str] | None = None, *, ax: Axes | None = None, title: str | None = None,
+                    xlabel: str = "arc length") -> Axes:
     """Functions on a 1D manifold (Fig. 1 left): one line per row of ``functions`` (T, n)."""
     import matplotlib.pyplot as plt
 
@@ -519,7 +541,8 @@ def curve_functions(x, functions, labels=None, *, ax=None, title: str | None = N
     return ax
 
 
-def spectrum(values, kernels, labels=None, *, ax=None, title: str | None = None):
+def spectrum(values: np.ndarray, kernels: npt.ArrayLike, labels: Sequence[str] | None = None, *,
+             ax: Axes | None = None, title: str | None = None) -> Axes:
     """Kernels in the Fourier domain against the eigenvalue index (Fig. 1 right)."""
     import matplotlib.pyplot as plt
 
@@ -536,7 +559,8 @@ def spectrum(values, kernels, labels=None, *, ax=None, title: str | None = None)
     return ax
 
 
-def truncation_curves(percent, errors, labels, *, ax=None, title: str | None = None):
+def truncation_curves(percent: npt.ArrayLike, errors: npt.ArrayLike, labels: Sequence[str], *,
+                      ax: Axes | None = None, title: str | None = None) -> Axes:
     """Accuracy against the percentage of eigenfunctions used (Fig. 5), log scale."""
     import matplotlib.pyplot as plt
 
@@ -552,7 +576,8 @@ def truncation_curves(percent, errors, labels, *, ax=None, title: str | None = N
     return ax
 
 
-def correspondence_curves(thresholds, curves, labels, *, ax=None, title: str | None = None):
+def correspondence_curves(thresholds: npt.ArrayLike, curves: npt.ArrayLike, labels: Sequence[str], *,
+                          ax: Axes | None = None, title: str | None = None) -> Axes:
     """Kim et al.'s curves: the fraction of matches within each geodesic error (√area units).
 
     ``curves`` (D, m) from :func:`mhw.apps.correspondence.error_curve` at ``thresholds`` (m,).

@@ -18,6 +18,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 import scipy.sparse as sp
 
 from mhw.mesh.mesh import Mesh
@@ -171,7 +172,7 @@ def surface_samples(mesh: Mesh, count: int = 12000) -> SurfaceSamples:
     return SurfaceSamples(points, normal[pick], pick, w)
 
 
-def view_frame(direction, up) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def view_frame(direction: npt.ArrayLike, up: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(right, up, direction) unit vectors of a view along −``direction`` with ``up`` on screen."""
     d = np.asarray(direction, dtype=np.float64)
     d = d / np.linalg.norm(d)
@@ -180,7 +181,8 @@ def view_frame(direction, up) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return np.cross(u, d), u, d
 
 
-def visible(points: np.ndarray, direction, up, *, cells: int = 96, extent: float | None = None,
+def visible(points: np.ndarray, direction: npt.ArrayLike, up: npt.ArrayLike, *, cells: int = 96,
+            extent: float | None = None,
             depth_cells: float = 1.5) -> tuple[np.ndarray, int]:
     """Which points (s, 3) the camera along ``direction`` (towards it) sees, and the silhouette.
 

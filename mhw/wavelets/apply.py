@@ -25,8 +25,10 @@ Times t and eigenvalues are normalized (mean vertex area 1, Section 6.1; physica
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
+import numpy.typing as npt
 
 from mhw.errors import InputError, InputTypeError, remedy
 from mhw.spectral.budget import polynomial_seconds
@@ -44,6 +46,12 @@ from mhw.wavelets.bounds import (
 from mhw.wavelets.chebyshev import natural_degree, series_of, series_sum, tail_fit, warn_if_stiff
 from mhw.wavelets.kernels import Kernel, check_kernel, kernel_at, scales_of
 from mhw.wavelets.routes import HYBRID_BUDGET, bisect_lambda, choose_route
+
+if TYPE_CHECKING:
+    import pyvista
+
+    from mhw.mesh.mesh import Mesh
+    from mhw.spectral.operator import LaplaceBeltrami
 
 __all__ = ["KernelResult", "apply_kernel", "METHODS"]
 
@@ -89,14 +97,16 @@ class KernelResult:
         with np.errstate(divide="ignore", invalid="ignore"):
             return np.where(ref > 0, b / ref, np.where(b > 0, np.inf, 0.0))
 
-    def to_pyvista(self, mesh, *, name: str = "values", scales=None, k: int | None = None):
+    def to_pyvista(self, mesh: Mesh, *, name: str = "values", scales: npt.ArrayLike | None = None,
+                   k: int | None = None) -> pyvista.DataSet:
         """The mesh as a ``pyvista.PolyData`` with ``values`` as point data, named by
         :mod:`mhw.mesh.fields` (``scales`` (T,) name the first axis of values at T scales); the
         bound beside it (a field of its own when it is per vertex, else field data)."""
         from mhw.mesh.convert import as_mesh
         from mhw.mesh.fields import fields_to_pyvista
 
-        fields, data = {name: self.values}, {} if k is None else {"k": int(k)}
+        fields = {name: self.values}
+        data: dict[str, int | np.ndarray] = {} if k is None else {"k": int(k)}
         b = np.asarray(self.bound)
         if b.shape == np.shape(self.values):
             fields[f"{name}_bound"] = b
@@ -106,7 +116,7 @@ class KernelResult:
         return fields_to_pyvista(as_mesh(mesh), fields, scales=ts, field_data=data)
 
 
-def check_request(spectrum, kernel, method: str, accuracy: float) -> None:
+def check_request(spectrum: Spectrum, kernel: Kernel, method: str, accuracy: float) -> None:
     """The InputError (or InputTypeError) that names the fix, for any request of either kind."""
     check_spectrum(spectrum)
     if method not in METHODS:
@@ -120,7 +130,7 @@ def check_request(spectrum, kernel, method: str, accuracy: float) -> None:
                          f"kernels with {remedy('method_chebyshev')} (or 'auto')")
 
 
-def as_signal(spectrum: Spectrum, f) -> np.ndarray:
+def as_signal(spectrum: Spectrum, f: npt.ArrayLike) -> np.ndarray:
     if np.iscomplexobj(f):
         raise InputError("f is complex; apply the kernel to its real and imaginary parts apart")
     try:
@@ -138,7 +148,7 @@ def as_signal(spectrum: Spectrum, f) -> np.ndarray:
 # -- signals ----------------------------------------------------------------------------------
 
 
-def apply_kernel(spectrum: Spectrum, f, kernel: Kernel, *, method: str = "auto",
+def apply_kernel(spectrum: Spectrum, f: npt.ArrayLike, kernel: Kernel, *, method: str = "auto",
                  accuracy: float = ACCURACY) -> KernelResult:
     """g(L) f, the kernel applied to a signal (Eq. 5: θ * f), with a true error bound.
 
@@ -202,7 +212,8 @@ def apply_kernel(spectrum: Spectrum, f, kernel: Kernel, *, method: str = "auto",
     return result
 
 
-def _eigen_free(op, kernel: Kernel, fc, fc_norm, peak, accuracy):
+def _eigen_free(op: LaplaceBeltrami, kernel: Kernel, fc: np.ndarray, fc_norm: np.ndarray, peak: np.ndarray,
+                accuracy: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """p(L) f_c for every scale, eigen-free: ``(values (T, n[, c]), bound, degrees)``.
 
     One recurrence serves all scales: each adds c_k T_k y to its own truncated Chebyshev
@@ -233,7 +244,7 @@ def _eigen_free(op, kernel: Kernel, fc, fc_norm, peak, accuracy):
     return values, bound, degrees
 
 
-def _synthesize(spectrum: Spectrum, g: np.ndarray, f_hat: np.ndarray):
+def _synthesize(spectrum: Spectrum, g: np.ndarray, f_hat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Φ (g_t ⊙ f̂) for all T scales and Φ f̂, the projection, in one matrix product:
     ``((T, n[, c]), (n[, c]))``, views of the product's result (its layout is (n, T, c): copying
     it into (T, n, c) would cost a fifth of the product itself)."""
@@ -256,7 +267,7 @@ def _spatial(spectrum: Spectrum, g: np.ndarray, f: np.ndarray) -> np.ndarray:
     return np.stack([((phi * gi) @ phi.T) @ mf for gi in g])
 
 
-def _solver_floor(spectrum: Spectrum, kernel: Kernel, gk: np.ndarray, fc_norm) -> np.ndarray:
+def _solver_floor(spectrum: Spectrum, kernel: Kernel, gk: np.ndarray, fc_norm: np.ndarray) -> np.ndarray:
     """What the pairs' own round-off can add to the spectral result, (T[, c]).
 
     f_c has no constant part, so round-off in the pairs reaches it through λ ≥ λ_1 only:
@@ -273,7 +284,8 @@ def _solver_floor(spectrum: Spectrum, kernel: Kernel, gk: np.ndarray, fc_norm) -
     return np.multiply.outer(weighted + spectrum.solver_floor() * sup_nonzero, fc_norm)
 
 
-def _with_pairs(spectrum: Spectrum, kernel: Kernel, fc, fc_norm, peak, accuracy: float, method: str):
+def _with_pairs(spectrum: Spectrum, kernel: Kernel, fc: np.ndarray, fc_norm: np.ndarray, peak: np.ndarray,
+                accuracy: float, method: str) -> tuple:
     """The spectral result (Eq. 21) and, at the scales :func:`choose_route` picks, the hybrid's
     eigen-free tail: ``(values, bound, methods, degrees, floor_limited, reference)``, the last
     ‖values‖_M per scale and channel."""
@@ -322,15 +334,17 @@ def _with_pairs(spectrum: Spectrum, kernel: Kernel, fc, fc_norm, peak, accuracy:
             return polynomial_seconds(op.stiffness.nnz, fc.size // spectrum.n, degree, int(sel.sum()),
                                       spectrum.n)
 
-        need = choose_route(spectrum, method, short, lam_needed, tail_seconds)
-        if not isinstance(need, Spectrum):
+        route = choose_route(spectrum, method, short, lam_needed, tail_seconds)
+        if not isinstance(route, Spectrum):
+            need = route
             break
-        spectrum = need  # more pairs: start again with them (the caller's spectrum is unchanged)
+        spectrum = route  # more pairs: start again with them (the caller's spectrum is unchanged)
     bound = tail + floor
     floor_limited = (floor >= tail).reshape(n_scales, -1).all(axis=1)
     methods = [method if method != "auto" else "spectral"] * n_scales
     degrees = np.zeros(n_scales, dtype=int)
     if need.any() and not spectrum.complete:
+        assert r is not None and norms is not None  # made above for every incomplete spectrum
         idx = np.flatnonzero(need)
         sub = kernel_at(kernel, idx)
         # a quarter of the accuracy: the series converges geometrically, so this costs a few

@@ -15,6 +15,7 @@ Suprema are per scale, (T,); norms per channel, () or (c,); bounds absolute, in 
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -22,6 +23,9 @@ from mhw.errors import AccuracyWarning, InputError, remedy, warn
 from mhw.spectral.eigen import eigenvalue_count
 from mhw.spectral.harmonics import Spectrum, mass_norm
 from mhw.wavelets.kernels import Kernel, mexican_hat
+
+if TYPE_CHECKING:
+    from mhw.spectral.operator import LaplaceBeltrami
 
 __all__ = ["ACCURACY", "required_k"]
 
@@ -59,7 +63,7 @@ def lipschitz(kernel: Kernel, lo: float, hi: float) -> np.ndarray:
     return (np.abs(np.diff(g, axis=1)) / np.diff(lam)[None, :]).max(axis=1) * 1.1
 
 
-def power_norms(op, r: np.ndarray) -> np.ndarray:
+def power_norms(op: LaplaceBeltrami, r: np.ndarray) -> np.ndarray:
     """‖r‖_M, ‖L r‖_M, ‖L² r‖_M per channel: (3, c) or (3,)."""
     out = [mass_norm(op.mass, r)]
     x = r
@@ -86,9 +90,10 @@ def mass_norm_t(mass: np.ndarray, x: np.ndarray) -> np.ndarray:
 # -- the warning (one for signals and diagonals) ----------------------------------------------
 
 
-def warn_inaccurate(spectrum: Spectrum, kernel: Kernel, accuracy: float, rel: np.ndarray, result,
-                    asked: str, floor_limited: np.ndarray, *, what: str, of: str, floor=None, left=None,
-                    scale=None) -> None:
+def warn_inaccurate(spectrum: Spectrum, kernel: Kernel, accuracy: float, rel: np.ndarray, result: Any,
+                    asked: str, floor_limited: np.ndarray, *, what: str, of: str,
+                    floor: np.ndarray | None = None, left: np.ndarray | None = None,
+                    scale: np.ndarray | None = None) -> None:
     """Warn where the relative bound ``rel`` exceeds ``accuracy``, quoting the worst and saying what to do.
 
     ``result`` is the :class:`mhw.wavelets.apply.KernelResult` (its routes and degrees per scale);
@@ -100,7 +105,7 @@ def warn_inaccurate(spectrum: Spectrum, kernel: Kernel, accuracy: float, rel: np
     i = int(bad[np.argmax(rel_t[bad])])
     t = kernel.scales[i] if kernel.scales is not None else float("nan")
     how = result.method[i]
-    if left is not None:  # a diagonal: the K that would do, from the tail sup it takes
+    if left is not None and floor is not None and scale is not None:  # a diagonal (it passes all three)
         room = accuracy * float(scale[i]) - float(np.max(floor[i]))
         if room <= 0:
             advice = ("the pairs' own accuracy (their M-orthonormality) limits it, not their number: "

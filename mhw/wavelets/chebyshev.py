@@ -15,6 +15,8 @@ are larger than a clean mesh's of the same size (:func:`warn_if_stiff`).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -22,6 +24,11 @@ from mhw._cores import available_cores, requested_count
 from mhw.errors import MhwWarning, remedy, warn
 from mhw.wavelets.bounds import EPS, GRID_MARGIN, combine, grid
 from mhw.wavelets.kernels import Kernel, scales_of
+
+if TYPE_CHECKING:
+    import scipy.sparse as sp
+
+    from mhw.spectral.operator import LaplaceBeltrami
 
 __all__ = ["chebyshev_series"]
 
@@ -42,7 +49,8 @@ def natural_degree(t: float | None, lam_max: float) -> int:
     return int(2 * math.sqrt(t * lam_max) + 16)
 
 
-def chebyshev_series(g, lam_max: float, natural: int = 64) -> tuple[np.ndarray, np.ndarray]:
+def chebyshev_series(g: Callable[[np.ndarray], np.ndarray], lam_max: float,
+                     natural: int = 64) -> tuple[np.ndarray, np.ndarray]:
     """The Chebyshev series of g on [0, λ_max], and the bound of its truncation at every degree.
 
     Returns ``(c, tails)``: ``c[k]`` the coefficients (from g at N Chebyshev points by one
@@ -54,7 +62,8 @@ def chebyshev_series(g, lam_max: float, natural: int = 64) -> tuple[np.ndarray, 
     return series_of(lambda lam: np.atleast_2d(g(lam)), 1, lam_max, natural)[0]
 
 
-def series_of(kernel, n_scales: int, lam_max: float, natural: int) -> list[tuple[np.ndarray, np.ndarray]]:
+def series_of(kernel: Callable[[np.ndarray], np.ndarray], n_scales: int, lam_max: float,
+              natural: int) -> list[tuple[np.ndarray, np.ndarray]]:
     """:func:`chebyshev_series` of every scale of a kernel (``kernel(lam)`` → (T, N)), from one
     evaluation on the shared Chebyshev points per doubling: a list of ``(c, tails)``."""
     from scipy.fft import dct
@@ -111,7 +120,7 @@ def tail_fit(kernel: Kernel, lam_max: float, lo: float, norms: np.ndarray, targe
         checked = open_ & ((d % BLOCK_STEPS == 0) | (d == tops))
         if not checked.any():
             continue
-        for i in np.flatnonzero(checked):
+        for i in np.flatnonzero(checked).tolist():
             err = np.abs(exact[i] - partial[i])
             sups = (err[None, :] * weights).max(axis=1) * GRID_MARGIN + series[i][1][d]
             bound = combine(sups[:, None], norms)[0] + 4 * max(d, 1) * EPS * float(peak[i]) * norms[0]
@@ -126,7 +135,8 @@ def tail_fit(kernel: Kernel, lam_max: float, lo: float, norms: np.ndarray, targe
             degrees)
 
 
-def uniform_fit(gi, lam_max: float, target: float, peak: float, natural: int):
+def uniform_fit(gi: Callable[[np.ndarray], np.ndarray], lam_max: float, target: float, peak: float,
+                natural: int) -> tuple[np.ndarray, float, int]:
     """The lowest degree d at which the series S_d of g has sup_{[0, λ_max]} |g − S_d| ≤ target, by the
     series' own tail bound (:func:`chebyshev_series`) and the recurrence's round-off:
     ``(coefficients up to d, that bound, d)``; the degree of the smallest bound if none does."""
@@ -147,7 +157,7 @@ class _Products:
     the cores share each step. Threads: ``MHW_THREADS``, else the cores (at most 4) for
     n ≥ :data:`THREADED_MIN_N`, and 1 inside a daemonic worker (Dask's)."""
 
-    def __init__(self, a, s: float, shape: tuple) -> None:
+    def __init__(self, a: sp.csr_matrix | sp.csc_matrix, s: float, shape: tuple) -> None:
         import scipy.sparse as sp
 
         self.shape = shape
@@ -165,7 +175,7 @@ class _Products:
             self.pool = ThreadPoolExecutor(len(self.blocks))
 
     @staticmethod
-    def _rows(r0: int, r1: int, b_rows, x, prev, out) -> None:
+    def _rows(r0: int, r1: int, b_rows: Any, x: np.ndarray, prev: np.ndarray | None, out: np.ndarray) -> None:
         part = out[r0:r1]
         part[...] = b_rows @ x
         if prev is None:
@@ -173,7 +183,7 @@ class _Products:
         else:
             part -= prev[r0:r1]
 
-    def step(self, x: np.ndarray, prev, out: np.ndarray) -> None:
+    def step(self, x: np.ndarray, prev: np.ndarray | None, out: np.ndarray) -> None:
         x2, out2 = x.reshape(self.shape), out.reshape(self.shape)
         prev2 = None if prev is None else prev.reshape(self.shape)
         if self.pool is None:
@@ -204,7 +214,7 @@ def _threads(n: int) -> int:
     return int(min(4, available_cores()))
 
 
-def series_sum(op, x: np.ndarray, coeffs: list, done,
+def series_sum(op: LaplaceBeltrami, x: np.ndarray, coeffs: list, done: Callable[[int, int, np.ndarray], bool],
             block_steps: int = BLOCK_STEPS) -> tuple[np.ndarray, np.ndarray]:
     """Σ_k c_k T_k(L̂) x for every scale's coefficients, on one shared three-term recurrence of
     the symmetric form (p(L) x = M^{-1/2} p(A) M^{1/2} x): ``(values (T, n[, c]), degrees (T,))``.
@@ -252,6 +262,7 @@ def series_sum(op, x: np.ndarray, coeffs: list, done,
                 keep = [j for j in range(len(active)) if j not in stopped]
                 active = [active[j] for j in keep]
                 sums = np.ascontiguousarray(sums[keep])
+            assert t_prev is not None  # the block's first step made it
             t_prev, t_cur = t_prev.copy(), t_cur.copy()  # their rows are the next block's
             k0, filled = k + 1, 0
     finally:
@@ -261,7 +272,8 @@ def series_sum(op, x: np.ndarray, coeffs: list, done,
     return values, degrees
 
 
-def polynomial_diagonal(op, c: np.ndarray, y=None, block: int = 256) -> np.ndarray:
+def polynomial_diagonal(op: LaplaceBeltrami, c: np.ndarray, y: np.ndarray | None = None,
+                        block: int = 256) -> np.ndarray:
     """diag p(A), exactly, by p(A) applied to blocks of unit columns (local Chebyshev columns, on
     the recurrence of :func:`series_sum`: p(L) M^{-1/2} e = M^{-1/2} p(A) e); with ``y`` (n, K)
     orthonormal, diag p(A)(I − y yᵀ): p on what the columns y leave out."""
@@ -284,7 +296,7 @@ STIFF_RATIO = 100.0
 _STIFF_CHECKED: set = set()  # the operators (by content key) already checked in this process
 
 
-def warn_if_stiff(op) -> None:
+def warn_if_stiff(op: LaplaceBeltrami) -> None:
     """Warn (once per operator) when a few rows set λ_max: the eigen-free degree grows as √λ_max."""
     if op.key in _STIFF_CHECKED:
         return

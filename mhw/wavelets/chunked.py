@@ -20,11 +20,16 @@ import contextlib
 import os
 import shutil
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
+import numpy.typing as npt
 
 from mhw import _stop
 from mhw.errors import InputError, OutputExistsError
+
+if TYPE_CHECKING:
+    import zarr
 
 __all__ = ["CHUNK_BYTES", "GROUP_BYTES", "chunk_shape", "scale_groups", "ScaleStore"]
 
@@ -34,7 +39,7 @@ GROUP_BYTES = 256 * 2**20
 CHUNK_BYTES = 8 * 2**20
 
 
-def chunk_shape(shape, itemsize: int = 8, target: int = CHUNK_BYTES) -> tuple[int, ...]:
+def chunk_shape(shape: tuple[int, ...], itemsize: int = 8, target: int = CHUNK_BYTES) -> tuple[int, ...]:
     """The chunks of an array of ``shape``: blocks of whole rows of at most ``target`` bytes.
 
     The array is cut along its first axis only as far as needed, in C order: a whole
@@ -71,7 +76,7 @@ class ScaleStore:
     :meth:`open` returns the finished group (read-only). On an error nothing is left.
     """
 
-    def __init__(self, path, *, overwrite: bool = False) -> None:
+    def __init__(self, path: str | os.PathLike, *, overwrite: bool = False) -> None:
         try:
             import zarr
         except ImportError:
@@ -81,19 +86,26 @@ class ScaleStore:
         if self.path.exists() and not overwrite:
             raise OutputExistsError(f"{self.path} exists; pass overwrite=True to replace it")
         self.tmp = self.path.parent / f".{self.path.name}.partial-{os.getpid()}"
-        self.group = None
+        self._group: zarr.Group | None = None
 
     def __enter__(self) -> ScaleStore:
         _stop.sweep(self.path.parent)  # the stores a process killed outright left half written here
         shutil.rmtree(self.tmp, ignore_errors=True)
-        self.group = self._zarr.open_group(str(self.tmp), mode="w")
+        self._group = self._zarr.open_group(str(self.tmp), mode="w")
         return self
 
-    def array(self, name: str, shape: tuple):
+    @property
+    def group(self) -> zarr.Group:
+        """The hidden group being written (inside the ``with`` block only)."""
+        if self._group is None:
+            raise RuntimeError("ScaleStore writes inside a with block: `with ScaleStore(path) as store:`")
+        return self._group
+
+    def array(self, name: str, shape: tuple) -> zarr.Array:
         """An empty float64 array of ``shape`` (T, n, ...), in chunks of whole scales (:func:`chunk_shape`)."""
         return self.group.create_array(name, shape=shape, chunks=chunk_shape(shape, 8), dtype="float64")
 
-    def put(self, name: str, value, attrs: dict | None = None) -> None:
+    def put(self, name: str, value: npt.ArrayLike, attrs: dict | None = None) -> None:
         """A whole array (scales, bounds, a residual), in chunks of :func:`chunk_shape`."""
         arr = np.asarray(value)
         self.group.create_array(name, shape=arr.shape, dtype=arr.dtype,
@@ -101,7 +113,7 @@ class ScaleStore:
         if attrs:
             self.group[name].attrs.update(attrs)
 
-    def __exit__(self, kind, *_exc) -> None:
+    def __exit__(self, kind: type[BaseException] | None, *_exc: object) -> None:
         if kind is not None:
             shutil.rmtree(self.tmp, ignore_errors=True)
             return

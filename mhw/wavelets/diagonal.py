@@ -17,6 +17,7 @@ eigen-free diagonal p(A)_xx / m_x is exact for p, column by column
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 
@@ -83,10 +84,11 @@ def kernel_diagonal(spectrum: Spectrum, kernel: Kernel, *, method: str = "auto",
             degree = max(natural_degree(t, op.lambda_max) for t, s in zip(scales, sel, strict=True) if s)
             return polynomial_seconds(op.stiffness.nnz, spectrum.n, degree, 1, spectrum.n) * int(sel.sum())
 
-        need = choose_route(spectrum, method, short, lam_needed, tail_seconds)
-        if not isinstance(need, Spectrum):
+        route = choose_route(spectrum, method, short, lam_needed, tail_seconds)
+        if not isinstance(route, Spectrum):
+            need = route
             break
-        spectrum = need  # more pairs: start again with them (the caller's spectrum is unchanged)
+        spectrum = route  # more pairs: start again with them (the caller's spectrum is unchanged)
     hybrid = method == "hybrid"
     if hybrid and spectrum.complete:
         need[:] = False  # nothing is left out
@@ -96,9 +98,9 @@ def kernel_diagonal(spectrum: Spectrum, kernel: Kernel, *, method: str = "auto",
     for i in np.flatnonzero(need):
         size = float(peak[i]) / float(spectrum.mass.min()) if scale is None else float(scale[i])
         for _ in range(2):  # K = 0: the size of the result is known only once it is computed
-            target = 0.5 * accuracy * size * (1.0 / max(float(left.max()), 1e-300) if hybrid
+            target = 0.5 * accuracy * size * (1.0 / max(float(left.max()), 1e-300) if hybrid and left is not None
                                                else float(spectrum.mass.min()))
-            c, err, d = _diagonal_fit(kernel, i, op.lambda_max, spectrum.lambda_tail if hybrid else None,
+            c, err, d = _diagonal_fit(kernel, int(i), op.lambda_max, spectrum.lambda_tail if hybrid else None,
                                       target, peak)
             if method == "auto" and spectrum.n * d > DIAGONAL_BUDGET:
                 if spectrum.k == 0:  # no pairs to fall back on: refuse rather than return nothing
@@ -109,6 +111,7 @@ def kernel_diagonal(spectrum: Spectrum, kernel: Kernel, *, method: str = "auto",
                         f"it anyway with {remedy('method_chebyshev')}")
                 break
             if hybrid:
+                assert left is not None  # hybrid needs pairs (check_request): their loop made it
                 if y is None:
                     y = np.sqrt(spectrum.mass)[:, None] * np.asarray(spectrum.vectors, dtype=np.float64)
                 values[i] = values[i] + polynomial_diagonal(op, c, y) / spectrum.mass
@@ -130,7 +133,8 @@ def kernel_diagonal(spectrum: Spectrum, kernel: Kernel, *, method: str = "auto",
     return result
 
 
-def _diagonal_of_pairs(spectrum: Spectrum, kernel: Kernel, *, tight: bool):
+def _diagonal_of_pairs(spectrum: Spectrum, kernel: Kernel, *,
+                       tight: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, list]:
     """The pairs' θ(x, x) and its bound: ``(values, left, floor, bound, weights)``, (T, n) but
     ``left`` (n,), the mass the pairs leave out, and ``weights``, :meth:`mhw.Spectrum.tail_weights`
     where they were used (``tight`` and the tail above the floor somewhere), else []."""
@@ -177,18 +181,19 @@ def _diagonal_floor(spectrum: Spectrum, kernel: Kernel, phi2: np.ndarray) -> np.
     step = 1e-6 * np.maximum(lam, 1e-6 * spectrum.operator.lambda_max) + 2 * res
     slope = np.maximum(np.abs(np.atleast_2d(kernel(lam + step)) - g),
                        np.abs(np.atleast_2d(kernel(np.maximum(lam - step, 0.0))) - g)) / step  # |g'| near λ_k
-    turns = []
+    rows = []
     for row in g:  # Σ_j θ_ij |g_i − g_j|, the round-off's part by Cauchy–Schwarz over j
         diff = np.abs(row[None, :] - row[:, None])
-        turns.append((theta * diff).sum(axis=0) + rounding * np.sqrt(((inverse_gap * diff) ** 2).sum(axis=0)))
-    turns = np.stack(turns)  # (T, K)
+        rows.append((theta * diff).sum(axis=0) + rounding * np.sqrt(((inverse_gap * diff) ** 2).sum(axis=0)))
+    turns = np.stack(rows)  # (T, K)
     norm_err = np.abs(m @ phi2 - 1.0)
     out = 2.0 * ((gk * e[None, :]) @ phi.T) / np.sqrt(m)[None, :] + (gk @ e**2)[:, None] / m[None, :]
     out += (2 * turns + gk * norm_err[None, :] + 2 * slope * res[None, :] + 8 * EPS * gk) @ phi2.T
     return out
 
 
-def _diagonal_fit(kernel: Kernel, i: int, lam_max: float, lo: float | None, target: float, peak: np.ndarray):
+def _diagonal_fit(kernel: Kernel, i: int, lam_max: float, lo: float | None, target: float,
+                  peak: np.ndarray) -> tuple[np.ndarray, float, int]:
     """The polynomial of scale i for a diagonal: ``(coefficients, sup |g − p|, degree)``. For the
     hybrid (``lo`` = λ_K) on the tail [λ_K, λ_max] only, as for a signal (:func:`tail_fit`, weighed
     by q = 1: the mass left out); eigen-free (``lo`` None) on all of [0, λ_max] (:func:`uniform_fit`)."""
@@ -200,6 +205,6 @@ def _diagonal_fit(kernel: Kernel, i: int, lam_max: float, lo: float | None, targ
                        natural_degree(scales_of(kernel)[i], lam_max))
 
 
-def _row(kernel: Kernel, i: int):
+def _row(kernel: Kernel, i: int) -> Callable[[np.ndarray], np.ndarray]:
     """The i-th scale of a kernel as a function of λ alone."""
     return lambda lam: np.atleast_2d(kernel(np.atleast_1d(lam)))[i]

@@ -22,9 +22,11 @@ True
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 from mhw.errors import InputError, InputTypeError, remedy
 
@@ -42,7 +44,8 @@ __all__ = [
 ]
 
 
-def as_scales(scales, default=None, *, increasing: bool = False, zero: bool = False) -> np.ndarray:
+def as_scales(scales: npt.ArrayLike | None, default: npt.ArrayLike | Callable[[], npt.ArrayLike] | None = None, *,
+              increasing: bool = False, zero: bool = False) -> np.ndarray:
     """Scales t_1 … t_T as a float array (T,): the one place where scales are read and defaulted.
 
     ``scales`` is a number or a 1-D sequence; when it is None, ``default`` (an
@@ -68,7 +71,7 @@ def as_scales(scales, default=None, *, increasing: bool = False, zero: bool = Fa
     return ts
 
 
-def _scales(t) -> tuple[np.ndarray, bool]:
+def _scales(t: npt.ArrayLike) -> tuple[np.ndarray, bool]:
     try:
         arr = np.asarray(t, dtype=np.float64)
     except (TypeError, ValueError):
@@ -102,10 +105,11 @@ class Kernel:
         (used to make :meth:`sup` exact for unimodal kernels).
     """
 
-    def __init__(self, function: Callable[[np.ndarray], np.ndarray], scales=None,
-                 name: str = "g", single: bool = True, peaks=None) -> None:
+    def __init__(self, function: Callable[[np.ndarray], np.ndarray], scales: npt.ArrayLike | None = None,
+                 name: str = "g", single: bool = True,
+                 peaks: Callable[[np.ndarray], np.ndarray] | None = None) -> None:
         self._function = function
-        self.scales = None if scales is None else np.asarray(scales, dtype=np.float64)
+        self.scales: np.ndarray | None = None if scales is None else np.asarray(scales, dtype=np.float64)
         self.name = name
         self.single = single or self.scales is None
         self._peaks = peaks
@@ -114,7 +118,7 @@ class Kernel:
     def n_scales(self) -> int:
         return 1 if self.scales is None else int(self.scales.shape[0])
 
-    def evaluate(self, lam) -> np.ndarray:
+    def evaluate(self, lam: npt.ArrayLike) -> np.ndarray:
         """Values at eigenvalues ``lam`` (k,): shape (k,) if single-scale, else (T, k)."""
         lam = np.asarray(lam, dtype=np.float64)
         if lam.ndim != 1:
@@ -147,13 +151,14 @@ class Kernel:
         return best[0] if self.single else best
 
     # -- composition -----------------------------------------------------------
-    def _combine(self, other, op, symbol: str) -> Kernel:
+    def _combine(self, other: object, op: Callable[[Any, Any], Any], symbol: str) -> Kernel:
         if isinstance(other, (int, float, np.floating, np.integer)):
             c = float(other)
             return Kernel(lambda lam: op(self._function(lam), c), self.scales,
                           f"({self.name} {symbol} {c:g})", self.single)
         if not isinstance(other, Kernel):
             return NotImplemented
+        scales: np.ndarray | None
         if self.scales is not None and other.scales is not None:
             if self.n_scales != other.n_scales:
                 raise InputError(
@@ -190,7 +195,7 @@ class Kernel:
     def __neg__(self):
         return self * -1.0
 
-    def __getitem__(self, i) -> Kernel:
+    def __getitem__(self, i: int | slice | Sequence[int] | np.ndarray) -> Kernel:
         """The kernel at one scale (``kernel[i]``) or at a subset (a slice or index array)."""
         if self.scales is None:
             raise InputError("this kernel has no scales")
@@ -207,7 +212,7 @@ class Kernel:
         return f"Kernel({self.name}, scales={np.array2string(self.scales, precision=4)})"
 
 
-def check_kernel(kernel) -> Kernel:
+def check_kernel(kernel: object) -> Kernel:
     """``kernel`` itself, or the InputTypeError naming the kernels there are."""
     if not isinstance(kernel, Kernel):
         raise InputTypeError(f"expected an mhw kernel ({remedy('kernels')}), got {type(kernel).__name__}")
@@ -219,19 +224,19 @@ def scales_of(kernel: Kernel) -> list:
     return list(kernel.scales) if kernel.scales is not None else [None] * kernel.n_scales
 
 
-def kernel_at(kernel: Kernel, idx) -> Kernel:
+def kernel_at(kernel: Kernel, idx: int | slice | Sequence[int] | np.ndarray) -> Kernel:
     """The kernel at the scales ``idx`` (itself when it has one scale or none)."""
     return kernel if kernel.single else kernel[idx]
 
 
-def heat(t) -> Kernel:
+def heat(t: npt.ArrayLike) -> Kernel:
     """The heat kernel ĥ_t(λ) = e^{−λt} (Eq. 10); ``t`` a number or a sequence of scales."""
     ts, single = _scales(t)
     col = ts[:, None]
     return Kernel(lambda lam: np.exp(-lam * col), ts, "heat(t)", single, peaks=lambda s: 0 * s)
 
 
-def mexican_hat(t, order: int | float = 1) -> Kernel:
+def mexican_hat(t: npt.ArrayLike, order: int | float = 1) -> Kernel:
     """The p-th order Mexican hat wavelet ψ̂ᵖ_t(λ) = λᵖ e^{−λt} (Eqs. 11–12).
 
     ``order=1`` is the MHW, the negative time derivative of the heat kernel;
@@ -254,7 +259,7 @@ def mexican_hat(t, order: int | float = 1) -> Kernel:
     return Kernel(g, ts, name, single, peaks=peaks)
 
 
-def biharmonic(t) -> Kernel:
+def biharmonic(t: npt.ArrayLike) -> Kernel:
     """The biharmonic wavelet λ² e^{−λt} (Eq. 12 with p = 2, Table 1)."""
     k = mexican_hat(t, order=2)
     k.name = "biharmonic(t)"
@@ -266,7 +271,7 @@ def laplace_beltrami_kernel() -> Kernel:
     return Kernel(lambda lam: lam, None, "λ")
 
 
-def dwt_band(t_prev, t) -> Kernel:
+def dwt_band(t_prev: npt.ArrayLike, t: npt.ArrayLike) -> Kernel:
     """The discrete MHW ψ̂_{t_j}(λ) = e^{−λ t_{j−1}} − e^{−λ t_j} (Eq. 22).
 
     ``t_prev`` and ``t`` are numbers or equal-length sequences. :func:`mhw.dwt`
@@ -294,7 +299,7 @@ def dwt_band(t_prev, t) -> Kernel:
                   single_a and single_b, peaks=peaks)
 
 
-def wave_kernel(energies, sigma: float) -> Kernel:
+def wave_kernel(energies: npt.ArrayLike, sigma: float) -> Kernel:
     """The wave kernel of Aubry et al. (2011): g_e(λ) = exp(−(e − log λ)² / (2σ²)), 0 at λ = 0.
 
     A band-pass of width ``sigma`` in log λ around each energy e (a number or a
@@ -332,21 +337,22 @@ def stack(*kernels: Kernel) -> Kernel:
         return np.concatenate([np.broadcast_to(f(lam), (m, np.shape(lam)[-1])) for f, m in zip(fns, sizes,
                                                                                              strict=True)])
 
-    peaks = None
-    if all(k._peaks is not None for k in kernels):
-        def peaks(scales):  # the scales come back in the stacked order
-            out, start = [], 0
-            for k, m in zip(kernels, sizes, strict=True):
-                p = np.atleast_2d(k._peaks(scales[start:start + m]))
-                out.append(np.broadcast_to(p, (m, p.shape[-1])))
-                start += m
-            width = max(o.shape[1] for o in out)
-            return np.concatenate([np.pad(o, ((0, 0), (0, width - o.shape[1])), mode="edge") for o in out])
+    def stacked_peaks(scales: np.ndarray) -> np.ndarray:  # the scales come back in the stacked order
+        out, start = [], 0
+        for k, m in zip(kernels, sizes, strict=True):
+            assert k._peaks is not None  # stacked_peaks is used only when every kernel has its peaks
+            p = np.atleast_2d(k._peaks(scales[start:start + m]))
+            out.append(np.broadcast_to(p, (m, p.shape[-1])))
+            start += m
+        width = max(o.shape[1] for o in out)
+        return np.concatenate([np.pad(o, ((0, 0), (0, width - o.shape[1])), mode="edge") for o in out])
+
+    peaks = stacked_peaks if all(k._peaks is not None for k in kernels) else None
     return Kernel(function, np.concatenate([k.scales for k in kernels]),
                   " + ".join(k.name for k in kernels), single=False, peaks=peaks)
 
 
-def spectral_kernel(function: Callable, scales=None, name: str | None = None) -> Kernel:
+def spectral_kernel(function: Callable, scales: npt.ArrayLike | None = None, name: str | None = None) -> Kernel:
     """A user kernel from ``function(lam)`` or, with ``scales``, ``function(lam, t)``.
 
     ``function`` must accept numpy arrays and broadcast: it is called with

@@ -12,6 +12,7 @@ by itself. Every input of the choice is a function of the call's arguments, so t
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 
@@ -28,8 +29,9 @@ HYBRID_BUDGET = 2e9
 DIAGONAL_BUDGET = 2e5
 
 
-def choose_route(spectrum: Spectrum, method: str, short: np.ndarray, lam_needed,
-                 tail_seconds) -> np.ndarray | Spectrum:
+def choose_route(spectrum: Spectrum, method: str, short: np.ndarray,
+                 lam_needed: Callable[[np.ndarray], float | None],
+                 tail_seconds: Callable[[np.ndarray], float]) -> np.ndarray | Spectrum:
     """Per scale, whether the rest beyond the pairs is added eigen-free (the hybrid): (T,) bool; or
     the spectrum of more pairs to start again with.
 
@@ -54,7 +56,7 @@ def choose_route(spectrum: Spectrum, method: str, short: np.ndarray, lam_needed,
     return short
 
 
-def bisect_lambda(meets, lo: float, hi: float) -> float | None:
+def bisect_lambda(meets: Callable[[float], bool], lo: float, hi: float) -> float | None:
     """The smallest λ in [lo, hi] (to 2 %) at which ``meets(λ)``, which grows with λ; None if not at hi."""
     if hi <= lo or not meets(hi):
         return None

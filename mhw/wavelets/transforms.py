@@ -22,9 +22,12 @@ warning quotes the bound wherever it exceeds the accuracy.
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
+import numpy.typing as npt
 
 from mhw.errors import InputError, InputTypeError, MeshError
 from mhw.mesh.convert import as_mesh
@@ -35,6 +38,9 @@ from mhw.wavelets.apply import KernelResult, apply_kernel, as_signal
 from mhw.wavelets.bounds import ACCURACY
 from mhw.wavelets.chunked import ScaleStore, scale_groups
 from mhw.wavelets.kernels import Kernel, as_scales, check_kernel, heat, mexican_hat
+
+if TYPE_CHECKING:
+    import pyvista
 
 __all__ = [
     "kernel_rows",
@@ -58,7 +64,7 @@ __all__ = [
 # -- helpers -------------------------------------------------------------------
 
 
-def check_mesh(spectrum: Spectrum, mesh) -> None:
+def check_mesh(spectrum: Spectrum, mesh: object) -> None:
     """Raise an InputTypeError unless the arguments are a spectrum and a mesh (in that order), and
     a MeshError unless ``mesh`` has the spectrum's vertices."""
     check_spectrum(spectrum)
@@ -70,7 +76,7 @@ def check_mesh(spectrum: Spectrum, mesh) -> None:
                         "make the spectrum of this mesh")
 
 
-def truncation_bound(spectrum: Spectrum, kernel: Kernel, *, f=None) -> np.ndarray:
+def truncation_bound(spectrum: Spectrum, kernel: Kernel, *, f: npt.ArrayLike | None = None) -> np.ndarray:
     """What the dropped pairs could add to ``kernel`` applied to ``f`` (Theorem 5).
 
     Returns ``sup_{λ ≥ λ_K} |g(λ)| · ‖f − P_K f‖_M`` (an M-norm bound, per
@@ -104,7 +110,7 @@ def _outside_norm(spectrum: Spectrum, f: np.ndarray) -> np.ndarray:
 # -- bivariate kernels in space (Eq. 6) -----------------------------------------
 
 
-def kernel_rows(spectrum: Spectrum, kernel: Kernel, centers, *, method: str = "auto",
+def kernel_rows(spectrum: Spectrum, kernel: Kernel, centers: npt.ArrayLike, *, method: str = "auto",
                 accuracy: float = ACCURACY) -> KernelResult:
     """θ(x, ·) for the centre vertices x (Eq. 6): θ(x, y) = Σ_k g(λ_k) φ_k(x) φ_k(y).
 
@@ -150,7 +156,7 @@ def kernel_matrix(spectrum: Spectrum, kernel: Kernel) -> np.ndarray:
 # -- truncation control ----------------------------------------------------------
 
 
-def truncation_curve(spectrum: Spectrum, kernel: Kernel, fractions) -> np.ndarray:
+def truncation_curve(spectrum: Spectrum, kernel: Kernel, fractions: npt.ArrayLike) -> np.ndarray:
     """Relative error of θ(x, x) with a fraction of the eigenfunctions (the paper's Fig. 5).
 
     ``spectrum`` should be complete (or as large as the reference you trust).
@@ -217,19 +223,21 @@ class CWTResult:
         ``cwt_t40_x``; the residual as ``<name>_residual``), their ``scales``, and ``field_data``
         (``<name>_bound``, flattened row by row from (T,) or (T, c); ``<name>_order``; ``k``, the
         pairs used, when given)."""
-        data = {f"{name}_bound": np.asarray(self.bound), f"{name}_order": self.order}
+        data: dict[str, float | np.ndarray] = {f"{name}_bound": np.asarray(self.bound),
+                                               f"{name}_order": self.order}
         if k is not None:
             data["k"] = int(k)
         return {"fields": {name: np.asarray(self.coefficients), f"{name}_residual": np.asarray(self.residual)},
                 "scales": {name: self.scales}, "field_data": data}
 
-    def to_pyvista(self, mesh, *, name: str = "cwt", k: int | None = None):
+    def to_pyvista(self, mesh: Mesh, *, name: str = "cwt", k: int | None = None) -> pyvista.DataSet:
         """The mesh as a ``pyvista.PolyData`` with this transform's arrays (:meth:`point_fields`)."""
         return fields_to_pyvista(as_mesh(mesh), **self.point_fields(name, k=k))
 
 
-def cwt(spectrum: Spectrum, f, scales, *, order: int | float = 1, method: str = "auto",
-        accuracy: float = ACCURACY, store=None, overwrite: bool = False) -> CWTResult:
+def cwt(spectrum: Spectrum, f: npt.ArrayLike, scales: npt.ArrayLike, *, order: int | float = 1,
+        method: str = "auto",
+        accuracy: float = ACCURACY, store: str | os.PathLike | None = None, overwrite: bool = False) -> CWTResult:
     """The continuous MHW transform W_f(x, t) = ψ_t * f at the given scales (Eqs. 19, 21).
 
     The spectral part of all scales is two matrix products, f̂ = Φᵀ M f, then
@@ -257,7 +265,8 @@ def cwt(spectrum: Spectrum, f, scales, *, order: int | float = 1, method: str = 
                      bound=np.asarray(res.bound), method=res.method, order=float(order))
 
 
-def _cwt_to_store(spectrum, f, ts, order, method: str, accuracy: float, store, overwrite: bool) -> CWTResult:
+def _cwt_to_store(spectrum: Spectrum, f: np.ndarray, ts: np.ndarray, order: float, method: str, accuracy: float,
+                  store: str | os.PathLike, overwrite: bool) -> CWTResult:
     """:func:`cwt` into a Zarr store, one group of scales at a time."""
     bounds, methods = [], []
     residual = constant_part(spectrum, f)
@@ -287,7 +296,7 @@ def _log_quadrature_weights(scales: np.ndarray) -> np.ndarray:
     return w * scales
 
 
-def icwt_error(scales, eigenvalues) -> np.ndarray:
+def icwt_error(scales: npt.ArrayLike, eigenvalues: npt.ArrayLike) -> np.ndarray:
     """The quadrature factor error |c(λ) − 1| of :func:`icwt` at the given ``eigenvalues``.
 
     The inverse CWT (Eq. 20) by quadrature multiplies the k-th Fourier
@@ -395,19 +404,21 @@ class DWTResult:
         ``fields`` (the bands as ``name``, one column per scale t_j and channel such as
         ``dwt_t40_x``; the residual R as ``<name>_residual``), their ``scales``, and ``field_data``
         (``<name>_bound`` flattened row by row, ``<name>_residual_bound``, ``k`` when given)."""
-        data = {f"{name}_bound": np.asarray(self.bound), f"{name}_residual_bound": np.asarray(self.residual_bound)}
+        data: dict[str, int | np.ndarray] = {f"{name}_bound": np.asarray(self.bound),
+                                             f"{name}_residual_bound": np.asarray(self.residual_bound)}
         if k is not None:
             data["k"] = int(k)
         return {"fields": {name: np.asarray(self.details), f"{name}_residual": np.asarray(self.residual)},
                 "scales": {name: self.scales}, "field_data": data}
 
-    def to_pyvista(self, mesh, *, name: str = "dwt", k: int | None = None):
+    def to_pyvista(self, mesh: Mesh, *, name: str = "dwt", k: int | None = None) -> pyvista.DataSet:
         """The mesh as a ``pyvista.PolyData`` with this transform's arrays (:meth:`point_fields`)."""
         return fields_to_pyvista(as_mesh(mesh), **self.point_fields(name, k=k))
 
 
-def dwt(spectrum: Spectrum, f, scales=None, *, method: str = "auto", accuracy: float = ACCURACY,
-        store=None, overwrite: bool = False) -> DWTResult:
+def dwt(spectrum: Spectrum, f: npt.ArrayLike, scales: npt.ArrayLike | None = None, *, method: str = "auto",
+        accuracy: float = ACCURACY,
+        store: str | os.PathLike | None = None, overwrite: bool = False) -> DWTResult:
     """The discrete MHW transform (Eqs. 22–23, 25) with t_0 = 0 < t_1 < … < t_J.
 
     ``scales`` are t_1 … t_J (default :func:`geometric_scales`). The bands are
@@ -444,7 +455,8 @@ def dwt_of(f: np.ndarray, scales: np.ndarray, heat_smoothed: np.ndarray, heat_bo
                      residual_bound=heat_bound[-1], method=tuple(methods))
 
 
-def _dwt_to_store(spectrum, f, ts, method: str, accuracy: float, store, overwrite: bool) -> DWTResult:
+def _dwt_to_store(spectrum: Spectrum, f: np.ndarray, ts: np.ndarray, method: str, accuracy: float,
+                  store: str | os.PathLike, overwrite: bool) -> DWTResult:
     """:func:`dwt` into a Zarr store, one group of scales at a time (each band needs the
     smoothing of the scale before it: the last of a group is carried to the next)."""
     heat_bounds, methods, before = [], [], f
@@ -471,7 +483,7 @@ def _dwt_to_store(spectrum, f, ts, method: str, accuracy: float, store, overwrit
                      residual_bound=heat_bound[-1], method=tuple(methods))
 
 
-def idwt(result: DWTResult, gains=None) -> np.ndarray:
+def idwt(result: DWTResult, gains: npt.ArrayLike | None = None) -> np.ndarray:
     """Inverse DWT: Σ_j Γ_j W(·, t_j) + R (Eq. 24; Eq. 26 with gains).
 
     ``gains``: None (lossless reconstruction), J scalars (a global filter per

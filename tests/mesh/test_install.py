@@ -60,6 +60,12 @@ def _run(python: Path, code: str, cwd: Path, **env: str) -> subprocess.Completed
                           timeout=300)
 
 
+def test_the_wheel_ships_the_type_hints(installed):
+    """PEP 561: users' type checkers read mhw's hints only when the installed package has py.typed."""
+    site = Path(installed).parents[1] / "lib"
+    assert [p.name for p in site.glob("python*/site-packages/mhw/py.typed")] == ["py.typed"]
+
+
 def test_the_quick_start_runs_as_written_from_a_wheel_outside_the_checkout(installed, tmp_path, session_cache):
     home = tmp_path / "elsewhere"
     home.mkdir()
@@ -113,6 +119,8 @@ def test_ci_runs_the_readme_commands_and_the_first_needs_no_system_package():
     ci = [line.strip() for line in (REPO / ".ci" / "run").read_text().splitlines()]
     assert set_up in ci and run_tests in ci and ".venv/bin/ruff check mhw tests benchmarks" in ci
     assert ci.index(set_up) < ci.index(".venv/bin/ruff check mhw tests benchmarks") < ci.index(run_tests)
+    assert ci.index(set_up) < ci.index(".venv/bin/mypy mhw") < ci.index(run_tests)  # the type checker
+    assert "`.venv/bin/mypy mhw`" in " ".join((REPO / "README.md").read_text().split())
     assert not re.search(r"\b(sudo|apt-get|apt|system-packages)\b", set_up), set_up
     assert "pip install" in set_up and set_up.endswith("mhw demo")
     assert run_tests.startswith("bash tools/system-packages.sh && ") and run_tests.endswith("-m pytest")

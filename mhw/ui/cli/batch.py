@@ -5,9 +5,14 @@ Its flags are those of every task's parameters (a task reads its own), and Dask'
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 from mhw.apps.tasks import PARAMS, TASKS
 from mhw.batch import run
 from mhw.ui.cli.options import add_params, count, memory, param_values, positive_int
+
+if TYPE_CHECKING:
+    import argparse
 
 __all__ = ["batch_command"]
 
@@ -21,7 +26,7 @@ def _help(name: str) -> str:
     return PARAMS[name].help if len(users) == len(TASKS) else f"{', '.join(users)}: {PARAMS[name].help}"
 
 
-def _cmd_batch(args) -> int:
+def _cmd_batch(args: argparse.Namespace) -> int:
     task = TASKS[args.task]
     values = param_values(args, task.params)
     report = run(args.task, args.inputs, args.out, scheduler=args.scheduler, workers=args.workers,
@@ -32,7 +37,7 @@ def _cmd_batch(args) -> int:
     return 0 if report.ok else 1
 
 
-def batch_command(sub) -> None:
+def batch_command(sub: argparse._SubParsersAction) -> None:
     s = sub.add_parser("batch", help="one task over many meshes, on Dask (local workers or a cluster)",
                        description="Run a task over many meshes (files, folders, globs or .txt lists of "
                                    "paths) on a Dask LocalCluster, or on a cluster with --scheduler. "

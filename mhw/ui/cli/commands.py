@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -27,6 +28,9 @@ from mhw.ui.cli.options import (
 )
 from mhw.ui.cli.tasks import camera, features_screenshot, prepare
 from mhw.wavelets.transforms import dwt, idwt
+
+if TYPE_CHECKING:
+    import argparse
 
 __all__ = ["mesh_commands", "interactive_commands"]
 
@@ -122,7 +126,7 @@ def _cmd_demo(args) -> int:
     return 0
 
 
-def mesh_commands(sub) -> None:
+def mesh_commands(sub: argparse._SubParsersAction) -> None:
     s = sub.add_parser("info", help="mesh facts and diagnosis")
     s.add_argument("file")
     s.set_defaults(func=_cmd_info)
@@ -133,7 +137,7 @@ def mesh_commands(sub) -> None:
     s.set_defaults(func=_cmd_cache)
 
 
-def interactive_commands(sub) -> None:
+def interactive_commands(sub: argparse._SubParsersAction) -> None:
     s = sub.add_parser(
         "view", help="the interactive viewer",
         description="The interactive viewer: a kernel, a transform or the keypoints on the mesh. In the "

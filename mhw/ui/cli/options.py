@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import argparse
 import re
+from collections.abc import Iterable
+from typing import Any
 
 from mhw._sizes import parse_size
 from mhw.apps.params import POSITIVE, Kind
@@ -30,7 +32,7 @@ class Parser(argparse.ArgumentParser):
 def _type(kind: Kind, name: str):
     """``kind.parse`` as argparse's type: its message in the flag's words."""
 
-    def read(text: str):
+    def read(text: str) -> Any:
         try:
             return kind.parse(text)
         except ValueError as exc:
@@ -126,7 +128,7 @@ def join_option_values(argv: list[str], parser: argparse.ArgumentParser) -> list
 # -- the tasks' parameters as flags ------------------------------------------------------
 
 
-def cache_options(s) -> None:
+def cache_options(s: argparse.ArgumentParser) -> None:
     s.add_argument("--no-cache", action="store_true", help="do not use the spectral cache")
     s.add_argument("--cache-dir", help="cache folder (default: MHW_CACHE_DIR or the user cache)")
 
@@ -146,7 +148,7 @@ def _add(s, p: Param, help: str | None = None) -> None:
                        metavar=p.kind.metavar, help=text)
 
 
-def add_params(s, names, helps: dict | None = None) -> None:
+def add_params(s: argparse.ArgumentParser, names: Iterable[str], helps: dict | None = None) -> None:
     """The flags of the parameters ``names`` (of :data:`mhw.apps.tasks.PARAMS`); a group of which
     exactly one is given (the filters) as mutually exclusive flags. ``helps`` overrides help texts."""
     helps = helps or {}
@@ -161,7 +163,7 @@ def add_params(s, names, helps: dict | None = None) -> None:
         _add(where, p, helps.get(name))
 
 
-def param_values(args, names) -> dict:
+def param_values(args: argparse.Namespace, names: Iterable[str]) -> dict:
     """The Python values of the parameters ``names`` as the command line was given them."""
     values = {}
     for name in names:
@@ -175,11 +177,11 @@ def param_values(args, names) -> dict:
     return values
 
 
-def operator_options(s) -> None:
+def operator_options(s: argparse.ArgumentParser) -> None:
     add_params(s, ("laplacian", "clean"))
 
 
-def camera_options(s) -> None:
+def camera_options(s: argparse.ArgumentParser) -> None:
     s.add_argument("--up", type=axis, default=None,
                    help="the axis that points up on screen: x, y, z, -z, ... (default: y, or z when "
                         "--front is along y)")
@@ -188,6 +190,6 @@ def camera_options(s) -> None:
                         "that shows the most of the shape)")
 
 
-def force_option(s) -> None:
+def force_option(s: argparse.ArgumentParser) -> None:
     s.add_argument("--force", action="store_true",
                    help="replace output files that exist (an input file is never replaced)")

@@ -12,6 +12,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -24,6 +25,11 @@ from mhw.mesh.mesh import Mesh
 from mhw.mesh.repair import clean_mesh
 from mhw.ui.cli.options import add_params, camera_options, force_option, param_values
 from mhw.ui.plot import IMAGE_SUFFIXES as IMAGE_FORMATS
+
+if TYPE_CHECKING:
+    import argparse
+
+    from mhw.apps.features import Features
 
 __all__ = ["task_commands", "prepare", "declare_outputs", "task_values", "IMAGE_FORMATS", "camera",
            "features_screenshot"]
@@ -52,7 +58,7 @@ def _check_k(args, mesh: Mesh) -> None:
                        f"give -k {min(pipeline.DEFAULT_K, n)} or another number up to {n:,}")
 
 
-def prepare(args) -> Input:
+def prepare(args: argparse.Namespace) -> Input:
     """Read the file; with --clean repair it and say what was removed; check -k against it."""
     source = load_mesh(args.file)
     if not getattr(args, "clean", False):
@@ -72,12 +78,12 @@ def prepare(args) -> Input:
     return Input(clean, source, index_map)
 
 
-def camera(args) -> dict:
+def camera(args: argparse.Namespace) -> dict:
     """--up and --front as the plotting functions take them (None: the default view)."""
     return {"up": getattr(args, "up", None), "front": getattr(args, "front", None)}
 
 
-def features_screenshot(mesh, feats, args, title: str) -> None:
+def features_screenshot(mesh: Mesh, feats: Features, args: argparse.Namespace, title: str) -> None:
     from mhw.ui import plot
 
     p = plot.features(mesh, feats, off_screen=True, title=title, **camera(args))
@@ -86,7 +92,7 @@ def features_screenshot(mesh, feats, args, title: str) -> None:
     print(f"wrote {args.screenshot}")
 
 
-def task_values(task: Task, args) -> dict:
+def task_values(task: Task, args: argparse.Namespace) -> dict:
     """The task's Python values from the command line, checked together (before any work)."""
     return task.values(param_values(args, task.params))
 
@@ -96,7 +102,7 @@ def _outputs_of(args) -> tuple[Output, ...]:
     return (task.outputs if task is not None else ()) + EXTRA_OUTPUTS.get(args.command, ())
 
 
-def declare_outputs(args) -> Outputs:
+def declare_outputs(args: argparse.Namespace) -> Outputs:
     """The command's :class:`mhw._files.Outputs`, every output checked (before any work)."""
     inputs = [args.file] if getattr(args, "file", None) else []
     outputs = Outputs(inputs, force=getattr(args, "force", False))
@@ -138,7 +144,7 @@ def _run_task(args) -> int:
     return 0
 
 
-def task_commands(sub) -> None:
+def task_commands(sub: argparse._SubParsersAction) -> None:
     """One sub-command per task: the file, the task's flags, its outputs, --force."""
     for task in TASKS.values():
         s = sub.add_parser(task.name, help=task.help)

@@ -10,8 +10,11 @@ refinement when the hand stops (:mod:`~mhw.ui.viewer.refine`), the desktop contr
 from __future__ import annotations
 
 import math
+import os
+from typing import TYPE_CHECKING
 
 import numpy as np
+import numpy.typing as npt
 
 from mhw.apps.features import paper_scale_range
 from mhw.apps.pipeline import DEFAULT_K, spectrum_for
@@ -27,6 +30,9 @@ from mhw.ui.viewer.keypoints import KeypointsMixin
 from mhw.ui.viewer.refine import REFINE_SECONDS, RefineMixin
 from mhw.ui.viewer.scene import DISPLAY_FACES, SceneMixin
 from mhw.wavelets.bounds import ACCURACY
+
+if TYPE_CHECKING:
+    from mhw.spectral.cache import SpectralCache
 
 
 class Viewer(FieldsMixin, SceneMixin, KeypointsMixin, RefineMixin, ControlsMixin, JupyterMixin):
@@ -76,10 +82,12 @@ class Viewer(FieldsMixin, SceneMixin, KeypointsMixin, RefineMixin, ControlsMixin
 
     def __init__(self, mesh: Mesh, *, spectrum: Spectrum | None = None, k: int = DEFAULT_K,
                  t: float = 20.0, kernel: str = "mexican_hat", mode: str = "kernel",
-                 center: int | None = None, off_screen: bool | None = None, cache=True,
-                 laplacian: str = "cotan", accuracy: float = ACCURACY, up=None, front=None,
-                 window_size=(900, 700), notebook: bool = False,
-                 display_faces: int = DISPLAY_FACES, vertex_numbers=None,
+                 center: int | None = None, off_screen: bool | None = None,
+                 cache: bool | str | os.PathLike | SpectralCache | None = True,
+                 laplacian: str = "cotan", accuracy: float = ACCURACY, up: str | npt.ArrayLike | None = None,
+                 front: str | npt.ArrayLike | None = None,
+                 window_size: tuple[int, int] = (900, 700), notebook: bool = False,
+                 display_faces: int = DISPLAY_FACES, vertex_numbers: npt.ArrayLike | None = None,
                  refine_delay: float | None = None) -> None:
         mesh = as_mesh(mesh, caller="mhw.view")  # pyvista, trimesh, meshio, (V, F): as a Mesh
         if spectrum is None:
