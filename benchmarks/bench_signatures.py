@@ -57,7 +57,7 @@ def main() -> None:
             spec = mhw.spectrum(mesh, ARGS.k)
         sec, h, m, warned, (hs, ms) = both(spec, method)
         print(f"  {label:>14}: {sec:6.2f} s  HKS rel. bound ≤ {np.max(h.relative_bound):.1e}, "
-              f"MHW ≤ {np.max(m.relative_bound):.1e}, K after {spec.k}, warnings {warned}")
+              f"MHW ≤ {np.max(m.relative_bound):.1e}, pairs used {spec.extended_k}, warnings {warned}")
         if label == "default, cold":
             print(f"  {'':>14}  HKS t = {hs[0]:.4g} … {hs[-1]:.4g}, MHW t = {ms[0]:.4g} … {ms[-1]:.4g}")
     small = mhw.data.load(ARGS.small)

@@ -10,10 +10,10 @@ With cached pairs a multi-scale transform is two dense products, Φᵀ(M f) and
 - mhw.cwt with method="spectral": the same products plus the proven bound (the part of f
   outside the pairs and two sparse products with it), and its ratio to the floor;
 - mhw.cwt and mhw.dwt by default (method="auto": the cheapest way to 1e-3 per scale, adding
-  the rest eigen-free where the pairs cannot give it, or growing the pairs where that costs less
+  the rest eigen-free where the pairs cannot give it, or taking more pairs where that costs less
   than the eigen-free rest would over mhw.spectral.harmonics.GROW_CALLS calls): the first call
   and the repeated call, the scales that took the hybrid, the largest polynomial degree, and
-  whether the spectrum grew (and to how many pairs);
+  how many pairs the routes used (Spectrum.extended_k; the spectrum's own K never changes);
 - the paper's Table 2 WT column for comparison.
 
 The default call's floor: its eigen-free part runs one Chebyshev recurrence to the largest
@@ -79,7 +79,7 @@ def main() -> None:
             t_dwt = median_time(lambda s=scales, b=basis: mhw.dwt(b, f, s))
         hybrid = sum(m == "hybrid" for m in res.method)
         degree = int(np.max(res.degree)) if hybrid else 0
-        grew = f"grew to K={basis.k}" if basis.k > args.k else "did not grow"
+        grew = f"used K={basis.extended_k}" if basis.extended_k > args.k else "used no more pairs"
         print(f"T={t_count:>3}: two GEMMs {t_floor * 1e3:7.1f} ms | cwt spectral with its bound "
               f"{t_spectral * 1e3:7.1f} ms ({t_spectral / t_floor:4.2f}x) | cwt default first call "
               f"{t_first:6.2f} s, repeated {t_cwt:6.2f} s ({t_cwt / t_floor:5.1f}x; {hybrid} of {t_count} "

@@ -221,7 +221,7 @@ def test_the_routes_extend_from_the_arguments_alone(load):
     assert np.allclose(a.bound, b.bound, rtol=1e-6)
     extended = sorted(s._memo.spectra.values(), key=lambda x: x.k)
     assert len(extended) == 2, "both calls need more than K pairs: each must have extended"
-    assert s.k == K
+    assert s.k == K and s.extended_k == extended[-1].k > K  # what the calls used, said; K as made
     op = s.operator
     dense = eigh(op.stiffness.toarray(), np.diag(op.mass), eigvals_only=True)
     for more in extended:  # every pair below the λ counted, and none above: against LAPACK's dense solve

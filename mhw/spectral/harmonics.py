@@ -193,6 +193,13 @@ class Spectrum:
         spectrum of every pair below a λ (:meth:`extended`), that λ."""
         return max(float(self.values[-1]), self._cut) if self.k else 0.0
 
+    @property
+    def extended_k(self) -> int:
+        """The most pairs the routes have used for this spectrum (from its memo, :meth:`extended`); its
+        own ``k`` where they used no more. Says what a call cost; never changes ``k``, ``values`` or
+        ``vectors``."""
+        return max((self.k, *self._memo.spectra), default=self.k)
+
     def describe(self) -> str:
         """``"K=300"``, or ``"eigen-free"`` for K = 0 (for messages)."""
         return f"K={self.k}" if self.k else "eigen-free"

@@ -106,7 +106,7 @@ def _quiet_wasm_setup() -> None:
     kernel starts the trame server. The folder is mhw's own empty one, so the line tells
     the user nothing; its set-up runs with standard output captured. Only in a Jupyter
     kernel (where trame-pyvista enables the module), and only if trame-vtklocal is installed;
-    :func:`new_plotter` calls it, so that ``import mhw`` does not import trame (1 s).
+    :func:`new_plotter` calls it, so that ``import mhw`` does not import trame (slow to import).
     """
     if "ipykernel" not in sys.modules or os.environ.get("VTK_WASM_DIR_OVERRIDE") != _NO_WASM_DIR:
         return

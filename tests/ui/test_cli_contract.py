@@ -98,7 +98,7 @@ def is_complete(path: Path, kind: str) -> bool:
         reader.SetFileName(str(path))
         reader.Update()
         return reader.GetOutput().GetFieldData().GetNumberOfArrays() > 0
-    if kind == "npz":
+    if path.suffix == ".npz":  # by its suffix: an output of CSV rows may be written as .npz too
         with np.load(path, allow_pickle=False) as z:
             return len(z.files) > 0 and all(z[f].size >= 0 for f in z.files)
     if kind == "csv":
