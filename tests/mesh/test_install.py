@@ -126,7 +126,7 @@ def test_ci_runs_the_readme_commands_and_the_first_needs_no_system_package():
     assert "`.venv/bin/mypy mhw`" in " ".join((REPO / "README.md").read_text().split())
     assert not re.search(r"\b(sudo|apt-get|apt|system-packages)\b", set_up), set_up
     assert "pip install" in set_up and set_up.endswith("mhw demo")
-    assert run_tests.startswith("bash tools/system-packages.sh && ") and run_tests.endswith("-m pytest")
+    assert run_tests.startswith("bash tools/system-packages.sh && ") and run_tests.endswith("-m pytest -n 2")
 
 
 _STUBS = {  # what the script calls, each logging its command line
