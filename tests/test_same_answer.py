@@ -193,9 +193,9 @@ def test_detect_features_three_times_on_spot(spot):
 
 def test_a_spectrum_hands_out_read_only_pairs_and_grows_into_a_new_one(spot):
     s = mhw.spectrum(spot, 20)
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="read-only"):
         s.values[0] = 1.0
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="read-only"):
         s.vectors[0, 0] = 1.0
     bigger = s.grow(30)
     assert (s.k, bigger.k) == (20, 30) and s.values.shape == (20,)

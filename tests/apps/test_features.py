@@ -50,7 +50,7 @@ def test_threshold_options_and_top(rocker):
     assert len(top) == 5 and top.as_set() <= mean.as_set()
     high = mhw.detect_features(basis, mesh, threshold=float(np.median(mean.response)))
     assert 0 < len(high) < len(allx)
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="unknown threshold 'median'"):
         mhw.detect_features(basis, mesh, threshold="median")
 
 

@@ -33,7 +33,7 @@ def test_filter_presets_and_keypoints():
     assert np.array_equal(core.vertices, shaped.filtered.vertices)
     same = mhw.filter_shape(mesh, [10.0, 40.0], gains=[1.0, 1.0], k=200).filtered
     assert np.allclose(same.vertices, mesh.vertices)
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="either gains or one of smooth="):
         mhw.filter_shape(mesh, gains=[1, 1], smooth=1.0)
     with pytest.raises(mhw.InputError, match="positional argument of filter_shape is the scales"):
         mhw.filter_shape(mesh, [0.5, 1.0, 1.5, 2.0], k=200)

@@ -83,7 +83,7 @@ def test_eigenfunction_ramp_eq27_and_space_frequency_filter_fig11(rocker):
     np.testing.assert_allclose(out.vertices - mesh.vertices,
                                (gamma - 1)[:, None] * (mesh.vertices - res.residual),
                                atol=1e-10 * np.abs(mesh.vertices).max())
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="φ_0 is constant"):
         mhw.apps.eigenfunction_ramp(basis, 0)
 
 

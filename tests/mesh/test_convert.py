@@ -95,7 +95,7 @@ def test_the_checks_of_a_file_with_the_object_named():
         as_mesh((v, f))
     with pytest.raises(mhw.errors.MeshError, match="the meshio.Mesh: 1 " + nan):
         as_mesh(meshio.Mesh(v, [("triangle", f)]))
-    with pytest.raises(mhw.errors.MeshError, match="the meshio.Mesh: faces refer to vertex 99"):
+    with pytest.raises(mhw.errors.MeshError, match=r"the meshio\.Mesh: faces refer to vertex 99"):
         as_mesh(meshio.Mesh(v[:4], [("triangle", [[0, 1, 99]])]))
     with pytest.raises(mhw.errors.MeshError, match="pyvista"):
         as_mesh(pv.PolyData())

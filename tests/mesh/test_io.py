@@ -344,11 +344,11 @@ def test_a_damaged_meshio_file_is_a_mesh_io_error(tmp_path, capfd):
     """meshio prints and calls sys.exit on some files it cannot read: a MeshIOError all the same."""
     m, path = _gmsh_surface(tmp_path)
     path.write_bytes(path.read_bytes()[: len(path.read_bytes()) // 2])
-    with pytest.raises(mhw.errors.MeshIOError, match="surface.msh"):
+    with pytest.raises(mhw.errors.MeshIOError, match=r"surface\.msh"):
         mhw.load_mesh(path)
     bad = tmp_path / "text.vtu"
     bad.write_text("<VTKFile type='PolyData'><nothing/></VTKFile>\n")
-    with pytest.raises(mhw.errors.MeshIOError, match="text.vtu: meshio could not read it"):
+    with pytest.raises(mhw.errors.MeshIOError, match=r"text\.vtu: meshio could not read it"):
         mhw.load_mesh(bad)
     assert capfd.readouterr().out == ""  # what meshio printed is in the message, not on the terminal
 

@@ -17,7 +17,7 @@ def test_valid_mesh_is_read_only_float64_int64():
     m = mhw.Mesh(TRI_V, TRI_F)
     assert m.vertices.dtype == np.float64 and m.faces.dtype == np.int64
     assert (m.n_vertices, m.n_faces, m.dim) == (4, 2, 2)
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="read-only"):
         m.vertices[0, 0] = 5.0
     assert m.edges.tolist() == [[0, 1], [0, 2], [1, 2], [1, 3], [2, 3]]
 

@@ -406,7 +406,7 @@ def test_outputs_commit_puts_back_what_it_replaced_when_a_rename_fails(tmp_path,
         real(src, dst)
 
     monkeypatch.setattr(os, "replace", fail_on_b)
-    with pytest.raises(OSError):
+    with pytest.raises(OSError, match="no space left"):
         outs.commit()
     monkeypatch.setattr(os, "replace", real)
     assert a.read_text() == "old a"

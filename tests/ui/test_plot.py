@@ -25,7 +25,7 @@ def test_scalar_field_diverging_shows_red_and_blue(tmp_path):
     red = (img[..., 0] > 150) & (img[..., 2] < 100)
     blue = (img[..., 2] > 150) & (img[..., 0] < 100)
     assert red.sum() > 500 and blue.sum() > 500
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match=r"values must have shape \(\d+,\), got \(3,\)"):
         plot.scalar_field(s, np.ones(3))
 
 

@@ -62,7 +62,7 @@ def test_callbacks_change_the_field(viewer):
     assert viewer.kernel == "biharmonic"
     lo, hi = viewer.t_range
     assert 0 < lo < hi
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="mode must be one of"):
         viewer.set_mode("nonsense")
     viewer.mode = "kernel"
 

@@ -55,5 +55,5 @@ def test_sup_of_the_mexican_hat_is_analytic(t, p):
 
 @pytest.mark.parametrize("bad", [-1.0, np.nan, [[1.0]], []])
 def test_bad_scales(bad):
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="scale"):  # each message names the scales and what is wrong
         mhw.heat(bad)
