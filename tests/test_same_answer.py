@@ -249,3 +249,17 @@ def test_no_function_changes_a_result_it_is_given(spot):
         first, second = _summary(call()), _summary(call())
         assert not _differences(first, second, name)
         assert not _differences(before, (_summary(cwt), _summary(dwt)), name), f"{name} changed its argument"
+
+
+def test_two_thresholds_with_one_count_keep_their_own_bound(spot):
+    """Two λ below which the same pairs lie give the same pairs, each with its own proven λ_K bound:
+    the one a call asked for, whichever call came first."""
+    s = mhw.spectrum(spot, K, cache=False)
+    lam = float(s.values[-1]) * 1.6
+    first = s.extended(lam)
+    again = s.extended(lam * 1.0001)
+    assert first is not None and again is not None and first.k == again.k
+    assert (first.lambda_tail, again.lambda_tail) == (lam, lam * 1.0001)
+    assert np.array_equal(first.values, again.values)
+    fresh = mhw.spectrum(spot, K, cache=False).extended(lam * 1.0001)
+    assert fresh.lambda_tail == again.lambda_tail and fresh.k == again.k

@@ -195,10 +195,10 @@ class Spectrum:
 
     @property
     def extended_k(self) -> int:
-        """The most pairs the routes have used for this spectrum (from its memo, :meth:`extended`); its
-        own ``k`` where they used no more. Says what a call cost; never changes ``k``, ``values`` or
-        ``vectors``."""
-        return max((self.k, *self._memo.spectra), default=self.k)
+        """The most pairs the routes have used for this spectrum and those grown or truncated from it
+        (they share its memo, :meth:`extended`); its own ``k`` where they used no more. Says what the
+        calls cost; never changes ``k``, ``values`` or ``vectors``."""
+        return max(self.k, *(s.k for s in self._memo.spectra.values()))
 
     def describe(self) -> str:
         """``"K=300"``, or ``"eigen-free"`` for K = 0 (for messages)."""
@@ -269,20 +269,23 @@ class Spectrum:
         The count is exact (Sylvester's inertia, :func:`mhw.spectral.eigen.eigenvalue_count`), so the
         pairs are those of an eigenspace that ``lam`` alone fixes, whichever larger solve they are a
         prefix of; ``lam`` is then a proven lower bound of what they leave out (:attr:`lambda_tail`).
-        Computed once into the spectrum's memo (and the spectral cache); this spectrum is unchanged,
-        and the one returned does not extend further (``extends`` False)."""
-        k = self._memo.counts.get(lam)
+        Computed once per ``lam`` into the spectrum's memo (and the spectral cache), keyed by ``lam``
+        itself: two λ with one count give the same pairs but their own proven bound, so what one call
+        made never changes another's answer. This spectrum is unchanged, and the one returned does
+        not extend further (``extends`` False)."""
+        memo = self._memo
+        k = memo.counts.get(lam)
         if k is None:
-            k = self._memo.counts[lam] = int(eigenvalue_count(self.operator, lam))
+            k = memo.counts[lam] = int(eigenvalue_count(self.operator, lam))
         if not self.k < k <= self.growth_limit:
             return None
-        if k not in self._memo.spectra:
+        if lam not in memo.spectra:
             values, vectors, meta = self._compute(k)
-            self._memo.keep(values, vectors, meta)
-            more = self._sibling(values[:k], vectors[:, :k], meta, extend=False)
+            memo.keep(values, vectors, meta)
+            more = self._sibling(values, vectors, meta, extend=False)
             more._cut = float(lam)
-            self._memo.spectra[k] = more
-        return self._memo.spectra[k]
+            memo.spectra[lam] = more
+        return memo.spectra[lam]
 
     def truncate(self, k: int) -> Spectrum:
         """A spectrum of the first ``k`` pairs (a new object, sharing the operator; this one is unchanged)."""
@@ -427,14 +430,14 @@ class Spectrum:
 class _Memo:
     """The pairs beyond K that the routes computed for a spectrum: the library's own, never the
     caller's ``values`` or ``vectors``. ``values``/``vectors``/``meta``: the most pairs computed so
-    far; ``spectra``: the spectra of :meth:`Spectrum.extended`, by their K; ``counts``: the inertia
-    counts by λ."""
+    far; ``spectra``: the spectra of :meth:`Spectrum.extended`, by the λ they hold every pair below;
+    ``counts``: the inertia counts by λ."""
 
     def __init__(self) -> None:
         self.values: np.ndarray | None = None
         self.vectors: np.ndarray | None = None
         self.meta: dict = {}
-        self.spectra: dict[int, Spectrum] = {}
+        self.spectra: dict[float, Spectrum] = {}
         self.counts: dict[float, int] = {}
 
     def keep(self, values: np.ndarray, vectors: np.ndarray, meta: dict) -> None:

@@ -165,7 +165,7 @@ def test_auto_grows_the_pairs_where_that_is_cheaper_and_meets_the_accuracy(load)
         warnings.simplefilter("error", mhw.MhwWarning)
         values, bound = (r := mhw.heat_kernel_signature(spectrum, [12.0], units="normalized")).values, r.bound
     assert spectrum.k == 100 and spectrum.values.shape == (100,)
-    assert max(spectrum._memo.spectra) > 100  # the route used more pairs than the caller holds
+    assert spectrum.extended_k > 100  # the route used more pairs than the caller holds
     assert bound.max() <= 1e-3 * np.abs(values).max()
     full = mhw.spectrum(mesh, mesh.n_vertices, cache=False)
     ref = mhw.heat_kernel_signature(full, [12.0], units="normalized", method="spectral").values
