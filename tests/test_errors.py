@@ -5,7 +5,6 @@ import os
 import pickle
 import re
 import subprocess
-import sys
 import warnings
 from pathlib import Path
 
@@ -119,7 +118,9 @@ def test_a_diagnosis_speaks_the_language_of_its_surface():
 
 def _mhw(*args, env=None, cwd=None):
     full = {**os.environ, "MHW_PROGRESS": "0", **(env or {})}
-    return subprocess.run([sys.executable, "-m", "mhw", *map(str, args)], capture_output=True, text=True,
+    from launcher import mhw_command
+
+    return subprocess.run([*mhw_command(), *map(str, args)], capture_output=True, text=True,
                           env=full, cwd=cwd, timeout=300)
 
 

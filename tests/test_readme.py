@@ -4,7 +4,6 @@ import os
 import re
 import shlex
 import subprocess
-import sys
 import warnings
 from pathlib import Path
 
@@ -89,7 +88,9 @@ def _runnable(command: str) -> list[str]:
     from conftest import data_dir
 
     words = shlex.split(command, comments=True)
-    out = [str(Path(sys.executable).with_name("mhw"))]
+    from launcher import mhw_command
+
+    out = mhw_command()  # the console script's entry point in a process of its own
     for w in words[1:]:
         if w.startswith("data/"):
             w = str(README.parent / w)

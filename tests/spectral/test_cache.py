@@ -9,6 +9,7 @@ import zipfile
 
 import numpy as np
 import pytest
+from launcher import mhw_command
 
 import mhw
 from mhw.spectral import cache as mcache
@@ -246,7 +247,6 @@ mhw.spectrum(mhw.shapes.icosphere(3), 12, cache=sys.argv[1])
 def test_process_killed_while_writing_leaves_no_file_that_is_read(mesh, tmp_path):
     import signal
     import subprocess
-    import sys
 
     child = subprocess.Popen([sys.executable, "-c", KILLED_WRITER, str(tmp_path)],
                              stdout=subprocess.PIPE, env={**os.environ, "MHW_PROGRESS": "0"})
@@ -358,7 +358,7 @@ def test_a_bad_mhw_cache_max_is_named_with_examples(monkeypatch, tmp_path, text)
 
 def test_a_bad_mhw_cache_max_on_the_command_line_is_one_line(tmp_path):
     env = {**os.environ, "MHW_CACHE_MAX": "lots", "MHW_CACHE_DIR": str(tmp_path)}
-    r = subprocess.run([sys.executable, "-m", "mhw", "cache", "info"], capture_output=True, text=True, env=env)
+    r = subprocess.run([*mhw_command(), "cache", "info"], capture_output=True, text=True, env=env)
     assert r.returncode == 2 and r.stderr.count("\n") == 1 and "MHW_CACHE_MAX" in r.stderr
     assert "Traceback" not in r.stderr
 
@@ -379,7 +379,7 @@ def test_the_default_cap_suits_the_disk(monkeypatch, tmp_path):
 def test_cache_info_on_the_command_line_shows_the_cap_and_the_use(tmp_path):
     mhw.spectrum(mhw.shapes.icosphere(2), 5, cache=tmp_path)
     env = {**os.environ, "MHW_CACHE_MAX": "500MB", "MHW_CACHE_DIR": str(tmp_path)}
-    r = subprocess.run([sys.executable, "-m", "mhw", "cache", "info"], capture_output=True, text=True, env=env)
+    r = subprocess.run([*mhw_command(), "cache", "info"], capture_output=True, text=True, env=env)
     assert r.returncode == 0 and "cap 500.0 MB (MHW_CACHE_MAX)" in r.stdout and "1 eigenbases" in r.stdout
 
 

@@ -1,5 +1,6 @@
-"""The command line as a user meets it: the real ``mhw`` executable, its output contract and its
-argument checks (issue 24, items 1, 2, 3, 6 and 7).
+"""The command line as a user meets it: ``mhw`` in a process of its own (``tests/launcher.py``; the
+installed console script where the pipe to it is the claim), its output contract and its argument
+checks (issue 24, items 1, 2, 3, 6 and 7).
 
 The contract: a command exits 0 with every output complete and readable, or exits 2 with one
 line ``mhw: error: ...`` naming a flag or a path, and then leaves no file behind; the input's
@@ -17,7 +18,6 @@ import os
 import re
 import shutil
 import subprocess
-import sys
 import tempfile
 from pathlib import Path
 
@@ -25,12 +25,13 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
+from launcher import CONSOLE_SCRIPT, mhw_command
 
 import mhw
 from mhw.apps.tasks import PARAMS, TASKS, example_argv
 from mhw.ui.cli.tasks import EXTRA_OUTPUTS
 
-MHW = Path(sys.executable).with_name("mhw")  # the installed console script of this venv
+MHW = CONSOLE_SCRIPT  # the installed console script of this venv
 TIMEOUT = 300
 
 
@@ -38,7 +39,7 @@ def run(*argv, cwd=None, cache=None) -> subprocess.CompletedProcess:
     env = dict(os.environ, MHW_PROGRESS="0")
     if cache is not None:
         env["MHW_CACHE_DIR"] = str(cache)
-    return subprocess.run([str(MHW), *map(str, argv)], capture_output=True, text=True, cwd=cwd, env=env,
+    return subprocess.run([*mhw_command(), *map(str, argv)], capture_output=True, text=True, cwd=cwd, env=env,
                           timeout=TIMEOUT)
 
 
@@ -562,19 +563,19 @@ def test_cache_messages_speak_in_flags(small_mesh, tmp_path):
     env = dict(os.environ, MHW_PROGRESS="0")
     env.pop("MHW_CACHE_MAX", None)
     (tmp_path / "a-file").write_text("x\n")
-    r = subprocess.run([str(MHW), "eigen", str(small_mesh), "-k", "10", "--cache-dir", "a-file"],
+    r = subprocess.run([*mhw_command(), "eigen", str(small_mesh), "-k", "10", "--cache-dir", "a-file"],
                        capture_output=True, text=True, cwd=tmp_path, env=env, timeout=TIMEOUT)
     assert r.returncode == 0, r.stderr
     assert "--cache-dir" in r.stderr and "--no-cache" in r.stderr, r.stderr
     for python in ("cache=False", "Errno"):
         assert python not in r.stderr, r.stderr
     cache = tmp_path / "cache"
-    r = subprocess.run([str(MHW), "eigen", str(small_mesh), "-k", "10", "--cache-dir", cache],
+    r = subprocess.run([*mhw_command(), "eigen", str(small_mesh), "-k", "10", "--cache-dir", cache],
                        capture_output=True, text=True, cwd=tmp_path, env=env, timeout=TIMEOUT)
     assert r.returncode == 0, r.stderr
     stored = sum(p.stat().st_size for p in cache.iterdir())
     assert stored > 1000  # more than the cap set below
-    r = subprocess.run([str(MHW), "cache", "info", "--cache-dir", cache], capture_output=True, text=True,
+    r = subprocess.run([*mhw_command(), "cache", "info", "--cache-dir", cache], capture_output=True, text=True,
                        cwd=tmp_path, env=dict(env, MHW_CACHE_MAX="1KB"), timeout=TIMEOUT)
     assert r.returncode == 0, r.stderr
     assert "over the cap" in r.stdout and "mhw cache clear" in r.stdout, r.stdout

@@ -1,16 +1,17 @@
 """`-o` ending in .vtp, .vtu or .ply: the results of a command as fields of a mesh file (issue 36),
 read back by readers that are not mhw's (VTK's own XML readers, meshio, plyfile, pyvista) and
-compared with the .npz of the same command. Every run is the real executable in a subprocess."""
+compared with the .npz of the same command. Every run is ``mhw`` in a process of its own
+(``tests/launcher.py``)."""
 
 from __future__ import annotations
 
 import os
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from launcher import mhw_command
 
 from mhw.apps.tasks import FIELD_SUFFIXES, TASKS
 
@@ -18,9 +19,9 @@ TIMEOUT = 300
 
 
 def run(*argv, cwd: Path) -> subprocess.CompletedProcess:
-    """``python -m mhw ARGV`` in ``cwd``, with this test's private MHW_CACHE_DIR (conftest)."""
+    """``mhw ARGV`` in ``cwd``, with this test's private MHW_CACHE_DIR (conftest)."""
     env = dict(os.environ, MHW_PROGRESS="0")
-    return subprocess.run([sys.executable, "-m", "mhw", *map(str, argv)], cwd=cwd, env=env, capture_output=True,
+    return subprocess.run([*mhw_command(), *map(str, argv)], cwd=cwd, env=env, capture_output=True,
                           text=True, timeout=TIMEOUT)
 
 
