@@ -23,6 +23,7 @@ from __future__ import annotations
 import atexit
 import json
 import os
+import shutil
 import signal
 import socket
 import struct
@@ -60,14 +61,12 @@ def _socket() -> Path:
 
 
 def _stop(server: subprocess.Popen, folder: Path) -> None:
-    server.terminate()
+    server.terminate()  # it removes its folder
     try:
         server.wait(timeout=10)
     except subprocess.TimeoutExpired:
         server.kill()
-    for p in folder.iterdir():
-        p.unlink()
-    folder.rmdir()
+        shutil.rmtree(folder, ignore_errors=True)
 
 
 # -- the server (run as a script: python launcher.py SOCKET PARENT_PID) ----------------------------
@@ -113,6 +112,15 @@ def _wait_for(pid: int, conn: socket.socket) -> None:
         pass
 
 
+def _remove_and_exit(path: str) -> None:
+    """The server's end (SIGTERM: from the test process, or as it ends): its socket and folder go."""
+    folder = os.path.dirname(path)
+    for name in os.listdir(folder):
+        os.unlink(os.path.join(folder, name))
+    os.rmdir(folder)
+    os._exit(0)
+
+
 def serve(path: str, parent: int) -> dict:
     """Accept requests until terminated. Returns only in a command's process, with its request."""
     _die_with(parent)
@@ -120,6 +128,7 @@ def serve(path: str, parent: int) -> dict:
     listener.bind(path)
     listener.listen(64)
     signal.signal(signal.SIGCHLD, signal.SIG_IGN)  # the waiting processes reap themselves
+    signal.signal(signal.SIGTERM, lambda *_: _remove_and_exit(path))
     print("ready", flush=True)
     while True:
         conn, _ = listener.accept()
@@ -129,6 +138,7 @@ def serve(path: str, parent: int) -> dict:
         # the process that waits for one command
         listener.close()
         signal.signal(signal.SIGCHLD, signal.SIG_DFL)
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
         try:
             request, fds = _receive(conn)
         except (OSError, EOFError, ValueError):
