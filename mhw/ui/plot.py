@@ -13,8 +13,8 @@ import contextlib
 import os
 import sys
 import tempfile
-from collections.abc import Sequence
-from typing import TYPE_CHECKING, Any
+from collections.abc import Callable, Iterator, Sequence
+from typing import TYPE_CHECKING, Any, Literal, ParamSpec, TypeVar
 
 import numpy as np
 import numpy.typing as npt
@@ -55,7 +55,7 @@ __all__ = [
 ]
 
 @contextlib.contextmanager
-def _headless_rendering():
+def _headless_rendering() -> Iterator[None]:
     """On a Linux machine without a display, create the render window for EGL directly.
 
     VTK's default window first tries X and prints "bad X server connection" on every
@@ -118,7 +118,7 @@ def _quiet_wasm_setup() -> None:
     if getattr(register, "_mhw_quiet", False):
         return
 
-    def quiet_register(*args, **kwargs):
+    def quiet_register(*args: Any, **kwargs: Any) -> Any:
         import io
 
         with contextlib.redirect_stdout(io.StringIO()):
@@ -130,9 +130,11 @@ def _quiet_wasm_setup() -> None:
 
 _no_wasm_download()
 
+#: The colormaps mhw draws with (matplotlib's names, as pyvista's hints spell them).
+MhwColormap = Literal["RdBu_r", "viridis"]
 #: Diverging colormap for signed fields (wavelets, detail bands), centred on 0.
-DIVERGING = "RdBu_r"
-SEQUENTIAL = "viridis"
+DIVERGING: MhwColormap = "RdBu_r"
+SEQUENTIAL: MhwColormap = "viridis"
 
 
 def in_jupyter() -> bool:
@@ -172,9 +174,13 @@ def new_plotter(*, off_screen: bool | None = None, window_size: tuple[int, int] 
     return p
 
 
-def _told_headless(show):
+_P = ParamSpec("_P")
+_R = TypeVar("_R")
+
+
+def _told_headless(show: Callable[_P, _R]) -> Callable[_P, _R]:
     """``show`` that first says that nothing can be shown here, and what to do instead."""
-    def headless_show(*args, **kwargs):
+    def headless_show(*args: _P.args, **kwargs: _P.kwargs) -> _R:
         warn("no display here (no DISPLAY, not in Jupyter): the figure is drawn off-screen and not shown; "
              f"save it with {remedy('screenshot')}, or run under xvfb-run", MhwWarning)
         return show(*args, **kwargs)

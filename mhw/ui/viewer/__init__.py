@@ -56,8 +56,9 @@ spectrum, the scene) go to the ``mhw.progress`` log, which the command line show
 Holds ``state`` (:class:`Viewer`: the state, its callbacks, and :func:`view`), ``fields`` (what is
 shown for a mode, kernel, t and centre: fast from the pairs, refined by the library), ``scene`` (the
 actors, made once and updated in place, and the camera), ``keypoints`` (the keypoints mode),
-``refine`` (refining when the hand stops), ``controls`` (the slider, keys, buttons and picking) and
-``jupyter`` (the ipywidgets controls and the notebook's timer).
+``refine`` (refining when the hand stops), ``controls`` (the slider, keys, buttons and picking),
+``jupyter`` (the ipywidgets controls and the notebook's timer) and ``base`` (the attributes and
+methods the mixins share, declared once for the type checker).
 """
 
 from mhw.ui.viewer.controls import AXES

@@ -9,12 +9,19 @@ from __future__ import annotations
 
 import logging
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
+import numpy.typing as npt
 
 from mhw.errors import InputError
 from mhw.ui.plot import add_title
+from mhw.ui.viewer.base import ViewerBase
 from mhw.ui.viewer.refine import REFINE_SECONDS, TICK_SECONDS
+
+if TYPE_CHECKING:
+    from scipy.spatial import cKDTree
+    from vtkmodules.vtkRenderingCore import vtkRenderWindowInteractor
 
 log = logging.getLogger("mhw.ui.viewer")
 
@@ -28,7 +35,7 @@ LIVE_SLIDER_LIMIT = 200_000
 CLICK_PIXELS = 3
 
 
-class ControlsMixin:
+class ControlsMixin(ViewerBase):
     """The :class:`mhw.ui.viewer.Viewer`'s camera turns, picking, and the desktop widgets."""
 
     def _camera_axes(self) -> tuple[str, str]:
@@ -37,8 +44,8 @@ class ControlsMixin:
         up = np.asarray(cam.up, dtype=np.float64)
         toward = np.asarray(cam.position, dtype=np.float64) - np.asarray(cam.focal_point, dtype=np.float64)
 
-        def nearest(v, besides=None):
-            v = np.array(v)
+        def nearest(direction: npt.NDArray[np.float64], besides: int | None = None) -> tuple[int, str]:
+            v = np.array(direction)
             if besides is not None:
                 v[besides] = 0.0
             i = int(np.argmax(np.abs(v)))
@@ -49,7 +56,7 @@ class ControlsMixin:
 
     def _turn(self, up: str, front: str) -> None:
         self.up, self.front = up, front
-        self._orient(up, front)
+        self._orient(up, front, self.center)
         log.info("viewer: up=%s front=%s", up, front)
         self.plotter.render()
 
@@ -67,7 +74,7 @@ class ControlsMixin:
         nxt = next(a for a in AXES[i + 1:] + AXES[:i] if a[1] != up[1])
         self._turn(up, nxt)
 
-    def pick(self, point_or_vertex) -> None:
+    def pick(self, point_or_vertex: int | npt.ArrayLike) -> None:
         """Move the kernel's centre to a vertex index or to the vertex nearest a 3D point
         (in keypoints mode: name the keypoint nearest it)."""
         p = np.asarray(point_or_vertex)
@@ -81,7 +88,7 @@ class ControlsMixin:
         self._named = c if self.mode == "keypoints" else None
         self.render()
 
-    def _tree(self):
+    def _tree(self) -> cKDTree:
         if getattr(self, "_kdtree", None) is None:
             from scipy.spatial import cKDTree
 
@@ -113,7 +120,7 @@ class ControlsMixin:
             value=math.log10(min(max(self.t, lo), hi)), title=f"t = {self.t:.3g}",
             pointa=(0.1, 0.1), pointb=(0.6, 0.1), color="black", style="modern",
             interaction_event="always" if live else "end", title_height=0.025)
-        self._slider.GetRepresentation().SetShowSliderLabel(False)  # it would show log10 t
+        self._slider.GetSliderRepresentation().SetShowSliderLabel(False)  # it would show log10 t
         for key, action in (("k", self.cycle_kernel), ("m", self.cycle_mode), ("p", self._pick_under_pointer),
                             ("u", self.cycle_up), ("f", self.cycle_front)):
             p.add_key_event(key, action)
@@ -135,7 +142,7 @@ class ControlsMixin:
             self.refine_delay = self.refine_delay or REFINE_SECONDS
         self.render()
 
-    def _on_timer(self, _interactor, _event) -> None:
+    def _on_timer(self, _interactor: object, _event: str) -> None:
         self._tick()
 
     def _observe_clicks(self) -> None:
@@ -145,25 +152,32 @@ class ControlsMixin:
             iren.add_observer("LeftButtonPressEvent", self._on_press)
             iren.add_observer("LeftButtonReleaseEvent", self._on_release)
 
-    def _blank_char(self, interactor, _event) -> None:
+    def _blank_char(self, interactor: vtkRenderWindowInteractor, _event: str) -> None:
         if interactor.GetKeyCode() in ("p", "P", "f", "F", "u", "U"):
             interactor.SetKeyCode("\0")
 
-    def _event_position(self) -> tuple[int, int]:
-        x, y = self.plotter.iren.interactor.GetEventPosition()
+    def _event_position(self) -> tuple[int, int] | None:
+        """The display pixel of the interactor's last event (None once the window is closed)."""
+        iren = self.plotter.iren
+        if iren is None:
+            return None
+        x, y = iren.interactor.GetEventPosition()
         return int(x), int(y)
 
-    def _on_press(self, *_args) -> None:
+    def _on_press(self, *_args: object) -> None:
         self._press_at = self._event_position()
 
-    def _on_release(self, *_args) -> None:
-        start = getattr(self, "_press_at", None)
+    def _on_release(self, *_args: object) -> None:
+        start: tuple[int, int] | None = getattr(self, "_press_at", None)
         self._press_at = None
-        if start is None:
+        end = self._event_position()
+        if start is None or end is None:
             return
-        x, y = self._event_position()
+        x, y = end
         if abs(x - start[0]) <= CLICK_PIXELS and abs(y - start[1]) <= CLICK_PIXELS:
             self.pick_at_pixel(x, y)
 
     def _pick_under_pointer(self) -> None:
-        self.pick_at_pixel(*self._event_position())
+        at = self._event_position()
+        if at is not None:
+            self.pick_at_pixel(*at)

@@ -11,25 +11,29 @@ import logging
 import math
 import time
 import warnings
+from collections.abc import Callable
 
 import numpy as np
+import numpy.typing as npt
 
 from mhw.apps.curvature import mean_curvature, vertex_normals
 from mhw.errors import AccuracyWarning, remedy, render
 from mhw.mesh.mesh import Mesh
 from mhw.spectral.budget import SPEAK_SECONDS, progress_log
 from mhw.spectral.harmonics import Spectrum
+from mhw.ui.viewer.base import Field, State, ViewerBase
 from mhw.wavelets.apply import apply_kernel
-from mhw.wavelets.kernels import biharmonic, heat, mexican_hat
+from mhw.wavelets.kernels import Kernel, biharmonic, heat, mexican_hat
 from mhw.wavelets.transforms import cwt, kernel_rows
 
 log = logging.getLogger("mhw.ui.viewer")
 
-KERNELS = {"heat": heat, "mexican_hat": mexican_hat, "biharmonic": biharmonic}
+KERNELS: dict[str, Callable[[float], Kernel]] = {"heat": heat, "mexican_hat": mexican_hat,
+                                                 "biharmonic": biharmonic}
 MODES = ("kernel", "cwt", "curvature", "keypoints")
 
 
-def _field_kernel(mode: str, kernel: str, t: float):
+def _field_kernel(mode: str, kernel: str, t: float) -> Kernel:
     """The kernel whose truncation the field of ``mode`` suffers (the CWT and curvature: a wavelet)."""
     if mode == "curvature":
         return mexican_hat(t)
@@ -53,17 +57,17 @@ class SpectralFields:
         self.normals = vertex_normals(mesh) if mesh.dim == 2 else None
         self.unit2 = spectrum.length_unit ** 2
 
-    def row(self, kernel: str, t: float, center: int) -> np.ndarray:
+    def row(self, kernel: str, t: float, center: int) -> npt.NDArray[np.floating]:
         """θ_t(center, ·) from the pairs: Φ (g(λ) ⊙ φ(center)), (n,)."""
         g = np.asarray(KERNELS[kernel](t)(self.lam), dtype=np.float64).reshape(-1)
         return self.phi @ (g * self.phi[center]).astype(self.phi.dtype)
 
-    def transform(self, kernel, t: float) -> np.ndarray:
+    def transform(self, kernel: Callable[[float], Kernel], t: float) -> Field:
         """The kernel applied to the coordinates from the pairs: (n, 3)."""
         g = np.asarray(kernel(t)(self.lam), dtype=np.float64).reshape(-1)
         return np.asarray(self.phi @ (g[:, None] * self.coords).astype(self.phi.dtype), dtype=np.float64)
 
-    def field(self, mode: str, kernel: str, t: float, center: int) -> np.ndarray:
+    def field(self, mode: str, kernel: str, t: float, center: int) -> Field:
         """The field of ``mode`` (n,), as :meth:`mhw.ui.viewer.Viewer.field` has it, from the pairs alone."""
         if mode == "kernel":
             return np.asarray(self.row(kernel, t, center), dtype=np.float64)
@@ -80,7 +84,7 @@ class SpectralFields:
         return h / 2.0 * sign
 
 
-class FieldsMixin:
+class FieldsMixin(ViewerBase):
     """The :class:`mhw.ui.viewer.Viewer`'s fields of its state, fast or refined, and their titles."""
 
     def _prepare_spectrum(self) -> SpectralFields | None:
@@ -117,36 +121,38 @@ class FieldsMixin:
             return f"mean curvature, t = {t:.4g}"
         return "keypoints"
 
-    def field(self) -> tuple[np.ndarray, str]:
+    def field(self) -> tuple[Field, str]:
         """The scalars of the current state (n,) and a title: the library's result
         (:func:`mhw.apply_kernel`: ``"hybrid"`` where the pairs leave out more than the accuracy,
         else ``"auto"``), with its AccuracyWarnings kept for the status."""
         values, self._short = self._library_field(self._state())
         return values, self._title_of()
 
-    def _state(self) -> tuple:
+    def _state(self) -> State:
         """What the field depends on: (mode, kernel, t, centre; None where the mode ignores it)."""
         return (self.mode, self.kernel, self.t, self.center if self.mode == "kernel" else None)
 
-    def _library_field(self, state) -> tuple[np.ndarray, bool]:
+    def _library_field(self, state: State) -> tuple[Field, bool]:
         """The field of ``state`` by the library, and whether its bound missed the accuracy."""
         mode, kernel, t, center = state
         s, m = self.spectrum, self.mesh
         # the hybrid where the pairs fall short: "auto" could grow the pairs, a solve that would
         # hold the window for seconds
-        kw = {"accuracy": self.accuracy,
-              "method": "hybrid" if s.k and self._needs_refining(mode, kernel, t) else "auto"}
+        accuracy = self.accuracy
+        method = "hybrid" if s.k and self._needs_refining(mode, kernel, t) else "auto"
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", AccuracyWarning)
-            if mode == "kernel":
-                values = kernel_rows(s, KERNELS[kernel](t), center, **kw).values
+            if mode == "kernel" and center is not None:  # the kernel mode's state has its centre
+                values = kernel_rows(s, KERNELS[kernel](t), center, method=method, accuracy=accuracy).values
             elif mode == "cwt" and kernel == "heat":
-                values = np.linalg.norm(apply_kernel(s, m.vertices, heat(t), **kw).values - m.vertices, axis=1)
+                values = np.linalg.norm(apply_kernel(s, m.vertices, heat(t), method=method,
+                                                        accuracy=accuracy).values - m.vertices, axis=1)
             elif mode == "cwt":
                 order = 1 if kernel == "mexican_hat" else 2
-                values = np.linalg.norm(cwt(s, m.vertices, [t], order=order, **kw).coefficients[0], axis=1)
+                values = np.linalg.norm(cwt(s, m.vertices, [t], order=order, method=method,
+                                                   accuracy=accuracy).coefficients[0], axis=1)
             elif mode == "curvature":
-                values = mean_curvature(s, m, t, **kw).values
+                values = mean_curvature(s, m, t, method=method, accuracy=accuracy).values
             else:
                 values = np.zeros(m.n_vertices)
         for w in caught:  # anything but the accuracy goes on as a warning
@@ -154,7 +160,7 @@ class FieldsMixin:
                 warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
         return np.asarray(values, dtype=np.float64), any(issubclass(w.category, AccuracyWarning) for w in caught)
 
-    def _needs_refining(self, mode=None, kernel=None, t=None) -> bool:
+    def _needs_refining(self, mode: str | None = None, kernel: str | None = None, t: float | None = None) -> bool:
         """Whether the pairs leave out more of the field's kernel than the accuracy (the current
         state's by default): sup of |g| beyond λ_K against its peak (the fast view is then the
         truncated field)."""
@@ -166,19 +172,20 @@ class FieldsMixin:
         peak = float(np.max(g.sup(0.0)))
         return bool(peak > 0 and float(np.max(g.sup(s.lambda_tail))) > self.accuracy * peak)
 
-    def _values(self, state) -> tuple[np.ndarray, bool]:
+    def _values(self, state: State) -> tuple[Field, bool]:
         """The field of ``state`` and whether it is final: the library's result (cached for the
         state), or the fast spectral one while a refinement waits for the hand to stop."""
         if self._refined_state is not None and self._refined_state[0] == state:
             return self._refined_state[1], True
-        if self._fast is not None and self._fast.k != self.spectrum.k:  # the "auto" route grew the pairs
-            self._fast = SpectralFields(self.spectrum, self.mesh)
-        refine = self._fast is None or self._needs_refining()
-        if refine and (self.refine_delay is None or self._fast is None):
+        fast = self._fast
+        if fast is not None and fast.k != self.spectrum.k:  # the "auto" route grew the pairs
+            fast = self._fast = SpectralFields(self.spectrum, self.mesh)
+        refine = fast is None or self._needs_refining()
+        if fast is None or (refine and self.refine_delay is None):
             values, short = self._library_field(state)
             self._refined_state = (state, values, short)
             return values, True
-        return self._fast.field(self.mode, self.kernel, self.t, self.center), not refine
+        return fast.field(self.mode, self.kernel, self.t, self.center), not refine
 
     def _status_text(self, final: bool) -> str:
         s = self.spectrum

@@ -11,13 +11,19 @@ import html
 import io
 import math
 import sys
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any
 
 from mhw.errors import MhwError
+from mhw.ui.viewer.base import ViewerBase
 from mhw.ui.viewer.fields import KERNELS, MODES
 from mhw.ui.viewer.refine import REFINE_SECONDS, TICK_SECONDS
 
+if TYPE_CHECKING:
+    import ipywidgets  # type: ignore[import-untyped]  # ipywidgets ships neither hints nor stubs
 
-class JupyterMixin:
+
+class JupyterMixin(ViewerBase):
     """The :class:`mhw.ui.viewer.Viewer`'s widget, its timer and its display as a cell's last line."""
 
     def _ipython_display_(self) -> None:
@@ -32,7 +38,9 @@ class JupyterMixin:
         elif count != getattr(self, "_shown_in", None):
             display({"text/plain": repr(self)}, raw=True)
 
-    def widget(self):
+    _widget: ipywidgets.VBox | None
+
+    def widget(self) -> ipywidgets.VBox:
         """An ipywidgets box: controls for t, kernel, mode and centre above pyvista's trame view.
 
         Needs the ``notebook`` extra (``pip install "mhw[notebook]"``). The buttons take the
@@ -65,7 +73,7 @@ class JupyterMixin:
         with contextlib.redirect_stdout(io.StringIO()):
             view3d = self.plotter.show(jupyter_backend="trame", return_viewer=True)
         trame_viewer = getattr(view3d, "viewer", None)
-        syncing = []
+        syncing: list[bool] = []
 
         def sync() -> None:
             syncing.append(True)
@@ -79,8 +87,8 @@ class JupyterMixin:
             if trame_viewer is not None:
                 trame_viewer.update()
 
-        def on(handler):
-            def callback(change):
+        def on(handler: Callable[[Any], None]) -> Callable[[dict[str, Any]], None]:
+            def callback(change: dict[str, Any]) -> None:
                 if not syncing:
                     handler(change["new"])
             return callback

@@ -9,6 +9,8 @@ from __future__ import annotations
 import logging
 import time
 
+from mhw.ui.viewer.base import ViewerBase
+
 log = logging.getLogger("mhw.ui.viewer")
 
 #: Seconds without a change after which the fast (spectral) view is refined.
@@ -17,15 +19,16 @@ REFINE_SECONDS = 0.3
 TICK_SECONDS = 0.1
 
 
-class RefineMixin:
+class RefineMixin(ViewerBase):
     """The :class:`mhw.ui.viewer.Viewer`'s refinement of the fast view when the hand stops."""
 
     def _schedule_refine(self) -> None:
         """Refine after ``refine_delay`` s without a change (the window's or the notebook's timer)."""
-        self._refine_at = time.monotonic() + (self.refine_delay or 0.0)
+        delay = self.refine_delay or 0.0
+        self._refine_at = time.monotonic() + delay
         scheduler = getattr(self, "_scheduler", None)
         if scheduler is not None:
-            scheduler(self.refine_delay)
+            scheduler(delay)
 
     def refine(self) -> None:
         """Replace the fast view by the library's result now, in this thread (a no-op when it is final)."""

@@ -8,8 +8,10 @@ renderer, so actors are never removed under them (that crashes VTK).
 from __future__ import annotations
 
 import logging
+from typing import TYPE_CHECKING
 
 import numpy as np
+import numpy.typing as npt
 
 from mhw.mesh.mesh import Mesh
 from mhw.ui.camera import default_centre, default_view, orient
@@ -24,6 +26,12 @@ from mhw.ui.plot import (
     vtk_text,
 )
 from mhw.ui.saliency import vertex_saliency
+from mhw.ui.viewer.base import ViewerBase
+
+if TYPE_CHECKING:
+    import os
+
+    import pyvista as pv
 
 log = logging.getLogger("mhw.ui.viewer")
 
@@ -33,7 +41,8 @@ FILL = 0.72
 DISPLAY_FACES = 400_000
 
 
-def display_surface(mesh: Mesh, max_faces: int = DISPLAY_FACES):
+def display_surface(mesh: Mesh,
+                    max_faces: int = DISPLAY_FACES) -> tuple[pv.PolyData, npt.NDArray[np.int64] | None]:
     """``(polydata, shown)``: the mesh as drawn, and for each drawn vertex the index of the
     full mesh's vertex whose value it shows (None when every vertex is drawn once, in order).
 
@@ -48,7 +57,8 @@ def display_surface(mesh: Mesh, max_faces: int = DISPLAY_FACES):
 
         poly = poly.decimate(1.0 - max_faces / mesh.n_faces)
         log.info("viewer: %d faces drawn decimated to %d", mesh.n_faces, poly.n_cells)
-        shown = cKDTree(mesh.vertices).query(np.asarray(poly.points, dtype=np.float64))[1].astype(np.int64)
+        nearest = cKDTree(mesh.vertices).query(np.asarray(poly.points, dtype=np.float64))[1]
+        shown = np.asarray(nearest, dtype=np.int64)
     if mesh.dim != 2:
         return poly, shown
     poly.point_data["drawn_from"] = np.arange(poly.n_points)
@@ -60,17 +70,20 @@ def display_surface(mesh: Mesh, max_faces: int = DISPLAY_FACES):
     return poly, drawn_from if shown is None else shown[drawn_from]
 
 
-class SceneMixin:
+class SceneMixin(ViewerBase):
     """The :class:`mhw.ui.viewer.Viewer`'s actors, the camera, and the redraw of its state."""
 
-    def _build_scene(self) -> None:
-        """Every actor, once: the surface, its scalar bar, the title, the status, the centre ball."""
+    def _build_scene(self, center: int | None) -> None:
+        """Every actor, once: the surface, its scalar bar, the title, the status, the centre ball;
+        the centre is ``center``, or when None the most salient vertex the first view sees facing it."""
         import pyvista as pv
 
         p = self.plotter
         # software OpenGL (Xvfb, remote desktops) spends most of a frame on 4x multi-sampling;
         # FXAA is SSAA in VTK's EGL build, dearer still
-        p.render_window.SetMultiSamples(0)
+        window = p.render_window
+        if window is not None:  # a plotter just made has its window
+            window.SetMultiSamples(0)
         self._poly, self._shown = display_surface(self.mesh, self.display_faces)
         self._poly.point_data["values"] = np.zeros(self._poly.n_points)
         self._surface = p.add_mesh(
@@ -89,12 +102,13 @@ class SceneMixin:
         self._ball_base = np.array(self._ball_shape.points)
         self._ball = p.add_mesh(self._ball_shape, color="black", name="center", pickable=False)
         self._features_poly = self._features_actor = None
-        self._orient(self.up, self.front)
-        if self.center is None:  # the most salient vertex this first view sees facing it
+        self._orient(self.up, self.front, center)
+        if center is None:  # the most salient vertex this first view sees facing it
             cam = p.camera
             toward = np.asarray(cam.position, dtype=np.float64) - np.asarray(cam.focal_point, dtype=np.float64)
-            self.center = default_centre(self.mesh, toward, np.asarray(cam.up, dtype=np.float64),
-                                         saliency=self.saliency)
+            center = default_centre(self.mesh, toward, np.asarray(cam.up, dtype=np.float64),
+                                    saliency=self.saliency)
+        self.center = center
 
     def render(self) -> None:
         """Update the scene in place for the current state and redraw it, once.
@@ -114,8 +128,9 @@ class SceneMixin:
         mapper.scalar_visibility = not keypoints
         self._scalar_bar.SetVisibility(not keypoints)
         if not keypoints:
-            self._poly.point_data["values"][:] = values if self._shown is None else values[self._shown]
-            self._poly.point_data["values"].Modified()
+            # in place; pyvista_ndarray's __setitem__ marks the array and the surface modified.
+            # pyvista's hint for that key says int or int array, yet it is numpy's (a slice works)
+            self._poly.point_data["values"][:] = values if self._shown is None else values[self._shown]  # type: ignore[index]
             signed = bool(values.min() < 0 < values.max())
             if signed:
                 clim = symmetric_range(values)
@@ -129,13 +144,13 @@ class SceneMixin:
             label_colour_bar(self._scalar_bar, clim, values, title="")
         ball_at = self.center if not keypoints else getattr(self, "_named", None)
         self._ball.SetVisibility(ball_at is not None and self.mode in ("kernel", "keypoints"))
-        self._ball_shape.points[:] = self._ball_base + self.mesh.vertices[ball_at or 0]
+        self._ball_shape.points[:] = self._ball_base + self.mesh.vertices[ball_at or 0]  # type: ignore[index]  # as above
         self._ball_shape.Modified()
         self.title, self.status = title, self._status_text(final)
         self._title.input = vtk_text(title)
         self._status.input = vtk_text(self.status)
         if self._slider is not None:
-            self._slider.GetRepresentation().SetTitleText(f"t = {self.t:.3g}")
+            self._slider.GetSliderRepresentation().SetTitleText(f"t = {self.t:.3g}")
         self.plotter.render()
         self._log_state()
         if self.pending:
@@ -154,21 +169,24 @@ class SceneMixin:
             self._logged_status = self.status
 
     @property
-    def saliency(self) -> np.ndarray:
+    def saliency(self) -> npt.NDArray[np.float64]:
         """The mesh's saliency (n,) that chooses the first view and centre
         (:func:`mhw.ui.saliency.vertex_saliency`), computed once."""
-        if getattr(self, "_saliency", None) is None:
-            self._saliency = vertex_saliency(self.mesh)
-        return self._saliency
+        saliency = getattr(self, "_saliency", None)
+        if saliency is None:
+            saliency = self._saliency = vertex_saliency(self.mesh)
+        return saliency
 
-    def _orient(self, up, front) -> None:
-        """orient's view, the shape moved left of the colour bar (VTK's window centre)."""
-        view = None if front is not None else default_view(self.mesh, up, centre=self.center,
+    def _orient(self, up: str | npt.ArrayLike | None, front: str | npt.ArrayLike | None,
+                center: int | None) -> None:
+        """orient's view, the shape moved left of the colour bar (VTK's window centre); without
+        ``front``, :func:`mhw.ui.camera.default_view` chooses it for ``center`` (None: its own)."""
+        view = None if front is not None else default_view(self.mesh, up, centre=center,
                                                             saliency=self.saliency)
         orient(self.plotter, self.mesh, up=up, front=front, view=view, fill=FILL)
         self.plotter.camera.SetWindowCenter(0.16, 0.0)
 
-    def screenshot(self, path, *, overwrite: bool = False) -> str:
+    def screenshot(self, path: str | os.PathLike, *, overwrite: bool = False) -> str:
         """The picture, refined first, saved to ``path`` (PNG) atomically; an existing file only with
         ``overwrite=True``."""
         self.refine()

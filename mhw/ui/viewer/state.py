@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 import os
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
@@ -100,7 +100,7 @@ class Viewer(FieldsMixin, SceneMixin, KeypointsMixin, RefineMixin, ControlsMixin
         self.mesh, self.spectrum, self.accuracy = mesh, spectrum, float(accuracy)
         self.up, self.front = up, front
         self.t, self.kernel, self.mode = float(t), kernel, mode
-        self.center = None if center is None else int(center)
+        start = None if center is None else int(center)  # None: _build_scene chooses it
         self.vertex_numbers = None if vertex_numbers is None else np.asarray(vertex_numbers, dtype=np.int64)
         if self.vertex_numbers is not None and self.vertex_numbers.shape != (mesh.n_vertices,):
             raise InputError(f"vertex_numbers must have one number per vertex ({mesh.n_vertices}), got "
@@ -108,14 +108,16 @@ class Viewer(FieldsMixin, SceneMixin, KeypointsMixin, RefineMixin, ControlsMixin
         self.features = None
         self.refine_delay = refine_delay
         self.status = ""
-        self._listeners: list = []
-        self._slider = self._help = self._logged = self._features_thread = None
+        self._listeners = []
+        self._slider = self._help = self._logged = None
         self._refined_state = None
         self.display_faces = int(display_faces)
         self._check()
+        if start is not None and not 0 <= start < mesh.n_vertices:
+            raise InputError(f"center must be a vertex index in 0..{mesh.n_vertices - 1}")
         self._fast = self._prepare_spectrum()
         self.plotter = new_plotter(off_screen=off_screen, window_size=window_size, notebook=notebook)
-        self._build_scene()
+        self._build_scene(start)
         self.render()
 
     def __repr__(self) -> str:
@@ -139,8 +141,6 @@ class Viewer(FieldsMixin, SceneMixin, KeypointsMixin, RefineMixin, ControlsMixin
             raise InputError(f"kernel must be one of {', '.join(KERNELS)}, got {self.kernel!r}")
         if self.mode not in MODES:
             raise InputError(f"mode must be one of {', '.join(MODES)}, got {self.mode!r}")
-        if self.center is not None and not 0 <= self.center < self.mesh.n_vertices:
-            raise InputError(f"center must be a vertex index in 0..{self.mesh.n_vertices - 1}")
 
     # -- callbacks (plain methods: tests drive them) ----------------------------
     def set_t(self, t: float) -> None:
@@ -154,7 +154,7 @@ class Viewer(FieldsMixin, SceneMixin, KeypointsMixin, RefineMixin, ControlsMixin
         """The slider's callback: t = 10**value."""
         self.set_t(10.0 ** float(log10_t))
 
-    def _set(self, attribute: str, value) -> None:
+    def _set(self, attribute: str, value: str) -> None:
         """Set one piece of state, keep the old value if it is refused, and redraw."""
         old = getattr(self, attribute)
         setattr(self, attribute, value)
@@ -179,7 +179,7 @@ class Viewer(FieldsMixin, SceneMixin, KeypointsMixin, RefineMixin, ControlsMixin
         self.set_mode(MODES[(MODES.index(self.mode) + 1) % len(MODES)])
 
 
-def view(mesh: Mesh, *, spectrum: Spectrum | None = None, show: bool = True, **kw) -> Viewer:
+def view(mesh: Mesh, *, spectrum: Spectrum | None = None, show: bool = True, **kw: Any) -> Viewer:
     """Open the interactive viewer on ``mesh`` (see :class:`Viewer` for the options): an
     :class:`mhw.Mesh` or any mesh :func:`mhw.mesh.as_mesh` takes (pyvista, trimesh, meshio, (V, F)).
 
