@@ -14,7 +14,7 @@ import os
 import sys
 import tempfile
 from collections.abc import Callable, Iterator, Sequence
-from typing import TYPE_CHECKING, Any, Literal, ParamSpec, TypeVar
+from typing import TYPE_CHECKING, Any, Literal, ParamSpec, TypeVar, overload
 
 import numpy as np
 import numpy.typing as npt
@@ -29,6 +29,9 @@ from mhw.ui.camera import default_centre, default_up, default_view, look_at, ori
 if TYPE_CHECKING:
     import pyvista
     from matplotlib.axes import Axes
+    from vtkmodules.vtkCommonCore import vtkLookupTable
+    from vtkmodules.vtkRenderingAnnotation import vtkScalarBarActor
+    from vtkmodules.vtkRenderingCore import vtkTextProperty
 
     from mhw.apps.features import Features
 
@@ -298,7 +301,7 @@ def power_of_ten(exponent: int) -> str:
     return "" if exponent == 0 else "\u00d710" + str(exponent).translate(_SUPERSCRIPT)
 
 
-def label_colour_bar(bar: Any, clim: tuple[float, float], values: npt.ArrayLike | None = None, *,
+def label_colour_bar(bar: vtkScalarBarActor, clim: tuple[float, float], values: npt.ArrayLike | None = None, *,
                      n_labels: int = 5, title: str | None = None) -> list[str]:
     """Label a ``vtkScalarBarActor`` of range ``clim`` by :func:`colour_bar_labels`; returns the labels.
 
@@ -318,8 +321,11 @@ def label_colour_bar(bar: Any, clim: tuple[float, float], values: npt.ArrayLike 
         tol = 1e-6 * (hi - lo)
         below, above = bool(v.min() < lo - tol), bool(v.max() > hi + tol)
     ticks, labels, exponent = colour_bar_labels(lo, hi, below=below, above=above, n=n_labels)
+    from vtkmodules.vtkCommonCore import vtkLookupTable
+
     lut = bar.GetLookupTable()
-    pin_end_colours(lut)
+    if isinstance(lut, vtkLookupTable):  # pyvista's bars' (a colour transfer function has no ends to pin)
+        pin_end_colours(lut)
     lut.ResetAnnotations()
     for t, text in zip(ticks, labels, strict=True):
         lut.SetAnnotation(float(t), text)
@@ -338,7 +344,7 @@ def label_colour_bar(bar: Any, clim: tuple[float, float], values: npt.ArrayLike 
     return labels
 
 
-def pin_end_colours(lut: Any) -> None:
+def pin_end_colours(lut: vtkLookupTable) -> None:
     """Values below or above the range take the table's first or last colour, the bar's ends
     (which :func:`label_colour_bar` marks "≤"/"≥"), whatever VTK's default for out-of-range
     colours: every colour drawn has its place on the bar."""
@@ -370,7 +376,7 @@ def _font_file() -> str | None:
 _FONT: str | None = None
 
 
-def use_font(*props: Any) -> None:
+def use_font(*props: vtkTextProperty) -> None:
     """Draw these VTK text properties with :func:`_font_file`'s font."""
     path = _font_file()
     if path is None:
@@ -380,9 +386,24 @@ def use_font(*props: Any) -> None:
         prop.SetFontFile(path)
 
 
-def add_title(plotter: pyvista.Plotter, text: str, *, name: str = "title", font_size: int = 10, **kw: Any) -> Any:
-    """A title at the top left of the current panel, in the font that draws every symbol."""
-    actor = plotter.add_text(vtk_text(text), font_size=font_size, color="black", name=name, **kw)
+#: The places ``pyvista.Plotter.add_text`` names (a ``CornerAnnotation`` there).
+Corner = Literal["lower_left", "lower_right", "upper_left", "upper_right",
+                 "lower_edge", "upper_edge", "right_edge", "left_edge"]
+
+
+@overload
+def add_title(plotter: pyvista.Plotter, text: str, *, position: Sequence[float], name: str = ...,
+              font_size: int = ..., **kw: Any) -> pyvista.Text: ...
+@overload
+def add_title(plotter: pyvista.Plotter, text: str, *, position: Corner = ..., name: str = ...,
+              font_size: int = ..., **kw: Any) -> pyvista.CornerAnnotation: ...
+def add_title(plotter: pyvista.Plotter, text: str, *, position: Corner | Sequence[float] = "upper_left",
+              name: str = "title", font_size: int = 10, **kw: Any) -> pyvista.CornerAnnotation | pyvista.Text:
+    """A title at the top left of the current panel (or at ``position``: a corner or an edge's name,
+    a ``CornerAnnotation``; or a point, a ``Text``, as ``pyvista.Plotter.add_text`` has it), in the
+    font that draws every symbol."""
+    actor = plotter.add_text(vtk_text(text), position=position, font_size=font_size, color="black", name=name,
+                             **kw)
     prop = actor.prop if hasattr(actor, "prop") else actor.GetTextProperty()
     use_font(prop)
     return actor

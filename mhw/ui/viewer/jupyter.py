@@ -12,7 +12,7 @@ import io
 import math
 import sys
 from collections.abc import Callable
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, TypeVar
 
 from mhw.errors import MhwError
 from mhw.ui.viewer.base import ViewerBase
@@ -21,6 +21,8 @@ from mhw.ui.viewer.refine import REFINE_SECONDS, TICK_SECONDS
 
 if TYPE_CHECKING:
     import ipywidgets  # type: ignore[import-untyped]  # ipywidgets ships neither hints nor stubs
+
+_T = TypeVar("_T")
 
 
 class JupyterMixin(ViewerBase):
@@ -87,8 +89,8 @@ class JupyterMixin(ViewerBase):
             if trame_viewer is not None:
                 trame_viewer.update()
 
-        def on(handler: Callable[[Any], None]) -> Callable[[dict[str, Any]], None]:
-            def callback(change: dict[str, Any]) -> None:
+        def on(handler: Callable[[_T], None]) -> Callable[[dict[str, Any]], None]:
+            def callback(change: dict[str, Any]) -> None:  # traitlets' change: "new", "old", "owner", ...
                 if not syncing:
                     handler(change["new"])
             return callback
