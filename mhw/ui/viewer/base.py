@@ -27,7 +27,7 @@ if TYPE_CHECKING:
     from mhw.ui.viewer.fields import SpectralFields
 
 #: What a field depends on: (mode, kernel, t, centre; the centre None where the mode ignores it).
-State = tuple[str, str, float, "int | None"]
+State = tuple[str, str, float, int | None]
 #: A field (n,) as the viewer shows it.
 Field = npt.NDArray[np.float64]
 
