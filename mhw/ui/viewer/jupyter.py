@@ -20,7 +20,7 @@ from mhw.ui.viewer.fields import KERNELS, MODES
 from mhw.ui.viewer.refine import REFINE_SECONDS, TICK_SECONDS
 
 if TYPE_CHECKING:
-    import ipywidgets  # type: ignore[import-untyped]  # ipywidgets ships neither hints nor stubs
+    import ipywidgets
 
 _T = TypeVar("_T")
 
