@@ -9,6 +9,9 @@ from __future__ import annotations
 
 import threading
 from collections.abc import Callable
+from typing import TypeVar
+
+_P = TypeVar("_P", bound="Periodic")
 
 
 class Periodic:
@@ -25,7 +28,7 @@ class Periodic:
         while not self._stop.wait(self.interval):
             self.tick()
 
-    def __enter__(self) -> Periodic:
+    def __enter__(self: _P) -> _P:
         self._thread.start()
         return self
 

@@ -66,7 +66,7 @@ def curvature_of(spectrum: Spectrum, mesh: Mesh, transform: CWTResult, *, signed
     coordinates (through ``spectrum.length_unit``)."""
     check_mesh(spectrum, mesh)
     length_unit = spectrum.length_unit
-    w = transform.coefficients  # (T, n, 3)
+    w = np.asarray(transform.coefficients)  # (T, n, 3)
     if w.ndim != 3 or w.shape[1] != mesh.n_vertices or w.shape[2] != mesh.vertices.shape[1]:
         raise MeshError(f"expected the CWT of this mesh's coordinates, shape (T, {mesh.n_vertices}, "
                         f"{mesh.vertices.shape[1]}), got {w.shape}")

@@ -191,7 +191,7 @@ def _maxima(r: np.ndarray, adj: sp.csr_matrix) -> np.ndarray:
 
 def detect_features(spectrum: Spectrum, mesh: Mesh, scales: npt.ArrayLike | None = None, *,
                     signal: npt.ArrayLike | None = None,
-                    threshold: float | str = "mean", top: int | None = None, strength: str | None = "mean",
+                    threshold: float | str | None = "mean", top: int | None = None, strength: str | None = "mean",
                     method: str = "auto", accuracy: float = ACCURACY) -> Features:
     """Local extrema of the MHW transform over space and scale (Section 6.2).
 
@@ -234,8 +234,8 @@ def detect_features(spectrum: Spectrum, mesh: Mesh, scales: npt.ArrayLike | None
     return features_of(res, mesh, threshold=threshold, top=top, strength=strength)
 
 
-def features_of(transform: CWTResult, mesh: Mesh, *, threshold: float | str = "mean", top: int | None = None,
-                strength: str | None = "mean") -> Features:
+def features_of(transform: CWTResult, mesh: Mesh, *, threshold: float | str | None = "mean",
+                top: int | None = None, strength: str | None = "mean") -> Features:
     """The space–scale extrema of a CWT already computed (:func:`detect_features` without its CWT).
 
     ``transform`` is a :class:`mhw.wavelets.CWTResult` of ``mesh`` at increasing scales;
@@ -251,7 +251,7 @@ def features_of(transform: CWTResult, mesh: Mesh, *, threshold: float | str = "m
                          f"{mesh.n_vertices}")
     if ts.size > 1 and np.any(np.diff(ts) <= 0):
         raise InputError("the transform's scales must increase (the extrema compare adjacent scales)")
-    w = res.coefficients  # (T, n[, c])
+    w = np.asarray(res.coefficients)  # (T, n[, c])
     vector = w.ndim == 3
     raw = np.linalg.norm(w, axis=2) if vector else w
     mag = np.abs(raw)

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
+from typing import NoReturn, TypeGuard
 
 import numpy as np
 
@@ -30,14 +31,14 @@ class Kind:
     choices: tuple[str, ...] | None = None
 
 
-def real(x: object) -> bool:
+def real(x: object) -> TypeGuard[int | float | np.integer | np.floating]:
     """A finite real number (not a bool, not a string)."""
     if isinstance(x, bool) or not isinstance(x, (int, float, np.integer, np.floating)):
         return False
     return bool(np.isfinite(x))
 
 
-def _shown(x) -> str:
+def _shown(x: object) -> str:
     return f"{x:g}" if isinstance(x, float) else str(x)
 
 
@@ -106,7 +107,7 @@ def _parse_whole(text: str) -> int:
     return n
 
 
-def _parse_threshold(text: str):
+def _parse_threshold(text: str) -> str | float:
     if text.strip().lower() == "mean":
         return "mean"
     try:
@@ -138,7 +139,7 @@ def _parse_accuracy(text: str) -> float:
 # -- Python values -----------------------------------------------------------------------
 
 
-def _sequence(value, name: str) -> tuple[float, ...]:
+def _sequence(value: object, name: str) -> tuple[float, ...]:
     try:
         values = np.asarray(value, dtype=float)
     except (ValueError, TypeError):
@@ -151,10 +152,10 @@ def _sequence(value, name: str) -> tuple[float, ...]:
     return out
 
 
-def _numbers_check(good: Callable[[float], bool], words: str):
+def _numbers_check(good: Callable[[float], bool], words: str) -> Callable[[object, str], tuple[float, ...] | None]:
     """The check of a sequence of numbers each ``good``, named in ``words`` when one is not."""
 
-    def check(value, name: str):
+    def check(value: object, name: str) -> tuple[float, ...] | None:
         if value is None:
             return None
         out = _sequence(value, name)
@@ -169,68 +170,75 @@ _check_scales = _numbers_check(lambda t: bool(np.isfinite(t) and t > 0), "finite
 _check_gains = _numbers_check(lambda g: bool(np.isfinite(g)), "finite numbers")
 
 
-def _positive_check(noun: str):
-    def check(value, name: str):
-        if value is None:
-            return None
-        if not (real(value) and value > 0):
-            raise InputError(f"{name} must be a finite {noun} > 0, got {value!r}")
-        return float(value)
-    return check
+def _check_positive(value: object, name: str) -> float:
+    if not (real(value) and value > 0):
+        raise InputError(f"{name} must be a finite number > 0, got {value!r}")
+    return float(value)
 
 
-def whole(value, name: str, least: int = 1):
-    """``value`` as an int when it is None or a whole number ≥ ``least`` (an InputError naming ``name``)."""
+def _check_amount(value: object, name: str) -> float | None:
     if value is None:
         return None
+    if not (real(value) and value > 0):
+        raise InputError(f"{name} must be a finite amount > 0, got {value!r}")
+    return float(value)
+
+
+def whole(value: object, name: str, least: int = 1) -> int | None:
+    """``value`` as an int when it is None or a whole number ≥ ``least`` (an InputError naming ``name``)."""
+    return None if value is None else _whole(value, name, least)
+
+
+def _whole(value: object, name: str, least: int) -> int:
+    """``value`` as an int when it is a whole number ≥ ``least`` (an InputError naming ``name``)."""
     if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < least:
         what = "a positive whole number" if least == 1 else f"a whole number ≥ {least}"
         raise InputError(f"{name} must be {what}, got {value!r}")
     return int(value)
 
 
-def _check_threshold(value, name: str):
-    if value is None or value == "mean":
-        return value
+def _check_threshold(value: object, name: str) -> str | float | None:
+    if value is None:
+        return None
+    if value == "mean":
+        return "mean"
     if not real(value):
         raise InputError(f"{name} must be 'mean' or a finite number, got {value!r}")
     return float(value)
 
 
-def _check_exaggerate(value, name: str):
+def _check_exaggerate(value: object, name: str) -> tuple[int, float] | None:
     if value is None:
         return None
     try:
-        band, factor = value
+        band, factor = tuple(value) if isinstance(value, Iterable) else (value,)
     except (ValueError, TypeError):
         raise InputError(f"{name} must be (band, factor), for example (2, 3.0), got {value!r}") from None
     if isinstance(band, (float, np.floating)) and float(band).is_integer():
         band = int(band)
-    band = whole(band, "the exaggerated band", 0)
+    number = _whole(band, "the exaggerated band", 0)
     if not real(factor):
         raise InputError(f"the exaggeration factor must be a finite number, got {factor!r}")
-    return band, float(factor)
+    return number, float(factor)
 
 
-def _check_accuracy(value, name: str):
+def _check_accuracy(value: object, name: str) -> float:
     if not (real(value) and 0 < value < 1):
         raise InputError(f"{name} must be a number in (0, 1), such as 1e-3; got {value!r}")
     return float(value)
 
 
-def _check_flag(value, name: str):
+def _check_flag(value: object, name: str) -> bool:
     if not isinstance(value, bool):
         raise InputError(f"{name} must be True or False, got {value!r}")
     return value
 
 
-def _check_dtype(value, name: str):
-    if value not in ("float32", "float64"):
-        raise InputError(f"{name} must be 'float32' or 'float64', got {value!r}")
-    return value
+def _check_dtype(value: object, name: str) -> str:
+    return _one_of(("float32", "float64"), value, f"{name} must be 'float32' or 'float64', got {value!r}")
 
 
-def _check_cache(value, name: str):
+def _check_cache(value: object, name: str) -> bool | str | None:
     if isinstance(value, bool) or value is None:
         return value
     try:
@@ -239,19 +247,25 @@ def _check_cache(value, name: str):
         raise InputError(f"{name} must be True, False or a folder, got {value!r}") from None
 
 
-def _no_text(text: str):  # pragma: no cover - a kind given by a switch, never by a value
+def _no_text(text: str) -> NoReturn:  # pragma: no cover - a kind given by a switch, never by a value
     raise ValueError("takes no value")
+
+
+def _one_of(options: tuple[str, ...], value: object, refusal: str) -> str:
+    """The option ``value`` equals, or an InputError saying ``refusal``."""
+    for option in options:
+        if value == option:
+            return option
+    raise InputError(refusal)
 
 
 def choice(options: tuple[str, ...]) -> Kind:
     """One of ``options`` (argparse lists them on the command line)."""
 
-    def check(value, name: str):
-        if value not in options:
-            raise InputError(f"unknown {name} {value!r}; choose one of {', '.join(options)}")
-        return value
+    def check(value: object, name: str) -> str:
+        return _one_of(options, value, f"unknown {name} {value!r}; choose one of {', '.join(options)}")
 
-    def parse(text: str):
+    def parse(text: str) -> str:
         if text not in options:
             raise ValueError(f"takes one of {', '.join(options)}, got {text!r}")
         return text
@@ -261,8 +275,8 @@ def choice(options: tuple[str, ...]) -> Kind:
 
 SCALES = Kind(_parse_scales, _check_scales, "T1,T2,...")
 GAINS = Kind(_parse_gains, _check_gains, "G1,G2,...")
-POSITIVE = Kind(_parse_positive, _positive_check("number"))
-AMOUNT = Kind(_parse_positive, _positive_check("amount"), "A")
+POSITIVE = Kind(_parse_positive, _check_positive)
+AMOUNT = Kind(_parse_positive, _check_amount, "A")
 WHOLE = Kind(_parse_whole, whole)
 THRESHOLD = Kind(_parse_threshold, _check_threshold)
 EXAGGERATE = Kind(_parse_exaggerate, _check_exaggerate, "BAND:FACTOR")

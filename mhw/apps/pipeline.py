@@ -212,7 +212,7 @@ def filter_shape(mesh: object, scales: npt.ArrayLike | None = None, gains: npt.A
 
 
 def keypoints(mesh: object, scales: npt.ArrayLike | None = None, *, signal: npt.ArrayLike | None = None,
-              k: int | None = None, threshold: float | str = "mean",
+              k: int | None = None, threshold: float | str | None = "mean",
               top: int | None = None, accuracy: float = ACCURACY, laplacian: str = "cotan",
               cache: bool | str | os.PathLike | SpectralCache | None = True, method: str = "auto",
               solver: str = "auto", dtype: npt.DTypeLike = np.float64) -> Keypoints:

@@ -62,7 +62,7 @@ def residual_shapes(spectrum: Spectrum, mesh: Mesh, scales: npt.ArrayLike, *, me
 
 def band_magnitudes(result: DWTResult) -> np.ndarray:
     """‖W_v(x, t_j)‖ per band and vertex (Fig. 9, bottom): (J, n)."""
-    d = result.details
+    d = np.asarray(result.details)
     return np.linalg.norm(d, axis=2) if d.ndim == 3 else np.abs(d)
 
 

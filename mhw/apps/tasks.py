@@ -19,7 +19,7 @@ from __future__ import annotations
 import os
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
-from typing import cast
+from typing import TYPE_CHECKING, Any, Generic, TypedDict, TypeVar
 
 import numpy as np
 
@@ -54,7 +54,16 @@ from mhw.wavelets.apply import ACCURACY, METHODS
 from mhw.wavelets.kernels import as_scales
 from mhw.wavelets.transforms import CWTResult, DWTResult, cwt
 
-__all__ = ["Param", "Output", "Task", "Computed", "TASKS", "PARAMS", "on_file", "task_named", "example_argv"]
+if TYPE_CHECKING:
+    from typing_extensions import Unpack
+
+    from mhw.spectral.harmonics import Spectrum
+
+__all__ = ["Param", "Output", "Task", "Computed", "Values", "Attrs", "TASKS", "PARAMS", "on_file", "task_named",
+           "example_argv"]
+
+#: The type of what a task's computation returns beside its arrays (:attr:`Computed.result`).
+R = TypeVar("R")
 
 
 @dataclass(frozen=True)
@@ -82,7 +91,7 @@ class Param:
     def option(self) -> str:
         return self.flag or "--" + self.name.replace("_", "-")
 
-    def check(self, value):
+    def check(self, value: object) -> object:
         """The value, checked and in plain Python form (an InputError naming the parameter)."""
         return self.kind.check(value, self.label or self.name)
 
@@ -127,62 +136,92 @@ for _p in PARAMS.values():  # the parameters' names as remedies, spelled per sur
         REMEDIES.setdefault(f"arg_{_p.name}_eg", Remedy(*_p.example))
 
 
-@dataclass(frozen=True)
-class Computed:
-    """What a task computed on one mesh: its ``arrays`` (on the mesh computed on), scalar ``attrs``
-    (``k``, the pairs used, and what the task adds) and the pipeline's ``result`` object."""
+class Values(TypedDict, total=False):
+    """A task's parameters as :meth:`Task.values` checked them (each :class:`Param`'s kind): the
+    keywords of its ``compute`` and ``needs``. A task takes the ones its :attr:`Task.params` name."""
 
-    arrays: dict
-    attrs: dict
-    result: object = None
+    scales: tuple[float, ...] | None
+    k: int | None
+    laplacian: str
+    clean: bool
+    accuracy: float
+    method: str
+    solver: str
+    dtype: str
+    cache: bool | str | None
+    order: float
+    threshold: str | float | None
+    top: int | None
+    smooth: float | None
+    enhance: float | None
+    exaggerate: tuple[int, float] | None
+    gains: tuple[float, ...] | None
+
+
+#: A task's scalar attributes (numbers and text: JSON, as the batch stores them): ``k``, the pairs
+#: used, and what the task adds.
+Attrs = dict[str, int | float | str]
+
+
+@dataclass(frozen=True)
+class Computed(Generic[R]):
+    """What a task computed on one mesh: its ``arrays`` (on the mesh computed on), scalar ``attrs``
+    and the pipeline's ``result`` object."""
+
+    arrays: dict[str, np.ndarray]
+    attrs: Attrs
+    result: R
 
 
 #: Writes a task's arrays (on the file's vertices) to a path:
 #: ``writer(path, arrays, attrs, result, mesh)``, ``mesh`` being the file's mesh as read (None where
 #: the writer needs none: the batch's per-mesh files).
-Writer = Callable[[str | os.PathLike, dict, dict, object, "Mesh | None"], None]
+Writer = Callable[[str | os.PathLike, dict[str, np.ndarray], Attrs, R, "Mesh | None"], None]
 
 #: What a field file (-o .vtp, .vtu or .ply) of each task holds, for --help.
 FIELD_SUFFIXES = tuple(s for s in FIELD_FORMATS if s != ".vtk")
 
 
-def write_npz(path: str | os.PathLike, arrays: dict, attrs: dict, result: object, mesh: Mesh | None) -> None:
+def write_npz(path: str | os.PathLike, arrays: dict[str, np.ndarray], attrs: Attrs, result: object,
+              mesh: Mesh | None) -> None:
     """The arrays and the attributes (as 0-d arrays) in one .npz: what the batch's store holds."""
     with open(path, "wb") as fh:
-        np.savez(fh, **arrays, **{name: np.asarray(value) for name, value in attrs.items()})
+        # numpy's stub reads **kwds as if they could hold its allow_pickle flag (bool); they hold arrays
+        np.savez(fh, **arrays, **{name: np.asarray(value) for name, value in attrs.items()})  # type: ignore[arg-type]
 
 
-def write_features_csv(path: str | os.PathLike, arrays: dict, attrs: dict, result: object,
-                       mesh: Mesh | None) -> None:
+def write_features_csv(path: str | os.PathLike, arrays: dict[str, np.ndarray], attrs: Attrs,
+                       result: pipeline.Keypoints, mesh: Mesh | None) -> None:
     """The keypoints as ``vertex, t, response, strength, x, y, z`` rows (the file's vertex numbers)."""
-    replace(cast(pipeline.Keypoints, result).features, vertex=arrays["vertex"]).to_csv(path, overwrite=True)
+    replace(result.features, vertex=arrays["vertex"]).to_csv(path, overwrite=True)
 
 
-def write_mesh(path: str | os.PathLike, arrays: dict, attrs: dict, result: object, mesh: Mesh | None) -> None:
+def write_mesh(path: str | os.PathLike, arrays: dict[str, np.ndarray], attrs: Attrs, result: object,
+               mesh: Mesh | None) -> None:
     """The filtered mesh on the file's vertex list (a vertex --clean removed is left where it was)."""
     save_mesh(path, Mesh(arrays["vertices"], arrays["faces"]), overwrite=True)
 
 
 #: The keyword arguments of :func:`mhw.save_mesh` (fields, scales, field_data) of a task's arrays on
 #: the file's vertices and its attributes: ``fields_of(arrays, attrs)``.
-FieldsOf = Callable[[dict, dict], dict]
+FieldsOf = Callable[[dict[str, np.ndarray], Attrs], dict[str, Any]]
 
 
-def _cwt_fields(arrays: dict, attrs: dict) -> dict:
+def _cwt_fields(arrays: dict[str, np.ndarray], attrs: Attrs) -> dict[str, Any]:
     """``cwt_t40_x`` … and ``cwt_residual_x`` … (:meth:`mhw.wavelets.CWTResult.point_fields`)."""
     r = CWTResult(coefficients=arrays["coefficients"], scales=arrays["scales"], residual=arrays["residual"],
                   bound=arrays["bound"], order=float(attrs["order"]))
-    return r.point_fields(k=attrs["k"])
+    return r.point_fields(k=int(attrs["k"]))
 
 
-def _dwt_fields(arrays: dict, attrs: dict) -> dict:
+def _dwt_fields(arrays: dict[str, np.ndarray], attrs: Attrs) -> dict[str, Any]:
     """``dwt_t40_x`` … and ``dwt_residual_x`` … (:meth:`mhw.wavelets.DWTResult.point_fields`)."""
     r = DWTResult(details=arrays["details"], scales=arrays["scales"], residual=arrays["residual"],
                   bound=arrays["bound"], residual_bound=arrays["residual_bound"])
-    return r.point_fields(k=attrs["k"])
+    return r.point_fields(k=int(attrs["k"]))
 
 
-def _eigen_fields(arrays: dict, attrs: dict) -> dict:
+def _eigen_fields(arrays: dict[str, np.ndarray], attrs: Attrs) -> dict[str, Any]:
     """The eigenfunctions φ_0 … φ_{K−1} as ``phi_0`` … (M-orthonormal, the constant first), the
     lumped mass as ``mass``; the eigenvalues (normalized units) and the area unit as field data."""
     vectors = np.asarray(arrays["vectors"])
@@ -192,61 +231,70 @@ def _eigen_fields(arrays: dict, attrs: dict) -> dict:
                                              "area_unit": attrs["area_unit"]}}
 
 
-def _response_fields(arrays: dict, attrs: dict) -> dict:
+def _response_fields(arrays: dict[str, np.ndarray], attrs: Attrs) -> dict[str, Any]:
     """``response_t40`` …: the MHW response ‖W_v(x, t)‖ at every vertex, one column per scale searched,
     the field whose space–scale extrema the keypoints are (Fig. 8)."""
     return {"fields": {"response": arrays["response_field"]}, "scales": arrays["scales"],
             "field_data": {"k": attrs["k"]}}
 
 
-def _signatures_fields(arrays: dict, attrs: dict) -> dict:
+def _signatures_fields(arrays: dict[str, np.ndarray], attrs: Attrs) -> dict[str, Any]:
     """``hks_t40``, ``hks_bound_t40``, ``mhw_t40``, ``mhw_bound_t40`` … (one column per scale)."""
     names = ("hks", "hks_bound", "mhw", "mhw_bound")
     return {"fields": {name: arrays[name] for name in names}, "scales": dict.fromkeys(names, arrays["scales"]),
             "field_data": {"k": attrs["k"]}}
 
 
-def field_writer(fields_of: FieldsOf) -> Writer:
+def _file_mesh(mesh: Mesh | None, path: str | os.PathLike) -> Mesh:
+    """The file's mesh, which the writer of ``path`` needs (the batch writes only files that need none)."""
+    if mesh is None:
+        raise ValueError(f"{path}: this file holds the input's mesh, and its writer was given none")
+    return mesh
+
+
+def field_writer(fields_of: FieldsOf) -> Writer[object]:
     """The writer of the file's mesh with a task's arrays as fields (.vtp, .vtu: point data; .ply:
     vertex properties), named by :mod:`mhw.mesh.fields`, through :func:`mhw.save_mesh`."""
 
-    def write(path: str | os.PathLike, arrays: dict, attrs: dict, result: object, mesh: Mesh | None) -> None:
-        save_mesh(path, mesh, **fields_of(arrays, attrs), overwrite=True)
+    def write(path: str | os.PathLike, arrays: dict[str, np.ndarray], attrs: Attrs, result: object,
+              mesh: Mesh | None) -> None:
+        save_mesh(path, _file_mesh(mesh, path), **fields_of(arrays, attrs), overwrite=True)
 
     return write
 
 
-def write_features_points(path: str | os.PathLike, arrays: dict, attrs: dict, result: object,
-                          mesh: Mesh | None) -> None:
+def write_features_points(path: str | os.PathLike, arrays: dict[str, np.ndarray], attrs: Attrs,
+                          result: pipeline.Keypoints, mesh: Mesh | None) -> None:
     """The keypoints as a point set (one point per keypoint, at its vertex) with ``vertex`` (the
     file's numbers), ``t``, ``scale_index``, ``response`` and ``strength`` per point
     (:meth:`mhw.Features.point_fields`). No keypoints: an empty point set (.vtp, .vtu), or an
     InputError for .ply (a PLY point set of mhw needs a point)."""
-    feats: Features = replace(cast(pipeline.Keypoints, result).features, vertex=arrays["vertex"])
+    feats: Features = replace(result.features, vertex=arrays["vertex"])
     suffix = os.path.splitext(str(path))[1].lower()
     if len(feats):
-        save_mesh(path, Mesh(feats.position), **feats.point_fields(k=attrs["k"]), overwrite=True)
+        save_mesh(path, Mesh(feats.position), **feats.point_fields(k=int(attrs["k"])), overwrite=True)
     elif suffix == ".ply":
         raise InputError(f"{path}: no keypoints were found, and a PLY point set needs a point; write an "
                          f"empty point set to .vtp or .vtu, or lower {remedy('arg_threshold')}")
     else:
-        poly = feats.to_pyvista(mesh, k=attrs["k"])
+        poly = feats.to_pyvista(_file_mesh(mesh, path), k=int(attrs["k"]))
         (poly.cast_to_unstructured_grid() if suffix == ".vtu" else poly).save(str(path))
 
 
 @dataclass(frozen=True)
-class Output:
+class Output(Generic[R]):
     """A file a task writes: given with ``flags`` (the first is the short one), one writer per suffix.
 
     ``kind`` names the file in messages ("npz", "csv", "mesh"); ``default`` is the file written
     when the flag is not given (None: none); ``required``: the flag must be given. ``batch_folder``:
     the batch writes this file for every mesh into that folder of its output (the store holds the
     arrays; None: nothing more). ``mesh_suffixes``: the suffixes whose file holds the input's mesh.
+    A writer of None: the command writes that file itself (the command line's screenshot).
     """
 
     flags: tuple[str, ...]
     kind: str
-    writers: dict[str, Writer]
+    writers: dict[str, Writer[R] | None]
     default: str | None = None
     required: bool = False
     help: str = ""
@@ -270,23 +318,26 @@ class Output:
         """The suffix of the first writer: what a message or a test names the file with."""
         return next(iter(self.writers))
 
-    def writer(self, path) -> Writer:
+    def writer(self, path: str | os.PathLike) -> Writer[R]:
         """The writer of ``path``'s suffix, or an InputError in the flag's words naming the suffixes."""
         suffix = os.path.splitext(str(path))[1].lower()
         if suffix not in self.writers:
             raise InputError(f"{self.named} {path}: this command writes {', '.join(self.writers)}, not "
                              f"{suffix or 'a file without a suffix'}; give a name ending in one of them")
-        return self.writers[suffix]
+        writer = self.writers[suffix]
+        if writer is None:
+            raise ValueError(f"{self.named} {path}: the command writes this file itself, not a writer of the task")
+        return writer
 
 
-NPZ = {".npz": write_npz}
+NPZ: dict[str, Writer[object]] = {".npz": write_npz}
 
 
 @dataclass(frozen=True)
-class Task:
+class Task(Generic[R]):
     """One task: its parameters, their joint checks, its computation, its arrays and outputs.
 
-    ``compute(mesh, **values) -> Computed``; ``needs(values)`` raises an InputError when the
+    ``compute(mesh, **values) -> Computed``; ``needs(**values)`` raises an InputError when the
     parameters do not go together; ``per_vertex`` maps each per-vertex array to its vertex axis,
     ``vertex_numbers`` names the arrays of vertex numbers and ``vertex_list`` the array that is a
     whole vertex list (see :func:`on_file`); ``report(computed, name)`` is the command line's line;
@@ -298,29 +349,30 @@ class Task:
     name: str
     help: str
     params: tuple[str, ...]
-    compute: Callable[..., Computed]
-    outputs: tuple[Output, ...]
-    report: Callable[[Computed, str], str]
-    needs: Callable[[dict], None] = lambda values: None
-    per_vertex: dict = field(default_factory=dict)
+    compute: Callable[..., Computed[R]]  # compute(mesh, **values): the keywords of Values
+    outputs: tuple[Output[R], ...]
+    report: Callable[[Computed[R], str], str]
+    needs: Callable[..., None] = lambda **values: None  # needs(**values): the keywords of Values
+    per_vertex: dict[str, int] = field(default_factory=dict)
     vertex_numbers: tuple[str, ...] = ()
     vertex_list: str | None = None
     scales_help: str | None = None
-    example: dict = field(default_factory=dict)
+    example: dict[str, object] = field(default_factory=dict)
     table: tuple[tuple[str, str, int | None], ...] = ()
 
-    def values(self, given: dict) -> dict:
+    def values(self, given: dict[str, object]) -> dict[str, object]:
         """The task's parameters: ``given`` checked, the rest at their defaults; then :attr:`needs`."""
         unknown = set(given) - set(self.params)
         if unknown:
             raise InputError(f"the {self.name} task takes no {', '.join(sorted(unknown))}; its parameters are "
                              f"{', '.join(self.params)}")
         values = {name: PARAMS[name].check(given.get(name, PARAMS[name].default)) for name in self.params}
-        self.needs(values)
+        self.needs(**values)
         return values
 
 
-def on_file(task: Task, arrays: dict, file_mesh: Mesh, index_map: np.ndarray | None) -> dict:
+def on_file(task: Task[Any], arrays: dict[str, np.ndarray], file_mesh: Mesh,
+            index_map: np.ndarray | None) -> dict[str, np.ndarray]:
     """A task's arrays on the vertices of ``file_mesh`` (as read from the file) that ``clean_mesh`` cleaned.
 
     ``index_map[i]`` is the file's vertex of the cleaned mesh's vertex i (None: not cleaned).
@@ -347,14 +399,14 @@ def on_file(task: Task, arrays: dict, file_mesh: Mesh, index_map: np.ndarray | N
 # -- the checks of several parameters together -------------------------------------------
 
 
-def _needs_scales(task: str):
-    def needs(values: dict) -> None:
+def _needs_scales(task: str) -> Callable[..., None]:
+    def needs(**values: Unpack[Values]) -> None:
         if values["scales"] is None:
             raise InputError(f"the {task} task needs {remedy('arg_scales_eg')}")
     return needs
 
 
-def _filter_needs(values: dict) -> None:
+def _filter_needs(**values: Unpack[Values]) -> None:
     """Exactly one filter, its band and its gains against the bands of the scales."""
     given = [name for name in ("smooth", "enhance", "exaggerate", "gains") if values[name] is not None]
     if len(given) != 1:
@@ -376,16 +428,28 @@ def _filter_needs(values: dict) -> None:
 # -- what each task computes ------------------------------------------------------------
 
 
-def _route(v: dict) -> dict:
-    return dict(k=v["k"], laplacian=v["laplacian"], cache=v["cache"], method=v["method"], solver=v["solver"],
-                dtype=v["dtype"])
+class _Route(TypedDict):
+    """The parameters of a task that choose its spectrum and its route (:func:`pipeline.spectrum_for`)."""
+
+    k: int | None
+    laplacian: str
+    cache: bool | str | None
+    method: str
+    solver: str
+    dtype: str
 
 
-def _scales_or_none(values):
+def _route(v: Values, method: str | None = None) -> _Route:
+    """The route's parameters of ``v`` (``method`` instead of ``v``'s where given)."""
+    return _Route(k=v["k"], laplacian=v["laplacian"], cache=v["cache"], method=method or v["method"],
+                  solver=v["solver"], dtype=v["dtype"])
+
+
+def _scales_or_none(values: tuple[float, ...] | None) -> np.ndarray | None:
     return None if values is None else np.array(values, dtype=np.float64)
 
 
-def _eigen(mesh: Mesh, **v) -> Computed:
+def _eigen(mesh: Mesh, **v: Unpack[Values]) -> Computed[Spectrum]:
     op = laplace_beltrami(mesh, laplacian=v["laplacian"])
     basis = spectrum(op, v["k"] or min(pipeline.DEFAULT_K, mesh.n_vertices), cache=v["cache"], dtype=v["dtype"],
                      solver=v["solver"])
@@ -394,7 +458,7 @@ def _eigen(mesh: Mesh, **v) -> Computed:
                      "operator_key": op.key}, basis)
 
 
-def _eigen_report(c: Computed, name: str) -> str:
+def _eigen_report(c: Computed[Spectrum], name: str) -> str:
     basis = c.result
     lam = np.array2string(basis.values[:min(10, basis.k)], precision=5)
     return (f"{basis.k} eigenpairs of {name} ({basis.meta.get('cache', 'computed')})\n"
@@ -402,66 +466,82 @@ def _eigen_report(c: Computed, name: str) -> str:
             f"area unit (mean vertex area): {basis.area_unit:.6g}")
 
 
-def _cwt(mesh: Mesh, **v) -> Computed:
+def _cwt(mesh: Mesh, **v: Unpack[Values]) -> Computed[Spectrum]:
     ts = as_scales(v["scales"])
     used = pipeline.spectrum_for(mesh, t_min=float(ts.min()), **_route(v))
     r = cwt(used, mesh.vertices, ts, order=v["order"], method=v["method"], accuracy=v["accuracy"])
-    return Computed({"coefficients": r.coefficients, "residual": r.residual, "scales": r.scales, "bound": r.bound},
-                    {"k": used.k, "order": r.order}, used)
+    return Computed({"coefficients": np.asarray(r.coefficients), "residual": r.residual, "scales": r.scales,
+                     "bound": r.bound}, {"k": used.k, "order": r.order}, used)
+
+
+def _cwt_report(c: Computed[Spectrum], name: str) -> str:
+    return f"CWT of the coordinates at {_plural(c.arrays['scales'].size, 'scale')} ({c.result.describe()})"
 
 
 def _plural(n: int, word: str) -> str:
     return f"{n} {word}{'s' * (n != 1)}"
 
 
-def _dwt(mesh: Mesh, **v) -> Computed:
+def _dwt(mesh: Mesh, **v: Unpack[Values]) -> Computed[pipeline.Decomposition]:
     dec = pipeline.decompose(mesh, _scales_or_none(v["scales"]), accuracy=v["accuracy"], **_route(v))
     r = dec.dwt
-    return Computed({"details": r.details, "residual": r.residual, "scales": r.scales, "bound": r.bound,
-                     "residual_bound": r.residual_bound}, {"k": dec.spectrum.k}, dec)
+    return Computed({"details": np.asarray(r.details), "residual": r.residual, "scales": r.scales,
+                     "bound": r.bound, "residual_bound": r.residual_bound}, {"k": dec.spectrum.k}, dec)
 
 
-def _features(mesh: Mesh, **v) -> Computed:
+def _dwt_report(c: Computed[pipeline.Decomposition], name: str) -> str:
+    return f"DWT of the coordinates into {_plural(len(c.result.dwt), 'band')} ({c.result.spectrum.describe()})"
+
+
+def _features(mesh: Mesh, **v: Unpack[Values]) -> Computed[pipeline.Keypoints]:
     found = pipeline.keypoints(mesh, _scales_or_none(v["scales"]), threshold=v["threshold"], top=v["top"],
                                accuracy=v["accuracy"], **_route(v))
     f = found.features
-    w = found.cwt.coefficients
+    w = np.asarray(found.cwt.coefficients)
     field = np.linalg.norm(w, axis=2) if w.ndim == 3 else np.abs(w)  # (T, n): what the extrema are of
     return Computed({"vertex": f.vertex, "t": f.t, "scale_index": f.scale_index, "response": f.response,
                      "strength": f.strength, "position": f.position, "scales": f.scales, "bound": f.bound,
                      "response_field": field}, {"k": found.spectrum.k}, found)
 
 
-def _features_report(c: Computed, name: str) -> str:
+def _features_report(c: Computed[pipeline.Keypoints], name: str) -> str:
     feats = c.result.features
     return (f"{len(feats)} features on {name} ({c.result.spectrum.describe()}, scales "
             f"{np.array2string(feats.scales, precision=3)})")
 
 
-def _filter(mesh: Mesh, **v) -> Computed:
-    presets = {name: v[name] for name in ("smooth", "enhance", "exaggerate") if v[name] is not None}
+def _filter(mesh: Mesh, **v: Unpack[Values]) -> Computed[pipeline.FilteredShape]:
     shaped = pipeline.filter_shape(mesh, _scales_or_none(v["scales"]), gains=_scales_or_none(v["gains"]),
-                                   accuracy=v["accuracy"], **presets, **_route(v))
+                                   smooth=v["smooth"], enhance=v["enhance"], exaggerate=v["exaggerate"],
+                                   accuracy=v["accuracy"], **_route(v))
     return Computed({"vertices": shaped.filtered.vertices, "faces": shaped.filtered.faces, "scales": shaped.scales,
                      "gains": shaped.gains, "bound": shaped.bound}, {"k": shaped.spectrum.k}, shaped)
 
 
-def _signatures(mesh: Mesh, **v) -> Computed:
+def _filter_report(c: Computed[pipeline.FilteredShape], name: str) -> str:
+    return f"filtered {name} ({c.result.spectrum.describe()})"
+
+
+def _signatures(mesh: Mesh, **v: Unpack[Values]) -> Computed[Spectrum]:
     ts = as_scales(v["scales"])
     # the signatures are diagonals of the kernels: by default they take the eigenpairs
-    route = dict(_route(v), method="spectral" if v["method"] == "auto" else v["method"])
+    route = _route(v, method="spectral" if v["method"] == "auto" else None)
     used = pipeline.spectrum_for(mesh, t_min=float(ts.min()), **route)
-    kw = dict(accuracy=v["accuracy"], method=v["method"])
-    hks, msig = heat_kernel_signature(used, ts, **kw), mhw_signature(used, ts, **kw)
+    hks = heat_kernel_signature(used, ts, accuracy=v["accuracy"], method=v["method"])
+    msig = mhw_signature(used, ts, accuracy=v["accuracy"], method=v["method"])
     return Computed({"hks": hks.values, "hks_bound": hks.bound, "mhw": msig.values, "mhw_bound": msig.bound,
                      "scales": ts}, {"k": used.k}, used)
+
+
+def _signatures_report(c: Computed[Spectrum], name: str) -> str:
+    return f"HKS and MHW signatures at {_plural(c.arrays['scales'].size, 'scale')} ({c.result.describe()})"
 
 
 _SOLVE = ("k", "laplacian", "clean", "solver", "dtype", "cache")
 _ANALYSIS = ("scales", "k", "laplacian", "clean", "accuracy", "method", "solver", "dtype", "cache")
 
 
-def _fields_output(default: str | None, what: str, fields_of: FieldsOf, columns: str) -> tuple[Output, ...]:
+def _fields_output(default: str | None, what: str, fields_of: FieldsOf, columns: str) -> tuple[Output[R], ...]:
     """-o: the .npz (``what``), or the mesh with the arrays as fields (``columns``) in a field file."""
     writer = field_writer(fields_of)
     suffixes = ", ".join(FIELD_SUFFIXES)
@@ -484,26 +564,26 @@ TASKS: dict[str, Task] = {t.name: t for t in (
          _fields_output("cwt.npz", "the .npz to write (default cwt.npz)", _cwt_fields,
                         "a column per scale and coordinate (cwt_t40_x, ...; the residual cwt_residual_x, ...) "
                         "and the scales, bounds and K as field data"),
-         lambda c, name: f"CWT of the coordinates at {_plural(c.arrays['scales'].size, 'scale')} "
-                         f"({c.result.describe()})",
+         _cwt_report,
          needs=_needs_scales("cwt"), per_vertex={"coefficients": 1, "residual": 0}, example={"scales": (20, 80)}),
     Task("dwt", "discrete MHW transform of the coordinates (.npz, or the mesh with fields: .vtp, .vtu, .ply)",
          _ANALYSIS, _dwt,
          _fields_output("dwt.npz", "the .npz to write (default dwt.npz)", _dwt_fields,
                         "a column per band and coordinate (dwt_t40_x, ...; the residual dwt_residual_x, ...) "
                         "and the scales, bounds and K as field data"),
-         lambda c, name: f"DWT of the coordinates into {_plural(len(c.result.dwt), 'band')} "
-                         f"({c.result.spectrum.describe()})",
+         _dwt_report,
          per_vertex={"details": 1, "residual": 0}, scales_help="t_1,...,t_J (default 10,40,160,640)",
          example={"scales": (20, 80)}),
     Task("features", "multi-scale MHW keypoints", (*_ANALYSIS, "threshold", "top"), _features,
-         (Output(("-o", "--out"), "csv", {".csv": write_features_csv, ".npz": write_npz,
-                                          **dict.fromkeys(FIELD_SUFFIXES, write_features_points)},
+         (Output[pipeline.Keypoints](
+             ("-o", "--out"), "csv", {".csv": write_features_csv, ".npz": write_npz,
+                                      **dict.fromkeys(FIELD_SUFFIXES, write_features_points)},
                  help="write the features as CSV (vertex, t, response, strength, x, y, z), their arrays as "
                       f".npz, or the keypoints as a point set ({', '.join(FIELD_SUFFIXES)}: a point per "
                       "keypoint with its vertex, t, scale_index, response and strength, for ParaView's "
                       "glyphs or MeshLab; no keypoints: an empty .vtp or .vtu)"),
-          Output(("--response",), "mesh", dict.fromkeys(FIELD_SUFFIXES, field_writer(_response_fields)),
+          Output[pipeline.Keypoints](
+              ("--response",), "mesh", dict.fromkeys(FIELD_SUFFIXES, field_writer(_response_fields)),
                  help=f"also write the mesh with the response field the keypoints are the extrema of "
                       f"({', '.join(FIELD_SUFFIXES)}: response_t10, ... one column per scale)",
                  mesh_suffixes=FIELD_SUFFIXES)),
@@ -511,10 +591,11 @@ TASKS: dict[str, Task] = {t.name: t for t in (
          table=(("vertex", "vertex", None), ("t", "t", None), ("response", "response", None),
                 ("strength", "strength", None), ("x", "position", 0), ("y", "position", 1), ("z", "position", 2))),
     Task("filter", "filter the geometry band by band", (*_ANALYSIS, "smooth", "enhance", "exaggerate", "gains"),
-         _filter, (Output(("-o", "--output"), "mesh", dict.fromkeys((".obj", *MESH_FORMATS), write_mesh),
+         _filter, (Output[pipeline.FilteredShape](
+             ("-o", "--output"), "mesh", dict.fromkeys((".obj", *MESH_FORMATS), write_mesh),
                           required=True, help="the filtered mesh file", batch_folder="filtered",
                           mesh_suffixes=(".obj", *MESH_FORMATS)),),
-         lambda c, name: f"filtered {name} ({c.result.spectrum.describe()})",
+         _filter_report,
          needs=_filter_needs, vertex_numbers=("faces",), vertex_list="vertices",
          scales_help="t_1,...,t_J (default 5,10,20,40: detail bands that keep the shape's size)",
          example={"smooth": 1.0}),
@@ -523,8 +604,7 @@ TASKS: dict[str, Task] = {t.name: t for t in (
          _fields_output("signatures.npz", "the .npz to write (default signatures.npz)", _signatures_fields,
                         "a column per scale of each signature and its bound (hks_t40, hks_bound_t40, "
                         "mhw_t40, mhw_bound_t40, ...)"),
-         lambda c, name: f"HKS and MHW signatures at {_plural(c.arrays['scales'].size, 'scale')} "
-                         f"({c.result.describe()})",
+         _signatures_report,
          needs=_needs_scales("signatures"), per_vertex={"hks": 1, "hks_bound": 1, "mhw": 1, "mhw_bound": 1},
          example={"scales": (20, 80)}),
 )}

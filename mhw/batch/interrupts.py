@@ -6,6 +6,7 @@ import contextlib
 import logging
 import signal
 import threading
+from collections.abc import Iterable, Iterator
 from types import FrameType
 
 from mhw import _stop
@@ -13,7 +14,7 @@ from mhw import _stop
 __all__ = []
 
 @contextlib.contextmanager
-def _interrupt_deferred():
+def _interrupt_deferred() -> Iterator[None]:
     """Ctrl-C waits until the block is done: a group half written, a cluster half started.
 
     In the main thread, SIGINT only notes itself inside the block; KeyboardInterrupt is
@@ -25,7 +26,7 @@ def _interrupt_deferred():
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    caught: list = []
+    caught: list[int] = []
 
     def note(sig: int, frame: FrameType | None) -> None:
         if caught:
@@ -50,7 +51,7 @@ def _interrupt_deferred():
 
 
 @contextlib.contextmanager
-def _sigint_blocked():
+def _sigint_blocked() -> Iterator[None]:
     """SIGINT and SIGHUP blocked in this thread, and so in the threads and processes started inside the block.
 
     A terminal's Ctrl-C (and its hang-up) goes to the whole process group, the workers too: a worker process
@@ -80,7 +81,7 @@ def _sigint_blocked():
 
 
 @contextlib.contextmanager
-def _quiet_logs(names=("distributed", "tornado", "bokeh")):
+def _quiet_logs(names: Iterable[str] = ("distributed", "tornado", "bokeh")) -> Iterator[None]:
     """Dask's loggers silent while a cluster is closed after an interrupt (its shutdown is not news)."""
     loggers = [logging.getLogger(n) for n in names]
     levels = [lg.level for lg in loggers]

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 import os
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -18,7 +18,10 @@ from mhw.batch.inputs import collect_inputs
 from mhw.errors import InputError, remedy
 from mhw.spectral import budget
 
-__all__ = ["BatchParams", "validate_batch", "estimate_memory", "WORKER_BASE_MEMORY"]
+__all__ = ["BatchParams", "validate_batch", "estimate_memory", "WORKER_BASE_MEMORY", "JSON"]
+
+#: A value JSON holds: what the store's attributes and the failure records are made of.
+JSON = str | int | float | None | Mapping[str, "JSON"] | Sequence["JSON"]
 
 @dataclass(frozen=True)
 class BatchParams:
@@ -29,17 +32,17 @@ class BatchParams:
     """
 
     task: str
-    values: tuple = ()
+    values: tuple[tuple[str, object], ...] = ()
 
     @classmethod
-    def of(cls, task: str, params: dict) -> BatchParams:
+    def of(cls, task: str, params: dict[str, object]) -> BatchParams:
         unknown = set(params) - set(PARAMS)
         if unknown:
             raise InputError(f"unknown batch parameters: {', '.join(sorted(unknown))}")
         values = task_named(task).values(params)
         return cls(task, tuple(values.items()))
 
-    def __getattr__(self, name: str):
+    def __getattr__(self, name: str) -> object:
         values = dict(object.__getattribute__(self, "values"))
         if name in values:
             return values[name]
@@ -47,7 +50,23 @@ class BatchParams:
             return None  # a parameter of another task
         raise AttributeError(name)
 
-    def record(self) -> dict:
+    @property
+    def k(self) -> int | None:
+        """``k`` as checked (None: the default, or a task without it)."""
+        return whole(self.__getattr__("k"), "k")
+
+    @property
+    def scales(self) -> tuple[float, ...] | None:
+        """``scales`` as checked, a tuple of floats (None: the default, or a task without them)."""
+        scales = self.__getattr__("scales")
+        return scales if isinstance(scales, tuple) else None
+
+    @property
+    def clean(self) -> bool:
+        """``clean`` as checked (False: not asked for, or a task without it)."""
+        return self.__getattr__("clean") is True
+
+    def record(self) -> dict[str, JSON]:
         """The parameters that decide the results (JSON), stored on the store and each group."""
         out = {"task": self.task, **{k: v for k, v in self.values if k != "cache"}}
         return json.loads(json.dumps(out))
@@ -57,11 +76,11 @@ class BatchParams:
 WORKER_BASE_MEMORY = 200e6
 
 
-def _memory_bytes(memory_limit) -> int | None:
+def _memory_bytes(memory_limit: float | str | None) -> int | None:
     """``memory_limit`` (None, "auto", bytes, or a size such as "4GB") in bytes; None for the default."""
     if memory_limit is None or memory_limit == "auto":
         return None
-    value = memory_limit
+    value: object = memory_limit
     if isinstance(memory_limit, str):
         try:
             value = parse_size(memory_limit, "memory_limit", error=InputError)
@@ -77,7 +96,7 @@ def _memory_bytes(memory_limit) -> int | None:
     return int(value)
 
 
-def _output_folder(out) -> Path:
+def _output_folder(out: str | os.PathLike[str]) -> Path:
     """The batch's folder ``out``, checked before any work: a folder (new or existing) one can write."""
     try:
         out = Path(out).expanduser()
@@ -101,7 +120,7 @@ def _output_folder(out) -> Path:
 def validate_batch(task: str, inputs: str | os.PathLike | Iterable[str | os.PathLike], out: str | os.PathLike, *,
                    workers: int | None = None, memory_limit: float | str | None = None,
                    retries: int = 2, client: Any = None, scheduler: str | None = None,
-                   **params) -> tuple[BatchParams, list[Path], Path]:
+                   **params: object) -> tuple[BatchParams, list[Path], Path]:
     """Check a batch's task, parameters, inputs and output folder before anything starts.
 
     What :func:`run` does first, before it writes a file or starts a cluster; the

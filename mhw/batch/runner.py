@@ -10,10 +10,10 @@ import sys
 import time
 import uuid
 import warnings
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from mhw import _stop
 from mhw._cores import available_cores
@@ -41,9 +41,18 @@ from mhw.errors import InputError, MhwError, remedy
 from mhw.spectral.eigen import SLICES_MIN_K
 from mhw.spectral.workers import PARALLEL_MIN_N
 
+if TYPE_CHECKING:
+    from distributed import Client, Future, LocalCluster
+
+    from mhw.batch.store import _Summary
+    from mhw.batch.worker import MeshResult
+
+#: A mesh to compute: its path, its digest and its estimated vertices.
+_Item = tuple[Path, str, int]
+
 __all__ = ["run", "BatchReport"]
 
-def _need_dask():
+def _need_dask() -> None:
     try:
         import distributed  # noqa: F401
         import pyarrow  # noqa: F401
@@ -86,7 +95,7 @@ class _SchedulerUnreachable(InputError):
 
 
 @contextlib.contextmanager
-def _removed_if_unreached(out: Path):
+def _removed_if_unreached(out: Path) -> Iterator[None]:
     """Remove the output folder this batch created when its scheduler could not be reached."""
     created = not out.exists()
     try:
@@ -98,7 +107,7 @@ def _removed_if_unreached(out: Path):
 
 
 @contextlib.contextmanager
-def _locked(out: Path):
+def _locked(out: Path) -> Iterator[None]:
     from filelock import FileLock, Timeout
 
     out.mkdir(parents=True, exist_ok=True)
@@ -114,7 +123,7 @@ def _locked(out: Path):
         lock.release()
 
 
-def _local_cluster(workers: int | None, memory_limit, retries: int):
+def _local_cluster(workers: int | None, memory_limit: float | str | None, retries: int) -> LocalCluster:
     import dask
     from distributed import LocalCluster
 
@@ -138,7 +147,7 @@ def _local_cluster(workers: int | None, memory_limit, retries: int):
                                 silence_logs=logging.ERROR)
 
 
-def _worker_memory(client) -> float | None:
+def _worker_memory(client: Client) -> float | None:
     """The smallest memory a worker has: its limit, or its declared ``memory`` resource if smaller."""
     limits = []
     for w in client.scheduler_info(n_workers=-1)["workers"].values():
@@ -146,7 +155,7 @@ def _worker_memory(client) -> float | None:
     return float(min(limits)) if limits else None
 
 
-def _memory_resources(client) -> bool:
+def _memory_resources(client: Client) -> bool:
     """Whether every worker declares a ``memory`` resource (``dask worker --resources memory=8e9``).
 
     Then each mesh asks for its estimated bytes of it, so that a worker with several
@@ -160,7 +169,7 @@ def run(task: str, inputs: str | os.PathLike | Iterable[str | os.PathLike], out:
         client: Any = None, scheduler: str | None = None,
         workers: int | None = None, memory_limit: float | str | None = None, retries: int = 2,
         retry_failed: bool = False,
-        progress: bool = True, force: bool = False, **params) -> BatchReport:
+        progress: bool = True, force: bool = False, **params: object) -> BatchReport:
     """Run ``task`` over many meshes on Dask and store the results in the folder ``out``.
 
     Parameters
@@ -208,7 +217,7 @@ def run(task: str, inputs: str | os.PathLike | Iterable[str | os.PathLike], out:
             _write_tables(out, listed, errors)
             return _report(out, listed, errors, 0, skipped, start, None)
         advice = _memory_advice(client is None and scheduler is None, workers, memory_limit)
-        fresh: dict = {}
+        fresh: dict[str, _Summary] = {}
         dashboard = None
         try:
             with _client(client, scheduler, workers, memory_limit, retries) as on:
@@ -224,7 +233,8 @@ def run(task: str, inputs: str | os.PathLike | Iterable[str | os.PathLike], out:
 
 
 @contextlib.contextmanager
-def _client(client, scheduler: str | None, workers: int | None, memory_limit, retries: int):
+def _client(client: Client | None, scheduler: str | None, workers: int | None, memory_limit: float | str | None,
+            retries: int) -> Iterator[Client]:
     """The batch's Dask client: ``client``, one of ``scheduler``, or one of a new LocalCluster.
 
     What it started it closes, also after Ctrl-C (then quietly: the shutdown of a cluster
@@ -265,16 +275,18 @@ def _client(client, scheduler: str | None, workers: int | None, memory_limit, re
                 cluster.close()
 
 
-def _report(out, listed, errors, computed, skipped, start, dashboard) -> BatchReport:
+def _report(out: Path, listed: list[tuple[Path, str | None]], errors: dict[str, str], computed: int, skipped: int,
+            start: float, dashboard: str | None) -> BatchReport:
     failed = tuple((str(p), _shown(errors.get(str(p)) or _failure_message(out, d)) or "not computed")
                    for p, d in listed if not (d and _complete(out / STORE / d)))
     return BatchReport(out, computed, skipped, failed, time.perf_counter() - start, out / MANIFEST,
                        out / STORE, dashboard, len(listed))
 
 
-def _plan(out: Path, listed, retry_failed: bool):
+def _plan(out: Path, listed: list[tuple[Path, str | None]], retry_failed: bool) -> tuple[list[_Item], int]:
     """The (path, digest, estimated vertices) to compute, largest first, and how many are complete."""
-    todo, skipped, seen = [], 0, set()
+    todo: list[_Item] = []
+    skipped, seen = 0, set()
     for path, digest in listed:
         if digest is None:
             continue
@@ -291,8 +303,8 @@ def _plan(out: Path, listed, retry_failed: bool):
     return todo, skipped
 
 
-def _run(client, out: Path, todo: list, spec: BatchParams, errors: dict, progress: bool, fresh: dict,
-         advice: str | None = None) -> int:
+def _run(client: Client, out: Path, todo: list[_Item], spec: BatchParams, errors: dict[str, str], progress: bool,
+         fresh: dict[str, _Summary], advice: str | None = None) -> int:
     """Submit the tasks, largest first, and write each result as it arrives; the count computed.
 
     With fewer meshes than workers, a large mesh's spectrum slices are spread over the
@@ -309,7 +321,7 @@ def _run(client, out: Path, todo: list, spec: BatchParams, errors: dict, progres
     advice = advice or _memory_advice(False, None, None)
     todo = [item for item in todo if _fits(limit, out, item, spec, errors, advice)]
     by_memory = _memory_resources(client)
-    futures: dict = {}
+    futures: dict[Future, tuple[Path, str]] = {}
     for path, digest, n in todo:
         key = f"mhw-{spec.task}-{digest[:16]}-{uuid.uuid4().hex[:6]}"
         spread = len(todo) < workers and _spreads(n, spec, workers)
@@ -332,8 +344,8 @@ def _run(client, out: Path, todo: list, spec: BatchParams, errors: dict, progres
                 path, digest = futures.pop(fut)
                 result = _result_of(fut)
                 ok = _store(out, path, digest, result, spec, errors)
-                fut = None
-            if ok:
+                del fut
+            if result["status"] == "done":  # ok: _store wrote its group
                 fresh[digest] = _summary(result, spec.task)
             done, failed = done + ok, failed + (not ok)
             bar.update(1)
@@ -352,7 +364,7 @@ def _spreads(n: int, spec: BatchParams, workers: int) -> bool:
     return workers > 1 and n >= PARALLEL_MIN_N and (spec.k or pipeline.DEFAULT_K) >= SLICES_MIN_K
 
 
-def _memory_advice(local: bool, workers: int | None, memory_limit) -> str:
+def _memory_advice(local: bool, workers: int | None, memory_limit: float | str | None) -> str:
     """What to do when a mesh needs more memory than a worker has (remedy markers, see mhw.errors).
 
     Fewer workers helps only on a LocalCluster that shares out the memory among more than
@@ -367,7 +379,8 @@ def _memory_advice(local: bool, workers: int | None, memory_limit) -> str:
     return ", ".join(ways[:-1]) + " or " + ways[-1]
 
 
-def _fits(limit: float | None, out: Path, item, spec: BatchParams, errors: dict, advice: str) -> bool:
+def _fits(limit: float | None, out: Path, item: _Item, spec: BatchParams, errors: dict[str, str],
+          advice: str) -> bool:
     """False (and a failed row with the estimate) when the mesh would not fit in ``limit`` bytes."""
     path, digest, n = item
     need = estimate_memory(n, spec.k, len(spec.scales or ()) or 5)
@@ -380,7 +393,8 @@ def _fits(limit: float | None, out: Path, item, spec: BatchParams, errors: dict,
     return False
 
 
-def _store(out: Path, path: Path, digest: str, result: dict, spec: BatchParams, errors: dict) -> bool:
+def _store(out: Path, path: Path, digest: str, result: MeshResult, spec: BatchParams,
+           errors: dict[str, str]) -> bool:
     """Write a finished mesh's group (or its failure); True when it succeeded."""
     if result["status"] == "done":
         _write_group(out, digest, result, spec)
@@ -395,14 +409,14 @@ def _store(out: Path, path: Path, digest: str, result: dict, spec: BatchParams, 
     return False
 
 
-def _n_workers(client) -> int:
+def _n_workers(client: Client) -> int:
     try:
         return len(client.scheduler_info(n_workers=-1)["workers"])
     except Exception:
         return 0
 
 
-def _result_of(fut) -> dict:
+def _result_of(fut: Future) -> MeshResult:
     """The task's result, or a failed one when its worker died more often than allowed."""
     try:
         return fut.result()

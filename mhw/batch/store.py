@@ -8,15 +8,22 @@ import logging
 import os
 import shutil
 import uuid
+from collections.abc import Mapping
 from pathlib import Path
+from typing import TYPE_CHECKING, TypedDict
 
 import numpy as np
 
 from mhw._files import atomic_path, atomic_write_text
 from mhw.apps.tasks import TASKS
-from mhw.batch.params import BatchParams
+from mhw.batch.params import JSON, BatchParams
 from mhw.errors import InputError, remedy, render
 from mhw.wavelets.chunked import chunk_shape
+
+if TYPE_CHECKING:
+    import dask.array as da
+
+    from mhw.batch.worker import MeshDone
 
 __all__ = ["open_results", "validate", "STORE", "MANIFEST", "PARTIAL", "FAILED", "MANIFEST_COLUMNS"]
 
@@ -44,7 +51,7 @@ def _version() -> str:
         return "unknown"
 
 
-def _write_group(out: Path, digest: str, result: dict, params: BatchParams) -> None:
+def _write_group(out: Path, digest: str, result: MeshDone, params: BatchParams) -> None:
     """Write one mesh's group in .partial/ and rename it into the store, complete."""
     import zarr
 
@@ -56,7 +63,7 @@ def _write_group(out: Path, digest: str, result: dict, params: BatchParams) -> N
             a = a.astype(np.float64)
         # chunks of megabytes (a few files per array), not of rows: mhw.wavelets.chunked.chunk_shape
         group.create_array(name, data=np.ascontiguousarray(a), chunks=chunk_shape(a.shape, a.itemsize))
-    attrs = dict(result["attrs"], source=result["path"], vertices=int(result["vertices"]),
+    attrs: dict[str, JSON] = dict(result["attrs"], source=result["path"], vertices=int(result["vertices"]),
                  params=params.record(), mhw_version=_version(), seconds=float(result["seconds"]),
                  peak_memory=int(result["peak_memory"]), warnings=_shown(result["warnings"]), complete=True)
     group.attrs.update(attrs)  # the flag goes in with the rest, after every array is written
@@ -92,7 +99,9 @@ def _open_store(out: Path, params: BatchParams, force: bool = False) -> None:
                              f"pass {remedy('batch_force')} to replace them, or choose another output folder "
                              "for this batch")
         log.info("batch: replacing the results of %s in %s", stored, out)
-        task = TASKS.get((stored or {}).get("task"))  # what the replaced results wrote beside the store
+        # what the replaced results wrote beside the store
+        stored_task = stored.get("task") if isinstance(stored, Mapping) else None
+        task = TASKS.get(stored_task) if isinstance(stored_task, str) else None
         folders = [o.batch_folder for o in task.outputs if o.batch_folder] if task is not None else []
         tables = [f"{task.name}.parquet"] if task is not None and task.table else []
         for name in (STORE, FAILED, PARTIAL, *folders):
@@ -110,30 +119,43 @@ def _record_failure(out: Path, digest: str, path: str, error: str, vertices: int
     atomic_write_text(out / FAILED / f"{digest}.json", json.dumps(record))
 
 
-def _table_arrays(task: str) -> tuple[str, ...]:
+def _table_arrays(task: str | None) -> tuple[str, ...]:
     """The arrays of a task's table (:attr:`mhw.apps.tasks.Task.table`), kept of each group written
-    in this run so that they are not read back."""
-    return tuple(dict.fromkeys(array for _, array, _ in TASKS[task].table))
+    in this run so that they are not read back (none for a store whose task is not known)."""
+    return tuple(dict.fromkeys(array for _, array, _ in TASKS[task].table)) if task in TASKS else ()
 
 
-def _summary(result: dict, task: str) -> dict:
+class _Summary(TypedDict):
+    """What the tables hold of a mesh done: its manifest's columns, and the ``arrays`` of its task's table."""
+
+    vertices: JSON
+    seconds: JSON
+    peak_memory: JSON
+    warnings: str | None
+    arrays: dict[str, np.ndarray]
+
+
+def _summary(result: MeshDone, task: str) -> _Summary:
     a = result["arrays"]
-    return {"vertices": int(result["vertices"]), "seconds": float(result["seconds"]),
-            "peak_memory": int(result["peak_memory"]), "warnings": result["warnings"],
-            **{name: np.asarray(a[name]) for name in _table_arrays(task)}}
+    return _Summary(vertices=int(result["vertices"]), seconds=float(result["seconds"]),
+                    peak_memory=int(result["peak_memory"]), warnings=result["warnings"],
+                    arrays={name: np.asarray(a[name]) for name in _table_arrays(task)})
 
 
-def _read_summary(group_path: Path, task: str) -> dict:
+def _read_summary(group_path: Path, task: str | None) -> _Summary:
     import zarr
 
     g = zarr.open_group(str(group_path), mode="r")
     attrs = dict(g.attrs)
-    return {**{k: attrs[k] for k in ("vertices", "seconds", "peak_memory", "warnings")},
-            **{name: g[name][:] for name in _table_arrays(task) if name in g}}
+    wanted = _table_arrays(task)
+    warnings = attrs["warnings"]  # as _write_group stored it: text, or None
+    return _Summary(vertices=attrs["vertices"], seconds=attrs["seconds"], peak_memory=attrs["peak_memory"],
+                    warnings=warnings if isinstance(warnings, str) else None,
+                    arrays={name: np.asarray(a[:]) for name, a in g.arrays() if name in wanted})
 
 
 def _write_tables(out: Path, inputs: list[tuple[Path, str | None]], errors: dict[str, str],
-                  fresh: dict | None = None) -> None:
+                  fresh: dict[str, _Summary] | None = None) -> None:
     """manifest.parquet (a row per input) and the task's table (``features.parquet``: a row per
     keypoint; :attr:`mhw.apps.tasks.Task.table`), atomically.
 
@@ -146,23 +168,23 @@ def _write_tables(out: Path, inputs: list[tuple[Path, str | None]], errors: dict
     fresh = fresh or {}
     task = _task_of(out)
     columns = TASKS[task].table if task in TASKS else ()
-    rows = {c: [] for c in MANIFEST_COLUMNS}
-    table = {c: [] for c in ("path", "hash", *(column for column, _, _ in columns))}
+    rows: dict[str, list[JSON]] = {c: [] for c in MANIFEST_COLUMNS}
+    table: dict[str, list[JSON]] = {c: [] for c in ("path", "hash", *(column for column, _, _ in columns))}
     for path, digest in inputs:
         if digest and (digest in fresh or _complete(out / STORE / digest)):
             a = fresh[digest] if digest in fresh else _read_summary(out / STORE / digest, task)
             row = (str(path), digest, a["vertices"], "done", a["seconds"], a["peak_memory"], "",
                    _shown(a["warnings"]))
             if columns:
-                n_rows = len(a[columns[0][1]])
+                n_rows = len(a["arrays"][columns[0][1]])
                 table["path"] += [str(path)] * n_rows
                 table["hash"] += [digest] * n_rows
                 for column, array, index in columns:
-                    values = np.asarray(a[array])
+                    values = np.asarray(a["arrays"][array])
                     table[column].extend((values if index is None else values[:, index]).tolist())
         else:
             record = _failure(out, digest)
-            error = _shown(errors.get(str(path)) or record.get("error"))
+            error = _shown(errors.get(str(path)) or _error_of(record))
             status = "failed" if error else "interrupted"  # stopped before it was done: the next run computes it
             row = (str(path), digest or "", record.get("vertices"), status, None, None,
                    error or "not computed (interrupted); the next run computes it", "")
@@ -176,7 +198,7 @@ def _write_tables(out: Path, inputs: list[tuple[Path, str | None]], errors: dict
             pq.write_table(table, tmp)
 
 
-def _failure(out: Path, digest: str | None) -> dict:
+def _failure(out: Path, digest: str | None) -> dict[str, JSON]:
     if not digest:
         return {}
     try:
@@ -185,8 +207,14 @@ def _failure(out: Path, digest: str | None) -> dict:
         return {}
 
 
+def _error_of(record: dict[str, JSON]) -> str | None:
+    """The message of a failure's record (:func:`_record_failure` writes it as text)."""
+    error = record.get("error")
+    return error if isinstance(error, str) else None
+
+
 def _failure_message(out: Path, digest: str | None) -> str | None:
-    return _failure(out, digest).get("error")
+    return _error_of(_failure(out, digest))
 
 
 def _task_of(out: Path) -> str | None:
@@ -215,8 +243,7 @@ def validate(out: str | os.PathLike) -> list[str]:
             problems.append(f"group {child.name} is not marked complete")
             continue
         g = zarr.open_group(str(child), mode="r")
-        for name in g.array_keys():
-            a = g[name]
+        for name, a in g.arrays():
             if a.ndim and not np.isfinite(np.asarray(a[(slice(0, 1),) * a.ndim], dtype=float)).all() \
                     and name not in _PER_VERTEX:
                 problems.append(f"group {child.name}: {name} is not finite")
@@ -228,7 +255,7 @@ def validate(out: str | os.PathLike) -> list[str]:
     return problems
 
 
-def open_results(out: str | os.PathLike) -> dict:
+def open_results(out: str | os.PathLike) -> dict[str, dict[str, da.Array]]:
     """Every complete group of a batch folder as lazy Dask arrays: {hash: {name: dask.array}}."""
     import dask.array as da
     import zarr
@@ -241,7 +268,7 @@ def open_results(out: str | os.PathLike) -> dict:
     return found
 
 
-def _save_outputs(out: Path, path: Path, digest: str, result: dict, task: str) -> None:
+def _save_outputs(out: Path, path: Path, digest: str, result: MeshDone, task: str) -> None:
     """The files the task writes per mesh beside the store (:attr:`mhw.apps.tasks.Output.batch_folder`):
     named after the input and its digest, in the input's format where the output writes it."""
     for o in TASKS[task].outputs:
@@ -251,4 +278,4 @@ def _save_outputs(out: Path, path: Path, digest: str, result: dict, task: str) -
         target = out / o.batch_folder / f"{path.stem}-{digest[:12]}{suffix}"
         target.parent.mkdir(parents=True, exist_ok=True)
         # atomic, in the batch's own folder; the filtered mesh needs neither the result object nor the file's mesh
-        o.writers[suffix](target, result["arrays"], result["attrs"], None, None)
+        o.writer(target)(target, result["arrays"], result["attrs"], None, None)

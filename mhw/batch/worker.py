@@ -8,9 +8,13 @@ import os
 import threading
 import time
 import warnings
+from collections.abc import Iterator
+from typing import TYPE_CHECKING, Literal, TypedDict
+
+import numpy as np
 
 from mhw._periodic import Periodic
-from mhw.apps.tasks import TASKS, on_file
+from mhw.apps.tasks import TASKS, Attrs, on_file
 from mhw.batch.params import BatchParams
 from mhw.errors import MhwError, MhwWarning
 from mhw.mesh.io import load_mesh
@@ -19,12 +23,19 @@ from mhw.spectral.inertia import inertia_below
 from mhw.spectral.lanczos import solve_slice
 from mhw.spectral.workers import PARALLEL_MIN_N, slices_on
 
+if TYPE_CHECKING:
+    import scipy.sparse as sp
+    from distributed import Client, Future
+    from typing_extensions import Required
+
+    from mhw.mesh.mesh import Mesh
+
 __all__ = ["process_mesh"]
 
 log = logging.getLogger("mhw")
 
 
-def _marked(message) -> str:
+def _marked(message: object) -> str:
     """The text of an mhw error or warning with its remedy markers (mhw.errors.remedy) kept.
 
     A worker sends this back; the client spells the remedies for the surface it runs on
@@ -49,7 +60,8 @@ class _PeakMemory(Periodic):
         self.peak = max(self.peak, self._proc.memory_info().rss)
 
 
-def _compute(mesh, source, index_map, params: BatchParams) -> tuple[dict, dict]:
+def _compute(mesh: Mesh, source: Mesh, index_map: np.ndarray | None,
+             params: BatchParams) -> tuple[dict[str, np.ndarray], Attrs]:
     """The task's arrays (on the file's vertices) and attributes for one mesh, by its declaration."""
     task = TASKS[params.task]
     computed = task.compute(mesh, **{k: v for k, v in params.values if k != "clean"})
@@ -85,7 +97,7 @@ def _in_a_worker() -> None:
 _WORKER_READY = False
 
 
-def _slice_task(a, sigma: float, size: int) -> tuple:
+def _slice_task(a: sp.csc_matrix, sigma: float, size: int) -> tuple[str, object]:
     """One slice of a large mesh's spectrum as a Dask task (:class:`_DaskSlices`)."""
     _in_a_worker()
     try:
@@ -94,7 +106,7 @@ def _slice_task(a, sigma: float, size: int) -> tuple:
         return "error", f"{type(exc).__name__}: {exc}"
 
 
-def _count_task(a, cut: float):
+def _count_task(a: sp.csc_matrix, cut: float) -> int | None:
     _in_a_worker()
     return inertia_below(a, cut)
 
@@ -111,7 +123,7 @@ class _DaskSlices:
 
     PRIORITY = 10**9
 
-    def __init__(self, client, a, workers: int) -> None:
+    def __init__(self, client: Client, a: sp.csc_matrix, workers: int) -> None:
         from distributed import secede
 
         self.client, self.workers = client, workers
@@ -124,16 +136,16 @@ class _DaskSlices:
         secede()
         self.seceded = True
 
-    def slice(self, sigma: float, size: int, slot: int):
+    def slice(self, sigma: float, size: int, slot: int) -> Future:
         # the slices of a round on different workers where they can (any worker if one is gone)
         where = [self.addresses[slot % len(self.addresses)]] if self.addresses else None
         return self.client.submit(_slice_task, self.a, sigma, size, priority=self.PRIORITY, pure=False,
                                   workers=where, allow_other_workers=True)
 
-    def count(self, cut: float):
+    def count(self, cut: float) -> Future:
         return self.client.submit(_count_task, self.a, cut, priority=self.PRIORITY, pure=False)
 
-    def gather(self, futures: list) -> list:
+    def gather(self, futures: list[Future]) -> list[object]:
         return self.client.gather(futures)
 
     @staticmethod
@@ -154,7 +166,7 @@ class _DaskSlices:
 
 
 @contextlib.contextmanager
-def _slices_on_the_cluster(spread: bool):
+def _slices_on_the_cluster(spread: bool) -> Iterator[None]:
     """Inside a Dask worker, when ``spread``: a large mesh's spectrum slices go to the cluster as tasks."""
     if not spread:
         yield
@@ -169,14 +181,44 @@ def _slices_on_the_cluster(spread: bool):
     client = get_client()
     workers = len(client.scheduler_info(n_workers=-1)["workers"])
 
-    def factory(a, ks):
+    def factory(a: sp.csc_matrix, ks: int) -> _DaskSlices | None:
         return _DaskSlices(client, a, workers) if a.shape[0] >= PARALLEL_MIN_N and workers > 1 else None
 
     with slices_on(factory):
         yield
 
 
-def process_mesh(path: str, params: BatchParams, spread_slices: bool = False) -> dict:
+class MeshDone(TypedDict):
+    """:func:`process_mesh`'s result for a mesh its task computed: the arrays on the file's vertices."""
+
+    path: str
+    vertices: int
+    warnings: str
+    status: Literal["done"]
+    arrays: dict[str, np.ndarray]
+    attrs: Attrs
+    error: str
+    seconds: float
+    peak_memory: int
+
+
+class MeshFailed(TypedDict, total=False):
+    """:func:`process_mesh`'s result for a mesh that failed: its ``error`` (the rest where known)."""
+
+    status: Required[Literal["failed"]]
+    error: Required[str]
+    path: str
+    vertices: int | None
+    warnings: str
+    seconds: float
+    peak_memory: int
+
+
+#: What a mesh's task returns to the client.
+MeshResult = MeshDone | MeshFailed
+
+
+def process_mesh(path: str, params: BatchParams, spread_slices: bool = False) -> MeshResult:
     """One mesh's task, as a Dask worker runs it: a dict with ``status`` "done" or "failed".
 
     Never raises for a bad mesh: an :class:`~mhw.MhwError` (or any other error, named
@@ -191,22 +233,27 @@ def process_mesh(path: str, params: BatchParams, spread_slices: bool = False) ->
     os.environ.setdefault("MHW_PROGRESS", "0")
     _in_a_worker()
     start = time.perf_counter()
-    out: dict = {"path": path, "vertices": None, "warnings": ""}
+    vertices: int | None = None
+    done: tuple[dict[str, np.ndarray], Attrs] | None = None
+    error = ""
     with _PeakMemory() as mem, warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", MhwWarning)
         try:
             source = load_mesh(path)
-            out["vertices"] = source.n_vertices
+            vertices = source.n_vertices
             mesh, index_map = (clean_mesh(source) if params.clean else (source, None))
             with _slices_on_the_cluster(spread_slices):
-                arrays, attrs = _compute(mesh, source, index_map, params)
-            out.update(status="done", arrays=arrays, attrs=attrs, error="")
+                done = _compute(mesh, source, index_map, params)
         except MhwError as exc:  # its remedies are spelled when shown, for the batch's surface
-            out.update(status="failed", error=f"{type(exc).__name__}: {_marked(exc)}")
+            error = f"{type(exc).__name__}: {_marked(exc)}"
         except Exception as exc:  # not an mhw error: a bug, but it stays this mesh's failure
             log.exception("batch: %s failed unexpectedly", path)
-            out.update(status="failed", error=f"unexpected {type(exc).__name__}: {exc}")
-    out["warnings"] = " | ".join(dict.fromkeys(_marked(w.message) for w in caught if
-                                               issubclass(w.category, MhwWarning)))
-    out.update(seconds=time.perf_counter() - start, peak_memory=int(mem.peak))
-    return out
+            error = f"unexpected {type(exc).__name__}: {exc}"
+    shown = " | ".join(dict.fromkeys(_marked(w.message) for w in caught if issubclass(w.category, MhwWarning)))
+    seconds, peak = time.perf_counter() - start, int(mem.peak)
+    if done is not None and vertices is not None:
+        arrays, attrs = done
+        return MeshDone(path=path, vertices=vertices, warnings=shown, status="done", arrays=arrays, attrs=attrs,
+                        error="", seconds=seconds, peak_memory=peak)
+    return MeshFailed(path=path, vertices=vertices, warnings=shown, status="failed", error=error, seconds=seconds,
+                      peak_memory=peak)

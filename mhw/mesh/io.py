@@ -14,7 +14,7 @@ import logging
 import os
 import sys
 import tempfile
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -59,7 +59,7 @@ def _flush_c_streams() -> None:
 
 
 @contextlib.contextmanager
-def _c_stderr_to_log():
+def _c_stderr_to_log() -> Iterator[None]:
     """Send what C++ code prints on the process's stdout and stderr (libigl's reader notes, some
     of them printf'd to stdout, e.g. readOFF's "first line should be OFF") to the log."""
     fds = []

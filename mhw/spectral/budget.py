@@ -33,6 +33,7 @@ import os
 import sys
 from collections.abc import Iterator
 from dataclasses import dataclass
+from typing import TextIO
 
 import numpy as np
 import numpy.typing as npt
@@ -131,7 +132,7 @@ class _StderrHandler(logging.StreamHandler):
     """Lines on whatever ``sys.stderr`` is when they are written."""
 
     @property
-    def stream(self):
+    def stream(self) -> TextIO:
         return sys.stderr
 
     @stream.setter

@@ -141,7 +141,7 @@ def arpack_pairs(a: sp.csc_matrix, k: int, *, tol: float = 0.0, maxiter: int | N
     lu = _shifted_lu(a, shift)
     solves = 0
 
-    def solve(x):
+    def solve(x: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
         nonlocal solves  # counted here: a disabled progress bar does not count
         solves += 1
         if progress is not None:
@@ -240,7 +240,7 @@ def _progress(desc: str, estimate: SolveEstimate | None = None) -> Any:
             from tqdm.notebook import tqdm as widget_bar
 
             class _WidgetBar(widget_bar):
-                def close(self):  # the total is an estimate: fewer solves is no failure (no red bar)
+                def close(self) -> None:  # the total is an estimate: fewer solves is no failure (no red bar)
                     if self.total and self.n < self.total:
                         self.total = self.n
                     super().close()
@@ -267,7 +267,7 @@ class _Ticking:
     def update(self, n: int = 1) -> None:
         self.bar.update(n)
 
-    def __enter__(self):
+    def __enter__(self) -> _Ticking:
         self._clock.__enter__()
         return self
 
@@ -303,7 +303,7 @@ class _LoggedProgress:
         if self._clock() - self.start >= LOG_EVERY:
             progress_log.info("eigenbasis: done in %.0f s", self._clock() - self.start)
 
-    def __enter__(self):
+    def __enter__(self) -> _LoggedProgress:
         return self
 
     def __exit__(self, *exc: object) -> None:

@@ -48,10 +48,10 @@ __all__ = ["ShiftedFactor", "factorize", "backend", "inverse_diagonal"]
 
 log = logging.getLogger("mhw")
 
-_MKL: dict = {}
+_MKL: dict[str, ctypes.CDLL | None] = {}
 
 
-def _mkl():
+def _mkl() -> ctypes.CDLL | None:
     """MKL's runtime library with ``pardiso`` typed, or None when it cannot be loaded."""
     if "lib" in _MKL:
         return _MKL["lib"]
@@ -75,6 +75,14 @@ def _mkl():
         except AttributeError:  # an MKL without PARDISO
             lib = None
     _MKL["lib"] = lib
+    return lib
+
+
+def _loaded_mkl() -> ctypes.CDLL:
+    """MKL's library, where PARDISO runs: it loaded, or :func:`backend` would not have chosen PARDISO."""
+    lib = _mkl()
+    if lib is None:
+        raise RuntimeError("PARDISO runs only where MKL loads (mhw.spectral.factor.backend)")
     return lib
 
 
@@ -211,7 +219,7 @@ class _Analysis:
         x = np.empty_like(b)
         err = ctypes.c_int32(0)
         nrhs = ctypes.c_int32(1 if b.ndim == 1 else b.shape[1])
-        _mkl().pardiso(*self._solve_args, ctypes.byref(nrhs), self._iparm_ptr, ctypes.byref(_ZERO),
+        _loaded_mkl().pardiso(*self._solve_args, ctypes.byref(nrhs), self._iparm_ptr, ctypes.byref(_ZERO),
                        b.ctypes.data, x.ctypes.data, ctypes.byref(err))
         if err.value != 0:
             raise RuntimeError(f"PARDISO error {err.value} (phase 33; -4: a zero pivot, -2: out of memory)")
@@ -257,7 +265,7 @@ _ONE, _ZERO, _MTYPE, _PHASE_SOLVE = ctypes.c_int32(1), ctypes.c_int32(0), ctypes
 
 def _call(handle: np.ndarray, phase: int, n: int, data: np.ndarray, ia: np.ndarray, ja: np.ndarray, nrhs: int,
           iparm: np.ndarray, b: np.ndarray, x: np.ndarray) -> None:
-    lib = _mkl()
+    lib = _loaded_mkl()
     err = ctypes.c_int32(0)
     one = ctypes.c_int32(1)
     def ref(v: int) -> Any:

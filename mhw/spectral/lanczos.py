@@ -21,6 +21,7 @@ from collections.abc import Callable
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 import scipy.linalg as la
 import scipy.sparse as sp
 import scipy.sparse.linalg as sla
@@ -100,10 +101,11 @@ def solve_slice(a: sp.csc_matrix, sigma: float, ks: int, progress: Any = None,
     factor = factorize(a, sigma)
     below = factor.below
 
-    def project(x):  # onto the complement of the deflated vectors
+    def project(x: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+        # onto the complement of the deflated vectors
         return x if deflate is None else x - deflate @ (deflate.T @ x)
 
-    def solve(x):
+    def solve(x: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
         if progress is not None:
             progress.update(1 if x.ndim == 1 else x.shape[1])
         return project(factor.solve(project(np.asarray(x, dtype=np.float64))))

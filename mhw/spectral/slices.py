@@ -34,7 +34,7 @@ import scipy.sparse.linalg as sla
 from mhw.errors import SolverError
 from mhw.spectral.inertia import fill_missing, gap_after, inertia_below, proof_point
 from mhw.spectral.lanczos import orthonormal_first_k, solve_slice
-from mhw.spectral.workers import ForkedSlices, runner_factory, slice_workers
+from mhw.spectral.workers import ForkedSlices, SliceRunner, runner_factory, slice_workers
 
 log = logging.getLogger("mhw")
 
@@ -141,7 +141,7 @@ def sliced_pairs(a: sp.csc_matrix, k: int, *, area: float | None = None, ks: int
     return first[0], first[1], {"solver": "slices", "slices": len(results), "workers": workers}
 
 
-def _cover(a: sp.csc_matrix, k: int, ks: int, area: float, workers: int, pool: ForkedSlices | None,
+def _cover(a: sp.csc_matrix, k: int, ks: int, area: float, workers: int, pool: SliceRunner | None,
            progress: Any, dtype: npt.DTypeLike = np.float64) -> tuple[dict, Any]:
     """Rounds of slices until their intervals cover the k smallest values: ``(results, kept)``.
 
@@ -221,7 +221,7 @@ def _plan_round(results: dict, covered: float, total: int, k: int, ks: int, dens
     return plan
 
 
-def _run_round(a: sp.csc_matrix, plan: list, pool: ForkedSlices | None, progress: Any) -> dict:
+def _run_round(a: sp.csc_matrix, plan: list, pool: SliceRunner | None, progress: Any) -> dict:
     """Solve the planned slices, at once on the runner ``pool`` if there is one.
 
     Returns {σ: (values, vectors, below)}.

@@ -23,7 +23,7 @@ import mmap
 import os
 import warnings
 from collections.abc import Callable, Iterator
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any, Protocol, TypeVar
 
 import numpy as np
 import numpy.typing as npt
@@ -37,7 +37,10 @@ from mhw.spectral.lanczos import one_blas_thread, solve_slice
 if TYPE_CHECKING:
     from concurrent.futures import Future
 
-__all__ = ["slice_workers", "blas_threads", "ForkedSlices", "slices_on", "runner_factory"]
+_A = TypeVar("_A")
+_R = TypeVar("_R")
+
+__all__ = ["slice_workers", "blas_threads", "ForkedSlices", "SliceRunner", "slices_on", "runner_factory"]
 
 #: From this many vertices on the slices of a round run in parallel worker processes.
 PARALLEL_MIN_N = 20000
@@ -154,19 +157,19 @@ class ForkedSlices:
     def _processes(self) -> list:
         return list((getattr(self.pool, "_processes", None) or {}).values())
 
-    def _submit(self, *args):
+    def _submit(self, task: Callable[[_A], _R], arg: _A) -> Future[_R]:
         # the workers are forked by the first submit: with the stop signals blocked until they
         # ignore them, and tied to this process (_init_worker)
         with warnings.catch_warnings(), _stop.signals_blocked():
             # Python >= 3.12 warns about fork() in a process with threads (here BLAS's own);
             # the workers only run numpy/scipy code, whose BLAS re-initializes itself after fork
             warnings.filterwarnings("ignore", message=".*multi-threaded.*fork", category=DeprecationWarning)
-            return self.pool.submit(*args)
+            return self.pool.submit(task, arg)
 
-    def slice(self, sigma: float, size: int, slot: int) -> Future:
+    def slice(self, sigma: float, size: int, slot: int) -> Future[tuple]:
         return self._submit(_slice_task, (sigma, size, slot))
 
-    def count(self, cut: float) -> Future:
+    def count(self, cut: float) -> Future[int | None]:
         return self._submit(_count_task, cut)
 
     def release(self, slot: int) -> None:
@@ -185,7 +188,7 @@ class ForkedSlices:
                 self.buffer.madvise(mmap.MADV_REMOVE, start, stop - start)
 
     @staticmethod
-    def gather(futures: list) -> list:
+    def gather(futures: list[Any]) -> list[Any]:
         return [f.result() for f in futures]
 
     def unpack(self, value: tuple, slot: int) -> tuple:
@@ -214,10 +217,29 @@ class ForkedSlices:
         self.buffer = None
 
 
+class SliceRunner(Protocol):
+    """What :func:`mhw.spectral.slices.sliced_pairs` runs its slices on: :class:`ForkedSlices`, or
+    ``mhw.batch.worker``'s Dask tasks (the interface is described on :class:`ForkedSlices`). A future
+    is one of its runner's (concurrent.futures' or Dask's): only its ``gather`` reads it."""
+
+    workers: int
+
+    def slice(self, sigma: float, size: int, slot: int) -> object: ...
+
+    def count(self, cut: float) -> object: ...
+
+    def gather(self, futures: list[Any]) -> list[Any]: ...
+
+    def unpack(self, value: tuple, slot: int) -> tuple: ...
+
+    def release(self, slot: int) -> None: ...
+
+    def close(self) -> None: ...
+
+
 #: A function (a, ks) -> runner or None that :func:`mhw.spectral.slices.sliced_pairs` asks first
 #: (see :func:`slices_on`).
-#: a runner factory: (a, ks) -> a runner (:class:`ForkedSlices`) or None
-RunnerFactory = Callable[[sp.csc_matrix, int], "ForkedSlices | None"]
+RunnerFactory = Callable[[sp.csc_matrix, int], "SliceRunner | None"]
 _RUNNER: contextvars.ContextVar[RunnerFactory | None] = contextvars.ContextVar("mhw_slice_runner", default=None)
 
 

@@ -319,16 +319,18 @@ def _with_pairs(spectrum: Spectrum, kernel: Kernel, fc: np.ndarray, fc_norm: np.
             short &= np.array([spectrum.n * natural_degree(t, op.lambda_max) <= HYBRID_BUDGET
                                for t in scales_of(kernel)])
 
-        def lam_needed(sel, norms=norms, target=target, spectrum=spectrum):
+        def lam_needed(sel: npt.NDArray[np.bool_], norms: npt.NDArray[np.float64] | None = norms,
+                       target: npt.NDArray[np.float64] = target, spectrum: Spectrum = spectrum) -> float | None:
+            assert norms is not None  # choose_route asks it only of an incomplete spectrum, which has them
             sub = kernel_at(kernel, np.flatnonzero(sel))
             goal = 0.5 * target.reshape(n_scales, -1)[sel].min(axis=1)
 
-            def meets(lam):
+            def meets(lam: float) -> bool:
                 return bool(np.all(combine(tail_sups(sub, lam, op.lambda_max), norms)
                                    .reshape(goal.size, -1).max(axis=1) <= goal))
             return bisect_lambda(meets, spectrum.lambda_tail, min(spectrum.lambda_reach(), op.lambda_max))
 
-        def tail_seconds(sel, spectrum=spectrum):
+        def tail_seconds(sel: npt.NDArray[np.bool_], spectrum: Spectrum = spectrum) -> float:
             degree = max(natural_degree(t, op.lambda_max) for t, s in zip(scales_of(kernel), sel,
                                                                           strict=True) if s)
             return polynomial_seconds(op.stiffness.nnz, fc.size // spectrum.n, degree, int(sel.sum()),

@@ -73,7 +73,7 @@ class ScaleStore:
     """A Zarr group being written: arrays of shape (T, n[, c]) filled a group of scales at a time.
 
     Use as a context manager; on success the hidden folder is renamed onto ``path`` and
-    :meth:`open` returns the finished group (read-only). On an error nothing is left.
+    :meth:`read` returns an array of the finished group (read-only). On an error nothing is left.
     """
 
     def __init__(self, path: str | os.PathLike, *, overwrite: bool = False) -> None:
@@ -125,5 +125,6 @@ class ScaleStore:
         with contextlib.suppress(OSError):
             shutil.rmtree(old)
 
-    def open(self):
-        return self._zarr.open_group(str(self.path), mode="r")
+    def read(self, name: str) -> zarr.Array:
+        """The array ``name`` of the finished store, read-only (after the ``with`` block)."""
+        return self._zarr.open_array(str(self.path), path=name, mode="r")

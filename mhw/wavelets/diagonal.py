@@ -20,6 +20,7 @@ import math
 from collections.abc import Callable
 
 import numpy as np
+import numpy.typing as npt
 
 from mhw.errors import InputError, remedy
 from mhw.spectral.budget import polynomial_seconds
@@ -68,11 +69,13 @@ def kernel_diagonal(spectrum: Spectrum, kernel: Kernel, *, method: str = "auto",
             break
         short = bound.max(axis=1) > accuracy * scale
 
-        def lam_needed(sel, left=left, scale=scale, weights=weights, spectrum=spectrum):
+        def lam_needed(sel: npt.NDArray[np.bool_], left: npt.NDArray[np.float64] = left,
+                       scale: npt.NDArray[np.float64] = scale, weights: list[tuple[float, np.ndarray]] = weights,
+                       spectrum: Spectrum = spectrum) -> float | None:
             sub = kernel_at(kernel, np.flatnonzero(sel))
             goal = 0.5 * accuracy * scale[sel]
 
-            def meets(lam):
+            def meets(lam: float) -> bool:
                 crude = np.atleast_1d(sub.sup(lam)) * left.max()
                 for sigma, w in weights:  # the grown tail is within the weights' of this one
                     crude = np.minimum(crude, shifted_sups(sub, max(lam, spectrum.lambda_next()), op.lambda_max,
@@ -80,7 +83,7 @@ def kernel_diagonal(spectrum: Spectrum, kernel: Kernel, *, method: str = "auto",
                 return bool(np.all(crude <= goal))
             return bisect_lambda(meets, spectrum.lambda_tail, min(spectrum.lambda_reach(), op.lambda_max))
 
-        def tail_seconds(sel, spectrum=spectrum):
+        def tail_seconds(sel: npt.NDArray[np.bool_], spectrum: Spectrum = spectrum) -> float:
             degree = max(natural_degree(t, op.lambda_max) for t, s in zip(scales, sel, strict=True) if s)
             return polynomial_seconds(op.stiffness.nnz, spectrum.n, degree, 1, spectrum.n) * int(sel.sum())
 
@@ -134,7 +137,8 @@ def kernel_diagonal(spectrum: Spectrum, kernel: Kernel, *, method: str = "auto",
 
 
 def _diagonal_of_pairs(spectrum: Spectrum, kernel: Kernel, *,
-                       tight: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, list]:
+                       tight: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+                                    list[tuple[float, np.ndarray]]]:
     """The pairs' θ(x, x) and its bound: ``(values, left, floor, bound, weights)``, (T, n) but
     ``left`` (n,), the mass the pairs leave out, and ``weights``, :meth:`mhw.Spectrum.tail_weights`
     where they were used (``tight`` and the tail above the floor somewhere), else []."""

@@ -174,25 +174,25 @@ class Kernel:
         return Kernel(lambda lam: op(f(lam), g(lam)), scales, f"({self.name} {symbol} {other.name})",
                       single)
 
-    def __mul__(self, other):
+    def __mul__(self, other: object) -> Kernel:
         return self._combine(other, np.multiply, "*")
 
-    def __rmul__(self, other):
+    def __rmul__(self, other: object) -> Kernel:
         return self._combine(other, np.multiply, "*")
 
-    def __add__(self, other):
+    def __add__(self, other: object) -> Kernel:
         return self._combine(other, np.add, "+")
 
-    def __radd__(self, other):
+    def __radd__(self, other: object) -> Kernel:
         return self._combine(other, np.add, "+")
 
-    def __sub__(self, other):
+    def __sub__(self, other: object) -> Kernel:
         return self._combine(other, np.subtract, "-")
 
-    def __rsub__(self, other):
+    def __rsub__(self, other: object) -> Kernel:
         return self._combine(other, lambda a, b: np.subtract(b, a), "-r")
 
-    def __neg__(self):
+    def __neg__(self) -> Kernel:
         return self * -1.0
 
     def __getitem__(self, i: int | slice | Sequence[int] | np.ndarray) -> Kernel:
@@ -249,10 +249,10 @@ def mexican_hat(t: npt.ArrayLike, order: int | float = 1) -> Kernel:
     col = ts[:, None]
     name = "mexican_hat(t)" if p == 1 else f"mexican_hat(t, p={p:g})"
 
-    def g(lam):
+    def g(lam: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
         return lam**p * np.exp(-lam * col)
 
-    def peaks(s):  # λ = p / t maximizes λᵖ e^{−λt}
+    def peaks(s: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:  # λ = p / t maximizes λᵖ e^{−λt}
         with np.errstate(divide="ignore"):
             return np.where(s > 0, p / np.maximum(s, 1e-300), np.inf)
 
@@ -289,7 +289,7 @@ def dwt_band(t_prev: npt.ArrayLike, t: npt.ArrayLike) -> Kernel:
         raise InputError("each t must be at least t_prev")
     ca, cb = a[:, None], b[:, None]
 
-    def peaks(s):  # where d/dλ vanishes: λ = ln(t/t₀)/(t − t₀)
+    def peaks(s: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:  # where d/dλ vanishes: λ = ln(t/t₀)/(t − t₀)
         with np.errstate(divide="ignore", invalid="ignore"):
             lam = np.where(cb > ca, np.log(np.maximum(cb, 1e-300) / np.maximum(ca, 1e-300))
                            / (cb - ca), 0.0)
@@ -313,7 +313,7 @@ def wave_kernel(energies: npt.ArrayLike, sigma: float) -> Kernel:
         raise InputError(f"sigma must be a positive number, got {sigma!r}")
     col, s2 = es[:, None], 2.0 * float(sigma) ** 2
 
-    def g(lam):
+    def g(lam: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
         with np.errstate(divide="ignore"):
             log_lam = np.log(np.where(lam > 0, lam, 1.0))
         return np.where(lam > 0, np.exp(-((col - log_lam) ** 2) / s2), 0.0)
@@ -333,7 +333,7 @@ def stack(*kernels: Kernel) -> Kernel:
     sizes = [k.n_scales for k in kernels]
     fns = [k._function for k in kernels]
 
-    def function(lam):
+    def function(lam: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
         return np.concatenate([np.broadcast_to(f(lam), (m, np.shape(lam)[-1])) for f, m in zip(fns, sizes,
                                                                                              strict=True)])
 

@@ -41,6 +41,7 @@ from mhw.wavelets.kernels import Kernel, as_scales, check_kernel, heat, mexican_
 
 if TYPE_CHECKING:
     import pyvista
+    import zarr
 
 __all__ = [
     "kernel_rows",
@@ -167,7 +168,8 @@ def truncation_curve(spectrum: Spectrum, kernel: Kernel, fractions: npt.ArrayLik
     check_spectrum(spectrum, pairs=True)
     check_kernel(kernel)
 
-    def diagonal(s):  # Σ_{k<K} g(λ_k) φ_k(x)²: what the curve measures (no bound, no warning)
+    def diagonal(s: Spectrum) -> npt.NDArray[np.float64]:
+        # Σ_{k<K} g(λ_k) φ_k(x)²: what the curve measures (no bound, no warning)
         return np.atleast_2d(kernel(s.values)) @ (np.asarray(s.vectors, dtype=np.float64) ** 2).T
 
     ref = diagonal(spectrum)
@@ -189,7 +191,7 @@ class CWTResult:
 
     Attributes
     ----------
-    coefficients : ndarray, (T, n) or (T, n, c)
+    coefficients : ndarray or zarr.Array, (T, n) or (T, n, c)
         ``coefficients[i]`` = W_f(·, scales[i]).
     scales : ndarray, (T,)
     residual : ndarray, (n,) or (n, c)
@@ -207,7 +209,7 @@ class CWTResult:
     the scales, the residual, the bound, the method.
     """
 
-    coefficients: np.ndarray
+    coefficients: np.ndarray | zarr.Array
     scales: np.ndarray
     residual: np.ndarray
     bound: np.ndarray = field(default_factory=lambda: np.zeros(0))
@@ -281,7 +283,7 @@ def _cwt_to_store(spectrum: Spectrum, f: np.ndarray, ts: np.ndarray, order: floa
         for name, value in (("scales", ts), ("bound", bound), ("residual", residual)):
             out.put(name, value)
         out.group.attrs.update(transform="cwt", order=float(order), method=methods)
-    return CWTResult(coefficients=out.open()["coefficients"], scales=ts, residual=residual, bound=bound,
+    return CWTResult(coefficients=out.read("coefficients"), scales=ts, residual=residual, bound=bound,
                      method=tuple(methods), order=float(order))
 
 
@@ -329,7 +331,7 @@ def icwt(result: CWTResult) -> np.ndarray:
     order = np.argsort(result.scales)
     ts = result.scales[order]
     w = _log_quadrature_weights(ts)
-    coeff = result.coefficients[order]
+    coeff = np.asarray(result.coefficients[order])
     return np.tensordot(w, coeff, axes=(0, 0)) + result.residual
 
 
@@ -389,7 +391,7 @@ class DWTResult:
         How each h_{t_j} * f was computed.
     """
 
-    details: np.ndarray
+    details: np.ndarray | zarr.Array
     scales: np.ndarray
     residual: np.ndarray
     bound: np.ndarray = field(default_factory=lambda: np.zeros(0))
@@ -479,7 +481,7 @@ def _dwt_to_store(spectrum: Spectrum, f: np.ndarray, ts: np.ndarray, method: str
                             ("residual_bound", heat_bound[-1])):
             out.put(name, value)
         out.group.attrs.update(transform="dwt", method=methods)
-    return DWTResult(details=out.open()["details"], scales=ts, residual=before, bound=band_bound,
+    return DWTResult(details=out.read("details"), scales=ts, residual=before, bound=band_bound,
                      residual_bound=heat_bound[-1], method=tuple(methods))
 
 
@@ -493,8 +495,9 @@ def idwt(result: DWTResult, gains: npt.ArrayLike | None = None) -> np.ndarray:
         raise InputTypeError(f"idwt inverts a DWTResult (mhw.dwt), got {type(result).__name__}"
                              + ("; a CWT is inverted by mhw.icwt" if isinstance(result, CWTResult) else ""))
     d = result.details
+    j, n = d.shape[0], d.shape[1]
     if gains is None:
-        return d.sum(axis=0) + result.residual
+        gains = np.ones(j)
     try:
         g = np.asarray(gains, dtype=np.float64)
     except (TypeError, ValueError):
@@ -502,12 +505,14 @@ def idwt(result: DWTResult, gains: npt.ArrayLike | None = None) -> np.ndarray:
                          "the presets are mhw.filter_shape's smooth=, enhance=, exaggerate=") from None
     if not np.isfinite(g).all():
         raise InputError("gains have NaN or infinite values")
-    j, n = d.shape[0], d.shape[1]
     if g.shape == (j,):
         g = g.reshape((j,) + (1,) * (d.ndim - 1))
     elif g.shape == (j, n):
         g = g.reshape((j, n) + (1,) * (d.ndim - 2))
     else:
         raise InputError(f"gains must have shape ({j},) or ({j}, {n}), got {g.shape}")
-    return (g * d).sum(axis=0) + result.residual
+    total = np.zeros(d.shape[1:])
+    for band in range(j):  # band by band: a store's details (a Zarr array) are never read all at once
+        total += g[band] * np.asarray(d[band])
+    return total + result.residual
 

@@ -129,6 +129,13 @@ def test_transforms_into_a_zarr_store_equal_the_in_memory_ones(bumpy, tmp_path, 
     dz = mhw.dwt(mhw.Spectrum(op), mesh.vertices, ts, store=tmp_path / "dwt.zarr")
     assert np.allclose(np.asarray(dz.details[:]), d.details, rtol=0, atol=1e-12)
     assert np.allclose(dz.residual, d.residual, rtol=0, atol=1e-12)
+    # the inverse of a stored DWT: the bands telescope back to the signal (Eq. 24), and the gains
+    # weigh the stored bands as numpy weighs the arrays read from the store
+    scale = np.abs(mesh.vertices).max()
+    assert np.allclose(mhw.idwt(dz), mesh.vertices, rtol=0, atol=1e-9 * scale)
+    gains = np.linspace(0.5, 2.0, ts.size)
+    dense = np.einsum("j,jnc->nc", gains, np.asarray(dz.details[:])) + dz.residual
+    assert np.allclose(mhw.idwt(dz, gains), dense, rtol=0, atol=1e-12 * scale)
     import zarr
 
     g = zarr.open_group(str(tmp_path / "cwt.zarr"), mode="r")

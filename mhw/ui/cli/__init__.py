@@ -44,6 +44,7 @@ import logging
 import os
 import sys
 import warnings
+from typing import TYPE_CHECKING, TextIO
 
 from mhw import _stop
 from mhw._version import __version__
@@ -55,16 +56,20 @@ from mhw.ui.cli.commands import interactive_commands, mesh_commands
 from mhw.ui.cli.options import Parser, join_option_values
 from mhw.ui.cli.tasks import declare_outputs, task_commands, task_values
 
+if TYPE_CHECKING:
+    import argparse
+
 __all__ = ["main", "build_parser"]
 
 
-def _cli_message(exc) -> str:
+def _cli_message(exc: BaseException | str) -> str:
     """An exception or warning as the command line shows it: its remedies spelled as flags
     (:data:`mhw.errors.REMEDIES`, rendered by :func:`mhw.errors.render`)."""
     return render(exc, "cli")
 
 
-def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+def _show_warning(message: Warning | str, category: type[Warning], filename: str, lineno: int,
+                  file: TextIO | None = None, line: str | None = None) -> None:
     """A warning on the command line: one line, no Python source, command-line remedies."""
     kind = "warning" if issubclass(category, MhwWarning) else category.__name__
     print(f"mhw: {kind}: {_cli_message(message)}", file=sys.stderr)
@@ -83,7 +88,7 @@ def build_parser() -> Parser:
     return p
 
 
-def _check_args(args) -> None:
+def _check_args(args: argparse.Namespace) -> None:
     """What one flag's type cannot check alone: a task's flags together, the camera's axes."""
     if args.command in TASKS:
         task_values(TASKS[args.command], args)
@@ -119,7 +124,7 @@ def main(argv: list[str] | None = None) -> int:
             _stop.quiet_after()
 
 
-def _run_command(args) -> int:
+def _run_command(args: argparse.Namespace) -> int:
     """Run the parsed command: its status, 2 with one line for an expected failure, 128 + the
     signal when stopped (mhw._stop)."""
     outputs = None

@@ -35,11 +35,11 @@ if TYPE_CHECKING:
 __all__ = ["mesh_commands", "interactive_commands"]
 
 
-def _cache_arg(args):
+def _cache_arg(args: argparse.Namespace) -> bool | str:
     return False if getattr(args, "no_cache", False) else (getattr(args, "cache_dir", None) or True)
 
 
-def _cmd_info(args) -> int:
+def _cmd_info(args: argparse.Namespace) -> int:
     mesh = load_mesh(args.file)
     print(f"{args.file}: {mesh!r}")
     print(diagnose(mesh))
@@ -48,7 +48,7 @@ def _cmd_info(args) -> int:
     return 0
 
 
-def _cmd_cache(args) -> int:
+def _cmd_cache(args: argparse.Namespace) -> int:
     store = SpectralCache(args.cache_dir) if args.cache_dir else SpectralCache()
     if args.action == "info":
         info = store.info()
@@ -68,7 +68,7 @@ def _cmd_cache(args) -> int:
     return 0
 
 
-def _cmd_view(args) -> int:
+def _cmd_view(args: argparse.Namespace) -> int:
     inp = prepare(args)
     opts = dict(k=args.k or min(pipeline.DEFAULT_K, inp.mesh.n_vertices), t=args.t, mode=args.mode,
                 kernel=args.kernel, laplacian=args.laplacian, cache=_cache_arg(args),
@@ -83,7 +83,7 @@ def _cmd_view(args) -> int:
     return 0
 
 
-def _cmd_demo(args) -> int:
+def _cmd_demo(args: argparse.Namespace) -> int:
     """Spectrum of a generated unit sphere against the analytic l(l+1)."""
     mesh = shapes.icosphere(args.subdivisions)
     print(f"unit sphere: {mesh!r}")

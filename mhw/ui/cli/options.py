@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import argparse
 import re
-from collections.abc import Iterable
-from typing import Any
+from collections.abc import Callable, Iterable
+from typing import NoReturn
 
 from mhw._sizes import parse_size
 from mhw.apps.params import POSITIVE, Kind
@@ -25,14 +25,14 @@ __all__ = ["Parser", "join_option_values", "add_params", "param_values", "camera
 class Parser(argparse.ArgumentParser):
     """argparse with one-line errors: ``mhw: error: ...`` and exit status 2."""
 
-    def error(self, message: str):
+    def error(self, message: str) -> NoReturn:
         self.exit(2, f"mhw: error: {message} (see {self.prog} --help)\n")
 
 
-def _type(kind: Kind, name: str):
+def _type(kind: Kind, name: str) -> Callable[[str], object]:
     """``kind.parse`` as argparse's type: its message in the flag's words."""
 
-    def read(text: str) -> Any:
+    def read(text: str) -> object:
         try:
             return kind.parse(text)
         except ValueError as exc:
@@ -103,7 +103,7 @@ def join_option_values(argv: list[str], parser: argparse.ArgumentParser) -> list
     argparse reads a word that starts with '-' after an option as another option ("expected
     one argument"), so a value written as README writes it would never reach its check.
     """
-    takes_value = set()
+    takes_value: set[str] = set()
     parsers = [parser]
     while parsers:
         p = parsers.pop()
@@ -128,12 +128,12 @@ def join_option_values(argv: list[str], parser: argparse.ArgumentParser) -> list
 # -- the tasks' parameters as flags ------------------------------------------------------
 
 
-def cache_options(s: argparse.ArgumentParser) -> None:
+def cache_options(s: argparse._ActionsContainer) -> None:
     s.add_argument("--no-cache", action="store_true", help="do not use the spectral cache")
     s.add_argument("--cache-dir", help="cache folder (default: MHW_CACHE_DIR or the user cache)")
 
 
-def _add(s, p: Param, help: str | None = None) -> None:
+def _add(s: argparse._ActionsContainer, p: Param, help: str | None = None) -> None:
     text = p.help if help is None else help
     if p.cli == "switch":
         s.add_argument(p.option, dest=p.name, action="store_true", help=text)
@@ -148,14 +148,14 @@ def _add(s, p: Param, help: str | None = None) -> None:
                        metavar=p.kind.metavar, help=text)
 
 
-def add_params(s: argparse.ArgumentParser, names: Iterable[str], helps: dict | None = None) -> None:
+def add_params(s: argparse.ArgumentParser, names: Iterable[str], helps: dict[str, str] | None = None) -> None:
     """The flags of the parameters ``names`` (of :data:`mhw.apps.tasks.PARAMS`); a group of which
     exactly one is given (the filters) as mutually exclusive flags. ``helps`` overrides help texts."""
     helps = helps or {}
-    groups: dict = {}
+    groups: dict[str, argparse._MutuallyExclusiveGroup] = {}
     for name in names:
         p = PARAMS[name]
-        where = s
+        where: argparse._ActionsContainer = s
         if p.group is not None:
             if p.group not in groups:
                 groups[p.group] = s.add_argument_group(f"{p.group}s (choose one)").add_mutually_exclusive_group()
@@ -163,9 +163,9 @@ def add_params(s: argparse.ArgumentParser, names: Iterable[str], helps: dict | N
         _add(where, p, helps.get(name))
 
 
-def param_values(args: argparse.Namespace, names: Iterable[str]) -> dict:
+def param_values(args: argparse.Namespace, names: Iterable[str]) -> dict[str, object]:
     """The Python values of the parameters ``names`` as the command line was given them."""
-    values = {}
+    values: dict[str, object] = {}
     for name in names:
         p = PARAMS[name]
         if p.cli == "float32":

@@ -12,7 +12,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any, TypedDict
 
 import numpy as np
 
@@ -35,7 +35,7 @@ __all__ = ["task_commands", "prepare", "declare_outputs", "task_values", "IMAGE_
            "features_screenshot"]
 
 #: The outputs of the commands that are not tasks, and a task's outputs beyond its declaration's.
-SCREENSHOT = Output(("--screenshot",), "image", dict.fromkeys(IMAGE_FORMATS))
+SCREENSHOT: Output[object] = Output(("--screenshot",), "image", dict.fromkeys(IMAGE_FORMATS))  # the command writes it
 EXTRA_OUTPUTS = {"features": (SCREENSHOT,), "view": (SCREENSHOT,), "demo": (SCREENSHOT,)}
 
 
@@ -48,7 +48,7 @@ class Input:
     index_map: np.ndarray | None = None  # clean vertex i is input vertex index_map[i]
 
 
-def _check_k(args, mesh: Mesh) -> None:
+def _check_k(args: argparse.Namespace, mesh: Mesh) -> None:
     """-k: at most one pair per vertex (a mesh of n vertices has n)."""
     k = getattr(args, "k", None)
     if k is not None and k > mesh.n_vertices:
@@ -78,7 +78,15 @@ def prepare(args: argparse.Namespace) -> Input:
     return Input(clean, source, index_map)
 
 
-def camera(args: argparse.Namespace) -> dict:
+class Camera(TypedDict):
+    """The view's axes as the plotting functions take them: ``up`` and ``front`` ("z", "-y", ...;
+    None: the default view)."""
+
+    up: str | None
+    front: str | None
+
+
+def camera(args: argparse.Namespace) -> Camera:
     """--up and --front as the plotting functions take them (None: the default view)."""
     return {"up": getattr(args, "up", None), "front": getattr(args, "front", None)}
 
@@ -92,12 +100,12 @@ def features_screenshot(mesh: Mesh, feats: Features, args: argparse.Namespace, t
     print(f"wrote {args.screenshot}")
 
 
-def task_values(task: Task, args: argparse.Namespace) -> dict:
+def task_values(task: Task[Any], args: argparse.Namespace) -> dict[str, object]:
     """The task's Python values from the command line, checked together (before any work)."""
     return task.values(param_values(args, task.params))
 
 
-def _outputs_of(args) -> tuple[Output, ...]:
+def _outputs_of(args: argparse.Namespace) -> tuple[Output[Any], ...]:
     task = TASKS.get(args.command)
     return (task.outputs if task is not None else ()) + EXTRA_OUTPUTS.get(args.command, ())
 
@@ -124,13 +132,13 @@ def declare_outputs(args: argparse.Namespace) -> Outputs:
     return outputs
 
 
-def _not_carried(output: Output, path: str, source: str) -> str:
+def _not_carried(output: Output[Any], path: str, source: str) -> str:
     """What the input file holds that the mesh written to ``path`` lacks, in a few words (or nothing)."""
     parts = unread_parts(source) if output.writes_the_mesh(path) else []
     return f" (without what mhw does not carry from {source}: {'; '.join(parts)})" if parts else ""
 
 
-def _run_task(args) -> int:
+def _run_task(args: argparse.Namespace) -> int:
     task = TASKS[args.command]
     values = task_values(task, args)
     inp = prepare(args)
