@@ -34,8 +34,9 @@ if TYPE_CHECKING:
 __all__ = ["task_commands", "prepare", "declare_outputs", "task_values", "IMAGE_FORMATS", "camera",
            "features_screenshot"]
 
-#: The outputs of the commands that are not tasks, and a task's outputs beyond its declaration's.
-SCREENSHOT: Output[object] = Output(("--screenshot",), "image", dict.fromkeys(IMAGE_FORMATS))  # the command writes it
+#: The outputs of the commands that are not tasks, and a task's outputs beyond its declaration's
+#: (the screenshot's command writes it: no writer).
+SCREENSHOT: Output[object] = Output(("--screenshot",), "image", dict.fromkeys(IMAGE_FORMATS))
 EXTRA_OUTPUTS = {"features": (SCREENSHOT,), "view": (SCREENSHOT,), "demo": (SCREENSHOT,)}
 
 
