@@ -43,6 +43,10 @@ class BatchParams:
         return cls(task, tuple(values.items()))
 
     def __getattr__(self, name: str) -> object:
+        return self._value(name)
+
+    def _value(self, name: str) -> object:
+        """A parameter's value: the task's, as checked; None for a parameter of another task."""
         values = dict(object.__getattribute__(self, "values"))
         if name in values:
             return values[name]
@@ -53,18 +57,18 @@ class BatchParams:
     @property
     def k(self) -> int | None:
         """``k`` as checked (None: the default, or a task without it)."""
-        return whole(self.__getattr__("k"), "k")
+        return whole(self._value("k"), "k")
 
     @property
     def scales(self) -> tuple[float, ...] | None:
         """``scales`` as checked, a tuple of floats (None: the default, or a task without them)."""
-        scales = self.__getattr__("scales")
+        scales = self._value("scales")
         return scales if isinstance(scales, tuple) else None
 
     @property
     def clean(self) -> bool:
         """``clean`` as checked (False: not asked for, or a task without it)."""
-        return self.__getattr__("clean") is True
+        return self._value("clean") is True
 
     def record(self) -> dict[str, JSON]:
         """The parameters that decide the results (JSON), stored on the store and each group."""
