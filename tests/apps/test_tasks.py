@@ -98,3 +98,13 @@ def test_an_unknown_solver_or_method_is_refused_in_its_own_words():
         mhw.decompose(mesh, [10.0], solver="magic", cache=False)
     with pytest.raises(mhw.InputError, match="unknown method 'magic'"):
         mhw.keypoints(mesh, method="magic", cache=False)
+
+
+def test_a_choice_given_as_an_equal_object_is_checked_into_its_plain_text():
+    # np.dtype("float32") == "float32": accepted, and kept as the text the batch records as JSON
+    import json
+
+    values = TASKS["eigen"].values({"dtype": np.dtype("float32"), "laplacian": np.str_("cotan")})
+    assert type(values["dtype"]) is str and values["dtype"] == "float32"
+    assert type(values["laplacian"]) is str and values["laplacian"] == "cotan"
+    assert json.loads(json.dumps(values["dtype"])) == "float32"
