@@ -95,7 +95,7 @@ def main() -> None:
                     a_err = np.abs(auto.values - exact).max() / big
                     print(f"{name:>10} {k:>4} {kname:>10} {t:8.3g} {t / sun:6.2f} | {med:7.2f} {fails:>5} "
                           f"{err.max() / big:8.1e} {term:>5} | {a_err:8.1e} {float(auto.relative_bound):8.1e} "
-                          f"{grown.k:>7} {str(warned):>6}", flush=True)
+                          f"{grown.k:>7} {warned!s:>6}", flush=True)
     m, tm = np.array(medians), np.array(tail_medians)
     print(f"\nbounds below the true error: {violations}")
     print(f"median bound/error over the vertices, every case: median {np.median(m):.2f}, "

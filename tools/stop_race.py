@@ -20,6 +20,7 @@ Not a test (30 solves take minutes); tests/test_stop.py checks each case once.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import random
 import signal
@@ -50,10 +51,8 @@ def one_run(mesh: Path, k: int, sig: int, main_only: bool, spread: float, hang: 
     time.sleep(rng.uniform(0.0, spread))
     tree = [main] + (main.children(recursive=True) if proc.poll() is None else [])
     sent = time.perf_counter()
-    try:
+    with contextlib.suppress(ProcessLookupError):
         os.kill(proc.pid, sig) if main_only else os.killpg(proc.pid, sig)
-    except ProcessLookupError:
-        pass
     hung = False
     try:  # the main process, not its pipe: an orphaned worker holds the pipe open
         proc.wait(timeout=hang)

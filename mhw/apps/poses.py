@@ -176,7 +176,7 @@ def retriangulate(mesh: Mesh) -> Mesh:
 
     v, f = _surface(mesh)
     uv, uf = igl.upsample(v, f)
-    out = igl.decimate(np.asfortranarray(uv), np.asfortranarray(uf.astype(np.int32)), int(len(f)))
+    out = igl.decimate(np.asfortranarray(uv), np.asfortranarray(uf.astype(np.int32)), len(f))
     dv, df = np.asarray(out[0], dtype=np.float64), np.asarray(out[1], dtype=np.int64)
     used = np.unique(df)
     remap = np.full(len(dv), -1, dtype=np.int64)

@@ -189,7 +189,7 @@ def si_hks_scales(spectrum: Spectrum, *, base: float = 2.0, steps: int = 16) -> 
     """
     _check_grid(base, steps)
     lo, hi = signature_scales(spectrum, 2)
-    return lo * base ** (np.arange(int(math.floor(steps * math.log(hi / lo, base))) + 1) / steps)
+    return lo * base ** (np.arange(math.floor(steps * math.log(hi / lo, base)) + 1) / steps)
 
 
 def multiscale_mhw(spectrum: Spectrum, scales: npt.ArrayLike | None = None, *, count: int = 100,

@@ -373,7 +373,7 @@ def _memory_advice(local: bool, workers: int | None, memory_limit: float | str |
     ways = []
     if local and memory_limit is not None:
         ways.append(remedy("batch_memory_limit"))
-    elif local and (workers is None and available_cores() > 1 or (workers or 1) > 1):
+    elif local and ((workers is None and available_cores() > 1) or (workers or 1) > 1):
         ways.append(remedy("batch_workers"))
     ways += [remedy("fewer_pairs"), remedy("batch_cluster")]
     return ", ".join(ways[:-1]) + " or " + ways[-1]

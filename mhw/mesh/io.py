@@ -10,6 +10,7 @@ and OFF text with Python's round-trip ``repr``), except STL, whose format stores
 from __future__ import annotations
 
 import contextlib
+import itertools
 import logging
 import os
 import sys
@@ -227,7 +228,7 @@ def _obj_polyline(path: Path, v: np.ndarray) -> Mesh | None:
     edges: list[tuple[int, int]] = []
     for ids in lines:
         ids = [i - 1 if i > 0 else n + i for i in ids]  # OBJ: 1-based, negatives are relative
-        edges.extend(zip(ids[:-1], ids[1:], strict=False))
+        edges.extend(itertools.pairwise(ids))
     return Mesh(v, np.array(edges, dtype=np.int64).reshape(-1, 2))
 
 

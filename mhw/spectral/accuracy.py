@@ -186,7 +186,7 @@ def tail_weights(spectrum: Spectrum) -> list[tuple[float, np.ndarray]]:
     the sum.
     """
     out = []
-    if 0 < spectrum.k and not spectrum.complete and spectrum.n <= TAIL_WEIGHTS_MAX_N \
+    if spectrum.k > 0 and not spectrum.complete and spectrum.n <= TAIL_WEIGHTS_MAX_N \
             and spectrum.lambda_tail > 0:
         windows = TAIL_SHIFT_WINDOWS if spectrum.n <= SECOND_SHIFT_MAX_N else TAIL_SHIFT_WINDOWS[:1]
         for window in windows:

@@ -30,6 +30,7 @@ and imports nothing of the eigen layer.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import logging
@@ -386,10 +387,10 @@ def _touch(path: Path) -> None:
     """Mark a file as used now (its times), for the least-recently-used eviction; relatime
     mounts do not update the access time of every read."""
     now = time.time_ns()  # given explicitly: the kernel's own "now" is one clock tick coarse, and
-    try:  # two uses within a tick would tie and be evicted in the folder's order, not by use
+    # two uses within a tick would tie and be evicted in the folder's order, not by use; another
+    # user's file in a shared folder cannot be touched: its order stays
+    with contextlib.suppress(OSError):
         os.utime(path, ns=(now, now))
-    except OSError:  # another user's file in a shared folder: its order stays
-        pass
 
 
 def _check_arrays(data: dict, key: str, mass: np.ndarray, dtype: npt.DTypeLike) -> None:

@@ -281,10 +281,8 @@ def _call(handle: np.ndarray, phase: int, n: int, data: np.ndarray, ia: np.ndarr
 def _release(handle: np.ndarray, ia: np.ndarray, ja: np.ndarray, data: np.ndarray, iparm: np.ndarray,
              n: int) -> None:
     """Free a handle's memory (phase −1)."""
-    try:
+    with contextlib.suppress(RuntimeError):  # nothing to release
         _call(handle, -1, n, data, ia, ja, 1, iparm, np.zeros(1), np.zeros(1))
-    except RuntimeError:  # nothing to release
-        pass
 
 
 #: The analyses of the matrices factorized in this process, by id of the (living) matrix:
@@ -346,6 +344,8 @@ def _selected_inverse(ip: np.ndarray, ix: np.ndarray, data: np.ndarray, d: np.nd
             for i in range(w):
                 lower[i:, i] = data[ip[c0 + i]:ip[c0 + i + 1]]
             inv, info = la.lapack.dtrtri(lower[:w], lower=1, unitdiag=1)  # L_JJ⁻¹, in w³/3 flops
+            if info != 0:  # < 0 only: a unit diagonal is never singular
+                raise RuntimeError(f"LAPACK dtrtri failed on a diagonal block (info {info})")
         zjj = inv.T @ (inv / d[c0:c1, None])
         if r:
             rows = pattern[w:]

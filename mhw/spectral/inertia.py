@@ -14,6 +14,7 @@ where the stitched slices of :func:`mhw.spectral.slices.sliced_pairs` are proven
 
 from __future__ import annotations
 
+import itertools
 import logging
 from typing import Any
 
@@ -93,7 +94,7 @@ def fill_missing(a: sp.csc_matrix, values: np.ndarray, vectors: np.ndarray, mark
     new = np.zeros(values.size, dtype=bool)
     for attempt in range(5):
         gaps = []
-        for (lo, c_lo), (hi, c_hi) in zip(marks[:-1], marks[1:], strict=True):
+        for (lo, c_lo), (hi, c_hi) in itertools.pairwise(marks):
             missing = (c_hi - c_lo) - int(np.sum((values >= lo) & (values < hi)))
             if missing < 0 or missing > max(8, (c_hi - c_lo) // 2):
                 # more found than exist, or more missing than lost copies explain: not repairable

@@ -14,6 +14,7 @@ are larger than a clean mesh's of the same size (:func:`warn_if_stiff`).
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
@@ -68,7 +69,7 @@ def series_of(kernel: Callable[[np.ndarray], np.ndarray], n_scales: int, lam_max
     evaluation on the shared Chebyshev points per doubling: a list of ``(c, tails)``."""
     from scipy.fft import dct
 
-    m = 1 << max(6, int(math.ceil(math.log2(max(4 * natural, 64)))))
+    m = 1 << max(6, math.ceil(math.log2(max(4 * natural, 64))))
     while True:
         x = np.cos(np.pi * (np.arange(m) + 0.5) / m)
         values = np.broadcast_to(np.asarray(kernel(lam_max * (x + 1) / 2), dtype=np.float64), (n_scales, m))
@@ -167,7 +168,7 @@ class _Products:
         count = _threads(n)
         cuts = np.searchsorted(b.indptr, np.linspace(0, b.nnz, count + 1)[1:-1])
         edges = [0] + [int(c) for c in cuts] + [n]
-        self.blocks = [(r0, r1, b[r0:r1]) for r0, r1 in zip(edges[:-1], edges[1:], strict=True) if r1 > r0]
+        self.blocks = [(r0, r1, b[r0:r1]) for r0, r1 in itertools.pairwise(edges) if r1 > r0]
         self.pool = None
         if len(self.blocks) > 1:
             from concurrent.futures import ThreadPoolExecutor

@@ -175,7 +175,7 @@ def truncation_curve(spectrum: Spectrum, kernel: Kernel, fractions: npt.ArrayLik
     ref = diagonal(spectrum)
     errs = []
     for q in np.atleast_1d(fractions):
-        kq = max(1, min(spectrum.k, int(math.ceil(float(q) * spectrum.k - 1e-9))))
+        kq = max(1, min(spectrum.k, math.ceil(float(q) * spectrum.k - 1e-9)))
         d = diagonal(spectrum.truncate(kq))
         errs.append(np.abs(d - ref).max(axis=-1) / np.abs(ref).max(axis=-1))
     out = np.stack(errs, axis=-1)
@@ -352,7 +352,7 @@ def cwt_scales(spectrum: Spectrum, accuracy: float = ACCURACY, *, per_octave: in
     octaves = math.log2(t_max / t_min)
     steps = [per_octave] if per_octave else [2, 3, 4, 6, 8, 12, 16, 24, 32]
     for s in steps:
-        ts = np.geomspace(t_min, t_max, int(math.ceil(octaves * s)) + 1)
+        ts = np.geomspace(t_min, t_max, math.ceil(octaves * s) + 1)
         if icwt_error(ts, lam).max() <= accuracy:
             return ts
     return ts
