@@ -21,6 +21,7 @@ that waits for the command watches the client's socket.
 from __future__ import annotations
 
 import atexit
+import contextlib
 import json
 import os
 import shutil
@@ -106,10 +107,8 @@ def _wait_for(pid: int, conn: socket.socket) -> None:
     if pidfd not in ready:  # the client closed its end: it was killed
         os.kill(pid, signal.SIGKILL)
     _, status = os.waitpid(pid, 0)
-    try:
+    with contextlib.suppress(OSError):  # the client is gone
         conn.sendall(struct.pack("!i", os.waitstatus_to_exitcode(status)))
-    except OSError:
-        pass
 
 
 def _remove_and_exit(path: str) -> None:
@@ -194,7 +193,7 @@ def _exit_as_the_interpreter_would(body) -> None:
     except KeyboardInterrupt:  # CPython ends by SIGINT then, so the caller sees the signal
         sys.excepthook(*sys.exc_info())
         code = -signal.SIGINT
-    except BaseException:  # noqa: BLE001  as the interpreter: any escaping exception
+    except BaseException:
         sys.excepthook(*sys.exc_info())
         code = 1
     if code is None:
@@ -226,7 +225,7 @@ def _exit_as_the_interpreter_would(body) -> None:
 if __name__ == "__main__":
     import pyvista  # noqa: F401  for the commands that draw
 
-    import mhw.ui.cli  # noqa: F401  what every run imports, once
+    import mhw.ui.cli
     import mhw.ui.plot  # noqa: F401
 
     sys.stdout.flush()

@@ -139,35 +139,35 @@ def jupyter_lab(folder: Path, env: dict):
     import urllib.request
 
     port, token = free_port(), secrets.token_hex(16)
-    log = open(folder / "jupyter-server.log", "w")
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "jupyter", "lab", "--no-browser", "--ip=127.0.0.1", f"--port={port}",
-         f"--IdentityProvider.token={token}", "--LabApp.expose_app_in_browser=True", "--allow-root",
-         "--ServerApp.open_browser=False"],
-        cwd=folder, env=env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
-    try:
-        url = f"http://127.0.0.1:{port}"
-        end = time.monotonic() + 120
-        while True:
-            if proc.poll() is not None:
-                raise AssertionError(f"jupyter lab exited ({proc.returncode}); see {folder}/jupyter-server.log")
-            try:
-                urllib.request.urlopen(f"{url}/api/status?token={token}", timeout=5).read()
-                break
-            except OSError:
-                if time.monotonic() > end:
-                    raise AssertionError("jupyter lab did not answer within 2 minutes") from None
-                time.sleep(0.5)
-        yield url, token
-    finally:
-        with contextlib.suppress(ProcessLookupError):
-            os.killpg(proc.pid, signal.SIGTERM)
+    with open(folder / "jupyter-server.log", "w") as log:
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "jupyter", "lab", "--no-browser", "--ip=127.0.0.1", f"--port={port}",
+             f"--IdentityProvider.token={token}", "--LabApp.expose_app_in_browser=True", "--allow-root",
+             "--ServerApp.open_browser=False"],
+            cwd=folder, env=env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
         try:
-            proc.wait(20)
-        except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait()
-        log.close()
+            url = f"http://127.0.0.1:{port}"
+            end = time.monotonic() + 120
+            while True:
+                if proc.poll() is not None:
+                    raise AssertionError(f"jupyter lab exited ({proc.returncode}); "
+                                         f"see {folder}/jupyter-server.log")
+                try:
+                    urllib.request.urlopen(f"{url}/api/status?token={token}", timeout=5).read()
+                    break
+                except OSError:
+                    if time.monotonic() > end:
+                        raise AssertionError("jupyter lab did not answer within 2 minutes") from None
+                    time.sleep(0.5)
+            yield url, token
+        finally:
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(proc.pid, signal.SIGTERM)
+            try:
+                proc.wait(20)
+            except subprocess.TimeoutExpired:
+                os.killpg(proc.pid, signal.SIGKILL)
+                proc.wait()
 
 
 def chromium():

@@ -1,5 +1,6 @@
 """README's examples run as written, without a warning (a user copies them first)."""
 
+import itertools
 import os
 import re
 import shlex
@@ -119,6 +120,6 @@ def test_readme_shell_examples_run_as_written(where, commands, tmp_path):
         assert r.returncode == 0, f"{where}: `{command}` exited {r.returncode}: {r.stderr}"
         assert "Traceback" not in r.stderr and "mhw: error" not in r.stderr, (command, r.stderr)
         words = shlex.split(command, comments=True)
-        for flag, name in zip(words, words[1:], strict=False):  # every output it names is there
+        for flag, name in itertools.pairwise(words):  # every output it names is there
             if flag in ("-o", "--out", "--output", "--screenshot"):
                 assert (work / name).stat().st_size > 0, (command, name)

@@ -1,5 +1,7 @@
 """Spectral geometry processing (Section 6.3): residual shapes, global and space–frequency filters."""
 
+import itertools
+
 import numpy as np
 import pytest
 
@@ -32,7 +34,7 @@ def test_residual_shapes_fig9(rocker):
     # details are peeled off: each residual is smoother (less Dirichlet energy) than the last
     op = mhw.laplace_beltrami(mesh)
     energy = [np.einsum("nc,nc->", s.vertices, op.stiffness @ s.vertices) for s in shapes]
-    assert all(a > b for a, b in zip(energy, energy[1:], strict=False))
+    assert all(a > b for a, b in itertools.pairwise(energy))
     # the residual keeps the centroid (the heat kernel integrates to one)
     c0 = basis.mass @ mesh.vertices / basis.mass.sum()
     assert np.allclose(basis.mass @ shapes[-1].vertices / basis.mass.sum(), c0)

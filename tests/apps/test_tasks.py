@@ -89,7 +89,7 @@ def test_every_eigen_solver_route_is_selectable_from_the_pipelines_and_the_cli(s
     with np.load(out) as z:
         assert str(z["solver"]) in (solver, "arpack")
         np.testing.assert_allclose(z["values"], w, rtol=1e-8, atol=1e-12)
-    assert SOLVER_NAMES == ("auto", *SOLVERS)
+    assert ("auto", *SOLVERS) == SOLVER_NAMES
 
 
 def test_an_unknown_solver_or_method_is_refused_in_its_own_words():

@@ -43,7 +43,7 @@ def _run(args, **kw):
                           env={**os.environ, **ENV}, timeout=600, **kw)
 
 
-@pytest.fixture()
+@pytest.fixture
 def five(tmp_path):
     from conftest import copy_meshes
 
@@ -325,7 +325,7 @@ def test_a_worker_killed_mid_task_leaks_no_semaphore(tmp_path):
                if "spawn_main" in " ".join(c.cmdline())]
     assert workers and proc.poll() is None, "no worker to kill"
     workers[0].kill()
-    stdout, stderr = proc.communicate(timeout=300)
+    _, stderr = proc.communicate(timeout=300)
     assert proc.returncode == 0, stderr
     assert "leaked semaphore" not in stderr and "Traceback" not in stderr, stderr
     assert _complete(out) == len(names) and batch_store.validate(out) == []
@@ -334,17 +334,24 @@ def test_a_worker_killed_mid_task_leaks_no_semaphore(tmp_path):
 def test_a_ctrl_c_inside_a_write_waits_for_its_end_and_a_second_one_does_not():
     # the main thread's SIGINT, as a terminal's Ctrl-C delivers it
     order = []
-    with pytest.raises(KeyboardInterrupt):
+
+    def one_ctrl_c():
         with batch_interrupts._interrupt_deferred():
             os.kill(os.getpid(), signal.SIGINT)
             time.sleep(0.2)
             order.append("the block ran to its end")
-    with pytest.raises(KeyboardInterrupt):
+
+    def two_ctrl_c():
         with batch_interrupts._interrupt_deferred():
             os.kill(os.getpid(), signal.SIGINT)
             time.sleep(0.1)
             os.kill(os.getpid(), signal.SIGINT)
             time.sleep(0.2)
             order.append("not reached: the second Ctrl-C interrupts at once")
+
+    with pytest.raises(KeyboardInterrupt):
+        one_ctrl_c()
+    with pytest.raises(KeyboardInterrupt):
+        two_ctrl_c()
     assert order == ["the block ran to its end"]
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # given back

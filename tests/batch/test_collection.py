@@ -42,7 +42,7 @@ def cluster():
     local.close()
 
 
-@pytest.fixture()
+@pytest.fixture
 def folder(tmp_path, load):
     """The good shared meshes, a byte copy of one, and hostile files."""
     from conftest import copy_meshes, mesh_path

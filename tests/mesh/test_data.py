@@ -32,7 +32,7 @@ def serve(folder: Path):
     asked: list[str] = []
 
     class Handler(http.server.SimpleHTTPRequestHandler):
-        def log_message(self, format, *args):  # noqa: A002 - the base class's name
+        def log_message(self, format, *args):
             asked.append(self.path)
 
     server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), functools.partial(Handler, directory=str(folder)))
@@ -68,7 +68,7 @@ def elsewhere(tmp_path, monkeypatch):
 
 
 def test_the_downloadable_meshes_are_the_shared_ones_with_their_readme_hashes():
-    assert data.MESHES == readme_hashes()
+    assert readme_hashes() == data.MESHES
     assert len(data.MESHES) == 13
 
 
@@ -93,9 +93,10 @@ def test_a_changed_file_on_the_server_is_refused_and_not_kept(elsewhere, monkeyp
     changed.mkdir()
     text = (SHARED / "woody.obj").read_text()
     (changed / "woody.obj").write_text(text.replace("v ", "v 1", 1))  # one coordinate altered
-    with serve(changed) as (url, asked), pytest.raises(MeshIOError) as caught:
+    with serve(changed) as (url, _):
         monkeypatch.setenv("MHW_DATA_URL", url)
-        mhw.data.load("woody")
+        with pytest.raises(MeshIOError) as caught:
+            mhw.data.load("woody")
     message = str(caught.value)
     assert f"{url}woody.obj" in message and "not the expected woody.obj" in message
     assert readme_hashes()["woody"] in message and sha256(changed / "woody.obj") in message

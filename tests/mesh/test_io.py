@@ -342,7 +342,7 @@ def test_a_volume_mesh_is_refused_with_the_way_to_its_surface(tmp_path):
 
 def test_a_damaged_meshio_file_is_a_mesh_io_error(tmp_path, capfd):
     """meshio prints and calls sys.exit on some files it cannot read: a MeshIOError all the same."""
-    m, path = _gmsh_surface(tmp_path)
+    _, path = _gmsh_surface(tmp_path)
     path.write_bytes(path.read_bytes()[: len(path.read_bytes()) // 2])
     with pytest.raises(mhw.errors.MeshIOError, match=r"surface\.msh"):
         mhw.load_mesh(path)

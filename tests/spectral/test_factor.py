@@ -64,8 +64,8 @@ def test_a_singular_shift_is_an_error_or_a_withheld_count(spectrum):
     for using in ("pardiso", "superlu"):
         try:
             f = factorize(a, float(w[5]), using=using)  # an eigenvalue: A − σI is singular
-        except RuntimeError as exc:
-            assert "singular" in str(exc) or "zero pivot" in str(exc), (using, str(exc))
+        except RuntimeError as exc:  # either outcome is allowed, and each has its check
+            assert "singular" in str(exc) or "zero pivot" in str(exc), (using, str(exc))  # noqa: PT017
         else:
             assert f.below is None or f.below in (int(np.sum(w < w[5] * (1 - 1e-9))),
                                                   int(np.sum(w < w[5] * (1 + 1e-9)))), (using, f.below)

@@ -215,7 +215,7 @@ def test_the_viewers_keypoints_are_mhw_features_on_the_same_mesh(tmp_path, capsy
             {(int(a), float(f"{b:.10g}")) for a, b in zip(f.vertex, f.t, strict=True)}
         lo, hi = v.t_range
         assert lo <= f.scales.min() and f.scales.max() <= hi * (1 + 1e-12)  # the slider covers them
-        assert 10 <= f.scales.min() and f.scales.max() <= 640
+        assert f.scales.min() >= 10 and f.scales.max() <= 640
     finally:
         v.plotter.close()
 

@@ -138,7 +138,7 @@ def test_features_vtp_is_the_keypoints_as_a_point_set(spot, tmp_path):
 def test_features_without_keypoints_write_an_empty_point_set_or_refuse_a_ply(spot, tmp_path):
     r = ok(run("features", spot, "-k", "40", "--threshold", "1e9", "-o", "none.vtp", cwd=tmp_path))
     assert "0 features" in r.stdout
-    n, points, fields = vtk_point_data(tmp_path / "none.vtp", "vtkXMLPolyDataReader")
+    n, _, fields = vtk_point_data(tmp_path / "none.vtp", "vtkXMLPolyDataReader")
     assert n == 0 and "feature_scales" in fields
     r = run("features", spot, "-k", "40", "--threshold", "1e9", "-o", "none.ply", cwd=tmp_path)
     assert r.returncode == 2

@@ -25,7 +25,7 @@ import nbformat
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # tests/ (person.py) when run by hand
-import person  # noqa: E402
+import person
 
 pytestmark = [pytest.mark.person, pytest.mark.notebook]  # JupyterLab in Chromium
 

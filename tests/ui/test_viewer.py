@@ -412,7 +412,7 @@ def test_the_slider_offers_the_scales_where_the_field_changes(session_cache):
 
 def test_keypoints_mode_the_slider_and_a_click_change_what_is_shown(viewer, tmp_path):
     viewer.set_mode("keypoints")
-    lo, hi = viewer.t_range
+    lo, _ = viewer.t_range
     viewer.set_t(lo)
     everything = viewer._shown_features
     assert everything == len(viewer.features) > 0 and "every scale" in viewer.title
@@ -450,7 +450,7 @@ def test_the_state_is_logged_once_at_start_up_and_the_vertex_numbers_are_the_fil
 
 
 def test_u_and_f_turn_the_camera(viewer):
-    up0, front0 = viewer._camera_axes()
+    up0, _ = viewer._camera_axes()
     viewer.cycle_up()
     up1, front1 = viewer._camera_axes()
     assert up1 != up0 and up1[1] != front1[1]

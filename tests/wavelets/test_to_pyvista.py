@@ -52,7 +52,7 @@ def test_a_dwt_of_a_signal(sphere_spectrum):
     poly = result.to_pyvista(mesh)
     assert sorted(poly.point_data.keys()) == ["dwt_residual", "dwt_t2", "dwt_t32", "dwt_t8"]
     # the bands and the residual add up to the signal (Eq. 24), read from the dataset
-    total = sum(np.asarray(poly.point_data[k]) for k in poly.point_data.keys())
+    total = sum(np.asarray(poly.point_data[k]) for k in poly.point_data)
     np.testing.assert_allclose(total, f, atol=1e-12)
     np.testing.assert_array_equal(poly.field_data["dwt_residual_bound"], np.ravel(result.residual_bound))
 
