@@ -134,8 +134,10 @@ def _local_cluster(workers: int | None, memory_limit: float | str | None, retrie
     single = {v: "1" for v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")}
     # Dask's statistical profiler samples each task's stack every 10 ms: 5–10 % of a mesh's
     # time here, for a dashboard view a batch does not need
+    # its workers drop the traceback of a heartbeat that meets the closing scheduler (worker.dask_setup)
     with dask.config.set({"distributed.scheduler.allowed-failures": int(retries),
                           "distributed.worker.profile.enabled": False,
+                          "distributed.worker.preload": ["mhw.batch.worker"],
                           "distributed.nanny.pre-spawn-environ": {**single, "MHW_WORKERS": "1",
                                                                    "MHW_PROGRESS": "0"}}):
         # the workers (and the event loop's thread that starts and restarts them) block SIGINT:

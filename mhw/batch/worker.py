@@ -97,6 +97,26 @@ def _in_a_worker() -> None:
 _WORKER_READY = False
 
 
+#: what a worker of Dask logs when its heartbeat meets a scheduler that is closing
+HEARTBEAT_FAILED = "Failed to communicate with scheduler during heartbeat"
+
+
+class _ClosingHeartbeat(logging.Filter):
+    """Drops Dask's "failed to communicate with scheduler during heartbeat" traceback on the workers of
+    the batch's own LocalCluster. Their scheduler lives in the batch's process, so the message only
+    means that the batch closed its cluster while a heartbeat was on its way (a race of Dask's
+    shutdown, seen under load): the results are stored by then, and it is no news."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        return not record.getMessage().startswith(HEARTBEAT_FAILED)
+
+
+def dask_setup(worker: object) -> None:
+    """Dask's preload hook (``distributed.worker.preload``), on each worker of the batch's own
+    LocalCluster as it starts: :class:`_ClosingHeartbeat` on the worker's logger."""
+    logging.getLogger("distributed.worker").addFilter(_ClosingHeartbeat())
+
+
 def _slice_task(a: sp.csc_matrix, sigma: float, size: int) -> tuple[str, object]:
     """One slice of a large mesh's spectrum as a Dask task (:class:`_DaskSlices`)."""
     _in_a_worker()

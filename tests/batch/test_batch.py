@@ -355,3 +355,43 @@ def test_a_ctrl_c_inside_a_write_waits_for_its_end_and_a_second_one_does_not():
         two_ctrl_c()
     assert order == ["the block ran to its end"]
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # given back
+
+
+def test_the_closing_heartbeat_filter_drops_dasks_own_message_and_nothing_else():
+    """The workers of the batch's own cluster drop the traceback of a heartbeat that meets the closing
+    scheduler (a race of Dask's shutdown that once printed a traceback after a batch that succeeded);
+    the text is Dask's own, read from its source."""
+    import inspect
+    import logging
+
+    from distributed.worker import Worker
+
+    from mhw.batch import worker as batch_worker
+
+    assert f'"{batch_worker.HEARTBEAT_FAILED}.' in inspect.getsource(Worker.heartbeat)
+    drop = batch_worker._ClosingHeartbeat()
+
+    def record(message: str) -> logging.LogRecord:
+        return logging.LogRecord("distributed.worker", logging.ERROR, __file__, 1, message, None, None)
+
+    assert not drop.filter(record(batch_worker.HEARTBEAT_FAILED + "."))
+    for other in ("Compute Failed", "Worker stream died during communication", "heartbeat is late"):
+        assert drop.filter(record(other))
+
+
+@pytest.mark.cluster
+def test_the_workers_of_the_batchs_own_cluster_drop_only_the_closing_heartbeat():
+    cluster = batch_runner._local_cluster(1, None, 0)
+    try:
+        from distributed import Client
+
+        def worker_filters() -> list[str]:  # run on the worker (cloudpickle sends it by value)
+            import logging
+
+            return [type(f).__name__ for f in logging.getLogger("distributed.worker").filters]
+
+        with Client(cluster) as client:
+            filters = client.run(worker_filters)
+        assert list(filters.values()) == [["_ClosingHeartbeat"]]
+    finally:
+        cluster.close()
