@@ -53,6 +53,10 @@ def _public_callables():
             obj = getattr(module, name, None)
             if inspect.isfunction(obj) and obj.__module__.startswith("mhw"):
                 seen[f"{obj.__module__}.{obj.__qualname__}"] = obj
+            elif inspect.isclass(obj) and getattr(obj, "_is_protocol", False):  # an interface: its methods
+                for member in vars(obj).values():
+                    if inspect.isfunction(member) and not member.__name__.startswith("_"):
+                        seen[f"{obj.__module__}.{member.__qualname__}"] = member
             elif inspect.isclass(obj) and obj.__module__.startswith("mhw") and "__init__" in vars(obj) \
                     and not dataclasses.is_dataclass(obj):  # records: their fields, not a call
                 seen[f"{obj.__module__}.{obj.__qualname__}"] = obj.__init__
