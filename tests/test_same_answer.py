@@ -223,7 +223,10 @@ def test_the_routes_extend_from_the_arguments_alone(load):
     assert len(extended) == 2, "both calls need more than K pairs: each must have extended"
     assert s.k == K and s.extended_k == extended[-1].k > K  # what the calls used, said; K as made
     op = s.operator
-    dense = eigh(op.stiffness.toarray(), np.diag(op.mass), eigvals_only=True)
+    # LAPACK's first top + 1 values of the pencil are enough: each count below is also checked against
+    # the value after it (dense[more.k]), so no value beyond them can lie below a λ counted
+    top = max(more.k for more in extended)
+    dense = eigh(op.stiffness.toarray(), np.diag(op.mass), eigvals_only=True, subset_by_index=[0, top])
     for more in extended:  # every pair below the λ counted, and none above: against LAPACK's dense solve
         assert more.k == int(np.sum(dense < more.lambda_tail))
         assert more.values[-1] < more.lambda_tail <= dense[more.k]

@@ -4,7 +4,10 @@ takes its workers along, and the next command in the folder sweeps what it left;
 ends everything at once; a Python caller's KeyboardInterrupt leaves no worker behind.
 
 The solve is nefertiti's 50K vertices at K = 600: its slices run in two forked workers
-(mhw.spectral.workers.PARALLEL_MIN_N), and it is signalled once both workers run a slice.
+(mhw.spectral.workers.PARALLEL_MIN_N), and it is signalled once both workers run a slice. The one
+solve that must run to its end (under nohup) asks for K = 120, more than two slices hold
+(mhw.spectral.slices.KS pairs each, overlapping): its workers still have a round to run after the
+hang-up.
 """
 
 from __future__ import annotations
@@ -27,6 +30,8 @@ from mhw.spectral.cache import SpectralCache
 
 MESH = "nefertiti.obj"
 K = "600"
+#: Pairs of the solve that runs to its end: more than one round of the two workers' slices.
+K_TO_THE_END = "120"
 #: The bound of the issue: no process of mhw outlives the command's end by more than this.
 OUTLIVE = 2.0
 #: A command that has not ended this long after its signal hangs.
@@ -142,8 +147,8 @@ def test_sigkill_to_the_main_process_takes_its_workers_and_the_next_command_swee
     # a temporary of a live process in the same folder is not touched
     mine = tmp_path / f".x.mhw-{os.getpid()}-abcdefgh.tmp.npz"
     mine.write_bytes(b"")
-    info = subprocess.run([sys.executable, "-m", "mhw", "info", _mesh()], cwd=tmp_path, capture_output=True,
-                          text=True, timeout=HANG)
+    info = subprocess.run([sys.executable, "-m", "mhw", "info", mhw.data.data_dir() / "spot.obj"], cwd=tmp_path,
+                          capture_output=True, text=True, timeout=HANG)
     assert info.returncode == 0, info.stderr
     assert _leftovers(tmp_path) == [str(mine)]
     mine.unlink()
@@ -307,13 +312,13 @@ def test_under_nohup_a_hang_up_does_not_stop_the_command(tmp_path):
     # nohup ignores SIGHUP so that the command outlives its terminal: mhw leaves it ignored, workers too
     env = {**os.environ, "MHW_PROGRESS": "0"}
     env.pop("MHW_WORKERS", None)
-    proc = subprocess.Popen(["nohup", sys.executable, "-m", "mhw", "eigen", str(_mesh()), "-k", K, "-o", "t.npz",
-                             "--no-cache"], cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, start_new_session=True)
+    proc = subprocess.Popen(["nohup", sys.executable, "-m", "mhw", "eigen", str(_mesh()), "-k", K_TO_THE_END, "-o",
+                             "t.npz", "--no-cache"], cwd=tmp_path, env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
     tree = _workers_running(proc)
     os.killpg(proc.pid, signal.SIGHUP)
     code, _, stderr = _ended(proc, tree)
     assert code == 0, stderr
     with np.load(tmp_path / "t.npz") as data:
-        assert data["values"].shape == (int(K),)
+        assert data["values"].shape == (int(K_TO_THE_END),)
     assert not _leftovers(tmp_path)

@@ -17,10 +17,17 @@ TIMES = (0.01, 1.0, 100.0)
 
 
 @pytest.fixture(scope="module")
-def spot(load, session_cache):
+def spot_full(load, session_cache):
+    """spot.obj and its complete basis from dense LAPACK, solved once for the module."""
     mesh = load("spot.obj")
     full = mhw.spectrum(mesh, mesh.n_vertices, cache=session_cache)  # dense: every pair
     assert full.meta["solver"] == "dense"
+    return mesh, full
+
+
+@pytest.fixture(scope="module")
+def spot(spot_full):
+    mesh, full = spot_full
     parts = {k: mhw.spectrum(mesh, k, cache=False) for k in (50, 300)}
     return mesh, full, parts
 
@@ -154,12 +161,12 @@ def test_the_k_a_diagonal_warning_names_does_meet_the_accuracy(load):
     assert bound.max() <= 1e-3 * np.abs(values).max()
 
 
-def test_auto_grows_the_pairs_where_that_is_cheaper_and_meets_the_accuracy(load):
+def test_auto_grows_the_pairs_where_that_is_cheaper_and_meets_the_accuracy(spot_full):
     """K = 100 cannot give the HKS of spot at t = 12 to 1e-3; adding the rest eigen-free would take
     n columns of a polynomial, more pairs a fraction of a second: the route computes more pairs,
     once, into the spectrum's memo (the caller's K stays 100), and the result is within its bound
     of the complete basis and within the accuracy."""
-    mesh = load("spot.obj")
+    mesh, full = spot_full
     spectrum = mhw.spectrum(mesh, 100, cache=False)
     with warnings.catch_warnings():
         warnings.simplefilter("error", mhw.MhwWarning)
@@ -167,7 +174,6 @@ def test_auto_grows_the_pairs_where_that_is_cheaper_and_meets_the_accuracy(load)
     assert spectrum.k == 100 and spectrum.values.shape == (100,)
     assert spectrum.extended_k > 100  # the route used more pairs than the caller holds
     assert bound.max() <= 1e-3 * np.abs(values).max()
-    full = mhw.spectrum(mesh, mesh.n_vertices, cache=False)
     ref = mhw.heat_kernel_signature(full, [12.0], units="normalized", method="spectral").values
     assert (np.abs(values - ref) <= bound).all()
     memo = dict(spectrum._memo.spectra)
