@@ -117,24 +117,19 @@ def _exit_quietly(signum: int, frame: FrameType | None) -> None:
     os._exit(128 + int(signum))
 
 
-def quiet_after() -> None:
-    """Once a command has ended (its work done or stopped, its outputs committed or removed), a stop
-    signal during the interpreter's exit ends the process at once with 128 + the signal, as shells
-    expect, without a traceback (a signal ignored stays ignored)."""
-    for sig in SIGNALS:
-        if signal.getsignal(sig) is not signal.SIG_IGN:
-            signal.signal(sig, _exit_quietly)
-
-
 def handler() -> Callable[[int, FrameType | None], None]:
     """The signal handler :func:`handled` installs (to tell whether it is the one in place)."""
     return _on_signal
 
 
 @contextlib.contextmanager
-def handled() -> Iterator[None]:
+def handled(then_quiet: bool = False) -> Iterator[None]:
     """Within the block (in the main thread), every stop signal raises :class:`Stopped`; a second ends
-    the process at once (:func:`_end_now`). The previous handlers are given back after it.
+    the process at once (:func:`_end_now`). The previous handlers are given back after it, or, with
+    ``then_quiet`` (a program's main, about to exit: its work done or stopped, its outputs committed
+    or removed), in the same step a handler that ends the process at once with 128 + the signal, as
+    shells expect, without a traceback: no signal after the block meets Python's default (a
+    KeyboardInterrupt during the interpreter's exit).
 
     A signal ignored when the block starts stays ignored: ``nohup`` ignores SIGHUP so that the
     command outlives its terminal, and a shell's background job ignores SIGINT.
@@ -149,7 +144,7 @@ def handled() -> Iterator[None]:
         yield
     finally:
         for sig, handler in previous.items():
-            signal.signal(sig, handler)
+            signal.signal(sig, _exit_quietly if then_quiet else handler)
         _STATE["stopping"] = None
 
 

@@ -174,7 +174,7 @@ def _basis_or_error(mesh, **kw):
     try:
         return mhw.spectrum(mesh, kw.pop("k", 10), cache=False, **kw)
     except mhw.MhwError as exc:
-        assert len(str(exc)) > 30
+        assert len(str(exc)) > 30  # noqa: PT017  a basis or an error, and an error that explains
         return exc
 
 

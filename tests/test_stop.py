@@ -12,6 +12,7 @@ hang-up.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import subprocess
@@ -175,10 +176,8 @@ def test_two_ctrl_c_in_a_row_end_everything(tmp_path):
     proc, tree = _start(["eigen", _mesh(), "-k", K, "-o", "t.npz", "--cache-dir", cache], tmp_path)
     os.killpg(proc.pid, signal.SIGINT)
     time.sleep(0.2)
-    try:
+    with contextlib.suppress(ProcessLookupError):  # the first had already ended it
         os.killpg(proc.pid, signal.SIGINT)
-    except ProcessLookupError:  # the first had already ended it
-        pass
     code, _, stderr = _ended(proc, tree)
     assert code == 130, stderr
     assert "Traceback" not in stderr and stderr.strip().splitlines()[-1].startswith("mhw: interrupted"), stderr
@@ -322,3 +321,25 @@ def test_under_nohup_a_hang_up_does_not_stop_the_command(tmp_path):
     with np.load(tmp_path / "t.npz") as data:
         assert data["values"].shape == (int(K_TO_THE_END),)
     assert not _leftovers(tmp_path)
+
+
+AFTER_THE_BLOCK = """
+import os, signal, sys, time
+from mhw import _stop
+with _stop.handled(then_quiet=sys.argv[1] == "quiet"):
+    pass
+os.kill(os.getpid(), signal.SIGINT)  # a Ctrl-C the instant the command's work has ended
+time.sleep(5)
+"""
+
+
+@pytest.mark.parametrize("then_quiet, status", [(True, 130), (False, -signal.SIGINT)])
+def test_a_signal_right_after_a_programs_block_ends_it_quietly(then_quiet, status):
+    """The program's handlers go from the block's straight to the quiet exit (128 + the signal), with no
+    instant of Python's default between them: before, a second Ctrl-C in that instant ended the
+    command by a KeyboardInterrupt (-2, a traceback) instead of 130. A library caller's block gives
+    the previous handler back (Python's default: -2)."""
+    r = subprocess.run([sys.executable, "-c", AFTER_THE_BLOCK, "quiet" if then_quiet else "restore"],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == status, r.stderr
+    assert ("Traceback" in r.stderr) == (not then_quiet), r.stderr

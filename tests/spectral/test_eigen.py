@@ -168,7 +168,7 @@ def test_every_shared_mesh_gets_a_basis_directly_or_by_the_named_remedy(load, na
                 else _no_warning():
             op = mhw.laplace_beltrami(mesh)
     except mhw.errors.OperatorError as exc:
-        assert "clean_mesh" in str(exc)
+        assert "clean_mesh" in str(exc)  # noqa: PT017  either outcome is allowed: this one names its remedy
         mesh, _ = mhw.clean_mesh(mesh)
         op = mhw.laplace_beltrami(mesh)
     basis = mhw.spectrum(op, 100, cache=False)

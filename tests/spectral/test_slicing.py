@@ -157,7 +157,7 @@ def test_pairs_one_solve_missed_are_found_by_inertia(sphere, k, dropped):
 
 def test_complete_pairs_pass_the_inertia_check_untouched(sphere):
     a, _area, w_ref, y_ref = sphere
-    values, vectors, missed = inertia.complete_by_inertia(a, w_ref[:81], y_ref[:, :81])
+    values, _vectors, missed = inertia.complete_by_inertia(a, w_ref[:81], y_ref[:, :81])
     assert missed == 0 and np.array_equal(values, w_ref[:81])
 
 

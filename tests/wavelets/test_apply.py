@@ -92,7 +92,7 @@ def test_eigen_free_alone_from_the_operator(spot):
 
 
 def test_auto_is_accurate_where_the_basis_is_not_and_warns_where_it_cannot_be(spot):
-    mesh, full, parts = spot
+    mesh, _full, parts = spot
     basis = parts[300]
     with warnings.catch_warnings():
         warnings.simplefilter("error", mhw.MhwWarning)
@@ -116,7 +116,7 @@ def test_mean_curvature_at_small_t_is_the_complete_basis_result(spot):
 
 
 def test_heat_kernel_signature_at_small_t_within_its_bound(spot):
-    mesh, full, parts = spot
+    _mesh, full, parts = spot
     values, bound = (r := mhw.heat_kernel_signature(parts[300], [0.1])).values, r.bound
     ref = mhw.heat_kernel_signature(full, [0.1]).values
     assert (np.abs(values - ref) <= bound).all()

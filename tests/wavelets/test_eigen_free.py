@@ -86,7 +86,7 @@ def test_one_stacked_recurrence_equals_the_separate_transforms(bumpy):
 
 
 def test_analyze_eigen_free_agrees_with_the_spectral_route(bumpy):
-    mesh, op, w, y = bumpy
+    mesh, op, _w, _y = bumpy
     ts = [2.0, 4.0, 8.0]
     free = mhw.analyze(mesh, ts, method="chebyshev", cache=False)
     spec = mhw.analyze(mesh, ts, method="spectral", k=mesh.n_vertices, cache=False)  # complete basis
@@ -190,7 +190,7 @@ def _mnorm(op, x):
 
 
 def test_gershgorin_bounds_the_spectrum(woody):
-    mesh, op, full = woody
+    _mesh, op, full = woody
     assert full.values[-1] <= op.lambda_max <= 4 * full.values[-1]
 
 

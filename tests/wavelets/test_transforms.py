@@ -4,6 +4,7 @@ References: the theorems of the paper, dense linear algebra (scipy.linalg.expm),
 and the operator M⁻¹S itself.
 """
 
+import itertools
 import warnings
 
 import numpy as np
@@ -31,7 +32,7 @@ def cow():
 
 
 def test_kernel_rows_shapes_and_symmetry_eq13(full_small):
-    mesh, op, basis = full_small
+    _mesh, _op, basis = full_small
     k = mhw.mexican_hat(2.0)
     rows = mhw.kernel_rows(basis, k, np.arange(basis.n)).values
     assert rows.shape == (basis.n, basis.n)
@@ -49,7 +50,7 @@ def test_kernel_rows_shapes_and_symmetry_eq13(full_small):
 
 
 def test_zero_mean_eq14_and_heat_integrates_to_one_eq15(cow):
-    mesh, basis = cow
+    _mesh, basis = cow
     centers = [0, 100, 2000]
     psi = mhw.kernel_rows(basis, mhw.mexican_hat([5.0, 50.0, 500.0]), centers).values
     heat = mhw.kernel_rows(basis, mhw.heat([5.0, 50.0, 500.0]), centers).values
@@ -58,7 +59,7 @@ def test_zero_mean_eq14_and_heat_integrates_to_one_eq15(cow):
 
 
 def test_long_time_limits_eq16_eq17(cow):
-    mesh, basis = cow
+    _mesh, basis = cow
     area = basis.mass.sum()
     for t in (1e4, 1e5):
         # what varies over the mesh is below the solver's round-off here: the warning that
@@ -77,12 +78,12 @@ def test_short_time_limit_is_the_laplace_beltrami_operator_eq18(full_small):
     reference = op.apply(f)  # M⁻¹ S f, the discrete −Δ f
     errs = [np.abs(mhw.apply_kernel(basis, f, mhw.mexican_hat(t)).values - reference).max()
             for t in (1e-1, 1e-2, 1e-3, 1e-5)]
-    assert all(a > b for a, b in zip(errs, errs[1:], strict=False))
+    assert all(a > b for a, b in itertools.pairwise(errs))
     assert errs[-1] < 1e-4 * np.abs(reference).max()
 
 
 def test_full_basis_heat_equals_expm(full_small):
-    mesh, op, basis = full_small
+    _mesh, op, basis = full_small
     a = op.stiffness.toarray() / op.mass[:, None]  # M⁻¹S
     f = np.random.default_rng(0).normal(size=(basis.n, 2))
     for t in (0.3, 3.0, 30.0):
@@ -102,7 +103,7 @@ def test_spectral_and_spatial_convolution_agree(cow):
 
 
 def test_convolution_theorem_and_parseval(cow):
-    mesh, basis = cow
+    _mesh, basis = cow
     rng = np.random.default_rng(1)
     f = rng.normal(size=basis.n)
     g = mhw.mexican_hat(30.0)
@@ -115,7 +116,7 @@ def test_convolution_theorem_and_parseval(cow):
 
 
 def test_perturbation_theorem5_in_hilbert_schmidt_and_operator_norms(full_small):
-    mesh, op, basis = full_small
+    _mesh, _op, basis = full_small
     t = 3.0
     g = mhw.mexican_hat(t)(basis.values)
     delta = np.random.default_rng(2).normal(scale=1e-3, size=basis.k)
@@ -130,7 +131,7 @@ def test_perturbation_theorem5_in_hilbert_schmidt_and_operator_norms(full_small)
 
 
 def test_truncation_bound_holds_against_a_complete_basis(full_small):
-    mesh, op, basis = full_small
+    _mesh, _op, basis = full_small
     f = np.random.default_rng(4).normal(size=basis.n)
     for k in (20, 60, 120):
         part = basis.truncate(k)

@@ -116,12 +116,10 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(levelname)s %(name)s: %(message)s")
     _stop.sweep(os.getcwd())  # what a command killed outright here left (mhw._stop)
-    try:
-        with _stop.handled():  # SIGINT, SIGTERM, SIGHUP alike; a second one ends it at once
-            return _run_command(args)
-    finally:
-        if as_program:  # the work is done: a signal from now on (exit of Dask's threads) ends it quietly
-            _stop.quiet_after()
+    # SIGINT, SIGTERM, SIGHUP alike; a second one ends it at once; as a program, once the work is done a
+    # signal (during the exit of Dask's threads) ends it quietly, from the same instant
+    with _stop.handled(then_quiet=as_program):
+        return _run_command(args)
 
 
 def _run_command(args: argparse.Namespace) -> int:
