@@ -18,6 +18,23 @@ def pytest_configure(config):
     default handling back."""
     if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
         signal.signal(signal.SIGINT, signal.default_int_handler)
+    _one_blas_thread_per_xdist_worker()
+
+
+def _one_blas_thread_per_xdist_worker() -> None:
+    """Under pytest-xdist (README's ``-n 2``), each worker's BLAS runs one thread: two workers with a
+    thread per core each would put four threads on the two cores, and dense LAPACK then slows down
+    several-fold. The processes the tests start inherit it. mhw's own parallelism (the slicing
+    workers, the eigen-free recurrence's threads) is left as it is, and so are serial runs."""
+    import os
+
+    if not os.environ.get("PYTEST_XDIST_WORKER"):
+        return
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(limits=1, user_api="blas")  # numpy's BLAS, already loaded
+    for name in ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):  # and that of the processes tests start
+        os.environ[name] = "1"
 
 REPO = Path(__file__).resolve().parents[1]
 
