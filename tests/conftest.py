@@ -12,12 +12,17 @@ import mhw
 
 
 def pytest_configure(config):
-    """A run started in the background of a non-interactive shell (``cmd &``, nohup) inherits SIGINT
-    ignored, and so would every process it starts: Python then installs no KeyboardInterrupt, and the
-    tests of Ctrl-C (tests/batch) would test nothing. Give this process, and so its children, the
-    default handling back."""
+    """A run started in the background of a non-interactive shell (``cmd &``) inherits SIGINT ignored,
+    one under ``nohup`` SIGHUP, and so would every process it starts: Python then installs no
+    KeyboardInterrupt, mhw rightly leaves an ignored signal ignored, and the tests of Ctrl-C and of a
+    hang-up (tests/test_stop.py, tests/batch) would see a command that is not stopped. Give this
+    process, and so its children, the default handling back (tests/test_stop.py's nohup test ignores
+    SIGHUP in its own command)."""
     if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
         signal.signal(signal.SIGINT, signal.default_int_handler)
+    for sig in (signal.SIGHUP, signal.SIGTERM):
+        if signal.getsignal(sig) is signal.SIG_IGN:
+            signal.signal(sig, signal.SIG_DFL)
     _one_blas_thread_per_xdist_worker()
 
 
