@@ -120,8 +120,8 @@ def _two_commands() -> list[str]:
 def test_ci_runs_the_readme_commands_and_the_first_needs_no_system_package():
     set_up, run_tests = _two_commands()
     ci = [line.strip() for line in (REPO / ".ci" / "run").read_text().splitlines()]
-    assert set_up in ci and run_tests in ci and ".venv/bin/ruff check mhw tests benchmarks" in ci
-    assert ci.index(set_up) < ci.index(".venv/bin/ruff check mhw tests benchmarks") < ci.index(run_tests)
+    assert set_up in ci and run_tests in ci and ".venv/bin/ruff check mhw tests benchmarks tools" in ci
+    assert ci.index(set_up) < ci.index(".venv/bin/ruff check mhw tests benchmarks tools") < ci.index(run_tests)
     assert ci.index(set_up) < ci.index(".venv/bin/mypy mhw") < ci.index(run_tests)  # the type checker
     assert "`.venv/bin/mypy mhw`" in " ".join((REPO / "README.md").read_text().split())
     assert not re.search(r"\b(sudo|apt-get|apt|system-packages)\b", set_up), set_up
