@@ -8,7 +8,8 @@ geodesic errors), ``poses`` (deformed shapes for the benchmarks), ``pipeline`` (
 from a mesh or a file to a result: ``decompose``, ``filter_shape``, ``keypoints``, ``analyze``;
 the only place here that takes a mesh where a spectrum is made), ``tasks`` (the registry of what a
 user runs: eigen, cwt, dwt, features, filter, signatures, each declared once for the command line,
-the batch and the tests) and ``params`` (the kinds of value the tasks' parameters take).
+the batch and the tests), ``params`` (the kinds of value the tasks' parameters take) and
+``outputs`` (the files the tasks write: a writer per suffix).
 
 May import: numpy, scipy, libigl, mhw.errors, mhw._files, mhw.mesh, mhw.spectral, mhw.wavelets.
 """
@@ -17,6 +18,7 @@ from mhw.apps import (
     correspondence,
     curvature,
     features,
+    outputs,
     params,
     pipeline,
     poses,
@@ -64,4 +66,4 @@ __all__ = ["curvature_of", "mean_curvature", "vertex_normals", "Features", "defa
            "space_frequency_filter", "heat_kernel_signature", "mhw_signature", "multiscale_mhw",
            "scale_invariant_hks", "signature_scales", "finest_scale", "wave_kernel_signature", "correspondence",
            "curvature",
-           "features", "params", "pipeline", "poses", "processing", "signatures", "tasks"]
+           "features", "outputs", "params", "pipeline", "poses", "processing", "signatures", "tasks"]

@@ -5,9 +5,10 @@ that reads the flag and checks the Python value, a default, a help text), the ch
 parameters together (:attr:`Task.needs`), what it computes from a mesh (through
 :mod:`mhw.apps.pipeline`), its arrays and how they map back to the vertices of the file the mesh
 came from (:func:`on_file`, the one renumbering after ``clean_mesh``), and its outputs
-(:class:`Output`: one writer per file suffix). The command line (:mod:`mhw.ui.cli`) makes one
-sub-command per task of :data:`TASKS`, the batch (:mod:`mhw.batch`) one task per mesh, and the
-tests their command tables, all from this table: a new task is one entry here and its test.
+(:class:`~mhw.apps.outputs.Output`: one writer per file suffix, in :mod:`mhw.apps.outputs`). The
+command line (:mod:`mhw.ui.cli`) makes one sub-command per task of :data:`TASKS`, the batch
+(:mod:`mhw.batch`) one task per mesh, and the tests their command tables, all from this table: a new
+task is one entry here and its test.
 
 Each parameter's name also has a remedy (:data:`mhw.errors.REMEDIES`, ``arg_NAME`` and
 ``arg_NAME_eg``), so that the checks of several parameters together name ``--scales`` on the
@@ -16,15 +17,30 @@ command line and ``scales=`` in Python.
 
 from __future__ import annotations
 
-import os
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Generic, TypedDict, TypeVar
 
 import numpy as np
 
 from mhw.apps import pipeline
-from mhw.apps.features import Features
+from mhw.apps.outputs import (
+    FIELD_SUFFIXES,
+    NPZ,
+    Attrs,
+    FieldsOf,
+    Output,
+    cwt_fields,
+    dwt_fields,
+    eigen_fields,
+    field_writer,
+    response_fields,
+    signatures_fields,
+    write_features_csv,
+    write_features_points,
+    write_mesh,
+    write_npz,
+)
 from mhw.apps.params import (
     ACCURACY_KIND,
     AMOUNT,
@@ -44,7 +60,7 @@ from mhw.apps.params import (
 from mhw.apps.processing import filter_scales
 from mhw.apps.signatures import heat_kernel_signature, mhw_signature
 from mhw.errors import REMEDIES, InputError, Remedy, remedy
-from mhw.mesh.io import FIELD_FORMATS, MESH_FORMATS, save_mesh
+from mhw.mesh.io import MESH_FORMATS
 from mhw.mesh.mesh import Mesh
 from mhw.mesh.repair import to_input_vertices
 from mhw.spectral.eigen import SOLVER_NAMES
@@ -52,14 +68,14 @@ from mhw.spectral.harmonics import spectrum
 from mhw.spectral.operator import LAPLACIANS, laplace_beltrami
 from mhw.wavelets.apply import ACCURACY, METHODS
 from mhw.wavelets.kernels import as_scales
-from mhw.wavelets.transforms import CWTResult, DWTResult, cwt
+from mhw.wavelets.transforms import cwt
 
 if TYPE_CHECKING:
     from typing_extensions import Unpack
 
     from mhw.spectral.harmonics import Spectrum
 
-__all__ = ["Param", "Output", "Task", "Computed", "Values", "Attrs", "TASKS", "PARAMS", "on_file", "task_named",
+__all__ = ["Param", "Task", "Computed", "Values", "TASKS", "PARAMS", "on_file", "task_named",
            "example_argv"]
 
 #: The type of what a task's computation returns beside its arrays (:attr:`Computed.result`).
@@ -158,11 +174,6 @@ class Values(TypedDict, total=False):
     gains: tuple[float, ...] | None
 
 
-#: A task's scalar attributes (numbers and text: JSON, as the batch stores them): ``k``, the pairs
-#: used, and what the task adds.
-Attrs = dict[str, int | float | str]
-
-
 @dataclass(frozen=True)
 class Computed(Generic[R]):
     """What a task computed on one mesh: its ``arrays`` (on the mesh computed on), scalar ``attrs``
@@ -171,166 +182,6 @@ class Computed(Generic[R]):
     arrays: dict[str, np.ndarray]
     attrs: Attrs
     result: R
-
-
-#: Writes a task's arrays (on the file's vertices) to a path:
-#: ``writer(path, arrays, attrs, result, mesh)``, ``mesh`` being the file's mesh as read (None where
-#: the writer needs none: the batch's per-mesh files).
-Writer = Callable[[str | os.PathLike, dict[str, np.ndarray], Attrs, R, "Mesh | None"], None]
-
-#: What a field file (-o .vtp, .vtu or .ply) of each task holds, for --help.
-FIELD_SUFFIXES = tuple(s for s in FIELD_FORMATS if s != ".vtk")
-
-
-def write_npz(path: str | os.PathLike, arrays: dict[str, np.ndarray], attrs: Attrs, result: object,
-              mesh: Mesh | None) -> None:
-    """The arrays and the attributes (as 0-d arrays) in one .npz: what the batch's store holds."""
-    with open(path, "wb") as fh:
-        # numpy's stub reads **kwds as if they could hold its allow_pickle flag (bool); they hold arrays
-        np.savez(fh, **arrays, **{name: np.asarray(value) for name, value in attrs.items()})  # type: ignore[arg-type]
-
-
-def write_features_csv(path: str | os.PathLike, arrays: dict[str, np.ndarray], attrs: Attrs,
-                       result: pipeline.Keypoints, mesh: Mesh | None) -> None:
-    """The keypoints as ``vertex, t, response, strength, x, y, z`` rows (the file's vertex numbers)."""
-    replace(result.features, vertex=arrays["vertex"]).to_csv(path, overwrite=True)
-
-
-def write_mesh(path: str | os.PathLike, arrays: dict[str, np.ndarray], attrs: Attrs, result: object,
-               mesh: Mesh | None) -> None:
-    """The filtered mesh on the file's vertex list (a vertex --clean removed is left where it was)."""
-    save_mesh(path, Mesh(arrays["vertices"], arrays["faces"]), overwrite=True)
-
-
-#: The keyword arguments of :func:`mhw.save_mesh` (fields, scales, field_data) of a task's arrays on
-#: the file's vertices and its attributes: ``fields_of(arrays, attrs)``.
-FieldsOf = Callable[[dict[str, np.ndarray], Attrs], dict[str, Any]]
-
-
-def _cwt_fields(arrays: dict[str, np.ndarray], attrs: Attrs) -> dict[str, Any]:
-    """``cwt_t40_x`` … and ``cwt_residual_x`` … (:meth:`mhw.wavelets.CWTResult.point_fields`)."""
-    r = CWTResult(coefficients=arrays["coefficients"], scales=arrays["scales"], residual=arrays["residual"],
-                  bound=arrays["bound"], order=float(attrs["order"]))
-    return r.point_fields(k=int(attrs["k"]))
-
-
-def _dwt_fields(arrays: dict[str, np.ndarray], attrs: Attrs) -> dict[str, Any]:
-    """``dwt_t40_x`` … and ``dwt_residual_x`` … (:meth:`mhw.wavelets.DWTResult.point_fields`)."""
-    r = DWTResult(details=arrays["details"], scales=arrays["scales"], residual=arrays["residual"],
-                  bound=arrays["bound"], residual_bound=arrays["residual_bound"])
-    return r.point_fields(k=int(attrs["k"]))
-
-
-def _eigen_fields(arrays: dict[str, np.ndarray], attrs: Attrs) -> dict[str, Any]:
-    """The eigenfunctions φ_0 … φ_{K−1} as ``phi_0`` … (M-orthonormal, the constant first), the
-    lumped mass as ``mass``; the eigenvalues (normalized units) and the area unit as field data."""
-    vectors = np.asarray(arrays["vectors"])
-    fields = {f"phi_{j}": vectors[:, j] for j in range(vectors.shape[1])}
-    fields["mass"] = np.asarray(arrays["mass"])
-    return {"fields": fields, "field_data": {"eigenvalues": arrays["values"], "k": attrs["k"],
-                                             "area_unit": attrs["area_unit"]}}
-
-
-def _response_fields(arrays: dict[str, np.ndarray], attrs: Attrs) -> dict[str, Any]:
-    """``response_t40`` …: the MHW response ‖W_v(x, t)‖ at every vertex, one column per scale searched,
-    the field whose space–scale extrema the keypoints are (Fig. 8)."""
-    return {"fields": {"response": arrays["response_field"]}, "scales": arrays["scales"],
-            "field_data": {"k": attrs["k"]}}
-
-
-def _signatures_fields(arrays: dict[str, np.ndarray], attrs: Attrs) -> dict[str, Any]:
-    """``hks_t40``, ``hks_bound_t40``, ``mhw_t40``, ``mhw_bound_t40`` … (one column per scale)."""
-    names = ("hks", "hks_bound", "mhw", "mhw_bound")
-    return {"fields": {name: arrays[name] for name in names}, "scales": dict.fromkeys(names, arrays["scales"]),
-            "field_data": {"k": attrs["k"]}}
-
-
-def _file_mesh(mesh: Mesh | None, path: str | os.PathLike) -> Mesh:
-    """The file's mesh, which the writer of ``path`` needs (the batch writes only files that need none)."""
-    if mesh is None:
-        raise ValueError(f"{path}: this file holds the input's mesh, and its writer was given none")
-    return mesh
-
-
-def field_writer(fields_of: FieldsOf) -> Writer[object]:
-    """The writer of the file's mesh with a task's arrays as fields (.vtp, .vtu: point data; .ply:
-    vertex properties), named by :mod:`mhw.mesh.fields`, through :func:`mhw.save_mesh`."""
-
-    def write(path: str | os.PathLike, arrays: dict[str, np.ndarray], attrs: Attrs, result: object,
-              mesh: Mesh | None) -> None:
-        save_mesh(path, _file_mesh(mesh, path), **fields_of(arrays, attrs), overwrite=True)
-
-    return write
-
-
-def write_features_points(path: str | os.PathLike, arrays: dict[str, np.ndarray], attrs: Attrs,
-                          result: pipeline.Keypoints, mesh: Mesh | None) -> None:
-    """The keypoints as a point set (one point per keypoint, at its vertex) with ``vertex`` (the
-    file's numbers), ``t``, ``scale_index``, ``response`` and ``strength`` per point
-    (:meth:`mhw.Features.point_fields`). No keypoints: an empty point set (.vtp, .vtu), or an
-    InputError for .ply (a PLY point set of mhw needs a point)."""
-    feats: Features = replace(result.features, vertex=arrays["vertex"])
-    suffix = os.path.splitext(str(path))[1].lower()
-    if len(feats):
-        save_mesh(path, Mesh(feats.position), **feats.point_fields(k=int(attrs["k"])), overwrite=True)
-    elif suffix == ".ply":
-        raise InputError(f"{path}: no keypoints were found, and a PLY point set needs a point; write an "
-                         f"empty point set to .vtp or .vtu, or lower {remedy('arg_threshold')}")
-    else:
-        poly = feats.to_pyvista(_file_mesh(mesh, path), k=int(attrs["k"]))
-        (poly.cast_to_unstructured_grid() if suffix == ".vtu" else poly).save(str(path))
-
-
-@dataclass(frozen=True)
-class Output(Generic[R]):
-    """A file a task writes: given with ``flags`` (the first is the short one), one writer per suffix.
-
-    ``kind`` names the file in messages ("npz", "csv", "mesh"); ``default`` is the file written
-    when the flag is not given (None: none); ``required``: the flag must be given. ``batch_folder``:
-    the batch writes this file for every mesh into that folder of its output (the store holds the
-    arrays; None: nothing more). ``mesh_suffixes``: the suffixes whose file holds the input's mesh.
-    A writer of None: the command writes that file itself (the command line's screenshot).
-    """
-
-    flags: tuple[str, ...]
-    kind: str
-    writers: dict[str, Writer[R] | None]
-    default: str | None = None
-    required: bool = False
-    help: str = ""
-    batch_folder: str | None = None
-    mesh_suffixes: tuple[str, ...] = ()
-
-    def writes_the_mesh(self, path: str | os.PathLike) -> bool:
-        """Whether the file ``path`` holds the input's mesh (and so lacks what mhw does not read of it)."""
-        return os.path.splitext(str(path))[1].lower() in self.mesh_suffixes
-
-    @property
-    def dest(self) -> str:
-        return self.flags[-1].lstrip("-").replace("-", "_")
-
-    @property
-    def named(self) -> str:
-        return "/".join(self.flags)
-
-    @property
-    def suffix(self) -> str:
-        """The suffix of the first writer: what a message or a test names the file with."""
-        return next(iter(self.writers))
-
-    def writer(self, path: str | os.PathLike) -> Writer[R]:
-        """The writer of ``path``'s suffix, or an InputError in the flag's words naming the suffixes."""
-        suffix = os.path.splitext(str(path))[1].lower()
-        if suffix not in self.writers:
-            raise InputError(f"{self.named} {path}: this command writes {', '.join(self.writers)}, not "
-                             f"{suffix or 'a file without a suffix'}; give a name ending in one of them")
-        writer = self.writers[suffix]
-        if writer is None:
-            raise ValueError(f"{self.named} {path}: the command writes this file itself, not a writer of the task")
-        return writer
-
-
-NPZ: dict[str, Writer[object]] = {".npz": write_npz}
 
 
 @dataclass(frozen=True)
@@ -555,20 +406,20 @@ def _fields_output(default: str | None, what: str, fields_of: FieldsOf, columns:
 TASKS: dict[str, Task] = {t.name: t for t in (
     Task("eigen", "compute the pairs of the spectrum (fills the spectral cache; -o .npz, .vtp, .vtu, .ply)",
          _SOLVE, _eigen,
-         _fields_output(None, "also write values and vectors to this .npz", _eigen_fields,
+         _fields_output(None, "also write values and vectors to this .npz", eigen_fields,
                         "the eigenfunctions as fields phi_0, phi_1, ..., the vertex mass as mass and the "
                         "eigenvalues as field data"), _eigen_report,
          per_vertex={"vectors": 0, "mass": 0}),
     Task("cwt", "continuous MHW transform of the coordinates (.npz, or the mesh with fields: .vtp, .vtu, .ply)",
          (*_ANALYSIS, "order"), _cwt,
-         _fields_output("cwt.npz", "the .npz to write (default cwt.npz)", _cwt_fields,
+         _fields_output("cwt.npz", "the .npz to write (default cwt.npz)", cwt_fields,
                         "a column per scale and coordinate (cwt_t40_x, ...; the residual cwt_residual_x, ...) "
                         "and the scales, bounds and K as field data"),
          _cwt_report,
          needs=_needs_scales("cwt"), per_vertex={"coefficients": 1, "residual": 0}, example={"scales": (20, 80)}),
     Task("dwt", "discrete MHW transform of the coordinates (.npz, or the mesh with fields: .vtp, .vtu, .ply)",
          _ANALYSIS, _dwt,
-         _fields_output("dwt.npz", "the .npz to write (default dwt.npz)", _dwt_fields,
+         _fields_output("dwt.npz", "the .npz to write (default dwt.npz)", dwt_fields,
                         "a column per band and coordinate (dwt_t40_x, ...; the residual dwt_residual_x, ...) "
                         "and the scales, bounds and K as field data"),
          _dwt_report,
@@ -583,7 +434,7 @@ TASKS: dict[str, Task] = {t.name: t for t in (
                       "keypoint with its vertex, t, scale_index, response and strength, for ParaView's "
                       "glyphs or MeshLab; no keypoints: an empty .vtp or .vtu)"),
           Output[pipeline.Keypoints](
-              ("--response",), "mesh", dict.fromkeys(FIELD_SUFFIXES, field_writer(_response_fields)),
+              ("--response",), "mesh", dict.fromkeys(FIELD_SUFFIXES, field_writer(response_fields)),
                  help=f"also write the mesh with the response field the keypoints are the extrema of "
                       f"({', '.join(FIELD_SUFFIXES)}: response_t10, ... one column per scale)",
                  mesh_suffixes=FIELD_SUFFIXES)),
@@ -601,7 +452,7 @@ TASKS: dict[str, Task] = {t.name: t for t in (
          example={"smooth": 1.0}),
     Task("signatures", "HKS and MHW signature per vertex, with their bounds (.npz, or the mesh with fields: "
          ".vtp, .vtu, .ply)", _ANALYSIS, _signatures,
-         _fields_output("signatures.npz", "the .npz to write (default signatures.npz)", _signatures_fields,
+         _fields_output("signatures.npz", "the .npz to write (default signatures.npz)", signatures_fields,
                         "a column per scale of each signature and its bound (hks_t40, hks_bound_t40, "
                         "mhw_t40, mhw_bound_t40, ...)"),
          _signatures_report,

@@ -269,7 +269,7 @@ def open_results(out: str | os.PathLike) -> dict[str, dict[str, da.Array]]:
 
 
 def _save_outputs(out: Path, path: Path, digest: str, result: MeshDone, task: str) -> None:
-    """The files the task writes per mesh beside the store (:attr:`mhw.apps.tasks.Output.batch_folder`):
+    """The files the task writes per mesh beside the store (:attr:`mhw.apps.outputs.Output.batch_folder`):
     named after the input and its digest, in the input's format where the output writes it."""
     for o in TASKS[task].outputs:
         if o.batch_folder is None:

@@ -14,7 +14,8 @@ from typing import TYPE_CHECKING, Literal, TypedDict
 import numpy as np
 
 from mhw._periodic import Periodic
-from mhw.apps.tasks import TASKS, Attrs, on_file
+from mhw.apps.outputs import Attrs
+from mhw.apps.tasks import TASKS, on_file
 from mhw.batch.params import BatchParams
 from mhw.errors import MhwError, MhwWarning
 from mhw.mesh.io import load_mesh

@@ -13,7 +13,8 @@ import numpy as np
 import pytest
 from launcher import mhw_command
 
-from mhw.apps.tasks import FIELD_SUFFIXES, TASKS
+from mhw.apps.outputs import FIELD_SUFFIXES
+from mhw.apps.tasks import TASKS
 
 TIMEOUT = 300
 

@@ -18,7 +18,8 @@ import numpy as np
 
 from mhw._files import Outputs
 from mhw.apps import pipeline
-from mhw.apps.tasks import TASKS, Output, Task, on_file
+from mhw.apps.outputs import Output
+from mhw.apps.tasks import TASKS, Task, on_file
 from mhw.errors import MhwError
 from mhw.mesh.io import load_mesh, unread_parts
 from mhw.mesh.mesh import Mesh
