@@ -73,14 +73,17 @@ def _centre_of_default_figure(mesh):
     return p, centre
 
 
-@pytest.mark.parametrize("name", SHARED)
-def test_the_default_centre_is_visible_in_the_default_view(load, name):
-    mesh = load(f"{name}.obj")
+def _assert_default_centre_visible(mesh: mhw.Mesh, label: str) -> None:
     p, centre = _centre_of_default_figure(mesh)
     try:
-        assert _visible(p, mesh.vertices[centre]), f"{name}: vertex {centre} is hidden"
+        assert _visible(p, mesh.vertices[centre]), f"{label}: vertex {centre} is hidden"
     finally:
         p.close()
+
+
+@pytest.mark.parametrize("name", SHARED)
+def test_the_default_centre_is_visible_in_the_default_view(load, name):
+    _assert_default_centre_visible(load(f"{name}.obj"), name)
 
 
 def test_the_default_centre_is_visible_on_generated_shapes():
@@ -88,11 +91,7 @@ def test_the_default_centre_is_visible_on_generated_shapes():
     shapes = [mhw.Mesh(mesh.vertices @ rot.T, mesh.faces) for rot in _rotations(5)]
     shapes += [mhw.shapes.torus(), mhw.shapes.box(n=9), mhw.shapes.icosphere(3)]
     for i, m in enumerate(shapes):
-        p, centre = _centre_of_default_figure(m)
-        try:
-            assert _visible(p, m.vertices[centre]), f"shape {i}: vertex {centre} is hidden"
-        finally:
-            p.close()
+        _assert_default_centre_visible(m, f"shape {i}")
 
 
 def test_a_hidden_vertex_is_seen_hidden():
