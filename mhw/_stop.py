@@ -151,15 +151,16 @@ def handled(then_quiet: bool = False) -> Iterator[None]:
 # -- worker processes -------------------------------------------------------------------
 
 
-def _set_parent_death_signal() -> bool:
-    """``prctl(PR_SET_PDEATHSIG, SIGKILL)``: the kernel kills this process when its parent dies."""
+def _set_parent_death_signal(signum: int = signal.SIGKILL) -> bool:
+    """``prctl(PR_SET_PDEATHSIG, signum)``: the kernel sends this process ``signum`` when its parent
+    dies."""
     if not sys.platform.startswith("linux"):
         return False
     import ctypes
 
     try:
         libc = ctypes.CDLL(None, use_errno=True)
-        return libc.prctl(1, int(signal.SIGKILL), 0, 0, 0) == 0  # 1: PR_SET_PDEATHSIG
+        return libc.prctl(1, int(signum), 0, 0, 0) == 0  # 1: PR_SET_PDEATHSIG
     except (OSError, AttributeError):
         return False
 
@@ -177,13 +178,14 @@ def watch_parent(parent: int, interval: float = WATCH_INTERVAL) -> threading.Thr
     return thread
 
 
-def tie_to_parent(parent: int) -> None:
+def tie_to_parent(parent: int, signum: int = signal.SIGKILL) -> None:
     """Make this (worker) process die with ``parent``, its parent, however that one dies.
 
-    The kernel's parent-death signal where there is one, else :func:`watch_parent`; if the parent
-    died before this ran, the process ends now.
+    The kernel's parent-death signal (``signum``: SIGKILL, or one the process handles to clean up
+    first) where there is one, else :func:`watch_parent`; if the parent died before this ran, the
+    process ends now.
     """
-    if not _set_parent_death_signal():
+    if not _set_parent_death_signal(signum):
         watch_parent(parent)
     if os.getppid() != parent:
         os._exit(1)

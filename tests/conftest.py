@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import signal
 from pathlib import Path
 
@@ -31,8 +32,6 @@ def _one_blas_thread_per_xdist_worker() -> None:
     thread per core each would put four threads on the two cores, and dense LAPACK then slows down
     several-fold. The processes the tests start inherit it. mhw's own parallelism (the slicing
     workers, the eigen-free recurrence's threads) is left as it is, and so are serial runs."""
-    import os
-
     if not os.environ.get("PYTEST_XDIST_WORKER"):
         return
     from threadpoolctl import threadpool_limits

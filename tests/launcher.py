@@ -31,6 +31,9 @@ import struct
 import subprocess
 import sys
 import tempfile
+import threading
+import traceback
+from collections.abc import Callable
 from pathlib import Path
 
 #: the console script the command's process stands for (its ``sys.argv[0]``)
@@ -56,12 +59,12 @@ def _socket() -> Path:
         if server.stdout.readline().strip() != b"ready":
             raise RuntimeError(f"the mhw launcher did not start (exit {server.wait()})")
         server.stdout.close()
-        atexit.register(_stop, server, folder)
+        atexit.register(_stop_server, server, folder)
         _server = (server, path)
     return _server[1]
 
 
-def _stop(server: subprocess.Popen, folder: Path) -> None:
+def _stop_server(server: subprocess.Popen, folder: Path) -> None:
     server.terminate()  # it removes its folder
     try:
         server.wait(timeout=10)
@@ -71,18 +74,6 @@ def _stop(server: subprocess.Popen, folder: Path) -> None:
 
 
 # -- the server (run as a script: python launcher.py SOCKET PARENT_PID) ----------------------------
-
-def _die_with(parent: int) -> None:
-    """End when the test process that started this server ends (Linux: PR_SET_PDEATHSIG)."""
-    try:
-        import ctypes
-
-        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
-    except (OSError, AttributeError):
-        pass
-    if os.getppid() != parent:
-        os._exit(0)
-
 
 def _receive(conn: socket.socket) -> tuple[dict, list[int]]:
     """A request: its JSON (argv, cwd, env) and the client's three file descriptors."""
@@ -122,7 +113,9 @@ def _remove_and_exit(path: str) -> None:
 
 def serve(path: str, parent: int) -> dict:
     """Accept requests until terminated. Returns only in a command's process, with its request."""
-    _die_with(parent)
+    from mhw import _stop
+
+    _stop.tie_to_parent(parent, signal.SIGTERM)  # the test process's end ends this server, which cleans up
     listener = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
     listener.bind(path)
     listener.listen(64)
@@ -160,46 +153,34 @@ def serve(path: str, parent: int) -> dict:
 def _become(request: dict) -> None:
     """Take the client's folder, environment and arguments, and the signal dispositions of a fresh
     process."""
-    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP, signal.SIGCHLD, signal.SIGPIPE):
+    for sig in (signal.SIGTERM, signal.SIGHUP, signal.SIGCHLD):
         signal.signal(sig, signal.SIG_DFL)
-    signal.signal(signal.SIGPIPE, signal.SIG_IGN)  # as CPython sets it at start-up
-    signal.signal(signal.SIGINT, signal.default_int_handler)
+    signal.signal(signal.SIGINT, signal.default_int_handler)  # SIGPIPE stays ignored, as CPython sets it
     os.chdir(request["cwd"])
     os.environ.clear()
     os.environ.update(request["env"])
     sys.argv = [str(CONSOLE_SCRIPT), *request["argv"]]
 
 
-def _run_main() -> object:
-    from mhw.ui.cli import main
-
-    return main()
-
-
-def _exit_as_the_interpreter_would(body) -> None:
+def _exit_as_the_interpreter_would(body: Callable[[], object]) -> None:
     """``sys.exit(body())`` as CPython ends a script: an escaping exception's traceback on stderr and
     status 1; SystemExit's code (None 0, an int itself, anything else printed, 1); then the non-daemon
     threads joined, the atexit functions run and the streams flushed; an escaping KeyboardInterrupt
     ends the process by SIGINT. What is skipped is the interpreter's teardown of every module, most of
     a short command's time once pyvista and VTK are imported, on which no output depends."""
-    import atexit
-    import threading
-    import traceback
-
+    killed_by = None
     try:
         code = body()
     except SystemExit as stop:
         code = stop.code
     except KeyboardInterrupt:  # CPython ends by SIGINT then, so the caller sees the signal
         sys.excepthook(*sys.exc_info())
-        code = -signal.SIGINT
+        code, killed_by = 1, signal.SIGINT
     except BaseException:
         sys.excepthook(*sys.exc_info())
         code = 1
     if code is None:
         status = 0
-    elif code == -signal.SIGINT:
-        status = code
     elif isinstance(code, int):
         status = code & 0xFF
     else:
@@ -216,18 +197,18 @@ def _exit_as_the_interpreter_would(body) -> None:
             print(f"Exception ignored in: {stream!r}", file=sys.__stderr__)
             traceback.print_exception(error, file=sys.__stderr__)
             status = 120
-    if status < 0:
-        signal.signal(-status, signal.SIG_DFL)
-        os.kill(os.getpid(), -status)
+    if killed_by is not None:
+        signal.signal(killed_by, signal.SIG_DFL)
+        os.kill(os.getpid(), killed_by)
     os._exit(status)
 
 
 if __name__ == "__main__":
     import pyvista  # noqa: F401  for the commands that draw
 
-    import mhw.ui.cli
-    import mhw.ui.plot  # noqa: F401
+    import mhw.ui.cli  # what every run imports, once
+    import mhw.ui.plot  # with pyvista: what the commands that draw import
 
     sys.stdout.flush()
     _become(serve(sys.argv[1], int(sys.argv[2])))
-    _exit_as_the_interpreter_would(_run_main)
+    _exit_as_the_interpreter_would(mhw.ui.cli.main)
