@@ -13,6 +13,7 @@ import re
 import shutil
 import signal
 import subprocess
+import tempfile
 import time
 from pathlib import Path
 
@@ -37,21 +38,37 @@ def shots_dir(name: str) -> Path:
 
 @contextlib.contextmanager
 def virtual_display(size: str = "1280x1024x24"):
-    """An Xvfb display of its own (a free number chosen by Xvfb); yields the DISPLAY string."""
+    """An Xvfb display of its own (a free number chosen by Xvfb); yields the DISPLAY string once an X
+    client opens it (Xvfb's own output in the failure otherwise)."""
+    from mhw.ui.plot import _x_display_opens
+
     require("Xvfb", "xdotool", "import")
     read, write = os.pipe()
-    proc = subprocess.Popen(["Xvfb", "-displayfd", str(write), "-screen", "0", size, "-nolisten", "tcp"],
-                            pass_fds=(write,), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    os.close(write)
-    try:
-        with os.fdopen(read) as fh:
-            number = fh.readline().strip()
-        if not number:
-            raise AssertionError("Xvfb did not start")
-        yield f":{number}"
-    finally:
-        proc.terminate()
-        proc.wait(10)
+    with tempfile.TemporaryFile() as log:
+        proc = subprocess.Popen(["Xvfb", "-displayfd", str(write), "-screen", "0", size, "-nolisten", "tcp"],
+                                pass_fds=(write,), stdout=log, stderr=log)
+        os.close(write)
+        try:
+            with os.fdopen(read) as fh:
+                number = fh.readline().strip()
+            end = time.monotonic() + 30
+            while number and proc.poll() is None and not _x_display_opens(f":{number}") \
+                    and time.monotonic() < end:
+                time.sleep(0.1)
+            if not number or proc.poll() is not None or not _x_display_opens(f":{number}"):
+                log.seek(0)
+                raise AssertionError(f"Xvfb did not start (display {number or 'none'}, exit {proc.poll()}): "
+                                     f"{log.read().decode(errors='replace')[-2000:]}")
+            yield f":{number}"
+        finally:
+            proc.terminate()
+            proc.wait(10)
+
+
+def unserved_display() -> str:
+    """A DISPLAY no X server answers at here (no socket of that number)."""
+    number = next(n for n in range(987, 1100) if not Path(f"/tmp/.X11-unix/X{n}").exists())
+    return f":{number}"
 
 
 class Desktop:

@@ -59,7 +59,8 @@ __all__ = [
 
 @contextlib.contextmanager
 def _headless_rendering() -> Iterator[None]:
-    """On a Linux machine without a display, create the render window for EGL directly.
+    """On a Linux machine without a display (:func:`display_problem`), create the render window for
+    EGL directly.
 
     VTK's default window first tries X and prints "bad X server connection" on every
     render before it falls back to EGL; asking for EGL at once is the same picture
@@ -67,9 +68,7 @@ def _headless_rendering() -> Iterator[None]:
     neither the user's choice nor a child process with a display is affected.
     """
     key = "VTK_DEFAULT_OPENGL_WINDOW"
-    headless = sys.platform.startswith("linux") and not (
-        os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
-    if not headless or key in os.environ:
+    if key in os.environ or display_problem() is None:
         yield
         return
     os.environ[key] = "vtkEGLRenderWindow"
@@ -149,11 +148,37 @@ def in_jupyter() -> bool:
     return ip is not None and hasattr(ip, "kernel")
 
 
-def has_display() -> bool:
-    """Whether a desktop window can open (an X or Wayland display on Linux)."""
-    if not sys.platform.startswith("linux"):
+def display_problem() -> str | None:
+    """Why no desktop window can open here, or None where one can: on Linux a Wayland display, or an
+    X display that accepts a connection (``XOpenDisplay`` of libX11, where libX11 loads; a DISPLAY
+    naming a server that is not there would otherwise give VTK's "bad X server connection" and a
+    window that never opens)."""
+    if not sys.platform.startswith("linux") or os.environ.get("WAYLAND_DISPLAY"):
+        return None
+    display = os.environ.get("DISPLAY")
+    if not display:
+        return "DISPLAY is not set"
+    if not _x_display_opens(display):
+        return f"no X server answers at DISPLAY={display}"
+    return None
+
+
+def _x_display_opens(display: str) -> bool:
+    """Whether libX11 opens ``display`` (True where libX11 cannot be loaded: VTK then decides)."""
+    import ctypes
+    import ctypes.util
+
+    try:
+        x11 = ctypes.CDLL(ctypes.util.find_library("X11") or "libX11.so.6")
+    except OSError:
         return True
-    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+    x11.XOpenDisplay.argtypes, x11.XOpenDisplay.restype = [ctypes.c_char_p], ctypes.c_void_p
+    x11.XCloseDisplay.argtypes = [ctypes.c_void_p]
+    handle = x11.XOpenDisplay(display.encode())
+    if not handle:
+        return False
+    x11.XCloseDisplay(handle)
+    return True
 
 
 def new_plotter(*, off_screen: bool | None = None, window_size: tuple[int, int] = (800, 600),
@@ -165,7 +190,7 @@ def new_plotter(*, off_screen: bool | None = None, window_size: tuple[int, int] 
     to keep it (:func:`screenshot`), instead of VTK's "cannot start event loop"."""
     import pyvista as pv
 
-    headless = off_screen is None and not pv.OFF_SCREEN and not has_display() and not in_jupyter()
+    headless = off_screen is None and not pv.OFF_SCREEN and not in_jupyter() and display_problem() is not None
     if off_screen is None:
         off_screen = bool(pv.OFF_SCREEN) or headless
     _quiet_wasm_setup()
@@ -184,8 +209,8 @@ _R = TypeVar("_R")
 def _told_headless(show: Callable[_P, _R]) -> Callable[_P, _R]:
     """``show`` that first says that nothing can be shown here, and what to do instead."""
     def headless_show(*args: _P.args, **kwargs: _P.kwargs) -> _R:
-        warn("no display here (no DISPLAY, not in Jupyter): the figure is drawn off-screen and not shown; "
-             f"save it with {remedy('screenshot')}, or run under xvfb-run", MhwWarning)
+        warn(f"no display here ({display_problem() or 'no window'}, not in Jupyter): the figure is drawn "
+             f"off-screen and not shown; save it with {remedy('screenshot')}, or run under xvfb-run", MhwWarning)
         return show(*args, **kwargs)
     return headless_show
 

@@ -264,3 +264,39 @@ def test_show_without_a_display_says_what_to_do_in_mhws_words(tmp_path):
     assert run.returncode == 0, run.stderr
     assert "no display here" in run.stderr and "mhw.plot.screenshot(plotter, 'figure.png')" in run.stderr
     assert "event loop" not in run.stderr and "⟦" not in run.stderr
+
+
+def test_a_display_no_x_server_answers_at_is_no_display(tmp_path):
+    """DISPLAY set to a display nobody serves (a closed ssh -X session, a stopped Xvfb): the figure goes
+    off-screen with mhw's warning naming the display, not VTK's "bad X server connection"."""
+    import os
+    import subprocess
+    import sys
+
+    import person
+
+    display = person.unserved_display()
+    env = {**{k: v for k, v in os.environ.items() if k != "WAYLAND_DISPLAY"}, "DISPLAY": display}
+    code = ("import mhw; from mhw.ui.plot import display_problem; print(display_problem()); "
+            "m = mhw.shapes.icosphere(2); mhw.plot.scalar_field(m, m.vertices[:, 0]).show()")
+    run = subprocess.run([sys.executable, "-c", code], env=env, cwd=tmp_path, capture_output=True,
+                         text=True, timeout=120)
+    assert run.returncode == 0, run.stderr
+    assert run.stdout.strip() == f"no X server answers at DISPLAY={display}"
+    assert f"no display here (no X server answers at DISPLAY={display}" in run.stderr, run.stderr
+    assert "bad X server connection" not in run.stderr and "event loop" not in run.stderr, run.stderr
+
+
+@pytest.mark.person
+def test_a_display_an_x_server_answers_at_is_a_display():
+    import os
+    import subprocess
+    import sys
+
+    import person
+
+    with person.virtual_display() as display:
+        run = subprocess.run([sys.executable, "-c", "from mhw.ui.plot import display_problem; "
+                              "print(display_problem())"], env={**os.environ, "DISPLAY": display},
+                             capture_output=True, text=True, timeout=60)
+    assert run.stdout.strip() == "None", run.stderr

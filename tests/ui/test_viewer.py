@@ -479,3 +479,20 @@ def test_an_accuracy_the_pairs_cannot_give_is_a_status_in_the_viewers_words(recw
         assert "more pairs" not in v.status
     finally:
         v.plotter.close()
+
+
+@pytest.mark.parametrize("display", [None, ":unserved"])
+def test_mhw_view_without_a_display_says_why_in_one_line_and_what_to_do(display, tmp_path):
+    """No DISPLAY, or one no X server answers at: exit 2 and one line naming why and --screenshot,
+    before any work (not VTK's "bad X server connection" and a window that never opens, exit 0)."""
+    from launcher import mhw_command
+
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    if display:
+        env["DISPLAY"] = display = person.unserved_display()
+    r = subprocess.run([*mhw_command(), "view", str(mesh_path("spot.obj")), "-k", "20", "--no-cache"],
+                       env=env, cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    why = f"no X server answers at DISPLAY={display}" if display else "DISPLAY is not set"
+    assert r.returncode == 2 and r.stderr.count("\n") == 1, r.stderr
+    assert r.stderr.startswith("mhw: error: no display to open the viewer's window on") and why in r.stderr
+    assert "--screenshot" in r.stderr and "bad X server" not in r.stderr, r.stderr

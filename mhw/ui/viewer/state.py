@@ -22,7 +22,7 @@ from mhw.errors import InputError, InputTypeError, MhwError, remedy
 from mhw.mesh.convert import as_mesh
 from mhw.mesh.mesh import Mesh
 from mhw.spectral.harmonics import Spectrum
-from mhw.ui.plot import has_display, in_jupyter, new_plotter
+from mhw.ui.plot import display_problem, in_jupyter, new_plotter
 from mhw.ui.viewer.controls import ControlsMixin
 from mhw.ui.viewer.fields import KERNELS, MODES, FieldsMixin
 from mhw.ui.viewer.jupyter import JupyterMixin
@@ -198,8 +198,9 @@ def view(mesh: Mesh, *, spectrum: Spectrum | None = None, show: bool = True, **k
         v = Viewer(mesh, spectrum=spectrum, notebook=True, refine_delay=REFINE_SECONDS, **kw)
         handle.update(v.widget())
         return v
-    if show and not kw.get("off_screen") and not has_display():
-        raise MhwError("no display to open the viewer's window on (DISPLAY is not set); run it "
+    problem = display_problem() if show and not kw.get("off_screen") else None
+    if problem:
+        raise MhwError(f"no display to open the viewer's window on ({problem}); run it "
                        "under a desktop session or 'xvfb-run', or save a picture instead "
                        "(mhw view FILE --screenshot out.png)")
     v = Viewer(mesh, spectrum=spectrum, refine_delay=REFINE_SECONDS, **kw)
