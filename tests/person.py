@@ -40,7 +40,7 @@ def shots_dir(name: str) -> Path:
 def virtual_display(size: str = "1280x1024x24"):
     """An Xvfb display of its own (a free number chosen by Xvfb); yields the DISPLAY string once an X
     client opens it (Xvfb's own output in the failure otherwise)."""
-    from mhw.ui.plot import _x_display_opens
+    from mhw.ui.display import x_display_opens
 
     require("Xvfb", "xdotool", "import")
     read, write = os.pipe()
@@ -52,10 +52,10 @@ def virtual_display(size: str = "1280x1024x24"):
             with os.fdopen(read) as fh:
                 number = fh.readline().strip()
             end = time.monotonic() + 30
-            while number and proc.poll() is None and not _x_display_opens(f":{number}") \
+            while number and proc.poll() is None and not x_display_opens(f":{number}") \
                     and time.monotonic() < end:
                 time.sleep(0.1)
-            if not number or proc.poll() is not None or not _x_display_opens(f":{number}"):
+            if not number or proc.poll() is not None or not x_display_opens(f":{number}"):
                 log.seek(0)
                 raise AssertionError(f"Xvfb did not start (display {number or 'none'}, exit {proc.poll()}): "
                                      f"{log.read().decode(errors='replace')[-2000:]}")

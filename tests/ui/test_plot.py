@@ -277,7 +277,7 @@ def test_a_display_no_x_server_answers_at_is_no_display(tmp_path):
 
     display = person.unserved_display()
     env = {**{k: v for k, v in os.environ.items() if k != "WAYLAND_DISPLAY"}, "DISPLAY": display}
-    code = ("import mhw; from mhw.ui.plot import display_problem; print(display_problem()); "
+    code = ("import mhw; from mhw.ui.display import display_problem; print(display_problem()); "
             "m = mhw.shapes.icosphere(2); mhw.plot.scalar_field(m, m.vertices[:, 0]).show()")
     run = subprocess.run([sys.executable, "-c", code], env=env, cwd=tmp_path, capture_output=True,
                          text=True, timeout=120)
@@ -296,7 +296,7 @@ def test_a_display_an_x_server_answers_at_is_a_display():
     import person
 
     with person.virtual_display() as display:
-        run = subprocess.run([sys.executable, "-c", "from mhw.ui.plot import display_problem; "
+        run = subprocess.run([sys.executable, "-c", "from mhw.ui.display import display_problem; "
                               "print(display_problem())"], env={**os.environ, "DISPLAY": display},
                              capture_output=True, text=True, timeout=60)
     assert run.stdout.strip() == "None", run.stderr

@@ -71,7 +71,7 @@ class JupyterMixin(ViewerBase):
         self._status.SetVisibility(False)
         self._observe_clicks()  # trame sends the browser's mouse to this interactor; keys it keeps
         # trame-vtklocal prints "Using wasm_dir: …" when pyvista starts its trame server
-        # (see mhw.ui.plot._no_wasm_download): not a line for the user's notebook
+        # (see mhw.ui.display._no_wasm_download): not a line for the user's notebook
         with contextlib.redirect_stdout(io.StringIO()):
             view3d = self.plotter.show(jupyter_backend="trame", return_viewer=True)
         trame_viewer = getattr(view3d, "viewer", None)

@@ -22,7 +22,8 @@ from mhw.errors import InputError, InputTypeError, MhwError, remedy
 from mhw.mesh.convert import as_mesh
 from mhw.mesh.mesh import Mesh
 from mhw.spectral.harmonics import Spectrum
-from mhw.ui.plot import display_problem, in_jupyter, new_plotter
+from mhw.ui.display import display_problem, in_jupyter
+from mhw.ui.plot import new_plotter
 from mhw.ui.viewer.controls import ControlsMixin
 from mhw.ui.viewer.fields import KERNELS, MODES, FieldsMixin
 from mhw.ui.viewer.jupyter import JupyterMixin
